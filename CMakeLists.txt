@@ -1,0 +1,49 @@
+cmake_minimum_required(VERSION 3.25)
+project(kdsm VERSION 0.1.0 LANGUAGES CXX)
+
+# kdsm: skinned tetrahedral parameterization of 3-D space for neural-network cloth.
+# Layout and naming: ../shared/STYLE.md. Pipeline: ../shared/DESIGN.md.
+
+option(KDSM_VULKAN "Build the Vulkan compute backend" ON)
+option(KDSM_WITH_TETGEN "Build the TetGen mesher (AGPL-3: a binary built with it is AGPL)" OFF)
+option(KDSM_WITH_TORCH "Build network training with libtorch" OFF)
+option(KDSM_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(KDSM_BUILD_BENCH "Build the Google Benchmark programs" ON)
+option(KDSM_NATIVE "Compile for the build machine's CPU (-march=native)" ON)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+if(KDSM_NATIVE)
+  add_compile_options(-march=native)
+endif()
+
+find_package(Threads REQUIRED)
+find_package(OpenMP REQUIRED)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+
+if(KDSM_VULKAN)
+  find_package(Vulkan REQUIRED)
+  find_program(GLSLANG_VALIDATOR glslangValidator REQUIRED)
+endif()
+
+include(cmake/EmbedShaders.cmake)
+
+add_subdirectory(kernels)
+add_subdirectory(src)
+
+if(KDSM_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  add_subdirectory(tests)
+endif()
+if(KDSM_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

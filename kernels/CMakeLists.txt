@@ -1,0 +1,32 @@
+# Kernels: one interface per data-parallel kernel, a CPU oracle and a Vulkan twin.
+#   kdsm_kernels_cpu  interfaces, checks, CPU backends; no Vulkan dependency
+#   kdsm_kernels_vk   the Vulkan runtime (vk/) and Vulkan backends, shaders embedded
+#   kdsm_kernels      the backend factory (kernels.h) over both
+
+add_library(kdsm_kernels_cpu STATIC
+  error.cpp
+  lbs.cpp
+  lbs_cpu.cpp
+  lbs_compare.cpp)
+target_include_directories(kdsm_kernels_cpu PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(kdsm_kernels_cpu PUBLIC OpenMP::OpenMP_CXX Threads::Threads)
+
+add_library(kdsm_kernels STATIC kernels.cpp)
+target_link_libraries(kdsm_kernels PUBLIC kdsm_kernels_cpu)
+
+if(KDSM_VULKAN)
+  add_library(kdsm_kernels_vk STATIC
+    vk/check.cpp
+    vk/context.cpp
+    vk/buffer.cpp
+    vk/pipeline.cpp
+    vk/command_stream.cpp
+    lbs_vk.cpp)
+  target_link_libraries(kdsm_kernels_vk PUBLIC kdsm_kernels_cpu Vulkan::Vulkan)
+  # Vulkan structs are written `VkX info{VK_STRUCTURE_TYPE_X};`, the rest zeroed.
+  target_compile_options(kdsm_kernels_vk PRIVATE -Wno-missing-field-initializers)
+  kdsm_embed_shaders(TARGET kdsm_kernels_vk SHADERS
+    ${PROJECT_SOURCE_DIR}/compute_shaders/lbs.comp)
+  target_link_libraries(kdsm_kernels PUBLIC kdsm_kernels_vk)
+  target_compile_definitions(kdsm_kernels PRIVATE KDSM_HAVE_VULKAN)
+endif()

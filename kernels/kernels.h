@@ -1,0 +1,39 @@
+#pragma once
+// The set of kernels a run uses, on the backend chosen at start-up (--backend). Stages
+// call these interfaces, never Vulkan. No Vulkan types here.
+#include <memory>
+#include <string>
+#include <string_view>
+
+#include "lbs.h"
+
+namespace kdsm::kernels {
+
+enum class Backend { kCpu, kVulkan, kAuto };
+
+// "cpu", "vulkan" or "auto"; throws kdsm::Error (kUsage) otherwise.
+Backend parse_backend(std::string_view name);
+const char* to_string(Backend backend);
+
+struct KernelOptions {
+  Backend backend = Backend::kAuto;
+  int device_index = -1;  // --device N; -1: KDSM_DEVICE or the best device by type
+};
+
+struct Kernels {
+  Backend backend = Backend::kCpu;  // what `auto` resolved to
+  std::string device_name;          // "cpu (N threads)" or the Vulkan device's name
+  // One line for the user when `auto` did not pick Vulkan, else empty.
+  std::string notice;
+  std::unique_ptr<LbsKernel> lbs;
+};
+
+// kVulkan: the Vulkan device or a kdsm::Error (kDevice). kAuto: Vulkan on a GPU; the CPU
+// path when the only Vulkan device is a CPU implementation (lavapipe is slower than the
+// native CPU code) or when no device is usable (with a one-line notice).
+Kernels make_kernels(const KernelOptions& options);
+
+// True when this build has the Vulkan backend (KDSM_VULKAN).
+bool vulkan_built();
+
+}  // namespace kdsm::kernels

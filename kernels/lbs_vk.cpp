@@ -1,0 +1,216 @@
+// Vulkan backend of the batched LBS: uploads, binds, dispatches, reads back. The
+// arithmetic lives in compute_shaders/lbs.comp and mirrors lbs_cpu.cpp.
+//
+// Chunking: a descriptor may bind at most maxStorageBufferRange bytes (128 MiB on
+// lavapipe), so a batch's output (B×I×3 floats) and transforms (B×J×12) are bound chunk by
+// chunk: whole poses per chunk when one pose's output fits, else vertex ranges of a single
+// pose. Chunk bindings start at the device's offset alignment below the chunk's first
+// element and the shader adds the remainder (out_offset, transform_offset). All chunks of a
+// slab (one output buffer, at most max_slab_bytes) go in one command buffer and one submit.
+#include "lbs_vk.h"
+
+#include <algorithm>
+#include <array>
+#include <string>
+
+#include "error.h"
+#include "lbs_spv.h"
+#include "vk/buffer.h"
+#include "vk/command_stream.h"
+#include "vk/context.h"
+#include "vk/pipeline.h"
+
+namespace kdsm::kernels {
+namespace {
+
+uint64_t div_up(uint64_t a, uint64_t b) { return (a + b - 1) / b; }
+
+class VkLbsKernel final : public LbsKernel {
+ public:
+  VkLbsKernel(vk::Context& context, const LbsVkOptions& options)
+      : context_(context),
+        pipeline_(context, vk::PipelineSpec{"lbs", kLbsSpv, 6, sizeof(LbsParams),
+                                            options.workgroup_size}),
+        sets_(context, pipeline_),
+        stream_(context),
+        rest_(context),
+        joints_(context),
+        weights_(context),
+        indices_(context),
+        transforms_(context),
+        out_(context) {
+    const vk::DeviceProperties& props = context.properties();
+    alignment_ = std::max<uint64_t>(props.min_storage_buffer_offset_alignment, 4);
+    const uint64_t device_range = props.max_storage_buffer_range;
+    max_binding_ = options.max_binding_bytes ? std::min(options.max_binding_bytes, device_range)
+                                             : device_range;
+    // The slack below a chunk's first element must fit in the binding too.
+    if (max_binding_ <= alignment_ + 64) {
+      throw Error("lbs", ErrorKind::kUsage, "max_binding_bytes is too small");
+    }
+    max_slab_ = options.max_slab_bytes
+                    ? options.max_slab_bytes
+                    : std::min<uint64_t>(1ull << 30, props.max_memory_allocation_size);
+    poses_per_invocation_ = options.poses_per_invocation
+                                ? options.poses_per_invocation
+                                : (context.is_cpu() ? 8u : 2u);
+  }
+
+  std::string_view backend_name() const override { return "vulkan"; }
+  LbsVkStats stats() const { return stats_; }
+
+ protected:
+  void do_set_rig(const LbsRig& rig) override {
+    const uint64_t rest_bytes = rig.rest.size_bytes();
+    const uint64_t influence_bytes = rig.weights.size_bytes();
+    if (std::max(rest_bytes, influence_bytes) > max_binding_) {
+      throw Error("lbs", ErrorKind::kUnsupported,
+                  "the rig's influence arrays (" + std::to_string(influence_bytes) +
+                      " bytes) exceed the device's storage binding limit of " +
+                      std::to_string(max_binding_) + " bytes");
+    }
+    rest_bytes_ = rest_bytes;
+    influence_bytes_ = influence_bytes;
+    rest_.reserve(rest_bytes);
+    joints_.reserve(influence_bytes);
+    weights_.reserve(influence_bytes);
+    stream_.begin();
+    stream_.upload(rest_, 0, rig.rest.data(), rest_bytes);
+    stream_.upload(joints_, 0, rig.joints.data(), influence_bytes);
+    stream_.upload(weights_, 0, rig.weights.data(), influence_bytes);
+    stream_.submit_and_wait();
+  }
+
+  void do_run(std::span<const float> transforms, std::span<const uint32_t> indices,
+              uint32_t num_poses, std::span<float> out) override {
+    const uint64_t i_count = indices.empty() ? num_vertices() : indices.size();
+    const uint64_t pose_out_bytes = i_count * 12;
+    const uint64_t pose_t_bytes = uint64_t(num_joints()) * 48;
+    const uint64_t usable = max_binding_ - alignment_;
+    const vk::DeviceProperties& props = context_.properties();
+    const uint64_t wg = pipeline_.workgroup_size();
+    if (pose_t_bytes > usable || pose_out_bytes > max_slab_) {
+      throw Error("lbs", ErrorKind::kUnsupported,
+                  "one pose of " + std::to_string(i_count) + " vertices and " +
+                      std::to_string(num_joints()) + " joints exceeds the device's buffers");
+    }
+
+    // Chunk shape: vertex range [v0, v0+chunk_vertices) × up to chunk_poses poses.
+    uint64_t chunk_vertices = i_count;
+    uint64_t chunk_poses = 1;
+    const uint64_t max_vertices_x = uint64_t(props.max_workgroup_count_x) * wg;
+    if (pose_out_bytes <= usable && i_count <= max_vertices_x) {
+      chunk_poses = std::min({uint64_t(num_poses), usable / pose_out_bytes,
+                              usable / pose_t_bytes,
+                              uint64_t(props.max_workgroup_count_y) * poses_per_invocation_});
+    } else {
+      chunk_vertices = std::min(usable / 12, max_vertices_x) / wg * wg;
+    }
+    const uint64_t slab_poses = std::max<uint64_t>(1, std::min<uint64_t>(num_poses,
+                                                   max_slab_ / pose_out_bytes));
+
+    indices_.reserve(std::max<uint64_t>(4, indices.size_bytes()));
+    transforms_.reserve(slab_poses * pose_t_bytes);
+    out_.reserve(slab_poses * pose_out_bytes);
+    stats_ = {};
+    last_device_ms_ = 0.0;
+
+    for (uint64_t s0 = 0; s0 < num_poses; s0 += slab_poses) {
+      const uint64_t s1 = std::min<uint64_t>(num_poses, s0 + slab_poses);
+      stream_.begin();
+      sets_.reset();
+      if (s0 == 0 && !indices.empty()) {
+        stream_.upload(indices_, 0, indices.data(), indices.size_bytes());
+      }
+      stream_.upload(transforms_, 0, transforms.data() + s0 * num_joints() * 12,
+                     (s1 - s0) * pose_t_bytes);
+      for (uint64_t c0 = s0; c0 < s1; c0 += chunk_poses) {
+        const uint64_t c1 = std::min(s1, c0 + chunk_poses);
+        for (uint64_t v0 = 0; v0 < i_count; v0 += chunk_vertices) {
+          const uint64_t v1 = std::min(i_count, v0 + chunk_vertices);
+          record_chunk(c0 - s0, c1 - c0, v0, v1 - v0, i_count, !indices.empty());
+        }
+      }
+      stream_.download(out_, 0, out.data() + s0 * i_count * 3, (s1 - s0) * pose_out_bytes);
+      const double gpu_ms = stream_.submit_and_wait();
+      last_device_ms_ += std::max(gpu_ms, 0.0);
+      stats_.dispatches += stream_.dispatches();
+      ++stats_.submits;
+    }
+  }
+
+ private:
+  // Binds [byte_offset, byte_offset+bytes) of `array` from an aligned start; returns the
+  // binding and the remainder in elements of `element_bytes`.
+  std::pair<vk::BufferRange, uint32_t> aligned_range(const vk::StorageArray& array,
+                                                     uint64_t byte_offset, uint64_t bytes,
+                                                     uint64_t element_bytes) const {
+    const uint64_t start = byte_offset / alignment_ * alignment_;
+    const uint64_t slack = byte_offset - start;
+    return {vk::BufferRange{array.handle(), start, slack + bytes},
+            uint32_t(slack / element_bytes)};
+  }
+
+  void record_chunk(uint64_t pose_begin, uint64_t pose_count, uint64_t vertex_begin,
+                    uint64_t vertex_count, uint64_t i_count, bool use_indices) {
+    const uint64_t j_count = num_joints();
+    const auto [t_range, t_offset] =
+        aligned_range(transforms_, pose_begin * j_count * 48, pose_count * j_count * 48, 16);
+    const uint64_t out_first = (pose_begin * i_count + vertex_begin) * 12;
+    const uint64_t out_bytes = ((pose_count - 1) * i_count + vertex_count) * 12;
+    const auto [o_range, o_offset] = aligned_range(out_, out_first, out_bytes, 4);
+
+    const std::array<vk::BufferRange, 6> bindings = {
+        vk::BufferRange{rest_.handle(), 0, rest_bytes_},
+        vk::BufferRange{joints_.handle(), 0, influence_bytes_},
+        vk::BufferRange{weights_.handle(), 0, influence_bytes_},
+        vk::BufferRange{indices_.handle(), 0, indices_.capacity()},
+        t_range,
+        o_range,
+    };
+    const VkDescriptorSet set = sets_.allocate(bindings);
+    const LbsParams params{
+        .num_out_vertices = uint32_t(i_count),
+        .influences = influences(),
+        .num_joints = uint32_t(j_count),
+        .use_indices = use_indices ? 1u : 0u,
+        .vertex_begin = uint32_t(vertex_begin),
+        .vertex_count = uint32_t(vertex_count),
+        .pose_count = uint32_t(pose_count),
+        .poses_per_invocation = poses_per_invocation_,
+        .transform_offset = t_offset,
+        .out_offset = o_offset,
+    };
+    stream_.dispatch(pipeline_, set, &params,
+                     uint32_t(div_up(vertex_count, pipeline_.workgroup_size())),
+                     uint32_t(div_up(pose_count, poses_per_invocation_)));
+  }
+
+  vk::Context& context_;
+  vk::ComputePipeline pipeline_;
+  vk::DescriptorSets sets_;
+  vk::CommandStream stream_;
+  vk::StorageArray rest_, joints_, weights_, indices_, transforms_, out_;
+  uint64_t rest_bytes_ = 0;
+  uint64_t influence_bytes_ = 0;
+  uint64_t alignment_ = 4;
+  uint64_t max_binding_ = 0;
+  uint64_t max_slab_ = 0;
+  uint32_t poses_per_invocation_ = 1;
+  LbsVkStats stats_;
+};
+
+}  // namespace
+
+std::unique_ptr<LbsKernel> make_lbs_vk(const LbsVkOptions& options) {
+  return std::make_unique<VkLbsKernel>(vk::Context::shared(), options);
+}
+
+std::unique_ptr<LbsKernel> make_lbs_vk() { return make_lbs_vk(LbsVkOptions{}); }
+
+LbsVkStats lbs_vk_stats(const LbsKernel& kernel) {
+  const auto* vk_kernel = dynamic_cast<const VkLbsKernel*>(&kernel);
+  return vk_kernel ? vk_kernel->stats() : LbsVkStats{};
+}
+
+}  // namespace kdsm::kernels

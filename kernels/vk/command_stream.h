@@ -1,0 +1,73 @@
+#pragma once
+// Records uploads, many dispatches and downloads into one command buffer, submits once,
+// waits on a reused fence, and reports the GPU time between two timestamp queries.
+//
+//   stream.begin();
+//   stream.upload(array, 0, host_data, bytes);          // memcpy, or staging + copy
+//   stream.dispatch(pipeline, set, &params, gx, gy);    // barriers inserted as needed
+//   stream.download(array, 0, host_out, bytes);         // copy + host read after the wait
+//   double gpu_ms = stream.submit_and_wait();
+//
+// Barriers: a transfer write is made visible to shaders before the next dispatch, shader
+// writes to transfers and the host before downloads. Dispatches in a row are not ordered
+// against each other (independent chunks); call barrier() between dependent ones.
+#include <vulkan/vulkan.h>
+
+#include <cstdint>
+#include <functional>
+#include <deque>
+#include <vector>
+
+#include "buffer.h"
+
+namespace kdsm::vk {
+
+class ComputePipeline;
+class Context;
+
+class CommandStream {
+ public:
+  explicit CommandStream(Context& context);
+  ~CommandStream();
+  CommandStream(const CommandStream&) = delete;
+  CommandStream& operator=(const CommandStream&) = delete;
+
+  void begin();
+  void upload(StorageArray& dst, VkDeviceSize offset, const void* src, VkDeviceSize bytes);
+  void dispatch(const ComputePipeline& pipeline, VkDescriptorSet set, const void* push,
+                uint32_t groups_x, uint32_t groups_y = 1, uint32_t groups_z = 1);
+  // Orders everything recorded so far before everything recorded after (shader to shader).
+  void barrier();
+  void download(StorageArray& src, VkDeviceSize offset, void* dst, VkDeviceSize bytes);
+  // Submits, waits, performs the host side of downloads. Returns the GPU time of the
+  // command buffer in milliseconds, or a negative value when timestamps are unsupported.
+  // Throws kdsm::Error on a failed submit, a lost device, a timeout or a validation message.
+  double submit_and_wait();
+
+  uint32_t dispatches() const { return dispatches_; }
+
+ private:
+  Buffer& staging(VkDeviceSize bytes, bool readback);
+  void memory_barrier(VkPipelineStageFlags src_stage, VkAccessFlags src_access,
+                      VkPipelineStageFlags dst_stage, VkAccessFlags dst_access);
+
+  Context& context_;
+  VkCommandPool pool_ = VK_NULL_HANDLE;
+  VkCommandBuffer commands_ = VK_NULL_HANDLE;
+  VkFence fence_ = VK_NULL_HANDLE;
+  VkQueryPool queries_ = VK_NULL_HANDLE;
+  bool recording_ = false;
+  bool pending_transfer_writes_ = false;
+  bool pending_shader_writes_ = false;
+  uint32_t dispatches_ = 0;
+
+  struct Staging {
+    Buffer buffer;
+    bool readback = false;
+    bool in_use = false;
+  };
+  std::deque<Staging> staging_;  // deque: recorded copies keep pointers into it
+  std::vector<std::function<void()>> after_wait_;
+};
+
+}  // namespace kdsm::vk

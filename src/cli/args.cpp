@@ -1,0 +1,74 @@
+#include "cli/args.h"
+
+#include "error.h"
+
+namespace kdsm::cli {
+namespace {
+
+[[noreturn]] void usage(const std::string& message) {
+  throw Error("cli", ErrorKind::kUsage, message);
+}
+
+}  // namespace
+
+bool Args::flag(std::string_view name) {
+  bool found = false;
+  for (size_t i = 0; i < args_.size(); ++i) {
+    if (args_[i] == name) {
+      used_[i] = true;
+      found = true;
+    }
+  }
+  return found;
+}
+
+std::optional<std::string> Args::value(std::string_view name) {
+  std::optional<std::string> found;
+  for (size_t i = 0; i < args_.size(); ++i) {
+    const std::string& a = args_[i];
+    if (a == name) {
+      if (i + 1 >= args_.size()) usage(std::string(name) + " needs a value");
+      used_[i] = used_[i + 1] = true;
+      found = args_[++i];
+    } else if (a.size() > name.size() && a.starts_with(name) && a[name.size()] == '=') {
+      used_[i] = true;
+      found = a.substr(name.size() + 1);
+    }
+  }
+  return found;
+}
+
+std::string Args::text(std::string_view name, std::string fallback) {
+  return value(name).value_or(std::move(fallback));
+}
+
+uint64_t Args::integer(std::string_view name, uint64_t fallback, uint64_t min, uint64_t max) {
+  return optional_integer(name, min, max).value_or(fallback);
+}
+
+std::optional<uint64_t> Args::optional_integer(std::string_view name, uint64_t min,
+                                               uint64_t max) {
+  const std::optional<std::string> v = value(name);
+  if (!v) return std::nullopt;
+  size_t end = 0;
+  uint64_t parsed = 0;
+  try {
+    if (v->empty() || (*v)[0] == '-') throw std::invalid_argument("negative");
+    parsed = std::stoull(*v, &end);
+  } catch (const std::exception&) {
+    end = std::string::npos;
+  }
+  if (end != v->size() || parsed < min || parsed > max) {
+    usage(std::string(name) + " " + *v + ": expected an integer from " + std::to_string(min) +
+          " to " + std::to_string(max));
+  }
+  return parsed;
+}
+
+void Args::finish() const {
+  for (size_t i = 0; i < args_.size(); ++i) {
+    if (!used_[i]) usage("unknown argument " + args_[i] + " (see --help)");
+  }
+}
+
+}  // namespace kdsm::cli

@@ -1,0 +1,26 @@
+#pragma once
+// The kdsm subcommands. Each takes its arguments (after the subcommand name), prints
+// what it did and returns the process exit code; errors are thrown as kdsm::Error.
+#include "cli/args.h"
+#include "kernels.h"
+
+namespace kdsm::cli {
+
+struct Command {
+  const char* name;
+  const char* summary;
+  const char* help;  // full --help text
+  int (*run)(Args& args);
+};
+
+// --backend cpu|vulkan|auto and --device N, shared by every command that runs kernels.
+kernels::KernelOptions read_backend_options(Args& args);
+
+int run_devices(Args& args);
+int run_lbs(Args& args);
+
+extern const char* const kDevicesHelp;
+extern const char* const kLbsHelp;
+
+
+}  // namespace kdsm::cli

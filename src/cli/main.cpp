@@ -1,0 +1,94 @@
+// kdsm: the command line. Parses the subcommand, runs it, maps kdsm::Error kinds to exit
+// codes (kernels/error.h) and prints one clear line for an error.
+#include <cstdio>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "cli/commands.h"
+#include "error.h"
+
+#ifndef KDSM_VERSION
+#define KDSM_VERSION "unknown"
+#endif
+
+namespace kdsm::cli {
+
+kernels::KernelOptions read_backend_options(Args& args) {
+  kernels::KernelOptions options;
+  options.backend = kernels::parse_backend(args.text("--backend", "auto"));
+  if (const auto device = args.optional_integer("--device", 0, 1023)) {
+    options.device_index = int(*device);
+  }
+  return options;
+}
+
+namespace {
+
+const Command kCommands[] = {
+    {"devices", "list the Vulkan devices", kDevicesHelp, run_devices},
+    {"lbs", "batched LBS of a generated KDSM stand-in: throughput and CPU check", kLbsHelp,
+     run_lbs},
+};
+
+void print_help() {
+  std::printf(
+      "kdsm %s — skinned tetrahedral parameterization of 3-D space for neural-network cloth\n"
+      "\n"
+      "usage: kdsm <command> [options]     kdsm <command> --help     kdsm --version\n"
+      "\n"
+      "commands:\n",
+      KDSM_VERSION);
+  for (const Command& c : kCommands) std::printf("  %-10s %s\n", c.name, c.summary);
+  std::printf(
+      "\n"
+      "Options shared by commands that run kernels:\n"
+      "  --backend cpu|vulkan|auto   kernel backend (default auto: Vulkan on a GPU, else CPU)\n"
+      "  --device N                  Vulkan device index from `kdsm devices` (or KDSM_DEVICE)\n"
+      "\n"
+      "Environment: KDSM_DEVICE=N, KDSM_VK_VALIDATION=1 (Vulkan validation layers; any\n"
+      "validation message is an error), VK_DRIVER_FILES (choose the Vulkan driver).\n"
+      "\n"
+      "Exit codes: 0 ok, 1 a check failed, 2 usage, 3 bad input, 4 unsupported, 5 i/o,\n"
+      "6 Vulkan device, 70 internal error.\n");
+}
+
+int run(int argc, char** argv) {
+  std::vector<std::string> words(argv + 1, argv + argc);
+  if (words.empty() || words[0] == "--help" || words[0] == "-h" || words[0] == "help") {
+    print_help();
+    return words.empty() ? 2 : 0;
+  }
+  if (words[0] == "--version") {
+    std::printf("kdsm %s\n", KDSM_VERSION);
+    return 0;
+  }
+  for (const Command& c : kCommands) {
+    if (words[0] != c.name) continue;
+    std::vector<std::string> rest(words.begin() + 1, words.end());
+    for (const std::string& w : rest) {
+      if (w == "--help" || w == "-h") {
+        std::printf("%s", c.help);
+        return 0;
+      }
+    }
+    Args args(std::move(rest));
+    return c.run(args);
+  }
+  throw Error("cli", ErrorKind::kUsage, "unknown command " + words[0] + " (see kdsm --help)");
+}
+
+}  // namespace
+}  // namespace kdsm::cli
+
+int main(int argc, char** argv) {
+  try {
+    return kdsm::cli::run(argc, argv);
+  } catch (const kdsm::Error& e) {
+    std::fprintf(stderr, "kdsm: %s error: %s\n", kdsm::to_string(e.kind()), e.what());
+    return kdsm::exit_code(e.kind());
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "kdsm: internal error: %s\n", e.what());
+    return 70;
+  }
+}

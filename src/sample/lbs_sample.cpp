@@ -1,0 +1,157 @@
+#include "sample/lbs_sample.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <random>
+
+#include "error.h"
+
+namespace kdsm::sample {
+namespace {
+
+struct JointSpec {
+  const char* name;
+  const char* parent;
+  Eigen::Vector3d position;  // rest, global, metres
+  double radius;             // of the capsule from this joint to its first child
+  double limit_deg;          // random pose rotation bound per axis
+};
+
+// Character's left is +X (Y up, facing +Z).
+const std::vector<JointSpec>& joint_specs() {
+  static const std::vector<JointSpec> specs = {
+      {"Hips", nullptr, {0, 1.00, 0}, 0.15, 10},
+      {"Spine", "Hips", {0, 1.10, 0}, 0.14, 20},
+      {"Spine1", "Spine", {0, 1.22, 0}, 0.14, 15},
+      {"Spine2", "Spine1", {0, 1.34, 0}, 0.13, 15},
+      {"Neck", "Spine2", {0, 1.50, 0}, 0.05, 20},
+      {"Head", "Neck", {0, 1.60, 0}, 0.10, 20},
+      {"LeftShoulder", "Spine2", {0.06, 1.45, 0}, 0.06, 10},
+      {"LeftArm", "LeftShoulder", {0.18, 1.45, 0}, 0.05, 60},
+      {"LeftForeArm", "LeftArm", {0.45, 1.45, 0}, 0.04, 60},
+      {"LeftHand", "LeftForeArm", {0.70, 1.45, 0}, 0.03, 30},
+      {"RightShoulder", "Spine2", {-0.06, 1.45, 0}, 0.06, 10},
+      {"RightArm", "RightShoulder", {-0.18, 1.45, 0}, 0.05, 60},
+      {"RightForeArm", "RightArm", {-0.45, 1.45, 0}, 0.04, 60},
+      {"RightHand", "RightForeArm", {-0.70, 1.45, 0}, 0.03, 30},
+      {"LeftUpLeg", "Hips", {0.09, 0.95, 0}, 0.08, 30},
+      {"LeftLeg", "LeftUpLeg", {0.09, 0.52, 0}, 0.055, 30},
+      {"LeftFoot", "LeftLeg", {0.09, 0.08, 0}, 0.04, 15},
+      {"RightUpLeg", "Hips", {-0.09, 0.95, 0}, 0.08, 30},
+      {"RightLeg", "RightUpLeg", {-0.09, 0.52, 0}, 0.055, 30},
+      {"RightFoot", "RightLeg", {-0.09, 0.08, 0}, 0.04, 15},
+  };
+  return specs;
+}
+
+// Where a joint's capsule ends: its first child, or a fixed tip for leaves.
+Eigen::Vector3d capsule_end(size_t j, const body::Skeleton& skeleton,
+                            const std::vector<Eigen::Vector3d>& pos) {
+  for (size_t c = j + 1; c < skeleton.size(); ++c) {
+    if (skeleton.parents[c] == int(j)) return pos[c];
+  }
+  const std::string& name = skeleton.names[j];
+  if (name == "Head") return pos[j] + Eigen::Vector3d(0, 0.15, 0);
+  if (name.ends_with("Foot")) return pos[j] + Eigen::Vector3d(0, -0.03, 0.15);
+  const double side = name.starts_with("Left") ? 1.0 : -1.0;
+  return pos[j] + Eigen::Vector3d(side * 0.15, 0, 0);  // hands
+}
+
+double segment_distance(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                        const Eigen::Vector3d& b) {
+  const Eigen::Vector3d ab = b - a;
+  const double t = std::clamp((p - a).dot(ab) / ab.squaredNorm(), 0.0, 1.0);
+  return (p - (a + t * ab)).norm();
+}
+
+}  // namespace
+
+body::Skeleton sample_skeleton() {
+  body::Skeleton s;
+  const auto& specs = joint_specs();
+  for (const JointSpec& spec : specs) {
+    const int parent = spec.parent ? s.find(spec.parent) : -1;
+    const Eigen::Vector3d offset =
+        parent < 0 ? spec.position : Eigen::Vector3d(spec.position - specs[size_t(parent)].position);
+    s.names.emplace_back(spec.name);
+    s.parents.push_back(parent);
+    s.rest_local.emplace_back(Eigen::Translation3d(offset));
+  }
+  body::validate_skeleton(s);
+  return s;
+}
+
+LbsSample make_lbs_sample(const LbsSampleConfig& config) {
+  if (config.vertices == 0 || config.poses == 0 || config.influences == 0 ||
+      config.influences > 8) {
+    throw Error("sample", ErrorKind::kUsage,
+                "need vertices ≥ 1, poses ≥ 1 and 1 ≤ influences ≤ 8");
+  }
+  LbsSample out;
+  out.skeleton = sample_skeleton();
+  out.influences = config.influences;
+  const auto& specs = joint_specs();
+  const size_t j_count = specs.size();
+  std::vector<Eigen::Vector3d> pos(j_count), end(j_count);
+  for (size_t j = 0; j < j_count; ++j) pos[j] = specs[j].position;
+  for (size_t j = 0; j < j_count; ++j) end[j] = capsule_end(j, out.skeleton, pos);
+
+  std::mt19937_64 rng(config.seed);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0);
+  // Pick capsules by volume so points fill the body evenly.
+  std::vector<double> volume(j_count);
+  for (size_t j = 0; j < j_count; ++j) {
+    const double r = specs[j].radius;
+    volume[j] = M_PI * r * r * ((end[j] - pos[j]).norm() + 4.0 / 3.0 * r);
+  }
+  std::discrete_distribution<size_t> pick(volume.begin(), volume.end());
+
+  const uint32_t k_count = config.influences;
+  out.rest.reserve(size_t(config.vertices) * 3);
+  std::vector<std::pair<double, uint32_t>> affinity(j_count);
+  for (uint32_t v = 0; v < config.vertices; ++v) {
+    const size_t j = pick(rng);
+    const double r = specs[j].radius;
+    Eigen::Vector3d p;
+    do {  // rejection sampling inside the capsule around segment pos[j]–end[j]
+      const Eigen::Vector3d box_lo = pos[j].cwiseMin(end[j]).array() - r;
+      const Eigen::Vector3d box_hi = pos[j].cwiseMax(end[j]).array() + r;
+      for (int c = 0; c < 3; ++c) {
+        p[c] = box_lo[c] + (box_hi[c] - box_lo[c]) * 0.5 * (unit(rng) + 1.0);
+      }
+    } while (segment_distance(p, pos[j], end[j]) > r);
+    for (int c = 0; c < 3; ++c) out.rest.push_back(float(p[c]));
+
+    // Smooth weights: inverse fourth power of the distance to each bone, K largest kept.
+    for (size_t b = 0; b < j_count; ++b) {
+      const double d = segment_distance(p, pos[b], end[b]) + 0.02;
+      affinity[b] = {1.0 / (d * d * d * d), uint32_t(b)};
+    }
+    std::partial_sort(affinity.begin(), affinity.begin() + k_count, affinity.end(),
+                      [](const auto& a, const auto& b) { return a.first > b.first; });
+    double sum = 0.0;
+    for (uint32_t k = 0; k < k_count; ++k) sum += affinity[k].first;
+    for (uint32_t k = 0; k < k_count; ++k) {
+      out.joints.push_back(affinity[k].second);
+      out.weights.push_back(float(affinity[k].first / sum));
+    }
+  }
+
+  out.transforms.reserve(size_t(config.poses) * j_count * 12);
+  for (uint32_t b = 0; b < config.poses; ++b) {
+    body::Pose pose = body::Pose::rest(out.skeleton);
+    for (size_t j = 0; j < j_count; ++j) {
+      const double limit = specs[j].limit_deg * M_PI / 180.0;
+      pose.local_rotations[j] = Eigen::AngleAxisd(limit * unit(rng), Eigen::Vector3d::UnitX()) *
+                                Eigen::AngleAxisd(limit * unit(rng), Eigen::Vector3d::UnitY()) *
+                                Eigen::AngleAxisd(limit * unit(rng), Eigen::Vector3d::UnitZ());
+    }
+    pose.root_translation = Eigen::Vector3d(0.05 * unit(rng), 0.0, 0.05 * unit(rng));
+    body::append_skinning_transforms(out.skeleton, pose, out.transforms);
+    out.poses.push_back(std::move(pose));
+  }
+  return out;
+}
+
+}  // namespace kdsm::sample
