@@ -17,12 +17,15 @@
 
 layout(local_size_x_id = 0) in;
 layout(constant_id = 1) const uint kSubgroupSize = 8;  // unused here; set by the runtime
+// K, fixed per pipeline so the influence loops unroll and the per-vertex arrays stay in
+// registers (a loop bound from push constants made lavapipe index them lane by lane).
+layout(constant_id = 2) const uint kInfluences = 4;
 
 layout(std430, binding = 0) readonly buffer Rest { float rest[]; };
 layout(std430, binding = 1) readonly buffer Joints { uint joints[]; };
 layout(std430, binding = 2) readonly buffer Weights { float weights[]; };
 layout(std430, binding = 3) readonly buffer Indices { uint indices[]; };
-layout(std430, binding = 4) readonly buffer Transforms { vec4 transforms[]; };
+layout(std140, binding = 4) uniform Transforms { vec4 transforms[4096]; };
 layout(std430, binding = 5) writeonly buffer Out { float out_positions[]; };
 
 layout(push_constant) uniform LbsParams {
@@ -38,20 +41,17 @@ layout(push_constant) uniform LbsParams {
   uint out_offset;
 } p;
 
-const uint kMaxInfluences = 8;
-
 void main() {
   const uint local_vertex = gl_GlobalInvocationID.x;
   if (local_vertex >= p.vertex_count) return;
   const uint out_vertex = p.vertex_begin + local_vertex;
   const uint v = p.use_indices != 0 ? indices[out_vertex] : out_vertex;
 
-  uint joint[kMaxInfluences];
-  float weight[kMaxInfluences];
-  for (uint k = 0; k < kMaxInfluences; ++k) {
-    if (k >= p.influences) break;
-    joint[k] = joints[v * p.influences + k];
-    weight[k] = weights[v * p.influences + k];
+  uint joint[kInfluences];
+  float weight[kInfluences];
+  for (uint k = 0; k < kInfluences; ++k) {
+    joint[k] = joints[v * kInfluences + k];
+    weight[k] = weights[v * kInfluences + k];
   }
   const vec4 x = vec4(rest[3 * v], rest[3 * v + 1], rest[3 * v + 2], 1.0);
 
@@ -60,8 +60,7 @@ void main() {
   for (uint b = pose_begin; b < pose_end; ++b) {
     const uint t_base = p.transform_offset + b * p.num_joints * 3;
     vec4 m0 = vec4(0.0), m1 = vec4(0.0), m2 = vec4(0.0);
-    for (uint k = 0; k < kMaxInfluences; ++k) {
-      if (k >= p.influences) break;
+    for (uint k = 0; k < kInfluences; ++k) {
       const uint t = t_base + joint[k] * 3;
       m0 += weight[k] * transforms[t];
       m1 += weight[k] * transforms[t + 1];

@@ -6,6 +6,7 @@
 #include "error.h"
 
 #ifdef KDSM_HAVE_VULKAN
+#include "lbs_vk.h"
 #include "vk/context.h"
 #endif
 
@@ -53,11 +54,14 @@ Kernels cpu_kernels(std::string notice) {
 
 namespace {
 
-Kernels vulkan_kernels(vk::Context& context) {
+Kernels vulkan_kernels(vk::Context& context, const KernelOptions& options) {
   Kernels k;
   k.backend = Backend::kVulkan;
   k.device_name = context.properties().name;
-  k.lbs = make_lbs_vk();
+  LbsVkOptions lbs;
+  lbs.workgroup_size = options.workgroup_size;
+  lbs.poses_per_invocation = options.lbs_poses_per_invocation;
+  k.lbs = make_lbs_vk(lbs);
   return k;
 }
 
@@ -70,7 +74,7 @@ Kernels make_kernels(const KernelOptions& options) {
     vk_options.device_index = options.device_index;
     vk::set_options(vk_options);
   }
-  if (options.backend == Backend::kVulkan) return vulkan_kernels(vk::Context::shared());
+  if (options.backend == Backend::kVulkan) return vulkan_kernels(vk::Context::shared(), options);
 
   std::string reason;
   vk::Context* context = vk::Context::try_shared(&reason);
@@ -81,7 +85,7 @@ Kernels make_kernels(const KernelOptions& options) {
     return cpu_kernels("");  // lavapipe: the native CPU path is faster
   }
   try {
-    return vulkan_kernels(*context);
+    return vulkan_kernels(*context, options);
   } catch (const Error& e) {
     return cpu_kernels("kdsm: Vulkan device " + context->properties().name +
                        " failed (" + e.message() + "); using the CPU backend");

@@ -18,6 +18,9 @@ const char* to_string(Backend backend);
 struct KernelOptions {
   Backend backend = Backend::kAuto;
   int device_index = -1;  // --device N; -1: KDSM_DEVICE or the best device by type
+  // Vulkan tuning; 0: the backend's default for the device.
+  uint32_t workgroup_size = 0;
+  uint32_t lbs_poses_per_invocation = 0;
 };
 
 struct Kernels {

@@ -1,12 +1,16 @@
 // CPU backend of the batched LBS (lbs.h): the oracle the Vulkan kernel is checked against.
 //
 // Per (pose, vertex) the blended matrix M = Σ_i w_i T_{j_i} (3×4) is formed and applied to
-// the rest position, exactly as lbs.comp does, in float. Vertices are split into blocks
-// across OpenMP threads; inside a block the loop runs pose by pose so one pose's
-// transforms (J×48 bytes) and the block's influences stay in L1 while the block's output
-// rows for that pose are written contiguously.
+// the rest position, as lbs.comp does, in float. To let the compiler use full SIMD
+// registers without gathers, the pose loop is innermost: the transforms are copied once
+// per call into [J][12][B'] order (B' = B rounded up to kPoseLanes, zero padded), so M's
+// 12 entries for kPoseLanes poses are 12 unit-stride vector accumulations per influence.
+// Vertices are split into blocks across OpenMP threads; inside a block the loop runs
+// pose group by pose group, so one group's transforms (J×12×kPoseLanes floats) stay in L1
+// while the block's output rows of those poses are filled.
 #include <omp.h>
 
+#include <algorithm>
 #include <chrono>
 #include <vector>
 
@@ -16,39 +20,62 @@ namespace kdsm::kernels {
 
 void lbs_cpu(const LbsRig& rig, std::span<const float> transforms,
              std::span<const uint32_t> indices, std::span<float> out) {
+  constexpr size_t kPoseLanes = 16;
+  constexpr size_t kBlock = 256;
   const size_t k_count = rig.influences;
-  const size_t per_pose = size_t(rig.num_joints) * 12;
+  const size_t j_count = rig.num_joints;
+  const size_t per_pose = j_count * 12;
   const size_t b_count = transforms.size() / per_pose;
+  const size_t b_padded = (b_count + kPoseLanes - 1) / kPoseLanes * kPoseLanes;
   const size_t i_count = indices.empty() ? rig.rest.size() / 3 : indices.size();
-  constexpr size_t kBlock = 512;
-  const auto n_blocks = int64_t((i_count + kBlock - 1) / kBlock);
+
+  // [J][12][B'] copy of the transforms.
+  std::vector<float> by_pose(j_count * 12 * b_padded, 0.0f);
+  for (size_t b = 0; b < b_count; ++b) {
+    for (size_t e = 0; e < per_pose; ++e) by_pose[e * b_padded + b] = transforms[b * per_pose + e];
+  }
 
   const float* rest = rig.rest.data();
   const uint32_t* joints = rig.joints.data();
   const float* weights = rig.weights.data();
-  const float* all_t = transforms.data();
+  const float* t_all = by_pose.data();
   const uint32_t* idx = indices.empty() ? nullptr : indices.data();
   float* dst = out.data();
+  const size_t row = i_count * 3;  // floats per pose in the output
+  const auto n_blocks = int64_t((i_count + kBlock - 1) / kBlock);
 
 #pragma omp parallel for schedule(static)
   for (int64_t blk = 0; blk < n_blocks; ++blk) {
     const size_t i0 = size_t(blk) * kBlock;
     const size_t i1 = std::min(i_count, i0 + kBlock);
-    for (size_t b = 0; b < b_count; ++b) {
-      const float* t = all_t + b * per_pose;
-      float* row = dst + b * i_count * 3;
+    for (size_t b0 = 0; b0 < b_count; b0 += kPoseLanes) {
+      const size_t lanes = std::min(kPoseLanes, b_count - b0);
       for (size_t i = i0; i < i1; ++i) {
         const size_t v = idx ? idx[i] : i;
-        float m[12] = {};
+        float m[12][kPoseLanes] = {};
         for (size_t k = 0; k < k_count; ++k) {
           const float w = weights[v * k_count + k];
-          const float* tj = t + size_t(joints[v * k_count + k]) * 12;
-          for (int c = 0; c < 12; ++c) m[c] += w * tj[c];
+          const float* t = t_all + size_t(joints[v * k_count + k]) * 12 * b_padded + b0;
+          for (size_t c = 0; c < 12; ++c) {
+#pragma omp simd
+            for (size_t l = 0; l < kPoseLanes; ++l) m[c][l] += w * t[c * b_padded + l];
+          }
         }
         const float x = rest[3 * v], y = rest[3 * v + 1], z = rest[3 * v + 2];
-        row[3 * i + 0] = m[0] * x + m[1] * y + m[2] * z + m[3];
-        row[3 * i + 1] = m[4] * x + m[5] * y + m[6] * z + m[7];
-        row[3 * i + 2] = m[8] * x + m[9] * y + m[10] * z + m[11];
+        float p[3][kPoseLanes];
+        for (size_t c = 0; c < 3; ++c) {
+#pragma omp simd
+          for (size_t l = 0; l < kPoseLanes; ++l) {
+            p[c][l] = m[4 * c][l] * x + m[4 * c + 1][l] * y + m[4 * c + 2][l] * z +
+                      m[4 * c + 3][l];
+          }
+        }
+        float* o = dst + b0 * row + 3 * i;
+        for (size_t l = 0; l < lanes; ++l) {
+          o[l * row] = p[0][l];
+          o[l * row + 1] = p[1][l];
+          o[l * row + 2] = p[2][l];
+        }
       }
     }
   }

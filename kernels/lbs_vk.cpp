@@ -25,13 +25,19 @@ namespace {
 
 uint64_t div_up(uint64_t a, uint64_t b) { return (a + b - 1) / b; }
 
+// Transforms are read through a uniform buffer: lavapipe gathers from uniform buffers with
+// unrolled vector code but from storage buffers lane by lane in a loop, which made the
+// transform loads 3/4 of the kernel's time. 64 KiB is the minimum every device allows
+// (maxUniformBufferRange ≥ 16 KiB by spec, 64 KiB on lavapipe and desktop GPUs; checked).
+constexpr uint64_t kUniformRange = 65536;
+constexpr uint32_t kUniformBindings = 1u << 4;  // binding 4: transforms
+
 class VkLbsKernel final : public LbsKernel {
  public:
   VkLbsKernel(vk::Context& context, const LbsVkOptions& options)
       : context_(context),
-        pipeline_(context, vk::PipelineSpec{"lbs", kLbsSpv, 6, sizeof(LbsParams),
-                                            options.workgroup_size}),
-        sets_(context, pipeline_),
+        workgroup_size_(options.workgroup_size ? options.workgroup_size
+                                               : vk::default_workgroup_size(context)),
         stream_(context),
         rest_(context),
         joints_(context),
@@ -69,6 +75,10 @@ class VkLbsKernel final : public LbsKernel {
                       " bytes) exceed the device's storage binding limit of " +
                       std::to_string(max_binding_) + " bytes");
     }
+    // One pipeline per K (a specialization constant), created on first use and kept.
+    std::unique_ptr<Variant>& variant = variants_[rig.influences - 1];
+    if (!variant) variant = std::make_unique<Variant>(context_, rig.influences, workgroup_size_);
+    current_ = variant.get();
     rest_bytes_ = rest_bytes;
     influence_bytes_ = influence_bytes;
     rest_.reserve(rest_bytes);
@@ -88,7 +98,7 @@ class VkLbsKernel final : public LbsKernel {
     const uint64_t pose_t_bytes = uint64_t(num_joints()) * 48;
     const uint64_t usable = max_binding_ - alignment_;
     const vk::DeviceProperties& props = context_.properties();
-    const uint64_t wg = pipeline_.workgroup_size();
+    const uint64_t wg = workgroup_size_;
     if (pose_t_bytes > usable || pose_out_bytes > max_slab_) {
       throw Error("lbs", ErrorKind::kUnsupported,
                   "one pose of " + std::to_string(i_count) + " vertices and " +
@@ -101,7 +111,7 @@ class VkLbsKernel final : public LbsKernel {
     const uint64_t max_vertices_x = uint64_t(props.max_workgroup_count_x) * wg;
     if (pose_out_bytes <= usable && i_count <= max_vertices_x) {
       chunk_poses = std::min({uint64_t(num_poses), usable / pose_out_bytes,
-                              usable / pose_t_bytes,
+                              (kUniformRange - alignment_) / pose_t_bytes,
                               uint64_t(props.max_workgroup_count_y) * poses_per_invocation_});
     } else {
       chunk_vertices = std::min(usable / 12, max_vertices_x) / wg * wg;
@@ -110,7 +120,7 @@ class VkLbsKernel final : public LbsKernel {
                                                    max_slab_ / pose_out_bytes));
 
     indices_.reserve(std::max<uint64_t>(4, indices.size_bytes()));
-    transforms_.reserve(slab_poses * pose_t_bytes);
+    transforms_.reserve(slab_poses * pose_t_bytes + kUniformRange);
     out_.reserve(slab_poses * pose_out_bytes);
     stats_ = {};
     last_device_ms_ = 0.0;
@@ -118,7 +128,7 @@ class VkLbsKernel final : public LbsKernel {
     for (uint64_t s0 = 0; s0 < num_poses; s0 += slab_poses) {
       const uint64_t s1 = std::min<uint64_t>(num_poses, s0 + slab_poses);
       stream_.begin();
-      sets_.reset();
+      current_->sets.reset();
       if (s0 == 0 && !indices.empty()) {
         stream_.upload(indices_, 0, indices.data(), indices.size_bytes());
       }
@@ -154,8 +164,9 @@ class VkLbsKernel final : public LbsKernel {
   void record_chunk(uint64_t pose_begin, uint64_t pose_count, uint64_t vertex_begin,
                     uint64_t vertex_count, uint64_t i_count, bool use_indices) {
     const uint64_t j_count = num_joints();
-    const auto [t_range, t_offset] =
+    auto [t_range, t_offset] =
         aligned_range(transforms_, pose_begin * j_count * 48, pose_count * j_count * 48, 16);
+    t_range.range = kUniformRange;  // the shader declares the full 64 KiB block
     const uint64_t out_first = (pose_begin * i_count + vertex_begin) * 12;
     const uint64_t out_bytes = ((pose_count - 1) * i_count + vertex_count) * 12;
     const auto [o_range, o_offset] = aligned_range(out_, out_first, out_bytes, 4);
@@ -168,7 +179,7 @@ class VkLbsKernel final : public LbsKernel {
         t_range,
         o_range,
     };
-    const VkDescriptorSet set = sets_.allocate(bindings);
+    const VkDescriptorSet set = current_->sets.allocate(bindings);
     const LbsParams params{
         .num_out_vertices = uint32_t(i_count),
         .influences = influences(),
@@ -181,14 +192,26 @@ class VkLbsKernel final : public LbsKernel {
         .transform_offset = t_offset,
         .out_offset = o_offset,
     };
-    stream_.dispatch(pipeline_, set, &params,
-                     uint32_t(div_up(vertex_count, pipeline_.workgroup_size())),
+    stream_.dispatch(current_->pipeline, set, &params,
+                     uint32_t(div_up(vertex_count, workgroup_size_)),
                      uint32_t(div_up(pose_count, poses_per_invocation_)));
   }
 
+  struct Variant {
+    Variant(vk::Context& context, uint32_t influences, uint32_t workgroup_size)
+        : constants{influences},
+          pipeline(context, vk::PipelineSpec{"lbs", kLbsSpv, 6, kUniformBindings,
+                                             sizeof(LbsParams), workgroup_size, constants}),
+          sets(context, pipeline) {}
+    uint32_t constants[1];
+    vk::ComputePipeline pipeline;
+    vk::DescriptorSets sets;
+  };
+
   vk::Context& context_;
-  vk::ComputePipeline pipeline_;
-  vk::DescriptorSets sets_;
+  uint32_t workgroup_size_;
+  std::array<std::unique_ptr<Variant>, kLbsMaxInfluences> variants_;
+  Variant* current_ = nullptr;
   vk::CommandStream stream_;
   vk::StorageArray rest_, joints_, weights_, indices_, transforms_, out_;
   uint64_t rest_bytes_ = 0;

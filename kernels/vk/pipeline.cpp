@@ -18,6 +18,7 @@ ComputePipeline::ComputePipeline(Context& context, const PipelineSpec& spec)
     : device_(context.device()),
       name_(spec.name),
       storage_buffers_(spec.storage_buffers),
+      uniform_mask_(spec.uniform_mask),
       push_bytes_(spec.push_constant_bytes),
       workgroup_size_(spec.workgroup_size ? spec.workgroup_size
                                           : default_workgroup_size(context)) {
@@ -35,7 +36,8 @@ ComputePipeline::ComputePipeline(Context& context, const PipelineSpec& spec)
   std::vector<VkDescriptorSetLayoutBinding> bindings(storage_buffers_);
   for (uint32_t i = 0; i < storage_buffers_; ++i) {
     bindings[i].binding = i;
-    bindings[i].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+    bindings[i].descriptorType =
+        is_uniform(i) ? VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER : VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
     bindings[i].descriptorCount = 1;
     bindings[i].stageFlags = VK_SHADER_STAGE_COMPUTE_BIT;
   }
@@ -54,9 +56,12 @@ ComputePipeline::ComputePipeline(Context& context, const PipelineSpec& spec)
   check(vkCreatePipelineLayout(device_, &layout_info, nullptr, &layout_),
         "vkCreatePipelineLayout");
 
-  const uint32_t constants[2] = {workgroup_size_, context.properties().subgroup_size};
-  const VkSpecializationMapEntry entries[2] = {{0, 0, 4}, {1, 4, 4}};
-  VkSpecializationInfo specialization{2, entries, sizeof(constants), constants};
+  std::vector<uint32_t> constants = {workgroup_size_, context.properties().subgroup_size};
+  constants.insert(constants.end(), spec.constants.begin(), spec.constants.end());
+  std::vector<VkSpecializationMapEntry> entries(constants.size());
+  for (uint32_t i = 0; i < entries.size(); ++i) entries[i] = {i, 4 * i, 4};
+  VkSpecializationInfo specialization{uint32_t(entries.size()), entries.data(),
+                                      constants.size() * sizeof(uint32_t), constants.data()};
   VkComputePipelineCreateInfo info{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
   info.stage.sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
   info.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
@@ -86,12 +91,14 @@ DescriptorSets::~DescriptorSets() {
 }
 
 void DescriptorSets::add_pool() {
-  VkDescriptorPoolSize size{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER,
-                            sets_per_pool_ * std::max(1u, pipeline_.storage_buffers())};
+  const VkDescriptorPoolSize sizes[2] = {
+      {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, sets_per_pool_ * std::max(1u, pipeline_.storage_buffers())},
+      {VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, sets_per_pool_ * std::max(1u, pipeline_.storage_buffers())},
+  };
   VkDescriptorPoolCreateInfo info{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
   info.maxSets = sets_per_pool_;
-  info.poolSizeCount = 1;
-  info.pPoolSizes = &size;
+  info.poolSizeCount = 2;
+  info.pPoolSizes = sizes;
   VkDescriptorPool pool = VK_NULL_HANDLE;
   check(vkCreateDescriptorPool(device_, &info, nullptr, &pool), "vkCreateDescriptorPool");
   pools_.push_back(pool);
@@ -127,7 +134,9 @@ VkDescriptorSet DescriptorSets::allocate(std::span<const BufferRange> buffers) {
     writes[i].dstSet = set;
     writes[i].dstBinding = uint32_t(i);
     writes[i].descriptorCount = 1;
-    writes[i].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+    writes[i].descriptorType = pipeline_.is_uniform(uint32_t(i))
+                                   ? VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER
+                                   : VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
     writes[i].pBufferInfo = &infos[i];
   }
   vkUpdateDescriptorSets(device_, uint32_t(writes.size()), writes.data(), 0, nullptr);

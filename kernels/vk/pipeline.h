@@ -5,6 +5,7 @@
 // Specialization constants every kdsm shader may declare:
 //   constant_id 0: workgroup size (local_size_x_id = 0)
 //   constant_id 1: the device's subgroup size
+//   constant_id 2…: PipelineSpec::constants, in order
 #include <vulkan/vulkan.h>
 
 #include <cstdint>
@@ -18,9 +19,11 @@ class Context;
 struct PipelineSpec {
   const char* name = "";              // for error messages
   std::span<const uint32_t> spirv;    // embedded SPIR-V (compute_shaders/*.comp)
-  uint32_t storage_buffers = 0;       // bindings 0..n-1 of set 0, all storage buffers
+  uint32_t storage_buffers = 0;       // bindings 0..n-1 of set 0: buffers
+  uint32_t uniform_mask = 0;          // bit i set: binding i is a uniform buffer, else storage
   uint32_t push_constant_bytes = 0;   // size of the shader's push-constant block
   uint32_t workgroup_size = 0;        // 0: default_workgroup_size(context)
+  std::span<const uint32_t> constants;  // values of constant_id 2, 3, … (shader-specific)
 };
 
 // 64 on CPU devices (lavapipe runs a workgroup as one SIMD loop; ≥ 64 amortises it),
@@ -38,6 +41,7 @@ class ComputePipeline {
   VkPipelineLayout layout() const { return layout_; }
   VkDescriptorSetLayout set_layout() const { return set_layout_; }
   uint32_t storage_buffers() const { return storage_buffers_; }
+  bool is_uniform(uint32_t binding) const { return (uniform_mask_ >> binding) & 1u; }
   uint32_t push_constant_bytes() const { return push_bytes_; }
   uint32_t workgroup_size() const { return workgroup_size_; }
   const char* name() const { return name_; }
@@ -50,6 +54,7 @@ class ComputePipeline {
   VkPipelineLayout layout_ = VK_NULL_HANDLE;
   VkPipeline pipeline_ = VK_NULL_HANDLE;
   uint32_t storage_buffers_;
+  uint32_t uniform_mask_;
   uint32_t push_bytes_;
   uint32_t workgroup_size_;
 };

@@ -20,6 +20,9 @@ kernels::KernelOptions read_backend_options(Args& args) {
   if (const auto device = args.optional_integer("--device", 0, 1023)) {
     options.device_index = int(*device);
   }
+  options.workgroup_size = uint32_t(args.integer("--workgroup", 0, 0, 1024));
+  options.lbs_poses_per_invocation =
+      uint32_t(args.integer("--poses-per-invocation", 0, 0, 1024));
   return options;
 }
 
@@ -45,6 +48,8 @@ void print_help() {
       "Options shared by commands that run kernels:\n"
       "  --backend cpu|vulkan|auto   kernel backend (default auto: Vulkan on a GPU, else CPU)\n"
       "  --device N                  Vulkan device index from `kdsm devices` (or KDSM_DEVICE)\n"
+      "  --workgroup N               Vulkan workgroup size (default 64 on CPU devices, 128)\n"
+      "  --poses-per-invocation N    poses one LBS shader invocation loops over\n"
       "\n"
       "Environment: KDSM_DEVICE=N, KDSM_VK_VALIDATION=1 (Vulkan validation layers; any\n"
       "validation message is an error), VK_DRIVER_FILES (choose the Vulkan driver).\n"

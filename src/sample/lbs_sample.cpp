@@ -65,6 +65,43 @@ double segment_distance(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
   return (p - (a + t * ab)).norm();
 }
 
+// Spreads the low 10 bits of x to every third bit (for 30-bit Morton codes).
+uint32_t spread_bits(uint32_t x) {
+  x &= 0x3ff;
+  x = (x | (x << 16)) & 0x030000ff;
+  x = (x | (x << 8)) & 0x0300f00f;
+  x = (x | (x << 4)) & 0x030c30c3;
+  x = (x | (x << 2)) & 0x09249249;
+  return x;
+}
+
+// Orders the points along a Morton curve (2 mm cells), as the vertices of a lattice-built
+// tet mesh are: neighbours in memory are neighbours in space and share joints.
+void sort_spatially(LbsSample& s) {
+  const size_t n = s.rest.size() / 3;
+  const size_t k = s.influences;
+  std::vector<std::pair<uint32_t, uint32_t>> keys(n);
+  for (size_t v = 0; v < n; ++v) {
+    uint32_t code = 0;
+    for (int c = 0; c < 3; ++c) {
+      const double cell = (s.rest[3 * v + c] + 1.0) / 0.002;  // the body lies in [-1, 1] m
+      code |= spread_bits(uint32_t(std::clamp(cell, 0.0, 1023.0))) << c;
+    }
+    keys[v] = {code, uint32_t(v)};
+  }
+  std::sort(keys.begin(), keys.end());
+  LbsSample sorted;
+  for (const auto& [code, v] : keys) {
+    sorted.rest.insert(sorted.rest.end(), s.rest.begin() + 3 * v, s.rest.begin() + 3 * v + 3);
+    sorted.joints.insert(sorted.joints.end(), s.joints.begin() + k * v, s.joints.begin() + k * (v + 1));
+    sorted.weights.insert(sorted.weights.end(), s.weights.begin() + k * v,
+                          s.weights.begin() + k * (v + 1));
+  }
+  s.rest = std::move(sorted.rest);
+  s.joints = std::move(sorted.joints);
+  s.weights = std::move(sorted.weights);
+}
+
 }  // namespace
 
 body::Skeleton sample_skeleton() {
@@ -137,6 +174,8 @@ LbsSample make_lbs_sample(const LbsSampleConfig& config) {
       out.weights.push_back(float(affinity[k].first / sum));
     }
   }
+
+  sort_spatially(out);
 
   out.transforms.reserve(size_t(config.poses) * j_count * 12);
   for (uint32_t b = 0; b < config.poses; ++b) {
