@@ -69,11 +69,13 @@ class VkLbsKernel final : public LbsKernel {
   void do_set_rig(const LbsRig& rig) override {
     const uint64_t rest_bytes = rig.rest.size_bytes();
     const uint64_t influence_bytes = rig.weights.size_bytes();
-    if (std::max(rest_bytes, influence_bytes) > max_binding_) {
+    // The rig is bound whole (never chunked): the device's own limit applies.
+    const uint64_t device_range = context_.properties().max_storage_buffer_range;
+    if (std::max(rest_bytes, influence_bytes) > device_range) {
       throw Error("lbs", ErrorKind::kUnsupported,
                   "the rig's influence arrays (" + std::to_string(influence_bytes) +
                       " bytes) exceed the device's storage binding limit of " +
-                      std::to_string(max_binding_) + " bytes");
+                      std::to_string(device_range) + " bytes");
     }
     // One pipeline per K (a specialization constant), created on first use and kept.
     std::unique_ptr<Variant>& variant = variants_[rig.influences - 1];

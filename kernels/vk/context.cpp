@@ -14,6 +14,7 @@ namespace kdsm::vk {
 namespace {
 
 constexpr const char* kValidationLayer = "VK_LAYER_KHRONOS_validation";
+constexpr int kValidationExitCode = 86;
 
 std::mutex g_options_mutex;
 ContextOptions g_options = options_from_env();
@@ -117,6 +118,16 @@ struct Runtime {
   std::optional<Error> context_failure;
   ~Runtime() {
     context.reset();
+    // Messages from tearing the device down (leaked objects) arrive only now; with
+    // validation on they still fail the process, which has nothing left to throw to.
+    if (instance && instance->validation()) {
+      const std::vector<std::string> late = instance->take_messages();
+      if (!late.empty()) {
+        std::fprintf(stderr, "kdsm: %zu validation message(s) at exit; failing\n", late.size());
+        std::fflush(stderr);
+        std::_Exit(kValidationExitCode);
+      }
+    }
     instance.reset();
   }
 };

@@ -26,7 +26,7 @@ const std::vector<JointSpec>& joint_specs() {
       {"Spine1", "Spine", {0, 1.22, 0}, 0.14, 15},
       {"Spine2", "Spine1", {0, 1.34, 0}, 0.13, 15},
       {"Neck", "Spine2", {0, 1.50, 0}, 0.05, 20},
-      {"Head", "Neck", {0, 1.60, 0}, 0.10, 20},
+      {"Head", "Neck", {0, 1.60, 0}, 0.09, 20},
       {"LeftShoulder", "Spine2", {0.06, 1.45, 0}, 0.06, 10},
       {"LeftArm", "LeftShoulder", {0.18, 1.45, 0}, 0.05, 60},
       {"LeftForeArm", "LeftArm", {0.45, 1.45, 0}, 0.04, 60},
@@ -52,7 +52,7 @@ Eigen::Vector3d capsule_end(size_t j, const body::Skeleton& skeleton,
     if (skeleton.parents[c] == int(j)) return pos[c];
   }
   const std::string& name = skeleton.names[j];
-  if (name == "Head") return pos[j] + Eigen::Vector3d(0, 0.15, 0);
+  if (name == "Head") return pos[j] + Eigen::Vector3d(0, 0.06, 0);  // top at 1.75 m
   if (name.ends_with("Foot")) return pos[j] + Eigen::Vector3d(0, -0.03, 0.15);
   const double side = name.starts_with("Left") ? 1.0 : -1.0;
   return pos[j] + Eigen::Vector3d(side * 0.15, 0, 0);  // hands

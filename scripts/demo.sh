@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# The main job on the built-in sample: installs what is missing, builds Release into
+# build/, and runs the most complete pipeline that exists today — the Vulkan device list
+# and a batched LBS of a generated 100k-vertex KDSM stand-in in 64 poses on the CPU and on
+# Vulkan (checked against the CPU), writing what it made to out/demo/.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+scripts/install_deps.sh
+cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DKDSM_BUILD_TESTS=OFF -DKDSM_BUILD_BENCH=ON
+cmake --build build
+
+kdsm=build/src/kdsm
+echo
+echo "== kdsm devices"
+$kdsm devices || echo "(no Vulkan device: the CPU path still runs)"
+echo
+echo "== batched LBS, CPU backend"
+$kdsm lbs --backend cpu --vertices 100000 --poses 64 --influences 4 --out out/demo
+echo
+echo "== batched LBS, Vulkan backend, checked against the CPU oracle"
+if ! $kdsm lbs --backend vulkan --vertices 100000 --poses 64 --influences 4 --check; then
+  echo "(Vulkan run unavailable or failed; see the line above)"
+fi
+echo
+echo "Outputs in out/demo/: rest.ply and pose0.ply (open in ParaView), positions.npy (numpy)."

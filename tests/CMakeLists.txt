@@ -1,0 +1,44 @@
+# Tests: GoogleTest binaries discovered by CTest, plus the command-line end-to-end script.
+# Labels: unit, conformance (CPU vs Vulkan), e2e, slow.
+include(GoogleTest)
+
+if(NOT KDSM_VULKAN)
+  message(WARNING "KDSM_VULKAN is OFF: the test suite needs the Vulkan backend; tests skipped")
+  return()
+endif()
+
+function(kdsm_test name)
+  add_executable(${name} ${name}.cpp)
+  target_link_libraries(${name} PRIVATE kdsm_core kdsm_kernels GTest::gtest_main)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+endfunction()
+
+kdsm_test(test_lbs)
+gtest_discover_tests(test_lbs TEST_FILTER "LbsCpu.*:LbsInput.*:LbsBackend.*"
+  PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(test_lbs TEST_FILTER "*LbsConformance.*:LbsChunking.*"
+  NO_PRETTY_VALUES PROPERTIES LABELS conformance DISCOVERY_TIMEOUT 60)
+
+kdsm_test(test_vk_runtime)
+gtest_discover_tests(test_vk_runtime TEST_FILTER "VkRuntime.*"
+  PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+
+kdsm_test(test_skeleton)
+gtest_discover_tests(test_skeleton PROPERTIES LABELS unit)
+kdsm_test(test_io)
+gtest_discover_tests(test_io PROPERTIES LABELS unit)
+
+# No Vulkan driver visible: the runtime reports why, `auto` falls back to the CPU, and the
+# Vulkan tests skip with the reason instead of failing.
+set(no_driver "VK_DRIVER_FILES=/nonexistent/kdsm_no_driver.json;KDSM_EXPECT_NO_DEVICE=1")
+add_test(NAME no_device.runtime COMMAND test_vk_runtime --gtest_filter=NoDevice.*)
+add_test(NAME no_device.conformance_skips
+  COMMAND test_lbs --gtest_filter=Grid/LbsConformance.MatchesTheCpuOracle/V64_B7_K4:LbsChunking.*)
+set_tests_properties(no_device.runtime no_device.conformance_skips PROPERTIES
+  ENVIRONMENT "${no_driver}" LABELS unit)
+set_tests_properties(no_device.conformance_skips PROPERTIES
+  PASS_REGULAR_EXPRESSION "SKIPPED.*no Vulkan device: no Vulkan driver"
+  FAIL_REGULAR_EXPRESSION "FAILED")
+
+add_test(NAME e2e.cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e_cli.sh $<TARGET_FILE:kdsm>)
+set_tests_properties(e2e.cli PROPERTIES LABELS e2e TIMEOUT 300)

@@ -1,0 +1,78 @@
+#!/usr/bin/env bash
+# End-to-end checks of the kdsm command line: help, version, devices, `kdsm lbs` on both
+# backends with its outputs loaded in numpy, bad arguments, and the no-device fallback.
+# usage: e2e_cli.sh path/to/kdsm
+set -u
+kdsm=$1
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+failures=0
+pass=0
+
+check() {  # check NAME EXPECTED_RC PATTERN -- command...
+  local name=$1 want=$2 pattern=$3
+  shift 4
+  local out rc
+  out=$("$@" 2>&1)
+  rc=$?
+  if [ "$rc" != "$want" ]; then
+    echo "FAIL $name: exit $rc, expected $want"; echo "$out" | tail -5; failures=$((failures + 1)); return
+  fi
+  if ! grep -Eq -- "$pattern" <<<"$out"; then
+    echo "FAIL $name: output lacks /$pattern/"; echo "$out" | tail -5; failures=$((failures + 1)); return
+  fi
+  echo "ok   $name"; pass=$((pass + 1))
+}
+
+check version 0 '^kdsm [0-9]+\.[0-9]+' -- "$kdsm" --version
+check help 0 'commands:' -- "$kdsm" --help
+check no-command 2 'usage: kdsm' -- "$kdsm"
+check devices-help 0 'usage: kdsm devices' -- "$kdsm" devices --help
+check lbs-help 0 'usage: kdsm lbs' -- "$kdsm" lbs --help
+check unknown-command 2 'usage error: cli: unknown command' -- "$kdsm" frobnicate
+check unknown-option 2 'unknown argument --verts' -- "$kdsm" lbs --verts 10
+check bad-integer 2 '--vertices abc: expected an integer' -- "$kdsm" lbs --vertices abc
+check bad-backend 2 'expected cpu, vulkan or auto' -- "$kdsm" lbs --backend cuda
+check devices 0 'llvmpipe|discrete|integrated' -- "$kdsm" devices
+check lbs-cpu 0 'G vertex·poses/s' -- "$kdsm" lbs --backend cpu --vertices 5000 --poses 8 \
+  --repeat 2 --out "$work/cpu"
+check lbs-vulkan 0 'max relative error .* ok' -- "$kdsm" lbs --backend vulkan --vertices 5000 \
+  --poses 8 --repeat 2 --check --out "$work/vk"
+check lbs-indices 0 '5000 vertices \(500 skinned\)' -- "$kdsm" lbs --backend vulkan \
+  --vertices 5000 --poses 3 --indices 500 --check
+check bad-device 2 'device 57 does not exist' -- "$kdsm" lbs --backend vulkan --device 57 \
+  --vertices 10 --poses 1
+
+# No Vulkan driver at all: auto falls back with a one-line notice; vulkan fails clearly.
+check no-device-auto 0 'no usable Vulkan device.*using the CPU backend' -- \
+  env VK_DRIVER_FILES=/nonexistent/icd.json "$kdsm" lbs --vertices 1000 --poses 2 --repeat 1
+check no-device-vulkan 6 'device error: vulkan: no Vulkan driver' -- \
+  env VK_DRIVER_FILES=/nonexistent/icd.json "$kdsm" lbs --backend vulkan --vertices 10 --poses 1
+
+# What a user loads: numpy sees the shapes, both backends agree, the PLYs are complete.
+py=/usr/bin/python3
+if "$py" -c 'import numpy' 2>/dev/null; then
+  check numpy 0 'numpy ok' -- "$py" - "$work" <<'PY'
+import sys, numpy as np
+w = sys.argv[1]
+a = np.load(f"{w}/cpu/positions.npy"); b = np.load(f"{w}/vk/positions.npy")
+t = np.load(f"{w}/cpu/transforms.npy")
+assert a.shape == (8, 5000, 3) and a.dtype == np.float32, a.shape
+assert t.shape == (8, 20, 3, 4), t.shape
+assert np.isfinite(a).all()
+assert np.abs(a - b).max() < 1e-5, np.abs(a - b).max()
+# Poses move the points (not identity), within a 3 m box around the body.
+assert np.abs(a[0] - a[1]).max() > 0.01 and np.abs(a).max() < 3
+for name in ("rest.ply", "pose0.ply"):
+    data = open(f"{w}/cpu/{name}", "rb").read()
+    body = data[data.index(b"end_header\n") + 11:]
+    assert len(body) == 5000 * 12, (name, len(body))
+print("numpy ok")
+PY
+else
+  echo "FAIL numpy: /usr/bin/python3 has no numpy (scripts/test.sh installs python3-numpy)"
+  failures=$((failures + 1))
+fi
+
+echo "$pass passed, $failures failed"
+[ "$failures" = 0 ]
