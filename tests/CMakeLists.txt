@@ -40,5 +40,13 @@ set_tests_properties(no_device.conformance_skips PROPERTIES
   PASS_REGULAR_EXPRESSION "SKIPPED.*no Vulkan device: no Vulkan driver"
   FAIL_REGULAR_EXPRESSION "FAILED")
 
+# The discrete-GPU memory path (device-local buffers, staging copies, transfer barriers)
+# on lavapipe: every LBS conformance case of one size row and the chunking tests again.
+add_test(NAME staging.lbs_conformance
+  COMMAND test_lbs --gtest_filter=*LbsConformance*V10007*:LbsChunking.*:-*LargerThanOneBinding*)
+add_test(NAME staging.vk_runtime COMMAND test_vk_runtime --gtest_filter=VkRuntime.*)
+set_tests_properties(staging.lbs_conformance staging.vk_runtime PROPERTIES
+  ENVIRONMENT "KDSM_VK_FORCE_STAGING=1" LABELS conformance)
+
 add_test(NAME e2e.cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e_cli.sh $<TARGET_FILE:kdsm>)
 set_tests_properties(e2e.cli PROPERTIES LABELS e2e TIMEOUT 300)

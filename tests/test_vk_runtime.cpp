@@ -61,6 +61,8 @@ TEST_F(VkRuntime, ValidationMessagesBecomeErrors) {
 
 TEST_F(VkRuntime, CommandStreamRoundTripsDataAndTimesTheSubmit) {
   vk::Context& context = vk::Context::shared();
+  // With KDSM_VK_FORCE_STAGING=1 (CTest staging.*) this goes through staging buffers.
+  EXPECT_EQ(context.unified_memory(), !vk::options().force_staging && context.is_cpu());
   vk::StorageArray array(context);
   std::vector<uint32_t> data(100000);
   std::iota(data.begin(), data.end(), 7u);

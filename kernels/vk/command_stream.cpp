@@ -148,15 +148,17 @@ void CommandStream::download(StorageArray& src, VkDeviceSize offset, void* dst,
     });
     return;
   }
-  if (pending_shader_writes_) {
-    memory_barrier(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
+  if (pending_shader_writes_ || pending_transfer_writes_) {
+    memory_barrier(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
+                   VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT,
                    VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_READ_BIT);
     pending_shader_writes_ = false;
+    pending_transfer_writes_ = false;
   }
   Buffer& stage = staging(bytes, true);
   VkBufferCopy region{offset, 0, bytes};
   vkCmdCopyBuffer(commands_, src.handle(), stage.handle(), 1, &region);
-  pending_transfer_writes_ = true;
+  // The copy's write to the staging buffer is made visible to the host at submit.
   const Buffer* staged = &stage;
   after_wait_.push_back([staged, dst, bytes] {
     staged->invalidate(0, bytes);

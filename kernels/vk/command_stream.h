@@ -9,7 +9,8 @@
 //   double gpu_ms = stream.submit_and_wait();
 //
 // Barriers: a transfer write is made visible to shaders before the next dispatch, shader
-// writes to transfers and the host before downloads. Dispatches in a row are not ordered
+// and transfer writes to transfers before a download's copy, everything to the host
+// before the fence. Checked by the validation layer's synchronization validation. Dispatches in a row are not ordered
 // against each other (independent chunks); call barrier() between dependent ones.
 #include <vulkan/vulkan.h>
 

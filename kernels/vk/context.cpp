@@ -86,16 +86,20 @@ ContextOptions options_from_env() {
       options.device_index = int(value);
     }
   }
-  if (const char* validation = std::getenv("KDSM_VK_VALIDATION")) {
-    options.validation = std::strcmp(validation, "0") != 0 && *validation != '\0';
-  }
+  auto flag = [](const char* name) {
+    const char* value = std::getenv(name);
+    return value && *value != '\0' && std::strcmp(value, "0") != 0;
+  };
+  options.validation = flag("KDSM_VK_VALIDATION");
+  options.force_staging = flag("KDSM_VK_FORCE_STAGING");
   return options;
 }
 
 void set_options(const ContextOptions& options) {
   std::lock_guard lock(g_options_mutex);
   if (g_options_frozen && (options.device_index != g_options.device_index ||
-                           options.validation != g_options.validation)) {
+                           options.validation != g_options.validation ||
+                           options.force_staging != g_options.force_staging)) {
     throw Error("vulkan", ErrorKind::kUsage,
                 "device options changed after the Vulkan device was created");
   }
@@ -184,7 +188,14 @@ Instance::Instance() {
   info.ppEnabledLayerNames = layers.data();
   info.enabledExtensionCount = uint32_t(extensions.size());
   info.ppEnabledExtensionNames = extensions.data();
-  if (options.validation) info.pNext = &debug;  // also covers vkCreateInstance itself
+  // Synchronization validation as well: a missing or wrong barrier is a message too.
+  const VkValidationFeatureEnableEXT enables[] = {
+      VK_VALIDATION_FEATURE_ENABLE_SYNCHRONIZATION_VALIDATION_EXT};
+  VkValidationFeaturesEXT features{VK_STRUCTURE_TYPE_VALIDATION_FEATURES_EXT};
+  features.enabledValidationFeatureCount = 1;
+  features.pEnabledValidationFeatures = enables;
+  features.pNext = &debug;  // the messenger also covers vkCreateInstance itself
+  if (options.validation) info.pNext = &features;
 
   const VkResult result = vkCreateInstance(&info, nullptr, &instance_);
   if (result == VK_ERROR_INCOMPATIBLE_DRIVER || result == VK_ERROR_INITIALIZATION_FAILED) {
@@ -377,8 +388,9 @@ Context::Context(Instance& instance) : instance_(instance) {
   constexpr VkMemoryPropertyFlags kShared = VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT |
                                             VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT |
                                             VK_MEMORY_PROPERTY_HOST_COHERENT_BIT;
-  const bool shares_host = properties_.vk_type == VK_PHYSICAL_DEVICE_TYPE_CPU ||
-                           properties_.vk_type == VK_PHYSICAL_DEVICE_TYPE_INTEGRATED_GPU;
+  const bool shares_host = !options.force_staging &&
+                           (properties_.vk_type == VK_PHYSICAL_DEVICE_TYPE_CPU ||
+                            properties_.vk_type == VK_PHYSICAL_DEVICE_TYPE_INTEGRATED_GPU);
   for (uint32_t i = 0; i < memory_.memoryTypeCount && shares_host; ++i) {
     if ((memory_.memoryTypes[i].propertyFlags & kShared) == kShared) unified_memory_ = true;
   }

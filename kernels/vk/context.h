@@ -19,9 +19,14 @@ namespace kdsm::vk {
 struct ContextOptions {
   int device_index = -1;  // -1: best device by type
   bool validation = false;
+  // Treat the device as having no host-visible device memory, so every transfer goes
+  // through staging buffers and copy commands (the discrete-GPU path), even on lavapipe.
+  // For tests: KDSM_VK_FORCE_STAGING=1.
+  bool force_staging = false;
 };
 
-// KDSM_DEVICE (index) and KDSM_VK_VALIDATION (1/0) from the environment.
+// KDSM_DEVICE (index), KDSM_VK_VALIDATION (1/0) and KDSM_VK_FORCE_STAGING (1/0) from the
+// environment.
 ContextOptions options_from_env();
 
 // Sets the options the process's instance and device are created with. Must be called
