@@ -40,6 +40,8 @@ check lbs-vulkan 0 'max relative error .* ok' -- "$kdsm" lbs --backend vulkan --
   --poses 8 --repeat 2 --check --out "$work/vk"
 check lbs-indices 0 '5000 vertices \(500 skinned\)' -- "$kdsm" lbs --backend vulkan \
   --vertices 5000 --poses 3 --indices 500 --check
+check too-big 2 'needs more than half of this machine' -- "$kdsm" lbs --vertices 50000000 \
+  --poses 100000
 check bad-device 2 'device 57 does not exist' -- "$kdsm" lbs --backend vulkan --device 57 \
   --vertices 10 --poses 1
 

@@ -5,6 +5,8 @@
 #include <cstdio>
 #include <filesystem>
 
+#include <unistd.h>
+
 #include "cli/commands.h"
 #include "error.h"
 #include "io/npy.h"
@@ -48,6 +50,18 @@ int run_lbs(Args& args) {
   const std::optional<std::string> out_dir = args.value("--out");
   const kernels::KernelOptions options = read_backend_options(args);
   args.finish();
+
+  // The output is held in memory whole: refuse sizes that cannot fit rather than die in
+  // the allocator half-way.
+  const double out_bytes = double(config.poses) *
+                           double(index_count ? index_count : config.vertices) * 12.0;
+  const double memory = double(sysconf(_SC_PHYS_PAGES)) * double(sysconf(_SC_PAGE_SIZE));
+  if (out_bytes > 0.5 * memory) {
+    throw Error("lbs", ErrorKind::kUsage,
+                "the output of " + std::to_string(out_bytes / 1e9) +
+                    " GB needs more than half of this machine's " +
+                    std::to_string(memory / 1e9) + " GB; use fewer --poses or --vertices");
+  }
 
   const auto t0 = std::chrono::steady_clock::now();
   const sample::LbsSample s = sample::make_lbs_sample(config);
