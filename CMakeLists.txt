@@ -27,6 +27,7 @@ endif()
 find_package(Threads REQUIRED)
 find_package(OpenMP REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(TinyGLTF REQUIRED)
 
 if(KDSM_VULKAN)
   find_package(Vulkan REQUIRED)

@@ -1,17 +1,19 @@
 # Core: stages, data types, I/O (no Vulkan types). The kdsm executable: the CLI.
 add_library(kdsm_core STATIC
   body/skeleton.cpp
+  body/gltf_import.cpp
   sample/lbs_sample.cpp
   io/atomic_file.cpp
   io/npy.cpp
   io/ply.cpp)
 target_include_directories(kdsm_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(kdsm_core PUBLIC kdsm_kernels Eigen3::Eigen)
+target_link_libraries(kdsm_core PUBLIC kdsm_kernels Eigen3::Eigen PRIVATE TinyGLTF::TinyGLTF)
 
 add_executable(kdsm
   cli/main.cpp
   cli/args.cpp
   cli/devices_command.cpp
+  cli/body_command.cpp
   cli/lbs_command.cpp)
 target_link_libraries(kdsm PRIVATE kdsm_core)
 target_compile_definitions(kdsm PRIVATE KDSM_VERSION="${PROJECT_VERSION}")

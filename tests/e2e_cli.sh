@@ -51,6 +51,22 @@ check no-device-auto 0 'no usable Vulkan device.*using the CPU backend' -- \
 check no-device-vulkan 6 'device error: vulkan: no Vulkan driver' -- \
   env VK_DRIVER_FILES=/nonexistent/icd.json "$kdsm" lbs --backend vulkan --vertices 10 --poses 1
 
+# Bodies: a real glTF character when ../shared/assets is beside the checkout, and
+# malformed files, which must give one clear line and a non-zero exit.
+check body-help 0 'usage: kdsm body' -- "$kdsm" body --help
+check body-missing 5 'io error: gltf: cannot read .*absent.glb' -- "$kdsm" body "$work/absent.glb"
+printf 'glTF\x02\x00\x00\x00' > "$work/cut.glb"
+check body-truncated 3 'input error: gltf: .*cut.glb: not a valid glTF' -- "$kdsm" body "$work/cut.glb"
+check body-no-file 2 'takes one FILE' -- "$kdsm" body
+ybot="$(cd "$(dirname "$0")" && pwd)/../../shared/assets/ybot.glb"
+if [ -f "$ybot" ]; then
+  check body-ybot 0 '65 joints, 35434 vertices.*' -- "$kdsm" body "$ybot" --out "$work/ybot" \
+    --animation idle --frame 30
+  check body-bad-frame 2 'idle has 61 frames' -- "$kdsm" body "$ybot" --animation idle --frame 99
+else
+  echo "skip body-ybot: $ybot not found"
+fi
+
 # What a user loads: numpy sees the shapes, both backends agree, the PLYs are complete.
 py=/usr/bin/python3
 if "$py" -c 'import numpy' 2>/dev/null; then

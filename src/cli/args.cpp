@@ -65,6 +65,17 @@ std::optional<uint64_t> Args::optional_integer(std::string_view name, uint64_t m
   return parsed;
 }
 
+std::vector<std::string> Args::positional() {
+  std::vector<std::string> out;
+  for (size_t i = 0; i < args_.size(); ++i) {
+    if (!used_[i] && !args_[i].starts_with("--")) {
+      used_[i] = true;
+      out.push_back(args_[i]);
+    }
+  }
+  return out;
+}
+
 void Args::finish() const {
   for (size_t i = 0; i < args_.size(); ++i) {
     if (!used_[i]) usage("unknown argument " + args_[i] + " (see --help)");

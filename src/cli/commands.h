@@ -17,9 +17,11 @@ struct Command {
 kernels::KernelOptions read_backend_options(Args& args);
 
 int run_devices(Args& args);
+int run_body(Args& args);
 int run_lbs(Args& args);
 
 extern const char* const kDevicesHelp;
+extern const char* const kBodyHelp;
 extern const char* const kLbsHelp;
 
 

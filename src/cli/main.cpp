@@ -30,6 +30,7 @@ namespace {
 
 const Command kCommands[] = {
     {"devices", "list the Vulkan devices", kDevicesHelp, run_devices},
+    {"body", "load a skinned glTF character and summarise or export it", kBodyHelp, run_body},
     {"lbs", "batched LBS of a generated KDSM stand-in: throughput and CPU check", kLbsHelp,
      run_lbs},
 };
