@@ -2,6 +2,7 @@
 add_library(kdsm_core STATIC
   body/skeleton.cpp
   body/gltf_import.cpp
+  body/mannequin.cpp
   sample/lbs_sample.cpp
   io/atomic_file.cpp
   io/npy.cpp

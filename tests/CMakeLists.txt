@@ -53,3 +53,5 @@ set_tests_properties(e2e.cli PROPERTIES LABELS e2e TIMEOUT 300)
 
 kdsm_test(test_gltf)
 gtest_discover_tests(test_gltf PROPERTIES LABELS unit)
+kdsm_test(test_mannequin)
+gtest_discover_tests(test_mannequin PROPERTIES LABELS unit)
