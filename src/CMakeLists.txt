@@ -3,12 +3,14 @@ add_library(kdsm_core STATIC
   body/skeleton.cpp
   body/gltf_import.cpp
   body/mannequin.cpp
+  levelset/level_set.cpp
   sample/lbs_sample.cpp
   io/atomic_file.cpp
   io/npy.cpp
   io/ply.cpp)
 target_include_directories(kdsm_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(kdsm_core PUBLIC kdsm_kernels Eigen3::Eigen PRIVATE TinyGLTF::TinyGLTF)
+target_link_libraries(kdsm_core PUBLIC kdsm_kernels Eigen3::Eigen
+  PRIVATE TinyGLTF::TinyGLTF OpenVDB::openvdb)
 
 add_executable(kdsm
   cli/main.cpp

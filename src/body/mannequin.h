@@ -4,11 +4,10 @@
 // facing +Z, the character's left at +X.
 //
 // The implicit is a smooth union (polynomial smooth-min, radius kMannequinBlend) of round
-// cones along the bones: its value is the exact signed distance to the union of the cones
-// wherever one cone is nearest, and within kMannequinBlend / 4 of it in the blends
-// (armpits, crotch, neck), which is the reference the level-set tests compare against.
-// Deep inside where pieces overlap it underestimates the depth (a union's min of SDFs);
-// the band around the surface, where the KDSM lives, is where it is exact.
+// cones along the bones. Outside the body its value is the exact distance to the union of
+// the cones, and within kMannequinBlend / 4 of it in the blends (armpits, crotch, neck):
+// the reference the level-set tests compare against. Inside, where cones overlap, a
+// union's min() underestimates the depth (the true φ is at most this value).
 #include <Eigen/Core>
 
 #include "body/body.h"

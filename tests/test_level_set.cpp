@@ -1,0 +1,106 @@
+// Level set of the body (src/levelset/level_set.h): the mannequin against its implicit,
+// ybot's sign at known inside and outside points.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "body/gltf_import.h"
+#include "body/mannequin.h"
+#include "error.h"
+#include "levelset/level_set.h"
+
+namespace kdsm {
+namespace {
+
+const body::Body& mannequin() {
+  static const body::Body b = body::make_mannequin();
+  return b;
+}
+
+TEST(LevelSet, MannequinMatchesItsImplicitInTheBandWithTheRightSign) {
+  levelset::LevelSetConfig config;  // 1 cm grid, upper-body region, δ = 4 cm
+  const levelset::LevelSet ls = levelset::run_level_set(config, mannequin());
+  const levelset::Grid3& g = ls.phi;
+  ASSERT_GT(g.values.size(), 100000u);
+  double worst_band = 0.0, worst_exact = 0.0;
+  Eigen::Vector3d worst_at = Eigen::Vector3d::Zero();
+  size_t sign_errors = 0, checked = 0, band_nodes = 0, interior_errors = 0;
+  const double band = config.thickness + config.margin;
+  for (int k = 0; k < g.dims.z(); ++k) {
+    for (int j = 0; j < g.dims.y(); ++j) {
+      for (int i = 0; i < g.dims.x(); ++i) {
+        const double exact = body::mannequin_distance(g.node(i, j, k));
+        const double phi = g.at(i, j, k);
+        // The mesh lies within ~0.5 mm of the implicit: only nodes nearer than 2 mm can
+        // legitimately differ in sign.
+        if (std::abs(exact) > 0.002) {
+          ++checked;
+          sign_errors += (phi < 0) != (exact < 0);
+        }
+        // Inside, where pieces overlap, the union's min() underestimates the depth: the true
+        // φ can only be deeper.
+        if (exact < 0 && phi > exact + config.spacing) ++interior_errors;
+        // Outside, min() of exact distances is the exact distance of the union.
+        if (exact >= 0 && exact < band) {
+          ++band_nodes;
+          if (std::abs(phi - exact) > worst_band) {
+            worst_band = std::abs(phi - exact);
+            worst_at = g.node(i, j, k);
+            worst_exact = exact;
+          }
+        }
+      }
+    }
+  }
+  EXPECT_EQ(sign_errors, 0u) << "of " << checked;
+  EXPECT_EQ(interior_errors, 0u);
+  // Outside, the implicit is the exact distance within k/4 = 5 mm in the blends.
+  EXPECT_LE(worst_band, config.spacing)
+      << band_nodes << " band nodes; worst at " << worst_at.transpose() << " exact " << worst_exact;
+  std::printf("mannequin level set: %d×%d×%d nodes, max |φ − exact| in band %.2f mm\n",
+              g.dims.x(), g.dims.y(), g.dims.z(), worst_band * 1000);
+  // The region is the upper body: arms to the wrists, not the legs or the hands' tips.
+  EXPECT_GT(ls.region_min.y(), 0.6);
+  EXPECT_LT(ls.region_max.x(), 0.86);
+  EXPECT_GT(ls.region_max.x(), 0.65);
+}
+
+TEST(LevelSet, BadRegionIsRejected) {
+  levelset::LevelSetConfig config;
+  config.region_joints = {"Tail"};
+  EXPECT_THROW(levelset::run_level_set(config, mannequin()), Error);
+}
+
+std::filesystem::path ybot_path() {
+  const std::filesystem::path p =
+      std::filesystem::path(__FILE__).parent_path() / ".." / ".." / "shared" / "assets" / "ybot.glb";
+  return std::filesystem::exists(p) ? p : std::filesystem::path();
+}
+
+TEST(LevelSet, YbotSignInsideAtItsJointsAndOutsideBeyondIt) {
+  if (ybot_path().empty()) GTEST_SKIP() << "../shared/assets/ybot.glb not found";
+  const body::Body b = body::load_gltf(ybot_path());
+  const levelset::LevelSet ls = levelset::run_level_set({}, b);
+  const auto g = body::global_transforms(b.skeleton, body::Pose::rest(b.skeleton));
+  for (const char* name : {"Spine", "Spine1", "Spine2", "LeftArm", "RightArm", "LeftForeArm",
+                           "RightForeArm", "Neck"}) {
+    const int j = b.skeleton.find(std::string("mixamorig:") + name);
+    ASSERT_GE(j, 0) << name;
+    EXPECT_LT(ls.phi.sample(g[size_t(j)].translation()), -0.005) << name;
+  }
+  // Outside: beyond the body's bounds in front, behind, above the shoulders, beside it.
+  const auto box = body::bounds(b.mesh);
+  const double cx = 0.5 * (box[0] + box[3]);
+  for (const Eigen::Vector3d& p : {Eigen::Vector3d(cx, 1.2, box[5] + 0.03),
+                                  Eigen::Vector3d(cx, 1.2, box[2] - 0.03),
+                                  Eigen::Vector3d(cx + 0.35, 1.1, 0.0)}) {
+    EXPECT_GT(ls.phi.sample(p), 0.0) << p.transpose();
+  }
+  // The joints mesh inside the surface mesh leaves no surface inside the body: φ is well
+  // below zero in the chest's interior.
+  const int chest = b.skeleton.find("mixamorig:Spine2");
+  EXPECT_LT(ls.phi.sample(g[size_t(chest)].translation()), -0.05);
+}
+
+}  // namespace
+}  // namespace kdsm
