@@ -4,6 +4,9 @@ add_library(kdsm_core STATIC
   body/gltf_import.cpp
   body/mannequin.cpp
   levelset/level_set.cpp
+  tetmesh/tet_mesh.cpp
+  tetmesh/red_green.cpp
+  tetmesh/tet_locator.cpp
   sample/lbs_sample.cpp
   io/atomic_file.cpp
   io/npy.cpp
