@@ -7,6 +7,8 @@ add_library(kdsm_core STATIC
   tetmesh/tet_mesh.cpp
   tetmesh/red_green.cpp
   tetmesh/tet_locator.cpp
+  body/closest_point.cpp
+  skinning/tet_weights.cpp
   sample/lbs_sample.cpp
   io/atomic_file.cpp
   io/npy.cpp

@@ -16,7 +16,7 @@ const body::Body& mannequin() {
 }
 
 Eigen::Vector3d vertex(const body::BodyMesh& m, size_t v) {
-  return Eigen::Vector3f(&m.vertices[3 * v]).cast<double>();
+  return Eigen::Map<const Eigen::Vector3f>(&m.vertices[3 * v]).cast<double>();
 }
 
 TEST(Mannequin, SurfaceIsClosedManifoldAndOutwardOriented) {

@@ -52,7 +52,7 @@ TEST(RedGreen, SizeIsInTheDefaultRange) {
   for (size_t t = 0; t < b.mesh.num_tets(); ++t) {
     bool in_band = false;
     for (int c = 0; c < 4; ++c) {
-      const double phi_t = b.ls.thickened(Eigen::Vector3f(&b.mesh.vertices[3 * b.mesh.tets[4 * t + size_t(c)]]).cast<double>());
+      const double phi_t = b.ls.thickened(Eigen::Map<const Eigen::Vector3f>(&b.mesh.vertices[3 * b.mesh.tets[4 * t + size_t(c)]]).cast<double>());
       in_band = in_band || (phi_t < 0 && phi_t > -b.ls.thickness - 0.01);
     }
     band += in_band;
@@ -137,7 +137,7 @@ TEST(RedGreen, CoversTheThickenedRegionAndTheBody) {
   const body::BodyMesh& bm = b.body.mesh;
   size_t body_missing = 0, body_checked = 0;
   for (size_t v = 0; v < bm.num_vertices(); ++v) {
-    const Eigen::Vector3d p = Eigen::Vector3f(&bm.vertices[3 * v]).cast<double>();
+    const Eigen::Vector3d p = Eigen::Map<const Eigen::Vector3f>(&bm.vertices[3 * v]).cast<double>();
     if ((p.array() < b.ls.region_min.array() + 0.01).any() || (p.array() > b.ls.region_max.array() - 0.01).any()) continue;
     ++body_checked;
     body_missing += locator.locate(p, 1e-6) < 0;

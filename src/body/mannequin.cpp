@@ -344,7 +344,7 @@ Body make_mannequin(const MannequinConfig& config) {
   body.mesh.joints.assign(nv * kBodyInfluences, 0);
   body.mesh.weights.assign(nv * kBodyInfluences, 0.0f);
   for (size_t v = 0; v < nv; ++v) {
-    const Eigen::Vector3d p = Eigen::Vector3f(&body.mesh.vertices[3 * v]).cast<double>();
+    const Eigen::Vector3d p = Eigen::Map<const Eigen::Vector3f>(&body.mesh.vertices[3 * v]).cast<double>();
     mannequin_weights(p, config.influences, &body.mesh.joints[v * kBodyInfluences],
                       &body.mesh.weights[v * kBodyInfluences]);
   }

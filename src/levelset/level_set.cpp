@@ -71,7 +71,7 @@ LevelSet run_level_set(const LevelSetConfig& config, const body::Body& body) {
   Eigen::Vector3d lo = Eigen::Vector3d::Constant(INFINITY), hi = -lo;
   for (size_t v = 0; v < mesh.num_vertices(); ++v) {
     if (!region.count(mesh.joints[v * body::kBodyInfluences])) continue;
-    const Eigen::Vector3d p = Eigen::Vector3f(&mesh.vertices[3 * v]).cast<double>();
+    const Eigen::Vector3d p = Eigen::Map<const Eigen::Vector3f>(&mesh.vertices[3 * v]).cast<double>();
     lo = lo.cwiseMin(p);
     hi = hi.cwiseMax(p);
   }

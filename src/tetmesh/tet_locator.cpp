@@ -9,7 +9,7 @@ namespace kdsm::tetmesh {
 TetLocator::TetLocator(const TetMesh& mesh, double cell) : mesh_(mesh) {
   Eigen::Vector3d lo = Eigen::Vector3d::Constant(INFINITY), hi = -lo;
   for (size_t v = 0; v < mesh.num_vertices(); ++v) {
-    const Eigen::Vector3d p = Eigen::Vector3f(&mesh.vertices[3 * v]).cast<double>();
+    const Eigen::Vector3d p = Eigen::Map<const Eigen::Vector3f>(&mesh.vertices[3 * v]).cast<double>();
     lo = lo.cwiseMin(p);
     hi = hi.cwiseMax(p);
   }
@@ -25,7 +25,7 @@ TetLocator::TetLocator(const TetMesh& mesh, double cell) : mesh_(mesh) {
   auto for_cells = [&](size_t t, auto&& f) {
     Eigen::Vector3d a = Eigen::Vector3d::Constant(INFINITY), b = -a;
     for (int c = 0; c < 4; ++c) {
-      const Eigen::Vector3d p = Eigen::Vector3f(&mesh.vertices[3 * mesh.tets[4 * t + size_t(c)]]).cast<double>();
+      const Eigen::Vector3d p = Eigen::Map<const Eigen::Vector3f>(&mesh.vertices[3 * mesh.tets[4 * t + size_t(c)]]).cast<double>();
       a = a.cwiseMin(p);
       b = b.cwiseMax(p);
     }
@@ -45,7 +45,7 @@ TetLocator::TetLocator(const TetMesh& mesh, double cell) : mesh_(mesh) {
 
 Eigen::Vector4d TetLocator::barycentric(size_t t, const Eigen::Vector3d& p) const {
   Eigen::Vector3d x[4];
-  for (int c = 0; c < 4; ++c) x[c] = Eigen::Vector3f(&mesh_.vertices[3 * mesh_.tets[4 * t + size_t(c)]]).cast<double>();
+  for (int c = 0; c < 4; ++c) x[c] = Eigen::Map<const Eigen::Vector3f>(&mesh_.vertices[3 * mesh_.tets[4 * t + size_t(c)]]).cast<double>();
   Eigen::Matrix3d m;
   m << x[1] - x[0], x[2] - x[0], x[3] - x[0];
   const Eigen::Vector3d l = m.partialPivLu().solve(p - x[0]);

@@ -8,7 +8,7 @@ namespace kdsm::tetmesh {
 namespace {
 
 Eigen::Vector3d corner(const TetMesh& m, size_t t, int c) {
-  return Eigen::Vector3f(&m.vertices[3 * m.tets[4 * t + size_t(c)]]).cast<double>();
+  return Eigen::Map<const Eigen::Vector3f>(&m.vertices[3 * m.tets[4 * t + size_t(c)]]).cast<double>();
 }
 
 }  // namespace

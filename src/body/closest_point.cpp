@@ -1,0 +1,125 @@
+#include "body/closest_point.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "error.h"
+
+namespace kdsm::body {
+
+// Ericson, Real-Time Collision Detection §5.1.5: by Voronoi regions of the triangle.
+ClosestPoint closest_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                                 const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
+  ClosestPoint out;
+  auto done = [&](double u, double v, double w) {
+    out.barycentric = {u, v, w};
+    out.point = u * a + v * b + w * c;
+    out.distance = (p - out.point).norm();
+    return out;
+  };
+  const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) return done(1, 0, 0);
+  const Eigen::Vector3d bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) return done(0, 1, 0);
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
+    const double v = d1 / (d1 - d3);
+    return done(1 - v, v, 0);
+  }
+  const Eigen::Vector3d cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) return done(0, 0, 1);
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
+    const double w = d2 / (d2 - d6);
+    return done(1 - w, 0, w);
+  }
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    return done(0, 1 - w, w);
+  }
+  const double denom = va + vb + vc;
+  if (!(std::abs(denom) > 0)) return done(1, 0, 0);  // degenerate triangle
+  const double v = vb / denom, w = vc / denom;
+  return done(1 - v - w, v, w);
+}
+
+Eigen::Vector3d ClosestPointQuery::corner(uint32_t t, int k) const {
+  return Eigen::Map<const Eigen::Vector3f>(&vertices_[3 * triangles_[3 * t + uint32_t(k)]]).cast<double>();
+}
+
+ClosestPointQuery::ClosestPointQuery(std::span<const float> vertices,
+                                     std::span<const uint32_t> triangles, double cell)
+    : vertices_(vertices), triangles_(triangles), cell_(cell) {
+  if (triangles.empty()) throw Error("body", ErrorKind::kInput, "closest point query on an empty mesh");
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(INFINITY), hi = -lo;
+  for (size_t v = 0; v < vertices.size() / 3; ++v) {
+    const Eigen::Vector3d p = Eigen::Map<const Eigen::Vector3f>(&vertices[3 * v]).cast<double>();
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  origin_ = lo;
+  dims_ = ((hi - lo) / cell_).array().floor().cast<int>() + 1;
+  const size_t cells = size_t(dims_.prod());
+  const size_t nt = triangles.size() / 3;
+  auto for_cells = [&](uint32_t t, auto&& f) {
+    Eigen::Vector3d a = corner(t, 0), b = a;
+    for (int k = 1; k < 3; ++k) {
+      a = a.cwiseMin(corner(t, k));
+      b = b.cwiseMax(corner(t, k));
+    }
+    const Eigen::Vector3i i0 = ((a - origin_) / cell_).array().floor().cast<int>().max(0);
+    const Eigen::Vector3i i1 = ((b - origin_) / cell_).array().floor().cast<int>().min(dims_.array() - 1);
+    for (int z = i0.z(); z <= i1.z(); ++z)
+      for (int y = i0.y(); y <= i1.y(); ++y)
+        for (int x = i0.x(); x <= i1.x(); ++x) f((size_t(z) * size_t(dims_.y()) + size_t(y)) * size_t(dims_.x()) + size_t(x));
+  };
+  std::vector<uint32_t> count(cells + 1, 0);
+  for (uint32_t t = 0; t < nt; ++t) for_cells(t, [&](size_t c) { ++count[c + 1]; });
+  for (size_t c = 0; c < cells; ++c) count[c + 1] += count[c];
+  start_ = count;
+  items_.resize(start_.back());
+  std::vector<uint32_t> fill(start_.begin(), start_.end() - 1);
+  for (uint32_t t = 0; t < nt; ++t) for_cells(t, [&](size_t c) { items_[fill[c]++] = t; });
+}
+
+ClosestPoint ClosestPointQuery::closest(const Eigen::Vector3d& p) const {
+  // Search shells of cells around p's cell (clamped into the grid); stop once the best
+  // distance is within the shell's guaranteed radius.
+  const Eigen::Vector3i home = ((p - origin_) / cell_).array().floor().cast<int>()
+                                   .max(0).min(dims_.array() - 1);
+  const double outside = (p - (p.cwiseMax(origin_).cwiseMin(origin_ + cell_ * dims_.cast<double>()))).norm();
+  ClosestPoint best;
+  best.distance = INFINITY;
+  const int max_ring = dims_.maxCoeff();
+  for (int ring = 0; ring <= max_ring; ++ring) {
+    for (int z = home.z() - ring; z <= home.z() + ring; ++z) {
+      if (z < 0 || z >= dims_.z()) continue;
+      for (int y = home.y() - ring; y <= home.y() + ring; ++y) {
+        if (y < 0 || y >= dims_.y()) continue;
+        for (int x = home.x() - ring; x <= home.x() + ring; ++x) {
+          if (x < 0 || x >= dims_.x()) continue;
+          if (std::max({std::abs(x - home.x()), std::abs(y - home.y()), std::abs(z - home.z())}) != ring) continue;
+          const size_t c = (size_t(z) * size_t(dims_.y()) + size_t(y)) * size_t(dims_.x()) + size_t(x);
+          for (uint32_t k = start_[c]; k < start_[c + 1]; ++k) {
+            const uint32_t t = items_[k];
+            ClosestPoint cp = closest_on_triangle(p, corner(t, 0), corner(t, 1), corner(t, 2));
+            if (cp.distance < best.distance || (cp.distance == best.distance && t < best.triangle)) {
+              cp.triangle = t;
+              best = cp;
+            }
+          }
+        }
+      }
+    }
+    // Every point within `ring` cells of home has been seen: anything unseen is at least
+    // ring·cell (minus p's offset inside its cell, and its distance outside the grid) away.
+    if (best.distance <= std::max(0.0, ring * cell_ - outside)) break;
+  }
+  return best;
+}
+
+}  // namespace kdsm::body

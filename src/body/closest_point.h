@@ -1,0 +1,39 @@
+#pragma once
+// Closest points on a triangle mesh, through a uniform grid of triangle boxes searched in
+// growing shells. Exact (every triangle that could be nearer is tested).
+#include <Eigen/Core>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+namespace kdsm::body {
+
+struct ClosestPoint {
+  uint32_t triangle = 0;
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();
+  Eigen::Vector3d barycentric = Eigen::Vector3d::Zero();  // of `point` in the triangle
+  double distance = 0.0;
+};
+
+// Closest point to p on triangle (a, b, c), with its barycentrics.
+ClosestPoint closest_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                                 const Eigen::Vector3d& b, const Eigen::Vector3d& c);
+
+class ClosestPointQuery {
+ public:
+  // vertices #V×3, triangles #F×3; both must outlive the query object.
+  ClosestPointQuery(std::span<const float> vertices, std::span<const uint32_t> triangles,
+                    double cell = 0.02);
+  ClosestPoint closest(const Eigen::Vector3d& p) const;
+
+ private:
+  Eigen::Vector3d corner(uint32_t triangle, int k) const;
+  std::span<const float> vertices_;
+  std::span<const uint32_t> triangles_;
+  Eigen::Vector3d origin_;
+  double cell_;
+  Eigen::Vector3i dims_;
+  std::vector<uint32_t> start_, items_;
+};
+
+}  // namespace kdsm::body

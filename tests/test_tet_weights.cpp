@@ -1,0 +1,135 @@
+// Tet vertex skinning weights (src/skinning/tet_weights.h) on the mannequin's KDSM.
+#include <gtest/gtest.h>
+
+#include "body/mannequin.h"
+#include "levelset/level_set.h"
+#include "skinning/tet_weights.h"
+#include "tetmesh/red_green.h"
+
+namespace kdsm {
+namespace {
+
+struct Built {
+  body::Body body;
+  levelset::LevelSet ls;
+  tetmesh::TetMesh mesh;
+  skinning::TetWeights weights;
+};
+
+const Built& built() {
+  static const Built b = [] {
+    Built x;
+    x.body = body::make_mannequin();
+    x.ls = levelset::run_level_set({}, x.body);
+    x.mesh = tetmesh::run_red_green({}, x.ls);
+    x.weights = skinning::run_tet_weights({}, x.mesh, x.body, x.ls);
+    return x;
+  }();
+  return b;
+}
+
+std::vector<double> dense(const Built& b, size_t v) {
+  std::vector<double> w(b.body.skeleton.size(), 0.0);
+  const uint32_t k = b.weights.influences;
+  for (uint32_t i = 0; i < k; ++i) w[b.weights.joints[v * k + i]] += b.weights.weights[v * k + i];
+  return w;
+}
+
+TEST(TetWeights, RowsAreNonNegativeSumToOneAndKeepK) {
+  const Built& b = built();
+  ASSERT_EQ(b.weights.influences, 4u);
+  ASSERT_EQ(b.weights.weights.size(), b.mesh.num_vertices() * 4);
+  EXPECT_GT(b.weights.near_vertices, 0u);
+  EXPECT_GT(b.weights.harmonic_vertices, 0u);
+  std::printf("tet weights: %zu near-surface, %zu harmonic vertices\n", b.weights.near_vertices,
+              b.weights.harmonic_vertices);
+  for (size_t v = 0; v < b.mesh.num_vertices(); ++v) {
+    double sum = 0.0;
+    for (uint32_t k = 0; k < 4; ++k) {
+      const float w = b.weights.weights[v * 4 + k];
+      ASSERT_GE(w, 0.0f);
+      if (k > 0) ASSERT_LE(w, b.weights.weights[v * 4 + k - 1]);  // decreasing
+      sum += w;
+    }
+    ASSERT_NEAR(sum, 1.0, 1e-5);
+  }
+}
+
+TEST(TetWeights, NeighbouringVerticesDifferLittleAroundTheBodySurface) {
+  // Where cloth lives (−1 cm < φ < δ). Deeper inside, nearest-surface weights jump across
+  // the medial surfaces by design (DESIGN.md §4); nothing is embedded there.
+  const Built& b = built();
+  auto in_band = [&](uint32_t v) {
+    const double phi = b.ls.phi.sample(Eigen::Map<const Eigen::Vector3f>(&b.mesh.vertices[3 * v]).cast<double>());
+    return phi > -0.01 && phi < b.ls.thickness;
+  };
+  // Roughness = L1 change of the weight vector per metre along an edge. The tet weights
+  // near the surface come from the body's weights, so they should be about as smooth.
+  struct Roughness {
+    double mean = 0, max = 0;
+    size_t edges = 0;
+  };
+  auto add = [](Roughness& r, const std::vector<double>& a, const std::vector<double>& c, double len) {
+    double l1 = 0.0;
+    for (size_t j = 0; j < a.size(); ++j) l1 += std::abs(a[j] - c[j]);
+    r.mean += l1 / len;
+    r.max = std::max(r.max, l1 / len);
+    ++r.edges;
+  };
+  Roughness tets, surface;
+  for (size_t t = 0; t < b.mesh.num_tets(); ++t) {
+    const uint32_t va = b.mesh.tets[4 * t], vb = b.mesh.tets[4 * t + 1];
+    if (!in_band(va) || !in_band(vb)) continue;
+    const double len = (Eigen::Map<const Eigen::Vector3f>(&b.mesh.vertices[3 * va]) -
+                        Eigen::Map<const Eigen::Vector3f>(&b.mesh.vertices[3 * vb])).norm();
+    add(tets, dense(b, va), dense(b, vb), len);
+  }
+  const body::BodyMesh& bm = b.body.mesh;
+  auto body_dense = [&](uint32_t v) {
+    std::vector<double> w(b.body.skeleton.size(), 0.0);
+    for (uint32_t i = 0; i < body::kBodyInfluences; ++i) w[bm.joints[v * 8 + i]] += bm.weights[v * 8 + i];
+    return w;
+  };
+  for (size_t f = 0; f < bm.num_triangles(); ++f) {
+    const uint32_t va = bm.triangles[3 * f], vb = bm.triangles[3 * f + 1];
+    const double len = (Eigen::Map<const Eigen::Vector3f>(&bm.vertices[3 * va]) -
+                        Eigen::Map<const Eigen::Vector3f>(&bm.vertices[3 * vb])).norm();
+    if (len > 1e-6) add(surface, body_dense(va), body_dense(vb), len);
+  }
+  tets.mean /= double(tets.edges);
+  surface.mean /= double(surface.edges);
+  std::printf("weight roughness (L1 per metre): tets in band mean %.2f max %.1f; body surface "
+              "mean %.2f max %.1f\n", tets.mean, tets.max, surface.mean, surface.max);
+  EXPECT_LT(tets.mean, 1.5 * surface.mean);
+  EXPECT_LT(tets.max, 2.0 * surface.max);
+}
+
+TEST(TetWeights, LimbsFollowTheirJointsAndTheArmpitBlends) {
+  const Built& b = built();
+  const body::Skeleton& s = b.body.skeleton;
+  auto weights_at = [&](const Eigen::Vector3d& p) {
+    size_t best = 0;
+    double d = INFINITY;
+    for (size_t v = 0; v < b.mesh.num_vertices(); ++v) {
+      const double dv = (Eigen::Map<const Eigen::Vector3f>(&b.mesh.vertices[3 * v]).cast<double>() - p).norm();
+      if (dv < d) {
+        d = dv;
+        best = v;
+      }
+    }
+    return dense(b, best);
+  };
+  // 3 cm outside the middle of the left forearm: the forearm dominates.
+  const auto forearm = weights_at({0.58, 1.45 + 0.035 + 0.03, 0});
+  EXPECT_GT(forearm[size_t(s.find("LeftForeArm"))], 0.6);
+  // In the air under the left armpit, 3 cm from the chest and from the arm: a blend of
+  // upper arm and shoulder/torso weights, no single joint taking it all.
+  const auto armpit = weights_at({0.20, 1.36, 0});
+  const double arm = armpit[size_t(s.find("LeftArm"))];
+  EXPECT_GT(arm, 0.1);
+  EXPECT_LT(arm, 0.9);
+  EXPECT_LT(*std::max_element(armpit.begin(), armpit.end()), 0.9);
+}
+
+}  // namespace
+}  // namespace kdsm
