@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The main job on the built-in sample: installs what is missing, builds Release into
-# build/, and runs the most complete pipeline that exists today — the Vulkan device list
-# and a batched LBS of a generated 100k-vertex KDSM stand-in in 64 poses on the CPU and on
-# Vulkan (checked against the CPU), writing what it made to out/demo/.
+# build/, and runs the most complete pipeline that exists today — the Vulkan device list,
+# a batched LBS of a generated 100k-vertex KDSM stand-in in 64 poses on the CPU and on
+# Vulkan (checked against the CPU), and the KDSM build of the built-in mannequin with a
+# pose report, writing what it made to out/demo/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -23,4 +24,8 @@ if ! $kdsm lbs --backend vulkan --vertices 100000 --poses 64 --influences 4 --ch
   echo "(Vulkan run unavailable or failed; see the line above)"
 fi
 echo
-echo "Outputs in out/demo/: rest.ply and pose0.ply (open in ParaView), positions.npy (numpy)."
+echo "== build the KDSM of the built-in mannequin, with a report of inverted tets in 8 poses"
+$kdsm build --sample --out out/demo/kdsm --report-poses 8
+echo
+echo "Outputs in out/demo/: rest.ply and pose0.ply (open in ParaView), positions.npy (numpy);"
+echo "out/demo/kdsm/: model.kdsm, kdsm.vtu (ParaView), body.ply, kdsm.node/.ele, build.json."

@@ -9,6 +9,10 @@ add_library(kdsm_core STATIC
   tetmesh/tet_locator.cpp
   body/closest_point.cpp
   skinning/tet_weights.cpp
+  body/random_pose.cpp
+  io/vtu.cpp
+  kdsm/kdsm_file.cpp
+  kdsm/build.cpp
   sample/lbs_sample.cpp
   io/atomic_file.cpp
   io/npy.cpp
@@ -22,6 +26,7 @@ add_executable(kdsm
   cli/args.cpp
   cli/devices_command.cpp
   cli/body_command.cpp
+  cli/build_command.cpp
   cli/lbs_command.cpp)
 target_link_libraries(kdsm PRIVATE kdsm_core)
 target_compile_definitions(kdsm PRIVATE KDSM_VERSION="${PROJECT_VERSION}")

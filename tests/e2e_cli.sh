@@ -67,6 +67,23 @@ else
   echo "skip body-ybot: $ybot not found"
 fi
 
+# KDSM builds: the sample twice (byte-identical), the files a user opens, bad options.
+check build-help 0 'usage: kdsm build' -- "$kdsm" build --help
+check build-sample 0 'kdsm build: mannequin → [0-9]+ tets' -- "$kdsm" build --sample \
+  --out "$work/kdsm1" --report-poses 3 --backend cpu
+check build-sample-again 0 'kdsm build: mannequin' -- "$kdsm" build --sample --out "$work/kdsm2"
+check build-deterministic 0 '' -- cmp "$work/kdsm1/model.kdsm" "$work/kdsm2/model.kdsm"
+check build-tetgen 4 'built without TetGen' -- "$kdsm" build --sample --out "$work/x" --mesher tetgen
+check build-bad-spacing 2 '--spacing 0: expected centimetres' -- "$kdsm" build --sample \
+  --out "$work/x" --spacing 0
+check build-needs-input 2 'exactly one of --sample and --body' -- "$kdsm" build --out "$work/x"
+check build-bad-region 3 'none of the region joints' -- "$kdsm" build --sample --out "$work/x" \
+  --region Tail,Wing
+if [ -f "$ybot" ]; then
+  check build-ybot 0 'kdsm build: .*ybot.glb → [0-9]+ tets' -- "$kdsm" build --body "$ybot" \
+    --out "$work/kdsm_ybot" --report-animation idle
+fi
+
 # What a user loads: numpy sees the shapes, both backends agree, the PLYs are complete.
 py=/usr/bin/python3
 if "$py" -c 'import numpy' 2>/dev/null; then
@@ -85,6 +102,19 @@ for name in ("rest.ply", "pose0.ply"):
     data = open(f"{w}/cpu/{name}", "rb").read()
     body = data[data.index(b"end_header\n") + 11:]
     assert len(body) == 5000 * 12, (name, len(body))
+import json, xml.etree.ElementTree as ET
+report = json.load(open(f"{w}/kdsm1/build.json"))
+assert 50000 <= report["counts"]["tets"] <= 300000, report["counts"]
+assert report["quality"]["inverted"] == 0 and report["quality"]["dihedral_deg"][0] > 29
+vtu = ET.parse(f"{w}/kdsm1/kdsm.vtu").getroot()
+piece = vtu.find("UnstructuredGrid/Piece")
+assert int(piece.get("NumberOfCells")) == report["counts"]["tets"]
+names = [a.get("Name") for a in piece.iter("DataArray")]
+assert "dominant_joint" in names and "min_dihedral_deg" in names, names
+node = open(f"{w}/kdsm1/kdsm.node").readline().split()
+assert int(node[0]) == report["counts"]["vertices"], node
+rows = open(f"{w}/kdsm1/pose_report.csv").read().split()
+assert rows[0] == "pose,inverted_tets,fraction" and len(rows) == 4, rows
 print("numpy ok")
 PY
 else

@@ -1,0 +1,197 @@
+// `kdsm build`: body → KDSM, with the files a user opens and the later stages load.
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <random>
+#include <sstream>
+
+#include "body/gltf_import.h"
+#include "body/mannequin.h"
+#include "body/random_pose.h"
+#include "cli/commands.h"
+#include "error.h"
+#include "io/atomic_file.h"
+#include "io/ply.h"
+#include "io/vtu.h"
+#include "kdsm/build.h"
+
+namespace kdsm::cli {
+
+const char* const kBuildHelp =
+    "usage: kdsm build (--sample | --body FILE.glb) --out DIR [options]\n"
+    "\n"
+    "Builds the KDSM of a body: its signed distance on a grid over the region, a red/green\n"
+    "BCC tet mesh of the region thickened by δ, refined toward the band where cloth lives,\n"
+    "and skinning weights for every tet vertex. Lengths are in centimetres.\n"
+    "\n"
+    "  --sample             the built-in mannequin (1.75 m, named skeleton)\n"
+    "  --body FILE          a skinned glTF 2.0 character (.glb/.gltf)\n"
+    "  --out DIR            where to write (created)\n"
+    "  --region A,B,...     joints whose vertices make the region (default: the upper body,\n"
+    "                       Hips,Spine,Spine1,Spine2,Neck,Left/RightShoulder,Arm,ForeArm)\n"
+    "  --spacing CM         level-set grid spacing (default 1)\n"
+    "  --thickness CM       δ, how far the KDSM reaches outside the body (default 4)\n"
+    "  --tet-size CM        finest BCC cube size, the tets' long edge (default 2)\n"
+    "  --levels N           red refinement levels below the coarse cubes (default 3)\n"
+    "  --influences K       skinning weights kept per tet vertex, 1..8 (default 4)\n"
+    "  --mesher bcc|tetgen  red/green BCC (default) or TetGen (KDSM_WITH_TETGEN builds)\n"
+    "  --report-poses N     skin the KDSM in N random poses and report inverted tets\n"
+    "  --report-animation NAME  the same for every frame of one of the body's animations\n"
+    "  --seed S             seed of the report poses (default 1)\n"
+    "  --backend, --device  kernel backend for the pose report (see kdsm --help)\n"
+    "\n"
+    "Writes DIR/model.kdsm (binary, versioned, checksummed; what later stages load),\n"
+    "DIR/kdsm.vtu (ParaView: dominant joint per vertex, quality and level per tet),\n"
+    "DIR/body.ply, DIR/kdsm.node + DIR/kdsm.ele (TetGen), DIR/build.json (counts, angle and\n"
+    "volume ranges, settings, timings) and, with a pose report, DIR/pose_report.csv.\n";
+
+namespace {
+
+double cm(Args& args, const char* name, double fallback_cm, double lo, double hi) {
+  const std::optional<std::string> v = args.value(name);
+  if (!v) return fallback_cm / 100.0;
+  char* end = nullptr;
+  const double x = std::strtod(v->c_str(), &end);
+  if (end == v->c_str() || *end != '\0' || !(x >= lo && x <= hi)) {
+    throw Error("cli", ErrorKind::kUsage,
+                std::string(name) + " " + *v + ": expected centimetres from " + std::to_string(lo) +
+                    " to " + std::to_string(hi));
+  }
+  return x / 100.0;
+}
+
+std::vector<std::string> split(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  for (std::string item; std::getline(ss, item, ',');) {
+    if (!item.empty()) out.push_back(item);
+  }
+  return out;
+}
+
+// Per-pose count of tets whose skinned volume is ≤ 0.
+void report_poses(const build::Kdsm& k, const std::vector<body::Pose>& poses,
+                  const kernels::KernelOptions& options, const std::filesystem::path& csv) {
+  kernels::Kernels kern = kernels::make_kernels(options);
+  if (!kern.notice.empty()) std::fprintf(stderr, "%s\n", kern.notice.c_str());
+  const uint32_t nj = uint32_t(k.body.skeleton.size());
+  kern.lbs->set_rig({k.tets.vertices, k.joints, k.weights, k.influences, nj});
+  std::vector<float> transforms;
+  for (const body::Pose& p : poses) body::append_skinning_transforms(k.body.skeleton, p, transforms);
+  std::vector<float> posed(poses.size() * k.tets.vertices.size());
+  kern.lbs->run(transforms, {}, posed);
+  std::ostringstream table;
+  table << "pose,inverted_tets,fraction\n";
+  std::printf("  pose report (%s): inverted tets after LBS\n    %6s %10s %10s\n",
+              kernels::to_string(kern.backend), "pose", "inverted", "fraction");
+  size_t total = 0;
+  tetmesh::TetMesh m = k.tets;
+  for (size_t b = 0; b < poses.size(); ++b) {
+    std::copy(posed.begin() + long(b * m.vertices.size()), posed.begin() + long((b + 1) * m.vertices.size()),
+              m.vertices.begin());
+    size_t inverted = 0;
+    for (size_t t = 0; t < m.num_tets(); ++t) inverted += tetmesh::tet_volume(m, t) <= 0;
+    total += inverted;
+    const double fraction = double(inverted) / double(m.num_tets());
+    std::printf("    %6zu %10zu %9.4f%%\n", b, inverted, 100 * fraction);
+    table << b << ',' << inverted << ',' << fraction << '\n';
+  }
+  std::printf("    mean %.1f inverted tets per pose (%.4f%%)\n", double(total) / double(poses.size()),
+              100.0 * double(total) / double(poses.size() * m.num_tets()));
+  io::write_atomically(csv, [&](std::ostream& out) { out << table.str(); });
+}
+
+}  // namespace
+
+int run_build(Args& args) {
+  const bool sample = args.flag("--sample");
+  const std::optional<std::string> body_file = args.value("--body");
+  const std::optional<std::string> out_dir = args.value("--out");
+  build::BuildConfig config = build::BuildConfig::defaults();
+  if (const auto region = args.value("--region")) config.level_set.region_joints = split(*region);
+  config.level_set.spacing = cm(args, "--spacing", 1.0, 0.2, 10.0);
+  config.level_set.thickness = cm(args, "--thickness", 4.0, 0.0, 30.0);
+  config.red_green.fine_cube = cm(args, "--tet-size", 2.0, 0.2, 20.0);
+  config.red_green.levels = int(args.integer("--levels", 3, 0, 6));
+  config.weights.influences = uint32_t(args.integer("--influences", 4, 1, 8));
+  config.mesher = args.text("--mesher", "bcc");
+  const uint64_t report_n = args.integer("--report-poses", 0, 0, 10000);
+  const std::optional<std::string> report_animation = args.value("--report-animation");
+  const uint64_t seed = args.integer("--seed", 1, 0, UINT64_MAX);
+  const kernels::KernelOptions backend = read_backend_options(args);
+  args.finish();
+  if (sample == bool(body_file)) {
+    throw Error("cli", ErrorKind::kUsage, "kdsm build needs exactly one of --sample and --body FILE");
+  }
+  if (!out_dir) throw Error("cli", ErrorKind::kUsage, "kdsm build needs --out DIR");
+
+  const auto t0 = std::chrono::steady_clock::now();
+  auto progress = [&](const std::string& line) {
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::fprintf(stderr, "[%6.1f s] %s\n", s, line.c_str());
+  };
+  const body::Body body = sample ? body::make_mannequin() : body::load_gltf(*body_file);
+  progress("body: " + body.source + ", " + std::to_string(body.skeleton.size()) + " joints, " +
+           std::to_string(body.mesh.num_vertices()) + " vertices");
+
+  build::BuildReport report;
+  const build::Kdsm k = build::run_build(config, body, &report, progress);
+
+  const std::filesystem::path dir(*out_dir);
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) throw Error("io", ErrorKind::kIo, "cannot create " + dir.string() + ": " + ec.message());
+  build::write_kdsm((dir / "model.kdsm").string(), k);
+  std::vector<io::VtuArray> point_data(2), cell_data(4);
+  point_data[0].name = "dominant_joint";
+  point_data[1].name = "dominant_weight";
+  for (size_t v = 0; v < k.tets.num_vertices(); ++v) {
+    point_data[0].values.push_back(k.joints[v * k.influences]);
+    point_data[1].values.push_back(k.weights[v * k.influences]);
+  }
+  cell_data[0].name = "min_dihedral_deg";
+  cell_data[1].name = "volume_cm3";
+  cell_data[2].name = "level";
+  cell_data[3].name = "green";
+  for (size_t t = 0; t < k.tets.num_tets(); ++t) {
+    const auto a = tetmesh::dihedral_angles(k.tets, t);
+    cell_data[0].values.push_back(*std::min_element(a.begin(), a.end()));
+    cell_data[1].values.push_back(tetmesh::tet_volume(k.tets, t) * 1e6);
+    cell_data[2].values.push_back(k.tets.levels[t]);
+    cell_data[3].values.push_back(k.tets.green[t]);
+  }
+  io::write_vtu(dir / "kdsm.vtu", k.tets.vertices, k.tets.tets, point_data, cell_data);
+  io::write_ply_mesh(dir / "body.ply", k.body.mesh.vertices, k.body.mesh.triangles);
+  io::write_tetgen(dir / "kdsm", k.tets.vertices, k.tets.tets);
+  const std::string json = build::report_json(config, k, report);
+  io::write_atomically(dir / "build.json", [&](std::ostream& out) { out << json; });
+  progress("wrote model.kdsm, kdsm.vtu, body.ply, kdsm.node/.ele, build.json to " + dir.string());
+
+  std::printf("kdsm build: %s → %zu tets, %zu vertices (%zu green tets), K=%u\n", body.source.c_str(),
+              k.tets.num_tets(), k.tets.num_vertices(),
+              size_t(std::count(k.tets.green.begin(), k.tets.green.end(), 1)), k.influences);
+  std::printf("  dihedral angles %.1f°–%.1f°, volumes %.4f–%.3f cm³, edges %.2f–%.2f cm\n",
+              report.quality.min_dihedral_deg, report.quality.max_dihedral_deg,
+              report.quality.min_volume * 1e6, report.quality.max_volume * 1e6,
+              report.quality.min_edge * 100, report.quality.max_edge * 100);
+  std::printf("  times: level set %.1f s, tets %.1f s, weights %.1f s\n", report.level_set_s,
+              report.mesh_s, report.weights_s);
+
+  std::vector<body::Pose> poses;
+  if (report_animation) {
+    bool found = false;
+    for (const body::Animation& a : body.animations) {
+      if (a.name == *report_animation) {
+        poses = a.frames;
+        found = true;
+      }
+    }
+    if (!found) throw Error("cli", ErrorKind::kUsage, "no animation " + *report_animation + " in " + body.source);
+  }
+  std::mt19937_64 rng(seed);
+  for (uint64_t i = 0; i < report_n; ++i) poses.push_back(body::random_pose(body.skeleton, rng));
+  if (!poses.empty()) report_poses(k, poses, backend, dir / "pose_report.csv");
+  return 0;
+}
+
+}  // namespace kdsm::cli

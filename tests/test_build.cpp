@@ -1,0 +1,124 @@
+// The KDSM build (src/kdsm/build.h) and its file (src/kdsm/kdsm.h): round trip,
+// byte-identical rebuilds, and a clear error for every kind of damaged file.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "body/mannequin.h"
+#include "error.h"
+#include "kdsm/build.h"
+
+namespace kdsm {
+namespace {
+
+namespace fs = std::filesystem;
+
+fs::path scratch(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("kdsm_test_build_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  return dir / name;
+}
+
+std::string bytes(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), {}};
+}
+
+const body::Body& mannequin() {
+  static const body::Body b = body::make_mannequin({0.015, 8});
+  return b;
+}
+
+build::BuildConfig quick() {
+  build::BuildConfig c = build::BuildConfig::defaults();
+  c.level_set.spacing = 0.015;
+  c.red_green.fine_cube = 0.03;
+  return c;
+}
+
+TEST(Build, FileRoundTripsEverything) {
+  build::BuildReport report;
+  const build::Kdsm k = build::run_build(quick(), mannequin(), &report);
+  EXPECT_EQ(report.quality.inverted, 0u);
+  const fs::path file = scratch("a.kdsm");
+  build::write_kdsm(file.string(), k);
+  const build::Kdsm back = build::read_kdsm(file.string());
+  EXPECT_EQ(back.tets.vertices, k.tets.vertices);
+  EXPECT_EQ(back.tets.tets, k.tets.tets);
+  EXPECT_EQ(back.tets.levels, k.tets.levels);
+  EXPECT_EQ(back.tets.green, k.tets.green);
+  EXPECT_EQ(back.joints, k.joints);
+  EXPECT_EQ(back.weights, k.weights);
+  EXPECT_EQ(back.influences, k.influences);
+  EXPECT_EQ(back.body.skeleton.names, k.body.skeleton.names);
+  EXPECT_EQ(back.body.skeleton.parents, k.body.skeleton.parents);
+  for (size_t j = 0; j < k.body.skeleton.size(); ++j) {
+    EXPECT_TRUE(back.body.skeleton.rest_local[j].matrix() == k.body.skeleton.rest_local[j].matrix());
+  }
+  EXPECT_EQ(back.body.mesh.vertices, k.body.mesh.vertices);
+  EXPECT_EQ(back.body.mesh.triangles, k.body.mesh.triangles);
+  EXPECT_EQ(back.body.mesh.weights, k.body.mesh.weights);
+  EXPECT_EQ(back.settings_json, k.settings_json);
+  ASSERT_EQ(back.body.pieces.size(), 1u);
+}
+
+TEST(Build, TwoBuildsWithTheSameSettingsAreByteIdentical) {
+  const fs::path a = scratch("one.kdsm"), b = scratch("two.kdsm");
+  build::write_kdsm(a.string(), build::run_build(quick(), mannequin(), nullptr));
+  build::write_kdsm(b.string(), build::run_build(quick(), mannequin(), nullptr));
+  const std::string x = bytes(a), y = bytes(b);
+  EXPECT_GT(x.size(), 100000u);
+  EXPECT_TRUE(x == y) << "the two files differ";
+}
+
+void expect_bad(const fs::path& file, const std::string& needle) {
+  try {
+    build::read_kdsm(file.string());
+    FAIL() << "read a damaged file " << file;
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::kInput) << e.what();
+    EXPECT_NE(std::string(e.what()).find(file.filename().string()), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+  }
+}
+
+TEST(Build, DamagedFilesAreRejectedNamingTheFileAndTheProblem) {
+  const fs::path good = scratch("good.kdsm");
+  build::write_kdsm(good.string(), build::run_build(quick(), mannequin(), nullptr));
+  const std::string all = bytes(good);
+  auto write = [&](const std::string& name, const std::string& data) {
+    const fs::path p = scratch(name);
+    std::ofstream(p, std::ios::binary) << data;
+    return p;
+  };
+  expect_bad(write("cut.kdsm", all.substr(0, all.size() / 2)), "truncated");
+  std::string flipped = all;
+  flipped[all.size() / 3] ^= 0x40;
+  expect_bad(write("flip.kdsm", flipped), "checksum");
+  std::string version = all;
+  version[4] = 99;
+  expect_bad(write("version.kdsm", version), "version 99");
+  expect_bad(write("junk.kdsm", "hello, this is not a kdsm"), "not a .kdsm file");
+  try {
+    build::read_kdsm(scratch("absent.kdsm").string());
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::kIo);
+  }
+}
+
+TEST(Build, TetgenWithoutTheOptionIsAClearError) {
+  build::BuildConfig c = quick();
+  c.mesher = "tetgen";
+  try {
+    build::run_build(c, mannequin(), nullptr);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::kUnsupported);
+    EXPECT_NE(std::string(e.what()).find("KDSM_WITH_TETGEN"), std::string::npos);
+  }
+}
+
+}  // namespace
+}  // namespace kdsm
