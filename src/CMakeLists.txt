@@ -4,6 +4,7 @@ add_library(kdsm_core STATIC
   body/gltf_import.cpp
   body/mannequin.cpp
   levelset/level_set.cpp
+  levelset/marching_tets.cpp
   tetmesh/tet_mesh.cpp
   tetmesh/red_green.cpp
   tetmesh/tet_locator.cpp
@@ -18,6 +19,15 @@ add_library(kdsm_core STATIC
   io/npy.cpp
   io/ply.cpp)
 target_include_directories(kdsm_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+if(KDSM_WITH_TETGEN)
+  # TetGen is AGPL-3: a binary linked with it is AGPL (README). No CMake config upstream.
+  find_library(TETGEN_LIBRARY tet REQUIRED)
+  find_path(TETGEN_INCLUDE tetgen.h REQUIRED)
+  target_sources(kdsm_core PRIVATE tetmesh/tetgen_mesher.cpp)
+  target_include_directories(kdsm_core PRIVATE ${TETGEN_INCLUDE})
+  target_link_libraries(kdsm_core PRIVATE ${TETGEN_LIBRARY})
+  target_compile_definitions(kdsm_core PUBLIC KDSM_HAVE_TETGEN)
+endif()
 target_link_libraries(kdsm_core PUBLIC kdsm_kernels Eigen3::Eigen
   PRIVATE TinyGLTF::TinyGLTF OpenVDB::openvdb)
 

@@ -73,7 +73,13 @@ check build-sample 0 'kdsm build: mannequin → [0-9]+ tets' -- "$kdsm" build --
   --out "$work/kdsm1" --report-poses 3 --backend cpu
 check build-sample-again 0 'kdsm build: mannequin' -- "$kdsm" build --sample --out "$work/kdsm2"
 check build-deterministic 0 '' -- cmp "$work/kdsm1/model.kdsm" "$work/kdsm2/model.kdsm"
-check build-tetgen 4 'built without TetGen' -- "$kdsm" build --sample --out "$work/x" --mesher tetgen
+if "$kdsm" --version | grep -q tetgen; then
+  check build-tetgen 0 'kdsm build: mannequin → [0-9]+ tets' -- "$kdsm" build --sample \
+    --out "$work/tetgen" --mesher tetgen --tet-size 4
+else
+  check build-tetgen 4 'built without TetGen' -- "$kdsm" build --sample --out "$work/x" \
+    --mesher tetgen
+fi
 check build-bad-spacing 2 '--spacing 0: expected centimetres' -- "$kdsm" build --sample \
   --out "$work/x" --spacing 0
 check build-needs-input 2 'exactly one of --sample and --body' -- "$kdsm" build --out "$work/x"

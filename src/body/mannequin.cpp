@@ -4,9 +4,9 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <unordered_map>
 
 #include "error.h"
+#include "levelset/marching_tets.h"
 
 namespace kdsm::body {
 namespace {
@@ -144,121 +144,6 @@ const std::vector<Bone>& bones() {
   return out;
 }
 
-// Marching tetrahedra over a regular grid: each cube split into six tetrahedra around its
-// main diagonal, the same split in every cube, so neighbouring cubes agree on their shared
-// faces and the surface is closed. Edge vertices are shared through a map keyed by the
-// grid-node pair, so the mesh is welded.
-class Mesher {
- public:
-  Mesher(const Eigen::Vector3d& lo, double h, const Eigen::Vector3i& n) : lo_(lo), h_(h), n_(n) {
-    values_.resize(size_t(n.x() + 1) * size_t(n.y() + 1) * size_t(n.z() + 1));
-    for (int k = 0; k <= n.z(); ++k) {
-      for (int j = 0; j <= n.y(); ++j) {
-        for (int i = 0; i <= n.x(); ++i) {
-          double v = mannequin_distance(node_position(i, j, k));
-          if (v == 0.0) v = 1e-12;  // no vertex exactly on a node: no zero-area triangles
-          values_[node(i, j, k)] = v;
-        }
-      }
-    }
-  }
-
-  void run(BodyMesh& mesh) {
-    // Cube corners c0..c7 (bit 0: +x, bit 1: +y, bit 2: +z); six tets around c0–c7.
-    static const int kTets[6][4] = {{0, 1, 3, 7}, {0, 3, 2, 7}, {0, 2, 6, 7},
-                                    {0, 6, 4, 7}, {0, 4, 5, 7}, {0, 5, 1, 7}};
-    for (int k = 0; k < n_.z(); ++k) {
-      for (int j = 0; j < n_.y(); ++j) {
-        for (int i = 0; i < n_.x(); ++i) {
-          size_t corner[8];
-          for (int c = 0; c < 8; ++c) corner[c] = node(i + (c & 1), j + ((c >> 1) & 1), k + ((c >> 2) & 1));
-          for (const auto& t : kTets) {
-            tet(corner[t[0]], corner[t[1]], corner[t[2]], corner[t[3]], mesh);
-          }
-        }
-      }
-    }
-  }
-
- private:
-  size_t node(int i, int j, int k) const {
-    return (size_t(k) * size_t(n_.y() + 1) + size_t(j)) * size_t(n_.x() + 1) + size_t(i);
-  }
-  Eigen::Vector3d node_position(size_t id) const {
-    const size_t nx = size_t(n_.x() + 1), ny = size_t(n_.y() + 1);
-    return node_position(int(id % nx), int(id / nx % ny), int(id / (nx * ny)));
-  }
-  Eigen::Vector3d node_position(int i, int j, int k) const {
-    return lo_ + h_ * Eigen::Vector3d(i, j, k);
-  }
-
-  uint32_t edge_vertex(size_t a, size_t b, BodyMesh& mesh) {
-    if (a > b) std::swap(a, b);
-    const uint64_t key = uint64_t(a) * values_.size() + b;
-    auto [it, inserted] = edges_.try_emplace(key, uint32_t(mesh.num_vertices()));
-    if (inserted) {
-      const double va = values_[a], vb = values_[b];
-      const double t = va / (va - vb);
-      const Eigen::Vector3d p = node_position(a) + t * (node_position(b) - node_position(a));
-      for (int c = 0; c < 3; ++c) mesh.vertices.push_back(float(p[c]));
-    }
-    return it->second;
-  }
-
-  // Orientation of four grid nodes, exact (integer grid coordinates).
-  int64_t orientation(size_t a, size_t b, size_t c, size_t d) const {
-    auto ijk = [&](size_t id) {
-      const int64_t nx = n_.x() + 1, ny = n_.y() + 1;
-      return std::array<int64_t, 3>{int64_t(id) % nx, int64_t(id) / nx % ny, int64_t(id) / (nx * ny)};
-    };
-    const auto pa = ijk(a), pb = ijk(b), pc = ijk(c), pd = ijk(d);
-    int64_t u[3], v[3], w[3];
-    for (int i = 0; i < 3; ++i) {
-      u[i] = pb[size_t(i)] - pa[size_t(i)];
-      v[i] = pc[size_t(i)] - pa[size_t(i)];
-      w[i] = pd[size_t(i)] - pa[size_t(i)];
-    }
-    return u[0] * (v[1] * w[2] - v[2] * w[1]) - u[1] * (v[0] * w[2] - v[2] * w[0]) +
-           u[2] * (v[0] * w[1] - v[1] * w[0]);
-  }
-
-  // Triangle orientation comes from the tet's combinatorics, never from float normals, so
-  // neighbouring triangles always agree. For a positively oriented (a, b, c, d):
-  //   a alone inside:      (ab, ac, ad) faces away from a;
-  //   a, b inside:         (ac, ad, bd) and (ac, bd, bc) face away from a and b.
-  void tet(size_t v0, size_t v1, size_t v2, size_t v3, BodyMesh& mesh) {
-    const size_t v[4] = {v0, v1, v2, v3};
-    std::vector<size_t> in, out;
-    for (size_t x : v) (values_[x] < 0 ? in : out).push_back(x);
-    if (in.empty() || out.empty()) return;
-    if (in.size() == 1 || out.size() == 1) {
-      const bool lone_inside = in.size() == 1;
-      std::vector<size_t> rest = lone_inside ? out : in;
-      const size_t a = lone_inside ? in[0] : out[0];
-      if (orientation(a, rest[0], rest[1], rest[2]) < 0) std::swap(rest[1], rest[2]);
-      const uint32_t ab = edge_vertex(a, rest[0], mesh), ac = edge_vertex(a, rest[1], mesh),
-                     ad = edge_vertex(a, rest[2], mesh);
-      // Away from a is outward when a is inside, inward when a is outside.
-      if (lone_inside) {
-        mesh.triangles.insert(mesh.triangles.end(), {ab, ac, ad});
-      } else {
-        mesh.triangles.insert(mesh.triangles.end(), {ab, ad, ac});
-      }
-      return;
-    }
-    if (orientation(in[0], in[1], out[0], out[1]) < 0) std::swap(out[0], out[1]);
-    const uint32_t ac = edge_vertex(in[0], out[0], mesh), ad = edge_vertex(in[0], out[1], mesh);
-    const uint32_t bd = edge_vertex(in[1], out[1], mesh), bc = edge_vertex(in[1], out[0], mesh);
-    mesh.triangles.insert(mesh.triangles.end(), {ac, ad, bd, ac, bd, bc});
-  }
-
-  Eigen::Vector3d lo_;
-  double h_;
-  Eigen::Vector3i n_;
-  std::vector<double> values_;
-  std::unordered_map<uint64_t, uint32_t> edges_;
-};
-
 }  // namespace
 
 Skeleton mannequin_skeleton() {
@@ -318,8 +203,21 @@ Body make_mannequin(const MannequinConfig& config) {
   body.skeleton = mannequin_skeleton();
   const double h = config.mesh_spacing;
   const Eigen::Vector3d lo(-0.95, -0.05, -0.20), hi(0.95, 1.80, 0.25);
-  const Eigen::Vector3i n = ((hi - lo) / h).array().ceil().cast<int>();
-  Mesher(lo, h, n).run(body.mesh);
+  levelset::Grid3 grid;
+  grid.origin = lo;
+  grid.spacing = h;
+  grid.dims = ((hi - lo) / h).array().ceil().cast<int>() + 1;
+  grid.values.resize(size_t(grid.dims.prod()));
+  for (int k = 0; k < grid.dims.z(); ++k) {
+    for (int j = 0; j < grid.dims.y(); ++j) {
+      for (int i = 0; i < grid.dims.x(); ++i) {
+        grid.values[grid.index(i, j, k)] = float(mannequin_distance(grid.node(i, j, k)));
+      }
+    }
+  }
+  levelset::Surface surface = levelset::marching_tets(grid);
+  body.mesh.vertices = std::move(surface.vertices);
+  body.mesh.triangles = std::move(surface.triangles);
 
   // Pull every vertex onto the implicit (linear interpolation along grid edges leaves it
   // up to ~h²/R off): two Newton steps along the numerical gradient.

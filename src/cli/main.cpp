@@ -67,7 +67,13 @@ int run(int argc, char** argv) {
     return words.empty() ? 2 : 0;
   }
   if (words[0] == "--version") {
-    std::printf("kdsm %s\n", KDSM_VERSION);
+    std::printf("kdsm %s (%s%s)\n", KDSM_VERSION, kernels::vulkan_built() ? "vulkan" : "no vulkan",
+#ifdef KDSM_HAVE_TETGEN
+                ", tetgen: AGPL-3 binary"
+#else
+                ""
+#endif
+    );
     return 0;
   }
   for (const Command& c : kCommands) {

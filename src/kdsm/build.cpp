@@ -2,11 +2,15 @@
 #include "kdsm/build.h"
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <algorithm>
 #include <sstream>
 
 #include "error.h"
+#ifdef KDSM_HAVE_TETGEN
+#include "tetmesh/tetgen_mesher.h"
+#endif
 
 namespace kdsm::build {
 namespace {
@@ -44,9 +48,17 @@ Kdsm run_build(const BuildConfig& config, const body::Body& body, BuildReport* r
   if (config.mesher == "bcc") {
     k.tets = tetmesh::run_red_green(config.red_green, ls, &report.red_green);
   } else if (config.mesher == "tetgen") {
+#ifdef KDSM_HAVE_TETGEN
+    tetmesh::TetgenConfig tg;
+    const double e = config.red_green.fine_cube;
+    tg.surface_spacing = e;
+    tg.max_volume = e * e * e / (6 * std::sqrt(2.0));  // a regular tet with the BCC long edge
+    k.tets = tetmesh::run_tetgen(tg, ls);
+#else
     throw Error("build", ErrorKind::kUnsupported,
                 "--mesher tetgen: this kdsm was built without TetGen (configure with "
                 "-DKDSM_WITH_TETGEN=ON; TetGen is AGPL-3, see the README)");
+#endif
   } else {
     throw Error("build", ErrorKind::kUsage, "--mesher " + config.mesher + ": expected bcc or tetgen");
   }
