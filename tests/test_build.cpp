@@ -108,9 +108,17 @@ TEST(Build, DamagedFilesAreRejectedNamingTheFileAndTheProblem) {
   }
 }
 
-TEST(Build, TetgenWithoutTheOptionIsAClearError) {
+TEST(Build, TetgenMesherIsUsedOrClearlyUnavailable) {
   build::BuildConfig c = quick();
   c.mesher = "tetgen";
+  c.red_green.fine_cube = 0.05;  // TetGen's target edge: a small mesh
+#ifdef KDSM_HAVE_TETGEN
+  build::BuildReport report;
+  const build::Kdsm k = build::run_build(c, mannequin(), &report);
+  EXPECT_GT(k.tets.num_tets(), 1000u);
+  EXPECT_EQ(report.quality.inverted, 0u);
+  EXPECT_NE(k.settings_json.find("\"mesher\": \"tetgen\""), std::string::npos);
+#else
   try {
     build::run_build(c, mannequin(), nullptr);
     FAIL();
@@ -118,6 +126,9 @@ TEST(Build, TetgenWithoutTheOptionIsAClearError) {
     EXPECT_EQ(e.kind(), ErrorKind::kUnsupported);
     EXPECT_NE(std::string(e.what()).find("KDSM_WITH_TETGEN"), std::string::npos);
   }
+#endif
+  c.mesher = "delaunay";
+  EXPECT_THROW(build::run_build(c, mannequin(), nullptr), Error);
 }
 
 }  // namespace
