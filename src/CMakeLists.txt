@@ -1,5 +1,6 @@
 # Core: stages, data types, I/O (no Vulkan types). The kdsm executable: the CLI.
 add_library(kdsm_core STATIC
+  body/body.cpp
   body/skeleton.cpp
   body/gltf_import.cpp
   body/mannequin.cpp

@@ -7,28 +7,14 @@
 #include "body/mannequin.h"
 #include "levelset/level_set.h"
 #include "tetmesh/red_green.h"
+#include "kdsm_fixture.h"
 #include "tetmesh/tet_locator.h"
 
 namespace kdsm {
 namespace {
 
-struct Built {
-  body::Body body;
-  levelset::LevelSet ls;
-  tetmesh::TetMesh mesh;
-  tetmesh::RedGreenStats stats;
-};
-
-const Built& built() {
-  static const Built b = [] {
-    Built x;
-    x.body = body::make_mannequin();
-    x.ls = levelset::run_level_set({}, x.body);
-    x.mesh = tetmesh::run_red_green({}, x.ls, &x.stats);
-    return x;
-  }();
-  return b;
-}
+using Built = test::MannequinKdsm;
+const Built& built() { return test::mannequin_kdsm(); }
 
 TEST(RedGreen, SizeIsInTheDefaultRange) {
   const Built& b = built();
@@ -63,18 +49,7 @@ TEST(RedGreen, SizeIsInTheDefaultRange) {
 
 TEST(RedGreen, IsConformingWithAClosedBoundary) {
   const tetmesh::TetMesh& m = built().mesh;
-  std::map<std::array<uint32_t, 3>, int> faces;
-  for (size_t t = 0; t < m.num_tets(); ++t) {
-    for (int skip = 0; skip < 4; ++skip) {
-      std::array<uint32_t, 3> f;
-      int n = 0;
-      for (int c = 0; c < 4; ++c) {
-        if (c != skip) f[size_t(n++)] = m.tets[4 * t + size_t(c)];
-      }
-      std::sort(f.begin(), f.end());
-      ++faces[f];
-    }
-  }
+  const auto faces = test::face_counts(m);
   size_t over = 0;
   std::map<std::pair<uint32_t, uint32_t>, int> boundary_edges;
   for (const auto& [f, count] : faces) {

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include "body/mannequin.h"
+#include "kdsm_fixture.h"
 #include "levelset/level_set.h"
 #include "skinning/tet_weights.h"
 #include "tetmesh/red_green.h"
@@ -9,24 +10,8 @@
 namespace kdsm {
 namespace {
 
-struct Built {
-  body::Body body;
-  levelset::LevelSet ls;
-  tetmesh::TetMesh mesh;
-  skinning::TetWeights weights;
-};
-
-const Built& built() {
-  static const Built b = [] {
-    Built x;
-    x.body = body::make_mannequin();
-    x.ls = levelset::run_level_set({}, x.body);
-    x.mesh = tetmesh::run_red_green({}, x.ls);
-    x.weights = skinning::run_tet_weights({}, x.mesh, x.body, x.ls);
-    return x;
-  }();
-  return b;
-}
+using Built = test::MannequinKdsm;
+const Built& built() { return test::mannequin_kdsm(); }
 
 std::vector<double> dense(const Built& b, size_t v) {
   std::vector<double> w(b.body.skeleton.size(), 0.0);
@@ -48,7 +33,9 @@ TEST(TetWeights, RowsAreNonNegativeSumToOneAndKeepK) {
     for (uint32_t k = 0; k < 4; ++k) {
       const float w = b.weights.weights[v * 4 + k];
       ASSERT_GE(w, 0.0f);
-      if (k > 0) ASSERT_LE(w, b.weights.weights[v * 4 + k - 1]);  // decreasing
+      if (k > 0) {
+        ASSERT_LE(w, b.weights.weights[v * 4 + k - 1]);  // decreasing
+      }
       sum += w;
     }
     ASSERT_NEAR(sum, 1.0, 1e-5);

@@ -5,6 +5,7 @@
 #include <map>
 
 #include "body/mannequin.h"
+#include "kdsm_fixture.h"
 #include "levelset/level_set.h"
 #include "tetmesh/tet_locator.h"
 #include "tetmesh/tetgen_mesher.h"
@@ -23,18 +24,7 @@ TEST(Tetgen, MeshesTheThickenedRegionValidly) {
               q.min_dihedral_deg, q.max_dihedral_deg);
   EXPECT_EQ(q.inverted, 0u);
   EXPECT_GT(m.num_tets(), 10000u);
-  std::map<std::array<uint32_t, 3>, int> faces;
-  for (size_t t = 0; t < m.num_tets(); ++t) {
-    for (int skip = 0; skip < 4; ++skip) {
-      std::array<uint32_t, 3> f;
-      int n = 0;
-      for (int c = 0; c < 4; ++c) {
-        if (c != skip) f[size_t(n++)] = m.tets[4 * t + size_t(c)];
-      }
-      std::sort(f.begin(), f.end());
-      ++faces[f];
-    }
-  }
+  const auto faces = test::face_counts(m);
   size_t over = 0;
   for (const auto& [f, count] : faces) over += count > 2;
   EXPECT_EQ(over, 0u);

@@ -1,0 +1,52 @@
+#pragma once
+// Shared by the KDSM tests: the mannequin's KDSM built once per test binary at default
+// settings, and the face count behind the conformity checks.
+#include <algorithm>
+#include <array>
+#include <map>
+
+#include "body/mannequin.h"
+#include "levelset/level_set.h"
+#include "skinning/tet_weights.h"
+#include "tetmesh/red_green.h"
+
+namespace kdsm::test {
+
+struct MannequinKdsm {
+  body::Body body;
+  levelset::LevelSet ls;
+  tetmesh::TetMesh mesh;
+  tetmesh::RedGreenStats stats;
+  skinning::TetWeights weights;
+};
+
+inline const MannequinKdsm& mannequin_kdsm() {
+  static const MannequinKdsm b = [] {
+    MannequinKdsm x;
+    x.body = body::make_mannequin();
+    x.ls = levelset::run_level_set({}, x.body);
+    x.mesh = tetmesh::run_red_green({}, x.ls, &x.stats);
+    x.weights = skinning::run_tet_weights({}, x.mesh, x.body, x.ls);
+    return x;
+  }();
+  return b;
+}
+
+// How many tets hold each face (vertex triple, sorted).
+inline std::map<std::array<uint32_t, 3>, int> face_counts(const tetmesh::TetMesh& m) {
+  std::map<std::array<uint32_t, 3>, int> faces;
+  for (size_t t = 0; t < m.num_tets(); ++t) {
+    for (int skip = 0; skip < 4; ++skip) {
+      std::array<uint32_t, 3> f;
+      int n = 0;
+      for (int c = 0; c < 4; ++c) {
+        if (c != skip) f[size_t(n++)] = m.tets[4 * t + size_t(c)];
+      }
+      std::sort(f.begin(), f.end());
+      ++faces[f];
+    }
+  }
+  return faces;
+}
+
+}  // namespace kdsm::test
