@@ -104,3 +104,68 @@ TEST(LevelSet, YbotSignInsideAtItsJointsAndOutsideBeyondIt) {
 
 }  // namespace
 }  // namespace kdsm
+
+namespace kdsm {
+namespace {
+
+// Small holes and a self-intersecting extra piece must not flip the sign away from them.
+TEST(LevelSet, SurvivesSmallHolesAndSelfIntersections) {
+  body::Body b = body::make_mannequin({0.01, 4});
+  // Punch holes: drop every triangle within 1.5 cm of two points on the chest and back.
+  std::vector<uint32_t> kept;
+  const Eigen::Vector3d holes[2] = {{0.0, 1.25, 0.105}, {0.05, 1.15, -0.10}};
+  size_t dropped = 0;
+  for (size_t f = 0; f < b.mesh.num_triangles(); ++f) {
+    const Eigen::Vector3d c = Eigen::Map<const Eigen::Vector3f>(&b.mesh.vertices[3 * b.mesh.triangles[3 * f]]).cast<double>();
+    bool near = false;
+    for (const auto& h : holes) near = near || (c - h).norm() < 0.015;
+    if (near) {
+      ++dropped;
+      continue;
+    }
+    kept.insert(kept.end(), &b.mesh.triangles[3 * f], &b.mesh.triangles[3 * f] + 3);
+  }
+  ASSERT_GT(dropped, 5u);
+  // Self-intersection: a closed, outward box poking through the left shoulder, added to
+  // the same piece.
+  const Eigen::Vector3d lo(0.10, 1.38, -0.04), hi(0.30, 1.52, 0.04);
+  const uint32_t base = uint32_t(b.mesh.num_vertices());
+  for (int c = 0; c < 8; ++c) {
+    b.mesh.vertices.push_back(float(c & 1 ? hi.x() : lo.x()));
+    b.mesh.vertices.push_back(float(c & 2 ? hi.y() : lo.y()));
+    b.mesh.vertices.push_back(float(c & 4 ? hi.z() : lo.z()));
+    for (int k = 0; k < 8; ++k) {
+      b.mesh.joints.push_back(0);
+      b.mesh.weights.push_back(k == 0 ? 1.0f : 0.0f);
+    }
+  }
+  const uint32_t box[12][3] = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
+                               {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
+  for (const auto& t : box) kept.insert(kept.end(), {base + t[0], base + t[1], base + t[2]});
+  b.mesh.triangles = kept;
+  b.pieces[0].num_vertices = uint32_t(b.mesh.num_vertices());
+  b.pieces[0].num_triangles = uint32_t(kept.size() / 3);
+  auto box_distance = [&](const Eigen::Vector3d& p) {
+    const Eigen::Vector3d q = (p - 0.5 * (lo + hi)).cwiseAbs() - 0.5 * (hi - lo);
+    return q.cwiseMax(0.0).norm() + std::min(q.maxCoeff(), 0.0);
+  };
+  const levelset::LevelSet ls = levelset::run_level_set({}, b);
+  const levelset::Grid3& g = ls.phi;
+  size_t wrong = 0, checked = 0;
+  for (int k = 0; k < g.dims.z(); ++k) {
+    for (int j = 0; j < g.dims.y(); ++j) {
+      for (int i = 0; i < g.dims.x(); ++i) {
+        const Eigen::Vector3d p = g.node(i, j, k);
+        const double exact = std::min(body::mannequin_distance(p), box_distance(p));
+        if (std::abs(exact) < 0.01) continue;
+        if ((p - holes[0]).norm() < 0.05 || (p - holes[1]).norm() < 0.05) continue;
+        ++checked;
+        wrong += (g.at(i, j, k) < 0) != (exact < 0);
+      }
+    }
+  }
+  EXPECT_EQ(wrong, 0u) << "of " << checked << " nodes away from the holes";
+}
+
+}  // namespace
+}  // namespace kdsm

@@ -2,12 +2,15 @@
 // Signed distance of the body on a grid over a region of interest, thickened (DESIGN.md §2;
 // paper §3).
 //
-// φ is computed with OpenVDB (tools::meshToSignedDistanceField: exact distance in a band,
-// sign by OpenVDB's flood fill, robust to self-intersections and small holes) for each
-// closed piece of the body separately, and the pieces are united with min(): a body made of
-// overlapping closed pieces (ybot's joints mesh inside its surface mesh) gets the distance
-// to the boundary of their union, not to the buried inner surfaces. The thickened field is
-// φ_t = φ − δ; the KDSM fills {φ_t < 0}.
+// For each piece of the body separately: |φ| from OpenVDB (tools::meshToSignedDistance-
+// Field's magnitude, exact within the band) and the sign by the majority of three
+// axis-aligned winding numbers (non-zero rule: self-overlapping parts unite; a hole
+// corrupts only the rays through it, one vote at most; OpenVDB's own flood-fill sign
+// leaked through a 3 cm hole to 38k wrong nodes). The pieces are united with min(): a body made of overlapping
+// closed pieces (ybot's joints mesh inside its surface mesh) gets the distance to the
+// boundary of their union, not to the buried inner surfaces. Beyond the band |φ| is the
+// band width, a lower bound. The thickened field is φ_t = φ − δ; the KDSM fills
+// {φ_t < 0}.
 #include <string>
 #include <vector>
 
@@ -29,7 +32,7 @@ struct LevelSetConfig {
   // the body is thinner than `interior_band`); beyond, |φ| is a lower bound with the right
   // sign. 0: thickness + margin + 4 h.
   double exterior_band = 0.0;
-  double interior_band = 0.25;
+  double interior_band = 0.0;  // 0: the exterior band
 };
 
 struct LevelSet {
