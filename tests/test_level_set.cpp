@@ -65,6 +65,32 @@ TEST(LevelSet, MannequinMatchesItsImplicitInTheBandWithTheRightSign) {
   EXPECT_GT(ls.region_max.x(), 0.65);
 }
 
+// The project's sign against OpenVDB's on closed bodies: they must agree away from the
+// surface (OpenVDB's flood fill is right for closed pieces).
+size_t sign_disagreements(const body::Body& b, size_t* checked) {
+  levelset::LevelSetConfig mine, vdb;
+  vdb.sign = levelset::SignMethod::kOpenVdb;
+  const levelset::LevelSet a = levelset::run_level_set(mine, b), c = levelset::run_level_set(vdb, b);
+  size_t differ = 0;
+  *checked = 0;
+  for (size_t i = 0; i < a.phi.values.size(); ++i) {
+    // One piece: the same OpenVDB magnitudes. Several: min() over pieces mixes them.
+    if (b.pieces.size() == 1) {
+      EXPECT_EQ(std::abs(a.phi.values[i]), std::abs(c.phi.values[i]));
+    }
+    if (std::abs(a.phi.values[i]) < 0.5 * a.phi.spacing) continue;
+    ++*checked;
+    differ += (a.phi.values[i] < 0) != (c.phi.values[i] < 0);
+  }
+  return differ;
+}
+
+TEST(LevelSet, WindingSignAgreesWithOpenVdbOnTheClosedMannequin) {
+  size_t checked = 0;
+  EXPECT_EQ(sign_disagreements(mannequin(), &checked), 0u) << "of " << checked;
+  EXPECT_GT(checked, 100000u);
+}
+
 TEST(LevelSet, BadRegionIsRejected) {
   levelset::LevelSetConfig config;
   config.region_joints = {"Tail"};
@@ -96,6 +122,11 @@ TEST(LevelSet, YbotSignInsideAtItsJointsAndOutsideBeyondIt) {
                                   Eigen::Vector3d(cx + 0.35, 1.1, 0.0)}) {
     EXPECT_GT(ls.phi.sample(p), 0.0) << p.transpose();
   }
+  // Both signs agree on ybot away from its surface, beyond 5 mm.
+  size_t checked = 0;
+  const size_t differ = sign_disagreements(b, &checked);
+  EXPECT_LE(differ, checked / 10000) << "of " << checked;
+  std::printf("ybot: winding and OpenVDB signs differ at %zu of %zu nodes\n", differ, checked);
   // The joints mesh inside the surface mesh leaves no surface inside the body: φ is well
   // below zero in the chest's interior.
   const int chest = b.skeleton.find("mixamorig:Spine2");

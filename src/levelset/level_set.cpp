@@ -54,7 +54,7 @@ namespace {
 // a top-left rule on exact edge functions, so a line through a shared edge or vertex
 // crosses exactly one of its triangles; a hole or a self-intersection only corrupts the
 // lines that pass through it.
-void add_parity_votes(const Grid3& g, std::span<const float> vertices,
+void add_winding_votes(const Grid3& g, std::span<const float> vertices,
                       std::span<const uint32_t> triangles, int axis, std::vector<uint8_t>& votes) {
   const int u = (axis + 1) % 3, v = (axis + 2) % 3;
   const int nu = g.dims[u], nv = g.dims[v], na = g.dims[axis];
@@ -209,14 +209,18 @@ LevelSet run_level_set(const LevelSetConfig& config, const body::Body& body) {
     const openvdb::FloatGrid::ConstAccessor acc = vdb->getConstAccessor();
     // …and the sign by the majority of three axis-aligned winding numbers, which a small
     // hole can mislead along one axis only.
-    std::vector<uint8_t> votes(g.values.size(), 0);
-    for (int axis = 0; axis < 3; ++axis) add_parity_votes(g, piece_vertices, piece_triangles, axis, votes);
+    const bool winding = config.sign == SignMethod::kWinding;
+    std::vector<uint8_t> votes(winding ? g.values.size() : 0, 0);
+    for (int axis = 0; axis < 3 && winding; ++axis) {
+      add_winding_votes(g, piece_vertices, piece_triangles, axis, votes);
+    }
     for (int k = 0; k < g.dims.z(); ++k) {
       for (int j = 0; j < g.dims.y(); ++j) {
         for (int i = 0; i < g.dims.x(); ++i) {
           const size_t id = g.index(i, j, k);
-          const float d = std::abs(acc.getValue(openvdb::Coord(first.x() + i, first.y() + j, first.z() + k)));
-          const float phi = votes[id] >= 2 ? -d : d;
+          const float vdb_phi = acc.getValue(openvdb::Coord(first.x() + i, first.y() + j, first.z() + k));
+          const float d = std::abs(vdb_phi);
+          const float phi = winding ? (votes[id] >= 2 ? -d : d) : vdb_phi;
           g.values[id] = std::min(g.values[id], phi);
         }
       }

@@ -23,6 +23,11 @@ namespace kdsm::levelset {
 // wrists. Matched against joint names with any "namespace:" prefix removed.
 std::vector<std::string> upper_body_joints();
 
+// How the inside is decided: the project's three-axis winding vote (default, robust to
+// holes and self-overlap) or OpenVDB's own flood-fill sign (needs closed pieces; kept to
+// compare against).
+enum class SignMethod { kWinding, kOpenVdb };
+
 struct LevelSetConfig {
   std::vector<std::string> region_joints = upper_body_joints();
   double spacing = 0.01;    // grid spacing h, metres
@@ -33,6 +38,7 @@ struct LevelSetConfig {
   // sign. 0: thickness + margin + 4 h.
   double exterior_band = 0.0;
   double interior_band = 0.0;  // 0: the exterior band
+  SignMethod sign = SignMethod::kWinding;
 };
 
 struct LevelSet {
