@@ -15,6 +15,8 @@ add_library(kdsm_core STATIC
   io/vtu.cpp
   kdsm/kdsm_file.cpp
   kdsm/build.cpp
+  cloth/tshirt.cpp
+  cloth/pixel_map.cpp
   sample/lbs_sample.cpp
   io/atomic_file.cpp
   io/npy.cpp
@@ -38,6 +40,7 @@ add_executable(kdsm
   cli/devices_command.cpp
   cli/body_command.cpp
   cli/build_command.cpp
+  cli/shirt_command.cpp
   cli/lbs_command.cpp)
 target_link_libraries(kdsm PRIVATE kdsm_core)
 target_compile_definitions(kdsm PRIVATE KDSM_VERSION="${PROJECT_VERSION}")

@@ -90,6 +90,12 @@ if [ -f "$ybot" ]; then
     --out "$work/kdsm_ybot" --report-animation idle
 fi
 
+# The sample T-shirt.
+check shirt-sample 0 'kdsm shirt: mannequin → [0-9]+ vertices .* 4 openings' -- "$kdsm" shirt \
+  --sample --out "$work/shirt"
+check shirt-bad-offset 2 '--offset 20: expected centimetres' -- "$kdsm" shirt --sample \
+  --out "$work/x" --offset 20
+
 # What a user loads: numpy sees the shapes, both backends agree, the PLYs are complete.
 py=/usr/bin/python3
 if "$py" -c 'import numpy' 2>/dev/null; then
@@ -121,6 +127,13 @@ node = open(f"{w}/kdsm1/kdsm.node").readline().split()
 assert int(node[0]) == report["counts"]["vertices"], node
 rows = open(f"{w}/kdsm1/pose_report.csv").read().split()
 assert rows[0] == "pose,inverted_tets,fraction" and len(rows) == 4, rows
+obj = open(f"{w}/shirt/tshirt.obj").read().split("\n")
+nv = sum(1 for l in obj if l.startswith("v ")); nt = sum(1 for l in obj if l.startswith("vt "))
+nf = sum(1 for l in obj if l.startswith("f "))
+assert 3000 <= nv <= 10000 and nt == nv and nf > nv, (nv, nt, nf)
+uv = np.array([[float(x) for x in l.split()[1:3]] for l in obj if l.startswith("vt ")])
+assert (uv >= 0).all() and (uv <= 1).all(), (uv.min(), uv.max())
+assert (uv[:, 0] < 0.5).sum() > nv / 3 and (uv[:, 0] > 0.5).sum() > nv / 3  # front and back
 print("numpy ok")
 PY
 else

@@ -19,11 +19,13 @@ kernels::KernelOptions read_backend_options(Args& args);
 int run_devices(Args& args);
 int run_body(Args& args);
 int run_build(Args& args);
+int run_shirt(Args& args);
 int run_lbs(Args& args);
 
 extern const char* const kDevicesHelp;
 extern const char* const kBodyHelp;
 extern const char* const kBuildHelp;
+extern const char* const kShirtHelp;
 extern const char* const kLbsHelp;
 
 

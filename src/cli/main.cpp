@@ -32,6 +32,7 @@ const Command kCommands[] = {
     {"devices", "list the Vulkan devices", kDevicesHelp, run_devices},
     {"body", "load a skinned glTF character and summarise or export it", kBodyHelp, run_body},
     {"build", "build the KDSM of a body (or the built-in mannequin)", kBuildHelp, run_build},
+    {"shirt", "make the sample T-shirt of a body, with its pixel coordinates", kShirtHelp, run_shirt},
     {"lbs", "batched LBS of a generated KDSM stand-in: throughput and CPU check", kLbsHelp,
      run_lbs},
 };

@@ -1,0 +1,62 @@
+// `kdsm shirt`: the sample T-shirt of a body, as OBJ with its front/back pixel coordinates.
+#include <cstdio>
+#include <filesystem>
+
+#include "body/gltf_import.h"
+#include "body/mannequin.h"
+#include "cli/commands.h"
+#include "cloth/pixel_map.h"
+#include "cloth/tshirt.h"
+#include "error.h"
+
+namespace kdsm::cli {
+
+const char* const kShirtHelp =
+    "usage: kdsm shirt (--sample | --body FILE.glb) --out DIR [--offset CM] [--spacing CM]\n"
+    "                  [--resolution N]\n"
+    "\n"
+    "Makes the sample T-shirt: the surface 2 cm (--offset) off the torso and upper arms,\n"
+    "cut at the neck, waist and mid upper arms (four openings), relaxed to well-shaped\n"
+    "triangles. --spacing (default 2 cm) sets the resolution (~7k vertices on the\n"
+    "mannequin). Writes DIR/tshirt.obj with texture coordinates in a front|back atlas of\n"
+    "two N×N pixel images (default 128): u = (side + column/N)/2, v = 1 − row/N.\n";
+
+int run_shirt(Args& args) {
+  const bool sample = args.flag("--sample");
+  const std::optional<std::string> body_file = args.value("--body");
+  const std::optional<std::string> out_dir = args.value("--out");
+  cloth::TshirtConfig config;
+  auto centimetres = [&](const char* name, double fallback) {
+    const std::optional<std::string> v = args.value(name);
+    if (!v) return fallback;
+    char* end = nullptr;
+    const double x = std::strtod(v->c_str(), &end);
+    if (end == v->c_str() || *end || !(x > 0 && x < 10)) {
+      throw Error("cli", ErrorKind::kUsage, std::string(name) + " " + *v + ": expected centimetres in (0, 10)");
+    }
+    return x / 100.0;
+  };
+  config.offset = centimetres("--offset", config.offset);
+  config.spacing = centimetres("--spacing", config.spacing);
+  const auto resolution = uint32_t(args.integer("--resolution", 128, 16, 4096));
+  args.finish();
+  if (sample == bool(body_file)) throw Error("cli", ErrorKind::kUsage, "kdsm shirt needs exactly one of --sample and --body FILE");
+  if (!out_dir) throw Error("cli", ErrorKind::kUsage, "kdsm shirt needs --out DIR");
+  const body::Body body = sample ? body::make_mannequin() : body::load_gltf(*body_file);
+  const cloth::Tshirt shirt = cloth::make_tshirt(config, body);
+  const cloth::PixelMap map = cloth::make_pixel_map(shirt.vertices, shirt.triangles, resolution);
+  std::error_code ec;
+  std::filesystem::create_directories(*out_dir, ec);
+  if (ec) throw Error("io", ErrorKind::kIo, "cannot create " + *out_dir + ": " + ec.message());
+  const std::string path = (std::filesystem::path(*out_dir) / "tshirt.obj").string();
+  cloth::write_obj(path, shirt.vertices, shirt.triangles, cloth::atlas_uv(map));
+  size_t front = 0;
+  for (uint8_t s : map.side) front += s == 0;
+  std::printf("kdsm shirt: %s → %zu vertices (%zu front, %zu back), %zu triangles, %zu openings\n",
+              body.source.c_str(), shirt.vertices.size() / 3, front, map.side.size() - front,
+              shirt.triangles.size() / 3, shirt.boundary_loops.size());
+  std::printf("  wrote %s\n", path.c_str());
+  return 0;
+}
+
+}  // namespace kdsm::cli

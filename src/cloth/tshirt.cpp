@@ -1,0 +1,321 @@
+// The sample T-shirt (tshirt.h).
+#include "cloth/tshirt.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <numeric>
+
+#include "error.h"
+#include "io/atomic_file.h"
+#include "levelset/level_set.h"
+#include "levelset/marching_tets.h"
+
+namespace kdsm::cloth {
+namespace {
+
+Eigen::Vector3d vertex(const std::vector<float>& v, uint32_t i) {
+  return Eigen::Map<const Eigen::Vector3f>(&v[3 * size_t(i)]).cast<double>();
+}
+
+Eigen::Vector3d joint_position(const body::Body& body, const std::vector<Eigen::Affine3d>& g,
+                               const char* name) {
+  for (size_t j = 0; j < body.skeleton.size(); ++j) {
+    if (levelset::bare_joint_name(body.skeleton.names[j]) == name) return g[j].translation();
+  }
+  throw Error("cloth", ErrorKind::kInput,
+              body.source + ": the T-shirt needs a joint named " + std::string(name));
+}
+
+// Keeps the part of `mesh` where keep(v) ≥ 0: triangles split exactly along the crossing
+// of each mesh edge (shared by both triangles of the edge, so no T-junctions).
+void clip(std::vector<float>& vertices, std::vector<uint32_t>& triangles, std::vector<double>& keep) {
+  std::map<std::pair<uint32_t, uint32_t>, uint32_t> cut;
+  auto crossing = [&](uint32_t a, uint32_t b) {
+    const auto key = std::minmax(a, b);
+    auto [it, inserted] = cut.try_emplace({key.first, key.second}, uint32_t(vertices.size() / 3));
+    if (inserted) {
+      const double t = keep[a] / (keep[a] - keep[b]);
+      const Eigen::Vector3d p = vertex(vertices, a) + t * (vertex(vertices, b) - vertex(vertices, a));
+      for (int c = 0; c < 3; ++c) vertices.push_back(float(p[c]));
+      keep.push_back(0.0);
+    }
+    return it->second;
+  };
+  std::vector<uint32_t> out;
+  for (size_t f = 0; f < triangles.size(); f += 3) {
+    const uint32_t v[3] = {triangles[f], triangles[f + 1], triangles[f + 2]};
+    int n_in = 0;
+    for (uint32_t x : v) n_in += keep[x] >= 0;
+    if (n_in == 3) {
+      out.insert(out.end(), v, v + 3);
+      continue;
+    }
+    if (n_in == 0) continue;
+    // Rotate so the polygon walk starts at a kept vertex; walk the edges keeping the
+    // kept side and adding crossings (Sutherland–Hodgman on one triangle).
+    std::vector<uint32_t> poly;
+    for (int e = 0; e < 3; ++e) {
+      const uint32_t a = v[e], b = v[(e + 1) % 3];
+      if (keep[a] >= 0) poly.push_back(a);
+      if ((keep[a] > 0 && keep[b] < 0) || (keep[a] < 0 && keep[b] > 0)) poly.push_back(crossing(a, b));
+    }
+    for (size_t i = 1; i + 1 < poly.size(); ++i) out.insert(out.end(), {poly[0], poly[i], poly[i + 1]});
+  }
+  triangles = std::move(out);
+}
+
+// Keeps the connected piece with the most triangles and drops unused vertices.
+void largest_piece(std::vector<float>& vertices, std::vector<uint32_t>& triangles) {
+  const size_t nv = vertices.size() / 3;
+  std::vector<uint32_t> parent(nv);
+  std::iota(parent.begin(), parent.end(), 0u);
+  auto find = [&](uint32_t x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  };
+  for (size_t f = 0; f < triangles.size(); f += 3) {
+    for (int e = 1; e < 3; ++e) parent[find(triangles[f + size_t(e)])] = find(triangles[f]);
+  }
+  std::map<uint32_t, size_t> size;
+  for (size_t f = 0; f < triangles.size(); f += 3) ++size[find(triangles[f])];
+  uint32_t best = 0;
+  size_t best_size = 0;
+  for (const auto& [root, n] : size) {
+    if (n > best_size) {
+      best = root;
+      best_size = n;
+    }
+  }
+  std::vector<uint32_t> remap(nv, UINT32_MAX), kept;
+  std::vector<float> new_vertices;
+  for (size_t f = 0; f < triangles.size(); f += 3) {
+    if (find(triangles[f]) != best) continue;
+    for (int c = 0; c < 3; ++c) {
+      uint32_t& r = remap[triangles[f + size_t(c)]];
+      if (r == UINT32_MAX) {
+        r = uint32_t(new_vertices.size() / 3);
+        const float* p = &vertices[3 * size_t(triangles[f + size_t(c)])];
+        new_vertices.insert(new_vertices.end(), p, p + 3);
+      }
+      kept.push_back(r);
+    }
+  }
+  vertices = std::move(new_vertices);
+  triangles = std::move(kept);
+}
+
+// One pass of Delaunay edge flips over interior edges: an edge whose two opposite angles
+// sum to more than 180° is flipped, unless the flip would fold the surface (the new
+// triangles' normals must stay within 30° of the old ones) or duplicate an edge. Returns
+// the number of flips.
+size_t flip_pass(const std::vector<float>& vertices, std::vector<uint32_t>& triangles) {
+  std::map<std::pair<uint32_t, uint32_t>, std::vector<size_t>> edge_faces;
+  for (size_t f = 0; f < triangles.size() / 3; ++f) {
+    for (int e = 0; e < 3; ++e) {
+      const auto key = std::minmax(triangles[3 * f + size_t(e)], triangles[3 * f + size_t((e + 1) % 3)]);
+      edge_faces[{key.first, key.second}].push_back(f);
+    }
+  }
+  std::vector<char> touched(triangles.size() / 3, 0);
+  size_t flips = 0;
+  auto opposite = [&](size_t f, uint32_t a, uint32_t b) {
+    for (int c = 0; c < 3; ++c) {
+      const uint32_t v = triangles[3 * f + size_t(c)];
+      if (v != a && v != b) return v;
+    }
+    return a;
+  };
+  auto normal = [&](uint32_t a, uint32_t b, uint32_t c) {
+    return (vertex(vertices, b) - vertex(vertices, a)).cross(vertex(vertices, c) - vertex(vertices, a));
+  };
+  auto angle_at = [&](uint32_t apex, uint32_t a, uint32_t b) {
+    const Eigen::Vector3d u = (vertex(vertices, a) - vertex(vertices, apex)).normalized();
+    const Eigen::Vector3d w = (vertex(vertices, b) - vertex(vertices, apex)).normalized();
+    return std::acos(std::clamp(u.dot(w), -1.0, 1.0));
+  };
+  for (const auto& [edge, faces] : edge_faces) {
+    if (faces.size() != 2 || touched[faces[0]] || touched[faces[1]]) continue;
+    const uint32_t a = edge.first, b = edge.second;
+    const size_t f0 = faces[0], f1 = faces[1];
+    const uint32_t c = opposite(f0, a, b), d = opposite(f1, a, b);
+    if (c == d || edge_faces.count({std::min(c, d), std::max(c, d)})) continue;
+    if (angle_at(c, a, b) + angle_at(d, a, b) <= M_PI + 1e-9) continue;
+    // Keep each triangle's orientation: find a→b order in f0.
+    uint32_t p = a, q = b;
+    for (int e = 0; e < 3; ++e) {
+      if (triangles[3 * f0 + size_t(e)] == b && triangles[3 * f0 + size_t((e + 1) % 3)] == a) std::swap(p, q);
+    }
+    // f0 = (p, q, c), f1 = (q, p, d) → (c, d, q)? New: (p, d, c) and (q, c, d).
+    const Eigen::Vector3d n_old = (normal(p, q, c).normalized() + normal(q, p, d).normalized()).normalized();
+    const Eigen::Vector3d n0 = normal(p, d, c), n1 = normal(q, c, d);
+    if (n0.norm() < 1e-15 || n1.norm() < 1e-15) continue;
+    if (n0.normalized().dot(n_old) < 0.866 || n1.normalized().dot(n_old) < 0.866) continue;
+    triangles[3 * f0] = p, triangles[3 * f0 + 1] = d, triangles[3 * f0 + 2] = c;
+    triangles[3 * f1] = q, triangles[3 * f1 + 1] = c, triangles[3 * f1 + 2] = d;
+    touched[f0] = touched[f1] = 1;
+    ++flips;
+  }
+  return flips;
+}
+
+}  // namespace
+
+Tshirt make_tshirt(const TshirtConfig& config, const body::Body& body) {
+  if (!(config.offset > 0 && config.offset < 0.1) || !(config.spacing >= 0.004 && config.spacing <= 0.05)) {
+    throw Error("cloth", ErrorKind::kUsage, "T-shirt offset must be in (0, 10) cm and spacing 0.4–5 cm");
+  }
+  const std::vector<Eigen::Affine3d> g = body::global_transforms(body.skeleton, body::Pose::rest(body.skeleton));
+  const Eigen::Vector3d hips = joint_position(body, g, "Hips"), neck = joint_position(body, g, "Neck"),
+                        head = joint_position(body, g, "Head");
+  const Eigen::Vector3d arm[2] = {joint_position(body, g, "LeftArm"), joint_position(body, g, "RightArm")};
+  const Eigen::Vector3d fore[2] = {joint_position(body, g, "LeftForeArm"), joint_position(body, g, "RightForeArm")};
+
+  levelset::LevelSetConfig lc;
+  lc.spacing = config.spacing;
+  lc.thickness = config.offset;
+  lc.margin = 2 * config.spacing;
+  const levelset::LevelSet ls = levelset::run_level_set(lc, body);
+  levelset::Grid3 grid = ls.phi;
+  for (int k = 0; k < grid.dims.z(); ++k) {
+    for (int j = 0; j < grid.dims.y(); ++j) {
+      for (int i = 0; i < grid.dims.x(); ++i) {
+        float& v = grid.values[grid.index(i, j, k)];
+        const bool face = i == 0 || j == 0 || k == 0 || i + 1 == grid.dims.x() ||
+                          j + 1 == grid.dims.y() || k + 1 == grid.dims.z();
+        v = face ? std::max(1e-3f, std::abs(v)) : float(v - config.offset);
+      }
+    }
+  }
+  levelset::Surface s = levelset::marching_tets(grid, 0.1);
+
+  // Cuts: the waist plane, a sphere around the head through the neck cut point (it opens
+  // the neck without touching the shoulders), and the two sleeve planes.
+  const Eigen::Vector3d up = (neck - hips).normalized();
+  const Eigen::Vector3d neck_cut = neck - config.neck_drop * up;
+  const double neck_radius = (head - neck_cut).norm();
+  const double waist = (hips - config.waist_drop * up).dot(up);
+  Eigen::Vector3d sleeve_point[2], sleeve_dir[2];
+  for (int side = 0; side < 2; ++side) {
+    sleeve_dir[side] = (fore[side] - arm[side]).normalized();
+    sleeve_point[side] = arm[side] + config.sleeve_fraction * (fore[side] - arm[side]);
+  }
+  std::vector<double> keep(s.vertices.size() / 3);
+  const double snap = 0.25 * config.spacing;
+  for (size_t v = 0; v < keep.size(); ++v) {
+    const Eigen::Vector3d p = vertex(s.vertices, uint32_t(v));
+    double k = std::min(p.dot(up) - waist, (p - head).norm() - neck_radius);
+    for (int side = 0; side < 2; ++side) k = std::min(k, sleeve_dir[side].dot(sleeve_point[side] - p));
+    keep[v] = std::abs(k) < snap ? 0.0 : k;  // near-vertex cuts end on the vertex: no slivers
+  }
+  clip(s.vertices, s.triangles, keep);
+  largest_piece(s.vertices, s.triangles);
+
+  // Neighbours and boundary (boundary edges are in one triangle; flips keep them).
+  const size_t nv = s.vertices.size() / 3;
+  auto edge_counts = [&] {
+    std::map<std::pair<uint32_t, uint32_t>, int> count;
+    for (size_t f = 0; f < s.triangles.size(); f += 3) {
+      for (int e = 0; e < 3; ++e) {
+        const auto key = std::minmax(s.triangles[f + size_t(e)], s.triangles[f + size_t((e + 1) % 3)]);
+        ++count[{key.first, key.second}];
+      }
+    }
+    return count;
+  };
+  std::vector<char> on_boundary(nv, 0);
+  for (const auto& [e, n] : edge_counts()) {
+    if (n == 1) on_boundary[e.first] = on_boundary[e.second] = 1;
+  }
+
+  // Relax interior vertices tangentially and pull them back onto {φ = offset}, with
+  // Delaunay edge flips between rounds.
+  auto project = [&](Eigen::Vector3d p) {
+    for (int step = 0; step < 3; ++step) {
+      const double h = 0.25 * config.spacing;
+      Eigen::Vector3d grad;
+      for (int c = 0; c < 3; ++c) {
+        Eigen::Vector3d d = Eigen::Vector3d::Zero();
+        d[c] = h;
+        grad[c] = (ls.phi.sample(p + d) - ls.phi.sample(p - d)) / (2 * h);
+      }
+      if (grad.squaredNorm() < 1e-12) break;
+      p -= (ls.phi.sample(p) - config.offset) * grad / grad.squaredNorm();
+    }
+    return p;
+  };
+  for (int it = 0; it < config.relax_iterations; ++it) {
+    for (int pass = 0; pass < 4 && flip_pass(s.vertices, s.triangles) > 0; ++pass) {
+    }
+    std::vector<std::vector<uint32_t>> neighbours(nv);
+    for (const auto& [e, n] : edge_counts()) {
+      neighbours[e.first].push_back(e.second);
+      neighbours[e.second].push_back(e.first);
+    }
+    std::vector<float> next = s.vertices;
+    for (size_t v = 0; v < nv; ++v) {
+      if (neighbours[v].empty()) continue;
+      // Boundary vertices stay where the cut put them (relaxing them along the loop
+      // thinned the triangles beside them: min angle 9.6° → 3.3°).
+      if (on_boundary[v]) continue;
+      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+      for (uint32_t u : neighbours[v]) mean += vertex(s.vertices, u);
+      mean /= double(neighbours[v].size());
+      const Eigen::Vector3d p = project(vertex(s.vertices, uint32_t(v)) + 0.5 * (mean - vertex(s.vertices, uint32_t(v))));
+      for (int c = 0; c < 3; ++c) next[3 * v + size_t(c)] = float(p[c]);
+    }
+    s.vertices = std::move(next);
+  }
+  const std::map<std::pair<uint32_t, uint32_t>, int> edge_count = edge_counts();
+
+  Tshirt out;
+  out.vertices = std::move(s.vertices);
+  out.triangles = std::move(s.triangles);
+  // Boundary loops: chain the boundary edges (each boundary vertex has two).
+  std::map<uint32_t, std::vector<uint32_t>> next_on_boundary;
+  for (const auto& [e, n] : edge_count) {
+    if (n != 1) continue;
+    next_on_boundary[e.first].push_back(e.second);
+    next_on_boundary[e.second].push_back(e.first);
+  }
+  std::map<uint32_t, bool> seen;
+  for (const auto& [start, _] : next_on_boundary) {
+    if (seen[start]) continue;
+    std::vector<uint32_t> loop;
+    uint32_t prev = UINT32_MAX, cur = start;
+    while (!seen[cur]) {
+      seen[cur] = true;
+      loop.push_back(cur);
+      const auto& nb = next_on_boundary[cur];
+      const uint32_t go = nb[0] != prev ? nb[0] : (nb.size() > 1 ? nb[1] : nb[0]);
+      prev = cur;
+      cur = go;
+    }
+    out.boundary_loops.push_back(std::move(loop));
+  }
+  return out;
+}
+
+void write_obj(const std::string& path, std::span<const float> vertices,
+               std::span<const uint32_t> triangles, std::span<const float> uv) {
+  io::write_atomically(path, [&](std::ostream& out) {
+    out.precision(9);
+    out << "# kdsm T-shirt: " << vertices.size() / 3 << " vertices, " << triangles.size() / 3
+        << " triangles, metres\n";
+    for (size_t v = 0; v < vertices.size() / 3; ++v) {
+      out << "v " << vertices[3 * v] << ' ' << vertices[3 * v + 1] << ' ' << vertices[3 * v + 2] << '\n';
+    }
+    for (size_t v = 0; v < uv.size() / 2; ++v) out << "vt " << uv[2 * v] << ' ' << uv[2 * v + 1] << '\n';
+    for (size_t f = 0; f < triangles.size() / 3; ++f) {
+      out << 'f';
+      for (int c = 0; c < 3; ++c) {
+        const uint32_t i = triangles[3 * f + size_t(c)] + 1;
+        out << ' ' << i;
+        if (!uv.empty()) out << '/' << i;
+      }
+      out << '\n';
+    }
+  });
+}
+
+}  // namespace kdsm::cloth

@@ -1,0 +1,95 @@
+// The sample T-shirt (src/cloth/tshirt.h) on the mannequin and ybot: a manifold tube with
+// four boundary loops, well-shaped triangles, inside the KDSM and outside the body.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <map>
+
+#include "body/gltf_import.h"
+#include "cloth/tshirt.h"
+#include "kdsm_fixture.h"
+#include "tetmesh/tet_locator.h"
+
+namespace kdsm {
+namespace {
+
+struct Shape {
+  size_t over_shared_edges = 0, boundary_vertices_bad = 0;
+  double min_angle_deg = 180;
+  double fraction_below_20deg = 0;  // triangles whose smallest angle is under 20°
+};
+
+Shape shape(const cloth::Tshirt& s) {
+  Shape out;
+  std::map<std::pair<uint32_t, uint32_t>, int> edges;
+  for (size_t f = 0; f < s.triangles.size(); f += 3) {
+    Eigen::Vector3d p[3];
+    for (int c = 0; c < 3; ++c) p[c] = Eigen::Map<const Eigen::Vector3f>(&s.vertices[3 * s.triangles[f + size_t(c)]]).cast<double>();
+    double smallest = 180;
+    for (int c = 0; c < 3; ++c) {
+      const Eigen::Vector3d a = p[(c + 1) % 3] - p[c], b = p[(c + 2) % 3] - p[c];
+      smallest = std::min(smallest, std::acos(std::clamp(a.normalized().dot(b.normalized()), -1.0, 1.0)) * 180 / M_PI);
+      const auto key = std::minmax(s.triangles[f + size_t(c)], s.triangles[f + size_t((c + 1) % 3)]);
+      ++edges[{key.first, key.second}];
+    }
+    out.min_angle_deg = std::min(out.min_angle_deg, smallest);
+    out.fraction_below_20deg += smallest < 20;
+  }
+  out.fraction_below_20deg /= double(s.triangles.size() / 3);
+  std::map<uint32_t, int> boundary_degree;
+  for (const auto& [e, n] : edges) {
+    out.over_shared_edges += n > 2;
+    if (n == 1) {
+      ++boundary_degree[e.first];
+      ++boundary_degree[e.second];
+    }
+  }
+  for (const auto& [v, d] : boundary_degree) out.boundary_vertices_bad += d != 2;
+  return out;
+}
+
+TEST(Tshirt, MannequinShirtIsAManifoldTubeWithFourOpenings) {
+  const test::MannequinKdsm& k = test::mannequin_kdsm();
+  const cloth::Tshirt s = cloth::make_tshirt({}, k.body);
+  const Shape sh = shape(s);
+  std::printf("mannequin shirt: %zu vertices, %zu triangles, %zu loops, min angle %.1f°, %.2f%% "
+              "of triangles under 20°\n", s.vertices.size() / 3, s.triangles.size() / 3,
+              s.boundary_loops.size(), sh.min_angle_deg, 100 * sh.fraction_below_20deg);
+  EXPECT_EQ(s.boundary_loops.size(), 4u);
+  EXPECT_EQ(sh.over_shared_edges, 0u);
+  EXPECT_EQ(sh.boundary_vertices_bad, 0u);  // every boundary vertex on exactly one loop
+  // No degenerate triangle, and few poor ones (marching tetrahedra, exact cuts, Delaunay
+  // flips and relaxation; measured 9.6° and under 1 %).
+  EXPECT_GT(sh.min_angle_deg, 5.0);
+  EXPECT_LT(sh.fraction_below_20deg, 0.02);
+  EXPECT_GE(s.vertices.size() / 3, 3000u);
+  EXPECT_LE(s.vertices.size() / 3, 10000u);
+  // Every rest vertex is outside the body and inside the sample KDSM.
+  const tetmesh::TetLocator locator(k.mesh);
+  size_t inside_body = 0, outside_kdsm = 0;
+  for (size_t v = 0; v < s.vertices.size() / 3; ++v) {
+    const Eigen::Vector3d p = Eigen::Map<const Eigen::Vector3f>(&s.vertices[3 * v]).cast<double>();
+    inside_body += k.ls.phi.sample(p) <= 0.0;
+    outside_kdsm += locator.locate(p, 1e-6) < 0;
+  }
+  EXPECT_EQ(inside_body, 0u);
+  EXPECT_EQ(outside_kdsm, 0u);
+}
+
+TEST(Tshirt, YbotShirtHasFourOpeningsToo) {
+  const std::filesystem::path ybot =
+      std::filesystem::path(__FILE__).parent_path() / ".." / ".." / "shared" / "assets" / "ybot.glb";
+  if (!std::filesystem::exists(ybot)) GTEST_SKIP() << "../shared/assets/ybot.glb not found";
+  const cloth::Tshirt s = cloth::make_tshirt({}, body::load_gltf(ybot));
+  const Shape sh = shape(s);
+  std::printf("ybot shirt: %zu vertices, %zu loops, min angle %.1f°, %.2f%% under 20°\n",
+              s.vertices.size() / 3, s.boundary_loops.size(), sh.min_angle_deg, 100 * sh.fraction_below_20deg);
+  EXPECT_EQ(s.boundary_loops.size(), 4u);
+  EXPECT_EQ(sh.over_shared_edges, 0u);
+  EXPECT_EQ(sh.boundary_vertices_bad, 0u);
+  EXPECT_GT(sh.min_angle_deg, 5.0);
+  EXPECT_LT(sh.fraction_below_20deg, 0.02);
+}
+
+}  // namespace
+}  // namespace kdsm
