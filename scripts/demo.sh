@@ -27,5 +27,9 @@ echo
 echo "== build the KDSM of the built-in mannequin, with a report of inverted tets in 8 poses"
 $kdsm build --sample --out out/demo/kdsm --report-poses 8
 echo
+echo "== the sample T-shirt on the mannequin"
+$kdsm shirt --sample --out out/demo/shirt
+echo
 echo "Outputs in out/demo/: rest.ply and pose0.ply (open in ParaView), positions.npy (numpy);"
-echo "out/demo/kdsm/: model.kdsm, kdsm.vtu (ParaView), body.ply, kdsm.node/.ele, build.json."
+echo "out/demo/kdsm/: model.kdsm, kdsm.vtu (ParaView), body.ply, kdsm.node/.ele, build.json;"
+echo "out/demo/shirt/tshirt.obj (with front|back pixel coordinates as texture coordinates)."

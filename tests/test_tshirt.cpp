@@ -93,3 +93,41 @@ TEST(Tshirt, YbotShirtHasFourOpeningsToo) {
 
 }  // namespace
 }  // namespace kdsm
+
+#include "cloth/pixel_map.h"
+
+namespace kdsm {
+namespace {
+
+TEST(PixelMap, SidesFollowTheNormalAndPixelsStayInTheImage) {
+  const cloth::Tshirt s = cloth::make_tshirt({}, test::mannequin_kdsm().body);
+  const cloth::PixelMap map = cloth::make_pixel_map(s.vertices, s.triangles, 128, 2.0f);
+  size_t front = 0;
+  for (size_t v = 0; v < map.side.size(); ++v) {
+    front += map.side[v] == 0;
+    for (int c = 0; c < 2; ++c) {
+      ASSERT_GE(map.pixel[2 * v + size_t(c)], 2.0f - 1e-3f);
+      ASSERT_LE(map.pixel[2 * v + size_t(c)], 126.0f + 1e-3f);
+    }
+  }
+  EXPECT_GT(front, map.side.size() * 2 / 5);
+  EXPECT_LT(front, map.side.size() * 3 / 5);
+  // A vertex on the chest is front, one on the back is back; the back image is mirrored,
+  // so the character's left (+X) is on the right of the front image and on the left of the
+  // back image.
+  size_t chest = 0, back = 0;
+  double best_chest = -1, best_back = 1;
+  for (size_t v = 0; v < map.side.size(); ++v) {
+    const double z = s.vertices[3 * v + 2], x = s.vertices[3 * v], y = s.vertices[3 * v + 1];
+    if (std::abs(x - 0.1) > 0.02 || std::abs(y - 1.25) > 0.02) continue;
+    if (z > best_chest) best_chest = z, chest = v;
+    if (z < best_back) best_back = z, back = v;
+  }
+  EXPECT_EQ(map.side[chest], 0);
+  EXPECT_EQ(map.side[back], 1);
+  EXPECT_GT(map.pixel[2 * chest], 64.0f);
+  EXPECT_LT(map.pixel[2 * back], 64.0f);
+}
+
+}  // namespace
+}  // namespace kdsm
