@@ -11,12 +11,12 @@ add_library(kdsm_core STATIC
   tetmesh/tet_locator.cpp
   body/closest_point.cpp
   skinning/tet_weights.cpp
-  body/random_pose.cpp
   io/vtu.cpp
   kdsm/kdsm_file.cpp
   kdsm/build.cpp
   cloth/tshirt.cpp
   cloth/pixel_map.cpp
+  dataset/pose_sampler.cpp
   sample/lbs_sample.cpp
   io/atomic_file.cpp
   io/npy.cpp

@@ -7,8 +7,8 @@
 
 #include "body/gltf_import.h"
 #include "body/mannequin.h"
-#include "body/random_pose.h"
 #include "cli/commands.h"
+#include "dataset/pose_sampler.h"
 #include "error.h"
 #include "io/atomic_file.h"
 #include "io/ply.h"
@@ -35,7 +35,8 @@ const char* const kBuildHelp =
     "  --levels N           red refinement levels below the coarse cubes (default 3)\n"
     "  --influences K       skinning weights kept per tet vertex, 1..8 (default 4)\n"
     "  --mesher bcc|tetgen  red/green BCC (default) or TetGen (KDSM_WITH_TETGEN builds)\n"
-    "  --report-poses N     skin the KDSM in N random poses and report inverted tets\n"
+    "  --report-poses N     skin the KDSM in N random upper-body poses (the pose sampler's\n"
+    "                       joint limits) and report inverted tets\n"
     "  --report-animation NAME  the same for every frame of one of the body's animations\n"
     "  --seed S             seed of the report poses (default 1)\n"
     "  --backend, --device  kernel backend for the pose report (see kdsm --help)\n"
@@ -188,8 +189,10 @@ int run_build(Args& args) {
     }
     if (!found) throw Error("cli", ErrorKind::kUsage, "no animation " + *report_animation + " in " + body.source);
   }
-  std::mt19937_64 rng(seed);
-  for (uint64_t i = 0; i < report_n; ++i) poses.push_back(body::random_pose(body.skeleton, rng));
+  if (report_n > 0) {
+    dataset::PoseSampler sampler(body.skeleton, seed);
+    for (uint64_t i = 0; i < report_n; ++i) poses.push_back(sampler.next().pose);
+  }
   if (!poses.empty()) report_poses(k, poses, backend, dir / "pose_report.csv");
   return 0;
 }

@@ -1,0 +1,103 @@
+#include "dataset/pose_sampler.h"
+
+#include <cmath>
+
+#include "error.h"
+#include "levelset/level_set.h"
+
+namespace kdsm::dataset {
+namespace {
+
+int find_bare(const body::Skeleton& s, const std::string& name) {
+  for (size_t j = 0; j < s.size(); ++j) {
+    if (levelset::bare_joint_name(s.names[j]) == name) return int(j);
+  }
+  return -1;
+}
+
+constexpr double kDeg = M_PI / 180.0;
+
+}  // namespace
+
+const std::array<const char*, 10> kNetworkJoints = {
+    "Spine", "Spine1", "Spine2", "Neck", "LeftShoulder", "LeftArm", "LeftForeArm",
+    "RightShoulder", "RightArm", "RightForeArm"};
+
+std::vector<JointLimit> upper_body_limits(bool wrists) {
+  std::vector<JointLimit> l = {
+      {"Spine", {-10, -15, -10}, {25, 15, 10}},
+      {"Spine1", {-10, -15, -10}, {25, 15, 10}},
+      {"Spine2", {-10, -15, -10}, {25, 15, 10}},
+      {"Neck", {-15, -15, -15}, {15, 15, 15}},
+      {"LeftShoulder", {0, -10, -10}, {0, 10, 10}},
+      {"RightShoulder", {0, -10, -10}, {0, 10, 10}},
+      {"LeftArm", {-45, -90, -80}, {45, 30, 40}},
+      {"RightArm", {-45, -30, -40}, {45, 90, 80}},
+      {"LeftForeArm", {-30, -140, 0}, {30, 0, 0}},
+      {"RightForeArm", {-30, 0, 0}, {30, 140, 0}},
+  };
+  if (wrists) {
+    l.push_back({"LeftHand", {0, -20, -30}, {0, 20, 30}});
+    l.push_back({"RightHand", {0, -20, -30}, {0, 20, 30}});
+  }
+  return l;
+}
+
+PoseSampler::PoseSampler(const body::Skeleton& skeleton, uint64_t seed, bool wrists)
+    : skeleton_(skeleton), limits_(upper_body_limits(wrists)), rng_(seed) {
+  const std::vector<Eigen::Affine3d> g = body::global_transforms(skeleton, body::Pose::rest(skeleton));
+  for (const Eigen::Affine3d& t : g) {
+    // The rotation part without scale (armature scale), as a unit quaternion.
+    Eigen::Matrix3d r, s;
+    t.computeRotationScaling(&r, &s);
+    rest_global_.emplace_back(r);
+  }
+  for (const JointLimit& l : limits_) {
+    const int j = find_bare(skeleton, l.joint);
+    if (j < 0) {
+      throw Error("poses", ErrorKind::kInput, std::string("the skeleton has no joint ") + l.joint +
+                                                  " (the pose sampler needs the upper-body joints)");
+    }
+    joints_.push_back(j);
+  }
+}
+
+Eigen::Quaterniond PoseSampler::local_rotation(int j, const std::array<double, 3>& a) const {
+  const Eigen::Quaterniond world = Eigen::AngleAxisd(a[2] * kDeg, Eigen::Vector3d::UnitZ()) *
+                                   Eigen::AngleAxisd(a[1] * kDeg, Eigen::Vector3d::UnitY()) *
+                                   Eigen::AngleAxisd(a[0] * kDeg, Eigen::Vector3d::UnitX());
+  const Eigen::Quaterniond& rest = rest_global_[size_t(j)];
+  return (rest.conjugate() * world * rest).normalized();
+}
+
+PoseSample PoseSampler::next() {
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  PoseSample out;
+  out.pose = body::Pose::rest(skeleton_);
+  for (size_t i = 0; i < limits_.size(); ++i) {
+    std::array<double, 3> a;
+    for (int c = 0; c < 3; ++c) {
+      a[size_t(c)] = limits_[i].min_deg[size_t(c)] +
+                     unit(rng_) * (limits_[i].max_deg[size_t(c)] - limits_[i].min_deg[size_t(c)]);
+    }
+    out.pose.local_rotations[size_t(joints_[i])] = local_rotation(joints_[i], a);
+    out.angles_deg.push_back(a);
+  }
+  return out;
+}
+
+std::array<float, 90> network_input(const body::Skeleton& skeleton, const body::Pose& pose) {
+  std::vector<float> t;
+  body::append_skinning_transforms(skeleton, pose, t);
+  std::array<float, 90> out{};
+  for (size_t i = 0; i < kNetworkJoints.size(); ++i) {
+    const int j = find_bare(skeleton, kNetworkJoints[i]);
+    if (j < 0) throw Error("poses", ErrorKind::kInput, std::string("the skeleton has no joint ") + kNetworkJoints[i]);
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) out[i * 9 + size_t(r * 3 + c)] = t[size_t(j) * 12 + size_t(r * 4 + c)];
+    }
+  }
+  return out;
+}
+
+}  // namespace kdsm::dataset

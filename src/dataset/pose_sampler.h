@@ -1,0 +1,69 @@
+#pragma once
+// Random upper-body poses within joint limits, and the network's 90-number pose input
+// (DESIGN.md §7, §9).
+//
+// Limits are Euler angles (degrees) about the model axes of the T-pose — x to the
+// character's left, y up, z forward — applied at each joint as R = Rz·Ry·Rx and carried
+// into the joint's own frame by its rest orientation, so one table serves any skeleton
+// with the standard joint names (matched without "namespace:" prefixes). Angles are drawn
+// uniformly within the limits from a seeded stream; the same seed gives the same poses.
+//
+//   joint          x (bend fwd+)   y (twist / swing)   z (side / raise)
+//   Spine/1/2      −10 … 25        −15 … 15            −10 … 10
+//   Neck           −15 … 15        −15 … 15            −15 … 15
+//   L/R Shoulder     0             −10 … 10            −10 … 10 (mirrored)
+//   LeftArm        −45 … 45        −90 … 30 (fwd −)    −80 … 40 (raise +)
+//   RightArm       −45 … 45        −30 … 90 (fwd +)    −40 … 80 (raise −)
+//   LeftForeArm    −30 … 30        −140 … 0 (flex −)     0
+//   RightForeArm   −30 … 30          0 … 140 (flex +)    0
+//   L/R Hand (with wrists)  0      −20 … 20            −30 … 30
+#include <array>
+#include <cstdint>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "body/skeleton.h"
+
+namespace kdsm::dataset {
+
+struct JointLimit {
+  const char* joint;  // bare name
+  std::array<double, 3> min_deg, max_deg;  // about model x, y, z
+};
+
+std::vector<JointLimit> upper_body_limits(bool wrists);
+
+// The ten joints of the network input, in order: Spine, Spine1, Spine2, Neck,
+// LeftShoulder, LeftArm, LeftForeArm, RightShoulder, RightArm, RightForeArm.
+extern const std::array<const char*, 10> kNetworkJoints;
+
+struct PoseSample {
+  body::Pose pose;
+  std::vector<std::array<double, 3>> angles_deg;  // per limited joint, as drawn
+};
+
+class PoseSampler {
+ public:
+  // Throws kdsm::Error (stage "poses", kInput) naming a limited joint the skeleton lacks.
+  PoseSampler(const body::Skeleton& skeleton, uint64_t seed, bool wrists = false);
+  PoseSample next();
+  const std::vector<JointLimit>& limits() const { return limits_; }
+  const std::vector<int>& joints() const { return joints_; }  // skeleton index per limit
+
+  // The local rotation at skeleton joint j of model-axis Euler angles (degrees).
+  Eigen::Quaterniond local_rotation(int j, const std::array<double, 3>& angles_deg) const;
+
+ private:
+  const body::Skeleton& skeleton_;
+  std::vector<JointLimit> limits_;
+  std::vector<int> joints_;
+  std::vector<Eigen::Quaterniond> rest_global_;  // rest orientation of each joint
+  std::mt19937_64 rng_;
+};
+
+// The 90 numbers: the 3×3 rotation part (row-major) of T_j(θ) = G_j(θ) G_j(rest)⁻¹ for the
+// ten kNetworkJoints, in order. Throws when the skeleton lacks one of them.
+std::array<float, 90> network_input(const body::Skeleton& skeleton, const body::Pose& pose);
+
+}  // namespace kdsm::dataset
