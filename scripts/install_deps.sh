@@ -5,7 +5,7 @@ set -euo pipefail
 
 packages=(
   g++ cmake ninja-build pkg-config
-  libeigen3-dev libtinygltf-dev libopenvdb-dev libboost-iostreams-dev libtet1.5-dev
+  libeigen3-dev libtinygltf-dev libopenvdb-dev libboost-iostreams-dev libtet1.5-dev zlib1g-dev
   libvulkan-dev mesa-vulkan-drivers vulkan-validationlayers vulkan-tools glslang-tools
   libgtest-dev libgmock-dev libbenchmark-dev
   python3-numpy

@@ -16,6 +16,8 @@ add_library(kdsm_core STATIC
   kdsm/build.cpp
   cloth/tshirt.cpp
   cloth/pixel_map.cpp
+  cloth/pixel_image.cpp
+  io/png.cpp
   dataset/pose_sampler.cpp
   sample/lbs_sample.cpp
   io/atomic_file.cpp
@@ -32,7 +34,7 @@ if(KDSM_WITH_TETGEN)
   target_compile_definitions(kdsm_core PUBLIC KDSM_HAVE_TETGEN)
 endif()
 target_link_libraries(kdsm_core PUBLIC kdsm_kernels Eigen3::Eigen
-  PRIVATE TinyGLTF::TinyGLTF OpenVDB::openvdb)
+  PRIVATE TinyGLTF::TinyGLTF OpenVDB::openvdb ZLIB::ZLIB)
 
 add_executable(kdsm
   cli/main.cpp

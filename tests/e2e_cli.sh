@@ -134,6 +134,7 @@ assert 3000 <= nv <= 10000 and nt == nv and nf > nv, (nv, nt, nf)
 uv = np.array([[float(x) for x in l.split()[1:3]] for l in obj if l.startswith("vt ")])
 assert (uv >= 0).all() and (uv <= 1).all(), (uv.min(), uv.max())
 assert (uv[:, 0] < 0.5).sum() > nv / 3 and (uv[:, 0] > 0.5).sum() > nv / 3  # front and back
+assert open(f"{w}/shirt/tshirt_pixels.png", "rb").read(8) == b"\x89PNG\r\n\x1a\n"
 print("numpy ok")
 PY
 else

@@ -5,6 +5,7 @@
 #include "body/gltf_import.h"
 #include "body/mannequin.h"
 #include "cli/commands.h"
+#include "cloth/pixel_image.h"
 #include "cloth/pixel_map.h"
 #include "cloth/tshirt.h"
 #include "error.h"
@@ -19,7 +20,8 @@ const char* const kShirtHelp =
     "cut at the neck, waist and mid upper arms (four openings), relaxed to well-shaped\n"
     "triangles. --spacing (default 2 cm) sets the resolution (~7k vertices on the\n"
     "mannequin). Writes DIR/tshirt.obj with texture coordinates in a front|back atlas of\n"
-    "two N×N pixel images (default 128): u = (side + column/N)/2, v = 1 − row/N.\n";
+    "two N×N pixel images (default 128): u = (side + column/N)/2, v = 1 − row/N, and\n"
+    "DIR/tshirt_pixels.png, the rest positions encoded as the front|back pixel images.\n";
 
 int run_shirt(Args& args) {
   const bool sample = args.flag("--sample");
@@ -50,12 +52,23 @@ int run_shirt(Args& args) {
   if (ec) throw Error("io", ErrorKind::kIo, "cannot create " + *out_dir + ": " + ec.message());
   const std::string path = (std::filesystem::path(*out_dir) / "tshirt.obj").string();
   cloth::write_obj(path, shirt.vertices, shirt.triangles, cloth::atlas_uv(map));
+  // A look at the mapping: the rest positions about the shirt's centre, as pixel images.
+  std::vector<float> centred = shirt.vertices;
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  for (size_t v = 0; v < centred.size() / 3; ++v) centre += Eigen::Map<const Eigen::Vector3f>(&centred[3 * v]).cast<double>();
+  centre /= double(centred.size() / 3);
+  for (size_t v = 0; v < centred.size() / 3; ++v) {
+    for (int c = 0; c < 3; ++c) centred[3 * v + size_t(c)] -= float(centre[c]);
+  }
+  const std::string png = (std::filesystem::path(*out_dir) / "tshirt_pixels.png").string();
+  cloth::write_pixel_preview(png, cloth::encode_pixels(map, shirt.vertices, shirt.triangles, centred));
   size_t front = 0;
   for (uint8_t s : map.side) front += s == 0;
   std::printf("kdsm shirt: %s → %zu vertices (%zu front, %zu back), %zu triangles, %zu openings\n",
               body.source.c_str(), shirt.vertices.size() / 3, front, map.side.size() - front,
               shirt.triangles.size() / 3, shirt.boundary_loops.size());
-  std::printf("  wrote %s\n", path.c_str());
+  std::printf("  wrote %s and %s (rest positions about the centre as front|back pixel images)\n",
+              path.c_str(), png.c_str());
   return 0;
 }
 
