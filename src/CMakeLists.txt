@@ -3,6 +3,7 @@ add_library(kdsm_core STATIC
   body/body.cpp
   body/skeleton.cpp
   body/gltf_import.cpp
+  body/bvh_import.cpp
   body/mannequin.cpp
   levelset/level_set.cpp
   levelset/marching_tets.cpp
