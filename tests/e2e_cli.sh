@@ -85,6 +85,11 @@ check build-bad-spacing 2 '--spacing 0: expected centimetres' -- "$kdsm" build -
 check build-needs-input 2 'exactly one of --sample and --body' -- "$kdsm" build --out "$work/x"
 check build-bad-region 3 'none of the region joints' -- "$kdsm" build --sample --out "$work/x" \
   --region Tail,Wing
+walk="$(cd "$(dirname "$0")" && pwd)/../../shared/assets/cmu_02_01_walk.bvh"
+if [ -f "$walk" ]; then
+  check build-bvh-report 0 'mean [0-9.]+ inverted tets per pose' -- "$kdsm" build --sample \
+    --out "$work/kdsm_walk" --tet-size 4 --report-bvh "$walk" --backend cpu
+fi
 if [ -f "$ybot" ]; then
   check build-ybot 0 'kdsm build: .*ybot.glb → [0-9]+ tets' -- "$kdsm" build --body "$ybot" \
     --out "$work/kdsm_ybot" --report-animation idle

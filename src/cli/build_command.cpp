@@ -5,6 +5,7 @@
 #include <random>
 #include <sstream>
 
+#include "body/bvh_import.h"
 #include "body/gltf_import.h"
 #include "body/mannequin.h"
 #include "cli/commands.h"
@@ -38,6 +39,8 @@ const char* const kBuildHelp =
     "  --report-poses N     skin the KDSM in N random upper-body poses (the pose sampler's\n"
     "                       joint limits) and report inverted tets\n"
     "  --report-animation NAME  the same for every frame of one of the body's animations\n"
+    "  --report-bvh FILE    the same for every frame of a BVH motion, retargeted by joint\n"
+    "                       name (--name-map FILE: 'bvh_name body_name' lines)\n"
     "  --seed S             seed of the report poses (default 1)\n"
     "  --backend, --device  kernel backend for the pose report (see kdsm --help)\n"
     "\n"
@@ -118,6 +121,8 @@ int run_build(Args& args) {
   config.mesher = args.text("--mesher", "bcc");
   const uint64_t report_n = args.integer("--report-poses", 0, 0, 10000);
   const std::optional<std::string> report_animation = args.value("--report-animation");
+  const std::optional<std::string> report_bvh = args.value("--report-bvh");
+  const std::optional<std::string> name_map = args.value("--name-map");
   const uint64_t seed = args.integer("--seed", 1, 0, UINT64_MAX);
   const kernels::KernelOptions backend = read_backend_options(args);
   args.finish();
@@ -188,6 +193,13 @@ int run_build(Args& args) {
       }
     }
     if (!found) throw Error("cli", ErrorKind::kUsage, "no animation " + *report_animation + " in " + body.source);
+  }
+  if (report_bvh) {
+    body::RetargetConfig rc;
+    if (name_map) rc.name_map = body::load_name_map(*name_map);
+    const body::Animation motion = body::retarget(body::load_bvh(*report_bvh), body.skeleton, rc);
+    progress("motion: " + *report_bvh + ", " + std::to_string(motion.frames.size()) + " frames");
+    poses.insert(poses.end(), motion.frames.begin(), motion.frames.end());
   }
   if (report_n > 0) {
     dataset::PoseSampler sampler(body.skeleton, seed);
