@@ -5,44 +5,37 @@
 #include <numeric>
 #include <random>
 
+#include "body/mannequin.h"
 #include "error.h"
 
 namespace kdsm::sample {
 namespace {
 
+// Capsule radius and pose limit per joint of the mannequin's skeleton (body/mannequin.h).
 struct JointSpec {
   const char* name;
-  const char* parent;
-  Eigen::Vector3d position;  // rest, global, metres
-  double radius;             // of the capsule from this joint to its first child
-  double limit_deg;          // random pose rotation bound per axis
+  double radius;     // of the capsule from this joint to its first child
+  double limit_deg;  // random pose rotation bound per axis
 };
 
-// Character's left is +X (Y up, facing +Z).
 const std::vector<JointSpec>& joint_specs() {
   static const std::vector<JointSpec> specs = {
-      {"Hips", nullptr, {0, 1.00, 0}, 0.15, 10},
-      {"Spine", "Hips", {0, 1.10, 0}, 0.14, 20},
-      {"Spine1", "Spine", {0, 1.22, 0}, 0.14, 15},
-      {"Spine2", "Spine1", {0, 1.34, 0}, 0.13, 15},
-      {"Neck", "Spine2", {0, 1.50, 0}, 0.05, 20},
-      {"Head", "Neck", {0, 1.60, 0}, 0.09, 20},
-      {"LeftShoulder", "Spine2", {0.06, 1.45, 0}, 0.06, 10},
-      {"LeftArm", "LeftShoulder", {0.18, 1.45, 0}, 0.05, 60},
-      {"LeftForeArm", "LeftArm", {0.45, 1.45, 0}, 0.04, 60},
-      {"LeftHand", "LeftForeArm", {0.70, 1.45, 0}, 0.03, 30},
-      {"RightShoulder", "Spine2", {-0.06, 1.45, 0}, 0.06, 10},
-      {"RightArm", "RightShoulder", {-0.18, 1.45, 0}, 0.05, 60},
-      {"RightForeArm", "RightArm", {-0.45, 1.45, 0}, 0.04, 60},
-      {"RightHand", "RightForeArm", {-0.70, 1.45, 0}, 0.03, 30},
-      {"LeftUpLeg", "Hips", {0.09, 0.95, 0}, 0.08, 30},
-      {"LeftLeg", "LeftUpLeg", {0.09, 0.52, 0}, 0.055, 30},
-      {"LeftFoot", "LeftLeg", {0.09, 0.08, 0}, 0.04, 15},
-      {"RightUpLeg", "Hips", {-0.09, 0.95, 0}, 0.08, 30},
-      {"RightLeg", "RightUpLeg", {-0.09, 0.52, 0}, 0.055, 30},
-      {"RightFoot", "RightLeg", {-0.09, 0.08, 0}, 0.04, 15},
+      {"Hips", 0.15, 10},         {"Spine", 0.14, 20},         {"Spine1", 0.14, 15},
+      {"Spine2", 0.13, 15},       {"Neck", 0.05, 20},          {"Head", 0.09, 20},
+      {"LeftShoulder", 0.06, 10}, {"LeftArm", 0.05, 60},       {"LeftForeArm", 0.04, 60},
+      {"LeftHand", 0.03, 30},     {"RightShoulder", 0.06, 10}, {"RightArm", 0.05, 60},
+      {"RightForeArm", 0.04, 60}, {"RightHand", 0.03, 30},     {"LeftUpLeg", 0.08, 30},
+      {"LeftLeg", 0.055, 30},     {"LeftFoot", 0.04, 15},      {"RightUpLeg", 0.08, 30},
+      {"RightLeg", 0.055, 30},    {"RightFoot", 0.04, 15},
   };
   return specs;
+}
+
+const JointSpec& spec_of(const std::string& name) {
+  for (const JointSpec& s : joint_specs()) {
+    if (name == s.name) return s;
+  }
+  throw Error("sample", ErrorKind::kInternal, "no capsule for joint " + name);
 }
 
 // Where a joint's capsule ends: its first child, or a fixed tip for leaves.
@@ -104,20 +97,7 @@ void sort_spatially(LbsSample& s) {
 
 }  // namespace
 
-body::Skeleton sample_skeleton() {
-  body::Skeleton s;
-  const auto& specs = joint_specs();
-  for (const JointSpec& spec : specs) {
-    const int parent = spec.parent ? s.find(spec.parent) : -1;
-    const Eigen::Vector3d offset =
-        parent < 0 ? spec.position : Eigen::Vector3d(spec.position - specs[size_t(parent)].position);
-    s.names.emplace_back(spec.name);
-    s.parents.push_back(parent);
-    s.rest_local.emplace_back(Eigen::Translation3d(offset));
-  }
-  body::validate_skeleton(s);
-  return s;
-}
+body::Skeleton sample_skeleton() { return body::mannequin_skeleton(); }
 
 LbsSample make_lbs_sample(const LbsSampleConfig& config) {
   if (config.vertices == 0 || config.poses == 0 || config.influences == 0 ||
@@ -128,10 +108,12 @@ LbsSample make_lbs_sample(const LbsSampleConfig& config) {
   LbsSample out;
   out.skeleton = sample_skeleton();
   out.influences = config.influences;
-  const auto& specs = joint_specs();
-  const size_t j_count = specs.size();
+  const size_t j_count = out.skeleton.size();
+  std::vector<JointSpec> specs;
+  for (const std::string& name : out.skeleton.names) specs.push_back(spec_of(name));
+  const std::vector<Eigen::Affine3d> rest = body::global_transforms(out.skeleton, body::Pose::rest(out.skeleton));
   std::vector<Eigen::Vector3d> pos(j_count), end(j_count);
-  for (size_t j = 0; j < j_count; ++j) pos[j] = specs[j].position;
+  for (size_t j = 0; j < j_count; ++j) pos[j] = rest[j].translation();
   for (size_t j = 0; j < j_count; ++j) end[j] = capsule_end(j, out.skeleton, pos);
 
   std::mt19937_64 rng(config.seed);

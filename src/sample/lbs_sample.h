@@ -28,8 +28,7 @@ struct LbsSample {
   std::vector<float> transforms;  // B×J×12, T_j(θ_b) row-major 3×4
 };
 
-// The skeleton alone (joint names Hips, Spine, Spine1, Spine2, Neck, Head, Left/Right
-// Shoulder, Arm, ForeArm, Hand, UpLeg, Leg, Foot).
+// The skeleton alone: the built-in mannequin's (body/mannequin.h).
 body::Skeleton sample_skeleton();
 
 LbsSample make_lbs_sample(const LbsSampleConfig& config);
