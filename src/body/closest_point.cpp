@@ -87,22 +87,35 @@ ClosestPointQuery::ClosestPointQuery(std::span<const float> vertices,
 }
 
 ClosestPoint ClosestPointQuery::closest(const Eigen::Vector3d& p) const {
-  // Search shells of cells around p's cell (clamped into the grid); stop once the best
-  // distance is within the shell's guaranteed radius.
+  return closest(p, INFINITY);
+}
+
+ClosestPoint ClosestPointQuery::closest(const Eigen::Vector3d& p, double bound) const {
+  // Search shells of cells around p's cell (clamped into the grid), skipping cells whose box
+  // is farther than the best distance so far; stop once every unseen cell is.
   const Eigen::Vector3i home = ((p - origin_) / cell_).array().floor().cast<int>()
                                    .max(0).min(dims_.array() - 1);
-  const double outside = (p - (p.cwiseMax(origin_).cwiseMin(origin_ + cell_ * dims_.cast<double>()))).norm();
   ClosestPoint best;
-  best.distance = INFINITY;
+  best.distance = bound;
+  best.triangle = kNoTriangle;
+  auto box_distance = [&](int x, int y, int z) {
+    const Eigen::Vector3d lo = origin_ + cell_ * Eigen::Vector3d(x, y, z);
+    return (p - p.cwiseMax(lo).cwiseMin(lo + Eigen::Vector3d::Constant(cell_))).norm();
+  };
   const int max_ring = dims_.maxCoeff();
   for (int ring = 0; ring <= max_ring; ++ring) {
     for (int z = home.z() - ring; z <= home.z() + ring; ++z) {
       if (z < 0 || z >= dims_.z()) continue;
       for (int y = home.y() - ring; y <= home.y() + ring; ++y) {
         if (y < 0 || y >= dims_.y()) continue;
+        const bool face = std::abs(z - home.z()) == ring || std::abs(y - home.y()) == ring;
         for (int x = home.x() - ring; x <= home.x() + ring; ++x) {
           if (x < 0 || x >= dims_.x()) continue;
-          if (std::max({std::abs(x - home.x()), std::abs(y - home.y()), std::abs(z - home.z())}) != ring) continue;
+          if (!face && std::abs(x - home.x()) != ring) {  // inside the shell: seen already
+            x = home.x() + ring - 1;
+            continue;
+          }
+          if (box_distance(x, y, z) >= best.distance) continue;
           const size_t c = (size_t(z) * size_t(dims_.y()) + size_t(y)) * size_t(dims_.x()) + size_t(x);
           for (uint32_t k = start_[c]; k < start_[c + 1]; ++k) {
             const uint32_t t = items_[k];
@@ -115,9 +128,14 @@ ClosestPoint ClosestPointQuery::closest(const Eigen::Vector3d& p) const {
         }
       }
     }
-    // Every point within `ring` cells of home has been seen: anything unseen is at least
-    // ring·cell (minus p's offset inside its cell, and its distance outside the grid) away.
-    if (best.distance <= std::max(0.0, ring * cell_ - outside)) break;
+    // Every cell within `ring` of home has been seen: an unseen point lies beyond the
+    // shell's boundary, on a side where the grid goes on.
+    double unseen = INFINITY;
+    for (int a = 0; a < 3; ++a) {
+      if (home[a] - ring > 0) unseen = std::min(unseen, p[a] - (origin_[a] + cell_ * (home[a] - ring)));
+      if (home[a] + ring < dims_[a] - 1) unseen = std::min(unseen, origin_[a] + cell_ * (home[a] + ring + 1) - p[a]);
+    }
+    if (best.distance <= unseen) break;
   }
   return best;
 }

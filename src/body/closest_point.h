@@ -25,6 +25,10 @@ class ClosestPointQuery {
   ClosestPointQuery(std::span<const float> vertices, std::span<const uint32_t> triangles,
                     double cell = 0.02);
   ClosestPoint closest(const Eigen::Vector3d& p) const;
+  // The closest point nearer than `bound` (metres), or triangle kNoTriangle if none is:
+  // a known upper bound (a nearby surface point) makes the search cheap.
+  ClosestPoint closest(const Eigen::Vector3d& p, double bound) const;
+  static constexpr uint32_t kNoTriangle = UINT32_MAX;
 
  private:
   Eigen::Vector3d corner(uint32_t triangle, int k) const;
