@@ -147,5 +147,54 @@ else
   failures=$((failures + 1))
 fi
 
+# Cloth data import: a 3×3 grid rest mesh and 5 poses, of which 0 and 1 are good, 2 has
+# a vertex too many, 3 a NaN and 4 no file.
+if "$py" -c 'import numpy' 2>/dev/null; then
+  check import-data 0 'data ok' -- "$py" - "$work/cloth" <<'PY'
+import os, sys, numpy as np
+d = sys.argv[1]; os.makedirs(f"{d}/gt")
+v = np.array([[0.1 * x, 0.1 * y, 0.0] for y in range(3) for x in range(3)], np.float32)
+f = [t for y in range(2) for x in range(2) for a in [3 * y + x] for t in ((a, a + 1, a + 4), (a, a + 4, a + 3))]
+def obj(path, verts):
+    with open(path, "w") as out:
+        out.writelines(f"v {p[0]!r} {p[1]!r} {p[2]!r}\n" for p in verts.tolist())
+        out.writelines(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in f)
+obj(f"{d}/rest.obj", v)
+obj(f"{d}/gt/frame_0000.obj", v + np.float32(0.01))
+obj(f"{d}/gt/frame_0001.obj", v * np.float32(2))
+obj(f"{d}/gt/frame_0002.obj", np.vstack([v, [[1, 1, 1]]]).astype(np.float32))
+nan = v.copy(); nan[4, 1] = np.nan
+obj(f"{d}/gt/frame_0003.obj", nan)
+q = np.zeros((5, 3, 4), np.float32); q[..., 0] = 1
+np.save(f"{d}/poses.npy", q)
+print("data ok")
+PY
+  c="$work/cloth"
+  check import-skip 0 'kept 2 of 5 poses, 3 skipped' -- "$kdsm" import --cloth "$c/rest.obj" \
+    --gt "$c/gt" --poses "$c/poses.npy" --out "$c/out" --on-error skip
+  check import-skip-problems 0 'frame_0002.obj: 10 vertices, the rest mesh has 9' -- "$kdsm" \
+    import --cloth "$c/rest.obj" --gt "$c/gt" --poses "$c/poses.npy" --out "$c/out2" --on-error=skip
+  check import-stop 3 'input error: import: .*frame_0002.obj: 10 vertices, the rest mesh has 9' -- \
+    "$kdsm" import --cloth "$c/rest.obj" --gt "$c/gt" --poses "$c/poses.npy" --out "$c/x"
+  check import-bad-on-error 2 '--on-error maybe: expected skip or stop' -- "$kdsm" import \
+    --cloth "$c/rest.obj" --gt "$c/gt" --poses "$c/poses.npy" --out "$c/x" --on-error maybe
+  check import-no-rest 5 'io error: mesh: .*absent.obj: no such file' -- "$kdsm" import \
+    --cloth "$c/absent.obj" --gt "$c/gt" --poses "$c/poses.npy" --out "$c/x"
+  check import-loads 0 'import ok' -- "$py" - "$c" <<'PY'
+import sys, json, numpy as np
+c = sys.argv[1]
+gt = np.load(f"{c}/out/gt.npy"); poses = np.load(f"{c}/out/poses.npy")
+assert gt.shape == (2, 9, 3) and gt.dtype == np.float32, (gt.shape, gt.dtype)
+assert poses.tolist() == [0, 1] and poses.dtype == np.uint32, poses
+v = np.array([[0.1 * x, 0.1 * y, 0.0] for y in range(3) for x in range(3)], np.float32)
+assert (gt[0] == v + np.float32(0.01)).all() and (gt[1] == v * np.float32(2)).all()
+report = json.load(open(f"{c}/out/import.json"))
+assert report["counts"]["kept"] == 2 and report["counts"]["skipped"] == 3, report["counts"]
+assert len(report["problems"]) == 3 and "pose 4: no file" in report["problems"][2], report
+assert open(f"{c}/out/rest.ply", "rb").read(3) == b"ply"
+print("import ok")
+PY
+fi
+
 echo "$pass passed, $failures failed"
 [ "$failures" = 0 ]

@@ -5,11 +5,13 @@
 #include <filesystem>
 #include <fstream>
 #include <set>
+#include <string>
 
 #include <Eigen/Core>
 
 #include "cloth/pixel_image.h"
 #include "cloth/tshirt.h"
+#include "io/bitmap_font.h"
 #include "kdsm_fixture.h"
 
 namespace kdsm {
@@ -124,6 +126,124 @@ TEST(PixelImage, FrontAndBackDoNotMix) {
   }
   EXPECT_GT(checked, nv / 2);
   EXPECT_EQ(mixed, 0u) << "of " << checked;
+}
+
+
+// A synthetic image: channel c of side s ramps over the columns, scaled so the largest
+// |value| is 0.05; the bottom-right quarter of each side uncovered.
+cloth::PixelImage ramp_image(uint32_t r) {
+  cloth::PixelImage img;
+  img.resolution = r;
+  img.data.resize(6 * size_t(r) * r);
+  img.mask.assign(2 * size_t(r) * r, 1);
+  for (size_t ch = 0; ch < 6; ++ch) {
+    for (uint32_t y = 0; y < r; ++y) {
+      for (uint32_t x = 0; x < r; ++x) {
+        const float t = (float(x) + 0.5f) / float(r) * 2.0f - 1.0f;
+        img.data[(ch * r + y) * r + x] = 0.05f * t * (ch % 2 ? -1.0f : 1.0f);
+      }
+    }
+  }
+  for (uint32_t side = 0; side < 2; ++side) {
+    for (uint32_t y = r / 2; y < r; ++y) {
+      for (uint32_t x = r / 2; x < r; ++x) img.mask[(side * r + y) * r + x] = 0;
+    }
+  }
+  return img;
+}
+
+bool white(const std::vector<uint8_t>& rgb, size_t pixel) {
+  return rgb[3 * pixel] == 255 && rgb[3 * pixel + 1] == 255 && rgb[3 * pixel + 2] == 255;
+}
+
+TEST(PixelPreview, LegendSitsBelowTheUnchangedImages) {
+  const uint32_t r = 64, zoom = 3, gap = 4;
+  const cloth::PixelImage img = ramp_image(r);
+  uint32_t w = 0, h = 0;
+  const std::vector<uint8_t> rgb = cloth::render_pixel_preview(img, 0.0f, zoom, &w, &h, "m");
+  ASSERT_EQ(rgb.size(), size_t(w) * h * 3);
+  // The images keep their size and place; the legend adds rows below (about 44 rows of
+  // text-scale pixels: side names, channel labels, bar, ticks, values).
+  EXPECT_EQ(w, (2 * r + gap) * zoom);
+  const uint32_t legend = h - r * zoom;
+  EXPECT_GE(legend, 30u);
+  EXPECT_LE(legend, 100u);
+  // Image pixels: the value → byte mapping over ±(largest |value|), uncovered ones white.
+  const uint32_t x = 5, y = 7;
+  const float v = img.data[size_t(y) * r + x];
+  const size_t o = size_t(y * zoom + 1) * w + x * zoom + 2;
+  EXPECT_EQ(rgb[3 * o], uint8_t(127.5f + 127.5f * v / img.data[r - 1]));
+  EXPECT_TRUE(white(rgb, size_t(r * zoom - 1) * w + (r - 1) * zoom));
+  // The legend is drawn: dark text and ticks, and the x bar's ends are the colours of x
+  // alone at ±range: (0, 127, 127) and (255, 127, 127).
+  size_t ink = 0, x_low = 0, x_high = 0, non_white = 0;
+  for (size_t p = size_t(r * zoom) * w; p < size_t(w) * h; ++p) {
+    const uint8_t* c = &rgb[3 * p];
+    non_white += !white(rgb, p);
+    ink += c[0] == 40 && c[1] == 40 && c[2] == 40;
+    x_low += c[0] < 4 && c[1] == 127 && c[2] == 127;
+    x_high += c[0] > 251 && c[1] == 127 && c[2] == 127;
+  }
+  EXPECT_GT(non_white, size_t(w) * 5);  // three bars of 8 rows over most of a third each
+  EXPECT_GT(ink, 300u);
+  EXPECT_GT(x_low, 0u);
+  EXPECT_GT(x_high, 0u);
+  // Units are part of the legend (only the legend changes); range is the one asked for.
+  uint32_t w2 = 0, h2 = 0;
+  const std::vector<uint8_t> cm = cloth::render_pixel_preview(img, 0.0f, zoom, &w2, &h2, "cm");
+  ASSERT_EQ(w2, w);
+  ASSERT_EQ(h2, h);
+  EXPECT_TRUE(std::equal(rgb.begin(), rgb.begin() + std::ptrdiff_t(size_t(r * zoom) * w * 3), cm.begin()));
+  EXPECT_NE(rgb, cm);
+  const std::vector<uint8_t> wide = cloth::render_pixel_preview(img, 0.5f, zoom, &w2, &h2, "m");
+  EXPECT_NE(wide, rgb);
+  // Tiny images: the canvas widens so the legend still fits.
+  const std::vector<uint8_t> tiny = cloth::render_pixel_preview(ramp_image(4), 0.0f, 1, &w2, &h2, "m");
+  EXPECT_GT(w2, (2 * 4 + gap) * 1);
+  EXPECT_GT(h2, 4u);
+  const std::filesystem::path png = std::filesystem::temp_directory_path() / "kdsm_pixel_preview_ramp.png";
+  cloth::write_pixel_preview(png, img, 0.0f, zoom, "m");
+  EXPECT_GT(std::filesystem::file_size(png), 100u);
+}
+
+// Pixels `text` sets on a white canvas, as a 0/1 bitmap.
+std::vector<uint8_t> rendered(std::string_view text, int scale, int x = 1, int y = 1) {
+  const uint32_t w = 80, h = 20;
+  std::vector<uint8_t> rgb(size_t(w) * h * 3, 255);
+  io::draw_text(rgb, w, h, x, y, text, {0, 0, 0}, scale);
+  std::vector<uint8_t> set(size_t(w) * h);
+  for (size_t p = 0; p < set.size(); ++p) set[p] = rgb[3 * p] == 0;
+  return set;
+}
+
+size_t count(const std::vector<uint8_t>& bitmap) { return size_t(std::count(bitmap.begin(), bitmap.end(), 1)); }
+
+TEST(BitmapFont, EveryGlyphDrawsAndDigitsDiffer) {
+  const std::string glyphs = "0123456789.-+:=/(),%|abcdefghijklmnopqrstuvwxyz";
+  for (const char c : glyphs) {
+    EXPECT_TRUE(io::has_glyph(c)) << c;
+    const std::vector<uint8_t> one = rendered(std::string_view(&c, 1), 1);
+    EXPECT_GT(count(one), 1u) << "'" << c << "' draws nothing";
+    EXPECT_LT(count(one), 35u) << c;
+    EXPECT_EQ(count(rendered(std::string_view(&c, 1), 2)), 4 * count(one)) << c;
+  }
+  for (char a = '0'; a <= '9'; ++a) {
+    for (char b = char(a + 1); b <= '9'; ++b) {
+      EXPECT_NE(rendered(std::string_view(&a, 1), 1), rendered(std::string_view(&b, 1), 1)) << a << b;
+    }
+  }
+  EXPECT_EQ(count(rendered(" ", 1)), 0u);
+  // Unknown characters draw a 5×7 box: 20 pixels. A UTF-8 character is one box.
+  EXPECT_FALSE(io::has_glyph('Q'));
+  EXPECT_EQ(count(rendered("Q", 1)), 20u);
+  EXPECT_EQ(count(rendered("\xc2\xb1", 1)), 20u);
+  EXPECT_EQ(io::text_width("\xc2\xb1", 1), io::kGlyphWidth);
+  EXPECT_EQ(io::text_width("-0.25", 2), (5 * io::kGlyphAdvance - 1) * 2);
+  EXPECT_EQ(io::text_width("", 3), 0);
+  // Characters advance: "11" is two 1s side by side; clipping at the edges is safe.
+  EXPECT_EQ(count(rendered("11", 1)), 2 * count(rendered("1", 1)));
+  EXPECT_LT(count(rendered("8", 1, -3, -3)), count(rendered("8", 1)));
+  EXPECT_EQ(count(rendered("8", 1, 1000, 1000)), 0u);
 }
 
 }  // namespace

@@ -21,12 +21,14 @@ int run_body(Args& args);
 int run_build(Args& args);
 int run_shirt(Args& args);
 int run_lbs(Args& args);
+int run_import(Args& args);
 
 extern const char* const kDevicesHelp;
 extern const char* const kBodyHelp;
 extern const char* const kBuildHelp;
 extern const char* const kShirtHelp;
 extern const char* const kLbsHelp;
+extern const char* const kImportHelp;
 
 
 }  // namespace kdsm::cli

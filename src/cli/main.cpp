@@ -35,6 +35,8 @@ const Command kCommands[] = {
     {"shirt", "make the sample T-shirt of a body, with its pixel coordinates", kShirtHelp, run_shirt},
     {"lbs", "batched LBS of a generated KDSM stand-in: throughput and CPU check", kLbsHelp,
      run_lbs},
+    {"import", "import a rest cloth mesh and its ground-truth frames, checked", kImportHelp,
+     run_import},
 };
 
 void print_help() {

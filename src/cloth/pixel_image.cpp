@@ -2,8 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <string>
 
 #include "error.h"
+#include "io/bitmap_font.h"
 #include "io/png.h"
 
 namespace kdsm::cloth {
@@ -14,6 +17,13 @@ std::array<double, 2> on_side(const PixelMap& map, size_t v, int side) {
   double col = map.pixel[2 * v];
   if (map.side[v] != side) col = double(map.resolution) - col;
   return {col, map.pixel[2 * v + 1]};
+}
+
+// A colour-bar end value: "+0.253", "-1.5e-05", three significant digits.
+std::string tick_label(float v) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%+.3g", double(v));
+  return text;
 }
 
 }  // namespace
@@ -115,14 +125,33 @@ std::vector<float> decode_pixels(const PixelMap& map, const PixelImage& img) {
   return out;
 }
 
-void write_pixel_preview(const std::filesystem::path& path, const PixelImage& img, float range,
-                         uint32_t zoom) {
+std::vector<uint8_t> render_pixel_preview(const PixelImage& img, float range, uint32_t zoom,
+                                          uint32_t* width, uint32_t* height, std::string_view units) {
   const uint32_t r = img.resolution;
+  zoom = std::max(zoom, 1u);
   if (range <= 0) {
     for (size_t i = 0; i < img.data.size(); ++i) range = std::max(range, std::abs(img.data[i]));
     if (range <= 0) range = 1;
   }
-  const uint32_t gap = 4, w = (2 * r + gap) * zoom, h = r * zoom;
+  // One value → byte mapping for the images and the colour bars alike.
+  auto to_byte = [&](float v) { return uint8_t(std::clamp(127.5f + 127.5f * v / range, 0.0f, 255.0f)); };
+
+  // Legend layout, in pixels: text at scale s grows with the image so labels stay legible;
+  // each channel's bar gets a third of the width, less room for its end labels.
+  const uint32_t gap = 4, image_w = (2 * r + gap) * zoom, image_h = r * zoom;
+  const int s = std::clamp(int(image_w / 350), 1, 4);
+  const std::string lo = tick_label(-range), hi = tick_label(range);
+  const int pad = std::max(io::text_width(lo, s), io::text_width(hi, s)) / 2 + 8 * s;
+  const uint32_t column = std::max(image_w / 3, uint32_t(2 * pad + 40 * s));
+  const uint32_t w = std::max(image_w, 3 * column);
+  const int text_h = io::kGlyphHeight * s, space = 3 * s, bar_h = 8 * s, tick_h = 3 * s;
+  const int y_sides = int(image_h) + space;
+  const int y_label = y_sides + text_h + 2 * space;
+  const int y_bar = y_label + text_h + 2 * s;
+  const int y_ticks = y_bar + bar_h;
+  const int y_values = y_ticks + tick_h + s;
+  const uint32_t h = uint32_t(y_values + text_h + space);
+
   std::vector<uint8_t> rgb(size_t(w) * h * 3, 255);
   for (uint32_t side = 0; side < 2; ++side) {
     for (uint32_t y = 0; y < r; ++y) {
@@ -130,10 +159,7 @@ void write_pixel_preview(const std::filesystem::path& path, const PixelImage& im
         const size_t pix = size_t(y) * r + x;
         if (!img.mask[side * r * r + pix]) continue;
         uint8_t c[3];
-        for (int ch = 0; ch < 3; ++ch) {
-          const float v = img.data[(side * 3 + uint32_t(ch)) * r * r + pix] / range;
-          c[ch] = uint8_t(std::clamp(127.5f + 127.5f * v, 0.0f, 255.0f));
-        }
+        for (int ch = 0; ch < 3; ++ch) c[ch] = to_byte(img.data[(side * 3 + uint32_t(ch)) * r * r + pix]);
         for (uint32_t zy = 0; zy < zoom; ++zy) {
           for (uint32_t zx = 0; zx < zoom; ++zx) {
             const size_t o = (size_t(y * zoom + zy) * w + (side * (r + gap) + x) * zoom + zx) * 3;
@@ -143,6 +169,54 @@ void write_pixel_preview(const std::filesystem::path& path, const PixelImage& im
       }
     }
   }
+
+  const std::array<uint8_t, 3> ink = {40, 40, 40};
+  auto fill = [&](int x0, int y0, int x1, int y1, std::array<uint8_t, 3> c) {  // [x0, x1) × [y0, y1)
+    for (int y = std::max(y0, 0); y < std::min(y1, int(h)); ++y) {
+      for (int x = std::max(x0, 0); x < std::min(x1, int(w)); ++x) {
+        const size_t o = (size_t(y) * w + size_t(x)) * 3;
+        rgb[o] = c[0], rgb[o + 1] = c[1], rgb[o + 2] = c[2];
+      }
+    }
+  };
+  auto centred = [&](int cx, int y, std::string_view text) {
+    io::draw_text(rgb, w, h, cx - io::text_width(text, s) / 2, y, text, ink, s);
+  };
+  const char* const side_names[2] = {"front", "back"};
+  for (uint32_t side = 0; side < 2; ++side) {
+    centred(int((side * (r + gap) + r / 2) * zoom), y_sides, side_names[side]);
+  }
+  const char* const channel_names[3] = {"x", "y", "z"};
+  for (int ch = 0; ch < 3; ++ch) {
+    const int x0 = ch * int(column) + pad, x1 = (ch + 1) * int(column) - pad;
+    std::string label = channel_names[ch];
+    if (!units.empty()) label += " (" + std::string(units) + ")";
+    centred((x0 + x1) / 2, y_label, label);
+    // The colours channel `ch` alone takes, the other two at 0, framed in ink.
+    fill(x0 - 1, y_bar - 1, x1 + 1, y_bar + bar_h + 1, ink);
+    for (int x = x0; x < x1; ++x) {
+      const float v = range * (2.0f * (float(x - x0) + 0.5f) / float(x1 - x0) - 1.0f);
+      std::array<uint8_t, 3> c = {to_byte(0), to_byte(0), to_byte(0)};
+      c[size_t(ch)] = to_byte(v);
+      fill(x, y_bar, x + 1, y_bar + bar_h, c);
+    }
+    const int tick_w = std::max(1, s / 2);
+    const int at[3] = {x0, (x0 + x1) / 2, x1 - 1};
+    const std::string values[3] = {lo, "0", hi};
+    for (int t = 0; t < 3; ++t) {
+      fill(at[t] - tick_w / 2, y_ticks, at[t] - tick_w / 2 + tick_w, y_ticks + tick_h, ink);
+      centred(at[t], y_values, values[t]);
+    }
+  }
+  *width = w;
+  *height = h;
+  return rgb;
+}
+
+void write_pixel_preview(const std::filesystem::path& path, const PixelImage& img, float range,
+                         uint32_t zoom, std::string_view units) {
+  uint32_t w = 0, h = 0;
+  const std::vector<uint8_t> rgb = render_pixel_preview(img, range, zoom, &w, &h, units);
   io::write_png(path, w, h, rgb);
 }
 

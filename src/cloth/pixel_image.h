@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <span>
+#include <string_view>
 #include <vector>
 
 #include "cloth/pixel_map.h"
@@ -32,8 +33,17 @@ std::vector<float> decode_pixels(const PixelMap& map, const PixelImage& image);
 
 // Front and back side by side, each side's 3 channels shown as RGB over [−range, range]
 // (0 maps to mid grey), uncovered pixels white, scaled up `zoom` times. range 0: the
-// largest |value| in the image.
+// largest |value| in the image. Below them a legend: "front" and "back" under the sides,
+// and for each channel x, y, z a colour bar of the colours that channel alone takes from
+// −range to +range (the others at 0), ticked and labelled at −range, 0 and +range;
+// `units` (e.g. "m", "cm") labels the values. The images sit at the top left; the canvas
+// is widened when the legend needs more room than two tiny images give.
+// Returns height × width × 3 RGB bytes, rows top to bottom; width and height out.
+std::vector<uint8_t> render_pixel_preview(const PixelImage& image, float range, uint32_t zoom,
+                                          uint32_t* width, uint32_t* height,
+                                          std::string_view units = "m");
+// render_pixel_preview written as a PNG, atomically.
 void write_pixel_preview(const std::filesystem::path& path, const PixelImage& image,
-                         float range = 0.0f, uint32_t zoom = 3);
+                         float range = 0.0f, uint32_t zoom = 3, std::string_view units = "m");
 
 }  // namespace kdsm::cloth

@@ -1,0 +1,126 @@
+// `kdsm import`: a rest cloth mesh and its ground-truth sequence, checked frame by frame,
+// into the arrays later stages load.
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+
+#include "cli/commands.h"
+#include "cloth/cloth_import.h"
+#include "error.h"
+#include "io/atomic_file.h"
+#include "io/mesh_io.h"
+#include "io/npy.h"
+#include "io/ply.h"
+
+namespace kdsm::cli {
+
+const char* const kImportHelp =
+    "usage: kdsm import --cloth REST.(obj|ply) --gt DIR --poses POSES.npy --out DIR\n"
+    "                   [--on-error skip|stop]\n"
+    "\n"
+    "Imports cloth training data: the rest cloth mesh and a ground-truth sequence, a folder\n"
+    "of OBJ/PLY files with the rest mesh's topology, one per pose. A file's pose is the last\n"
+    "run of digits in its name (frame_0007.obj → pose 7). POSES.npy holds N×J×4 float32\n"
+    "unit quaternions (w, x, y, z); every pose 0..N−1 needs exactly one file.\n"
+    "\n"
+    "  --cloth FILE         the rest mesh (.obj or .ply); checked for finite vertices,\n"
+    "                       indices in range, no zero-area triangle, no edge in 3 triangles\n"
+    "  --gt DIR             the ground-truth frames (every *.obj and *.ply in DIR)\n"
+    "  --poses FILE         the poses the frames belong to (.npy, N×J×4)\n"
+    "  --out DIR            where to write (created)\n"
+    "  --on-error skip|stop a bad frame (missing, wrong vertex count, different triangles,\n"
+    "                       NaN or inf, malformed) stops the run (default) or is skipped\n"
+    "\n"
+    "Writes DIR/gt.npy (K×V×3 float32, the kept frames' positions), DIR/poses.npy (the K\n"
+    "kept pose indices, uint32), DIR/rest.ply and DIR/import.json (counts, problems,\n"
+    "settings). Exit code 3 for bad input, and with skip when no pose is kept.\n";
+
+namespace {
+
+std::string json_string(const std::string& s) {
+  std::string out = "\"";
+  for (const char c : s) {
+    if (c == '"' || c == '\\') {
+      out += '\\';
+      out += c;
+    } else if (static_cast<unsigned char>(c) < 0x20) {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\u%04x", unsigned(static_cast<unsigned char>(c)));
+      out += buf;
+    } else {
+      out += c;
+    }
+  }
+  return out + "\"";
+}
+
+}  // namespace
+
+int run_import(Args& args) {
+  const std::optional<std::string> cloth_file = args.value("--cloth");
+  const std::optional<std::string> gt_dir = args.value("--gt");
+  const std::optional<std::string> poses_file = args.value("--poses");
+  const std::optional<std::string> out_dir = args.value("--out");
+  const std::string on_error_text = args.text("--on-error", "stop");
+  args.finish();
+  if (!cloth_file || !gt_dir || !poses_file || !out_dir) {
+    throw Error("cli", ErrorKind::kUsage, "kdsm import needs --cloth FILE, --gt DIR, --poses FILE and --out DIR");
+  }
+  if (on_error_text != "skip" && on_error_text != "stop") {
+    throw Error("cli", ErrorKind::kUsage, "--on-error " + on_error_text + ": expected skip or stop");
+  }
+  const cloth::OnError on_error = on_error_text == "skip" ? cloth::OnError::kSkip : cloth::OnError::kStop;
+
+  const io::TriMesh rest = io::read_mesh(*cloth_file);
+  cloth::check_rest_mesh(rest, *cloth_file);
+  const size_t n = cloth::read_pose_count(*poses_file);
+  const size_t nv = rest.vertices.size() / 3, nf = rest.triangles.size() / 3;
+  std::fprintf(stderr, "kdsm import: rest mesh %s: %zu vertices, %zu triangles; %zu poses\n",
+               cloth_file->c_str(), nv, nf, n);
+
+  // About ten progress lines, whatever N.
+  const size_t step = std::max<size_t>(1, n / 10);
+  const cloth::ClothSequence seq = cloth::import_cloth_sequence(
+      rest, *gt_dir, n, on_error, [&](size_t done, size_t total) {
+        if (done % step == 0 || done == total) std::fprintf(stderr, "  frames read %zu/%zu\n", done, total);
+      });
+  for (const std::string& p : seq.problems) std::fprintf(stderr, "  problem: %s\n", p.c_str());
+  const size_t kept = seq.poses.size();
+
+  const std::filesystem::path dir(*out_dir);
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) throw Error("io", ErrorKind::kIo, "cannot create " + dir.string() + ": " + ec.message());
+  const size_t gt_shape[3] = {kept, nv, 3};
+  io::write_npy(dir / "gt.npy", seq.positions, gt_shape);
+  const size_t pose_shape[1] = {kept};
+  io::write_npy(dir / "poses.npy", seq.poses, pose_shape);
+  io::write_ply_mesh(dir / "rest.ply", rest.vertices, rest.triangles);
+  std::ostringstream json;
+  json << "{\n  \"settings\": {\"cloth\": " << json_string(*cloth_file)
+       << ", \"gt\": " << json_string(*gt_dir) << ", \"poses\": " << json_string(*poses_file)
+       << ", \"on_error\": " << json_string(on_error_text) << "},\n"
+       << "  \"counts\": {\"poses\": " << n << ", \"kept\": " << kept << ", \"skipped\": " << n - kept
+       << ", \"vertices\": " << nv << ", \"triangles\": " << nf << ", \"problems\": "
+       << seq.problems.size() << "},\n  \"kept_poses\": [";
+  for (size_t i = 0; i < kept; ++i) json << (i ? ", " : "") << seq.poses[i];
+  json << "],\n  \"problems\": [";
+  for (size_t i = 0; i < seq.problems.size(); ++i) {
+    json << (i ? ",\n    " : "\n    ") << json_string(seq.problems[i]);
+  }
+  json << (seq.problems.empty() ? "]\n}\n" : "\n  ]\n}\n");
+  const std::string text = json.str();
+  io::write_atomically(dir / "import.json", [&](std::ostream& out) { out << text; });
+
+  std::printf("kdsm import: kept %zu of %zu poses, %zu skipped (%zu vertices each)\n", kept, n,
+              n - kept, nv);
+  std::printf("  wrote gt.npy, poses.npy, rest.ply, import.json to %s\n", dir.string().c_str());
+  if (kept == 0) {
+    throw Error("import", ErrorKind::kInput,
+                "no pose was kept: every one of the " + std::to_string(n) + " poses had a problem (see " +
+                    (dir / "import.json").string() + ")");
+  }
+  return 0;
+}
+
+}  // namespace kdsm::cli
