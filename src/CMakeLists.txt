@@ -18,12 +18,17 @@ add_library(kdsm_core STATIC
   cloth/tshirt.cpp
   cloth/pixel_map.cpp
   cloth/pixel_image.cpp
+  cloth/drape.cpp
   io/png.cpp
+  io/mesh_render.cpp
   dataset/pose_sampler.cpp
   sample/lbs_sample.cpp
   io/atomic_file.cpp
   io/npy.cpp
-  io/ply.cpp)
+  io/ply.cpp
+  io/mesh_io.cpp
+  io/bitmap_font.cpp
+  cloth/cloth_import.cpp)
 target_include_directories(kdsm_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 if(KDSM_WITH_TETGEN)
   # TetGen is AGPL-3: a binary linked with it is AGPL (README). No CMake config upstream.
@@ -44,6 +49,7 @@ add_executable(kdsm
   cli/body_command.cpp
   cli/build_command.cpp
   cli/shirt_command.cpp
-  cli/lbs_command.cpp)
+  cli/lbs_command.cpp
+  cli/import_command.cpp)
 target_link_libraries(kdsm PRIVATE kdsm_core)
 target_compile_definitions(kdsm PRIVATE KDSM_VERSION="${PROJECT_VERSION}")

@@ -6,6 +6,7 @@
 #include <map>
 
 #include "body/mannequin.h"
+#include "kdsm/kdsm.h"
 #include "levelset/level_set.h"
 #include "skinning/tet_weights.h"
 #include "tetmesh/red_green.h"
@@ -30,6 +31,21 @@ inline const MannequinKdsm& mannequin_kdsm() {
     return x;
   }();
   return b;
+}
+
+// The same as a build::Kdsm (what a .kdsm file holds), for the stages after the build.
+inline const build::Kdsm& mannequin_kdsm_model() {
+  static const build::Kdsm k = [] {
+    const MannequinKdsm& m = mannequin_kdsm();
+    build::Kdsm x;
+    x.body = m.body;
+    x.tets = m.mesh;
+    x.joints = m.weights.joints;
+    x.weights = m.weights.weights;
+    x.influences = m.weights.influences;
+    return x;
+  }();
+  return k;
 }
 
 // How many tets hold each face (vertex triple, sorted).
