@@ -8,3 +8,5 @@ target_link_libraries(bench_lbs PRIVATE kdsm_core kdsm_kernels benchmark::benchm
 target_include_directories(bench_lbs PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 add_executable(bench_build bench_build.cpp)
 target_link_libraries(bench_build PRIVATE kdsm_core benchmark::benchmark)
+add_executable(bench_drape bench_drape.cpp)
+target_link_libraries(bench_drape PRIVATE kdsm_core benchmark::benchmark)

@@ -2,8 +2,9 @@
 # The main job on the built-in sample: installs what is missing, builds Release into
 # build/, and runs the most complete pipeline that exists today — the Vulkan device list,
 # a batched LBS of a generated 100k-vertex KDSM stand-in in 64 poses on the CPU and on
-# Vulkan (checked against the CPU), and the KDSM build of the built-in mannequin with a
-# pose report, writing what it made to out/demo/.
+# Vulkan (checked against the CPU), the KDSM build of the built-in mannequin with a pose
+# report, its T-shirt, and the sample world with ground-truth drapes of 8 poses (PNG
+# previews), writing what it made to out/demo/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -30,6 +31,11 @@ echo
 echo "== the sample T-shirt on the mannequin"
 $kdsm shirt --sample --out out/demo/shirt
 echo
+echo "== the sample world: body, KDSM, shirt, 8 random poses and their ground-truth drapes"
+$kdsm sample --gt --poses 8 --previews 4 --out out/demo/sample
+echo
 echo "Outputs in out/demo/: rest.ply and pose0.ply (open in ParaView), positions.npy (numpy);"
 echo "out/demo/kdsm/: model.kdsm, kdsm.vtu (ParaView), body.ply, kdsm.node/.ele, build.json;"
-echo "out/demo/shirt/tshirt.obj (with front|back pixel coordinates as texture coordinates)."
+echo "out/demo/shirt/tshirt.obj (with front|back pixel coordinates as texture coordinates);"
+echo "out/demo/sample/: body.glb, tshirt.obj, rotations.npy, inputs.npy, gt.npy (numpy) and"
+echo "the ground-truth previews gt_0000.png … gt_0003.png (skinned through the KDSM | draped)."

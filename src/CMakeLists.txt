@@ -3,6 +3,7 @@ add_library(kdsm_core STATIC
   body/body.cpp
   body/skeleton.cpp
   body/gltf_import.cpp
+  body/gltf_export.cpp
   body/bvh_import.cpp
   body/mannequin.cpp
   levelset/level_set.cpp
@@ -49,6 +50,8 @@ add_executable(kdsm
   cli/body_command.cpp
   cli/build_command.cpp
   cli/shirt_command.cpp
+  cli/sample_command.cpp
+  cli/progress.cpp
   cli/lbs_command.cpp
   cli/import_command.cpp)
 target_link_libraries(kdsm PRIVATE kdsm_core)

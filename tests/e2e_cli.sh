@@ -196,5 +196,33 @@ print("import ok")
 PY
 fi
 
+# The sample world with ground truth for three poses; numpy reads what it wrote.
+s="$work/sample"
+check sample-gt 0 'kdsm sample: 3 poses.*ground truth' -- "$kdsm" sample --poses 3 --gt \
+  --previews 1 --seed 5 --out "$s"
+check sample-no-out 2 'kdsm sample needs --out DIR' -- "$kdsm" sample --poses 3
+check sample-bad-poses 2 '--poses 0' -- "$kdsm" sample --poses 0 --out "$s"
+check sample-loads 0 'sample ok' -- "$py" - "$s" <<'PY'
+import sys, json, numpy as np
+s = sys.argv[1]
+names = open(f"{s}/joints.txt").read().split()
+rot = np.load(f"{s}/rotations.npy"); inp = np.load(f"{s}/inputs.npy"); gt = np.load(f"{s}/gt.npy")
+meta = json.load(open(f"{s}/sample.json"))
+v = meta["shirt_vertices"]
+assert rot.shape == (3, len(names), 4) and rot.dtype == np.float32, rot.shape
+assert np.allclose(np.linalg.norm(rot, axis=2), 1, atol=1e-5)
+assert inp.shape == (3, 90) and gt.shape == (3, v, 3) and gt.dtype == np.float32, (inp.shape, gt.shape)
+R = inp.reshape(3, 10, 3, 3)  # rotations: orthonormal, det 1
+assert np.allclose(R @ R.transpose(0, 1, 3, 2), np.eye(3), atol=1e-5)
+assert np.isfinite(gt).all() and 0.5 < gt[:, :, 1].mean() < 2.0  # metres, about chest height
+obj = [l for l in open(f"{s}/gt_0000.obj") if l.startswith("v ")]
+assert len(obj) == v and np.allclose([float(x) for x in obj[0].split()[1:]], gt[0, 0], atol=1e-5)
+for f in ["body.glb", "model.kdsm", "tshirt.obj", "gt_0000.png", "gt_0000_left.png", "drape.csv"]:
+    assert open(f"{s}/{f}", "rb").read(4), f
+assert open(f"{s}/body.glb", "rb").read(4) == b"glTF"
+assert len(open(f"{s}/drape.csv").read().splitlines()) == 4
+print("sample ok")
+PY
+
 echo "$pass passed, $failures failed"
 [ "$failures" = 0 ]

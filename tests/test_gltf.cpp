@@ -1,11 +1,17 @@
 // glTF import (src/body/gltf_import.h) on ../shared/assets/ybot.glb (skipped when the
-// shared assets are absent) and on malformed files made from it.
+// shared assets are absent) and on malformed files made from it; glTF export
+// (src/body/gltf_export.h) round-tripped through the import.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <random>
 
+#include "body/gltf_export.h"
 #include "body/gltf_import.h"
+#include "body/mannequin.h"
 #include "error.h"
 #include "lbs.h"
 
@@ -185,6 +191,233 @@ TEST(Gltf, MissingSkinNaNPositionsAndMissingFilesAreRejected) {
   std::ofstream(garbage) << "this is not a glb";
   expect_gltf_error(garbage, ErrorKind::kInput, "not a valid glTF");
   expect_gltf_error(scratch("absent.glb"), ErrorKind::kIo, "no such file");
+}
+
+// ---- Export: write_glb, read back with load_gltf ------------------------------------
+
+const body::Body& mannequin() {
+  static const body::Body b = body::make_mannequin();
+  return b;
+}
+
+// Index in `b` of each joint of `a`, matched by name (the importer orders joints by depth,
+// so the round trip may permute them).
+std::vector<size_t> joint_map(const body::Body& a, const body::Body& b) {
+  EXPECT_EQ(a.skeleton.size(), b.skeleton.size());
+  std::vector<size_t> map;
+  for (const std::string& name : a.skeleton.names) {
+    const int j = b.skeleton.find(name);
+    EXPECT_GE(j, 0) << name;
+    map.push_back(j < 0 ? 0 : size_t(j));
+  }
+  return map;
+}
+
+std::vector<float> skin(const body::Body& b, const body::Pose& pose) {
+  std::vector<float> t;
+  body::append_skinning_transforms(b.skeleton, pose, t);
+  std::vector<float> out(b.mesh.vertices.size());
+  kernels::lbs_cpu({b.mesh.vertices, b.mesh.joints, b.mesh.weights, body::kBodyInfluences,
+                    uint32_t(b.skeleton.size())},
+                   t, {}, out);
+  return out;
+}
+
+// A seeded pose: every joint turned up to ~0.6 rad about a random axis, the root moved.
+body::Pose random_pose(const body::Skeleton& s, std::mt19937& rng) {
+  std::normal_distribution<double> n(0.0, 0.35);
+  body::Pose p = body::Pose::rest(s);
+  for (Eigen::Quaterniond& q : p.local_rotations) {
+    q = Eigen::Quaterniond(1.0, n(rng), n(rng), n(rng)).normalized();
+  }
+  p.root_translation = Eigen::Vector3d(n(rng), n(rng), n(rng));
+  return p;
+}
+
+double max_abs_diff(const Eigen::Affine3d& x, const Eigen::Affine3d& y) {
+  double d = 0.0;
+  for (int r = 0; r < 4; ++r) {
+    for (int c = 0; c < 4; ++c) d = std::max(d, std::abs(x(r, c) - y(r, c)));
+  }
+  return d;
+}
+
+uint32_t u32_at(const std::string& bytes, size_t offset) {
+  uint32_t v;
+  std::memcpy(&v, bytes.data() + offset, 4);
+  return v;
+}
+
+TEST(GltfExport, MannequinRoundTripsThroughTheImporter) {
+  const body::Body& a = mannequin();
+  const fs::path file = scratch("mannequin.glb");
+  body::write_glb(file, a);
+  EXPECT_FALSE(fs::exists(fs::path(file.string() + ".part")));
+  const body::Body b = body::load_gltf(file);
+
+  // Skeleton: names, parents and rest transforms (doubles in the JSON; 1e-6 is far above
+  // the quaternion ↔ matrix round-off).
+  const std::vector<size_t> map = joint_map(a, b);
+  ASSERT_EQ(b.skeleton.size(), a.skeleton.size());
+  for (size_t j = 0; j < a.skeleton.size(); ++j) {
+    const int pa = a.skeleton.parents[j];
+    EXPECT_EQ(b.skeleton.parents[map[j]], pa < 0 ? -1 : int(map[size_t(pa)]))
+        << a.skeleton.names[j];
+    EXPECT_LT(max_abs_diff(b.skeleton.rest_local[map[j]], a.skeleton.rest_local[j]), 1e-6)
+        << a.skeleton.names[j];
+  }
+
+  // Mesh: the importer re-skins positions at the bind pose with the float inverse bind
+  // matrices, G_j · float(G_j⁻¹) ≈ I, so positions agree to float round-off (~1e-7 m).
+  ASSERT_EQ(b.mesh.num_vertices(), a.mesh.num_vertices());
+  for (size_t i = 0; i < a.mesh.vertices.size(); ++i) {
+    ASSERT_NEAR(b.mesh.vertices[i], a.mesh.vertices[i], 1e-6f) << i;
+  }
+  EXPECT_EQ(b.mesh.triangles, a.mesh.triangles);
+  ASSERT_EQ(b.pieces.size(), 1u);
+  EXPECT_EQ(b.pieces[0].name, "mannequin");
+
+  // Influences: the same (joint, weight) set per vertex, weights to the importer's
+  // renormalisation of float sums (1e-6).
+  const uint32_t K = body::kBodyInfluences;
+  for (size_t v = 0; v < a.mesh.num_vertices(); ++v) {
+    std::vector<std::pair<uint32_t, float>> ia, ib;
+    for (uint32_t k = 0; k < K; ++k) {
+      if (a.mesh.weights[v * K + k] > 0)
+        ia.emplace_back(uint32_t(map[a.mesh.joints[v * K + k]]), a.mesh.weights[v * K + k]);
+      if (b.mesh.weights[v * K + k] > 0)
+        ib.emplace_back(b.mesh.joints[v * K + k], b.mesh.weights[v * K + k]);
+    }
+    std::sort(ia.begin(), ia.end());
+    std::sort(ib.begin(), ib.end());
+    ASSERT_EQ(ia.size(), ib.size()) << v;
+    for (size_t k = 0; k < ia.size(); ++k) {
+      ASSERT_EQ(ia[k].first, ib[k].first) << v;
+      ASSERT_NEAR(ia[k].second, ib[k].second, 1e-6f) << v;
+    }
+  }
+
+  // Skinning a random pose through either body lands every vertex in the same place
+  // (1e-5 m: float transforms and positions, ~1 m lever arms).
+  std::mt19937 rng(7);
+  for (int trial = 0; trial < 3; ++trial) {
+    const body::Pose pa = random_pose(a.skeleton, rng);
+    body::Pose pb = body::Pose::rest(b.skeleton);
+    for (size_t j = 0; j < map.size(); ++j) pb.local_rotations[map[j]] = pa.local_rotations[j];
+    pb.root_translation = pa.root_translation;
+    const std::vector<float> va = skin(a, pa), vb = skin(b, pb);
+    for (size_t i = 0; i < va.size(); ++i) ASSERT_NEAR(vb[i], va[i], 1e-5f) << trial << " " << i;
+  }
+}
+
+TEST(GltfExport, GlbContainerHeaderAndChunksAreWellFormed) {
+  const fs::path file = scratch("header.glb");
+  body::write_glb(file, mannequin());
+  std::ifstream in(file, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), {});
+  // glTF 2.0 §4.4: 12-byte header (magic "glTF", version 2, total length), then a JSON
+  // chunk and a BIN chunk, each 4-byte aligned.
+  ASSERT_GE(bytes.size(), 28u);
+  EXPECT_EQ(bytes.substr(0, 4), "glTF");
+  EXPECT_EQ(u32_at(bytes, 4), 2u);
+  EXPECT_EQ(u32_at(bytes, 8), bytes.size());
+  const uint32_t json_length = u32_at(bytes, 12);
+  EXPECT_EQ(u32_at(bytes, 16), 0x4E4F534Au);  // "JSON"
+  EXPECT_EQ(json_length % 4, 0u);
+  ASSERT_LE(20u + json_length + 8u, bytes.size());
+  const std::string json = bytes.substr(20, json_length);
+  const size_t bin = 20 + json_length;
+  const uint32_t bin_length = u32_at(bytes, bin);
+  EXPECT_EQ(u32_at(bytes, bin + 4), 0x004E4942u);  // "BIN\0"
+  EXPECT_EQ(bin_length % 4, 0u);
+  EXPECT_EQ(bin + 8 + bin_length, bytes.size());
+  for (const char* needle : {"\"version\":\"2.0\"", "\"POSITION\"", "\"NORMAL\"", "\"JOINTS_1\"",
+                             "\"WEIGHTS_1\"", "\"inverseBindMatrices\"", "\"min\"", "\"max\"",
+                             "\"target\":34962", "\"target\":34963", "\"skin\":0"}) {
+    EXPECT_NE(json.find(needle), std::string::npos) << needle;
+  }
+}
+
+TEST(GltfExport, AnimationFramesRoundTrip) {
+  body::Body a = mannequin();
+  std::mt19937 rng(11);
+  body::Animation anim;
+  anim.name = "wave";
+  for (int k = 0; k < 3; ++k) {
+    anim.times.push_back(k / 30.0);
+    anim.frames.push_back(random_pose(a.skeleton, rng));
+  }
+  a.animations.push_back(anim);
+  const fs::path file = scratch("animated.glb");
+  body::write_glb(file, a);
+  const body::Body b = body::load_gltf(file);
+  const std::vector<size_t> map = joint_map(a, b);
+  ASSERT_EQ(b.animations.size(), 1u);
+  const body::Animation& got = b.animations[0];
+  EXPECT_EQ(got.name, "wave");
+  ASSERT_EQ(got.frames.size(), 3u);
+  for (size_t k = 0; k < 3; ++k) {
+    EXPECT_NEAR(got.times[k], anim.times[k], 1e-7);  // float times
+    // Rotations go out as float quaternions R_rest · q: 1e-6 per component, up to sign.
+    for (size_t j = 0; j < map.size(); ++j) {
+      const Eigen::Quaterniond qa = anim.frames[k].local_rotations[j];
+      const Eigen::Quaterniond qb = got.frames[k].local_rotations[map[j]];
+      const double sign = qa.dot(qb) < 0 ? -1.0 : 1.0;
+      EXPECT_LT((qa.coeffs() - sign * qb.coeffs()).cwiseAbs().maxCoeff(), 1e-6)
+          << "frame " << k << " " << a.skeleton.names[j];
+    }
+    // Root translation: rest offset + t in float (~1 m: 1e-6).
+    EXPECT_LT(
+        (got.frames[k].root_translation - anim.frames[k].root_translation).cwiseAbs().maxCoeff(),
+        1e-6)
+        << k;
+  }
+}
+
+TEST(GltfExport, YbotRoundTripsWithItsAnimations) {
+  // A real rig: rest transforms with rotations and the armature's scale baked into the
+  // root, two skinned pieces merged into one primitive, keyframed animations.
+  REQUIRE_YBOT();
+  const body::Body& a = loaded_ybot();
+  const fs::path file = scratch("ybot_again.glb");
+  body::write_glb(file, a);
+  const body::Body b = body::load_gltf(file);
+  const std::vector<size_t> map = joint_map(a, b);
+  ASSERT_EQ(b.skeleton.size(), a.skeleton.size());
+  for (size_t j = 0; j < a.skeleton.size(); ++j) {
+    EXPECT_LT(max_abs_diff(b.skeleton.rest_local[map[j]], a.skeleton.rest_local[j]), 1e-6)
+        << a.skeleton.names[j];
+  }
+  ASSERT_EQ(b.mesh.num_vertices(), a.mesh.num_vertices());
+  EXPECT_EQ(b.mesh.triangles, a.mesh.triangles);
+  ASSERT_EQ(b.animations.size(), a.animations.size());
+  for (size_t i = 0; i < a.animations.size(); ++i) {
+    const body::Animation& x = a.animations[i];
+    const body::Animation& y = b.animations[i];
+    EXPECT_EQ(y.name, x.name);
+    ASSERT_EQ(y.frames.size(), x.frames.size()) << x.name;
+    // Every 10th frame, skinned through both bodies: the same surface (1e-5 m).
+    for (size_t k = 0; k < x.frames.size(); k += 10) {
+      EXPECT_LT((y.frames[k].root_translation - x.frames[k].root_translation).norm(), 1e-5)
+          << x.name << " " << k;
+      const std::vector<float> va = skin(a, x.frames[k]), vb = skin(b, y.frames[k]);
+      for (size_t v = 0; v < va.size(); ++v)
+        ASSERT_NEAR(vb[v], va[v], 1e-5f) << x.name << " " << k << " " << v;
+    }
+  }
+}
+
+TEST(GltfExport, UnwritablePathIsAnIoErrorNamingIt) {
+  const fs::path file = scratch("no_such_folder") / "deeper" / "body.glb";
+  try {
+    body::write_glb(file, mannequin());
+    FAIL() << "wrote " << file;
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::kIo) << e.what();
+    EXPECT_EQ(e.stage(), "gltf") << e.what();
+    EXPECT_NE(std::string(e.what()).find(file.string()), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(file.parent_path()));
 }
 
 }  // namespace

@@ -38,6 +38,41 @@ TEST(Npy, RoundTripsShapeAndData) {
   std::filesystem::remove_all(dir);
 }
 
+TEST(Npy, RowWriterFillsRowsInAnyOrderAndOnlyThenAppears) {
+  const auto dir = temp_dir();
+  const size_t rows = 7, cols = 5 * 3;
+  std::vector<float> expect(rows * cols);
+  for (size_t i = 0; i < expect.size(); ++i) expect[i] = float(i) * 0.25f - 1.0f;
+  {
+    io::NpyRowWriter w(dir / "rows.npy", rows, {5, 3});
+    EXPECT_EQ(w.row_size(), cols);
+    for (size_t r : {3u, 0u, 6u, 1u, 5u, 2u, 4u}) {
+      EXPECT_FALSE(std::filesystem::exists(dir / "rows.npy"));
+      w.write_row(r, std::span(expect).subspan(r * cols, cols));
+    }
+    w.finish();
+  }
+  const io::NpyArray back = io::read_npy_f32(dir / "rows.npy");
+  EXPECT_EQ(back.shape, std::vector<size_t>({7, 5, 3}));
+  EXPECT_EQ(back.data, expect);
+  EXPECT_FALSE(std::filesystem::exists(dir / "rows.npy.part"));
+  {  // a row missing: finish refuses; dropped unfinished: no file at all
+    io::NpyRowWriter w(dir / "gap.npy", 3, {2});
+    const float two[2] = {1, 2};
+    w.write_row(0, two);
+    w.write_row(2, two);
+    EXPECT_THROW(w.write_row(3, two), Error);
+    EXPECT_THROW(w.finish(), Error);
+  }
+  {
+    io::NpyRowWriter w(dir / "gap2.npy", 3, {2});
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir / "gap.npy"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "gap.npy.part"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "gap2.npy.part"));
+  std::filesystem::remove_all(dir);
+}
+
 TEST(Npy, TruncatedFileIsRejectedNamingIt) {
   const auto dir = temp_dir();
   std::vector<float> data(100, 1.0f);

@@ -33,6 +33,8 @@ const Command kCommands[] = {
     {"body", "load a skinned glTF character and summarise or export it", kBodyHelp, run_body},
     {"build", "build the KDSM of a body (or the built-in mannequin)", kBuildHelp, run_build},
     {"shirt", "make the sample T-shirt of a body, with its pixel coordinates", kShirtHelp, run_shirt},
+    {"sample", "write the sample world: body, KDSM, shirt, poses and ground-truth drapes",
+     kSampleHelp, run_sample},
     {"lbs", "batched LBS of a generated KDSM stand-in: throughput and CPU check", kLbsHelp,
      run_lbs},
     {"import", "import a rest cloth mesh and its ground-truth frames, checked", kImportHelp,

@@ -437,11 +437,17 @@ DrapeResult drape_pose(const DrapeRig& rig, const DrapeConfig& config, const bod
   DrapeResult result;
   result.positions.resize(3 * nv);
   double from_start = 0;
+  // Depth below the body and contacts, by the exact closest point within the contact
+  // distance (+1 mm): a short, cheap search.
+  const float touch = thickness + 1e-3f;
   for (size_t v = 0; v < nv; ++v) {
-    refresh_plane(v);
-    const float d = plane_n[v].dot(x[v] - plane_q[v]);
-    result.stats.max_penetration = std::max(result.stats.max_penetration, double(-d));
-    result.stats.contacts += d < thickness + 1e-3f;
+    const body::ClosestPoint cp = exact.closest(x[v].cast<double>(), touch);
+    if (cp.triangle != body::ClosestPointQuery::kNoTriangle) {
+      set_plane(v, cp, &rig.body_triangles_[3 * cp.triangle]);
+      const float d = plane_n[v].dot(x[v] - plane_q[v]);
+      result.stats.max_penetration = std::max(result.stats.max_penetration, double(-d));
+      ++result.stats.contacts;
+    }
     from_start += (x[v] - at(start, v)).norm();
     for (int c = 0; c < 3; ++c) result.positions[3 * v + size_t(c)] = x[v][c];
   }

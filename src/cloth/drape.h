@@ -41,12 +41,13 @@
 // cloth's nearest body vertex), and every `contact_refresh` steps takes the closest point
 // on that vertex's triangles as its contact plane: point q, and n the unit direction from q
 // to the vertex (the distance field's gradient), signed by the surface normal interpolated
-// at q (which is n itself when the vertex is on the surface).
-// No self-collision.
+// at q (which is n itself when the vertex is on the surface). After the last step every
+// vertex is pushed out once more against the exact closest point (a grid query bounded by
+// the walk's distance and 1.5 cm), which the walk can miss where the skinned body folds
+// into itself (armpits). No self-collision.
 //
-// Deterministic: one pose is sequential in a fixed order;
-// poses are independent, so run_drape threads over poses and any thread count gives the
-// same bytes.
+// Deterministic: one pose is sequential in a fixed order; poses are independent, so
+// run_drape threads over poses and any thread count gives the same bytes.
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -66,7 +67,7 @@ struct DrapeConfig {
   double dt = 1.0 / 30;           // h, seconds per step
   double gravity = 9.81;          // m/s², along −Y
   double damping = 0.2;           // fraction of the velocity removed each step
-  double stretch_weight = 2e4;    // k_s relative to M/h² (stiff: strain well under 1 %)
+  double stretch_weight = 2e4;    // k_s relative to M/h² (stiff)
   double bending_weight = 20;     // k_b relative to M/h²
   double thickness = 0.004;       // contact distance from the body surface, metres
   double contact_weight = 1e6;    // k_c relative to M/h² (≫ k_s: the cloth cannot pull a contact in)
@@ -128,12 +129,13 @@ class DrapeRig {
 };
 
 struct DrapeStats {
-  double max_penetration = 0;      // metres, deepest vertex below the body (solver's measure)
+  double max_penetration = 0;      // metres, deepest vertex below the skinned body surface
+                                   // (its exact closest point, signed by the normal there)
   double mean_from_start = 0;      // metres, mean |x − x_start|
   double max_strain = 0;           // largest |edge| / rest − 1
   double min_strain = 0;           // smallest (compression, negative)
   double mean_abs_strain = 0;
-  uint32_t contacts = 0;           // vertices touching the body at the end
+  uint32_t contacts = 0;           // vertices within thickness + 1 mm of the body at the end
   double seconds = 0;
 };
 

@@ -1,6 +1,7 @@
 #include "io/npy.h"
 
 #include <fstream>
+#include <unistd.h>
 #include <numeric>
 #include <string>
 
@@ -46,6 +47,63 @@ void write_any(const std::filesystem::path& path, std::span<const T> data,
 }
 
 }  // namespace
+
+NpyRowWriter::NpyRowWriter(std::filesystem::path path, size_t rows, std::vector<size_t> row_shape)
+    : path_(std::move(path)), rows_(rows), written_(rows, 0) {
+  part_ = path_;
+  part_ += ".part";
+  row_size_ = std::accumulate(row_shape.begin(), row_shape.end(), size_t(1), std::multiplies<>());
+  std::vector<size_t> shape{rows};
+  shape.insert(shape.end(), row_shape.begin(), row_shape.end());
+  const std::string h = header("<f4", shape);
+  file_ = std::fopen(part_.c_str(), "wb");
+  if (!file_) throw Error("io", ErrorKind::kIo, "cannot write " + part_.string());
+  const unsigned char preamble[10] = {0x93, 'N', 'U', 'M', 'P', 'Y', 1, 0,
+                                      uint8_t(h.size() & 0xff), uint8_t(h.size() >> 8)};
+  data_offset_ = sizeof(preamble) + h.size();
+  if (std::fwrite(preamble, 1, sizeof(preamble), file_) != sizeof(preamble) ||
+      std::fwrite(h.data(), 1, h.size(), file_) != h.size()) {
+    throw Error("io", ErrorKind::kIo, "cannot write " + part_.string());
+  }
+}
+
+NpyRowWriter::~NpyRowWriter() {
+  if (file_) {
+    std::fclose(file_);
+    std::error_code ec;
+    std::filesystem::remove(part_, ec);
+  }
+}
+
+void NpyRowWriter::write_row(size_t row, std::span<const float> values) {
+  if (row >= rows_ || values.size() != row_size_ || !file_) {
+    throw Error("io", ErrorKind::kInternal, path_.string() + ": bad row " + std::to_string(row));
+  }
+  const off_t at = off_t(data_offset_ + row * row_size_ * sizeof(float));
+  if (fseeko(file_, at, SEEK_SET) != 0 ||
+      std::fwrite(values.data(), sizeof(float), values.size(), file_) != values.size()) {
+    throw Error("io", ErrorKind::kIo, "cannot write " + part_.string() + " (disk full?)");
+  }
+  written_[row] = 1;
+}
+
+void NpyRowWriter::finish() {
+  for (size_t r = 0; r < rows_; ++r) {
+    if (!written_[r]) {
+      throw Error("io", ErrorKind::kInternal, path_.string() + ": row " + std::to_string(r) + " never written");
+    }
+  }
+  const bool ok = std::fflush(file_) == 0 && fsync(fileno(file_)) == 0;
+  const bool closed = std::fclose(file_) == 0;
+  file_ = nullptr;
+  std::error_code ec;
+  if (!ok || !closed) {
+    std::filesystem::remove(part_, ec);
+    throw Error("io", ErrorKind::kIo, "cannot write " + part_.string() + " (disk full?)");
+  }
+  std::filesystem::rename(part_, path_, ec);
+  if (ec) throw Error("io", ErrorKind::kIo, "cannot rename " + part_.string() + ": " + ec.message());
+}
 
 void write_npy(const std::filesystem::path& path, std::span<const float> data,
                std::span<const size_t> shape) {
