@@ -7,7 +7,11 @@ add_library(kdsm_kernels_cpu STATIC
   error.cpp
   lbs.cpp
   lbs_cpu.cpp
-  lbs_compare.cpp)
+  lbs_compare.cpp
+  point_in_tet.cpp
+  point_in_tet_cpu.cpp)
+# The barycentric formula rounds every operation as the shaders' `precise` expressions do.
+set_source_files_properties(point_in_tet.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 target_include_directories(kdsm_kernels_cpu PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(kdsm_kernels_cpu PUBLIC OpenMP::OpenMP_CXX Threads::Threads)
 

@@ -81,3 +81,6 @@ kdsm_test(test_mesh_render)
 gtest_discover_tests(test_mesh_render PROPERTIES LABELS unit)
 kdsm_test(test_cloth_import)
 gtest_discover_tests(test_cloth_import PROPERTIES LABELS unit)
+kdsm_test(test_point_in_tet)
+gtest_discover_tests(test_point_in_tet TEST_FILTER "PointInTet.*"
+  PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)

@@ -198,7 +198,7 @@ fi
 
 # The sample world with ground truth for three poses; numpy reads what it wrote.
 s="$work/sample"
-check sample-gt 0 'kdsm sample: 3 poses.*ground truth' -- "$kdsm" sample --poses 3 --gt \
+check sample-gt 0 'ground truth: .* poses/s' -- "$kdsm" sample --poses 3 --gt \
   --previews 1 --seed 5 --out "$s"
 check sample-no-out 2 'kdsm sample needs --out DIR' -- "$kdsm" sample --poses 3
 check sample-bad-poses 2 '--poses 0' -- "$kdsm" sample --poses 0 --out "$s"

@@ -151,6 +151,10 @@ TEST(Drape, CollidesSagsAndKeepsItsLengthsIn20Poses) {
                 i, 1e3 * depth, 1e2 * moved, 1e2 * drop, strain, start_strain, 1e2 * over25,
                 r.stats.contacts, size_t(inside_start), 1e3 * r.stats.seconds);
     EXPECT_LT(depth, config.thickness) << "pose " << i;
+    EXPECT_TRUE(r.error.empty()) << r.error;
+    // The solver's own depth statistic agrees with this independent measure (its normal's
+    // sign comes from interpolated vertex normals, not pseudo-normals).
+    EXPECT_NEAR(r.stats.max_penetration, depth, 5e-4) << "pose " << i;
     EXPECT_GT(moved, 0.005) << "pose " << i;  // not skinning in disguise
     EXPECT_LT(strain, 0.06) << "pose " << i;
     EXPECT_LT(strain, 0.5 * start_strain) << "pose " << i;

@@ -91,6 +91,9 @@ ClosestPoint ClosestPointQuery::closest(const Eigen::Vector3d& p) const {
 }
 
 ClosestPoint ClosestPointQuery::closest(const Eigen::Vector3d& p, double bound) const {
+  if (!p.allFinite()) {
+    throw Error("body", ErrorKind::kInput, "closest point query at a non-finite point");
+  }
   // Search shells of cells around p's cell (clamped into the grid), skipping cells whose box
   // is farther than the best distance so far; stop once every unseen cell is.
   const Eigen::Vector3i home = ((p - origin_) / cell_).array().floor().cast<int>()
@@ -120,7 +123,8 @@ ClosestPoint ClosestPointQuery::closest(const Eigen::Vector3d& p, double bound) 
           for (uint32_t k = start_[c]; k < start_[c + 1]; ++k) {
             const uint32_t t = items_[k];
             ClosestPoint cp = closest_on_triangle(p, corner(t, 0), corner(t, 1), corner(t, 2));
-            if (cp.distance < best.distance || (cp.distance == best.distance && t < best.triangle)) {
+            if (cp.distance < best.distance ||
+                (cp.distance == best.distance && best.triangle != kNoTriangle && t < best.triangle)) {
               cp.triangle = t;
               best = cp;
             }

@@ -24,6 +24,8 @@ class ClosestPointQuery {
   // vertices #V×3, triangles #F×3; both must outlive the query object.
   ClosestPointQuery(std::span<const float> vertices, std::span<const uint32_t> triangles,
                     double cell = 0.02);
+  // Ties between equally near triangles go to one of them, always the same one. Throws
+  // kdsm::Error (kInput) for a non-finite p.
   ClosestPoint closest(const Eigen::Vector3d& p) const;
   // The closest point nearer than `bound` (metres), or triangle kNoTriangle if none is:
   // a known upper bound (a nearby surface point) makes the search cheap.

@@ -1,5 +1,6 @@
 // `kdsm sample`: the built-in sample world on disk (DESIGN.md §7) — the mannequin body, its
 // KDSM, the T-shirt, random poses and, with --gt, the ground-truth drape of every pose.
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -60,6 +61,44 @@ void write_text(const std::filesystem::path& path, const std::string& text) {
   io::write_atomically(path, [&](std::ostream& out) { out << text; });
 }
 
+// gt_NNNN.obj, gt_NNNN.png (skinned through the KDSM, orange, beside the drape, blue,
+// front view) and gt_NNNN_left.png (the drape from the character's left).
+void write_preview(const std::filesystem::path& out, size_t i, const cloth::DrapeRig& rig,
+                   const body::Pose& pose, std::span<const float> draped, const cloth::PixelMap& map) {
+  if (draped.empty() || !std::isfinite(draped[0])) return;
+  char stem[32];
+  std::snprintf(stem, sizeof(stem), "gt_%04zu", i);
+  const auto triangles = rig.cloth_triangles();
+  cloth::write_obj((out / (std::string(stem) + ".obj")).string(), draped, triangles, cloth::atlas_uv(map));
+  std::vector<float> skinned = rig.skin_through_kdsm(pose);
+  const std::vector<float> body = rig.skin_body(pose);
+  std::vector<float> body_left = body;
+  for (size_t v = 0; v < skinned.size() / 3; ++v) skinned[3 * v] -= 0.9f;
+  for (size_t v = 0; v < body_left.size() / 3; ++v) body_left[3 * v] -= 0.9f;
+  const io::RenderMesh front[] = {{body_left, rig.body_triangles(), {205, 205, 205}},
+                                  {skinned, triangles, {225, 140, 80}},
+                                  {body, rig.body_triangles(), {205, 205, 205}},
+                                  {draped, triangles, {80, 135, 220}}};
+  const io::View front_view[] = {io::View::kFront};
+  io::write_render_png(out / (std::string(stem) + ".png"), front, front_view, {});
+  const io::RenderMesh side[] = {{body, rig.body_triangles(), {205, 205, 205}},
+                                 {draped, triangles, {80, 135, 220}}};
+  const io::View left_view[] = {io::View::kLeft};
+  io::write_render_png(out / (std::string(stem) + "_left.png"), side, left_view, {});
+}
+
+// Ground-truth files of an earlier run in `out`: removed first, so that a run without
+// --gt (or one that fails) never leaves them beside poses they do not belong to.
+void remove_old_gt(const std::filesystem::path& out) {
+  std::error_code ec;
+  for (const auto& entry : std::filesystem::directory_iterator(out, ec)) {
+    const std::string name = entry.path().filename().string();
+    if (name == "gt.npy" || name == "drape.csv" || name.rfind("gt_", 0) == 0) {
+      std::filesystem::remove(entry.path(), ec);
+    }
+  }
+}
+
 }  // namespace
 
 int run_sample(Args& args) {
@@ -74,6 +113,7 @@ int run_sample(Args& args) {
   args.finish();
   if (!out_arg) throw Error("cli", ErrorKind::kUsage, "kdsm sample needs --out DIR");
   const std::filesystem::path out = make_dir(*out_arg);
+  remove_old_gt(out);
   auto say = [&](const std::string& line) {
     if (!quiet) std::fprintf(stderr, "%s\n", line.c_str());
   };
@@ -131,6 +171,7 @@ int run_sample(Args& args) {
   say("poses: " + std::to_string(num_poses) + " (seed " + std::to_string(seed) + ")");
 
   // Ground truth.
+  std::vector<std::string> failures;
   double gt_seconds = 0, solve_seconds = 0, worst_depth = 0, mean_move = 0, mean_strain = 0;
   if (gt) {
     const cloth::DrapeConfig drape = cloth::DrapeConfig::defaults();
@@ -139,37 +180,21 @@ int run_sample(Args& args) {
     std::vector<cloth::DrapeStats> stats(num_poses);
     Progress progress("gt", num_poses, quiet);
     size_t done = 0;
+    std::vector<std::vector<float>> preview(std::min(previews, num_poses));
     cloth::run_drape(rig, drape, poses, threads, [&](size_t i, cloth::DrapeResult&& r) {
+      if (!r.error.empty()) {  // recorded, and its row is NaN: the batch goes on
+        failures.push_back("pose " + std::to_string(i) + ": " + r.error);
+        r.positions.assign(3 * nv, NAN);
+      }
       gt_npy.write_row(i, r.positions);
       stats[i] = r.stats;
-      if (i < previews) {
-        char stem[32];
-        std::snprintf(stem, sizeof(stem), "gt_%04zu", i);
-        cloth::write_obj((out / (std::string(stem) + ".obj")).string(), r.positions, shirt.triangles,
-                         cloth::atlas_uv(map));
-        const std::vector<float> skinned = rig.skin_through_kdsm(poses[i]);
-        const std::vector<float> body_now = rig.skin_body(poses[i]);
-        // Skinned through the KDSM (orange) beside the drape (blue), one frame for both.
-        std::vector<float> shifted = skinned;
-        for (size_t v = 0; v < nv; ++v) shifted[3 * v] -= 0.9f;
-        std::vector<float> body_left = body_now;
-        for (size_t v = 0; v < body_left.size() / 3; ++v) body_left[3 * v] -= 0.9f;
-        const io::RenderMesh front[] = {{body_left, rig.body_triangles(), {205, 205, 205}},
-                                        {shifted, shirt.triangles, {225, 140, 80}},
-                                        {body_now, rig.body_triangles(), {205, 205, 205}},
-                                        {r.positions, shirt.triangles, {80, 135, 220}}};
-        const io::View views[] = {io::View::kFront};
-        io::write_render_png(out / (std::string(stem) + ".png"), front, views, {});
-        const io::RenderMesh side[] = {{body_now, rig.body_triangles(), {205, 205, 205}},
-                                       {r.positions, shirt.triangles, {80, 135, 220}}};
-        const io::View left[] = {io::View::kLeft};
-        io::write_render_png(out / (std::string(stem) + "_left.png"), side, left, {});
-      }
+      if (i < preview.size()) preview[i] = std::move(r.positions);
       progress.update(++done);
     });
     gt_npy.finish();
     progress.finish();
     gt_seconds = progress.elapsed_s();
+    for (size_t i = 0; i < preview.size(); ++i) write_preview(out, i, rig, poses[i], preview[i], map);
     std::ostringstream csv;
     csv << "pose,depth_mm,mean_move_cm,mean_abs_strain,contacts,ms\n";
     for (size_t i = 0; i < num_poses; ++i) {
@@ -191,7 +216,17 @@ int run_sample(Args& args) {
        << ", \"kdsm_tets\": " << kdsm.tets.num_tets() << ",\n  \"gt\": " << (gt ? "true" : "false");
   if (gt) {
     json << ", \"gt_seconds\": " << gt_seconds << ", \"gt_worst_depth_mm\": " << 1e3 * worst_depth
-         << ", \"gt_mean_move_cm\": " << 1e2 * mean_move << ", \"gt_mean_abs_strain\": " << mean_strain;
+         << ", \"gt_mean_move_cm\": " << 1e2 * mean_move << ", \"gt_mean_abs_strain\": " << mean_strain
+         << ",\n  \"gt_failures\": [";
+    for (size_t i = 0; i < failures.size(); ++i) {
+      std::string text;
+      for (char c : failures[i]) {
+        if (c == '"' || c == '\\') text += '\\';
+        text += c;
+      }
+      json << (i ? ", " : "") << '"' << text << '"';
+    }
+    json << "]";
   }
   json << "\n}\n";
   write_text(out / "sample.json", json.str());
@@ -201,9 +236,9 @@ int run_sample(Args& args) {
   if (gt) {
     std::printf("  ground truth: %.1f s, %.1f poses/s (%.0f ms of solve per pose and thread), mean move "
                 "from the skinned start %.2f cm, mean |strain| %.3f, deepest %.2f mm; "
-                "previews gt_0000.png …\n",
+                "%zu failed; previews gt_0000.png …\n",
                 gt_seconds, double(num_poses) / gt_seconds, 1e3 * solve_seconds / double(num_poses),
-                1e2 * mean_move, mean_strain, 1e3 * worst_depth);
+                1e2 * mean_move, mean_strain, 1e3 * worst_depth, failures.size());
   }
   return 0;
 }

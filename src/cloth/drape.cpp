@@ -374,7 +374,12 @@ DrapeResult drape_pose(const DrapeRig& rig, const DrapeConfig& config, const bod
         diag[rig.factor_->diagonal[v]] =
             rig.factor_->matrix.valuePtr()[rig.factor_->diagonal[v]] + (contact[v] ? kc : 0.0);
       }
-      if (step == 0 || contact != last_contact) llt.factorize(matrix);
+      if (step == 0 || contact != last_contact) {
+        llt.factorize(matrix);
+        if (llt.info() != Eigen::Success) {
+          throw Error("drape", ErrorKind::kInternal, "the global step's factorisation failed");
+        }
+      }
     }
     for (size_t v = 0; v < nv; ++v) {
       prev[v] = x[v];
@@ -438,7 +443,10 @@ DrapeResult drape_pose(const DrapeRig& rig, const DrapeConfig& config, const bod
   result.positions.resize(3 * nv);
   double from_start = 0;
   // Depth below the body and contacts, by the exact closest point within the contact
-  // distance (+1 mm): a short, cheap search.
+  // distance (+1 mm): a short, cheap search. After the pass above a vertex is either
+  // pushed to the contact distance of its nearest surface (so whatever is now nearest lies
+  // within it) or was already that far outside; one farther than kExactReach from every
+  // surface counts as outside.
   const float touch = thickness + 1e-3f;
   for (size_t v = 0; v < nv; ++v) {
     const body::ClosestPoint cp = exact.closest(x[v].cast<double>(), touch);
@@ -452,6 +460,9 @@ DrapeResult drape_pose(const DrapeRig& rig, const DrapeConfig& config, const bod
     for (int c = 0; c < 3; ++c) result.positions[3 * v + size_t(c)] = x[v][c];
   }
   result.stats.mean_from_start = from_start / double(nv);
+  for (float c : result.positions) {
+    if (!std::isfinite(c)) throw Error("drape", ErrorKind::kInternal, "the drape diverged (non-finite positions)");
+  }
   result.stats.max_strain = -INFINITY;
   result.stats.min_strain = INFINITY;
   for (const DrapeRig::Link& l : rig.stretch_) {
@@ -478,10 +489,16 @@ void run_drape(const DrapeRig& rig, const DrapeConfig& config, std::span<const b
         std::lock_guard<std::mutex> guard(lock);
         if (failure) continue;
       }
-      DrapeResult r = drape_pose(rig, config, poses[i]);
+      DrapeResult r;
+      try {
+        r = drape_pose(rig, config, poses[i]);
+      } catch (const Error& e) {  // this pose failed: reported, the batch goes on
+        r.positions.clear();
+        r.error = e.what();
+      }
       std::lock_guard<std::mutex> guard(lock);
       if (!failure && done) done(i, std::move(r));
-    } catch (...) {
+    } catch (...) {  // the callback failed (e.g. a full disk): the batch stops
       std::lock_guard<std::mutex> guard(lock);
       if (!failure) failure = std::current_exception();
     }

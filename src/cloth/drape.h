@@ -17,7 +17,7 @@
 //                    in the matrix, the rest from the current iterate) so the factor keeps
 //                    the edge graph's sparsity (unit masses; weights are relative to M/h²,
 //                    so dimensionless);
-//            contact vertices whose predicted position (x + h·v + h²g) lies within
+//            contact vertices whose predicted position (x + (1 − damping)·h·v + h²g) lies within
 //                    contact_margin of their contact distance join the global step with
 //                    weight k_c ≫ k_s, pulled toward where they were at the step's start
 //                    moved by `contact_slip` of their motion since, pushed out to
@@ -25,7 +25,7 @@
 //                    Coulomb; 0 sticks). The matrix is refactored when the contact set
 //                    changes (its pattern is analysed once per pose). A contact the
 //                    solve leaves above its target — the cloth pulls it off — is released
-//                    for the next step: contacts push, never pull;
+//                    at the next contact refresh: contacts push, never pull;
 //          every vertex is finally pushed out to the contact distance; v = (x − x_prev)/h.
 //   end    after a fixed budget of `steps` steps (no convergence test: every pose costs
 //          the same and the result does not depend on timing).
@@ -34,8 +34,8 @@
 // what Gauss–Seidel position-based sweeps cannot do in a budget (measured: XPBD with 90 small
 // steps let the hanging shirt stretch by 10×, bench/RESULTS.md).
 //
-// Collision: the body's T-pose mesh, restricted to triangles near the rest cloth (within
-// `body_reach` of its bounding box), is skinned with its own weights for the pose; vertex
+// Collision: the body's T-pose mesh, restricted to triangles with a corner inside the rest
+// cloth's bounding box padded by `body_reach` (read when the rig is built), is skinned with its own weights for the pose; vertex
 // normals are area-weighted. Each cloth vertex keeps a nearest body vertex, updated by a
 // greedy walk over the body's vertex graph from the last one (seeded by the rest
 // cloth's nearest body vertex), and every `contact_refresh` steps takes the closest point
@@ -52,6 +52,7 @@
 #include <functional>
 #include <memory>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "body/skeleton.h"
@@ -82,10 +83,11 @@ struct DrapeConfig {
 // Built once per KDSM and cloth, shared by every pose (read-only, thread-safe).
 class DrapeRig {
  public:
-  // kdsm: the rest KDSM with its skinning weights and body; cloth_vertices #V×3 and
-  // cloth_triangles #F×3: the rest cloth (T-pose, metres). Throws kdsm::Error (stage
-  // "drape", kInput) when cloth vertices lie outside the rest KDSM (naming how many and
-  // the first) or the cloth has no triangles.
+  // kdsm: the rest KDSM with its skinning weights and body (kept by reference: it must
+  // outlive the rig); cloth_vertices #V×3 and cloth_triangles #F×3: the rest cloth (T-pose,
+  // metres). Throws kdsm::Error (stage "drape", kInput) when cloth vertices lie outside the
+  // rest KDSM (naming how many and the first), the cloth has no triangles or an index out
+  // of range, or no body triangle lies near the cloth.
   // The factor depends on dt, stretch_weight and bending_weight of `config`: drape_pose
   // must be given a config with the same three.
   DrapeRig(const build::Kdsm& kdsm, std::span<const float> cloth_vertices,
@@ -140,16 +142,21 @@ struct DrapeStats {
 };
 
 struct DrapeResult {
-  std::vector<float> positions;  // #V×3, metres, model frame
+  std::vector<float> positions;  // #V×3, metres, model frame; empty when the pose failed
   DrapeStats stats;
+  std::string error;             // why the pose failed (run_drape), else empty
 };
 
-// One pose, sequential. Thread-safe for distinct calls.
+// One pose, on the calling thread (its LBS may use an OpenMP team when called outside a
+// parallel region). Thread-safe for distinct calls. Throws kdsm::Error (kInternal) when
+// the solve fails or diverges, or when config's dt or weights differ from the rig's.
 DrapeResult drape_pose(const DrapeRig& rig, const DrapeConfig& config, const body::Pose& pose);
 
 // Every pose, threads over poses (threads 0: all cores). done(i, result) is called once per
-// pose as it finishes, in no fixed order, from worker threads one at a time (serialised);
-// results are not kept unless the callback keeps them.
+// pose as it finishes, in no fixed order, from worker threads one at a time (serialised:
+// keep it short); results are not kept unless the callback keeps them. A pose whose drape
+// throws kdsm::Error comes back with `error` set and no positions, and the batch goes on;
+// an exception from the callback stops the batch and is rethrown.
 void run_drape(const DrapeRig& rig, const DrapeConfig& config, std::span<const body::Pose> poses,
                int threads, const std::function<void(size_t, DrapeResult&&)>& done);
 

@@ -63,6 +63,10 @@ NpyRowWriter::NpyRowWriter(std::filesystem::path path, size_t rows, std::vector<
   data_offset_ = sizeof(preamble) + h.size();
   if (std::fwrite(preamble, 1, sizeof(preamble), file_) != sizeof(preamble) ||
       std::fwrite(h.data(), 1, h.size(), file_) != h.size()) {
+    std::fclose(file_);  // the destructor does not run for a throwing constructor
+    file_ = nullptr;
+    std::error_code ec;
+    std::filesystem::remove(part_, ec);
     throw Error("io", ErrorKind::kIo, "cannot write " + part_.string());
   }
 }

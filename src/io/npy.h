@@ -18,7 +18,8 @@ void write_npy(const std::filesystem::path& path, std::span<const uint32_t> data
 // A float32 .npy of shape rows × row_shape, written row by row in any order (results that
 // finish out of order, arrays too large for memory) into "<path>.part", renamed over path
 // by finish() once every row has been written. Destroyed unfinished, it removes the .part
-// file: an interrupted run never leaves a file that looks complete.
+// file: an interrupted run never leaves a file that looks complete. Not thread-safe: one
+// writer at a time (run_drape's callback is serialised).
 class NpyRowWriter {
  public:
   NpyRowWriter(std::filesystem::path path, size_t rows, std::vector<size_t> row_shape);

@@ -1,0 +1,104 @@
+#pragma once
+// Point-in-tet candidates over the deformed KDSM, and their pruning to distinct parents
+// (paper §5–6; DESIGN.md §5).
+//
+//   BVH      built once from the rest tets (TetBvh: leaves of ≤ leaf_size tets in Morton
+//            order of the rest centroids, a balanced binary tree over that order, stored
+//            breadth-first so a refit runs level by level) and refit per pose: a leaf's
+//            box bounds its deformed tets, thickened by `margin`; a parent's bounds its
+//            two children. (A refit, not a rebuild: the topology is fixed, the KDSM moves
+//            smoothly; bench_embed measures what that costs in query time.)
+//   query    for every point p, every tet whose barycentric coordinates are all ≥ −ε
+//            (ε in barycentric units, i.e. relative to the tet's size), with them.
+//            Barycentrics in float by one formula in both backends (point_in_tet_bary):
+//            w_a = det(B,C,D), w_b = det(A,D,C), w_c = det(A,B,D), w_d = det(A,C,B) with
+//            A = a − p … D = d − p, λ = w / Σw; a tet with |Σw| ≤ 1e-30 is skipped.
+//            Per point the candidates are listed by ascending tet index (CSR).
+//   prune    paper §6: sort by minimum barycentric, largest first (ties: lower tet index);
+//            keep the first; delete every later tet that shares a vertex with the face
+//            opposite the kept tet's smallest-weight vertex (ties: the lower corner); keep
+//            the next survivor; repeat. The survivors, in that order, are the parents.
+//
+// One interface, two backends: point_in_tet_cpu.cpp (the oracle, OpenMP over points) and
+// point_in_tet_vk.cpp + compute_shaders/point_in_tet_*.comp.
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string_view>
+#include <vector>
+
+namespace kdsm::kernels {
+
+struct TetBvh {
+  uint32_t leaf_size = 0;
+  std::vector<uint32_t> leaf_tets;    // #T tet indices in leaf order
+  // Node n: a leaf when count[n] > 0 (its tets: leaf_tets[first[n] .. first[n] + count[n]));
+  // else its children are nodes first[n] and first[n] + 1. Node 0 is the root.
+  std::vector<uint32_t> first, count;
+  std::vector<uint32_t> level_start;  // nodes of depth d: [level_start[d], level_start[d+1])
+
+  size_t num_nodes() const { return first.size(); }
+  size_t depth() const { return level_start.size() - 1; }
+};
+
+// rest_vertices #V×3 (metres), tets #T×4. Deterministic (ties in Morton code by tet index).
+TetBvh build_tet_bvh(std::span<const float> rest_vertices, std::span<const uint32_t> tets,
+                     uint32_t leaf_size = 4);
+
+// The four barycentrics of p in tet (a, b, c, d) by the formula above; false for a
+// degenerate tet. Shared by the CPU backend and mirrored exactly in the shaders.
+bool point_in_tet_bary(const float* p, const float* a, const float* b, const float* c,
+                       const float* d, float* bary);
+
+// Candidates per point, CSR.
+struct TetCandidates {
+  std::vector<uint32_t> offsets;  // #P+1
+  std::vector<uint32_t> tets;     // tet of each entry
+  std::vector<float> bary;        // 4 per entry
+  size_t num_points() const { return offsets.empty() ? 0 : offsets.size() - 1; }
+  size_t count(size_t p) const { return offsets[p + 1] - offsets[p]; }
+};
+
+struct PointInTetParams {
+  float margin = 1e-3f;   // box thickening, metres
+  float epsilon = 1e-4f;  // barycentric tolerance
+};
+
+// Pruning of one point's candidates (entries [begin, end) of `in`), appended to `out_tets`
+// and `out_bary` — the reference both backends follow. tets: #T×4 vertex indices.
+void prune_candidates(std::span<const uint32_t> tets, const TetCandidates& in, size_t point,
+                      std::vector<uint32_t>& out_tets, std::vector<float>& out_bary);
+
+class PointInTetKernel {
+ public:
+  virtual ~PointInTetKernel() = default;
+
+  // The mesh topology and its BVH (built from the rest positions); kept for every pose.
+  // Throws kdsm::Error (stage "embed", kInput) on a tet index ≥ num_vertices.
+  void set_mesh(std::span<const uint32_t> tets, uint32_t num_vertices, const TetBvh& bvh);
+
+  // One pose: vertices #V×3 deformed positions, points #P×3. Fills the candidates and the
+  // pruned parents (either may be null). Throws kdsm::Error on bad shapes.
+  void run(std::span<const float> vertices, std::span<const float> points,
+           const PointInTetParams& params, TetCandidates* candidates, TetCandidates* parents);
+
+  virtual std::string_view backend_name() const = 0;
+  double last_device_ms() const { return last_device_ms_; }
+
+ protected:
+  virtual void do_set_mesh(std::span<const uint32_t> tets, const TetBvh& bvh) = 0;
+  virtual void do_run(std::span<const float> vertices, std::span<const float> points,
+                      const PointInTetParams& params, TetCandidates* candidates,
+                      TetCandidates* parents) = 0;
+  double last_device_ms_ = 0.0;
+  uint32_t num_vertices_ = 0, num_tets_ = 0;
+};
+
+std::unique_ptr<PointInTetKernel> make_point_in_tet_cpu();
+
+// Per-node boxes of the BVH over the deformed tets, #N×6 (min xyz, max xyz), for the CPU
+// backend and for tests of the Vulkan refit.
+std::vector<float> refit_tet_bvh(const TetBvh& bvh, std::span<const uint32_t> tets,
+                                 std::span<const float> vertices, float margin);
+
+}  // namespace kdsm::kernels

@@ -1,0 +1,121 @@
+// CPU backend of the point-in-tet query (point_in_tet.h): the oracle the Vulkan kernel is
+// checked against. Refit level by level, then every point traverses the tree with a
+// stack (OpenMP over blocks of points), each block listing its hits; the blocks' lists
+// are concatenated in point order, so the CSR does not depend on the thread count.
+#include <omp.h>
+
+#include <algorithm>
+#include <chrono>
+
+#include "point_in_tet.h"
+
+namespace kdsm::kernels {
+namespace {
+
+class PointInTetCpu final : public PointInTetKernel {
+ public:
+  std::string_view backend_name() const override { return "cpu"; }
+
+ private:
+  void do_set_mesh(std::span<const uint32_t> tets, const TetBvh& bvh) override {
+    tets_.assign(tets.begin(), tets.end());
+    bvh_ = bvh;
+  }
+
+  void do_run(std::span<const float> vertices, std::span<const float> points,
+              const PointInTetParams& params, TetCandidates* candidates,
+              TetCandidates* parents) override {
+    const auto t0 = std::chrono::steady_clock::now();
+    const std::vector<float> box = refit_tet_bvh(bvh_, tets_, vertices, params.margin);
+    const size_t np = points.size() / 3;
+    constexpr size_t kBlock = 256;
+    const size_t blocks = (np + kBlock - 1) / kBlock;
+    std::vector<TetCandidates> part(blocks);
+    const float lowest = -params.epsilon;
+#pragma omp parallel for schedule(dynamic, 4)
+    for (int64_t blk = 0; blk < int64_t(blocks); ++blk) {
+      TetCandidates& out = part[size_t(blk)];
+      const size_t p0 = size_t(blk) * kBlock, p1 = std::min(np, p0 + kBlock);
+      out.offsets.push_back(0);
+      uint32_t stack[64];
+      for (size_t p = p0; p < p1; ++p) {
+        const float* q = &points[3 * p];
+        const size_t first = out.tets.size();
+        int top = 0;
+        stack[top++] = 0;
+        while (top > 0) {
+          const uint32_t n = stack[--top];
+          const float* b = &box[size_t(n) * 6];
+          if (q[0] < b[0] || q[1] < b[1] || q[2] < b[2] || q[0] > b[3] || q[1] > b[4] || q[2] > b[5]) {
+            continue;
+          }
+          if (bvh_.count[n] == 0) {
+            stack[top++] = bvh_.first[n] + 1;
+            stack[top++] = bvh_.first[n];
+            continue;
+          }
+          for (uint32_t i = bvh_.first[n]; i < bvh_.first[n] + bvh_.count[n]; ++i) {
+            const uint32_t t = bvh_.leaf_tets[i];
+            const uint32_t* c = &tets_[4 * size_t(t)];
+            float l[4];
+            if (!point_in_tet_bary(q, &vertices[3 * size_t(c[0])], &vertices[3 * size_t(c[1])],
+                                   &vertices[3 * size_t(c[2])], &vertices[3 * size_t(c[3])], l)) {
+              continue;
+            }
+            if (l[0] >= lowest && l[1] >= lowest && l[2] >= lowest && l[3] >= lowest) {
+              out.tets.push_back(t);
+              out.bary.insert(out.bary.end(), l, l + 4);
+            }
+          }
+        }
+        // Ascending tet index within the point (traversal order is not).
+        const size_t n = out.tets.size() - first;
+        if (n > 1) {
+          std::vector<uint32_t> order(n);
+          for (size_t i = 0; i < n; ++i) order[i] = uint32_t(i);
+          std::sort(order.begin(), order.end(),
+                    [&](uint32_t x, uint32_t y) { return out.tets[first + x] < out.tets[first + y]; });
+          std::vector<uint32_t> t(n);
+          std::vector<float> l(4 * n);
+          for (size_t i = 0; i < n; ++i) {
+            t[i] = out.tets[first + order[i]];
+            std::copy_n(&out.bary[4 * (first + order[i])], 4, &l[4 * i]);
+          }
+          std::copy(t.begin(), t.end(), out.tets.begin() + std::ptrdiff_t(first));
+          std::copy(l.begin(), l.end(), out.bary.begin() + std::ptrdiff_t(4 * first));
+        }
+        out.offsets.push_back(uint32_t(out.tets.size()));
+      }
+    }
+    TetCandidates all;
+    all.offsets.reserve(np + 1);
+    all.offsets.push_back(0);
+    for (const TetCandidates& c : part) {
+      const uint32_t base = all.offsets.back();
+      for (size_t i = 1; i < c.offsets.size(); ++i) all.offsets.push_back(base + c.offsets[i]);
+      all.tets.insert(all.tets.end(), c.tets.begin(), c.tets.end());
+      all.bary.insert(all.bary.end(), c.bary.begin(), c.bary.end());
+    }
+    if (parents) {
+      TetCandidates pruned;
+      pruned.offsets.reserve(np + 1);
+      pruned.offsets.push_back(0);
+      for (size_t p = 0; p < np; ++p) {
+        prune_candidates(tets_, all, p, pruned.tets, pruned.bary);
+        pruned.offsets.push_back(uint32_t(pruned.tets.size()));
+      }
+      *parents = std::move(pruned);
+    }
+    if (candidates) *candidates = std::move(all);
+    last_device_ms_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  }
+
+  std::vector<uint32_t> tets_;
+  TetBvh bvh_;
+};
+
+}  // namespace
+
+std::unique_ptr<PointInTetKernel> make_point_in_tet_cpu() { return std::make_unique<PointInTetCpu>(); }
+
+}  // namespace kdsm::kernels
