@@ -20,6 +20,7 @@ add_library(kdsm_core STATIC
   cloth/pixel_map.cpp
   cloth/pixel_image.cpp
   cloth/drape.cpp
+  embed/embed.cpp
   io/png.cpp
   io/mesh_render.cpp
   dataset/pose_sampler.cpp

@@ -84,3 +84,7 @@ gtest_discover_tests(test_cloth_import PROPERTIES LABELS unit)
 kdsm_test(test_point_in_tet)
 gtest_discover_tests(test_point_in_tet TEST_FILTER "PointInTet.*"
   PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(test_point_in_tet TEST_FILTER "PointInTetConformance.*"
+  PROPERTIES LABELS conformance DISCOVERY_TIMEOUT 60)
+kdsm_test(test_embed)
+gtest_discover_tests(test_embed PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)

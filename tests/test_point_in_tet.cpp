@@ -1,14 +1,28 @@
 // Point-in-tet candidates and pruning (kernels/point_in_tet.h) against a brute-force oracle:
 // every point against every tet in double, on small Kuhn-split grids deformed until tets
 // overlap and invert, with points on faces, edges and vertices and just outside the mesh.
+// PointInTetConformance.*: the Vulkan backend against the CPU oracle on the same inputs
+// (seeded grids of several sizes, and the sample KDSM in sampled poses).
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <bit>
+#include <chrono>
+#include <cstring>
+#include <iostream>
+#include <limits>
 #include <random>
 #include <set>
+#include <tuple>
 
+#include "body/skeleton.h"
+#include "dataset/pose_sampler.h"
 #include "error.h"
+#include "kdsm_fixture.h"
+#include "lbs.h"
 #include "point_in_tet.h"
+#include "point_in_tet_vk.h"
+#include "vk_test_env.h"
 
 namespace kdsm {
 namespace {
@@ -224,6 +238,322 @@ TEST(PointInTet, BadShapesAreRejected) {
   k->set_mesh(m.tets, 9, kernels::build_tet_bvh(m.vertices, m.tets));
   const std::vector<float> short_vertices(3 * 8);
   EXPECT_THROW(k->run(short_vertices, std::vector<float>{0, 0, 0}, {}, nullptr, nullptr), Error);
+}
+
+// ---- Conformance: the Vulkan backend against the CPU oracle --------------------------
+
+// Outputs holding stale garbage, so a field the run forgets to overwrite shows.
+kernels::TetCandidates poisoned() {
+  kernels::TetCandidates c;
+  c.offsets.assign(5, 0xdeadbeefu);
+  c.tets.assign(7, 0xdeadbeefu);
+  c.bary.assign(28, std::numeric_limits<float>::quiet_NaN());
+  return c;
+}
+
+struct Result {
+  kernels::TetCandidates candidates = poisoned(), parents = poisoned();
+  double ms = 0;  // last_device_ms
+};
+
+Result run_kernel(kernels::PointInTetKernel& k, std::span<const float> vertices,
+                  std::span<const float> points, const kernels::PointInTetParams& params) {
+  Result r;
+  k.run(vertices, points, params, &r.candidates, &r.parents);
+  r.ms = k.last_device_ms();
+  return r;
+}
+
+// Where the backends may legitimately disagree (DESIGN.md §5): a pair listed by one side
+// only whose minimum barycentric is within kBorder of −ε. Vulkan allows a float division
+// 2.5 ulp, ≤ 3e-7 for |λ| ≤ 1; every other operation rounds as on the CPU (`precise`).
+constexpr float kBorder = 1e-6f;
+
+struct Agreement {
+  size_t pairs = 0;             // candidates listed by the CPU
+  size_t borderline = 0;        // pairs on one side only, within kBorder of the tolerance
+  size_t bary_not_bit_equal = 0;  // common pairs whose barycentrics differ in any bit
+  double max_bary_diff = 0;
+  size_t parents_set_aside = 0;   // points whose candidates differ, so pruning may too
+};
+
+bool same_bits(const float* a, const float* b, size_t n) { return std::memcmp(a, b, 4 * n) == 0; }
+
+// Candidates and parents of both backends for the same input, point by point.
+Agreement compare_backends(const Result& cpu, const Result& gpu, float epsilon) {
+  Agreement a;
+  const kernels::TetCandidates &c = cpu.candidates, &g = gpu.candidates;
+  EXPECT_EQ(g.num_points(), c.num_points());
+  EXPECT_EQ(gpu.parents.num_points(), c.num_points());
+  if (g.num_points() != c.num_points() || gpu.parents.num_points() != c.num_points()) return a;
+  EXPECT_EQ(g.tets.size() * 4, g.bary.size());
+  EXPECT_EQ(g.offsets.back(), g.tets.size());
+  a.pairs = c.tets.size();
+  for (size_t p = 0; p < c.num_points(); ++p) {
+    bool identical = true;
+    uint32_t i = c.offsets[p], j = g.offsets[p];
+    const uint32_t i1 = c.offsets[p + 1], j1 = g.offsets[p + 1];
+    for (uint32_t e = j + 1; e < j1; ++e) EXPECT_LT(g.tets[e - 1], g.tets[e]) << "point " << p;
+    auto one_side = [&](const kernels::TetCandidates& side, uint32_t e, const char* who) {
+      identical = false;
+      const float* l = &side.bary[4 * size_t(e)];
+      const float lo = std::min(std::min(l[0], l[1]), std::min(l[2], l[3]));
+      if (std::abs(lo + epsilon) <= kBorder) {
+        ++a.borderline;
+      } else {
+        ADD_FAILURE() << "point " << p << ": tet " << side.tets[e] << " only on the " << who
+                      << " (min barycentric " << lo << ")";
+      }
+    };
+    while (i < i1 || j < j1) {
+      if (j == j1 || (i < i1 && c.tets[i] < g.tets[j])) {
+        one_side(c, i++, "cpu");
+      } else if (i == i1 || g.tets[j] < c.tets[i]) {
+        one_side(g, j++, "gpu");
+      } else {
+        const float* lc = &c.bary[4 * size_t(i)];
+        const float* lg = &g.bary[4 * size_t(j)];
+        if (!same_bits(lc, lg, 4)) {
+          identical = false;
+          ++a.bary_not_bit_equal;
+        }
+        for (int k = 0; k < 4; ++k) {
+          a.max_bary_diff = std::max(a.max_bary_diff, double(std::abs(lc[k] - lg[k])));
+        }
+        ++i;
+        ++j;
+      }
+    }
+    if (!identical) {
+      ++a.parents_set_aside;
+      continue;
+    }
+    // Same candidates bit for bit: pruning, a deterministic rule, must agree exactly.
+    const kernels::TetCandidates &cp = cpu.parents, &gp = gpu.parents;
+    const uint32_t n = cp.offsets[p + 1] - cp.offsets[p];
+    EXPECT_EQ(gp.offsets[p + 1] - gp.offsets[p], n) << "parents of point " << p;
+    if (gp.offsets[p + 1] - gp.offsets[p] != n) continue;
+    for (uint32_t k = 0; k < n; ++k) {
+      const uint32_t ec = cp.offsets[p] + k, eg = gp.offsets[p] + k;
+      EXPECT_EQ(gp.tets[eg], cp.tets[ec]) << "parent " << k << " of point " << p;
+      EXPECT_TRUE(same_bits(&gp.bary[4 * size_t(eg)], &cp.bary[4 * size_t(ec)], 4))
+          << "parent " << k << " of point " << p;
+    }
+  }
+  return a;
+}
+
+// Every disagreement explained by the tolerance's edge, and rare; barycentrics within 1e-6
+// (a few ulps of values ≤ 1; on lavapipe they are bit-equal).
+void expect_agreement(const Agreement& a, const std::string& what) {
+  EXPECT_LE(a.borderline, a.pairs / 1000) << what << ": too many pairs on the tolerance's edge";
+  EXPECT_LE(a.max_bary_diff, 1e-6) << what;
+}
+
+class PointInTetConformance : public ::testing::Test {
+ protected:
+  void SetUp() override { KDSM_REQUIRE_VULKAN(); }
+  void TearDown() override { test::expect_no_validation_messages(); }
+};
+
+// Extra points: random in the grid's box and beyond it (most inside some tet).
+std::vector<float> more_points(const Case& c, int n, size_t count, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> box(-0.01f, 0.02f * float(n) + 0.01f);
+  std::vector<float> p = c.points;
+  while (p.size() < 3 * count) p.push_back(box(rng));
+  p.resize(3 * count);
+  return p;
+}
+
+TEST_F(PointInTetConformance, GridsOfSeveralSizesMatchTheCpuOracle) {
+  struct Grid {
+    uint32_t seed;
+    int n;
+    float jitter;
+    uint32_t leaf_size;
+    size_t points;  // not multiples of the workgroup size (64 or 128), except one
+  };
+  const Grid grids[] = {{21, 1, 0.0f, 4, 1},    {22, 2, 0.3f, 1, 63},    {23, 3, 0.6f, 4, 65},
+                        {24, 5, 0.2f, 7, 360},  {25, 5, 0.6f, 4, 257},   {26, 8, 0.4f, 4, 4096},
+                        {27, 12, 0.3f, 2, 9001}, {28, 4, 0.0f, 4, 1000}};
+  const kernels::PointInTetParams params_list[] = {{1e-3f, 1e-4f}, {0.0f, 0.0f}, {0.01f, 0.05f}};
+  // One kernel for every case: its device arrays hold the previous case's data (poison).
+  auto gpu = kernels::make_point_in_tet_vk();
+  auto cpu = kernels::make_point_in_tet_cpu();
+  size_t pairs = 0, not_bit_equal = 0, borderline = 0;
+  double max_diff = 0;
+  for (const Grid& grid : grids) {
+    const Case c = make_case(grid.seed, grid.n, grid.jitter);
+    const std::vector<float> points = more_points(c, grid.n, grid.points, grid.seed + 100);
+    const kernels::TetBvh bvh = kernels::build_tet_bvh(c.mesh.vertices, c.mesh.tets, grid.leaf_size);
+    const auto nv = uint32_t(c.mesh.vertices.size() / 3);
+    cpu->set_mesh(c.mesh.tets, nv, bvh);
+    gpu->set_mesh(c.mesh.tets, nv, bvh);
+    for (const kernels::PointInTetParams& params : params_list) {
+      const std::string what = "grid " + std::to_string(grid.n) + " seed " +
+                               std::to_string(grid.seed) + " epsilon " +
+                               std::to_string(params.epsilon);
+      const Result want = run_kernel(*cpu, c.mesh.vertices, points, params);
+      const Result got = run_kernel(*gpu, c.mesh.vertices, points, params);
+      const Agreement a = compare_backends(want, got, params.epsilon);
+      expect_agreement(a, what);
+      if (a.borderline == 0) EXPECT_EQ(got.candidates.offsets, want.candidates.offsets) << what;
+      pairs += a.pairs;
+      not_bit_equal += a.bary_not_bit_equal;
+      borderline += a.borderline;
+      max_diff = std::max(max_diff, a.max_bary_diff);
+    }
+  }
+  EXPECT_GT(pairs, 20000u);
+  std::cout << "[ report   ] " << pairs << " candidate pairs, " << borderline
+            << " borderline, " << not_bit_equal << " not bit-equal, max |Δλ| " << max_diff
+            << "\n";
+  RecordProperty("pairs", std::to_string(pairs));
+  RecordProperty("not_bit_equal", std::to_string(not_bit_equal));
+}
+
+TEST_F(PointInTetConformance, RefitBoxesAreTheCpuRefitBitForBit) {
+  auto gpu = kernels::make_point_in_tet_vk();
+  for (const auto& [seed, n, leaf_size] : {std::tuple{31u, 1, 4u}, {32u, 4, 1u}, {33u, 9, 4u}, {34u, 6, 5u}}) {
+    const Case c = make_case(seed, n, 0.5f);
+    const kernels::TetBvh bvh = kernels::build_tet_bvh(c.mesh.vertices, c.mesh.tets, leaf_size);
+    gpu->set_mesh(c.mesh.tets, uint32_t(c.mesh.vertices.size() / 3), bvh);
+    for (float margin : {0.0f, 1e-3f, 0.0137f}) {
+      const std::vector<float> want = kernels::refit_tet_bvh(bvh, c.mesh.tets, c.mesh.vertices, margin);
+      const std::vector<float> got = kernels::point_in_tet_vk_refit(*gpu, c.mesh.vertices, margin);
+      ASSERT_EQ(got.size(), want.size());
+      for (size_t i = 0; i < want.size(); ++i) {
+        ASSERT_EQ(std::bit_cast<uint32_t>(got[i]), std::bit_cast<uint32_t>(want[i]))
+            << "node " << i / 6 << " coordinate " << i % 6 << " margin " << margin << ": "
+            << got[i] << " vs " << want[i];
+      }
+    }
+  }
+}
+
+TEST_F(PointInTetConformance, CandidatesThatDoNotFitGrowInASecondSubmit) {
+  kernels::PointInTetVkOptions options;
+  options.initial_capacity = 1;
+  auto gpu = kernels::make_point_in_tet_vk(options);
+  auto cpu = kernels::make_point_in_tet_cpu();
+  const Case c = make_case(41, 4, 0.4f);
+  const kernels::TetBvh bvh = kernels::build_tet_bvh(c.mesh.vertices, c.mesh.tets);
+  const auto nv = uint32_t(c.mesh.vertices.size() / 3);
+  cpu->set_mesh(c.mesh.tets, nv, bvh);
+  gpu->set_mesh(c.mesh.tets, nv, bvh);
+  const kernels::PointInTetParams params;
+  const Result want = run_kernel(*cpu, c.mesh.vertices, c.points, params);
+  for (uint32_t submits : {2u, 1u}) {  // the second run finds the grown arrays
+    const Result got = run_kernel(*gpu, c.mesh.vertices, c.points, params);
+    EXPECT_EQ(kernels::point_in_tet_vk_stats(*gpu).submits, submits);
+    expect_agreement(compare_backends(want, got, params.epsilon), "grown");
+    EXPECT_EQ(got.candidates.offsets, want.candidates.offsets);
+  }
+  // Only the parents asked for, then only the candidates.
+  kernels::TetCandidates parents = poisoned(), candidates = poisoned();
+  gpu->run(c.mesh.vertices, c.points, params, nullptr, &parents);
+  EXPECT_EQ(parents.tets, want.parents.tets);
+  gpu->run(c.mesh.vertices, c.points, params, &candidates, nullptr);
+  EXPECT_EQ(candidates.tets, want.candidates.tets);
+}
+
+TEST_F(PointInTetConformance, NoPointsAndOutsidePointsGiveEmptyLists) {
+  auto gpu = kernels::make_point_in_tet_vk();
+  const Case c = make_case(42, 3, 0.0f);
+  gpu->set_mesh(c.mesh.tets, uint32_t(c.mesh.vertices.size() / 3),
+                kernels::build_tet_bvh(c.mesh.vertices, c.mesh.tets));
+  Result none = run_kernel(*gpu, c.mesh.vertices, {}, {});
+  EXPECT_EQ(none.candidates.offsets, std::vector<uint32_t>{0});
+  EXPECT_TRUE(none.candidates.tets.empty());
+  EXPECT_EQ(none.parents.offsets, std::vector<uint32_t>{0});
+  const std::vector<float> outside = {-0.01f, 0.03f, 0.03f, 1.0f, 1.0f, 1.0f};
+  Result out = run_kernel(*gpu, c.mesh.vertices, outside, {});
+  EXPECT_EQ(out.candidates.offsets, (std::vector<uint32_t>{0, 0, 0}));
+  EXPECT_EQ(out.parents.offsets, (std::vector<uint32_t>{0, 0, 0}));
+}
+
+TEST_F(PointInTetConformance, ArraysPastTheBindingLimitAreRefused) {
+  kernels::PointInTetVkOptions options;
+  options.max_binding_bytes = 1024;
+  auto gpu = kernels::make_point_in_tet_vk(options);
+  const Case c = make_case(43, 3, 0.0f);  // 162 tets: 2592 bytes of corner indices
+  try {
+    gpu->set_mesh(c.mesh.tets, uint32_t(c.mesh.vertices.size() / 3),
+                  kernels::build_tet_bvh(c.mesh.vertices, c.mesh.tets));
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::kUnsupported);
+    EXPECT_NE(e.message().find("maxStorageBufferRange"), std::string::npos) << e.message();
+  }
+}
+
+// The sample KDSM skinned in three sampled poses, 5000 points near it: jittered centroids
+// of deformed tets, deformed vertices (many candidates each) and points around the body.
+TEST_F(PointInTetConformance, SampleKdsmInSampledPosesMatchesTheCpuOracle) {
+  const build::Kdsm& k = test::mannequin_kdsm_model();
+  const kernels::LbsRig rig{k.tets.vertices, k.joints, k.weights, k.influences,
+                            uint32_t(k.body.skeleton.size())};
+  const kernels::TetBvh bvh = kernels::build_tet_bvh(k.tets.vertices, k.tets.tets);
+  const auto nv = uint32_t(k.tets.num_vertices());
+  auto cpu = kernels::make_point_in_tet_cpu();
+  auto gpu = kernels::make_point_in_tet_vk();
+  cpu->set_mesh(k.tets.tets, nv, bvh);
+  gpu->set_mesh(k.tets.tets, nv, bvh);
+  dataset::PoseSampler sampler(k.body.skeleton, 505);
+  std::mt19937 rng(506);
+  const kernels::PointInTetParams params;
+  size_t pairs = 0, not_bit_equal = 0, borderline = 0, parents = 0;
+  for (int pose = 0; pose < 3; ++pose) {
+    std::vector<float> transforms;
+    body::append_skinning_transforms(k.body.skeleton, sampler.next().pose, transforms);
+    std::vector<float> v(k.tets.vertices.size());
+    kernels::lbs_cpu(rig, transforms, {}, v);
+    std::uniform_int_distribution<size_t> tet(0, k.tets.num_tets() - 1), vertex(0, nv - 1);
+    std::uniform_real_distribution<float> jitter(-0.01f, 0.01f);
+    Eigen::Vector3f lo = Eigen::Vector3f::Constant(INFINITY), hi = -lo;
+    for (uint32_t i = 0; i < nv; ++i) {
+      lo = lo.cwiseMin(Eigen::Vector3f(&v[3 * i]));
+      hi = hi.cwiseMax(Eigen::Vector3f(&v[3 * i]));
+    }
+    std::vector<float> points;
+    for (int i = 0; i < 5000; ++i) {
+      Eigen::Vector3f p;
+      if (i < 4000) {
+        const uint32_t* t = &k.tets.tets[4 * tet(rng)];
+        p.setZero();
+        for (int c = 0; c < 4; ++c) p += Eigen::Vector3f(&v[3 * t[c]]) / 4;
+        p += Eigen::Vector3f(jitter(rng), jitter(rng), jitter(rng));
+      } else if (i < 4500) {
+        p = Eigen::Vector3f(&v[3 * vertex(rng)]);
+      } else {
+        std::uniform_real_distribution<float> x(lo.x(), hi.x()), y(lo.y(), hi.y()), z(lo.z(), hi.z());
+        p = {x(rng), y(rng), z(rng)};
+      }
+      points.insert(points.end(), {p.x(), p.y(), p.z()});
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    const Result want = run_kernel(*cpu, v, points, params);
+    const auto t1 = std::chrono::steady_clock::now();
+    const Result got = run_kernel(*gpu, v, points, params);
+    const auto t2 = std::chrono::steady_clock::now();
+    const Agreement a = compare_backends(want, got, params.epsilon);
+    expect_agreement(a, "pose " + std::to_string(pose));
+    if (a.borderline == 0) EXPECT_EQ(got.candidates.offsets, want.candidates.offsets);
+    pairs += a.pairs;
+    not_bit_equal += a.bary_not_bit_equal;
+    borderline += a.borderline;
+    parents += want.parents.tets.size();
+    using ms = std::chrono::duration<double, std::milli>;
+    std::cout << "[ report   ] pose " << pose << ": " << a.pairs << " candidates, "
+              << want.parents.tets.size() << " parents; cpu " << ms(t1 - t0).count()
+              << " ms, vulkan " << ms(t2 - t1).count() << " ms wall, " << got.ms
+              << " ms device, " << kernels::point_in_tet_vk_stats(*gpu).submits << " submit(s)\n";
+  }
+  EXPECT_GT(pairs, 15000u);
+  EXPECT_GT(parents, 5000u);
+  std::cout << "[ report   ] sample: " << pairs << " pairs, " << borderline << " borderline, "
+            << not_bit_equal << " not bit-equal\n";
 }
 
 }  // namespace

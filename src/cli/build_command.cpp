@@ -31,7 +31,7 @@ const char* const kBuildHelp =
     "  --region A,B,...     joints whose vertices make the region (default: the upper body,\n"
     "                       Hips,Spine,Spine1,Spine2,Neck,Left/RightShoulder,Arm,ForeArm)\n"
     "  --spacing CM         level-set grid spacing (default 1)\n"
-    "  --thickness CM       δ, how far the KDSM reaches outside the body (default 4)\n"
+    "  --thickness CM       δ, how far the KDSM reaches outside the body (default 6)\n"
     "  --tet-size CM        finest BCC cube size, the tets' long edge (default 2)\n"
     "  --levels N           red refinement levels below the coarse cubes (default 3)\n"
     "  --influences K       skinning weights kept per tet vertex, 1..8 (default 4)\n"
@@ -114,7 +114,7 @@ int run_build(Args& args) {
   build::BuildConfig config = build::BuildConfig::defaults();
   if (const auto region = args.value("--region")) config.level_set.region_joints = split(*region);
   config.level_set.spacing = cm(args, "--spacing", 1.0, 0.2, 10.0);
-  config.level_set.thickness = cm(args, "--thickness", 4.0, 0.0, 30.0);
+  config.level_set.thickness = cm(args, "--thickness", 6.0, 0.0, 30.0);
   config.red_green.fine_cube = cm(args, "--tet-size", 2.0, 0.2, 20.0);
   config.red_green.levels = int(args.integer("--levels", 3, 0, 6));
   config.weights.influences = uint32_t(args.integer("--influences", 4, 1, 8));

@@ -1,0 +1,180 @@
+// Rest embedding and Method 1 (embed.h; paper §5–6).
+#include "embed/embed.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace kdsm::embed {
+namespace {
+
+float min_of(const float* l) { return std::min(std::min(l[0], l[1]), std::min(l[2], l[3])); }
+
+// splitmix64 of a key: Method 1's reproducible choice.
+uint64_t mix(uint64_t x) {
+  x += 0x9e3779b97f4a7c15ull;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
+  return x ^ (x >> 31);
+}
+
+// Barycentrics of p in tet c (4 vertex indices) in double, by Cramer's rule on the edges
+// from vertex 0.
+void bary_double(const uint32_t* c, std::span<const float> v, const float* p, double* l) {
+  double e[3][3], q[3];
+  for (int a = 0; a < 3; ++a) {
+    const double o = v[3 * size_t(c[0]) + size_t(a)];
+    for (int k = 0; k < 3; ++k) e[k][a] = double(v[3 * size_t(c[k + 1]) + size_t(a)]) - o;
+    q[a] = double(p[a]) - o;
+  }
+  auto det = [](const double* x, const double* y, const double* z) {
+    return x[0] * (y[1] * z[2] - y[2] * z[1]) + x[1] * (y[2] * z[0] - y[0] * z[2]) +
+           x[2] * (y[0] * z[1] - y[1] * z[0]);
+  };
+  const double full = det(e[0], e[1], e[2]);
+  l[1] = det(q, e[1], e[2]) / full;
+  l[2] = det(e[0], q, e[2]) / full;
+  l[3] = det(e[0], e[1], q) / full;
+  l[0] = 1.0 - l[1] - l[2] - l[3];
+}
+
+}  // namespace
+
+size_t count_inverted(std::span<const uint32_t> tets, std::span<const float> v) {
+  size_t n = 0;
+  for (size_t t = 0; t < tets.size() / 4; ++t) {
+    const float* a = &v[3 * size_t(tets[4 * t])];
+    double e[3][3];
+    for (int k = 0; k < 3; ++k) {
+      const float* b = &v[3 * size_t(tets[4 * t + size_t(k) + 1])];
+      for (int c = 0; c < 3; ++c) e[k][c] = double(b[c]) - double(a[c]);
+    }
+    const double det = e[0][0] * (e[1][1] * e[2][2] - e[1][2] * e[2][1]) -
+                       e[0][1] * (e[1][0] * e[2][2] - e[1][2] * e[2][0]) +
+                       e[0][2] * (e[1][0] * e[2][1] - e[1][1] * e[2][0]);
+    n += !(det > 0);
+  }
+  return n;
+}
+
+Embedding embed_points(kernels::PointInTetKernel& kernel, std::span<const uint32_t> tets,
+                       std::span<const float> vertices, std::span<const float> points,
+                       const kernels::PointInTetParams& params) {
+  const size_t np = points.size() / 3;
+  Embedding e;
+  e.tet.assign(np, std::numeric_limits<uint32_t>::max());
+  e.bary.assign(4 * np, 0.0f);
+  kernels::TetCandidates cand;
+  kernel.run(vertices, points, params, &cand, nullptr);
+  std::vector<uint32_t> missing;
+  for (size_t p = 0; p < np; ++p) {
+    float best = -INFINITY;
+    for (uint32_t i = cand.offsets[p]; i < cand.offsets[p + 1]; ++i) {
+      const float m = min_of(&cand.bary[4 * size_t(i)]);
+      if (m > best) {  // ties: the first, i.e. the lower tet index
+        best = m;
+        e.tet[p] = cand.tets[i];
+        std::copy_n(&cand.bary[4 * size_t(i)], 4, &e.bary[4 * p]);
+      }
+    }
+    if (cand.count(p) == 0) missing.push_back(uint32_t(p));
+  }
+  // Outside every tet: the least-outside tet near it, clamped.
+  kernels::PointInTetParams wide = params;
+  wide.epsilon = std::numeric_limits<float>::max();
+  for (float margin = 0.02f; !missing.empty() && margin <= 0.64f; margin *= 2) {
+    wide.margin = margin;
+    std::vector<float> q;
+    for (uint32_t p : missing) q.insert(q.end(), &points[3 * size_t(p)], &points[3 * size_t(p)] + 3);
+    kernel.run(vertices, q, wide, &cand, nullptr);
+    std::vector<uint32_t> still;
+    for (size_t k = 0; k < missing.size(); ++k) {
+      const uint32_t p = missing[k];
+      if (cand.count(k) == 0) {
+        still.push_back(p);
+        continue;
+      }
+      // The tet whose clamped, renormalised barycentric point is nearest to p.
+      double best = INFINITY;
+      for (uint32_t i = cand.offsets[k]; i < cand.offsets[k + 1]; ++i) {
+        float l[4], sum = 0;
+        for (int c = 0; c < 4; ++c) sum += (l[c] = std::max(cand.bary[4 * size_t(i) + size_t(c)], 0.0f));
+        double d2 = 0;
+        for (int a = 0; a < 3; ++a) {
+          double x = 0;
+          for (int c = 0; c < 4; ++c) {
+            x += double(l[c] / sum) * vertices[3 * size_t(tets[4 * size_t(cand.tets[i]) + size_t(c)]) + size_t(a)];
+          }
+          d2 += (x - points[3 * size_t(p) + size_t(a)]) * (x - points[3 * size_t(p) + size_t(a)]);
+        }
+        if (d2 < best) {
+          best = d2;
+          e.tet[p] = cand.tets[i];
+          for (int c = 0; c < 4; ++c) e.bary[4 * size_t(p) + size_t(c)] = l[c] / sum;
+        }
+      }
+      ++e.clamped;
+    }
+    missing = std::move(still);
+  }
+  // Farther than 64 cm from every tet: the first tet, its centroid (still counted).
+  for (uint32_t p : missing) {
+    e.tet[p] = 0;
+    std::fill_n(&e.bary[4 * size_t(p)], 4, 0.25f);
+    ++e.clamped;
+  }
+  return e;
+}
+
+std::vector<float> apply_embedding(const Embedding& e, std::span<const uint32_t> tets,
+                                   std::span<const float> vertices) {
+  std::vector<float> out(3 * e.tet.size(), 0.0f);
+  for (size_t p = 0; p < e.tet.size(); ++p) {
+    for (int c = 0; c < 4; ++c) {
+      const float* v = &vertices[3 * size_t(tets[4 * size_t(e.tet[p]) + size_t(c)])];
+      for (int a = 0; a < 3; ++a) out[3 * p + size_t(a)] += e.bary[4 * p + size_t(c)] * v[a];
+    }
+  }
+  return out;
+}
+
+Method1Result run_method1(kernels::PointInTetKernel& kernel, std::span<const uint32_t> tets,
+                          std::span<const float> rest_vertices,
+                          std::span<const float> deformed_vertices, std::span<const float> gt,
+                          std::span<const float> rest_cloth, uint64_t seed, uint64_t pose,
+                          const kernels::PointInTetParams& params) {
+  const size_t np = gt.size() / 3;
+  Method1Result r;
+  kernels::TetCandidates cand;
+  kernel.run(deformed_vertices, gt, params, &cand, &r.parents);
+  r.um.assign(3 * np, NAN);
+  r.d.assign(3 * np, NAN);
+  r.parent.assign(np, std::numeric_limits<uint32_t>::max());
+  r.parent_bary.assign(4 * np, NAN);
+  r.stats.inverted_tets = count_inverted(tets, deformed_vertices);
+  for (size_t p = 0; p < np; ++p) {
+    const size_t nc = cand.count(p), npar = r.parents.count(p);
+    ++r.stats.candidates[std::min<size_t>(nc, 2)];
+    ++r.stats.parents[std::min<size_t>(npar, 2)];
+    r.stats.largest_list = std::max(r.stats.largest_list, nc);
+    if (npar == 0) continue;
+    const uint64_t pick = mix(mix(mix(seed) ^ pose) ^ p) % npar;
+    const uint32_t e = r.parents.offsets[p] + uint32_t(pick);
+    const uint32_t t = r.parents.tets[e];
+    r.parent[p] = t;
+    // The chosen parent's barycentrics again in double (the query's float ones found it):
+    // u^m is then exact to float rounding, as the paper's round trip asks.
+    double l[4];
+    bary_double(&tets[4 * size_t(t)], deformed_vertices, &gt[3 * p], l);
+    for (int c = 0; c < 4; ++c) r.parent_bary[4 * p + size_t(c)] = float(l[c]);
+    for (int a = 0; a < 3; ++a) {
+      double u = 0;
+      for (int c = 0; c < 4; ++c) u += l[c] * rest_vertices[3 * size_t(tets[4 * size_t(t) + size_t(c)]) + size_t(a)];
+      r.um[3 * p + size_t(a)] = float(u);
+      r.d[3 * p + size_t(a)] = float(u - rest_cloth[3 * p + size_t(a)]);
+    }
+  }
+  return r;
+}
+
+}  // namespace kdsm::embed
