@@ -74,6 +74,24 @@ TetBvh build_tet_bvh(std::span<const float> rest, std::span<const uint32_t> tets
         bvh.first.push_back(next_first + uint32_t(next.size()));
         bvh.count.push_back(0);
         const uint32_t mid = r.lo + n / 2;
+        // Split at the median along the longest axis of the range's centroids (ties by
+        // tet index): tighter boxes than the Morton order's halves alone.
+        std::array<float, 3> clo{INFINITY, INFINITY, INFINITY}, chi{-INFINITY, -INFINITY, -INFINITY};
+        for (uint32_t i = r.lo; i < r.hi; ++i) {
+          for (int a = 0; a < 3; ++a) {
+            clo[size_t(a)] = std::min(clo[size_t(a)], centre[bvh.leaf_tets[i]][size_t(a)]);
+            chi[size_t(a)] = std::max(chi[size_t(a)], centre[bvh.leaf_tets[i]][size_t(a)]);
+          }
+        }
+        int axis = 0;
+        for (int a = 1; a < 3; ++a) {
+          if (chi[size_t(a)] - clo[size_t(a)] > chi[size_t(axis)] - clo[size_t(axis)]) axis = a;
+        }
+        std::nth_element(bvh.leaf_tets.begin() + r.lo, bvh.leaf_tets.begin() + mid,
+                         bvh.leaf_tets.begin() + r.hi, [&](uint32_t x, uint32_t y) {
+                           const float cx = centre[x][size_t(axis)], cy = centre[y][size_t(axis)];
+                           return cx != cy ? cx < cy : x < y;
+                         });
         next.push_back({r.lo, mid});
         next.push_back({mid, r.hi});
       }
@@ -89,7 +107,8 @@ std::vector<float> refit_tet_bvh(const TetBvh& bvh, std::span<const uint32_t> te
   std::vector<float> box(bvh.num_nodes() * 6);
   for (size_t d = bvh.depth(); d-- > 0;) {
     const auto n0 = int64_t(bvh.level_start[d]), n1 = int64_t(bvh.level_start[d + 1]);
-#pragma omp parallel for schedule(static)
+    // Threads only for the wide levels: a parallel region costs more than a small level.
+#pragma omp parallel for schedule(static) if (n1 - n0 >= 8192)
     for (int64_t n = n0; n < n1; ++n) {
       float* b = &box[size_t(n) * 6];
       for (int a = 0; a < 3; ++a) {

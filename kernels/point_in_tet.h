@@ -2,9 +2,10 @@
 // Point-in-tet candidates over the deformed KDSM, and their pruning to distinct parents
 // (paper §5–6; DESIGN.md §5).
 //
-//   BVH      built once from the rest tets (TetBvh: leaves of ≤ leaf_size tets in Morton
-//            order of the rest centroids, a balanced binary tree over that order, stored
-//            breadth-first so a refit runs level by level) and refit per pose: a leaf's
+//   BVH      built once from the rest tets (TetBvh: a balanced binary tree, each node's
+//            tets split at the median of their rest centroids along the longest axis,
+//            leaves of ≤ leaf_size tets, stored breadth-first so a refit runs level by
+//            level) and refit per pose: a leaf's
 //            box bounds its deformed tets, thickened by `margin`; a parent's bounds its
 //            two children. (A refit, not a rebuild: the topology is fixed, the KDSM moves
 //            smoothly; bench_embed measures what that costs in query time.)

@@ -1,7 +1,8 @@
 // CPU backend of the point-in-tet query (point_in_tet.h): the oracle the Vulkan kernel is
 // checked against. Refit level by level, then every point traverses the tree with a
-// stack (OpenMP over blocks of points), each block listing its hits; the blocks' lists
-// are concatenated in point order, so the CSR does not depend on the thread count.
+// stack, points taken in Morton order (OpenMP over blocks of them), each block listing its
+// hits; the lists are scattered back into point order, so the CSR does not depend on the
+// thread count.
 #include <omp.h>
 
 #include <algorithm>
@@ -11,6 +12,27 @@
 
 namespace kdsm::kernels {
 namespace {
+
+// The points in Morton order of their position in the root box (ties by index): nearby
+// queries run one after another and find the same nodes in cache.
+std::vector<uint32_t> morton_order(std::span<const float> points, const std::vector<float>& box) {
+  const size_t np = points.size() / 3;
+  std::vector<uint64_t> key(np);
+  for (size_t p = 0; p < np; ++p) {
+    uint64_t m = 0;
+    for (int a = 0; a < 3; ++a) {
+      const float extent = box[size_t(3 + a)] - box[size_t(a)];
+      const float u = extent > 0 ? (points[3 * p + size_t(a)] - box[size_t(a)]) / extent : 0.0f;
+      const auto cell = uint64_t(std::clamp(u, 0.0f, 1.0f) * 1023.0f);
+      for (int bit = 0; bit < 10; ++bit) m |= ((cell >> bit) & 1) << (3 * bit + (2 - a));
+    }
+    key[p] = m << 32 | p;  // unique: the index breaks ties
+  }
+  std::sort(key.begin(), key.end());
+  std::vector<uint32_t> order(np);
+  for (size_t p = 0; p < np; ++p) order[p] = uint32_t(key[p] & 0xffffffffu);
+  return order;
+}
 
 class PointInTetCpu final : public PointInTetKernel {
  public:
@@ -28,6 +50,7 @@ class PointInTetCpu final : public PointInTetKernel {
     const auto t0 = std::chrono::steady_clock::now();
     const std::vector<float> box = refit_tet_bvh(bvh_, tets_, vertices, params.margin);
     const size_t np = points.size() / 3;
+    const std::vector<uint32_t> order = morton_order(points, box);
     constexpr size_t kBlock = 256;
     const size_t blocks = (np + kBlock - 1) / kBlock;
     std::vector<TetCandidates> part(blocks);
@@ -38,20 +61,22 @@ class PointInTetCpu final : public PointInTetKernel {
       const size_t p0 = size_t(blk) * kBlock, p1 = std::min(np, p0 + kBlock);
       out.offsets.push_back(0);
       uint32_t stack[64];
-      for (size_t p = p0; p < p1; ++p) {
-        const float* q = &points[3 * p];
+      for (size_t slot = p0; slot < p1; ++slot) {
+        const float* q = &points[3 * size_t(order[slot])];
         const size_t first = out.tets.size();
+        auto holds = [&](uint32_t n) {
+          const float* b = &box[size_t(n) * 6];
+          return !(q[0] < b[0] || q[1] < b[1] || q[2] < b[2] || q[0] > b[3] || q[1] > b[4] || q[2] > b[5]);
+        };
         int top = 0;
-        stack[top++] = 0;
+        if (holds(0)) stack[top++] = 0;
         while (top > 0) {
           const uint32_t n = stack[--top];
-          const float* b = &box[size_t(n) * 6];
-          if (q[0] < b[0] || q[1] < b[1] || q[2] < b[2] || q[0] > b[3] || q[1] > b[4] || q[2] > b[5]) {
-            continue;
-          }
           if (bvh_.count[n] == 0) {
-            stack[top++] = bvh_.first[n] + 1;
-            stack[top++] = bvh_.first[n];
+            // The two children's boxes are adjacent: test both here, push those that hold q.
+            const uint32_t c = bvh_.first[n];
+            if (holds(c + 1)) stack[top++] = c + 1;
+            if (holds(c)) stack[top++] = c;
             continue;
           }
           for (uint32_t i = bvh_.first[n]; i < bvh_.first[n] + bvh_.count[n]; ++i) {
@@ -87,14 +112,25 @@ class PointInTetCpu final : public PointInTetKernel {
         out.offsets.push_back(uint32_t(out.tets.size()));
       }
     }
+    // Back to point order: block b's k-th slot is point order[b·kBlock + k].
     TetCandidates all;
-    all.offsets.reserve(np + 1);
-    all.offsets.push_back(0);
-    for (const TetCandidates& c : part) {
-      const uint32_t base = all.offsets.back();
-      for (size_t i = 1; i < c.offsets.size(); ++i) all.offsets.push_back(base + c.offsets[i]);
-      all.tets.insert(all.tets.end(), c.tets.begin(), c.tets.end());
-      all.bary.insert(all.bary.end(), c.bary.begin(), c.bary.end());
+    all.offsets.assign(np + 1, 0);
+    for (size_t b = 0; b < blocks; ++b) {
+      for (size_t k = 0; k + 1 < part[b].offsets.size(); ++k) {
+        all.offsets[order[b * kBlock + k] + 1] = part[b].offsets[k + 1] - part[b].offsets[k];
+      }
+    }
+    for (size_t p = 0; p < np; ++p) all.offsets[p + 1] += all.offsets[p];
+    all.tets.resize(all.offsets[np]);
+    all.bary.resize(4 * size_t(all.offsets[np]));
+    for (size_t b = 0; b < blocks; ++b) {
+      const TetCandidates& c = part[b];
+      for (size_t k = 0; k + 1 < c.offsets.size(); ++k) {
+        const uint32_t at = all.offsets[order[b * kBlock + k]];
+        std::copy(c.tets.begin() + c.offsets[k], c.tets.begin() + c.offsets[k + 1], all.tets.begin() + at);
+        std::copy(c.bary.begin() + 4 * size_t(c.offsets[k]), c.bary.begin() + 4 * size_t(c.offsets[k + 1]),
+                  all.bary.begin() + 4 * size_t(at));
+      }
     }
     if (parents) {
       TetCandidates pruned;
