@@ -9,21 +9,9 @@
 #include <string>
 
 #include "error.h"
+#include "morton.h"
 
 namespace kdsm::kernels {
-namespace {
-
-// 10 bits per axis interleaved.
-uint32_t spread_bits(uint32_t x) {
-  x &= 0x3ff;
-  x = (x | (x << 16)) & 0x030000ff;
-  x = (x | (x << 8)) & 0x0300f00f;
-  x = (x | (x << 4)) & 0x030c30c3;
-  x = (x | (x << 2)) & 0x09249249;
-  return x;
-}
-
-}  // namespace
 
 TetBvh build_tet_bvh(std::span<const float> rest, std::span<const uint32_t> tets, uint32_t leaf_size) {
   const size_t nt = tets.size() / 4;
@@ -42,13 +30,13 @@ TetBvh build_tet_bvh(std::span<const float> rest, std::span<const uint32_t> tets
   }
   std::vector<uint32_t> code(nt);
   for (size_t t = 0; t < nt; ++t) {
-    uint32_t m = 0;
+    uint32_t cell[3];
     for (int a = 0; a < 3; ++a) {
       const float extent = hi[size_t(a)] - lo[size_t(a)];
       const float u = extent > 0 ? (centre[t][size_t(a)] - lo[size_t(a)]) / extent : 0.0f;
-      m |= spread_bits(uint32_t(std::clamp(u * 1023.0f, 0.0f, 1023.0f))) << (2 - a);
+      cell[a] = uint32_t(std::clamp(u * 1023.0f, 0.0f, 1023.0f));
     }
-    code[t] = m;
+    code[t] = morton_code(cell[0], cell[1], cell[2]);
   }
   bvh.leaf_tets.resize(nt);
   std::iota(bvh.leaf_tets.begin(), bvh.leaf_tets.end(), 0u);

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <chrono>
 
+#include "morton.h"
 #include "point_in_tet.h"
 
 namespace kdsm::kernels {
@@ -19,14 +20,13 @@ std::vector<uint32_t> morton_order(std::span<const float> points, const std::vec
   const size_t np = points.size() / 3;
   std::vector<uint64_t> key(np);
   for (size_t p = 0; p < np; ++p) {
-    uint64_t m = 0;
+    uint32_t cell[3];
     for (int a = 0; a < 3; ++a) {
       const float extent = box[size_t(3 + a)] - box[size_t(a)];
       const float u = extent > 0 ? (points[3 * p + size_t(a)] - box[size_t(a)]) / extent : 0.0f;
-      const auto cell = uint64_t(std::clamp(u, 0.0f, 1.0f) * 1023.0f);
-      for (int bit = 0; bit < 10; ++bit) m |= ((cell >> bit) & 1) << (3 * bit + (2 - a));
+      cell[a] = uint32_t(std::clamp(u, 0.0f, 1.0f) * 1023.0f);
     }
-    key[p] = m << 32 | p;  // unique: the index breaks ties
+    key[p] = uint64_t(morton_code(cell[0], cell[1], cell[2])) << 32 | p;  // the index breaks ties
   }
   std::sort(key.begin(), key.end());
   std::vector<uint32_t> order(np);

@@ -7,6 +7,7 @@
 
 #include "body/mannequin.h"
 #include "error.h"
+#include "morton.h"
 
 namespace kdsm::sample {
 namespace {
@@ -58,16 +59,6 @@ double segment_distance(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
   return (p - (a + t * ab)).norm();
 }
 
-// Spreads the low 10 bits of x to every third bit (for 30-bit Morton codes).
-uint32_t spread_bits(uint32_t x) {
-  x &= 0x3ff;
-  x = (x | (x << 16)) & 0x030000ff;
-  x = (x | (x << 8)) & 0x0300f00f;
-  x = (x | (x << 4)) & 0x030c30c3;
-  x = (x | (x << 2)) & 0x09249249;
-  return x;
-}
-
 // Orders the points along a Morton curve (2 mm cells), as the vertices of a lattice-built
 // tet mesh are: neighbours in memory are neighbours in space and share joints.
 void sort_spatially(LbsSample& s) {
@@ -78,7 +69,7 @@ void sort_spatially(LbsSample& s) {
     uint32_t code = 0;
     for (int c = 0; c < 3; ++c) {
       const double cell = (s.rest[3 * v + c] + 1.0) / 0.002;  // the body lies in [-1, 1] m
-      code |= spread_bits(uint32_t(std::clamp(cell, 0.0, 1023.0))) << c;
+      code |= kernels::morton_spread10(uint32_t(std::clamp(cell, 0.0, 1023.0))) << c;
     }
     keys[v] = {code, uint32_t(v)};
   }
