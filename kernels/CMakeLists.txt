@@ -25,12 +25,17 @@ if(KDSM_VULKAN)
     vk/buffer.cpp
     vk/pipeline.cpp
     vk/command_stream.cpp
-    lbs_vk.cpp)
+    lbs_vk.cpp
+    point_in_tet_vk.cpp)
   target_link_libraries(kdsm_kernels_vk PUBLIC kdsm_kernels_cpu Vulkan::Vulkan)
   # Vulkan structs are written `VkX info{VK_STRUCTURE_TYPE_X};`, the rest zeroed.
   target_compile_options(kdsm_kernels_vk PRIVATE -Wno-missing-field-initializers)
   kdsm_embed_shaders(TARGET kdsm_kernels_vk SHADERS
-    ${PROJECT_SOURCE_DIR}/compute_shaders/lbs.comp)
+    ${PROJECT_SOURCE_DIR}/compute_shaders/lbs.comp
+    ${PROJECT_SOURCE_DIR}/compute_shaders/point_in_tet_refit.comp
+    ${PROJECT_SOURCE_DIR}/compute_shaders/point_in_tet_query.comp
+    ${PROJECT_SOURCE_DIR}/compute_shaders/point_in_tet_scan.comp
+    ${PROJECT_SOURCE_DIR}/compute_shaders/point_in_tet_prune.comp)
   target_link_libraries(kdsm_kernels PUBLIC kdsm_kernels_vk)
   target_compile_definitions(kdsm_kernels PRIVATE KDSM_HAVE_VULKAN)
 endif()

@@ -6,6 +6,7 @@
 #include <string_view>
 
 #include "lbs.h"
+#include "point_in_tet.h"
 
 namespace kdsm::kernels {
 
@@ -29,6 +30,7 @@ struct Kernels {
   // One line for the user when `auto` did not pick Vulkan, else empty.
   std::string notice;
   std::unique_ptr<LbsKernel> lbs;
+  std::unique_ptr<PointInTetKernel> point_in_tet;
 };
 
 // kVulkan: the Vulkan device or a kdsm::Error (kDevice). kAuto: Vulkan on a GPU; the CPU

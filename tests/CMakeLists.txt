@@ -86,5 +86,10 @@ gtest_discover_tests(test_point_in_tet TEST_FILTER "PointInTet.*"
   PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 gtest_discover_tests(test_point_in_tet TEST_FILTER "PointInTetConformance.*"
   PROPERTIES LABELS conformance DISCOVERY_TIMEOUT 60)
+# The Vulkan point-in-tet through staging buffers (the discrete-GPU memory path).
+add_test(NAME staging.point_in_tet_conformance
+  COMMAND test_point_in_tet --gtest_filter=PointInTetConformance.*:-*SampleKdsm*)
+set_tests_properties(staging.point_in_tet_conformance PROPERTIES
+  ENVIRONMENT "KDSM_VK_FORCE_STAGING=1" LABELS conformance)
 kdsm_test(test_embed)
 gtest_discover_tests(test_embed PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)

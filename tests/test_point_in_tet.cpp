@@ -270,11 +270,11 @@ Result run_kernel(kernels::PointInTetKernel& k, std::span<const float> vertices,
 constexpr float kBorder = 1e-6f;
 
 struct Agreement {
-  size_t pairs = 0;             // candidates listed by the CPU
-  size_t borderline = 0;        // pairs on one side only, within kBorder of the tolerance
+  size_t pairs = 0;               // candidates listed by the CPU
+  size_t borderline = 0;          // pairs on one side only, within kBorder of the tolerance
   size_t bary_not_bit_equal = 0;  // common pairs whose barycentrics differ in any bit
   double max_bary_diff = 0;
-  size_t parents_set_aside = 0;   // points whose candidates differ, so pruning may too
+  size_t parents_set_aside = 0;  // points whose candidates differ, so pruning may too
 };
 
 bool same_bits(const float* a, const float* b, size_t n) { return std::memcmp(a, b, 4 * n) == 0; }
@@ -374,8 +374,8 @@ TEST_F(PointInTetConformance, GridsOfSeveralSizesMatchTheCpuOracle) {
     uint32_t leaf_size;
     size_t points;  // not multiples of the workgroup size (64 or 128), except one
   };
-  const Grid grids[] = {{21, 1, 0.0f, 4, 1},    {22, 2, 0.3f, 1, 63},    {23, 3, 0.6f, 4, 65},
-                        {24, 5, 0.2f, 7, 360},  {25, 5, 0.6f, 4, 257},   {26, 8, 0.4f, 4, 4096},
+  const Grid grids[] = {{21, 1, 0.0f, 4, 1},     {22, 2, 0.3f, 1, 63},  {23, 3, 0.6f, 4, 65},
+                        {24, 5, 0.2f, 7, 360},   {25, 5, 0.6f, 4, 257}, {26, 8, 0.4f, 4, 4096},
                         {27, 12, 0.3f, 2, 9001}, {28, 4, 0.0f, 4, 1000}};
   const kernels::PointInTetParams params_list[] = {{1e-3f, 1e-4f}, {0.0f, 0.0f}, {0.01f, 0.05f}};
   // One kernel for every case: its device arrays hold the previous case's data (poison).
@@ -386,7 +386,8 @@ TEST_F(PointInTetConformance, GridsOfSeveralSizesMatchTheCpuOracle) {
   for (const Grid& grid : grids) {
     const Case c = make_case(grid.seed, grid.n, grid.jitter);
     const std::vector<float> points = more_points(c, grid.n, grid.points, grid.seed + 100);
-    const kernels::TetBvh bvh = kernels::build_tet_bvh(c.mesh.vertices, c.mesh.tets, grid.leaf_size);
+    const kernels::TetBvh bvh =
+        kernels::build_tet_bvh(c.mesh.vertices, c.mesh.tets, grid.leaf_size);
     const auto nv = uint32_t(c.mesh.vertices.size() / 3);
     cpu->set_mesh(c.mesh.tets, nv, bvh);
     gpu->set_mesh(c.mesh.tets, nv, bvh);
@@ -398,7 +399,9 @@ TEST_F(PointInTetConformance, GridsOfSeveralSizesMatchTheCpuOracle) {
       const Result got = run_kernel(*gpu, c.mesh.vertices, points, params);
       const Agreement a = compare_backends(want, got, params.epsilon);
       expect_agreement(a, what);
-      if (a.borderline == 0) EXPECT_EQ(got.candidates.offsets, want.candidates.offsets) << what;
+      if (a.borderline == 0) {
+        EXPECT_EQ(got.candidates.offsets, want.candidates.offsets) << what;
+      }
       pairs += a.pairs;
       not_bit_equal += a.bary_not_bit_equal;
       borderline += a.borderline;
@@ -406,27 +409,28 @@ TEST_F(PointInTetConformance, GridsOfSeveralSizesMatchTheCpuOracle) {
     }
   }
   EXPECT_GT(pairs, 20000u);
-  std::cout << "[ report   ] " << pairs << " candidate pairs, " << borderline
-            << " borderline, " << not_bit_equal << " not bit-equal, max |Δλ| " << max_diff
-            << "\n";
+  std::cout << "[ report   ] " << pairs << " candidate pairs, " << borderline << " borderline, "
+            << not_bit_equal << " not bit-equal, max |Δλ| " << max_diff << "\n";
   RecordProperty("pairs", std::to_string(pairs));
   RecordProperty("not_bit_equal", std::to_string(not_bit_equal));
 }
 
 TEST_F(PointInTetConformance, RefitBoxesAreTheCpuRefitBitForBit) {
   auto gpu = kernels::make_point_in_tet_vk();
-  for (const auto& [seed, n, leaf_size] : {std::tuple{31u, 1, 4u}, {32u, 4, 1u}, {33u, 9, 4u}, {34u, 6, 5u}}) {
+  for (const auto& [seed, n, leaf_size] :
+       {std::tuple{31u, 1, 4u}, {32u, 4, 1u}, {33u, 9, 4u}, {34u, 6, 5u}}) {
     const Case c = make_case(seed, n, 0.5f);
     const kernels::TetBvh bvh = kernels::build_tet_bvh(c.mesh.vertices, c.mesh.tets, leaf_size);
     gpu->set_mesh(c.mesh.tets, uint32_t(c.mesh.vertices.size() / 3), bvh);
     for (float margin : {0.0f, 1e-3f, 0.0137f}) {
-      const std::vector<float> want = kernels::refit_tet_bvh(bvh, c.mesh.tets, c.mesh.vertices, margin);
+      const std::vector<float> want =
+          kernels::refit_tet_bvh(bvh, c.mesh.tets, c.mesh.vertices, margin);
       const std::vector<float> got = kernels::point_in_tet_vk_refit(*gpu, c.mesh.vertices, margin);
       ASSERT_EQ(got.size(), want.size());
       for (size_t i = 0; i < want.size(); ++i) {
         ASSERT_EQ(std::bit_cast<uint32_t>(got[i]), std::bit_cast<uint32_t>(want[i]))
-            << "node " << i / 6 << " coordinate " << i % 6 << " margin " << margin << ": "
-            << got[i] << " vs " << want[i];
+            << "node " << i / 6 << " coordinate " << i % 6 << " margin " << margin << ": " << got[i]
+            << " vs " << want[i];
       }
     }
   }
@@ -527,7 +531,8 @@ TEST_F(PointInTetConformance, SampleKdsmInSampledPosesMatchesTheCpuOracle) {
       } else if (i < 4500) {
         p = Eigen::Vector3f(&v[3 * vertex(rng)]);
       } else {
-        std::uniform_real_distribution<float> x(lo.x(), hi.x()), y(lo.y(), hi.y()), z(lo.z(), hi.z());
+        std::uniform_real_distribution<float> x(lo.x(), hi.x()), y(lo.y(), hi.y()),
+            z(lo.z(), hi.z());
         p = {x(rng), y(rng), z(rng)};
       }
       points.insert(points.end(), {p.x(), p.y(), p.z()});
@@ -539,7 +544,9 @@ TEST_F(PointInTetConformance, SampleKdsmInSampledPosesMatchesTheCpuOracle) {
     const auto t2 = std::chrono::steady_clock::now();
     const Agreement a = compare_backends(want, got, params.epsilon);
     expect_agreement(a, "pose " + std::to_string(pose));
-    if (a.borderline == 0) EXPECT_EQ(got.candidates.offsets, want.candidates.offsets);
+    if (a.borderline == 0) {
+      EXPECT_EQ(got.candidates.offsets, want.candidates.offsets);
+    }
     pairs += a.pairs;
     not_bit_equal += a.bary_not_bit_equal;
     borderline += a.borderline;
@@ -547,8 +554,8 @@ TEST_F(PointInTetConformance, SampleKdsmInSampledPosesMatchesTheCpuOracle) {
     using ms = std::chrono::duration<double, std::milli>;
     std::cout << "[ report   ] pose " << pose << ": " << a.pairs << " candidates, "
               << want.parents.tets.size() << " parents; cpu " << ms(t1 - t0).count()
-              << " ms, vulkan " << ms(t2 - t1).count() << " ms wall, " << got.ms
-              << " ms device, " << kernels::point_in_tet_vk_stats(*gpu).submits << " submit(s)\n";
+              << " ms, vulkan " << ms(t2 - t1).count() << " ms wall, " << got.ms << " ms device, "
+              << kernels::point_in_tet_vk_stats(*gpu).submits << " submit(s)\n";
   }
   EXPECT_GT(pairs, 15000u);
   EXPECT_GT(parents, 5000u);
