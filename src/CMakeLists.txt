@@ -21,6 +21,7 @@ add_library(kdsm_core STATIC
   cloth/pixel_image.cpp
   cloth/drape.cpp
   embed/embed.cpp
+  embed/method2.cpp
   io/png.cpp
   io/mesh_render.cpp
   dataset/pose_sampler.cpp

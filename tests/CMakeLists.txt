@@ -93,3 +93,5 @@ set_tests_properties(staging.point_in_tet_conformance PROPERTIES
   ENVIRONMENT "KDSM_VK_FORCE_STAGING=1" LABELS conformance)
 kdsm_test(test_embed)
 gtest_discover_tests(test_embed PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+kdsm_test(test_method2)
+gtest_discover_tests(test_method2 PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)

@@ -16,6 +16,8 @@
 #include <tuple>
 
 #include "body/skeleton.h"
+#include "cloth/drape.h"
+#include "cloth/tshirt.h"
 #include "dataset/pose_sampler.h"
 #include "error.h"
 #include "kdsm_fixture.h"
@@ -560,6 +562,49 @@ TEST_F(PointInTetConformance, SampleKdsmInSampledPosesMatchesTheCpuOracle) {
   EXPECT_GT(pairs, 15000u);
   EXPECT_GT(parents, 5000u);
   std::cout << "[ report   ] sample: " << pairs << " pairs, " << borderline << " borderline, "
+            << not_bit_equal << " not bit-equal\n";
+}
+
+// The case: the sample's ground-truth cloth (the drape) in 20 sampled poses, its
+// vertices queried against the deformed sample KDSM on both backends.
+TEST_F(PointInTetConformance, SampleGtClothIn20PosesMatchesTheCpuOracle) {
+  const build::Kdsm& k = test::mannequin_kdsm_model();
+  const cloth::Tshirt shirt = cloth::make_tshirt({}, k.body);
+  const cloth::DrapeRig drape(k, shirt.vertices, shirt.triangles);
+  dataset::PoseSampler sampler(k.body.skeleton, 2020);
+  std::vector<body::Pose> poses;
+  for (int i = 0; i < 20; ++i) poses.push_back(sampler.next().pose);
+  std::vector<std::vector<float>> gt(poses.size());
+  cloth::run_drape(drape, {}, poses, 0, [&](size_t i, cloth::DrapeResult&& r) { gt[i] = r.positions; });
+  const kernels::LbsRig rig{k.tets.vertices, k.joints, k.weights, k.influences,
+                            uint32_t(k.body.skeleton.size())};
+  const kernels::TetBvh bvh = kernels::build_tet_bvh(k.tets.vertices, k.tets.tets);
+  const auto nv = uint32_t(k.tets.num_vertices());
+  auto cpu = kernels::make_point_in_tet_cpu();
+  auto gpu = kernels::make_point_in_tet_vk();
+  cpu->set_mesh(k.tets.tets, nv, bvh);
+  gpu->set_mesh(k.tets.tets, nv, bvh);
+  const kernels::PointInTetParams params;
+  size_t pairs = 0, borderline = 0, not_bit_equal = 0, several = 0;
+  for (size_t pose = 0; pose < poses.size(); ++pose) {
+    ASSERT_EQ(gt[pose].size(), shirt.vertices.size());
+    std::vector<float> transforms;
+    body::append_skinning_transforms(k.body.skeleton, poses[pose], transforms);
+    std::vector<float> v(k.tets.vertices.size());
+    kernels::lbs_cpu(rig, transforms, {}, v);
+    const Result want = run_kernel(*cpu, v, gt[pose], params);
+    const Result got = run_kernel(*gpu, v, gt[pose], params);
+    const Agreement a = compare_backends(want, got, params.epsilon);
+    expect_agreement(a, "pose " + std::to_string(pose));
+    pairs += a.pairs;
+    borderline += a.borderline;
+    not_bit_equal += a.bary_not_bit_equal;
+    for (size_t p = 0; p < want.parents.num_points(); ++p) several += want.parents.count(p) > 1;
+  }
+  EXPECT_GT(pairs, 100000u);
+  EXPECT_GT(several, 100u);  // overlapping deformed tets: the pruning has work to do
+  std::cout << "[ report   ] 20 GT poses: " << pairs << " pairs, " << several
+            << " vertices with several parents, " << borderline << " borderline, "
             << not_bit_equal << " not bit-equal\n";
 }
 

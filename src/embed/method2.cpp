@@ -1,0 +1,111 @@
+// Method 2: UVN offsets from the body surface (method2.h; paper §6, Jin et al.).
+#include "embed/method2.h"
+
+#include <Eigen/Geometry>
+
+#include "body/closest_point.h"
+#include "lbs.h"
+
+namespace kdsm::embed {
+namespace {
+
+using Vec3 = Eigen::Vector3d;
+
+Vec3 at(std::span<const float> a, size_t i) { return Vec3(a[3 * i], a[3 * i + 1], a[3 * i + 2]); }
+
+// Area-weighted vertex normals of the mesh posed as v (#B×3), not normalised.
+std::vector<Vec3> vertex_normals(const body::BodyMesh& mesh, std::span<const float> v) {
+  std::vector<Vec3> n(v.size() / 3, Vec3::Zero());
+  for (size_t f = 0; f < mesh.num_triangles(); ++f) {
+    const uint32_t* t = &mesh.triangles[3 * f];
+    const Vec3 c = (at(v, t[1]) - at(v, t[0])).cross(at(v, t[2]) - at(v, t[0]));
+    for (int k = 0; k < 3; ++k) n[t[k]] += c;
+  }
+  return n;
+}
+
+// Anchor point and frame (columns U, V, N) of anchor p on the mesh posed as v.
+void frame(const body::BodyMesh& mesh, std::span<const float> v, const std::vector<Vec3>& normals,
+           const SurfaceAnchors& a, size_t p, Vec3* point, Eigen::Matrix3d* uvn) {
+  const uint32_t* t = &mesh.triangles[3 * size_t(a.triangle[p])];
+  const float* b = &a.bary[3 * p];
+  *point = b[0] * at(v, t[0]) + b[1] * at(v, t[1]) + b[2] * at(v, t[2]);
+  Vec3 n = b[0] * normals[t[0]].normalized() + b[1] * normals[t[1]].normalized() +
+           b[2] * normals[t[2]].normalized();
+  if (!(n.squaredNorm() > 1e-24)) n = (at(v, t[1]) - at(v, t[0])).cross(at(v, t[2]) - at(v, t[0]));
+  n.normalize();
+  Vec3 u = at(v, t[1]) - at(v, t[0]);
+  u -= u.dot(n) * n;
+  if (!(u.squaredNorm() > 1e-24)) u = n.unitOrthogonal();
+  u.normalize();
+  uvn->col(0) = u;
+  uvn->col(1) = n.cross(u);
+  uvn->col(2) = n;
+}
+
+}  // namespace
+
+SurfaceAnchors make_anchors(const body::BodyMesh& mesh, std::span<const float> rest_cloth) {
+  const body::ClosestPointQuery query(mesh.vertices, mesh.triangles);
+  SurfaceAnchors a;
+  const size_t np = rest_cloth.size() / 3;
+  a.triangle.resize(np);
+  a.bary.resize(3 * np);
+  for (size_t p = 0; p < np; ++p) {
+    const body::ClosestPoint cp = query.closest(at(rest_cloth, p));
+    a.triangle[p] = cp.triangle;
+    for (int k = 0; k < 3; ++k) a.bary[3 * p + size_t(k)] = float(cp.barycentric[k]);
+  }
+  return a;
+}
+
+std::vector<float> pose_body(const body::Body& body, const body::Pose& pose) {
+  std::vector<float> transforms;
+  body::append_skinning_transforms(body.skeleton, pose, transforms);
+  const kernels::LbsRig rig{body.mesh.vertices, body.mesh.joints, body.mesh.weights,
+                            body::kBodyInfluences, uint32_t(body.skeleton.size())};
+  std::vector<float> out(body.mesh.vertices.size());
+  kernels::lbs_cpu(rig, transforms, {}, out);
+  return out;
+}
+
+std::vector<float> uvn_offsets(const body::BodyMesh& mesh, std::span<const float> body_vertices,
+                               const SurfaceAnchors& anchors, std::span<const float> x) {
+  const std::vector<Vec3> normals = vertex_normals(mesh, body_vertices);
+  std::vector<float> o(x.size());
+  for (size_t p = 0; p < x.size() / 3; ++p) {
+    Vec3 a;
+    Eigen::Matrix3d uvn;
+    frame(mesh, body_vertices, normals, anchors, p, &a, &uvn);
+    const Vec3 local = uvn.transpose() * (at(x, p) - a);
+    for (int k = 0; k < 3; ++k) o[3 * p + size_t(k)] = float(local[k]);
+  }
+  return o;
+}
+
+std::vector<float> apply_uvn(const body::BodyMesh& mesh, std::span<const float> body_vertices,
+                             const SurfaceAnchors& anchors, std::span<const float> offsets) {
+  const std::vector<Vec3> normals = vertex_normals(mesh, body_vertices);
+  std::vector<float> x(offsets.size());
+  for (size_t p = 0; p < offsets.size() / 3; ++p) {
+    Vec3 a;
+    Eigen::Matrix3d uvn;
+    frame(mesh, body_vertices, normals, anchors, p, &a, &uvn);
+    const Vec3 y = a + uvn * at(offsets, p);
+    for (int k = 0; k < 3; ++k) x[3 * p + size_t(k)] = float(y[k]);
+  }
+  return x;
+}
+
+Method2Result run_method2(const body::BodyMesh& mesh, std::span<const float> posed_body,
+                          const SurfaceAnchors& anchors, std::span<const float> gt,
+                          std::span<const float> rest_cloth) {
+  Method2Result r;
+  r.offsets = uvn_offsets(mesh, posed_body, anchors, gt);
+  r.um = apply_uvn(mesh, mesh.vertices, anchors, r.offsets);
+  r.d.resize(r.um.size());
+  for (size_t i = 0; i < r.um.size(); ++i) r.d[i] = r.um[i] - rest_cloth[i];
+  return r;
+}
+
+}  // namespace kdsm::embed

@@ -1,0 +1,56 @@
+#pragma once
+// Method 2 (paper §6; Jin et al.'s body-surface offsets; DESIGN.md §6): UVN offsets of the
+// cloth from the body surface, re-applied in the T-pose.
+//
+//   anchor   each rest cloth vertex is shrink-wrapped to its closest point on the T-pose
+//            body (triangle + barycentrics).
+//   frame    at an anchor on the body posed as B (any pose, the rest included): N the
+//            area-weighted vertex normals interpolated at the anchor, normalised; U the
+//            triangle's first edge (v1 − v0) made orthogonal to N, normalised; V = N × U.
+//            (The mannequin has no texture coordinates; edge directions serve every body.)
+//   offset   o = [U V N]ᵀ (x − a): the point x in the frame at its anchor a.
+//   Method 2 per pose θ: o(θ) from the GT vertex and the skinned body, then
+//            u^m(θ) = a^rest + [U V N]^rest o(θ), d = u^m − u^{m_o}.
+// Self-test (tests/test_method2.cpp): a GT made by applying each vertex's rest offset in the
+// skinned frame gives back d = 0 to round-off.
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "body/body.h"
+
+namespace kdsm::embed {
+
+struct SurfaceAnchors {
+  std::vector<uint32_t> triangle;  // #P body triangle of each anchor
+  std::vector<float> bary;         // #P×3 its barycentrics
+};
+
+// rest_cloth #P×3 against the body's T-pose mesh (metres).
+SurfaceAnchors make_anchors(const body::BodyMesh& mesh, std::span<const float> rest_cloth);
+
+// The body's vertices posed: #B×3 (LBS with the body's own weights; the rest pose gives
+// the T-pose mesh back).
+std::vector<float> pose_body(const body::Body& body, const body::Pose& pose);
+
+// Offsets (#P×3: U, V, N components, metres) of points x (#P×3) from their anchors on the
+// body posed as body_vertices (#B×3, over mesh.triangles).
+std::vector<float> uvn_offsets(const body::BodyMesh& mesh, std::span<const float> body_vertices,
+                               const SurfaceAnchors& anchors, std::span<const float> x);
+
+// The points (#P×3) at offsets (#P×3) from their anchors on the body posed as body_vertices.
+std::vector<float> apply_uvn(const body::BodyMesh& mesh, std::span<const float> body_vertices,
+                             const SurfaceAnchors& anchors, std::span<const float> offsets);
+
+struct Method2Result {
+  std::vector<float> offsets;  // #P×3 o(θ): what the body-surface baseline network learns
+  std::vector<float> um;       // #P×3 u^m(θ)
+  std::vector<float> d;        // #P×3 u^m(θ) − u^{m_o}
+};
+
+// posed_body: pose_body(body, θ); gt: the GT cloth in θ; rest_cloth: u^{m_o}.
+Method2Result run_method2(const body::BodyMesh& mesh, std::span<const float> posed_body,
+                          const SurfaceAnchors& anchors, std::span<const float> gt,
+                          std::span<const float> rest_cloth);
+
+}  // namespace kdsm::embed

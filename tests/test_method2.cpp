@@ -1,0 +1,85 @@
+// Method 2 (src/embed/method2.h) on the sample: anchors of the rest shirt on the mannequin,
+// the self-test of DESIGN.md §6 (a GT made of the rest offsets in the skinned frames maps
+// back to d = 0), and offsets that round-trip in a pose.
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+
+#include "body/mannequin.h"
+#include "cloth/tshirt.h"
+#include "dataset/pose_sampler.h"
+#include "embed/method2.h"
+
+namespace kdsm {
+namespace {
+
+struct World {
+  body::Body body;
+  cloth::Tshirt shirt;
+  embed::SurfaceAnchors anchors;
+  std::vector<float> rest_offsets;
+};
+
+const World& world() {
+  static const World w = [] {
+    World x;
+    x.body = body::make_mannequin();
+    x.shirt = cloth::make_tshirt({}, x.body);
+    x.anchors = embed::make_anchors(x.body.mesh, x.shirt.vertices);
+    x.rest_offsets = embed::uvn_offsets(x.body.mesh, x.body.mesh.vertices, x.anchors, x.shirt.vertices);
+    return x;
+  }();
+  return w;
+}
+
+TEST(Method2, RestOffsetsPointOutOfTheBodyByTheShirtsOffset) {
+  const World& w = world();
+  // The shirt is the {φ = 2 cm} surface: each vertex lies along its anchor's normal, 2 cm out.
+  // (φ is sampled on a grid and the shirt's vertices are relaxed along it: not exact.)
+  double worst_n = 0, worst_t = 0, mean_n = 0;
+  const size_t np = w.rest_offsets.size() / 3;
+  for (size_t p = 0; p < np; ++p) {
+    worst_n = std::max(worst_n, std::abs(double(w.rest_offsets[3 * p + 2]) - 0.02));
+    mean_n += std::abs(double(w.rest_offsets[3 * p + 2]) - 0.02) / double(np);
+    worst_t = std::max(worst_t, std::hypot(double(w.rest_offsets[3 * p]), double(w.rest_offsets[3 * p + 1])));
+  }
+  std::printf("rest offsets: |N − 2 cm| mean %.2f mm, max %.2f mm; tangential ≤ %.2f mm\n",
+              1e3 * mean_n, 1e3 * worst_n, 1e3 * worst_t);
+  EXPECT_LT(mean_n, 0.001);  // measured 0.4 mm
+  EXPECT_LT(worst_n, 0.01);  // measured 5.8 mm (armpits and cuts)
+  EXPECT_LT(worst_t, 0.01);  // measured 3.0 mm
+  // And the rest pose maps the rest cloth to itself.
+  const std::vector<float> back = embed::apply_uvn(w.body.mesh, w.body.mesh.vertices, w.anchors, w.rest_offsets);
+  for (size_t i = 0; i < back.size(); ++i) ASSERT_NEAR(back[i], w.shirt.vertices[i], 1e-6);
+}
+
+TEST(Method2, GtOfSkinnedRestOffsetsGivesBackZeroDisplacement) {
+  const World& w = world();
+  dataset::PoseSampler sampler(w.body.skeleton, 31);
+  double worst = 0;
+  for (int i = 0; i < 5; ++i) {
+    const std::vector<float> posed = embed::pose_body(w.body, sampler.next().pose);
+    const std::vector<float> gt = embed::apply_uvn(w.body.mesh, posed, w.anchors, w.rest_offsets);
+    const embed::Method2Result r = embed::run_method2(w.body.mesh, posed, w.anchors, gt, w.shirt.vertices);
+    for (size_t k = 0; k < r.d.size(); ++k) {
+      worst = std::max(worst, double(std::abs(r.d[k])));
+      ASSERT_NEAR(r.offsets[k], w.rest_offsets[k], 1e-6);
+    }
+  }
+  std::printf("Method 2 self-test over 5 poses: max |d| %.3g cm\n", 1e2 * worst);
+  EXPECT_LT(worst, 1e-6);  // 1e-4 cm
+}
+
+TEST(Method2, AnyPointRoundTripsThroughItsOffsetsInAPose) {
+  const World& w = world();
+  dataset::PoseSampler sampler(w.body.skeleton, 32);
+  const std::vector<float> posed = embed::pose_body(w.body, sampler.next().pose);
+  std::vector<float> x = embed::apply_uvn(w.body.mesh, posed, w.anchors, w.rest_offsets);
+  for (size_t k = 0; k < x.size(); ++k) x[k] += 0.01f * float((k * 7919) % 13) / 13.0f;  // moved
+  const std::vector<float> o = embed::uvn_offsets(w.body.mesh, posed, w.anchors, x);
+  const std::vector<float> back = embed::apply_uvn(w.body.mesh, posed, w.anchors, o);
+  for (size_t k = 0; k < x.size(); ++k) ASSERT_NEAR(back[k], x[k], 1e-6);
+}
+
+}  // namespace
+}  // namespace kdsm
