@@ -9,7 +9,8 @@ add_library(kdsm_kernels_cpu STATIC
   lbs_cpu.cpp
   lbs_compare.cpp
   point_in_tet.cpp
-  point_in_tet_cpu.cpp)
+  point_in_tet_cpu.cpp
+  poisson_jacobi_cpu.cpp)
 # The barycentric formula rounds every operation as the shaders' `precise` expressions do.
 set_source_files_properties(point_in_tet.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 target_include_directories(kdsm_kernels_cpu PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -1,0 +1,79 @@
+// CPU oracle of the Poisson morph's Jacobi sweeps (poisson_jacobi.h): two buffers, every
+// free vertex read from the old and written to the new, OpenMP over vertices — the order a
+// GPU kernel follows, so the iterates match.
+#include <algorithm>
+#include <cmath>
+#include <utility>
+
+#include "poisson_jacobi.h"
+
+namespace kdsm::kernels {
+
+JacobiSystem uniform_laplacian(std::span<const uint32_t> triangles, size_t num_vertices) {
+  std::vector<std::pair<uint32_t, uint32_t>> edges;
+  edges.reserve(triangles.size() * 2);
+  for (size_t f = 0; f + 2 < triangles.size(); f += 3) {
+    for (int c = 0; c < 3; ++c) {
+      const uint32_t a = triangles[f + size_t(c)], b = triangles[f + size_t((c + 1) % 3)];
+      edges.emplace_back(a, b);
+      edges.emplace_back(b, a);
+    }
+  }
+  std::sort(edges.begin(), edges.end());
+  edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+  JacobiSystem s;
+  s.offsets.assign(num_vertices + 1, 0);
+  for (const auto& [a, b] : edges) ++s.offsets[a + 1];
+  for (size_t v = 0; v < num_vertices; ++v) s.offsets[v + 1] += s.offsets[v];
+  s.neighbours.reserve(edges.size());
+  for (const auto& e : edges) s.neighbours.push_back(e.second);
+  s.weights.assign(edges.size(), 1.0f);
+  s.fixed.assign(num_vertices, 0);
+  return s;
+}
+
+JacobiReport jacobi_cpu(const JacobiSystem& s, std::span<float> x, const JacobiParams& params) {
+  const size_t nv = s.num_vertices();
+  std::vector<float> next(x.begin(), x.end());
+  JacobiReport report;
+  float* cur = x.data();
+  float* out = next.data();
+  while (report.sweeps < params.max_sweeps) {
+    const bool check = (report.sweeps + 1) % params.check_every == 0;
+    float change = 0;
+#pragma omp parallel for schedule(static) reduction(max : change)
+    for (int64_t i = 0; i < int64_t(nv); ++i) {
+      const size_t v = size_t(i);
+      if (s.fixed[v]) {
+        for (int c = 0; c < 3; ++c) out[3 * v + size_t(c)] = cur[3 * v + size_t(c)];
+        continue;
+      }
+      float sum[3] = {0, 0, 0}, w = 0;
+      for (uint32_t k = s.offsets[v]; k < s.offsets[v + 1]; ++k) {
+        const float wk = s.weights[k];
+        const float* n = &cur[3 * size_t(s.neighbours[k])];
+        for (int c = 0; c < 3; ++c) sum[c] += wk * n[c];
+        w += wk;
+      }
+      for (int c = 0; c < 3; ++c) {
+        const float old = cur[3 * v + size_t(c)];
+        const float value = w > 0 ? (1 - params.omega) * old + params.omega * (sum[c] / w) : old;
+        out[3 * v + size_t(c)] = value;
+        change = std::max(change, std::abs(value - old));
+      }
+    }
+    std::swap(cur, out);
+    ++report.sweeps;
+    if (check) {
+      report.last_change = change;
+      if (change < params.tolerance) {
+        report.converged = true;
+        break;
+      }
+    }
+  }
+  if (cur != x.data()) std::copy(cur, cur + x.size(), x.data());
+  return report;
+}
+
+}  // namespace kdsm::kernels
