@@ -22,6 +22,7 @@ add_library(kdsm_core STATIC
   cloth/drape.cpp
   embed/embed.cpp
   embed/method2.cpp
+  embed/hybrid.cpp
   io/png.cpp
   io/mesh_render.cpp
   dataset/pose_sampler.cpp

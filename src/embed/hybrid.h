@@ -1,0 +1,48 @@
+#pragma once
+// The Hybrid method (paper §6; DESIGN.md §6), CPU.
+//
+//   1. A vertex with one parent takes Method 1's value. With several, the parent whose
+//      u^m is nearest Method 2's u^m(θ), if within `threshold`; else, and with none, the
+//      vertex is undefined.
+//   2. Rounds: Poisson morph of Method 2's result toward the defined vertices — the
+//      correction δ = u^m − u^m_2 is fixed at defined vertices and harmonic (uniform
+//      weights, kernels/poisson_jacobi.h) elsewhere; an undefined vertex one of whose
+//      parents lies within `threshold` of its morphed position is validated with the
+//      nearest such parent. Until a round validates none (at most max_rounds).
+//   3. The rest keep their morphed values.
+// The paper's validation test reads "within 1 cm of the results of Method 2"; this reads it
+// as "of the morphed Method 2 result" (the point of morphing first). Threshold configurable.
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "point_in_tet.h"
+#include "poisson_jacobi.h"
+
+namespace kdsm::embed {
+
+struct HybridConfig {
+  float threshold = 0.01f;  // metres
+  int max_rounds = 20;
+  kernels::JacobiParams jacobi;
+};
+
+enum class HybridState : uint8_t { kSingle, kChosen, kValidated, kMorphed };
+
+struct HybridResult {
+  std::vector<float> um;  // #P×3
+  std::vector<float> d;   // #P×3
+  std::vector<HybridState> state;
+  size_t single = 0, chosen = 0, validated = 0, morphed = 0;
+  int rounds = 0;
+};
+
+// parents: every vertex's surviving parents in the pose with their barycentrics
+// (Method1Result::parents); tets / rest_vertices: the rest KDSM; um2: Method 2's u^m(θ);
+// rest_cloth: u^{m_o}; triangles: the cloth mesh.
+HybridResult run_hybrid(const HybridConfig& config, const kernels::TetCandidates& parents,
+                        std::span<const uint32_t> tets, std::span<const float> rest_vertices,
+                        std::span<const float> um2, std::span<const float> rest_cloth,
+                        std::span<const uint32_t> triangles);
+
+}  // namespace kdsm::embed
