@@ -23,6 +23,7 @@ add_library(kdsm_core STATIC
   embed/embed.cpp
   embed/method2.cpp
   embed/hybrid.cpp
+  embed/methods.cpp
   io/png.cpp
   io/mesh_render.cpp
   dataset/pose_sampler.cpp
@@ -54,6 +55,7 @@ add_executable(kdsm
   cli/build_command.cpp
   cli/shirt_command.cpp
   cli/sample_command.cpp
+  cli/methods_command.cpp
   cli/progress.cpp
   cli/lbs_command.cpp
   cli/import_command.cpp)

@@ -224,5 +224,18 @@ assert len(open(f"{s}/drape.csv").read().splitlines()) == 4
 print("sample ok")
 PY
 
+# The three methods and Table 1 on two poses of the sample.
+check methods 0 '^\| Hybrid \|' -- "$kdsm" methods --poses 2 --quiet --out "$work/methods"
+check methods-table 0 'table ok' -- "$py" -c "
+import json, sys
+t = json.load(open('$work/methods/table1.json'))
+assert t['poses'] == 2, t
+assert t['method1']['mean_error_cm'] < 1e-3, t['method1']
+assert t['hybrid']['mean_error_cm'] < t['method2']['mean_error_cm'], t
+assert open('$work/methods/d_pose0.png', 'rb').read(4) == b'\\x89PNG'
+print('table ok')"
+check methods-bad-threshold 2 '--threshold 0: expected centimetres' -- "$kdsm" methods \
+  --threshold 0 --out "$work/x"
+
 echo "$pass passed, $failures failed"
 [ "$failures" = 0 ]

@@ -21,6 +21,7 @@ int run_body(Args& args);
 int run_build(Args& args);
 int run_shirt(Args& args);
 int run_sample(Args& args);
+int run_methods(Args& args);
 int run_lbs(Args& args);
 int run_import(Args& args);
 
@@ -29,6 +30,7 @@ extern const char* const kBodyHelp;
 extern const char* const kBuildHelp;
 extern const char* const kShirtHelp;
 extern const char* const kSampleHelp;
+extern const char* const kMethodsHelp;
 extern const char* const kLbsHelp;
 extern const char* const kImportHelp;
 

@@ -35,6 +35,8 @@ const Command kCommands[] = {
     {"shirt", "make the sample T-shirt of a body, with its pixel coordinates", kShirtHelp, run_shirt},
     {"sample", "write the sample world: body, KDSM, shirt, poses and ground-truth drapes",
      kSampleHelp, run_sample},
+    {"methods", "Method 1, Method 2 and the Hybrid on the sample: the paper's Table 1",
+     kMethodsHelp, run_methods},
     {"lbs", "batched LBS of a generated KDSM stand-in: throughput and CPU check", kLbsHelp,
      run_lbs},
     {"import", "import a rest cloth mesh and its ground-truth frames, checked", kImportHelp,

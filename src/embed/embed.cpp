@@ -18,9 +18,9 @@ uint64_t mix(uint64_t x) {
   return x ^ (x >> 31);
 }
 
-// Barycentrics of p in tet c (4 vertex indices) in double, by Cramer's rule on the edges
-// from vertex 0.
-void bary_double(const uint32_t* c, std::span<const float> v, const float* p, double* l) {
+}  // namespace
+
+void barycentric_double(const uint32_t* c, std::span<const float> v, const float* p, double* l) {
   double e[3][3], q[3];
   for (int a = 0; a < 3; ++a) {
     const double o = v[3 * size_t(c[0]) + size_t(a)];
@@ -38,7 +38,6 @@ void bary_double(const uint32_t* c, std::span<const float> v, const float* p, do
   l[0] = 1.0 - l[1] - l[2] - l[3];
 }
 
-}  // namespace
 
 size_t count_inverted(std::span<const uint32_t> tets, std::span<const float> v) {
   size_t n = 0;
@@ -165,7 +164,7 @@ Method1Result run_method1(kernels::PointInTetKernel& kernel, std::span<const uin
     // The chosen parent's barycentrics again in double (the query's float ones found it):
     // u^m is then exact to float rounding, as the paper's round trip asks.
     double l[4];
-    bary_double(&tets[4 * size_t(t)], deformed_vertices, &gt[3 * p], l);
+    barycentric_double(&tets[4 * size_t(t)], deformed_vertices, &gt[3 * p], l);
     for (int c = 0; c < 4; ++c) r.parent_bary[4 * p + size_t(c)] = float(l[c]);
     for (int a = 0; a < 3; ++a) {
       double u = 0;

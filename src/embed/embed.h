@@ -64,6 +64,11 @@ Method1Result run_method1(kernels::PointInTetKernel& kernel, std::span<const uin
                           std::span<const float> rest_cloth, uint64_t seed, uint64_t pose,
                           const kernels::PointInTetParams& params = {});
 
+// Barycentrics l[4] of p (3 floats) in tet `tet` (4 vertex indices into vertices #V×3), in
+// double by Cramer's rule on the edges from its first vertex.
+void barycentric_double(const uint32_t* tet, std::span<const float> vertices, const float* p,
+                        double* l);
+
 // The signed volume ≤ 0 count of tets over `vertices`.
 size_t count_inverted(std::span<const uint32_t> tets, std::span<const float> vertices);
 

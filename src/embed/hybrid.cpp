@@ -4,6 +4,8 @@
 #include <Eigen/Core>
 #include <cmath>
 
+#include "embed/embed.h"
+
 namespace kdsm::embed {
 namespace {
 
@@ -11,22 +13,27 @@ using Vec3 = Eigen::Vector3d;
 
 Vec3 at(std::span<const float> a, size_t i) { return Vec3(a[3 * i], a[3 * i + 1], a[3 * i + 2]); }
 
-// u^m of parent entry e: Σ λ_k v_k^m over the rest KDSM.
-Vec3 material(const kernels::TetCandidates& parents, uint32_t e, std::span<const uint32_t> tets,
-              std::span<const float> rest) {
+struct Mesh {
+  std::span<const uint32_t> tets;
+  std::span<const float> rest, deformed, gt;
+};
+
+// u^m of parent entry e of vertex p: Σ λ_k v_k^m, λ of the GT vertex in the deformed tet.
+Vec3 material(const kernels::TetCandidates& parents, size_t p, uint32_t e, const Mesh& m) {
+  const uint32_t* t = &m.tets[4 * size_t(parents.tets[e])];
+  double l[4];
+  barycentric_double(t, m.deformed, &m.gt[3 * p], l);
   Vec3 u = Vec3::Zero();
-  for (int c = 0; c < 4; ++c) {
-    u += double(parents.bary[4 * size_t(e) + size_t(c)]) * at(rest, tets[4 * size_t(parents.tets[e]) + size_t(c)]);
-  }
+  for (int c = 0; c < 4; ++c) u += l[c] * at(m.rest, t[c]);
   return u;
 }
 
 // The parent entry of vertex p nearest `to`, and its distance.
 std::pair<uint32_t, double> nearest(const kernels::TetCandidates& parents, size_t p, const Vec3& to,
-                                    std::span<const uint32_t> tets, std::span<const float> rest) {
+                                    const Mesh& m) {
   std::pair<uint32_t, double> best{UINT32_MAX, INFINITY};
   for (uint32_t e = parents.offsets[p]; e < parents.offsets[p + 1]; ++e) {
-    const double d = (material(parents, e, tets, rest) - to).norm();
+    const double d = (material(parents, p, e, m) - to).norm();
     if (d < best.second) best = {e, d};
   }
   return best;
@@ -36,15 +43,17 @@ std::pair<uint32_t, double> nearest(const kernels::TetCandidates& parents, size_
 
 HybridResult run_hybrid(const HybridConfig& config, const kernels::TetCandidates& parents,
                         std::span<const uint32_t> tets, std::span<const float> rest_vertices,
+                        std::span<const float> deformed_vertices, std::span<const float> gt,
                         std::span<const float> um2, std::span<const float> rest_cloth,
                         std::span<const uint32_t> triangles) {
+  const Mesh mesh{tets, rest_vertices, deformed_vertices, gt};
   const size_t np = um2.size() / 3;
   HybridResult r;
   r.um.assign(um2.begin(), um2.end());
   r.state.assign(np, HybridState::kMorphed);
   kernels::JacobiSystem system = kernels::uniform_laplacian(triangles, np);
   auto define = [&](size_t p, uint32_t e, HybridState s) {
-    const Vec3 u = material(parents, e, tets, rest_vertices);
+    const Vec3 u = material(parents, p, e, mesh);
     for (int c = 0; c < 3; ++c) r.um[3 * p + size_t(c)] = float(u[c]);
     r.state[p] = s;
     system.fixed[p] = 1;
@@ -54,7 +63,7 @@ HybridResult run_hybrid(const HybridConfig& config, const kernels::TetCandidates
     if (n == 1) {
       define(p, parents.offsets[p], HybridState::kSingle);
     } else if (n > 1) {
-      const auto [e, d] = nearest(parents, p, at(um2, p), tets, rest_vertices);
+      const auto [e, d] = nearest(parents, p, at(um2, p), mesh);
       if (d <= config.threshold) define(p, e, HybridState::kChosen);
     }
   }
@@ -74,7 +83,7 @@ HybridResult run_hybrid(const HybridConfig& config, const kernels::TetCandidates
       const Vec3 morphed = at(um2, p) + at(field, p);
       for (int c = 0; c < 3; ++c) r.um[3 * p + size_t(c)] = float(morphed[c]);
       if (parents.count(p) == 0) continue;
-      const auto [e, d] = nearest(parents, p, morphed, tets, rest_vertices);
+      const auto [e, d] = nearest(parents, p, morphed, mesh);
       if (d <= config.threshold) {
         define(p, e, HybridState::kValidated);
         ++validated;

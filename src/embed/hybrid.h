@@ -37,11 +37,13 @@ struct HybridResult {
   int rounds = 0;
 };
 
-// parents: every vertex's surviving parents in the pose with their barycentrics
-// (Method1Result::parents); tets / rest_vertices: the rest KDSM; um2: Method 2's u^m(θ);
-// rest_cloth: u^{m_o}; triangles: the cloth mesh.
+// parents: every vertex's surviving parents in the pose (Method1Result::parents); tets /
+// rest_vertices / deformed_vertices: the KDSM at rest and in the pose; gt: the GT cloth (a
+// parent's u^m is Σ λ v^m with λ of the GT vertex in it recomputed in double, as Method 1
+// does); um2: Method 2's u^m(θ); rest_cloth: u^{m_o}; triangles: the cloth mesh.
 HybridResult run_hybrid(const HybridConfig& config, const kernels::TetCandidates& parents,
                         std::span<const uint32_t> tets, std::span<const float> rest_vertices,
+                        std::span<const float> deformed_vertices, std::span<const float> gt,
                         std::span<const float> um2, std::span<const float> rest_cloth,
                         std::span<const uint32_t> triangles);
 

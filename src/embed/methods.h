@@ -1,0 +1,71 @@
+#pragma once
+// The three methods side by side per pose, and the paper's Table 1 over a set of poses
+// (paper §6, Table 1; DESIGN.md §6).
+//
+//   vertex error  u^m embedded in the rest KDSM (embed_points: deepest tet, or the nearest,
+//                 clamped) and skinned through the deformed KDSM — the inference path —
+//                 against the GT vertex; Method 1 over its defined vertices only.
+//   ‖Δd‖          |d_a − d_b| over the cloth's edges (Method 1: edges with both defined).
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "embed/embed.h"
+#include "embed/hybrid.h"
+#include "embed/method2.h"
+#include "kdsm/kdsm.h"
+
+namespace kdsm::embed {
+
+struct MethodStats {
+  double max_error = 0, sum_error = 0, max_dd = 0, sum_dd = 0;  // metres
+  size_t vertices = 0, edges = 0;                                // counted terms
+  double mean_error() const { return vertices ? sum_error / double(vertices) : 0.0; }
+  double mean_dd() const { return edges ? sum_dd / double(edges) : 0.0; }
+};
+
+struct Table1 {
+  size_t poses = 0;
+  MethodStats method1, method2, hybrid;
+  size_t single = 0, chosen = 0, validated = 0, morphed = 0;  // hybrid vertex states
+  size_t method1_undefined = 0;                               // vertices with no candidate
+  int most_rounds = 0;
+  std::string markdown() const;  // the table and the hybrid's shares, cm
+  std::string json() const;
+};
+
+struct PoseMethods {
+  Method1Result method1;
+  Method2Result method2;
+  HybridResult hybrid;
+};
+
+// Built once per KDSM and cloth; run() per pose, accumulating into table().
+class MethodsRunner {
+ public:
+  // kernel: a point-in-tet kernel (any backend); its mesh is set here. kdsm and the cloth
+  // spans must outlive the runner.
+  MethodsRunner(const build::Kdsm& kdsm, std::span<const float> rest_cloth,
+                std::span<const uint32_t> triangles, kernels::PointInTetKernel& kernel,
+                uint64_t seed = 1, const HybridConfig& hybrid = {});
+
+  // gt: #P×3 the GT cloth in `pose`; pose_index seeds Method 1's choice.
+  PoseMethods run(const body::Pose& pose, std::span<const float> gt, uint64_t pose_index);
+  const Table1& table() const { return table_; }
+
+ private:
+  void accumulate(std::span<const float> um, std::span<const float> d,
+                  std::span<const float> deformed, std::span<const float> gt, MethodStats& s);
+  const build::Kdsm& kdsm_;
+  std::span<const float> rest_cloth_;
+  std::span<const uint32_t> triangles_;
+  kernels::PointInTetKernel& kernel_;
+  uint64_t seed_;
+  HybridConfig hybrid_;
+  SurfaceAnchors anchors_;
+  std::vector<std::pair<uint32_t, uint32_t>> edges_;
+  Table1 table_;
+};
+
+}  // namespace kdsm::embed
