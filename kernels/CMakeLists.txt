@@ -10,9 +10,12 @@ add_library(kdsm_kernels_cpu STATIC
   lbs_compare.cpp
   point_in_tet.cpp
   point_in_tet_cpu.cpp
+  poisson_jacobi.cpp
   poisson_jacobi_cpu.cpp)
-# The barycentric formula rounds every operation as the shaders' `precise` expressions do.
-set_source_files_properties(point_in_tet.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+# The barycentric formula and the Jacobi sweep round every operation as the shaders'
+# `precise` expressions do.
+set_source_files_properties(point_in_tet.cpp poisson_jacobi_cpu.cpp
+  PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 target_include_directories(kdsm_kernels_cpu PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(kdsm_kernels_cpu PUBLIC OpenMP::OpenMP_CXX Threads::Threads)
 
@@ -27,7 +30,8 @@ if(KDSM_VULKAN)
     vk/pipeline.cpp
     vk/command_stream.cpp
     lbs_vk.cpp
-    point_in_tet_vk.cpp)
+    point_in_tet_vk.cpp
+    poisson_jacobi_vk.cpp)
   target_link_libraries(kdsm_kernels_vk PUBLIC kdsm_kernels_cpu Vulkan::Vulkan)
   # Vulkan structs are written `VkX info{VK_STRUCTURE_TYPE_X};`, the rest zeroed.
   target_compile_options(kdsm_kernels_vk PRIVATE -Wno-missing-field-initializers)
@@ -36,7 +40,8 @@ if(KDSM_VULKAN)
     ${PROJECT_SOURCE_DIR}/compute_shaders/point_in_tet_refit.comp
     ${PROJECT_SOURCE_DIR}/compute_shaders/point_in_tet_query.comp
     ${PROJECT_SOURCE_DIR}/compute_shaders/point_in_tet_scan.comp
-    ${PROJECT_SOURCE_DIR}/compute_shaders/point_in_tet_prune.comp)
+    ${PROJECT_SOURCE_DIR}/compute_shaders/point_in_tet_prune.comp
+    ${PROJECT_SOURCE_DIR}/compute_shaders/poisson_jacobi.comp)
   target_link_libraries(kdsm_kernels PUBLIC kdsm_kernels_vk)
   target_compile_definitions(kdsm_kernels PRIVATE KDSM_HAVE_VULKAN)
 endif()

@@ -8,6 +8,7 @@
 #ifdef KDSM_HAVE_VULKAN
 #include "lbs_vk.h"
 #include "point_in_tet_vk.h"
+#include "poisson_jacobi_vk.h"
 #include "vk/context.h"
 #endif
 
@@ -47,6 +48,7 @@ Kernels cpu_kernels(std::string notice) {
   k.notice = std::move(notice);
   k.lbs = make_lbs_cpu();
   k.point_in_tet = make_point_in_tet_cpu();
+  k.jacobi = make_jacobi_cpu();
   return k;
 }
 
@@ -67,6 +69,9 @@ Kernels vulkan_kernels(vk::Context& context, const KernelOptions& options) {
   PointInTetVkOptions point_in_tet;
   point_in_tet.workgroup_size = options.workgroup_size;
   k.point_in_tet = make_point_in_tet_vk(point_in_tet);
+  JacobiVkOptions jacobi;
+  jacobi.workgroup_size = options.workgroup_size;
+  k.jacobi = make_jacobi_vk(jacobi);
   return k;
 }
 

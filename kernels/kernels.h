@@ -7,6 +7,7 @@
 
 #include "lbs.h"
 #include "point_in_tet.h"
+#include "poisson_jacobi.h"
 
 namespace kdsm::kernels {
 
@@ -31,6 +32,7 @@ struct Kernels {
   std::string notice;
   std::unique_ptr<LbsKernel> lbs;
   std::unique_ptr<PointInTetKernel> point_in_tet;
+  std::unique_ptr<JacobiKernel> jacobi;
 };
 
 // kVulkan: the Vulkan device or a kdsm::Error (kDevice). kAuto: Vulkan on a GPU; the CPU

@@ -7,9 +7,17 @@
 //
 // by weighted Jacobi sweeps: δ_i ← (1 − ω) δ_i + ω Σ_j w_ij δ_j / Σ_j w_ij (free vertices
 // only; fixed ones never change). Weights are any non-negative symmetric w_ij (uniform or
-// clamped cotangent). The CPU oracle is here; a Vulkan twin comes with issue 6.
+// clamped cotangent).
+//
+// One interface, two backends (JacobiKernel): poisson_jacobi_cpu.cpp (the oracle,
+// jacobi_cpu, OpenMP over vertices) and poisson_jacobi_vk.cpp +
+// compute_shaders/poisson_jacobi.comp. Both sweep with two buffers (every free vertex reads
+// the old iterate), add the neighbours in CSR order and round every operation alike, so their
+// iterates agree bit for bit where the device divides correctly rounded.
 #include <cstdint>
+#include <memory>
 #include <span>
+#include <string_view>
 #include <vector>
 
 namespace kdsm::kernels {
@@ -39,6 +47,43 @@ struct JacobiReport {
 };
 
 // Sweeps x (#V×3, in place: fixed entries hold their values, free ones the initial guess).
+// Sweep s (1-based) is a check sweep when s % check_every == 0: its largest change is
+// compared with the tolerance. Stops after the first check sweep below it, or after
+// max_sweeps. Unchecked: use JacobiKernel for checked shapes and parameters.
 JacobiReport jacobi_cpu(const JacobiSystem& system, std::span<float> x, const JacobiParams& params);
+
+// A Jacobi solver that keeps one system (the Vulkan backend uploads it once) and sweeps many
+// fields on it, with jacobi_cpu's iterates, stopping rule and report.
+class JacobiKernel {
+ public:
+  virtual ~JacobiKernel();
+
+  // Checks and keeps the system. Throws kdsm::Error (stage "morph", kInput) unless
+  // offsets has #V+1 non-decreasing entries from 0 to #neighbours, weights one per
+  // neighbour entry, every neighbour index < #V, and every weight finite and ≥ 0.
+  void set_system(const JacobiSystem& system);
+
+  // Sweeps x (#V×3, metres, in place) as jacobi_cpu does. Throws kdsm::Error (stage
+  // "morph", kInput) before set_system, for x.size() ≠ 3·#V, check_every = 0, ω outside
+  // (0, 2) or a negative or NaN tolerance.
+  JacobiReport run(std::span<float> x, const JacobiParams& params);
+
+  virtual std::string_view backend_name() const = 0;
+  // Milliseconds of the last run: GPU time (timestamps, summed over its submits) for the
+  // Vulkan backend, wall time for the CPU.
+  double last_device_ms() const { return last_device_ms_; }
+  size_t num_vertices() const { return num_vertices_; }
+
+ protected:
+  virtual void do_set_system(const JacobiSystem& system) = 0;
+  virtual JacobiReport do_run(std::span<float> x, const JacobiParams& params) = 0;
+  double last_device_ms_ = 0.0;
+
+ private:
+  size_t num_vertices_ = 0;
+  bool has_system_ = false;
+};
+
+std::unique_ptr<JacobiKernel> make_jacobi_cpu();
 
 }  // namespace kdsm::kernels

@@ -1,7 +1,10 @@
 // CPU oracle of the Poisson morph's Jacobi sweeps (poisson_jacobi.h): two buffers, every
 // free vertex read from the old and written to the new, OpenMP over vertices — the order a
-// GPU kernel follows, so the iterates match.
+// GPU kernel follows, so the iterates match. Compiled with -ffp-contract=off
+// (kernels/CMakeLists.txt): no multiply-add is fused, each operation rounds as the shader's
+// `precise` expressions do (compute_shaders/poisson_jacobi.comp).
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <utility>
 
@@ -75,5 +78,30 @@ JacobiReport jacobi_cpu(const JacobiSystem& s, std::span<float> x, const JacobiP
   if (cur != x.data()) std::copy(cur, cur + x.size(), x.data());
   return report;
 }
+
+namespace {
+
+class CpuJacobiKernel final : public JacobiKernel {
+ public:
+  std::string_view backend_name() const override { return "cpu"; }
+
+ protected:
+  void do_set_system(const JacobiSystem& system) override { system_ = system; }
+
+  JacobiReport do_run(std::span<float> x, const JacobiParams& params) override {
+    const auto t0 = std::chrono::steady_clock::now();
+    const JacobiReport report = jacobi_cpu(system_, x, params);
+    last_device_ms_ =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    return report;
+  }
+
+ private:
+  JacobiSystem system_;
+};
+
+}  // namespace
+
+std::unique_ptr<JacobiKernel> make_jacobi_cpu() { return std::make_unique<CpuJacobiKernel>(); }
 
 }  // namespace kdsm::kernels

@@ -96,6 +96,14 @@ gtest_discover_tests(test_embed PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 kdsm_test(test_method2)
 gtest_discover_tests(test_method2 PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 kdsm_test(test_poisson_jacobi)
-gtest_discover_tests(test_poisson_jacobi PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(test_poisson_jacobi TEST_FILTER "PoissonJacobi.*"
+  PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(test_poisson_jacobi TEST_FILTER "PoissonJacobiConformance.*"
+  PROPERTIES LABELS conformance DISCOVERY_TIMEOUT 60)
+# The Vulkan Jacobi solve through staging buffers (the discrete-GPU memory path).
+add_test(NAME staging.poisson_jacobi_conformance
+  COMMAND test_poisson_jacobi --gtest_filter=PoissonJacobiConformance.*)
+set_tests_properties(staging.poisson_jacobi_conformance PROPERTIES
+  ENVIRONMENT "KDSM_VK_FORCE_STAGING=1" LABELS conformance)
 kdsm_test(test_hybrid)
 gtest_discover_tests(test_hybrid PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)

@@ -140,18 +140,30 @@ TEST(Embed, Method1MapsEveryGtVertexWithCandidatesBackExactlyIn20Poses) {
 TEST(Embed, Method1ChoiceIsSeededAndReproducible) {
   const World& w = world();
   const build::Kdsm& k = test::mannequin_kdsm_model();
-  auto run = [&](uint64_t seed) {
-    return embed::run_method1(*w.kernel, k.tets.tets, k.tets.vertices, w.deformed[0], w.gt[0],
-                              w.shirt.vertices, seed, 0);
+  auto run = [&](size_t pose, uint64_t seed) {
+    return embed::run_method1(*w.kernel, k.tets.tets, k.tets.vertices, w.deformed[pose], w.gt[pose],
+                              w.shirt.vertices, seed, pose);
   };
-  const embed::Method1Result a = run(1), b = run(1), c = run(2);
+  // The pose with the most vertices of several parents, where the choice matters.
+  size_t pose = 0, most = 0;
+  for (size_t i = 0; i < w.poses.size(); ++i) {
+    const size_t several = run(i, 1).stats.parents[2];
+    if (several > most) {
+      most = several;
+      pose = i;
+    }
+  }
+  ASSERT_GT(most, 10u);
+  const embed::Method1Result a = run(pose, 1), b = run(pose, 1), c = run(pose, 2);
   EXPECT_EQ(a.parent, b.parent);
   size_t differ = 0;
-  for (size_t p = 0; p < a.parent.size(); ++p) differ += a.parent[p] != c.parent[p];
-  if (a.stats.parents[2] > 10) EXPECT_GT(differ, 0u);
   for (size_t p = 0; p < a.parent.size(); ++p) {
-    if (a.parents.count(p) == 1) EXPECT_EQ(a.parent[p], c.parent[p]);
+    differ += a.parent[p] != c.parent[p];
+    if (a.parents.count(p) == 1) {
+      EXPECT_EQ(a.parent[p], c.parent[p]);  // nothing to choose
+    }
   }
+  EXPECT_GT(differ, 0u);
 }
 
 TEST(Embed, GtVertexOutsideTheDeformedKdsmIsUndefinedAndCounted) {

@@ -1,16 +1,28 @@
 // The Poisson morph's Jacobi solve (kernels/poisson_jacobi.h) against an Eigen direct solve
 // of the same Dirichlet problem, on the sample shirt with free patches like the hybrid
-// method's undefined regions.
+// method's undefined regions. PoissonJacobiConformance.*: the Vulkan backend against the CPU
+// oracle on the same inputs (the shirt, and seeded grids of sizes that are not multiples of
+// the workgroup size with random weights).
 #include <gtest/gtest.h>
 
 #include <Eigen/Sparse>
 #include <Eigen/SparseCholesky>
+#include <algorithm>
+#include <bit>
+#include <chrono>
 #include <cstring>
+#include <iostream>
+#include <limits>
+#include <map>
 #include <random>
 
 #include "body/mannequin.h"
 #include "cloth/tshirt.h"
+#include "error.h"
+#include "kernels.h"
 #include "poisson_jacobi.h"
+#include "poisson_jacobi_vk.h"
+#include "vk_test_env.h"
 
 namespace kdsm {
 namespace {
@@ -115,7 +127,7 @@ TEST(PoissonJacobi, ConvergesToTheDirectSolveAndNeverMovesDirichletVertices) {
                 seed, free, r.sweeps, worst, scale);
     EXPECT_GT(free, 200u);
     // The stop rule bounds the change per sweep, not the error: the error is the change
-    // over (1 − spectral radius); for these 4 cm patches measured 1.7–1.9e-7 m.
+    // over (1 − spectral radius); for these 4 cm patches measured 1.3–2.3e-7 m.
     EXPECT_LT(worst, 1e-6);
   }
 }
@@ -131,6 +143,309 @@ TEST(PoissonJacobi, AFieldThatIsAlreadyTheSolutionStaysPut) {
   EXPECT_TRUE(r.converged);
   EXPECT_EQ(r.sweeps, params.check_every);  // converged at the first check
   for (size_t i = 0; i < p.x.size(); ++i) EXPECT_NEAR(p.x[i], start[i], 1e-6f);
+}
+
+TEST(PoissonJacobi, TheCpuKernelIsTheOracle) {
+  Problem p = make_problem(4, 12, 0.04f);
+  kernels::JacobiParams params;
+  params.tolerance = 1e-7f;
+  std::vector<float> want = p.x, got = p.x;
+  const kernels::JacobiReport r = kernels::jacobi_cpu(p.system, want, params);
+  auto cpu = kernels::make_jacobi_cpu();
+  EXPECT_EQ(cpu->backend_name(), "cpu");
+  cpu->set_system(p.system);
+  const kernels::JacobiReport k = cpu->run(got, params);
+  EXPECT_EQ(k.sweeps, r.sweeps);
+  EXPECT_EQ(k.converged, r.converged);
+  EXPECT_EQ(std::bit_cast<uint32_t>(k.last_change), std::bit_cast<uint32_t>(r.last_change));
+  EXPECT_EQ(std::memcmp(got.data(), want.data(), want.size() * sizeof(float)), 0);
+  EXPECT_GT(cpu->last_device_ms(), 0.0);
+}
+
+// Every malformed system and parameter set is refused with stage "morph", kind kInput.
+TEST(PoissonJacobi, KernelsRejectBadSystemsAndParameters) {
+  const uint32_t triangles[] = {0, 1, 2, 1, 3, 2};
+  const kernels::JacobiSystem good = kernels::uniform_laplacian(triangles, 4);
+  auto expect_input_error = [](auto&& call, const char* what) {
+    try {
+      call();
+      ADD_FAILURE() << what << ": no error";
+    } catch (const Error& e) {
+      EXPECT_EQ(e.stage(), "morph") << what;
+      EXPECT_EQ(e.kind(), ErrorKind::kInput) << what << ": " << e.what();
+    }
+  };
+  auto cpu = kernels::make_jacobi_cpu();
+  std::vector<float> x(12, 0.0f);
+  expect_input_error([&] { cpu->run(x, {}); }, "run before set_system");
+  auto broken = [&](auto change, const char* what) {
+    kernels::JacobiSystem s = good;
+    change(s);
+    expect_input_error([&] { cpu->set_system(s); }, what);
+  };
+  broken([](kernels::JacobiSystem& s) { s.offsets.pop_back(); }, "short offsets");
+  broken([](kernels::JacobiSystem& s) { s.offsets[0] = 1; }, "offsets not from 0");
+  broken([](kernels::JacobiSystem& s) { std::swap(s.offsets[1], s.offsets[2]); },
+         "decreasing offsets");
+  broken([](kernels::JacobiSystem& s) { s.neighbours.push_back(0); }, "offsets not to #E");
+  broken([](kernels::JacobiSystem& s) { s.weights.pop_back(); }, "missing weight");
+  broken([](kernels::JacobiSystem& s) { s.neighbours[3] = 4; }, "neighbour out of range");
+  broken([](kernels::JacobiSystem& s) { s.weights[2] = -1.0f; }, "negative weight");
+  broken([](kernels::JacobiSystem& s) { s.weights[2] = std::numeric_limits<float>::quiet_NaN(); },
+         "NaN weight");
+  broken([](kernels::JacobiSystem& s) { s.weights[2] = std::numeric_limits<float>::infinity(); },
+         "infinite weight");
+  cpu->set_system(good);
+  std::vector<float> wrong(11, 0.0f);
+  expect_input_error([&] { cpu->run(wrong, {}); }, "x of 11 floats");
+  for (const auto& [omega, tolerance, check_every] :
+       {std::tuple{0.9f, 1e-6f, 0u}, {0.0f, 1e-6f, 8u}, {2.0f, 1e-6f, 8u}, {0.9f, -1.0f, 8u},
+        {0.9f, std::numeric_limits<float>::quiet_NaN(), 8u}}) {
+    kernels::JacobiParams params;
+    params.omega = omega;
+    params.tolerance = tolerance;
+    params.check_every = check_every;
+    expect_input_error([&] { cpu->run(x, params); }, "bad parameters");
+  }
+  EXPECT_NO_THROW(cpu->run(x, {}));
+}
+
+class PoissonJacobiConformance : public ::testing::Test {
+ protected:
+  void SetUp() override { KDSM_REQUIRE_VULKAN(); }
+  void TearDown() override { test::expect_no_validation_messages(); }
+};
+
+// A seeded r×c grid of triangles plus one isolated vertex (no neighbours, free: the w = 0
+// branch), #V not a multiple of 32, 64 or 128; symmetric random weights in [0, 2), one in
+// ten exactly 0; the boundary and a random 30% fixed at random values, free entries a random
+// initial guess.
+Problem grid_problem(uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_int_distribution<int> side(5, 60);
+  int rows = 0, cols = 0;
+  size_t nv = 0;
+  do {
+    rows = side(rng);
+    cols = side(rng);
+    nv = size_t(rows * cols) + 1;
+  } while (nv % 32 == 0);
+  std::vector<uint32_t> triangles;
+  auto id = [&](int r, int c) { return uint32_t(r * cols + c); };
+  for (int r = 0; r + 1 < rows; ++r) {
+    for (int c = 0; c + 1 < cols; ++c) {
+      triangles.insert(triangles.end(), {id(r, c), id(r, c + 1), id(r + 1, c)});
+      triangles.insert(triangles.end(), {id(r, c + 1), id(r + 1, c + 1), id(r + 1, c)});
+    }
+  }
+  Problem p;
+  p.system = kernels::uniform_laplacian(triangles, nv);
+  std::uniform_real_distribution<float> weight(0.0f, 2.0f), value(-0.05f, 0.05f), unit(0, 1);
+  std::map<std::pair<uint32_t, uint32_t>, float> edge_weight;
+  for (size_t v = 0; v < nv; ++v) {
+    for (uint32_t k = p.system.offsets[v]; k < p.system.offsets[v + 1]; ++k) {
+      const uint32_t n = p.system.neighbours[k];
+      const auto key = std::minmax(uint32_t(v), n);
+      auto [it, inserted] = edge_weight.try_emplace({key.first, key.second}, 0.0f);
+      if (inserted) it->second = unit(rng) < 0.1f ? 0.0f : weight(rng);
+      p.system.weights[k] = it->second;
+    }
+  }
+  p.x.resize(3 * nv);
+  for (int r = 0; r < rows; ++r) {
+    for (int c = 0; c < cols; ++c) {
+      const bool boundary = r == 0 || c == 0 || r + 1 == rows || c + 1 == cols;
+      p.system.fixed[id(r, c)] = boundary || unit(rng) < 0.3f;
+    }
+  }
+  for (float& v : p.x) v = value(rng);
+  return p;
+}
+
+// The shirt problem with a seeded random initial guess in its free entries (the same guess
+// goes to both backends).
+Problem shirt_problem(uint32_t seed) {
+  Problem p = make_problem(seed, 20, 0.04f);
+  std::mt19937 rng(seed + 1000);
+  std::uniform_real_distribution<float> value(-0.03f, 0.03f);
+  for (size_t v = 0; v < p.system.num_vertices(); ++v) {
+    if (p.system.fixed[v]) continue;
+    for (int c = 0; c < 3; ++c) p.x[3 * v + size_t(c)] = value(rng);
+  }
+  return p;
+}
+
+struct Agreement {
+  size_t not_bit_equal = 0;
+  double max_relative = 0;  // over free entries
+};
+
+// got vs want entry by entry: fixed entries bit-equal to `start`, free ones within
+// `relative` of want (relative to max(|want_i|, 1e-3 · the field's largest value), so an
+// entry near zero of a field of centimetres is not held to ulps of zero).
+Agreement compare(const Problem& p, const std::vector<float>& start, const std::vector<float>& want,
+                  const std::vector<float>& got, double relative, const std::string& what) {
+  Agreement a;
+  double scale = 0;
+  for (float v : want) scale = std::max(scale, double(std::abs(v)));
+  for (size_t v = 0; v < p.system.num_vertices(); ++v) {
+    for (int c = 0; c < 3; ++c) {
+      const size_t i = 3 * v + size_t(c);
+      if (p.system.fixed[v]) {
+        EXPECT_EQ(std::bit_cast<uint32_t>(got[i]), std::bit_cast<uint32_t>(start[i]))
+            << what << ": fixed vertex " << v << " moved";
+        continue;
+      }
+      a.not_bit_equal += std::bit_cast<uint32_t>(got[i]) != std::bit_cast<uint32_t>(want[i]);
+      const double d = std::abs(double(got[i]) - double(want[i])) /
+                       std::max(double(std::abs(want[i])), 1e-3 * scale);
+      EXPECT_TRUE(d <= relative) << what << ": vertex " << v << " component " << c << ": "
+                                 << got[i] << " vs " << want[i];
+      a.max_relative = std::max(a.max_relative, std::isnan(d) ? INFINITY : d);
+    }
+  }
+  return a;
+}
+
+// The last bits of the device's division may differ on a GPU (poisson_jacobi.comp); over
+// 64 sweeps of a contraction such differences stay at a few ulps (1 ulp = 6e-8 relative).
+constexpr double kIterateRelative = 1e-5;
+
+TEST_F(PoissonJacobiConformance, IteratesAfterKSweepsMatchTheCpu) {
+  std::vector<Problem> problems;
+  for (uint32_t seed : {1u, 2u}) problems.push_back(shirt_problem(seed));
+  for (uint32_t seed : {11u, 12u, 13u}) problems.push_back(grid_problem(seed));
+  kernels::JacobiVkOptions narrow;
+  narrow.workgroup_size = 32;
+  // One kernel per workgroup size for every problem: its buffers hold the last one's data.
+  std::unique_ptr<kernels::JacobiKernel> gpus[] = {kernels::make_jacobi_vk(),
+                                                   kernels::make_jacobi_vk(narrow)};
+  auto cpu = kernels::make_jacobi_cpu();
+  size_t entries = 0, not_bit_equal = 0, runs = 0;
+  double max_relative = 0;
+  for (size_t n = 0; n < problems.size(); ++n) {
+    const Problem& p = problems[n];
+    cpu->set_system(p.system);
+    for (auto& gpu : gpus) gpu->set_system(p.system);
+    for (uint32_t k : {1u, 7u, 64u}) {
+      for (uint32_t check_every : {8u, 3u, 1u}) {
+        kernels::JacobiParams params;
+        params.tolerance = 0;  // never converges: exactly k sweeps
+        params.max_sweeps = k;
+        params.check_every = check_every;
+        std::vector<float> want = p.x;
+        const kernels::JacobiReport r = cpu->run(want, params);
+        ASSERT_EQ(r.sweeps, k);
+        for (auto& gpu : gpus) {
+          const std::string what = "problem " + std::to_string(n) + " (" +
+                                   std::to_string(p.system.num_vertices()) + " vertices), " +
+                                   std::to_string(k) + " sweeps, check every " +
+                                   std::to_string(check_every);
+          std::vector<float> got = p.x;
+          kernels::jacobi_vk_fill_iterates(*gpu, std::numeric_limits<float>::quiet_NaN());
+          const kernels::JacobiReport g = gpu->run(got, params);
+          EXPECT_EQ(g.sweeps, k) << what;
+          EXPECT_FALSE(g.converged) << what;
+          // The checked change is one sweep's max over the same iterates.
+          EXPECT_NEAR(g.last_change, r.last_change, kIterateRelative * r.last_change) << what;
+          const Agreement a = compare(p, p.x, want, got, kIterateRelative, what);
+          const kernels::JacobiVkStats stats = kernels::jacobi_vk_stats(*gpu);
+          // One submit per batch up to a check sweep or max_sweeps, the download in the last.
+          EXPECT_EQ(stats.submits, (k + check_every - 1) / check_every) << what;
+          entries += 3 * p.system.num_vertices();
+          not_bit_equal += a.not_bit_equal;
+          max_relative = std::max(max_relative, a.max_relative);
+          ++runs;
+        }
+      }
+    }
+  }
+  std::cout << "[ report   ] " << runs << " runs, " << entries << " entries, " << not_bit_equal
+            << " free entries not bit-equal, max relative difference " << max_relative << "\n";
+  RecordProperty("not_bit_equal", std::to_string(not_bit_equal));
+  RecordProperty("max_relative", std::to_string(max_relative));
+}
+
+TEST_F(PoissonJacobiConformance, ConvergedRunsTakeTheCpuSweepsAndMatchTheDirectSolve) {
+  auto gpu = kernels::make_jacobi_vk();
+  auto cpu = kernels::make_jacobi_cpu();
+  EXPECT_EQ(gpu->backend_name(), "vulkan");
+  for (uint32_t seed : {1u, 2u}) {
+    const Problem p = make_problem(seed, 20, 0.04f);
+    kernels::JacobiParams params;
+    params.tolerance = 1e-8f;  // as the CPU test
+    cpu->set_system(p.system);
+    gpu->set_system(p.system);
+    std::vector<float> want = p.x, got = p.x;
+    const kernels::JacobiReport r = cpu->run(want, params);
+    kernels::jacobi_vk_fill_iterates(*gpu, std::numeric_limits<float>::quiet_NaN());
+    const auto t0 = std::chrono::steady_clock::now();
+    const kernels::JacobiReport g = gpu->run(got, params);
+    const double gpu_wall =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    const std::string what = "seed " + std::to_string(seed);
+    EXPECT_TRUE(r.converged) << what;
+    EXPECT_TRUE(g.converged) << what;
+    EXPECT_EQ(g.sweeps, r.sweeps) << what;
+    EXPECT_NEAR(g.last_change, r.last_change, kIterateRelative * r.last_change) << what;
+    const Agreement a = compare(p, p.x, want, got, kIterateRelative, what);
+    const std::vector<double> exact = direct(p);
+    double worst = 0;
+    for (size_t i = 0; i < exact.size(); ++i) {
+      worst = std::max(worst, std::abs(double(got[i]) - exact[i]));
+    }
+    EXPECT_LT(worst, 1e-6) << what;  // the CPU test's bound and reason
+    const kernels::JacobiVkStats stats = kernels::jacobi_vk_stats(*gpu);
+    std::cout << "[ report   ] " << what << ": " << p.system.num_vertices() << " vertices, "
+              << g.sweeps << " sweeps; cpu " << cpu->last_device_ms() << " ms, vulkan "
+              << gpu->last_device_ms() << " ms device / " << gpu_wall << " ms wall in "
+              << stats.submits << " submits; " << a.not_bit_equal
+              << " free entries not bit-equal, max relative " << a.max_relative
+              << ", max |vulkan − direct| " << worst << " m\n";
+  }
+}
+
+TEST_F(PoissonJacobiConformance, EdgeCasesMatchTheCpu) {
+  auto gpu = kernels::make_jacobi_vk();
+  auto cpu = kernels::make_jacobi_cpu();
+  const Problem p = grid_problem(21);
+  cpu->set_system(p.system);
+  gpu->set_system(p.system);
+  // No sweeps: x unchanged. A field that is its own fixed point stops at the first check.
+  kernels::JacobiParams params;
+  params.max_sweeps = 0;
+  std::vector<float> got = p.x;
+  EXPECT_EQ(gpu->run(got, params).sweeps, 0u);
+  EXPECT_EQ(got, p.x);
+  params = {};
+  std::vector<float> want = p.x;
+  cpu->run(want, params);  // converged
+  got = want;
+  std::vector<float> again = want;
+  const kernels::JacobiReport r = cpu->run(again, params);
+  const kernels::JacobiReport g = gpu->run(got, params);
+  EXPECT_TRUE(g.converged);
+  EXPECT_EQ(g.sweeps, r.sweeps);
+  EXPECT_EQ(g.sweeps, params.check_every);
+  compare(p, want, again, got, kIterateRelative, "at the solution");
+  // An empty system: nothing to sweep, converged at the first check.
+  kernels::JacobiSystem empty;
+  empty.offsets = {0};
+  gpu->set_system(empty);
+  std::vector<float> none;
+  const kernels::JacobiReport e = gpu->run(none, {});
+  EXPECT_TRUE(e.converged);
+  EXPECT_EQ(e.sweeps, kernels::JacobiParams{}.check_every);
+}
+
+TEST_F(PoissonJacobiConformance, KernelsHaveAJacobiOnEitherBackend) {
+  for (kernels::Backend backend : {kernels::Backend::kCpu, kernels::Backend::kVulkan}) {
+    kernels::KernelOptions options;
+    options.backend = backend;
+    const kernels::Kernels k = kernels::make_kernels(options);
+    ASSERT_TRUE(k.jacobi);
+    EXPECT_EQ(k.jacobi->backend_name(), kernels::to_string(backend));
+  }
 }
 
 }  // namespace

@@ -1,0 +1,86 @@
+#version 450
+// One weighted Jacobi sweep of the Poisson morph (kernels/poisson_jacobi.h, DESIGN.md §6),
+// the CPU oracle's arithmetic in its order (kernels/poisson_jacobi_cpu.cpp, compiled with
+// -ffp-contract=off): per free vertex i, sum = Σ_k w_k x_old[n_k] and w = Σ_k w_k in CSR
+// order, then x_new[i] = (1 − ω)·x_old[i] + ω·(sum / w) (x_old[i] when w = 0), every
+// expression `precise` so nothing fuses into a multiply-add. Fixed vertices are copied. The
+// division is the one operation Vulkan lets round loosely (2.5 ulp): lavapipe rounds it
+// correctly and the backends agree bit for bit; a GPU may differ in the last bits.
+// Mirrors kdsm::kernels::JacobiSweepParams.
+//
+// On a check sweep (check ≠ 0) the sweep's largest |x_new − x_old| over free vertices and
+// components is reduced into change_bits[0]: a subgroup max, then one atomicMax per subgroup
+// on the float's bits as uint (changes are ≥ +0, where the bit order is the float order).
+// The host zeroes change_bits[0] before the sweep. A NaN change is skipped, as std::max
+// skips it on the CPU.
+//
+// binding 0  offsets      uint [#V+1]   CSR: vertex i's entries [offsets[i], offsets[i+1])
+// binding 1  neighbours   uint [#E]     neighbour vertex of each entry
+// binding 2  weights      float[#E]     w ≥ 0 of each entry
+// binding 3  fixed_mask   uint [#V]     1: Dirichlet vertex
+// binding 4  x_old        float[#V·3]   the iterate read
+// binding 5  x_new        float[#V·3]   the iterate written
+// binding 6  change_bits  uint [1]      check sweeps: atomicMax of the change's bits
+//
+// Dispatch: x covers vertex_count vertices from vertex_begin, one per invocation. Every
+// invocation reaches the subgroup max (none returns early).
+
+#extension GL_KHR_shader_subgroup_basic : require
+#extension GL_KHR_shader_subgroup_arithmetic : require
+
+layout(local_size_x_id = 0) in;
+layout(constant_id = 1) const uint kSubgroupSize = 8;  // unused here; set by the runtime
+
+layout(std430, binding = 0) readonly buffer Offsets { uint offsets[]; };
+layout(std430, binding = 1) readonly buffer Neighbours { uint neighbours[]; };
+layout(std430, binding = 2) readonly buffer Weights { float weights[]; };
+layout(std430, binding = 3) readonly buffer FixedMask { uint fixed_mask[]; };
+layout(std430, binding = 4) readonly buffer XOld { float x_old[]; };
+layout(std430, binding = 5) writeonly buffer XNew { float x_new[]; };
+layout(std430, binding = 6) buffer ChangeBits { uint change_bits[]; };
+
+layout(push_constant) uniform JacobiSweepParams {
+  uint vertex_begin;
+  uint vertex_count;
+  float omega;
+  float keep;  // 1 − ω
+  uint check;
+  uint pad;
+} p;
+
+vec3 old_value(uint v) { return vec3(x_old[3 * v], x_old[3 * v + 1], x_old[3 * v + 2]); }
+
+void main() {
+  float change = 0.0;
+  if (gl_GlobalInvocationID.x < p.vertex_count) {
+    const uint v = p.vertex_begin + gl_GlobalInvocationID.x;
+    const vec3 old = old_value(v);
+    vec3 value = old;
+    if (fixed_mask[v] == 0) {
+      precise vec3 sum = vec3(0.0);
+      precise float w = 0.0;
+      // Ends by its condition only (Mesa 22.3 lavapipe miscompiles break/continue in loops;
+      // compute_shaders/point_in_tet_query.comp).
+      const uint end = offsets[v + 1];
+      for (uint k = offsets[v]; k < end; ++k) {
+        const float wk = weights[k];
+        sum += wk * old_value(neighbours[k]);
+        w += wk;
+      }
+      if (w > 0.0) {
+        precise vec3 mixed = p.keep * old + p.omega * (sum / w);
+        value = mixed;
+      }
+      precise vec3 d = abs(value - old);
+      // change = std::max(change, d[c]) for c = 0, 1, 2: a NaN never replaces it.
+      for (int c = 0; c < 3; ++c) change = change < d[c] ? d[c] : change;
+    }
+    x_new[3 * v] = value.x;
+    x_new[3 * v + 1] = value.y;
+    x_new[3 * v + 2] = value.z;
+  }
+  if (p.check != 0) {
+    const float largest = subgroupMax(change);
+    if (subgroupElect()) atomicMax(change_bits[0], floatBitsToUint(largest));
+  }
+}

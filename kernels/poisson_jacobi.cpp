@@ -1,0 +1,69 @@
+// The checks of the Jacobi kernel interface (poisson_jacobi.h), shared by both backends.
+#include "poisson_jacobi.h"
+
+#include <cmath>
+#include <string>
+
+#include "error.h"
+
+namespace kdsm::kernels {
+namespace {
+
+[[noreturn]] void bad_input(const std::string& message) {
+  throw Error("morph", ErrorKind::kInput, "Jacobi: " + message);
+}
+
+}  // namespace
+
+JacobiKernel::~JacobiKernel() = default;
+
+void JacobiKernel::set_system(const JacobiSystem& s) {
+  const size_t nv = s.num_vertices();
+  if (s.offsets.size() != nv + 1) {
+    bad_input(std::to_string(s.offsets.size()) + " offsets for " + std::to_string(nv) +
+              " vertices (want #V+1)");
+  }
+  if (s.offsets[0] != 0 || s.offsets[nv] != s.neighbours.size()) {
+    bad_input("offsets run from " + std::to_string(s.offsets[0]) + " to " +
+              std::to_string(s.offsets[nv]) + ", not 0 to " + std::to_string(s.neighbours.size()));
+  }
+  for (size_t v = 0; v < nv; ++v) {
+    if (s.offsets[v + 1] < s.offsets[v])
+      bad_input("offsets decrease at vertex " + std::to_string(v));
+  }
+  if (s.weights.size() != s.neighbours.size()) {
+    bad_input(std::to_string(s.weights.size()) + " weights for " +
+              std::to_string(s.neighbours.size()) + " neighbour entries");
+  }
+  for (size_t k = 0; k < s.neighbours.size(); ++k) {
+    if (s.neighbours[k] >= nv) {
+      bad_input("neighbour entry " + std::to_string(k) + " is vertex " +
+                std::to_string(s.neighbours[k]) + " of " + std::to_string(nv));
+    }
+    if (!(std::isfinite(s.weights[k]) && s.weights[k] >= 0)) {
+      bad_input("weight " + std::to_string(k) + " is " + std::to_string(s.weights[k]) +
+                " (want finite and ≥ 0)");
+    }
+  }
+  has_system_ = false;  // a failed upload leaves no system
+  do_set_system(s);
+  num_vertices_ = nv;
+  has_system_ = true;
+}
+
+JacobiReport JacobiKernel::run(std::span<float> x, const JacobiParams& params) {
+  if (!has_system_) bad_input("run before set_system");
+  if (x.size() != 3 * num_vertices_) {
+    bad_input(std::to_string(x.size()) + " floats for " + std::to_string(num_vertices_) +
+              " vertices (want 3·#V)");
+  }
+  if (params.check_every == 0) bad_input("check_every is 0");
+  if (!(params.omega > 0 && params.omega < 2)) {
+    bad_input("omega " + std::to_string(params.omega) + " outside (0, 2)");
+  }
+  if (!(params.tolerance >= 0)) bad_input("negative or NaN tolerance");
+  last_device_ms_ = 0.0;
+  return do_run(x, params);
+}
+
+}  // namespace kdsm::kernels

@@ -1,0 +1,234 @@
+// Vulkan backend of the Poisson morph's Jacobi solve (poisson_jacobi_vk.h): uploads, binds,
+// dispatches, reads back. The arithmetic lives in compute_shaders/poisson_jacobi.comp and
+// mirrors jacobi_cpu (poisson_jacobi_cpu.cpp) operation for operation.
+//
+// Why one submit per check: the stop rule needs the change of each check sweep on the host,
+// and the sweeps between two checks need nothing from it, so they go in one command buffer
+// (check_every dispatches and barriers) and the host waits once per check — the CPU's
+// sweep count exactly, no sweeps run past the one that converged. The final iterate is read
+// back by one more, copy-only, submit unless the last batch already ended the run.
+#include "poisson_jacobi_vk.h"
+
+#include <algorithm>
+#include <array>
+#include <bit>
+#include <string>
+
+#include "error.h"
+#include "poisson_jacobi_spv.h"
+#include "vk/buffer.h"
+#include "vk/command_stream.h"
+#include "vk/context.h"
+#include "vk/pipeline.h"
+
+namespace kdsm::kernels {
+namespace {
+
+uint64_t div_up(uint64_t a, uint64_t b) { return (a + b - 1) / b; }
+
+// The workgroup size, once the device is known to run the shader: its subgroupMax needs
+// subgroup arithmetic in compute shaders.
+uint32_t checked_workgroup_size(vk::Context& context, const JacobiVkOptions& options) {
+  VkPhysicalDeviceSubgroupProperties subgroup{
+      VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_SUBGROUP_PROPERTIES};
+  VkPhysicalDeviceProperties2 properties{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2};
+  properties.pNext = &subgroup;
+  vkGetPhysicalDeviceProperties2(context.physical(), &properties);
+  if (!(subgroup.supportedStages & VK_SHADER_STAGE_COMPUTE_BIT) ||
+      !(subgroup.supportedOperations & VK_SUBGROUP_FEATURE_ARITHMETIC_BIT)) {
+    throw Error("morph", ErrorKind::kUnsupported,
+                "Jacobi: the Vulkan device " + context.properties().name +
+                    " has no subgroup arithmetic in compute shaders");
+  }
+  return options.workgroup_size ? options.workgroup_size : vk::default_workgroup_size(context);
+}
+
+class VkJacobiKernel final : public JacobiKernel {
+ public:
+  VkJacobiKernel(vk::Context& context, const JacobiVkOptions& options)
+      : context_(context),
+        workgroup_size_(checked_workgroup_size(context, options)),
+        pipeline_(context, vk::PipelineSpec{"poisson_jacobi", kPoissonJacobiSpv, 7, 0,
+                                            sizeof(JacobiSweepParams), workgroup_size_, {}}),
+        sets_(context, pipeline_),
+        stream_(context),
+        offsets_(context),
+        neighbours_(context),
+        weights_(context),
+        fixed_(context),
+        iterate_{vk::StorageArray(context), vk::StorageArray(context)},
+        change_(context) {}
+
+  std::string_view backend_name() const override { return "vulkan"; }
+  JacobiVkStats stats() const { return stats_; }
+
+  void fill_iterates(float value) {
+    if (num_vertices() == 0) return;
+    const std::vector<float> fill(3 * num_vertices(), value);
+    stream_.begin();
+    for (vk::StorageArray& it : iterate_) stream_.upload(it, 0, fill.data(), iterate_bytes_);
+    stream_.submit_and_wait();
+  }
+
+ protected:
+  void do_set_system(const JacobiSystem& s) override {
+    const uint64_t nv = s.num_vertices();
+    const uint64_t ne = s.neighbours.size();
+    offsets_bytes_ = (nv + 1) * 4;
+    entry_bytes_ = std::max<uint64_t>(4, ne * 4);
+    fixed_bytes_ = std::max<uint64_t>(4, nv * 4);
+    iterate_bytes_ = std::max<uint64_t>(4, nv * 12);
+    check_binding("offsets", offsets_bytes_);
+    check_binding("neighbours", entry_bytes_);
+    check_binding("iterates", iterate_bytes_);
+    sets_.reset();
+    offsets_.reserve(offsets_bytes_);
+    neighbours_.reserve(entry_bytes_);
+    weights_.reserve(entry_bytes_);
+    fixed_.reserve(fixed_bytes_);
+    for (vk::StorageArray& it : iterate_) it.reserve(iterate_bytes_);
+    change_.reserve(4);
+    // Set p reads iterate p and writes the other.
+    for (int p = 0; p < 2; ++p) {
+      const std::array<vk::BufferRange, 7> bindings = {
+          whole(offsets_, offsets_bytes_),       whole(neighbours_, entry_bytes_),
+          whole(weights_, entry_bytes_),         whole(fixed_, fixed_bytes_),
+          whole(iterate_[p], iterate_bytes_),    whole(iterate_[1 - p], iterate_bytes_),
+          whole(change_, 4)};
+      sets_for_[p] = sets_.allocate(bindings);
+    }
+    std::vector<uint32_t> fixed(s.fixed.begin(), s.fixed.end());
+    for (uint32_t& f : fixed) f = f != 0;
+    stream_.begin();
+    stream_.upload(offsets_, 0, s.offsets.data(), s.offsets.size() * 4);
+    stream_.upload(neighbours_, 0, s.neighbours.data(), ne * 4);
+    stream_.upload(weights_, 0, s.weights.data(), ne * 4);
+    stream_.upload(fixed_, 0, fixed.data(), fixed.size() * 4);
+    stream_.submit_and_wait();
+  }
+
+  JacobiReport do_run(std::span<float> x, const JacobiParams& params) override {
+    stats_ = {};
+    const uint64_t nv = num_vertices();
+    if (nv == 0) return jacobi_cpu(JacobiSystem{}, x, params);  // no vertices, no device work
+    JacobiReport report;
+    if (params.max_sweeps == 0) return report;
+
+    const JacobiSweepParams sweep{0, 0, params.omega, 1 - params.omega, 0, 0};
+    const uint32_t zero = 0;
+    uint32_t change_bits = 0;
+    int current = 0;  // the iterate buffer holding the latest sweep
+    bool downloaded = false;
+    stream_.begin();
+    stream_.upload(iterate_[0], 0, x.data(), x.size_bytes());
+    while (report.sweeps < params.max_sweeps) {
+      // Sweeps up to the next check sweep, or to max_sweeps if that comes first.
+      const uint64_t next_check =
+          (uint64_t(report.sweeps) / params.check_every + 1) * params.check_every;
+      const auto end = uint32_t(std::min<uint64_t>(next_check, params.max_sweeps));
+      const bool check = end == next_check;
+      if (report.sweeps > 0) stream_.begin();
+      if (check) stream_.upload(change_, 0, &zero, 4);
+      for (uint32_t s = report.sweeps; s < end; ++s) {
+        if (s > report.sweeps) stream_.barrier();  // this sweep reads the last one's output
+        JacobiSweepParams p = sweep;
+        p.check = check && s + 1 == end;
+        record_sweep(current, p);
+        current = 1 - current;
+      }
+      if (check) stream_.download(change_, 0, &change_bits, 4);
+      if (end == params.max_sweeps) {  // the last batch either way: read x back with it
+        stream_.download(iterate_[current], 0, x.data(), x.size_bytes());
+        downloaded = true;
+      }
+      submit();
+      report.sweeps = end;
+      if (check) {
+        report.last_change = std::bit_cast<float>(change_bits);
+        if (report.last_change < params.tolerance) {
+          report.converged = true;
+          break;
+        }
+      }
+    }
+    if (!downloaded) {
+      stream_.begin();
+      stream_.download(iterate_[current], 0, x.data(), x.size_bytes());
+      submit();
+    }
+    return report;
+  }
+
+ private:
+  void check_binding(const char* what, uint64_t bytes) const {
+    const uint64_t limit = context_.properties().max_storage_buffer_range;
+    if (bytes > limit) {
+      throw Error("morph", ErrorKind::kUnsupported,
+                  std::string("Jacobi: the ") + what + " (" + std::to_string(bytes) +
+                      " bytes) exceed the device's storage binding limit of " +
+                      std::to_string(limit) + " bytes (maxStorageBufferRange)");
+    }
+  }
+
+  static vk::BufferRange whole(const vk::StorageArray& a, uint64_t bytes) {
+    return vk::BufferRange{a.handle(), 0, bytes};
+  }
+
+  // One sweep reading iterate `from`: as many dispatches as the workgroup count limit needs
+  // (independent vertex ranges, no barrier between them).
+  void record_sweep(int from, JacobiSweepParams params) {
+    const uint64_t nv = num_vertices();
+    const uint64_t wg = workgroup_size_;
+    const uint64_t per_dispatch = uint64_t(context_.properties().max_workgroup_count_x) * wg;
+    for (uint64_t b = 0; b < nv; b += per_dispatch) {
+      const uint64_t n = std::min(per_dispatch, nv - b);
+      params.vertex_begin = uint32_t(b);
+      params.vertex_count = uint32_t(n);
+      stream_.dispatch(pipeline_, sets_for_[from], &params, uint32_t(div_up(n, wg)));
+    }
+  }
+
+  void submit() {
+    const uint32_t dispatches = stream_.dispatches();
+    last_device_ms_ += std::max(stream_.submit_and_wait(), 0.0);
+    stats_.dispatches += dispatches;
+    ++stats_.submits;
+  }
+
+  vk::Context& context_;
+  uint32_t workgroup_size_;
+  vk::ComputePipeline pipeline_;
+  vk::DescriptorSets sets_;
+  vk::CommandStream stream_;
+  // The system: set once.
+  vk::StorageArray offsets_, neighbours_, weights_, fixed_;
+  // Ping-pong iterates and the check sweep's change.
+  std::array<vk::StorageArray, 2> iterate_;
+  vk::StorageArray change_;
+  std::array<VkDescriptorSet, 2> sets_for_{};
+  uint64_t offsets_bytes_ = 4, entry_bytes_ = 4, fixed_bytes_ = 4, iterate_bytes_ = 4;
+  JacobiVkStats stats_;
+};
+
+}  // namespace
+
+std::unique_ptr<JacobiKernel> make_jacobi_vk(const JacobiVkOptions& options) {
+  return std::make_unique<VkJacobiKernel>(vk::Context::shared(), options);
+}
+
+std::unique_ptr<JacobiKernel> make_jacobi_vk() { return make_jacobi_vk(JacobiVkOptions{}); }
+
+JacobiVkStats jacobi_vk_stats(const JacobiKernel& kernel) {
+  const auto* vk_kernel = dynamic_cast<const VkJacobiKernel*>(&kernel);
+  return vk_kernel ? vk_kernel->stats() : JacobiVkStats{};
+}
+
+void jacobi_vk_fill_iterates(JacobiKernel& kernel, float value) {
+  auto* vk_kernel = dynamic_cast<VkJacobiKernel*>(&kernel);
+  if (!vk_kernel) {
+    throw Error("morph", ErrorKind::kUsage, "jacobi_vk_fill_iterates: not a Vulkan kernel");
+  }
+  vk_kernel->fill_iterates(value);
+}
+
+}  // namespace kdsm::kernels
