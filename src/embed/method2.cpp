@@ -69,32 +69,38 @@ std::vector<float> pose_body(const body::Body& body, const body::Pose& pose) {
   return out;
 }
 
-std::vector<float> uvn_offsets(const body::BodyMesh& mesh, std::span<const float> body_vertices,
-                               const SurfaceAnchors& anchors, std::span<const float> x) {
-  const std::vector<Vec3> normals = vertex_normals(mesh, body_vertices);
-  std::vector<float> o(x.size());
-  for (size_t p = 0; p < x.size() / 3; ++p) {
+namespace {
+
+// f(p, a, [U V N]) → the 3-vector for anchor p, for every anchor on the body posed as v.
+template <typename F>
+std::vector<float> per_anchor(const body::BodyMesh& mesh, std::span<const float> v,
+                              const SurfaceAnchors& anchors, F f) {
+  const std::vector<Vec3> normals = vertex_normals(mesh, v);
+  std::vector<float> out(3 * anchors.triangle.size());
+  for (size_t p = 0; p < anchors.triangle.size(); ++p) {
     Vec3 a;
     Eigen::Matrix3d uvn;
-    frame(mesh, body_vertices, normals, anchors, p, &a, &uvn);
-    const Vec3 local = uvn.transpose() * (at(x, p) - a);
-    for (int k = 0; k < 3; ++k) o[3 * p + size_t(k)] = float(local[k]);
+    frame(mesh, v, normals, anchors, p, &a, &uvn);
+    const Vec3 y = f(p, a, uvn);
+    for (int k = 0; k < 3; ++k) out[3 * p + size_t(k)] = float(y[k]);
   }
-  return o;
+  return out;
+}
+
+}  // namespace
+
+std::vector<float> uvn_offsets(const body::BodyMesh& mesh, std::span<const float> body_vertices,
+                               const SurfaceAnchors& anchors, std::span<const float> x) {
+  return per_anchor(mesh, body_vertices, anchors, [&](size_t p, const Vec3& a, const Eigen::Matrix3d& uvn) {
+    return Vec3(uvn.transpose() * (at(x, p) - a));
+  });
 }
 
 std::vector<float> apply_uvn(const body::BodyMesh& mesh, std::span<const float> body_vertices,
                              const SurfaceAnchors& anchors, std::span<const float> offsets) {
-  const std::vector<Vec3> normals = vertex_normals(mesh, body_vertices);
-  std::vector<float> x(offsets.size());
-  for (size_t p = 0; p < offsets.size() / 3; ++p) {
-    Vec3 a;
-    Eigen::Matrix3d uvn;
-    frame(mesh, body_vertices, normals, anchors, p, &a, &uvn);
-    const Vec3 y = a + uvn * at(offsets, p);
-    for (int k = 0; k < 3; ++k) x[3 * p + size_t(k)] = float(y[k]);
-  }
-  return x;
+  return per_anchor(mesh, body_vertices, anchors, [&](size_t p, const Vec3& a, const Eigen::Matrix3d& uvn) {
+    return Vec3(a + uvn * at(offsets, p));
+  });
 }
 
 Method2Result run_method2(const body::BodyMesh& mesh, std::span<const float> posed_body,
