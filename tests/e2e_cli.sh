@@ -234,6 +234,10 @@ assert t['method1']['mean_error_cm'] < 1e-3, t['method1']
 assert t['hybrid']['mean_error_cm'] < t['method2']['mean_error_cm'], t
 assert open('$work/methods/d_pose0.png', 'rb').read(4) == b'\\x89PNG'
 print('table ok')"
+# Point-in-tet and Jacobi are bit-equal across backends: the same table on Vulkan.
+check methods-vulkan 0 '^\| Hybrid \|' -- "$kdsm" methods --backend vulkan --poses 2 --quiet \
+  --out "$work/methods_vk"
+check methods-same-table 0 '' -- cmp "$work/methods/table1.json" "$work/methods_vk/table1.json"
 check methods-bad-threshold 2 '--threshold 0: expected centimetres' -- "$kdsm" methods \
   --threshold 0 --out "$work/x"
 

@@ -125,7 +125,8 @@ int run_methods(Args& args) {
     });
     progress.finish();
   }
-  embed::MethodsRunner runner(kdsm, shirt.vertices, shirt.triangles, *kernels.point_in_tet, seed, hybrid);
+  embed::MethodsRunner runner(kdsm, shirt.vertices, shirt.triangles, *kernels.point_in_tet, seed,
+                              hybrid, kernels.jacobi.get());
   Progress progress("methods", num_poses, quiet);
   for (size_t i = 0; i < num_poses; ++i) {
     const embed::PoseMethods m = runner.run(poses[i], gt[i], i);

@@ -45,7 +45,7 @@ HybridResult run_hybrid(const HybridConfig& config, const kernels::TetCandidates
                         std::span<const uint32_t> tets, std::span<const float> rest_vertices,
                         std::span<const float> deformed_vertices, std::span<const float> gt,
                         std::span<const float> um2, std::span<const float> rest_cloth,
-                        std::span<const uint32_t> triangles) {
+                        std::span<const uint32_t> triangles, kernels::JacobiKernel* jacobi) {
   const Mesh mesh{tets, rest_vertices, deformed_vertices, gt};
   const size_t np = um2.size() / 3;
   HybridResult r;
@@ -76,7 +76,12 @@ HybridResult run_hybrid(const HybridConfig& config, const kernels::TetCandidates
         if (system.fixed[p]) field[i] = r.um[i] - um2[i];
       }
     }
-    kernels::jacobi_cpu(system, field, config.jacobi);
+    if (jacobi) {
+      jacobi->set_system(system);
+      jacobi->run(field, config.jacobi);
+    } else {
+      kernels::jacobi_cpu(system, field, config.jacobi);
+    }
     size_t validated = 0;
     for (size_t p = 0; p < np; ++p) {
       if (system.fixed[p]) continue;

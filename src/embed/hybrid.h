@@ -45,6 +45,7 @@ HybridResult run_hybrid(const HybridConfig& config, const kernels::TetCandidates
                         std::span<const uint32_t> tets, std::span<const float> rest_vertices,
                         std::span<const float> deformed_vertices, std::span<const float> gt,
                         std::span<const float> um2, std::span<const float> rest_cloth,
-                        std::span<const uint32_t> triangles);
+                        std::span<const uint32_t> triangles,
+                        kernels::JacobiKernel* jacobi = nullptr);  // null: jacobi_cpu
 
 }  // namespace kdsm::embed

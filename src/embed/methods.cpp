@@ -11,9 +11,9 @@ namespace kdsm::embed {
 
 MethodsRunner::MethodsRunner(const build::Kdsm& kdsm, std::span<const float> rest_cloth,
                              std::span<const uint32_t> triangles, kernels::PointInTetKernel& kernel,
-                             uint64_t seed, const HybridConfig& hybrid)
-    : kdsm_(kdsm), rest_cloth_(rest_cloth), triangles_(triangles), kernel_(kernel), seed_(seed),
-      hybrid_(hybrid) {
+                             uint64_t seed, const HybridConfig& hybrid, kernels::JacobiKernel* jacobi)
+    : kdsm_(kdsm), rest_cloth_(rest_cloth), triangles_(triangles), kernel_(kernel), jacobi_(jacobi),
+      seed_(seed), hybrid_(hybrid) {
   kernel_.set_mesh(kdsm.tets.tets, uint32_t(kdsm.tets.num_vertices()),
                    kernels::build_tet_bvh(kdsm.tets.vertices, kdsm.tets.tets));
   anchors_ = make_anchors(kdsm.body.mesh, rest_cloth);
@@ -64,7 +64,7 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
                           seed_, pose_index);
   m.method2 = run_method2(kdsm_.body.mesh, pose_body(kdsm_.body, pose), anchors_, gt, rest_cloth_);
   m.hybrid = run_hybrid(hybrid_, m.method1.parents, kdsm_.tets.tets, kdsm_.tets.vertices,
-                        deformed, gt, m.method2.um, rest_cloth_, triangles_);
+                        deformed, gt, m.method2.um, rest_cloth_, triangles_, jacobi_);
   accumulate(m.method1.um, m.method1.d, deformed, gt, table_.method1);
   accumulate(m.method2.um, m.method2.d, deformed, gt, table_.method2);
   accumulate(m.hybrid.um, m.hybrid.d, deformed, gt, table_.hybrid);

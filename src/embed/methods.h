@@ -44,11 +44,12 @@ struct PoseMethods {
 // Built once per KDSM and cloth; run() per pose, accumulating into table().
 class MethodsRunner {
  public:
-  // kernel: a point-in-tet kernel (any backend); its mesh is set here. kdsm and the cloth
-  // spans must outlive the runner.
+  // kernel: a point-in-tet kernel (any backend); its mesh is set here. jacobi: the morph's
+  // solver (null: the CPU oracle). kdsm and the cloth spans must outlive the runner.
   MethodsRunner(const build::Kdsm& kdsm, std::span<const float> rest_cloth,
                 std::span<const uint32_t> triangles, kernels::PointInTetKernel& kernel,
-                uint64_t seed = 1, const HybridConfig& hybrid = {});
+                uint64_t seed = 1, const HybridConfig& hybrid = {},
+                kernels::JacobiKernel* jacobi = nullptr);
 
   // gt: #P×3 the GT cloth in `pose`; pose_index seeds Method 1's choice.
   PoseMethods run(const body::Pose& pose, std::span<const float> gt, uint64_t pose_index);
@@ -61,6 +62,7 @@ class MethodsRunner {
   std::span<const float> rest_cloth_;
   std::span<const uint32_t> triangles_;
   kernels::PointInTetKernel& kernel_;
+  kernels::JacobiKernel* jacobi_;
   uint64_t seed_;
   HybridConfig hybrid_;
   SurfaceAnchors anchors_;
