@@ -33,6 +33,12 @@ struct JacobiSystem {
 // Uniform (w = 1) weights over the edges of triangles #F×3 on #V vertices.
 JacobiSystem uniform_laplacian(std::span<const uint32_t> triangles, size_t num_vertices);
 
+// Cotangent weights w_ij = ½ (cot α + cot β) of the angles opposite each edge, over
+// vertices #V×3 (metres) and triangles #F×3, clamped to ≥ `floor`: a weight must be
+// non-negative for Jacobi to converge, and obtuse angle pairs make cotangents negative.
+JacobiSystem cotangent_laplacian(std::span<const float> vertices, std::span<const uint32_t> triangles,
+                                 float floor = 1e-3f);
+
 struct JacobiParams {
   float omega = 0.9f;        // damping of each sweep
   float tolerance = 1e-6f;   // stop when the largest change of a sweep is below this

@@ -35,6 +35,38 @@ JacobiSystem uniform_laplacian(std::span<const uint32_t> triangles, size_t num_v
   return s;
 }
 
+JacobiSystem cotangent_laplacian(std::span<const float> v, std::span<const uint32_t> triangles,
+                                 float floor) {
+  const size_t nv = v.size() / 3;
+  JacobiSystem s = uniform_laplacian(triangles, nv);
+  // Σ ½ cot of the angle opposite each directed edge, accumulated per neighbour entry.
+  std::fill(s.weights.begin(), s.weights.end(), 0.0f);
+  auto entry = [&](uint32_t a, uint32_t b) {
+    const auto first = s.neighbours.begin() + s.offsets[a], last = s.neighbours.begin() + s.offsets[a + 1];
+    return size_t(std::lower_bound(first, last, b) - s.neighbours.begin());
+  };
+  for (size_t f = 0; f + 2 < triangles.size(); f += 3) {
+    for (int c = 0; c < 3; ++c) {
+      const uint32_t o = triangles[f + size_t(c)], a = triangles[f + size_t((c + 1) % 3)],
+                     b = triangles[f + size_t((c + 2) % 3)];
+      double e1[3], e2[3];
+      for (int k = 0; k < 3; ++k) {
+        e1[k] = double(v[3 * size_t(a) + size_t(k)]) - v[3 * size_t(o) + size_t(k)];
+        e2[k] = double(v[3 * size_t(b) + size_t(k)]) - v[3 * size_t(o) + size_t(k)];
+      }
+      const double dot = e1[0] * e2[0] + e1[1] * e2[1] + e1[2] * e2[2];
+      const double cx = e1[1] * e2[2] - e1[2] * e2[1], cy = e1[2] * e2[0] - e1[0] * e2[2],
+                   cz = e1[0] * e2[1] - e1[1] * e2[0];
+      const double cross = std::sqrt(cx * cx + cy * cy + cz * cz);
+      const float half_cot = cross > 0 ? float(0.5 * dot / cross) : 0.0f;
+      s.weights[entry(a, b)] += half_cot;
+      s.weights[entry(b, a)] += half_cot;
+    }
+  }
+  for (float& w : s.weights) w = std::max(w, floor);
+  return s;
+}
+
 JacobiReport jacobi_cpu(const JacobiSystem& s, std::span<float> x, const JacobiParams& params) {
   const size_t nv = s.num_vertices();
   std::vector<float> next(x.begin(), x.end());

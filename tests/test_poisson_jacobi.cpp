@@ -132,6 +132,70 @@ TEST(PoissonJacobi, ConvergesToTheDirectSolveAndNeverMovesDirichletVertices) {
   }
 }
 
+// Cotangent weights have linear precision on a flat mesh: with a linear field on the
+// boundary, the harmonic interior is that linear field; uniform weights on the same jittered
+// mesh are not. (A jittered triangular lattice: every angle near 60°, so no cotangent
+// weight is negative and none is clamped — clamping would break the precision.)
+TEST(PoissonJacobi, CotangentWeightsReproduceLinearFieldsOnAFlatMesh) {
+  const int n = 24;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> jitter(-0.15f, 0.15f);
+  std::vector<float> v;
+  std::vector<uint32_t> f;
+  for (int y = 0; y <= n; ++y) {
+    for (int x = 0; x <= n; ++x) {
+      const bool edge = x == 0 || y == 0 || x == n || y == n;
+      const float px = float(x) + 0.5f * float(y % 2), py = float(y) * 0.8660254f;
+      v.insert(v.end(), {(px + (edge ? 0 : jitter(rng))) * 0.01f, (py + (edge ? 0 : jitter(rng))) * 0.01f, 0.0f});
+    }
+  }
+  auto id = [&](int x, int y) { return uint32_t(y * (n + 1) + x); };
+  for (int y = 0; y < n; ++y) {
+    for (int x = 0; x < n; ++x) {
+      if (y % 2 == 0) {  // the row above is shifted right by half a cell
+        f.insert(f.end(), {id(x, y), id(x + 1, y), id(x, y + 1), id(x + 1, y), id(x + 1, y + 1), id(x, y + 1)});
+      } else {
+        f.insert(f.end(), {id(x, y), id(x + 1, y), id(x + 1, y + 1), id(x, y), id(x + 1, y + 1), id(x, y + 1)});
+      }
+    }
+  }
+  auto linear = [](const float* p, int c) { return 0.3f * p[0] - 0.7f * p[1] + 0.01f * float(c); };
+  auto solve = [&](kernels::JacobiSystem s) {
+    std::vector<float> x(v.size(), 0.0f);
+    for (size_t i = 0; i < v.size() / 3; ++i) {
+      const int gx = int(i % size_t(n + 1)), gy = int(i / size_t(n + 1));
+      s.fixed[i] = gx == 0 || gy == 0 || gx == n || gy == n;
+      for (int c = 0; c < 3; ++c) x[3 * i + size_t(c)] = s.fixed[i] ? linear(&v[3 * i], c) : 0.0f;
+    }
+    kernels::JacobiParams params;
+    params.tolerance = 1e-9f;
+    EXPECT_TRUE(kernels::jacobi_cpu(s, x, params).converged);
+    double worst = 0;
+    for (size_t i = 0; i < v.size() / 3; ++i) {
+      for (int c = 0; c < 3; ++c) worst = std::max(worst, double(std::abs(x[3 * i + size_t(c)] - linear(&v[3 * i], c))));
+    }
+    return worst;
+  };
+  const kernels::JacobiSystem cot = kernels::cotangent_laplacian(v, f, 0.0f);
+  size_t boundary_zero = 0;
+  for (float w : cot.weights) {
+    EXPECT_GE(w, 0.0f);
+    boundary_zero += w == 0.0f;
+  }
+  EXPECT_LT(boundary_zero, cot.weights.size() / 20);  // none clamped but along the border
+  for (size_t a = 0; a < cot.num_vertices(); ++a) {  // symmetric
+    for (uint32_t k = cot.offsets[a]; k < cot.offsets[a + 1]; ++k) {
+      const uint32_t b = cot.neighbours[k];
+      const auto first = cot.neighbours.begin() + cot.offsets[b], last = cot.neighbours.begin() + cot.offsets[b + 1];
+      EXPECT_EQ(cot.weights[size_t(std::lower_bound(first, last, uint32_t(a)) - cot.neighbours.begin())], cot.weights[k]);
+    }
+  }
+  const double with_cot = solve(cot), with_uniform = solve(kernels::uniform_laplacian(f, v.size() / 3));
+  std::printf("linear field on a jittered flat lattice: cotangent error %.3g, uniform %.3g\n", with_cot, with_uniform);
+  EXPECT_LT(with_cot, 2e-5);
+  EXPECT_GT(with_uniform, 20 * with_cot);
+}
+
 TEST(PoissonJacobi, AFieldThatIsAlreadyTheSolutionStaysPut) {
   Problem p = make_problem(3, 10, 0.03f);
   const std::vector<double> want = direct(p);

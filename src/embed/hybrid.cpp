@@ -51,7 +51,9 @@ HybridResult run_hybrid(const HybridConfig& config, const kernels::TetCandidates
   HybridResult r;
   r.um.assign(um2.begin(), um2.end());
   r.state.assign(np, HybridState::kMorphed);
-  kernels::JacobiSystem system = kernels::uniform_laplacian(triangles, np);
+  kernels::JacobiSystem system = config.cotangent
+                                     ? kernels::cotangent_laplacian(rest_cloth, triangles)
+                                     : kernels::uniform_laplacian(triangles, np);
   auto define = [&](size_t p, uint32_t e, HybridState s) {
     const Vec3 u = material(parents, p, e, mesh);
     for (int c = 0; c < 3; ++c) r.um[3 * p + size_t(c)] = float(u[c]);

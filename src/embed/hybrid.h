@@ -5,8 +5,8 @@
 //      u^m is nearest Method 2's u^m(θ), if within `threshold`; else, and with none, the
 //      vertex is undefined.
 //   2. Rounds: Poisson morph of Method 2's result toward the defined vertices — the
-//      correction δ = u^m − u^m_2 is fixed at defined vertices and harmonic (uniform
-//      weights, kernels/poisson_jacobi.h) elsewhere; an undefined vertex one of whose
+//      correction δ = u^m − u^m_2 is fixed at defined vertices and harmonic (uniform or
+//      cotangent weights, kernels/poisson_jacobi.h) elsewhere; an undefined vertex one of whose
 //      parents lies within `threshold` of its morphed position is validated with the
 //      nearest such parent. Until a round validates none (at most max_rounds).
 //   3. The rest keep their morphed values.
@@ -23,6 +23,8 @@ namespace kdsm::embed {
 
 struct HybridConfig {
   float threshold = 0.01f;  // metres
+  bool cotangent = false;   // the morph's Laplacian: uniform (default) or clamped cotangent
+                            // weights over the rest cloth
   int max_rounds = 20;
   kernels::JacobiParams jacobi;
 };
