@@ -205,10 +205,5 @@ void register_all() {
 }  // namespace kdsm::bench
 
 int main(int argc, char** argv) {
-  benchmark::Initialize(&argc, argv);
-  kdsm::bench::register_all();
-  kdsm::bench::RatioReporter reporter;
-  benchmark::RunSpecifiedBenchmarks(&reporter);
-  benchmark::Shutdown();
-  return 0;
+  return kdsm::bench::run_with_ratios(argc, argv, kdsm::bench::register_all);
 }

@@ -50,4 +50,14 @@ class RatioReporter : public benchmark::ConsoleReporter {
   std::map<std::string, bool> medians_;
 };
 
+// A benchmark binary's main: registers its benchmarks, runs them with the RatioReporter.
+inline int run_with_ratios(int argc, char** argv, void (*register_all)()) {
+  benchmark::Initialize(&argc, argv);
+  register_all();
+  RatioReporter reporter;
+  benchmark::RunSpecifiedBenchmarks(&reporter);
+  benchmark::Shutdown();
+  return 0;
+}
+
 }  // namespace kdsm::bench
