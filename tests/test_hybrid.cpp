@@ -4,6 +4,8 @@
 // ‖Δd‖: over cloth edges.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <map>
 
 #include "cloth/drape.h"
@@ -19,7 +21,7 @@
 namespace kdsm {
 namespace {
 
-TEST(Hybrid, TableOneShapeOnTenSamplePoses) {
+TEST(Hybrid, TableOneShapeOnFiftySamplePoses) {
   const build::Kdsm& k = test::mannequin_kdsm_model();
   const cloth::Tshirt shirt = cloth::make_tshirt({}, k.body);
   auto kernel = kernels::make_point_in_tet_cpu();
@@ -27,7 +29,7 @@ TEST(Hybrid, TableOneShapeOnTenSamplePoses) {
   const cloth::DrapeRig drape(k, shirt.vertices, shirt.triangles);
   dataset::PoseSampler sampler(k.body.skeleton, 6);
   std::vector<body::Pose> poses;
-  for (int i = 0; i < 10; ++i) poses.push_back(sampler.next().pose);
+  for (int i = 0; i < 50; ++i) poses.push_back(sampler.next().pose);
   std::vector<std::vector<float>> gt(poses.size());
   cloth::run_drape(drape, {}, poses, 0, [&](size_t i, cloth::DrapeResult&& r) { gt[i] = r.positions; });
   for (size_t i = 0; i < poses.size(); ++i) {
@@ -45,13 +47,67 @@ TEST(Hybrid, TableOneShapeOnTenSamplePoses) {
   std::printf("%s", t.markdown().c_str());
   // The shape of the paper's Table 1 (paper: Method 1 ~1e-6 cm error and 136.5 cm max Δd,
   // Method 2 0.549 cm mean, Hybrid 0.021 cm mean and 14.7 cm max Δd). Measured here:
-  // Method 1 6e-6 cm / 93.6 cm, Method 2 0.56 cm, Hybrid 0.010 cm / 14.8 cm.
+  // Method 1 6.0e-6 cm / 93.6 cm, Method 2 0.546 cm, Hybrid 0.0089 cm / 21.9 cm. The hybrid's
+  // largest ‖Δd‖ lies between two single-parent (exact) vertices embedded in different
+  // body parts' tets: a seam of the KDSM parameterisation, not a morph artefact.
   EXPECT_LT(t.method1.mean_error(), 1e-7);                      // exact where defined
   EXPECT_LT(t.hybrid.mean_error(), 0.2 * t.method2.mean_error());  // far below Method 2
   EXPECT_LT(t.hybrid.max_dd, 0.5 * t.method1.max_dd);           // far below Method 1
   EXPECT_LT(t.most_rounds, embed::HybridConfig{}.max_rounds);   // ended by itself
   EXPECT_GT(t.validated, 0u);
   EXPECT_NE(t.json().find("\"hybrid\""), std::string::npos);
+
+  // The cotangent-weighted morph on the same data (first 10 poses): the same shape.
+  embed::HybridConfig cot;
+  cot.cotangent = true;
+  embed::MethodsRunner cot_runner(k, shirt.vertices, shirt.triangles, *kernel, 9, cot);
+  for (size_t i = 0; i < 10; ++i) cot_runner.run(poses[i], gt[i], i);
+  const embed::Table1& c = cot_runner.table();
+  std::printf("cotangent weights, 10 poses:\n%s", c.markdown().c_str());
+  EXPECT_LT(c.hybrid.mean_error(), 0.2 * c.method2.mean_error());
+  EXPECT_LT(c.hybrid.max_dd, 0.5 * c.method1.max_dd);
+  EXPECT_LT(c.most_rounds, cot.max_rounds);
+}
+
+// Poses where many or all GT vertices lie outside the deformed KDSM (no candidate): the
+// rounds still end by themselves, every vertex gets a finite value, and with no candidate
+// at all the hybrid is Method 2's result.
+TEST(Hybrid, TerminatesWhenManyVerticesHaveNoCandidate) {
+  const build::Kdsm& k = test::mannequin_kdsm_model();
+  const cloth::Tshirt shirt = cloth::make_tshirt({}, k.body);
+  auto kernel = kernels::make_point_in_tet_cpu();
+  embed::MethodsRunner runner(k, shirt.vertices, shirt.triangles, *kernel, 3);
+  const cloth::DrapeRig drape(k, shirt.vertices, shirt.triangles);
+  dataset::PoseSampler sampler(k.body.skeleton, 11);
+  const body::Pose pose = sampler.next().pose;
+  std::vector<float> gt;
+  cloth::run_drape(drape, {}, {&pose, 1}, 0, [&](size_t, cloth::DrapeResult&& r) { gt = r.positions; });
+  const size_t np = gt.size() / 3;
+  for (const double share : {0.3, 1.0}) {
+    std::vector<float> moved = gt;
+    // Every vertex above a height (share 0.3: the top 30 %; 1.0: all) pushed 3 m away.
+    std::vector<float> heights;
+    for (size_t p = 0; p < np; ++p) heights.push_back(gt[3 * p + 1]);
+    std::vector<float> sorted = heights;
+    std::sort(sorted.begin(), sorted.end());
+    const float cut = sorted[size_t(double(np - 1) * (1.0 - share))];
+    size_t outside = 0;
+    for (size_t p = 0; p < np; ++p) {
+      if (heights[p] >= cut) {
+        moved[3 * p] += 3.0f;
+        ++outside;
+      }
+    }
+    const embed::PoseMethods m = runner.run(pose, moved, 0);
+    EXPECT_GE(m.method1.stats.parents[0], outside) << share;
+    EXPECT_LT(m.hybrid.rounds, embed::HybridConfig{}.max_rounds) << share;
+    EXPECT_EQ(m.hybrid.single + m.hybrid.chosen + m.hybrid.validated + m.hybrid.morphed, np);
+    for (const float x : m.hybrid.um) ASSERT_TRUE(std::isfinite(x)) << share;
+    if (share == 1.0) {
+      EXPECT_EQ(m.hybrid.morphed, np);
+      for (size_t i = 0; i < 3 * np; ++i) EXPECT_FLOAT_EQ(m.hybrid.um[i], m.method2.um[i]);
+    }
+  }
 }
 
 }  // namespace

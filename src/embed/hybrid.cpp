@@ -41,6 +41,16 @@ std::pair<uint32_t, double> nearest(const kernels::TetCandidates& parents, size_
 
 }  // namespace
 
+const char* state_name(HybridState s) {
+  switch (s) {
+    case HybridState::kSingle: return "single";
+    case HybridState::kChosen: return "chosen";
+    case HybridState::kValidated: return "validated";
+    case HybridState::kMorphed: return "morphed";
+  }
+  return "?";
+}
+
 HybridResult run_hybrid(const HybridConfig& config, const kernels::TetCandidates& parents,
                         std::span<const uint32_t> tets, std::span<const float> rest_vertices,
                         std::span<const float> deformed_vertices, std::span<const float> gt,

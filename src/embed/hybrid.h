@@ -30,6 +30,7 @@ struct HybridConfig {
 };
 
 enum class HybridState : uint8_t { kSingle, kChosen, kValidated, kMorphed };
+const char* state_name(HybridState s);  // "single", "chosen", "validated", "morphed"
 
 struct HybridResult {
   std::vector<float> um;  // #P×3

@@ -46,7 +46,12 @@ void MethodsRunner::accumulate(std::span<const float> um, std::span<const float>
   for (const auto& [a, b] : edges_) {
     if (std::isnan(d[3 * a]) || std::isnan(d[3 * b])) continue;
     const double dd = std::hypot(d[3 * a] - d[3 * b], d[3 * a + 1] - d[3 * b + 1], d[3 * a + 2] - d[3 * b + 2]);
-    s.max_dd = std::max(s.max_dd, dd);
+    if (dd > s.max_dd) {
+      s.max_dd = dd;
+      s.worst_pose = table_.poses;
+      s.worst_a = a;
+      s.worst_b = b;
+    }
     s.sum_dd += dd;
     ++s.edges;
   }
@@ -67,7 +72,12 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
                         deformed, gt, m.method2.um, rest_cloth_, triangles_, jacobi_);
   accumulate(m.method1.um, m.method1.d, deformed, gt, table_.method1);
   accumulate(m.method2.um, m.method2.d, deformed, gt, table_.method2);
+  const double worst = table_.hybrid.max_dd;
   accumulate(m.hybrid.um, m.hybrid.d, deformed, gt, table_.hybrid);
+  if (table_.hybrid.max_dd > worst) {
+    table_.worst_state_a = m.hybrid.state[table_.hybrid.worst_a];
+    table_.worst_state_b = m.hybrid.state[table_.hybrid.worst_b];
+  }
   ++table_.poses;
   table_.single += m.hybrid.single;
   table_.chosen += m.hybrid.chosen;
@@ -95,7 +105,9 @@ std::string Table1::markdown() const {
     << 100 * double(chosen) / total << " % chosen (several parents, one within 1 cm of Method 2), "
     << 100 * double(validated) / total << " % validated, " << 100 * double(morphed) / total
     << " % morphed; at most " << most_rounds << " rounds. Method 1 undefined (no candidate) on "
-    << method1_undefined << " vertex·poses, left out of its row.\n";
+    << method1_undefined << " vertex·poses, left out of its row. Hybrid's largest ‖Δd‖: pose "
+    << hybrid.worst_pose << ", edge " << hybrid.worst_a << " (" << state_name(worst_state_a) << ") – "
+    << hybrid.worst_b << " (" << state_name(worst_state_b) << ").\n";
   return o.str();
 }
 
@@ -106,7 +118,8 @@ std::string Table1::json() const {
     o << "  \"" << name << "\": {\"max_error_cm\": " << 1e2 * s.max_error
       << ", \"mean_error_cm\": " << 1e2 * s.mean_error() << ", \"max_dd_cm\": " << 1e2 * s.max_dd
       << ", \"mean_dd_cm\": " << 1e2 * s.mean_dd() << ", \"vertices\": " << s.vertices
-      << ", \"edges\": " << s.edges << "},\n";
+      << ", \"edges\": " << s.edges << ", \"max_dd_at\": {\"pose\": " << s.worst_pose
+      << ", \"edge\": [" << s.worst_a << ", " << s.worst_b << "]}},\n";
   };
   o << "{\n  \"poses\": " << poses << ",\n";
   method("method1", method1);
@@ -115,7 +128,8 @@ std::string Table1::json() const {
   o << "  \"hybrid_states\": {\"single\": " << single << ", \"chosen\": " << chosen
     << ", \"validated\": " << validated << ", \"morphed\": " << morphed << "},\n"
     << "  \"hybrid_most_rounds\": " << most_rounds << ",\n  \"method1_undefined\": "
-    << method1_undefined << "\n}\n";
+    << method1_undefined << ",\n  \"hybrid_max_dd_states\": [\"" << state_name(worst_state_a)
+    << "\", \"" << state_name(worst_state_b) << "\"]\n}\n";
   return o.str();
 }
 

@@ -21,6 +21,9 @@ namespace kdsm::embed {
 struct MethodStats {
   double max_error = 0, sum_error = 0, max_dd = 0, sum_dd = 0;  // metres
   size_t vertices = 0, edges = 0;                                // counted terms
+  // Where max_dd was met: the pose (its index in run order) and the edge's two vertices.
+  size_t worst_pose = 0;
+  uint32_t worst_a = 0, worst_b = 0;
   double mean_error() const { return vertices ? sum_error / double(vertices) : 0.0; }
   double mean_dd() const { return edges ? sum_dd / double(edges) : 0.0; }
 };
@@ -31,6 +34,7 @@ struct Table1 {
   size_t single = 0, chosen = 0, validated = 0, morphed = 0;  // hybrid vertex states
   size_t method1_undefined = 0;                               // vertices with no candidate
   int most_rounds = 0;
+  HybridState worst_state_a = HybridState::kSingle, worst_state_b = HybridState::kSingle;  // at hybrid.worst_a/b
   std::string markdown() const;  // the table and the hybrid's shares, cm
   std::string json() const;
 };
