@@ -12,62 +12,16 @@
 // 8 sampled poses in turn; points: their drapes (7 293 vertices). Counters: points/s, tets.
 #include <benchmark/benchmark.h>
 
-#include <chrono>
-#include <map>
-#include <thread>
-
-#include "body/mannequin.h"
-#include "cloth/drape.h"
-#include "cloth/tshirt.h"
-#include "dataset/pose_sampler.h"
-#include "kdsm/build.h"
 #include "kernels.h"
 #include "lbs.h"
 #include "ratio_reporter.h"
+#include "sample_world.h"
 
 namespace kdsm::bench {
 namespace {
 
-struct World {
-  build::Kdsm kdsm;
-  kernels::TetBvh bvh;
-  std::vector<std::vector<float>> deformed, gt;  // per pose
-};
-
-const body::Body& mannequin() {
-  static const body::Body b = body::make_mannequin();
-  return b;
-}
-
-const World& world(const std::string& which) {
-  static std::map<std::string, World> worlds;
-  auto found = worlds.find(which);
-  if (found != worlds.end()) return found->second;
-  World w;
-  build::BuildConfig config = build::BuildConfig::defaults();
-  if (which == "300k") config.level_set.thickness = 0.08;
-  w.kdsm = build::run_build(config, mannequin(), nullptr);
-  w.bvh = kernels::build_tet_bvh(w.kdsm.tets.vertices, w.kdsm.tets.tets);
-  const cloth::Tshirt shirt = cloth::make_tshirt({}, w.kdsm.body);
-  const cloth::DrapeRig rig(w.kdsm, shirt.vertices, shirt.triangles);
-  dataset::PoseSampler sampler(w.kdsm.body.skeleton, 4);
-  std::vector<body::Pose> poses;
-  for (int i = 0; i < 8; ++i) poses.push_back(sampler.next().pose);
-  w.gt.resize(poses.size());
-  cloth::run_drape(rig, {}, poses, 0, [&](size_t i, cloth::DrapeResult&& r) { w.gt[i] = r.positions; });
-  const kernels::LbsRig lbs{w.kdsm.tets.vertices, w.kdsm.joints, w.kdsm.weights, w.kdsm.influences,
-                            uint32_t(w.kdsm.body.skeleton.size())};
-  for (const body::Pose& pose : poses) {
-    std::vector<float> transforms;
-    body::append_skinning_transforms(w.kdsm.body.skeleton, pose, transforms);
-    w.deformed.emplace_back(w.kdsm.tets.vertices.size());
-    kernels::lbs_cpu(lbs, transforms, {}, w.deformed.back());
-  }
-  // OpenVDB's TBB workers spin for ~2 s after the level set and starve OpenMP teams on a
-  // 2-core machine (measured: a refit 136 ms instead of 1.5 ms): let them go to sleep.
-  std::this_thread::sleep_for(std::chrono::seconds(3));
-  return worlds.emplace(which, std::move(w)).first->second;
-}
+using World = SampleWorld;
+const World& world(const std::string& which) { return sample_world(which); }
 
 std::unique_ptr<kernels::PointInTetKernel> make(const std::string& backend, std::string* why) {
   kernels::KernelOptions options;

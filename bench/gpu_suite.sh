@@ -30,4 +30,6 @@ build-gpu/bench/bench_lbs --benchmark_repetitions=3 --benchmark_report_aggregate
 build-gpu/bench/bench_embed --benchmark_filter='sample|small' --benchmark_repetitions=3 \
   --benchmark_report_aggregates_only=true --benchmark_out="$out/bench_embed.json" \
   --benchmark_out_format=json 2>&1 | tee -a "$out/suite.log"
+build-gpu/bench/bench_morph --benchmark_repetitions=3 --benchmark_report_aggregates_only=true \
+  --benchmark_out="$out/bench_morph.json" --benchmark_out_format=json 2>&1 | tee -a "$out/suite.log"
 log "done"

@@ -11,13 +11,14 @@ add_library(kdsm_kernels_cpu STATIC
   point_in_tet.cpp
   point_in_tet_cpu.cpp
   poisson_jacobi.cpp
-  poisson_jacobi_cpu.cpp)
+  poisson_jacobi_cpu.cpp
+  poisson_direct.cpp)
 # The barycentric formula and the Jacobi sweep round every operation as the shaders'
 # `precise` expressions do.
 set_source_files_properties(point_in_tet.cpp poisson_jacobi_cpu.cpp
   PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 target_include_directories(kdsm_kernels_cpu PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(kdsm_kernels_cpu PUBLIC OpenMP::OpenMP_CXX Threads::Threads)
+target_link_libraries(kdsm_kernels_cpu PUBLIC OpenMP::OpenMP_CXX Threads::Threads Eigen3::Eigen)
 
 add_library(kdsm_kernels STATIC kernels.cpp)
 target_link_libraries(kdsm_kernels PUBLIC kdsm_kernels_cpu)

@@ -58,6 +58,11 @@ struct JacobiReport {
 // max_sweeps. Unchecked: use JacobiKernel for checked shapes and parameters.
 JacobiReport jacobi_cpu(const JacobiSystem& system, std::span<float> x, const JacobiParams& params);
 
+// The accuracy reference: the same Dirichlet problem (x's fixed entries) solved in double by
+// a sparse LDLT (Eigen) over the free vertices; the fixed entries are copied. Throws
+// kdsm::Error (stage "morph") on a size mismatch or a singular system.
+std::vector<double> solve_direct(const JacobiSystem& system, std::span<const float> x);
+
 // A Jacobi solver that keeps one system (the Vulkan backend uploads it once) and sweeps many
 // fields on it, with jacobi_cpu's iterates, stopping rule and report.
 class JacobiKernel {

@@ -69,20 +69,24 @@ JacobiSystem cotangent_laplacian(std::span<const float> v, std::span<const uint3
 
 JacobiReport jacobi_cpu(const JacobiSystem& s, std::span<float> x, const JacobiParams& params) {
   const size_t nv = s.num_vertices();
+  // Only free vertices change: both iterates start as x, so a sweep visits the free list
+  // and the fixed entries stay equal in both without being copied.
+  std::vector<uint32_t> free;
+  for (size_t v = 0; v < nv; ++v) {
+    if (!s.fixed[v]) free.push_back(uint32_t(v));
+  }
   std::vector<float> next(x.begin(), x.end());
   JacobiReport report;
   float* cur = x.data();
   float* out = next.data();
+  const auto nf = int64_t(free.size());
   while (report.sweeps < params.max_sweeps) {
     const bool check = (report.sweeps + 1) % params.check_every == 0;
     float change = 0;
-#pragma omp parallel for schedule(static) reduction(max : change)
-    for (int64_t i = 0; i < int64_t(nv); ++i) {
-      const size_t v = size_t(i);
-      if (s.fixed[v]) {
-        for (int c = 0; c < 3; ++c) out[3 * v + size_t(c)] = cur[3 * v + size_t(c)];
-        continue;
-      }
+    // Threads only where a sweep outweighs a parallel region's cost.
+#pragma omp parallel for schedule(static) reduction(max : change) if (nf >= 4096)
+    for (int64_t i = 0; i < nf; ++i) {
+      const size_t v = free[size_t(i)];
       float sum[3] = {0, 0, 0}, w = 0;
       for (uint32_t k = s.offsets[v]; k < s.offsets[v + 1]; ++k) {
         const float wk = s.weights[k];

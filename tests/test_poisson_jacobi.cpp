@@ -5,8 +5,6 @@
 // the workgroup size with random weights).
 #include <gtest/gtest.h>
 
-#include <Eigen/Sparse>
-#include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <bit>
 #include <chrono>
@@ -64,41 +62,7 @@ Problem make_problem(uint32_t seed, int patches, float radius) {
 }
 
 // The same system in double by a sparse LDLT over the free vertices.
-std::vector<double> direct(const Problem& p) {
-  const size_t nv = p.system.num_vertices();
-  std::vector<int> index(nv, -1);
-  int nf = 0;
-  for (size_t v = 0; v < nv; ++v) {
-    if (!p.system.fixed[v]) index[v] = nf++;
-  }
-  std::vector<Eigen::Triplet<double>> t;
-  Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(nf, 3);
-  for (size_t v = 0; v < nv; ++v) {
-    if (index[v] < 0) continue;
-    double w = 0;
-    for (uint32_t k = p.system.offsets[v]; k < p.system.offsets[v + 1]; ++k) {
-      const uint32_t n = p.system.neighbours[k];
-      const double wk = p.system.weights[k];
-      w += wk;
-      if (index[n] >= 0) {
-        t.emplace_back(index[v], index[n], -wk);
-      } else {
-        for (int c = 0; c < 3; ++c) rhs(index[v], c) += wk * p.x[3 * n + c];
-      }
-    }
-    t.emplace_back(index[v], index[v], w);
-  }
-  Eigen::SparseMatrix<double> a(nf, nf);
-  a.setFromTriplets(t.begin(), t.end());
-  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(a);
-  EXPECT_EQ(solver.info(), Eigen::Success);
-  const Eigen::MatrixXd sol = solver.solve(rhs);
-  std::vector<double> out(3 * nv);
-  for (size_t v = 0; v < nv; ++v) {
-    for (int c = 0; c < 3; ++c) out[3 * v + c] = index[v] >= 0 ? sol(index[v], c) : p.x[3 * v + c];
-  }
-  return out;
-}
+std::vector<double> direct(const Problem& p) { return kernels::solve_direct(p.system, p.x); }
 
 TEST(PoissonJacobi, ConvergesToTheDirectSolveAndNeverMovesDirichletVertices) {
   for (uint32_t seed : {1u, 2u}) {
@@ -109,6 +73,17 @@ TEST(PoissonJacobi, ConvergesToTheDirectSolveAndNeverMovesDirichletVertices) {
     const kernels::JacobiReport r = kernels::jacobi_cpu(p.system, p.x, params);
     EXPECT_TRUE(r.converged) << r.sweeps << " sweeps, last change " << r.last_change;
     const std::vector<double> want = direct(p);
+    // The reference itself: harmonic at every free vertex (Σ w (x_n − x_v) = 0).
+    for (size_t v = 0; v < p.system.num_vertices(); ++v) {
+      if (p.system.fixed[v]) continue;
+      for (int c = 0; c < 3; ++c) {
+        double sum = 0;
+        for (uint32_t k = p.system.offsets[v]; k < p.system.offsets[v + 1]; ++k) {
+          sum += p.system.weights[k] * (want[3 * p.system.neighbours[k] + size_t(c)] - want[3 * v + size_t(c)]);
+        }
+        ASSERT_LT(std::abs(sum), 1e-12) << "vertex " << v;
+      }
+    }
     double worst = 0, scale = 0;
     size_t free = 0;
     for (size_t v = 0; v < p.system.num_vertices(); ++v) {

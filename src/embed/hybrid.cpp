@@ -2,9 +2,11 @@
 #include "embed/hybrid.h"
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <cmath>
 
 #include "embed/embed.h"
+#include "error.h"
 
 namespace kdsm::embed {
 namespace {
@@ -51,19 +53,30 @@ const char* state_name(HybridState s) {
   return "?";
 }
 
+kernels::JacobiSystem morph_laplacian(const HybridConfig& config, std::span<const float> rest_cloth,
+                                      std::span<const uint32_t> triangles) {
+  return config.cotangent ? kernels::cotangent_laplacian(rest_cloth, triangles)
+                          : kernels::uniform_laplacian(triangles, rest_cloth.size() / 3);
+}
+
 HybridResult run_hybrid(const HybridConfig& config, const kernels::TetCandidates& parents,
                         std::span<const uint32_t> tets, std::span<const float> rest_vertices,
                         std::span<const float> deformed_vertices, std::span<const float> gt,
                         std::span<const float> um2, std::span<const float> rest_cloth,
-                        std::span<const uint32_t> triangles, kernels::JacobiKernel* jacobi) {
+                        std::span<const uint32_t> triangles, kernels::JacobiKernel* jacobi,
+                        const kernels::JacobiSystem* laplacian) {
   const Mesh mesh{tets, rest_vertices, deformed_vertices, gt};
   const size_t np = um2.size() / 3;
   HybridResult r;
   r.um.assign(um2.begin(), um2.end());
   r.state.assign(np, HybridState::kMorphed);
-  kernels::JacobiSystem system = config.cotangent
-                                     ? kernels::cotangent_laplacian(rest_cloth, triangles)
-                                     : kernels::uniform_laplacian(triangles, np);
+  kernels::JacobiSystem system = laplacian ? *laplacian : morph_laplacian(config, rest_cloth, triangles);
+  if (system.num_vertices() != np) {
+    throw Error("hybrid", ErrorKind::kInput,
+                "the morph Laplacian has " + std::to_string(system.num_vertices()) + " vertices, the cloth " +
+                    std::to_string(np));
+  }
+  std::fill(system.fixed.begin(), system.fixed.end(), uint8_t(0));
   auto define = [&](size_t p, uint32_t e, HybridState s) {
     const Vec3 u = material(parents, p, e, mesh);
     for (int c = 0; c < 3; ++c) r.um[3 * p + size_t(c)] = float(u[c]);

@@ -49,6 +49,13 @@ HybridResult run_hybrid(const HybridConfig& config, const kernels::TetCandidates
                         std::span<const float> deformed_vertices, std::span<const float> gt,
                         std::span<const float> um2, std::span<const float> rest_cloth,
                         std::span<const uint32_t> triangles,
-                        kernels::JacobiKernel* jacobi = nullptr);  // null: jacobi_cpu
+                        kernels::JacobiKernel* jacobi = nullptr,  // null: jacobi_cpu
+                        const kernels::JacobiSystem* laplacian = nullptr);
+
+// The morph's Laplacian over the rest cloth as config asks (uniform or cotangent), every
+// vertex free. It depends on the cloth alone: build it once and pass it to run_hybrid
+// (which otherwise builds it per call).
+kernels::JacobiSystem morph_laplacian(const HybridConfig& config, std::span<const float> rest_cloth,
+                                      std::span<const uint32_t> triangles);
 
 }  // namespace kdsm::embed

@@ -17,6 +17,7 @@ MethodsRunner::MethodsRunner(const build::Kdsm& kdsm, std::span<const float> res
   kernel_.set_mesh(kdsm.tets.tets, uint32_t(kdsm.tets.num_vertices()),
                    kernels::build_tet_bvh(kdsm.tets.vertices, kdsm.tets.tets));
   anchors_ = make_anchors(kdsm.body.mesh, rest_cloth);
+  laplacian_ = morph_laplacian(hybrid, rest_cloth, triangles);
   for (size_t f = 0; f + 2 < triangles.size(); f += 3) {
     for (int c = 0; c < 3; ++c) {
       const auto e = std::minmax(triangles[f + size_t(c)], triangles[f + size_t((c + 1) % 3)]);
@@ -69,7 +70,7 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
                           seed_, pose_index);
   m.method2 = run_method2(kdsm_.body.mesh, pose_body(kdsm_.body, pose), anchors_, gt, rest_cloth_);
   m.hybrid = run_hybrid(hybrid_, m.method1.parents, kdsm_.tets.tets, kdsm_.tets.vertices,
-                        deformed, gt, m.method2.um, rest_cloth_, triangles_, jacobi_);
+                        deformed, gt, m.method2.um, rest_cloth_, triangles_, jacobi_, &laplacian_);
   accumulate(m.method1.um, m.method1.d, deformed, gt, table_.method1);
   accumulate(m.method2.um, m.method2.d, deformed, gt, table_.method2);
   const double worst = table_.hybrid.max_dd;

@@ -70,6 +70,7 @@ class MethodsRunner {
   uint64_t seed_;
   HybridConfig hybrid_;
   SurfaceAnchors anchors_;
+  kernels::JacobiSystem laplacian_;  // the morph's, built once
   std::vector<std::pair<uint32_t, uint32_t>> edges_;
   Table1 table_;
 };
