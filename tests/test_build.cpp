@@ -61,6 +61,16 @@ TEST(Build, FileRoundTripsEverything) {
   EXPECT_EQ(back.body.mesh.weights, k.body.mesh.weights);
   EXPECT_EQ(back.settings_json, k.settings_json);
   ASSERT_EQ(back.body.pieces.size(), 1u);
+  EXPECT_TRUE(back.body.mesh.texcoords.empty());  // the mannequin has none
+
+  // Texture coordinates, where a body has them, travel in their own section.
+  build::Kdsm textured = k;
+  for (size_t v = 0; v < k.body.mesh.num_vertices(); ++v) {
+    textured.body.mesh.texcoords.push_back(0.5f * float(v % 7));
+    textured.body.mesh.texcoords.push_back(0.25f * float(v % 5));
+  }
+  build::write_kdsm(file.string(), textured);
+  EXPECT_EQ(build::read_kdsm(file.string()).body.mesh.texcoords, textured.body.mesh.texcoords);
 }
 
 TEST(Build, TwoBuildsWithTheSameSettingsAreByteIdentical) {

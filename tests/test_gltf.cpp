@@ -276,6 +276,16 @@ TEST(GltfExport, MannequinRoundTripsThroughTheImporter) {
   EXPECT_EQ(b.mesh.triangles, a.mesh.triangles);
   ASSERT_EQ(b.pieces.size(), 1u);
   EXPECT_EQ(b.pieces[0].name, "mannequin");
+  EXPECT_TRUE(b.mesh.texcoords.empty());
+
+  // Texture coordinates (TEXCOORD_0) round-trip where the body has them.
+  body::Body textured = a;
+  for (size_t v = 0; v < a.mesh.num_vertices(); ++v) {
+    textured.mesh.texcoords.push_back(0.001f * float(v % 1000));
+    textured.mesh.texcoords.push_back(1.0f - 0.002f * float(v % 500));
+  }
+  body::write_glb(file, textured);
+  EXPECT_EQ(body::load_gltf(file).mesh.texcoords, textured.mesh.texcoords);
 
   // Influences: the same (joint, weight) set per vertex, weights to the importer's
   // renormalisation of float sums (1e-6).

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <cmath>
 
 #include "body/mannequin.h"
 #include "cloth/tshirt.h"
@@ -79,6 +80,75 @@ TEST(Method2, AnyPointRoundTripsThroughItsOffsetsInAPose) {
   const std::vector<float> o = embed::uvn_offsets(w.body.mesh, posed, w.anchors, x);
   const std::vector<float> back = embed::apply_uvn(w.body.mesh, posed, w.anchors, o);
   for (size_t k = 0; k < x.size(); ++k) ASSERT_NEAR(back[k], x[k], 1e-6);
+}
+
+// Texture-coordinate frames: on a flat sheet (z = 0, normal +z) whose texture is the plane
+// rotated by φ, U must be ∂x/∂u = (cos φ, sin φ, 0) and V = N × U = ∂x/∂v, so a point at
+// a·U + b·V + h·N from its anchor has offsets (a, b, h); edge frames give other offsets.
+TEST(Method2, TextureCoordinatesSetTheFrame) {
+  body::BodyMesh sheet;
+  const int n = 8;
+  const double phi = 0.6;
+  for (int j = 0; j <= n; ++j) {
+    for (int i = 0; i <= n; ++i) {
+      const float x = 0.05f * float(i), y = 0.05f * float(j);
+      sheet.vertices.insert(sheet.vertices.end(), {x, y, 0.0f});
+      sheet.texcoords.push_back(float(std::cos(phi) * x + std::sin(phi) * y));
+      sheet.texcoords.push_back(float(-std::sin(phi) * x + std::cos(phi) * y));
+    }
+  }
+  for (int j = 0; j < n; ++j) {
+    for (int i = 0; i < n; ++i) {
+      const uint32_t a = uint32_t(j * (n + 1) + i), b = a + 1, c = a + uint32_t(n) + 1, d = c + 1;
+      sheet.triangles.insert(sheet.triangles.end(), {a, b, d, a, d, c});  // counter-clockwise from +z
+    }
+  }
+  const Eigen::Vector3d u(std::cos(phi), std::sin(phi), 0), v(-std::sin(phi), std::cos(phi), 0), nz(0, 0, 1);
+  std::vector<float> rest, moved;
+  std::vector<Eigen::Vector3d> want;
+  for (int k = 0; k < 20; ++k) {
+    // Anchors inside the sheet, points above them; then moved in the plane.
+    const Eigen::Vector3d c(0.08 + 0.012 * k, 0.3 - 0.01 * k, 0.0);
+    const double h = 0.01 + 0.001 * k, a = 0.004 * std::sin(k), b = 0.004 * std::cos(3 * k);
+    const Eigen::Vector3d p = c + h * nz, q = p + a * u + b * v;
+    for (int i = 0; i < 3; ++i) rest.push_back(float(p[i])), moved.push_back(float(q[i]));
+    want.emplace_back(a, b, h);
+  }
+  const embed::SurfaceAnchors anchors = embed::make_anchors(sheet, rest);
+  const std::vector<float> o = embed::uvn_offsets(sheet, sheet.vertices, anchors, moved);
+  for (size_t k = 0; k < want.size(); ++k) {
+    for (int i = 0; i < 3; ++i) EXPECT_NEAR(o[3 * k + size_t(i)], want[k][i], 1e-6) << "point " << k;
+  }
+  body::BodyMesh plain = sheet;
+  plain.texcoords.clear();
+  const std::vector<float> e = embed::uvn_offsets(plain, plain.vertices, anchors, moved);
+  double differ = 0;
+  for (size_t k = 0; k < e.size(); ++k) differ = std::max(differ, double(std::abs(e[k] - o[k])));
+  EXPECT_GT(differ, 1e-3);
+}
+
+// The self-test with texture frames: the mannequin given planar texture coordinates.
+TEST(Method2, SelfTestWithTextureFrames) {
+  const World& w = world();
+  body::Body textured = w.body;
+  for (size_t b = 0; b < textured.mesh.num_vertices(); ++b) {
+    const float* x = &textured.mesh.vertices[3 * b];
+    textured.mesh.texcoords.push_back(x[0] + 0.3f * x[2]);
+    textured.mesh.texcoords.push_back(x[1] - 0.2f * x[2]);
+  }
+  const embed::SurfaceAnchors anchors = embed::make_anchors(textured.mesh, w.shirt.vertices);
+  const std::vector<float> rest = embed::uvn_offsets(textured.mesh, textured.mesh.vertices, anchors, w.shirt.vertices);
+  dataset::PoseSampler sampler(w.body.skeleton, 33);
+  double worst = 0, changed = 0;
+  for (int i = 0; i < 3; ++i) {
+    const std::vector<float> posed = embed::pose_body(textured, sampler.next().pose);
+    const std::vector<float> gt = embed::apply_uvn(textured.mesh, posed, anchors, rest);
+    const embed::Method2Result r = embed::run_method2(textured.mesh, posed, anchors, gt, w.shirt.vertices);
+    for (size_t k = 0; k < r.d.size(); ++k) worst = std::max(worst, double(std::abs(r.d[k])));
+  }
+  for (size_t k = 0; k < rest.size(); ++k) changed = std::max(changed, double(std::abs(rest[k] - w.rest_offsets[k])));
+  EXPECT_LT(worst, 1e-6);
+  EXPECT_GT(changed, 1e-3);  // the frames did change: U and V components differ from edge frames
 }
 
 }  // namespace

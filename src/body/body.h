@@ -18,6 +18,8 @@ struct BodyMesh {
   std::vector<uint32_t> triangles;  // #F×3 vertex indices, counter-clockwise seen from outside
   std::vector<uint32_t> joints;   // #V×8 joint indices (unused slots: joint 0, weight 0)
   std::vector<float> weights;     // #V×8, rows sum to 1, sorted by decreasing weight
+  std::vector<float> texcoords;   // #V×2 texture coordinates (glTF TEXCOORD_0), or empty
+                                  // when the body has none (Method 2 then frames by edges)
 
   size_t num_vertices() const { return vertices.size() / 3; }
   size_t num_triangles() const { return triangles.size() / 3; }

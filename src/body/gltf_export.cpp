@@ -268,6 +268,11 @@ void Exporter::add_mesh() {
   prim.attributes["NORMAL"] =
       add_accessor(normals.data(), normals.size() * sizeof(float), TINYGLTF_TARGET_ARRAY_BUFFER,
                    TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, nv);
+  if (m.texcoords.size() == 2 * nv) {
+    prim.attributes["TEXCOORD_0"] =
+        add_accessor(m.texcoords.data(), m.texcoords.size() * sizeof(float), TINYGLTF_TARGET_ARRAY_BUFFER,
+                     TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC2, nv);
+  }
   for (int set = 0; set < 2; ++set) {
     prim.attributes["JOINTS_" + std::to_string(set)] = add_accessor(
         joints[set].data(), joints[set].size() * sizeof(uint16_t), TINYGLTF_TARGET_ARRAY_BUFFER,

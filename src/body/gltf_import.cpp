@@ -51,6 +51,7 @@ class Importer {
   std::map<int, int> joint_of_node_;  // node → skeleton joint
   std::vector<int> node_of_joint_;
   Skeleton skeleton_;
+  bool uv_missing_ = false;  // a primitive without TEXCOORD_0: the body keeps no texcoords
 };
 
 Eigen::Affine3d node_transform(const tinygltf::Node& n) {
@@ -271,6 +272,16 @@ void Importer::add_primitive(const tinygltf::Mesh& mesh, const tinygltf::Primiti
     sets = 2;
   }
   const size_t per = size_t(sets) * 4;
+  if (attr("TEXCOORD_0") >= 0) {
+    const std::vector<double> uv = read(attr("TEXCOORD_0"), 2, "TEXCOORD_0");
+    if (uv.size() != nv * 2) bad(name + ": TEXCOORD_0 count differs from POSITION");
+    for (size_t i = 0; i < uv.size(); ++i) {
+      if (!std::isfinite(uv[i])) bad(name + ": TEXCOORD_0 of vertex " + std::to_string(i / 2) + " is not finite");
+      body.mesh.texcoords.push_back(float(uv[i]));
+    }
+  } else {
+    uv_missing_ = true;
+  }
   if (joints.size() != nv * per || weights.size() != nv * per) bad(name + ": JOINTS/WEIGHTS counts differ from POSITION");
 
   // Bind-pose skinning matrices G_j(rest) · IBM_j of this skin's joints.
@@ -450,6 +461,7 @@ Body Importer::run() {
     }
   }
   if (body.mesh.num_triangles() == 0) bad("no skinned triangle mesh in the scene");
+  if (uv_missing_) body.mesh.texcoords.clear();  // all or nothing
   for (const tinygltf::Animation& anim : model_.animations) read_animation(anim, body);
   return body;
 }

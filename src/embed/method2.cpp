@@ -2,6 +2,7 @@
 #include "embed/method2.h"
 
 #include <Eigen/Geometry>
+#include <cmath>
 
 #include "body/closest_point.h"
 #include "lbs.h"
@@ -24,6 +25,24 @@ std::vector<Vec3> vertex_normals(const body::BodyMesh& mesh, std::span<const flo
   return n;
 }
 
+// The frame's U direction on triangle t of the mesh posed as v, before it is made
+// orthogonal to N: ∂x/∂u, the direction of increasing texture coordinate u, where the body
+// has texture coordinates and they span the triangle; else the triangle's first edge.
+Vec3 tangent_u(const body::BodyMesh& mesh, std::span<const float> v, const uint32_t* t) {
+  const Vec3 e1 = at(v, t[1]) - at(v, t[0]), e2 = at(v, t[2]) - at(v, t[0]);
+  if (mesh.texcoords.size() == 2 * mesh.num_vertices()) {
+    const float* uv0 = &mesh.texcoords[2 * size_t(t[0])];
+    const float* uv1 = &mesh.texcoords[2 * size_t(t[1])];
+    const float* uv2 = &mesh.texcoords[2 * size_t(t[2])];
+    const double du1 = double(uv1[0]) - uv0[0], dv1 = double(uv1[1]) - uv0[1];
+    const double du2 = double(uv2[0]) - uv0[0], dv2 = double(uv2[1]) - uv0[1];
+    const double det = du1 * dv2 - du2 * dv1;
+    const double scale = std::abs(du1) + std::abs(dv1) + std::abs(du2) + std::abs(dv2);
+    if (std::abs(det) > 1e-12 * scale * scale) return (dv2 * e1 - dv1 * e2) / det;
+  }
+  return e1;
+}
+
 // Anchor point and frame (columns U, V, N) of anchor p on the mesh posed as v.
 void frame(const body::BodyMesh& mesh, std::span<const float> v, const std::vector<Vec3>& normals,
            const SurfaceAnchors& a, size_t p, Vec3* point, Eigen::Matrix3d* uvn) {
@@ -34,7 +53,7 @@ void frame(const body::BodyMesh& mesh, std::span<const float> v, const std::vect
            b[2] * normals[t[2]].normalized();
   if (!(n.squaredNorm() > 1e-24)) n = (at(v, t[1]) - at(v, t[0])).cross(at(v, t[2]) - at(v, t[0]));
   n.normalize();
-  Vec3 u = at(v, t[1]) - at(v, t[0]);
+  Vec3 u = tangent_u(mesh, v, t);
   u -= u.dot(n) * n;
   if (!(u.squaredNorm() > 1e-24)) u = n.unitOrthogonal();
   u.normalize();

@@ -6,8 +6,10 @@
 //            body (triangle + barycentrics).
 //   frame    at an anchor on the body posed as B (any pose, the rest included): N the
 //            area-weighted vertex normals interpolated at the anchor, normalised; U the
-//            triangle's first edge (v1 − v0) made orthogonal to N, normalised; V = N × U.
-//            (The mannequin has no texture coordinates; edge directions serve every body.)
+//            triangle's ∂x/∂u (the direction of increasing texture coordinate u) where the
+//            body has texture coordinates (BodyMesh::texcoords, glTF TEXCOORD_0) that span
+//            the triangle, else its first edge (v1 − v0); made orthogonal to N and
+//            normalised; V = N × U. (The mannequin has no texture coordinates.)
 //   offset   o = [U V N]ᵀ (x − a): the point x in the frame at its anchor a.
 //   Method 2 per pose θ: o(θ) from the GT vertex and the skinned body, then
 //            u^m(θ) = a^rest + [U V N]^rest o(θ), d = u^m − u^{m_o}.

@@ -18,6 +18,7 @@ enum Tag : uint32_t {
   kTetWeights = 5,
   kSettings = 6,
   kBodyPieces = 7,
+  kBodyTexcoords = 8,  // optional: only bodies with texture coordinates
 };
 
 uint64_t fnv1a(const std::string& bytes) {
@@ -134,6 +135,11 @@ void write_kdsm(const std::string& path, const Kdsm& k) {
     }
     payload.section(kBodyPieces, s);
   }
+  if (!k.body.mesh.texcoords.empty()) {
+    Writer s;
+    s.array(k.body.mesh.texcoords);
+    payload.section(kBodyTexcoords, s);
+  }
   {
     Writer s;
     s.array(k.tets.vertices);
@@ -230,6 +236,7 @@ Kdsm read_kdsm(const std::string& path) {
         }
         break;
       }
+      case kBodyTexcoords: k.body.mesh.texcoords = r.array<float>(); break;
       case kTetVertices: k.tets.vertices = r.array<float>(); break;
       case kTets:
         k.tets.tets = r.array<uint32_t>();
@@ -247,6 +254,9 @@ Kdsm read_kdsm(const std::string& path) {
     if (r.pos() != end) r.bad("section " + std::to_string(tag) + " has the wrong length");
   }
   // Consistency.
+  if (!k.body.mesh.texcoords.empty() && k.body.mesh.texcoords.size() != 2 * k.body.mesh.num_vertices()) {
+    r.bad("body texture coordinates do not match the body vertices");
+  }
   const size_t nv = k.tets.num_vertices(), nj = k.body.skeleton.size();
   if (nv == 0 || k.tets.tets.empty() || k.tets.tets.size() % 4) r.bad("no tets");
   for (uint32_t v : k.tets.tets) {
