@@ -72,6 +72,35 @@ void write_d_views(const std::filesystem::path& path, const cloth::PixelMap& map
   io::write_png(path, width, total_h, rgb);
 }
 
+// The cloth coloured by hybrid state, front and back, with a legend of the four colours.
+void write_state_views(const std::filesystem::path& path, std::span<const float> cloth,
+                       const cloth::Tshirt& shirt, std::span<const float> colours,
+                       const float (&palette)[4][3]) {
+  const io::RenderMesh mesh[] = {{cloth, shirt.triangles, {200, 200, 200}, colours}};
+  uint32_t w[2], h[2];
+  std::vector<uint8_t> view[2] = {io::render_meshes(mesh, io::View::kFront, {}, &w[0], &h[0]),
+                                  io::render_meshes(mesh, io::View::kBack, {}, &w[1], &h[1])};
+  const uint32_t legend = 30, width = w[0] + w[1], height = std::max(h[0], h[1]) + legend;
+  std::vector<uint8_t> rgb(size_t(width) * height * 3, 255);
+  for (int k = 0; k < 2; ++k) {
+    for (uint32_t y = 0; y < h[k]; ++y) {
+      std::copy_n(&view[k][3 * size_t(y) * w[k]], 3 * size_t(w[k]),
+                  &rgb[3 * (size_t(y) * width + (k ? w[0] : 0))]);
+    }
+  }
+  int x = 8;
+  const char* names[4] = {"single parent", "chosen", "validated", "morphed"};
+  for (int s = 0; s < 4; ++s) {
+    const std::array<uint8_t, 3> c = {uint8_t(255 * palette[s][0]), uint8_t(255 * palette[s][1]),
+                                      uint8_t(255 * palette[s][2])};
+    io::draw_text(rgb, width, height, x, int(height - legend + 8), "#", c, 2);  // a swatch
+    x += io::text_width("# ", 2);
+    io::draw_text(rgb, width, height, x, int(height - legend + 8), names[s], {0, 0, 0}, 2);
+    x += io::text_width(names[s], 2) + 24;
+  }
+  io::write_png(path, width, height, rgb);
+}
+
 }  // namespace
 
 int run_methods(Args& args) {
@@ -137,9 +166,7 @@ int run_methods(Args& args) {
       for (size_t p = 0; p < m.hybrid.state.size(); ++p) {
         std::copy_n(palette[int(m.hybrid.state[p])], 3, &colours[3 * p]);
       }
-      const io::RenderMesh mesh[] = {{gt[0], shirt.triangles, {200, 200, 200}, colours}};
-      const io::View views[] = {io::View::kFront, io::View::kBack};
-      io::write_render_png(out / "hybrid_pose0.png", mesh, views, {});
+      write_state_views(out / "hybrid_pose0.png", gt[0], shirt, colours, palette);
     }
     progress.update(i + 1);
   }
