@@ -96,8 +96,16 @@ void bm_jacobi(benchmark::State& state, const std::string& backend, bool converg
   state.counters["sweeps"] = double(sweeps) / runs;
   state.counters["device_ms"] = device_ms / runs;
   state.counters["us/sweep"] = 1e6 * seconds / double(sweeps);
-  // Per sweep at least: x read and written (24 B per vertex), the CSR read (8 B per entry).
-  state.counters["floor_bytes"] = double(24 * p.system.num_vertices() + 8 * p.system.neighbours.size());
+  // Per sweep at least (the CPU sweep visits free vertices only): x of each free vertex read
+  // and written (24 B) and its CSR entries read (8 B each); neighbours' x stay in cache.
+  double free = 0, entries = 0;
+  for (size_t v = 0; v < p.system.num_vertices(); ++v) {
+    if (p.system.fixed[v]) continue;
+    free += 1;
+    entries += double(p.system.offsets[v + 1] - p.system.offsets[v]);
+  }
+  state.counters["free"] = free;
+  state.counters["floor_bytes"] = 24 * free + 8 * entries;
 }
 
 void bm_direct(benchmark::State& state) {
