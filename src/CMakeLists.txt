@@ -27,6 +27,7 @@ add_library(kdsm_core STATIC
   io/png.cpp
   io/mesh_render.cpp
   dataset/pose_sampler.cpp
+  dataset/generate.cpp
   sample/lbs_sample.cpp
   io/atomic_file.cpp
   io/npy.cpp
@@ -46,6 +47,7 @@ if(KDSM_WITH_TETGEN)
 endif()
 target_link_libraries(kdsm_core PUBLIC kdsm_kernels Eigen3::Eigen
   PRIVATE TinyGLTF::TinyGLTF OpenVDB::openvdb ZLIB::ZLIB)
+target_compile_definitions(kdsm_core PRIVATE KDSM_VERSION="${PROJECT_VERSION}")
 
 add_executable(kdsm
   cli/main.cpp
@@ -58,6 +60,7 @@ add_executable(kdsm
   cli/methods_command.cpp
   cli/progress.cpp
   cli/lbs_command.cpp
-  cli/import_command.cpp)
+  cli/import_command.cpp
+  cli/generate_command.cpp)
 target_link_libraries(kdsm PRIVATE kdsm_core)
 target_compile_definitions(kdsm PRIVATE KDSM_VERSION="${PROJECT_VERSION}")

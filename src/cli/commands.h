@@ -24,6 +24,8 @@ int run_sample(Args& args);
 int run_methods(Args& args);
 int run_lbs(Args& args);
 int run_import(Args& args);
+int run_generate(Args& args);
+int run_merge(Args& args);
 
 extern const char* const kDevicesHelp;
 extern const char* const kBodyHelp;
@@ -33,6 +35,8 @@ extern const char* const kSampleHelp;
 extern const char* const kMethodsHelp;
 extern const char* const kLbsHelp;
 extern const char* const kImportHelp;
+extern const char* const kGenerateHelp;
+extern const char* const kMergeHelp;
 
 
 }  // namespace kdsm::cli

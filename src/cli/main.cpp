@@ -41,6 +41,10 @@ const Command kCommands[] = {
      run_lbs},
     {"import", "import a rest cloth mesh and its ground-truth frames, checked", kImportHelp,
      run_import},
+    {"generate", "the training dataset in bulk: GT, d(θ) of each method, pixel images",
+     kGenerateHelp, run_generate},
+    {"merge", "join the shards of a `generate --shard` job into one dataset", kMergeHelp,
+     run_merge},
 };
 
 void print_help() {

@@ -30,11 +30,17 @@ struct MethodStats {
 
 struct Table1 {
   size_t poses = 0;
+  size_t evaluated = 0;  // poses whose vertex errors are in (‖Δd‖ and states: every pose)
   MethodStats method1, method2, hybrid;
   size_t single = 0, chosen = 0, validated = 0, morphed = 0;  // hybrid vertex states
   size_t method1_undefined = 0;                               // vertices with no candidate
   int most_rounds = 0;
   HybridState worst_state_a = HybridState::kSingle, worst_state_b = HybridState::kSingle;  // at hybrid.worst_a/b
+  void add(const Table1& other);  // the union of two pose sets (max of maxima, sums of sums)
+  // Every field as one line of numbers (exact: %.17g), and back; parse throws kdsm::Error
+  // (kInput) on a malformed line. For chunk records and shard merges.
+  std::string serialize() const;
+  static Table1 parse(const std::string& line);
   std::string markdown() const;  // the table and the hybrid's shares, cm
   std::string json() const;
 };
@@ -43,6 +49,10 @@ struct PoseMethods {
   Method1Result method1;
   Method2Result method2;
   HybridResult hybrid;
+  Table1 table;  // this pose's terms of Table 1
+  // Wall milliseconds of this pose's stages: KDSM skinning + Method 1 (point-in-tet, prune,
+  // choice), Method 2, the Hybrid, and the Table 1 terms (errors and ‖Δd‖).
+  double ms_method1 = 0, ms_method2 = 0, ms_hybrid = 0, ms_table = 0;
 };
 
 // Built once per KDSM and cloth; run() per pose, accumulating into table().
@@ -55,13 +65,17 @@ class MethodsRunner {
                 uint64_t seed = 1, const HybridConfig& hybrid = {},
                 kernels::JacobiKernel* jacobi = nullptr);
 
-  // gt: #P×3 the GT cloth in `pose`; pose_index seeds Method 1's choice.
-  PoseMethods run(const body::Pose& pose, std::span<const float> gt, uint64_t pose_index);
+  // gt: #P×3 the GT cloth in `pose`; pose_index seeds Method 1's choice and names the pose
+  // in Table 1. errors: measure vertex errors too (three embeddings in the rest KDSM, the
+  // costly part of Table 1); ‖Δd‖ and the hybrid's states are always counted.
+  PoseMethods run(const body::Pose& pose, std::span<const float> gt, uint64_t pose_index,
+                  bool errors = true);
   const Table1& table() const { return table_; }
 
  private:
   void accumulate(std::span<const float> um, std::span<const float> d,
-                  std::span<const float> deformed, std::span<const float> gt, MethodStats& s);
+                  std::span<const float> deformed, std::span<const float> gt, bool errors,
+                  uint64_t pose_index, MethodStats& s);
   const build::Kdsm& kdsm_;
   std::span<const float> rest_cloth_;
   std::span<const uint32_t> triangles_;

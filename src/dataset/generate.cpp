@@ -1,0 +1,756 @@
+// The dataset generator (generate.h): chunks of poses through ground truth, the three
+// methods and the pixel images into .part arrays, one record per finished chunk.
+#include "dataset/generate.h"
+
+#include <omp.h>
+#include <zlib.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <random>
+#include <sstream>
+
+#include "cloth/pixel_image.h"
+#include "cloth/pixel_map.h"
+#include "dataset/pose_sampler.h"
+#include "error.h"
+#include "io/atomic_file.h"
+#include "io/npy.h"
+
+#ifndef KDSM_VERSION
+#define KDSM_VERSION "unknown"
+#endif
+
+namespace kdsm::dataset {
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+std::atomic<bool> g_stop{false};
+
+void on_sigint(int) { g_stop = true; }
+
+double ms_since(Clock::time_point t) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t).count();
+}
+
+[[noreturn]] void fail(ErrorKind kind, const std::string& what) { throw Error("generate", kind, what); }
+
+uint32_t crc_of(std::span<const uint8_t> bytes, uint32_t crc = 0) {
+  // zlib's crc32 takes uInt lengths: feed it in pieces.
+  size_t at = 0;
+  do {
+    const size_t n = std::min<size_t>(bytes.size() - at, size_t(1) << 30);
+    crc = uint32_t(crc32(crc, bytes.data() + at, uInt(n)));
+    at += n;
+  } while (at < bytes.size());
+  return crc;
+}
+
+std::string hex(uint32_t v) {
+  char b[16];
+  std::snprintf(b, sizeof(b), "%08x", v);
+  return b;
+}
+
+std::string one_line(std::string s) {
+  for (char& c : s) {
+    if (c == '\n' || c == '\r' || c == ',') c = ';';
+  }
+  return s;
+}
+
+std::string json_string(const std::string& s) {
+  std::string o = "\"";
+  for (char c : s) {
+    if (c == '"' || c == '\\') o += '\\';
+    if (c == '\n') {
+      o += "\\n";
+      continue;
+    }
+    o += c;
+  }
+  return o + "\"";
+}
+
+// One array of the dataset: its name and row shape, and the CRC-32 of its data so far.
+struct ArrayFile {
+  std::string name;  // "d_hybrid.npy"
+  std::vector<size_t> row_shape;
+  bool half = false;
+  std::unique_ptr<io::NpyPartFile> file;
+  uint32_t data_crc = 0;
+  size_t data_bytes = 0;
+  std::string dtype() const { return half ? "float16" : "float32"; }
+};
+
+// The whole file's CRC-32 from its header and the data CRC combined chunk by chunk.
+uint32_t file_crc(const ArrayFile& a) {
+  const std::string& h = a.file->header_bytes();
+  const uint32_t head = crc_of({reinterpret_cast<const uint8_t*>(h.data()), h.size()});
+  return uint32_t(crc32_combine(head, a.data_crc, z_off_t(a.data_bytes)));
+}
+
+// What one pose produced.
+struct PoseOut {
+  std::string error;
+  std::vector<std::vector<float>> d, images;  // per requested method
+  embed::Table1 table;
+  std::string csv;
+  double ms[5] = {0, 0, 0, 0, 0};  // method1, method2, hybrid, table, images
+};
+
+const char* const kCsvHeader =
+    "pose,ok,inverted_tets,candidates_0,candidates_1,candidates_many,parents_0,parents_1,"
+    "parents_many,largest_list,hybrid_single,hybrid_chosen,hybrid_validated,hybrid_morphed,"
+    "hybrid_rounds,evaluated,error_method1_cm,error_method2_cm,error_hybrid_cm,ms_method1,"
+    "ms_method2,ms_hybrid,ms_table,ms_images,error\n";
+
+// The facts of a finished dataset (dataset.txt) and what the manifest prints of them.
+struct Meta {
+  std::string settings_key, inputs_key, inputs_json, backend;
+  size_t begin = 0, end = 0, total = 0, shard_index = 0, shard_count = 1, vertices = 0;
+  uint64_t seed = 1;
+  struct File {
+    std::string name, dtype;
+    std::vector<size_t> shape;
+    uint32_t crc = 0;
+  };
+  std::vector<File> files;
+  embed::Table1 table;
+  std::vector<std::pair<size_t, std::string>> failures;
+  std::string timings_json;  // a JSON object's body
+};
+
+std::string shape_text(const std::vector<size_t>& s, const char* sep) {
+  std::string o;
+  for (size_t i = 0; i < s.size(); ++i) o += (i ? sep : "") + std::to_string(s[i]);
+  return o;
+}
+
+void write_meta(const fs::path& out, const Meta& m) {
+  std::ostringstream t;
+  t << "kdsm-dataset 1\nsettings " << m.settings_key << "\ninputs " << m.inputs_key << "\nrange " << m.begin
+    << ' ' << m.end << ' ' << m.total << "\nshard " << m.shard_index << ' ' << m.shard_count << "\nseed "
+    << m.seed << "\nvertices " << m.vertices << "\nbackend " << m.backend << "\n";
+  for (const Meta::File& f : m.files) {
+    t << "file " << f.name << ' ' << f.dtype << ' ' << hex(f.crc) << ' ' << shape_text(f.shape, " ") << "\n";
+  }
+  t << "table " << m.table.serialize() << "\n";
+  for (const auto& [p, why] : m.failures) t << "fail " << p << ' ' << one_line(why) << "\n";
+  t << "inputs_json " << one_line(m.inputs_json) << "\n";
+  io::write_atomically(out / "dataset.txt", [&](std::ostream& o) { o << t.str(); });
+
+  std::ostringstream j;
+  j << "{\n  \"kdsm_version\": " << json_string(KDSM_VERSION) << ",\n  \"format\": 1,\n"
+    << "  \"poses\": {\"begin\": " << m.begin << ", \"end\": " << m.end << ", \"total\": " << m.total
+    << "},\n  \"shard\": {\"index\": " << m.shard_index << ", \"count\": " << m.shard_count << "},\n"
+    << "  \"cloth_vertices\": " << m.vertices << ",\n  \"backend\": " << json_string(m.backend) << ",\n"
+    << "  \"settings\": " << json_string(m.settings_key) << ",\n  \"inputs_key\": " << json_string(m.inputs_key)
+    << ",\n  \"inputs\": {" << m.inputs_json << "},\n  \"files\": {\n";
+  for (size_t i = 0; i < m.files.size(); ++i) {
+    const Meta::File& f = m.files[i];
+    j << "    " << json_string(f.name) << ": {\"dtype\": \"" << f.dtype << "\", \"shape\": ["
+      << shape_text(f.shape, ", ") << "], \"crc32\": \"" << hex(f.crc) << "\"}" << (i + 1 < m.files.size() ? "," : "")
+      << "\n";
+  }
+  j << "  },\n  \"timings\": {" << m.timings_json << "},\n  \"failures\": [";
+  for (size_t i = 0; i < m.failures.size(); ++i) {
+    j << (i ? ", " : "") << "{\"pose\": " << m.failures[i].first << ", \"reason\": " << json_string(m.failures[i].second)
+      << "}";
+  }
+  j << "],\n  \"table1\": " << m.table.json() << "}\n";
+  io::write_atomically(out / "manifest.json", [&](std::ostream& o) { o << j.str(); });
+}
+
+Meta read_meta(const fs::path& dir) {
+  const fs::path path = dir / "dataset.txt";
+  std::ifstream in(path);
+  if (!in) fail(ErrorKind::kInput, path.string() + ": missing (not a finished kdsm dataset)");
+  auto bad = [&](const std::string& why) { fail(ErrorKind::kInput, path.string() + ": " + why); };
+  Meta m;
+  std::string line;
+  if (!std::getline(in, line) || line != "kdsm-dataset 1") bad("not a kdsm dataset record");
+  while (std::getline(in, line)) {
+    const size_t sp = line.find(' ');
+    const std::string key = line.substr(0, sp), rest = sp == std::string::npos ? "" : line.substr(sp + 1);
+    std::istringstream r(rest);
+    if (key == "settings") m.settings_key = rest;
+    else if (key == "inputs") m.inputs_key = rest;
+    else if (key == "range") r >> m.begin >> m.end >> m.total;
+    else if (key == "shard") r >> m.shard_index >> m.shard_count;
+    else if (key == "seed") r >> m.seed;
+    else if (key == "vertices") r >> m.vertices;
+    else if (key == "backend") m.backend = rest;
+    else if (key == "table") m.table = embed::Table1::parse(rest);
+    else if (key == "inputs_json") m.inputs_json = rest;
+    else if (key == "fail") {
+      size_t p = 0;
+      r >> p;
+      std::string why;
+      std::getline(r >> std::ws, why);
+      m.failures.emplace_back(p, why);
+    } else if (key == "file") {
+      Meta::File f;
+      std::string crc;
+      r >> f.name >> f.dtype >> crc;
+      f.crc = uint32_t(std::stoul(crc, nullptr, 16));
+      size_t d;
+      while (r >> d) f.shape.push_back(d);
+      m.files.push_back(f);
+    }
+    if (!r && key != "settings" && key != "inputs" && key != "backend" && key != "table" && key != "inputs_json") {
+      bad("malformed line: " + line.substr(0, 60));
+    }
+  }
+  if (m.end <= m.begin || m.end > m.total) bad("bad pose range");
+  return m;
+}
+
+bool evaluated(size_t pose, size_t total, size_t table_poses) {
+  if (table_poses == 0) return true;
+  return pose % std::max<size_t>(1, total / table_poses) == 0;
+}
+
+std::string timings_json(const GenerateReport& r) {
+  std::ostringstream o;
+  o.precision(6);
+  o << "\"seconds\": " << r.seconds << ", \"gt_seconds\": " << r.gt_seconds << ", \"poses_per_second\": "
+    << (r.seconds > r.gt_seconds ? double(r.poses - r.done_before) / (r.seconds - r.gt_seconds) : 0.0)
+    << ", \"thread_ms\": {\"method1\": " << r.ms_method1 << ", \"method2\": " << r.ms_method2
+    << ", \"hybrid\": " << r.ms_hybrid << ", \"table1\": " << r.ms_table << ", \"images\": " << r.ms_images
+    << "}, \"resumed_poses\": " << r.done_before << ", \"redone_chunks\": " << r.redone_chunks;
+  return o.str();
+}
+
+void write_text(const fs::path& path, const std::string& text) {
+  io::write_atomically(path, [&](std::ostream& o) { o << text; });
+}
+
+}  // namespace
+
+void request_stop() { g_stop = true; }
+
+const char* method_name(GenMethod m) {
+  switch (m) {
+    case GenMethod::kMethod1: return "method1";
+    case GenMethod::kMethod2: return "method2";
+    case GenMethod::kHybrid: return "hybrid";
+    case GenMethod::kUvn: return "uvn";
+  }
+  return "?";
+}
+
+std::vector<GenMethod> parse_methods(const std::string& list) {
+  std::vector<GenMethod> out;
+  std::stringstream in(list);
+  std::string item;
+  while (std::getline(in, item, ',')) {
+    GenMethod m;
+    if (item == "method1") m = GenMethod::kMethod1;
+    else if (item == "method2") m = GenMethod::kMethod2;
+    else if (item == "hybrid") m = GenMethod::kHybrid;
+    else if (item == "uvn") m = GenMethod::kUvn;
+    else throw Error("cli", ErrorKind::kUsage, "--methods: unknown method '" + item + "' (hybrid, method1, method2, uvn)");
+    if (std::find(out.begin(), out.end(), m) != out.end()) {
+      throw Error("cli", ErrorKind::kUsage, "--methods: '" + item + "' named twice");
+    }
+    out.push_back(m);
+  }
+  if (out.empty()) throw Error("cli", ErrorKind::kUsage, "--methods: no method named");
+  return out;
+}
+
+std::string GenerateSettings::key() const {
+  std::ostringstream o;
+  o.precision(9);
+  o << "methods=";
+  for (size_t i = 0; i < methods.size(); ++i) o << (i ? "," : "") << method_name(methods[i]);
+  o << " image=" << image_size << " dtype=" << (float16 ? "float16" : "float32") << " chunk=" << chunk
+    << " seed=" << seed << " table_poses=" << table_poses << " threshold=" << hybrid.threshold
+    << " cotangent=" << hybrid.cotangent << " rounds=" << hybrid.max_rounds << " omega=" << hybrid.jacobi.omega
+    << " tol=" << hybrid.jacobi.tolerance << " check=" << hybrid.jacobi.check_every;
+  return o.str();
+}
+
+std::string split_json(size_t n, uint64_t seed, const std::vector<size_t>& failed, size_t begin, size_t end) {
+  std::vector<size_t> order(n);
+  for (size_t i = 0; i < n; ++i) order[i] = i;
+  std::mt19937_64 rng(seed ^ 0x5eed5011ULL);
+  for (size_t i = n; i > 1; --i) std::swap(order[i - 1], order[size_t(rng() % i)]);  // Fisher–Yates
+  std::vector<size_t> kept;
+  for (size_t p : order) {
+    if (!std::binary_search(failed.begin(), failed.end(), p)) kept.push_back(p);
+  }
+  const size_t train = kept.size() * 8 / 10, val = kept.size() / 10;
+  std::ostringstream o;
+  o << "{\"seed\": " << seed << ", \"rows_from_pose\": " << begin;
+  const char* names[3] = {"train", "val", "test"};
+  const size_t cut[4] = {0, train, train + val, kept.size()};
+  for (int s = 0; s < 3; ++s) {
+    std::vector<size_t> rows;
+    for (size_t k = cut[s]; k < cut[s + 1]; ++k) {
+      if (kept[k] >= begin && kept[k] < end) rows.push_back(kept[k] - begin);
+    }
+    std::sort(rows.begin(), rows.end());
+    o << ", \"" << names[s] << "\": [";
+    for (size_t k = 0; k < rows.size(); ++k) o << (k ? ", " : "") << rows[k];
+    o << "]";
+  }
+  o << "}\n";
+  return o.str();
+}
+
+GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& settings, const fs::path& out,
+                            bool resume, const std::function<void(size_t, size_t)>& done) {
+  const auto t_start = Clock::now();
+  // Checks of the job as a whole: these stop at once.
+  if (!job.kdsm || job.kdsm->tets.num_tets() == 0) fail(ErrorKind::kInput, "the KDSM has no tets");
+  const size_t nv = job.rest_cloth.size() / 3;
+  if (nv == 0 || job.rest_cloth.size() % 3 || job.triangles.empty() || job.triangles.size() % 3) {
+    fail(ErrorKind::kInput, "the rest cloth has no vertices or no triangles");
+  }
+  const size_t total = job.poses.size();
+  if (job.begin >= job.end || job.end > total) fail(ErrorKind::kUsage, "empty or bad pose range");
+  if (settings.image_size < 8 || settings.image_size > 2048) fail(ErrorKind::kUsage, "--image-size must be 8..2048");
+  if (settings.chunk == 0) fail(ErrorKind::kUsage, "--batch must be ≥ 1");
+  const size_t rows = job.end - job.begin, nj = job.kdsm->body.skeleton.size();
+  const uint32_t R = settings.image_size;
+
+  std::error_code ec;
+  fs::create_directories(out, ec);
+  if (ec) fail(ErrorKind::kIo, "cannot create " + out.string() + ": " + ec.message());
+  if (fs::exists(out / "manifest.json")) {
+    fail(ErrorKind::kUsage, out.string() + " already holds a finished dataset (manifest.json): remove it or choose another --out");
+  }
+  const fs::path chunks = out / "chunks", run_file = out / "run.txt";
+  const std::string run_key = "settings " + settings.key() + "\ninputs " + job.inputs_key + "\nrange " +
+                              std::to_string(job.begin) + " " + std::to_string(job.end) + " " +
+                              std::to_string(total) + "\n";
+  if (fs::exists(run_file)) {
+    if (!resume) {
+      fail(ErrorKind::kUsage, out.string() + " holds an unfinished run: pass --resume to continue it, or choose another --out");
+    }
+    std::ifstream in(run_file);
+    const std::string have((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (have != run_key) {
+      fail(ErrorKind::kUsage, out.string() + ": the unfinished run there has other settings or inputs:\n" + have +
+                                  "this run:\n" + run_key);
+    }
+  } else {
+    resume = false;  // nothing to resume: a fresh run
+    fs::remove_all(chunks, ec);
+    write_text(run_file, run_key);
+  }
+  fs::create_directories(chunks, ec);
+  fs::create_directories(out / "previews", ec);
+
+  // The arrays.
+  std::vector<ArrayFile> arrays;
+  auto add_array = [&](std::string name, std::vector<size_t> row_shape, bool half) {
+    ArrayFile a;
+    a.name = std::move(name);
+    a.row_shape = std::move(row_shape);
+    a.half = half;
+    a.file = std::make_unique<io::NpyPartFile>(out / a.name, rows, a.row_shape,
+                                               half ? io::NpyPartFile::Dtype::kFloat16 : io::NpyPartFile::Dtype::kFloat32,
+                                               resume);
+    arrays.push_back(std::move(a));
+  };
+  add_array("inputs.npy", {90}, false);
+  add_array("rotations.npy", {nj, 4}, false);
+  for (GenMethod m : settings.methods) add_array(std::string("d_") + method_name(m) + ".npy", {nv, 3}, false);
+  for (GenMethod m : settings.methods) {
+    add_array(std::string("images_") + method_name(m) + ".npy", {6, R, R}, settings.float16);
+  }
+  if (job.gt_generated) add_array("gt.npy", {nv, 3}, false);
+  const size_t first_d = 2, first_image = 2 + settings.methods.size(), gt_array = first_image + settings.methods.size();
+  bool all_reopened = true;
+  for (const ArrayFile& a : arrays) all_reopened &= a.file->reopened();
+  if (resume && !all_reopened) {  // a .part is gone or changed: no record can be trusted
+    fs::remove_all(chunks, ec);
+    fs::create_directories(chunks, ec);
+  }
+
+  // Workers: on the CPU one per thread (poses in parallel), on Vulkan one (poses in turn).
+  kernels::Kernels probe = kernels::make_kernels(settings.kernels);
+  GenerateReport report;
+  report.backend = probe.device_name;
+  const bool on_device = probe.backend == kernels::Backend::kVulkan;
+  const int threads = on_device ? 1 : (settings.threads > 0 ? settings.threads : omp_get_max_threads());
+  struct Worker {
+    kernels::Kernels kernels;
+    std::unique_ptr<embed::MethodsRunner> runner;
+  };
+  std::vector<Worker> workers(static_cast<size_t>(threads));
+  for (size_t w = 0; w < workers.size(); ++w) {
+    if (w == 0) {
+      workers[w].kernels = std::move(probe);
+    } else {
+      kernels::KernelOptions cpu = settings.kernels;
+      cpu.backend = kernels::Backend::kCpu;
+      workers[w].kernels = kernels::make_kernels(cpu);
+    }
+    workers[w].runner = std::make_unique<embed::MethodsRunner>(
+        *job.kdsm, job.rest_cloth, job.triangles, *workers[w].kernels.point_in_tet, settings.seed, settings.hybrid,
+        workers[w].kernels.jacobi.get());
+  }
+  const cloth::PixelMap map = cloth::make_pixel_map(job.rest_cloth, job.triangles, R);
+  {
+    const cloth::PixelImage blank = cloth::encode_pixels(map, job.rest_cloth, job.triangles, std::vector<float>(3 * nv, 0.0f));
+    const std::vector<float> mask(blank.mask.begin(), blank.mask.end());
+    const size_t shape[] = {2, R, R};
+    io::write_npy(out / "mask.npy", mask, shape);
+  }
+
+  auto old_handler = std::signal(SIGINT, on_sigint);
+  g_stop = false;
+  std::string csv = kCsvHeader;
+  const size_t nchunks = (rows + settings.chunk - 1) / settings.chunk;
+  size_t poses_done = 0;
+  for (size_t c = 0; c < nchunks; ++c) {
+    const size_t first = c * settings.chunk, count = std::min(settings.chunk, rows - first);
+    const size_t gfirst = job.begin + first;
+    char name[32];
+    std::snprintf(name, sizeof(name), "chunk_%06zu.txt", c);
+    const fs::path record = chunks / name;
+
+    // A finished chunk: verify its rows against its record, then take its results.
+    if (resume && fs::exists(record)) {
+      std::ifstream in(record);
+      std::string line, head;
+      std::getline(in, head);
+      std::map<std::string, uint32_t> crcs;
+      std::vector<std::string> lines;
+      embed::Table1 table;
+      std::vector<std::pair<size_t, std::string>> fails;
+      bool ok = head == "kdsm-chunk 1 " + std::to_string(gfirst) + " " + std::to_string(count);
+      while (ok && std::getline(in, line)) {
+        if (line.rfind("crc ", 0) == 0) {
+          const size_t sp = line.rfind(' ');
+          crcs[line.substr(4, sp - 4)] = uint32_t(std::stoul(line.substr(sp + 1), nullptr, 16));
+        } else if (line.rfind("row ", 0) == 0) {
+          lines.push_back(line.substr(4));
+        } else if (line.rfind("table ", 0) == 0) {
+          table = embed::Table1::parse(line.substr(6));
+        } else if (line.rfind("fail ", 0) == 0) {
+          const size_t sp = line.find(' ', 5);
+          fails.emplace_back(std::stoul(line.substr(5, sp - 5)), line.substr(sp + 1));
+        } else if (line != "end") {
+          ok = false;
+        }
+      }
+      ok &= line == "end" && lines.size() == count && crcs.size() == arrays.size();
+      std::vector<uint32_t> chunk_crc(arrays.size());
+      for (size_t a = 0; ok && a < arrays.size(); ++a) {
+        const std::vector<uint8_t> bytes = arrays[a].file->read_rows(first, count);
+        chunk_crc[a] = crc_of(bytes);
+        ok = crcs.count(arrays[a].name) && crcs[arrays[a].name] == chunk_crc[a];
+      }
+      if (ok) {
+        for (size_t a = 0; a < arrays.size(); ++a) {
+          arrays[a].data_crc = uint32_t(crc32_combine(arrays[a].data_crc, chunk_crc[a], z_off_t(count * arrays[a].file->row_bytes())));
+          arrays[a].data_bytes += count * arrays[a].file->row_bytes();
+        }
+        for (const std::string& l : lines) csv += l + "\n";
+        report.table.add(table);
+        report.failures.insert(report.failures.end(), fails.begin(), fails.end());
+        report.done_before += count;
+        poses_done += count;
+        if (done) done(poses_done, report.failures.size());
+        continue;
+      }
+      ++report.redone_chunks;
+      fs::remove(record, ec);
+    }
+
+    // Ground truth of the chunk.
+    const auto t_gt = Clock::now();
+    std::vector<std::vector<float>> gt(count);
+    std::vector<std::string> gt_error(count);
+    job.gt(gfirst, count, gt, gt_error);
+    report.gt_seconds += ms_since(t_gt) / 1e3;
+
+    // The poses, in parallel on the CPU.
+    std::vector<PoseOut> outs(count);
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
+    for (int64_t k = 0; k < int64_t(count); ++k) {
+      PoseOut& o = outs[size_t(k)];
+      const size_t p = gfirst + size_t(k);
+      try {
+        if (!gt_error[size_t(k)].empty()) throw Error("gt", ErrorKind::kInput, gt_error[size_t(k)]);
+        const std::vector<float>& g = gt[size_t(k)];
+        if (g.size() != 3 * nv) {
+          throw Error("gt", ErrorKind::kInput, "ground truth has " + std::to_string(g.size() / 3) +
+                                                   " vertices, the cloth " + std::to_string(nv));
+        }
+        for (size_t i = 0; i < g.size(); ++i) {
+          if (!std::isfinite(g[i])) {
+            throw Error("gt", ErrorKind::kInput, "ground truth vertex " + std::to_string(i / 3) + " is not finite");
+          }
+        }
+        embed::MethodsRunner& runner = *workers[size_t(omp_get_thread_num())].runner;
+        const bool eval = evaluated(p, total, settings.table_poses);
+        const embed::PoseMethods m = runner.run(job.poses[p], g, p, eval);
+        o.table = m.table;
+        o.ms[0] = m.ms_method1;
+        o.ms[1] = m.ms_method2;
+        o.ms[2] = m.ms_hybrid;
+        o.ms[3] = m.ms_table;
+        const auto t_img = Clock::now();
+        for (GenMethod gm : settings.methods) {
+          std::vector<float> d;
+          if (gm == GenMethod::kMethod1) {
+            d = m.method1.d;  // undefined vertices (no candidate) take Method 2's value
+            for (size_t i = 0; i < d.size(); ++i) d[i] = std::isnan(d[i]) ? m.method2.d[i] : d[i];
+          } else if (gm == GenMethod::kMethod2) {
+            d = m.method2.d;
+          } else if (gm == GenMethod::kHybrid) {
+            d = m.hybrid.d;
+          } else {
+            d = m.method2.offsets;
+          }
+          cloth::PixelImage image = cloth::encode_pixels(map, job.rest_cloth, job.triangles, d);
+          if (p - job.begin < settings.previews) {
+            char png[64];
+            std::snprintf(png, sizeof(png), "pose_%06zu_%s.png", p, method_name(gm));
+            cloth::write_pixel_preview(out / "previews" / png, image);
+          }
+          o.d.push_back(std::move(d));
+          o.images.push_back(std::move(image.data));
+        }
+        o.ms[4] = ms_since(t_img);
+        const embed::Table1& t = m.table;
+        std::ostringstream r;
+        r.precision(6);
+        const embed::PoseStats& s = m.method1.stats;
+        r << p << ",1," << s.inverted_tets << ',' << s.candidates[0] << ',' << s.candidates[1] << ','
+          << s.candidates[2] << ',' << s.parents[0] << ',' << s.parents[1] << ',' << s.parents[2] << ','
+          << s.largest_list << ',' << m.hybrid.single << ',' << m.hybrid.chosen << ',' << m.hybrid.validated << ','
+          << m.hybrid.morphed << ',' << m.hybrid.rounds << ',' << (eval ? 1 : 0) << ',';
+        for (const embed::MethodStats* ms : {&t.method1, &t.method2, &t.hybrid}) {
+          if (eval) r << 1e2 * ms->mean_error();
+          r << ',';
+        }
+        for (double x : o.ms) r << x << ',';
+        o.csv = r.str();
+      } catch (const std::exception& e) {
+        o.error = e.what();
+        o.d.clear();
+        o.images.clear();
+        o.table = {};
+        o.csv = std::to_string(p) + ",0,,,,,,,,,,,,,,,,,,,,,,," + one_line(o.error);
+      }
+    }
+
+    // Rows into the arrays (NaN for failed poses), synced, then the chunk's record.
+    std::vector<std::vector<float>> values(arrays.size());
+    std::vector<std::pair<size_t, std::string>> fails;
+    embed::Table1 table;
+    for (size_t k = 0; k < count; ++k) {
+      const size_t p = gfirst + k;
+      PoseOut& o = outs[k];
+      if (!o.error.empty()) {
+        fails.emplace_back(p, o.error);
+        if (settings.stop_on_error) fail(ErrorKind::kInput, "pose " + std::to_string(p) + ": " + o.error);
+      }
+      const std::array<float, 90> in = network_input(job.kdsm->body.skeleton, job.poses[p]);
+      values[0].insert(values[0].end(), in.begin(), in.end());
+      for (const Eigen::Quaterniond& q : job.poses[p].local_rotations) {
+        for (double x : {q.w(), q.x(), q.y(), q.z()}) values[1].push_back(float(x));
+      }
+      for (size_t mi = 0; mi < settings.methods.size(); ++mi) {
+        std::vector<float>& dv = values[first_d + mi];
+        std::vector<float>& iv = values[first_image + mi];
+        if (o.error.empty()) {
+          dv.insert(dv.end(), o.d[mi].begin(), o.d[mi].end());
+          iv.insert(iv.end(), o.images[mi].begin(), o.images[mi].end());
+        } else {
+          dv.insert(dv.end(), 3 * nv, NAN);
+          iv.insert(iv.end(), size_t(6) * R * R, NAN);
+        }
+      }
+      if (job.gt_generated) {
+        std::vector<float>& gv = values[gt_array];
+        if (gt[k].size() == 3 * nv) gv.insert(gv.end(), gt[k].begin(), gt[k].end());
+        else gv.insert(gv.end(), 3 * nv, NAN);
+      }
+      table.add(o.table);
+      report.ms_method1 += o.ms[0];
+      report.ms_method2 += o.ms[1];
+      report.ms_hybrid += o.ms[2];
+      report.ms_table += o.ms[3];
+      report.ms_images += o.ms[4];
+    }
+    std::ostringstream rec;
+    rec << "kdsm-chunk 1 " << gfirst << ' ' << count << "\n";
+    for (size_t a = 0; a < arrays.size(); ++a) {
+      const std::vector<uint8_t> bytes = arrays[a].file->write_rows(first, values[a]);
+      const uint32_t crc = crc_of(bytes);
+      arrays[a].data_crc = uint32_t(crc32_combine(arrays[a].data_crc, crc, z_off_t(bytes.size())));
+      arrays[a].data_bytes += bytes.size();
+      rec << "crc " << arrays[a].name << ' ' << hex(crc) << "\n";
+    }
+    for (ArrayFile& a : arrays) a.file->sync();
+    rec << "table " << table.serialize() << "\n";
+    for (const auto& [p, why] : fails) rec << "fail " << p << ' ' << one_line(why) << "\n";
+    for (const PoseOut& o : outs) rec << "row " << o.csv << "\n";
+    rec << "end\n";
+    write_text(record, rec.str());
+    for (const PoseOut& o : outs) csv += o.csv + "\n";
+    report.table.add(table);
+    report.failures.insert(report.failures.end(), fails.begin(), fails.end());
+    poses_done += count;
+    if (done) done(poses_done, report.failures.size());
+    if (g_stop && c + 1 < nchunks) {
+      report.interrupted = true;
+      break;
+    }
+  }
+  std::signal(SIGINT, old_handler);
+  report.poses = rows;
+  report.seconds = ms_since(t_start) / 1e3;
+  if (report.interrupted) return report;
+
+  // Finished: the summaries, the arrays renamed into place, the manifest last.
+  write_text(out / "stats.csv", csv);
+  write_text(out / "table1.md", report.table.markdown());
+  write_text(out / "table1.json", report.table.json());
+  std::vector<size_t> failed;
+  for (const auto& f : report.failures) failed.push_back(f.first);
+  std::sort(failed.begin(), failed.end());
+  write_text(out / "split.json", split_json(total, settings.seed, failed, job.begin, job.end));
+  Meta meta;
+  meta.settings_key = settings.key();
+  meta.inputs_key = job.inputs_key;
+  meta.inputs_json = job.inputs_json;
+  meta.backend = report.backend;
+  meta.begin = job.begin;
+  meta.end = job.end;
+  meta.total = total;
+  meta.shard_index = job.shard_index;
+  meta.shard_count = job.shard_count;
+  meta.vertices = nv;
+  meta.seed = settings.seed;
+  for (ArrayFile& a : arrays) {
+    std::vector<size_t> shape{rows};
+    shape.insert(shape.end(), a.row_shape.begin(), a.row_shape.end());
+    meta.files.push_back({a.name, a.dtype(), shape, file_crc(a)});
+    a.file->finish();
+  }
+  meta.table = report.table;
+  meta.failures = report.failures;
+  report.seconds = ms_since(t_start) / 1e3;
+  meta.timings_json = timings_json(report);
+  write_meta(out, meta);
+  fs::remove_all(chunks, ec);
+  fs::remove(run_file, ec);
+  return report;
+}
+
+GenerateReport merge_datasets(const std::vector<fs::path>& shards, const fs::path& out) {
+  if (shards.empty()) fail(ErrorKind::kUsage, "kdsm merge needs shard directories");
+  std::vector<std::pair<Meta, fs::path>> parts;
+  for (const fs::path& d : shards) parts.emplace_back(read_meta(d), d);
+  std::sort(parts.begin(), parts.end(), [](const auto& a, const auto& b) { return a.first.begin < b.first.begin; });
+  const Meta& m0 = parts[0].first;
+  size_t next = 0;
+  for (const auto& [m, dir] : parts) {
+    auto bad = [&](const std::string& why) { fail(ErrorKind::kInput, dir.string() + ": " + why); };
+    if (m.settings_key != m0.settings_key) bad("settings differ from " + parts[0].second.string() + "'s");
+    if (m.inputs_key != m0.inputs_key) bad("inputs differ from " + parts[0].second.string() + "'s");
+    if (m.total != m0.total) bad("a different pose count");
+    if (m.files.size() != m0.files.size()) bad("other arrays");
+    for (size_t f = 0; f < m.files.size(); ++f) {
+      if (m.files[f].name != m0.files[f].name || m.files[f].dtype != m0.files[f].dtype ||
+          std::vector<size_t>(m.files[f].shape.begin() + 1, m.files[f].shape.end()) !=
+              std::vector<size_t>(m0.files[f].shape.begin() + 1, m0.files[f].shape.end())) {
+        bad("array " + m.files[f].name + " differs in dtype or shape");
+      }
+    }
+    if (m.begin != next) {
+      bad(m.begin < next ? "poses from " + std::to_string(m.begin) + " overlap another shard"
+                         : "poses " + std::to_string(next) + ".." + std::to_string(m.begin) + " are in no shard");
+    }
+    next = m.end;
+  }
+  if (next != m0.total) fail(ErrorKind::kInput, "poses " + std::to_string(next) + ".." + std::to_string(m0.total) + " are in no shard");
+  std::error_code ec;
+  fs::create_directories(out / "previews", ec);
+  if (fs::exists(out / "manifest.json")) fail(ErrorKind::kUsage, out.string() + " already holds a dataset");
+
+  GenerateReport report;
+  Meta meta = m0;
+  meta.begin = 0;
+  meta.end = meta.total;
+  meta.shard_index = 0;
+  meta.shard_count = 1;
+  meta.failures.clear();
+  meta.table = {};
+  std::string csv = kCsvHeader;
+  for (const auto& [m, dir] : parts) {
+    meta.table.add(m.table);
+    meta.failures.insert(meta.failures.end(), m.failures.begin(), m.failures.end());
+    std::ifstream in(dir / "stats.csv");
+    std::string line;
+    std::getline(in, line);
+    while (std::getline(in, line)) csv += line + "\n";
+    for (const auto& e : fs::directory_iterator(dir / "previews", ec)) {
+      fs::copy_file(e.path(), out / "previews" / e.path().filename(), fs::copy_options::overwrite_existing, ec);
+    }
+  }
+  fs::copy_file(parts[0].second / "mask.npy", out / "mask.npy", fs::copy_options::overwrite_existing, ec);
+  if (ec) fail(ErrorKind::kIo, "cannot copy mask.npy into " + out.string() + ": " + ec.message());
+  for (size_t f = 0; f < m0.files.size(); ++f) {
+    std::vector<size_t> row_shape(m0.files[f].shape.begin() + 1, m0.files[f].shape.end());
+    const bool half = m0.files[f].dtype == "float16";
+    io::NpyPartFile merged(out / m0.files[f].name, meta.total, row_shape,
+                           half ? io::NpyPartFile::Dtype::kFloat16 : io::NpyPartFile::Dtype::kFloat32, false);
+    const std::string& h = merged.header_bytes();
+    uint32_t crc = crc_of({reinterpret_cast<const uint8_t*>(h.data()), h.size()});
+    for (const auto& [m, dir] : parts) {
+      const fs::path src = dir / m0.files[f].name;
+      const size_t offset = io::npy_data_offset(src);
+      std::ifstream in(src, std::ios::binary);
+      in.seekg(std::streamoff(offset));
+      const size_t row = merged.row_bytes();
+      std::vector<uint8_t> block;
+      for (size_t r = m.begin; r < m.end;) {
+        const size_t n = std::min<size_t>(m.end - r, std::max<size_t>(1, (64u << 20) / row));
+        block.resize(n * row);
+        if (!in.read(reinterpret_cast<char*>(block.data()), std::streamsize(block.size()))) {
+          fail(ErrorKind::kInput, src.string() + ": shorter than its " + std::to_string(m.end - m.begin) + " rows");
+        }
+        merged.write_bytes(r, block);
+        crc = crc_of(block, crc);
+        r += n;
+      }
+    }
+    merged.finish();
+    meta.files[f].shape[0] = meta.total;
+    meta.files[f].crc = crc;
+  }
+  write_text(out / "stats.csv", csv);
+  write_text(out / "table1.md", meta.table.markdown());
+  write_text(out / "table1.json", meta.table.json());
+  std::vector<size_t> failed;
+  for (const auto& fl : meta.failures) failed.push_back(fl.first);
+  std::sort(failed.begin(), failed.end());
+  write_text(out / "split.json", split_json(meta.total, meta.seed, failed, 0, meta.total));
+  meta.timings_json = "\"merged_shards\": " + std::to_string(parts.size());
+  write_meta(out, meta);
+  report.poses = meta.total;
+  report.table = meta.table;
+  report.failures = meta.failures;
+  return report;
+}
+
+}  // namespace kdsm::dataset
