@@ -122,8 +122,9 @@ build::Kdsm sample_kdsm(const fs::path& cache, bool quiet) {
   return k;
 }
 
-// Poses from an N×J×4 rotations .npy. A pose with a non-finite or non-unit quaternion is
-// kept as the rest pose with its reason in `error` (it fails alone; the run goes on).
+// Poses from an N×J×4 rotations .npy. A pose with a non-finite quaternion, or one off unit
+// length by more than 1e-3, is kept as the rest pose with its reason in `error` (it fails
+// alone; the run goes on).
 std::vector<body::Pose> read_poses(const fs::path& path, const body::Skeleton& skeleton,
                                    std::vector<std::string>& error) {
   const io::NpyArray a = io::read_npy_f32(path);
@@ -149,7 +150,11 @@ std::vector<body::Pose> read_poses(const fs::path& path, const body::Skeleton& s
     if (!error[p].empty()) continue;
     for (size_t j = 0; j < nj; ++j) {
       const float* q = &a.data[(p * nj + j) * 4];
-      poses[p].local_rotations[j] = Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized();
+      // Taken exactly when unit to float precision (kdsm's own files: a regenerated dataset
+      // reproduces the original bit for bit), else normalised.
+      Eigen::Quaterniond r(q[0], q[1], q[2], q[3]);
+      if (std::abs(r.norm() - 1) > 1e-6) r.normalize();
+      poses[p].local_rotations[j] = r;
     }
   }
   return poses;

@@ -205,7 +205,9 @@ Meta read_meta(const fs::path& dir) {
       f.crc = uint32_t(std::stoul(crc, nullptr, 16));
       size_t d;
       while (r >> d) f.shape.push_back(d);
+      if (f.shape.empty()) bad("malformed line: " + line.substr(0, 60));
       m.files.push_back(f);
+      continue;
     }
     if (!r && key != "settings" && key != "inputs" && key != "backend" && key != "table" && key != "inputs_json") {
       bad("malformed line: " + line.substr(0, 60));
@@ -433,7 +435,8 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
       embed::Table1 table;
       std::vector<std::pair<size_t, std::string>> fails;
       bool ok = head == "kdsm-chunk 1 " + std::to_string(gfirst) + " " + std::to_string(count);
-      while (ok && std::getline(in, line)) {
+      bool ended = false;
+      while (ok && !ended && std::getline(in, line)) {
         if (line.rfind("crc ", 0) == 0) {
           const size_t sp = line.rfind(' ');
           crcs[line.substr(4, sp - 4)] = uint32_t(std::stoul(line.substr(sp + 1), nullptr, 16));
@@ -444,11 +447,13 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
         } else if (line.rfind("fail ", 0) == 0) {
           const size_t sp = line.find(' ', 5);
           fails.emplace_back(std::stoul(line.substr(5, sp - 5)), line.substr(sp + 1));
-        } else if (line != "end") {
+        } else if (line == "end") {
+          ended = true;
+        } else {
           ok = false;
         }
       }
-      ok &= line == "end" && lines.size() == count && crcs.size() == arrays.size();
+      ok &= ended && lines.size() == count && crcs.size() == arrays.size();
       std::vector<uint32_t> chunk_crc(arrays.size());
       for (size_t a = 0; ok && a < arrays.size(); ++a) {
         const std::vector<uint8_t> bytes = arrays[a].file->read_rows(first, count);

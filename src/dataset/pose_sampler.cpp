@@ -80,7 +80,15 @@ PoseSample PoseSampler::next() {
       a[size_t(c)] = limits_[i].min_deg[size_t(c)] +
                      unit(rng_) * (limits_[i].max_deg[size_t(c)] - limits_[i].min_deg[size_t(c)]);
     }
-    out.pose.local_rotations[size_t(joints_[i])] = local_rotation(joints_[i], a);
+    // Rounded to float: rotations.npy (float32) then holds the pose exactly, and a dataset
+    // regenerated from it reproduces the sampled one bit for bit.
+    // (Through a volatile float: GCC 12 at -O3 dropped a plain double → float → double.)
+    const Eigen::Quaterniond q = local_rotation(joints_[i], a);
+    Eigen::Quaterniond& r = out.pose.local_rotations[size_t(joints_[i])];
+    for (int c = 0; c < 4; ++c) {
+      volatile float f = float(q.coeffs()[c]);
+      r.coeffs()[c] = double(f);
+    }
     out.angles_deg.push_back(a);
   }
   return out;

@@ -47,6 +47,8 @@ class PoseSampler {
  public:
   // Throws kdsm::Error (stage "poses", kInput) naming a limited joint the skeleton lacks.
   PoseSampler(const body::Skeleton& skeleton, uint64_t seed, bool wrists = false);
+  // The next pose. Its quaternions are rounded to float (unit to ~1e-7), so that a float32
+  // copy of them (rotations.npy) is the pose exactly.
   PoseSample next();
   const std::vector<JointLimit>& limits() const { return limits_; }
   const std::vector<int>& joints() const { return joints_; }  // skeleton index per limit

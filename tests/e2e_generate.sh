@@ -1,0 +1,219 @@
+#!/usr/bin/env bash
+# End-to-end checks of `kdsm generate` and `kdsm merge` (issue 7): a 64-pose sample
+# dataset loaded in numpy with the documented shapes and dtypes, its hybrid statistics
+# against `kdsm methods` on the same poses, determinism over thread counts, CPU against
+# Vulkan, 4 shards merged against the unsharded run, a run killed by SIGKILL and resumed
+# (with a chunk corrupted on disk in between), float16 images, and bad inputs.
+# usage: e2e_generate.sh path/to/kdsm
+set -u
+kdsm=$1
+py=/usr/bin/python3
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+failures=0
+pass=0
+
+check() {  # check NAME EXPECTED_RC PATTERN -- command...
+  local name=$1 want=$2 pattern=$3
+  shift 4
+  local out rc
+  out=$("$@" 2>&1)
+  rc=$?
+  if [ "$rc" != "$want" ]; then
+    echo "FAIL $name: exit $rc, expected $want"; echo "$out" | tail -8; failures=$((failures + 1)); return
+  fi
+  if ! grep -Eq -- "$pattern" <<<"$out"; then
+    echo "FAIL $name: output lacks /$pattern/"; echo "$out" | tail -8; failures=$((failures + 1)); return
+  fi
+  echo "ok   $name"; pass=$((pass + 1))
+}
+
+pycheck() {  # pycheck NAME SCRIPT ARGS... : the script raises (non-zero exit) on failure
+  local name=$1 script=$2
+  shift 2
+  local out
+  if out=$("$py" -c "$script" "$@" 2>&1); then
+    echo "ok   $name${out:+: $out}"; pass=$((pass + 1))
+  else
+    echo "FAIL $name"; echo "$out" | tail -8; failures=$((failures + 1))
+  fi
+}
+
+same_arrays() {  # same_arrays NAME DIR_A DIR_B FILE... : byte-identical arrays
+  local name=$1 a=$2 b=$3 f bad=""
+  shift 3
+  for f in "$@"; do cmp -s "$a/$f" "$b/$f" || bad="$bad $f"; done
+  if [ -z "$bad" ]; then echo "ok   $name"; pass=$((pass + 1)); else echo "FAIL $name: differ:$bad"; failures=$((failures + 1)); fi
+}
+
+arrays="inputs.npy rotations.npy d_hybrid.npy d_method1.npy images_hybrid.npy images_method1.npy"
+
+# The sample, 64 poses, draped here; Table 1's vertex errors on every pose.
+check help 0 'usage: kdsm generate' -- "$kdsm" generate --help
+check generate-64 0 'kdsm generate: 64 poses' -- "$kdsm" generate --out "$work/full" --poses 64 \
+  --methods hybrid,method1 --table-poses all --batch 16 --previews 2 --backend cpu --quiet
+pycheck numpy-shapes '
+import json, sys, numpy as np
+d = sys.argv[1]
+m = json.load(open(d + "/manifest.json"))
+want = {"inputs.npy": ((64, 90), "float32"), "rotations.npy": ((64, 20, 4), "float32"),
+        "d_hybrid.npy": ((64, 7293, 3), "float32"), "d_method1.npy": ((64, 7293, 3), "float32"),
+        "images_hybrid.npy": ((64, 6, 128, 128), "float32"), "gt.npy": ((64, 7293, 3), "float32")}
+for f, (shape, dtype) in want.items():
+    a = np.load(d + "/" + f, mmap_mode="r")
+    assert a.shape == shape and a.dtype == dtype, (f, a.shape, a.dtype)
+    assert tuple(m["files"][f]["shape"]) == shape, f
+    assert np.isfinite(a).all(), f + " has non-finite values"
+mask = np.load(d + "/mask.npy")
+img = np.load(d + "/images_hybrid.npy", mmap_mode="r")
+assert (img[:, :3][:, :, mask[0] == 0] == 0).all() and mask.mean() > 0.2
+split = json.load(open(d + "/split.json"))
+rows = sorted(split["train"] + split["val"] + split["test"])
+assert rows == list(range(64)) and len(split["train"]) == 51, split
+assert m["failures"] == [] and m["table1"]["evaluated_poses"] == 64
+# d is the hybrid displacement: rest + d lies in material space near the rest shirt.
+d_h = np.load(d + "/d_hybrid.npy")
+assert 0.001 < np.abs(d_h).mean() < 0.1, np.abs(d_h).mean()
+import glob
+assert len(glob.glob(d + "/previews/*.png")) == 4
+assert not glob.glob(d + "/*.part") and not glob.glob(d + "/chunks")
+print("6 arrays, split 51/6/7")
+' "$work/full"
+
+# The hybrid's statistics equal those of the methods stage run directly on the same poses.
+check methods-64 0 'kdsm methods: 64 poses' -- "$kdsm" methods --kdsm "$work/full/model.kdsm" \
+  --poses 64 --out "$work/methods" --backend cpu --quiet
+pycheck table-matches-methods '
+import json, sys
+g = json.load(open(sys.argv[1] + "/table1.json"))
+m = json.load(open(sys.argv[2] + "/table1.json"))
+for method in ("method1", "method2", "hybrid"):
+    for key in ("max_error_cm", "mean_error_cm", "max_dd_cm", "mean_dd_cm", "vertices", "edges"):
+        a, b = g[method][key], m[method][key]
+        assert abs(a - b) <= 1e-9 * max(1.0, abs(b)), (method, key, a, b)
+assert g["hybrid_states"] == m["hybrid_states"], (g["hybrid_states"], m["hybrid_states"])
+print("hybrid mean error %.4g cm, max |dd| %.4g cm in both" % (g["hybrid"]["mean_error_cm"], g["hybrid"]["max_dd_cm"]))
+' "$work/full" "$work/methods"
+
+# Determinism: the same inputs on one thread (GT and KDSM from the first run).
+data="--kdsm $work/full/model.kdsm --gt $work/full/gt.npy --poses $work/full/rotations.npy"
+check one-thread 0 'kdsm generate: 64 poses' -- "$kdsm" generate --out "$work/again" $data \
+  --methods hybrid,method1 --table-poses all --batch 16 --threads 1 --backend cpu --quiet
+same_arrays threads-byte-identical "$work/full" "$work/again" $arrays
+
+# CPU against Vulkan (lavapipe here): the kernels agree bit for bit, so the arrays do.
+check vulkan 0 'kdsm generate: 64 poses' -- "$kdsm" generate --out "$work/vk" $data \
+  --methods hybrid,method1 --table-poses 8 --batch 16 --backend vulkan --quiet
+pycheck vulkan-equals-cpu '
+import sys, numpy as np
+for f in ("d_hybrid", "d_method1", "images_hybrid"):
+    a = np.load(sys.argv[1] + "/" + f + ".npy"); b = np.load(sys.argv[2] + "/" + f + ".npy")
+    err = np.abs(a - b).max()
+    assert err <= 1e-6, (f, err)
+print("max |vk - cpu| %.3g m" % max(np.abs(np.load(sys.argv[1] + "/d_hybrid.npy") - np.load(sys.argv[2] + "/d_hybrid.npy")).max(), 0))
+' "$work/again" "$work/vk"
+
+# Four shards merged equal the unsharded run.
+for i in 0 1 2 3; do
+  check shard-$i 0 "kdsm generate: 16 poses" -- "$kdsm" generate --out "$work/shard$i" $data \
+    --methods hybrid,method1 --table-poses all --batch 16 --shard $i/4 --backend cpu --quiet
+done
+check merge 0 'kdsm merge: 4 shards, 64 poses' -- "$kdsm" merge --out "$work/merged" \
+  "$work/shard2" "$work/shard0" "$work/shard3" "$work/shard1"
+same_arrays shards-merged-byte-identical "$work/again" "$work/merged" $arrays
+pycheck merged-table '
+import json, sys
+a = json.load(open(sys.argv[1] + "/table1.json")); b = json.load(open(sys.argv[2] + "/table1.json"))
+for method in ("method1", "method2", "hybrid"):
+    for key in ("max_error_cm", "mean_error_cm", "max_dd_cm", "mean_dd_cm"):
+        assert abs(a[method][key] - b[method][key]) <= 1e-9 * max(1.0, abs(b[method][key])), (method, key)
+assert open(sys.argv[1] + "/split.json").read() == open(sys.argv[2] + "/split.json").read()
+' "$work/again" "$work/merged"
+check merge-gap 3 'poses 16..32 are in no shard' -- "$kdsm" merge --out "$work/gap" "$work/shard0" \
+  "$work/shard2" "$work/shard3"
+check merge-mismatch 3 'settings differ' -- "$kdsm" merge --out "$work/mix" "$work/shard0" "$work/vk"
+
+# Resume: SIGKILL mid-run, a finished chunk corrupted on disk, then --resume.
+"$kdsm" generate --out "$work/killed" $data --methods hybrid,method1 --table-poses all --batch 8 \
+  --threads 1 --backend cpu --quiet >/dev/null 2>&1 &
+pid=$!
+for _ in $(seq 600); do [ -f "$work/killed/chunks/chunk_000002.txt" ] && break; sleep 0.1; done
+kill -9 $pid 2>/dev/null
+wait $pid 2>/dev/null
+pycheck killed-looks-unfinished '
+import glob, os, sys
+d = sys.argv[1]
+assert not os.path.exists(d + "/manifest.json") and not os.path.exists(d + "/d_hybrid.npy")
+assert os.path.exists(d + "/d_hybrid.npy.part") and len(glob.glob(d + "/chunks/chunk_*.txt")) >= 3
+# Corrupt chunk 1 (rows 8..15) of d_hybrid: one float flipped.
+f = d + "/d_hybrid.npy.part"
+with open(f, "r+b") as h:
+    head = h.read(10); n = head[8] | head[9] << 8
+    h.seek(10 + n + (8 * 7293 * 3 + 100) * 4); x = h.read(4); h.seek(-4, 1); h.write(bytes(b ^ 0xff for b in x))
+print(len(glob.glob(d + "/chunks/chunk_*.txt")), "chunks done when killed")
+' "$work/killed"
+check unfinished-needs-resume 2 'holds an unfinished run: pass --resume' -- "$kdsm" generate \
+  --out "$work/killed" $data --methods hybrid,method1 --table-poses all --batch 8 --backend cpu --quiet
+check resume 0 'resumed' -- "$kdsm" generate --out "$work/killed" $data --methods hybrid,method1 \
+  --table-poses all --batch 8 --backend cpu --resume --quiet
+same_arrays resumed-byte-identical "$work/again" "$work/killed" $arrays
+pycheck corrupted-chunk-redone '
+import json, sys
+t = json.load(open(sys.argv[1] + "/manifest.json"))["timings"]
+assert t["redone_chunks"] == 1 and t["resumed_poses"] >= 16, t
+print("redone 1 chunk, kept %d poses" % t["resumed_poses"])
+' "$work/killed"
+check resume-other-settings 2 'other settings or inputs' -- bash -c "mkdir -p '$work/k2' && echo 'settings x' > '$work/k2/run.txt' && '$kdsm' generate --out '$work/k2' $data --resume --quiet"
+check finished-dataset 2 'already holds a finished dataset' -- "$kdsm" generate --out "$work/full" \
+  --poses 64 --quiet
+
+# Small inputs for the rest: the first 8 poses, their GT, a NaN pose, a wrong vertex count.
+"$py" -c '
+import sys, numpy as np
+d = sys.argv[1]
+r = np.load(d + "/full/rotations.npy")[:8].copy(); g = np.load(d + "/full/gt.npy")[:8]
+np.save(d + "/r8.npy", r); np.save(d + "/g8.npy", g)
+r[3, 5, 1] = np.nan; np.save(d + "/r8nan.npy", r)
+np.save(d + "/g8short.npy", g[:, :-1]); np.save(d + "/g7.npy", g[:7])
+' "$work"
+small="--kdsm $work/full/model.kdsm --gt $work/g8.npy --poses $work/r8.npy --table-poses 2 --backend cpu --quiet"
+check float32-8 0 '8 poses' -- "$kdsm" generate --out "$work/f32" $small
+check float16-8 0 '8 poses' -- "$kdsm" generate --out "$work/f16" $small --dtype float16
+pycheck float16-is-numpys-cast '
+import sys, numpy as np
+a = np.load(sys.argv[1] + "/images_hybrid.npy"); b = np.load(sys.argv[2] + "/images_hybrid.npy")
+assert b.dtype == np.float16 and np.array_equal(a.astype(np.float16), b)
+' "$work/f32" "$work/f16"
+check nan-pose 0 '1 failed poses .* pose 3: .*r8nan.npy: pose 3 joint .* not finite' -- "$kdsm" generate \
+  --out "$work/nan" --kdsm "$work/full/model.kdsm" --gt "$work/g8.npy" --poses "$work/r8nan.npy" \
+  --table-poses 2 --backend cpu
+pycheck nan-pose-manifest '
+import json, sys, numpy as np
+m = json.load(open(sys.argv[1] + "/manifest.json"))
+assert [f["pose"] for f in m["failures"]] == [3] and "not finite" in m["failures"][0]["reason"], m["failures"]
+d = np.load(sys.argv[1] + "/d_hybrid.npy")
+assert np.isnan(d[3]).all() and np.isfinite(np.delete(d, 3, axis=0)).all()
+s = __import__("json").load(open(sys.argv[1] + "/split.json"))
+assert 3 not in s["train"] + s["val"] + s["test"]
+' "$work/nan"
+check nan-pose-stop 3 'input error: generate: pose 3: .*not finite' -- "$kdsm" generate --out "$work/nanstop" \
+  --kdsm "$work/full/model.kdsm" --gt "$work/g8.npy" --poses "$work/r8nan.npy" --backend cpu \
+  --on-error stop --quiet
+check gt-vertex-count 3 'g8short.npy: ground truth of shape 8×7292×3; the cloth has 7293 vertices' -- \
+  "$kdsm" generate --out "$work/short" --kdsm "$work/full/model.kdsm" --gt "$work/g8short.npy" \
+  --poses "$work/r8.npy" --quiet
+check gt-pose-count 3 'g7.npy: 7 poses of ground truth for 8 poses' -- "$kdsm" generate \
+  --out "$work/seven" --kdsm "$work/full/model.kdsm" --gt "$work/g7.npy" --poses "$work/r8.npy" --quiet
+check missing-gt 5 'cannot open .*absent.npy' -- "$kdsm" generate --out "$work/absent" \
+  --kdsm "$work/full/model.kdsm" --gt "$work/absent.npy" --poses "$work/r8.npy" --quiet
+check missing-kdsm 5 'absent.kdsm' -- "$kdsm" generate --out "$work/absent2" --kdsm "$work/absent.kdsm" --quiet
+check bad-shard 2 '--shard 5/4: needs 0 ≤ I < N' -- "$kdsm" generate --out "$work/s" --shard 5/4 $small
+check bad-shard-form 2 '--shard x: expected I/N' -- "$kdsm" generate --out "$work/s" --shard x $small
+check bad-method 2 "unknown method 'method3'" -- "$kdsm" generate --out "$work/s" --methods hybrid,method3 $small
+check bad-dtype 2 'float32 or float16' -- "$kdsm" generate --out "$work/s" --dtype int8 $small
+for f in "$work"/{short,seven,absent,nanstop}; do
+  [ -e "$f/manifest.json" ] && { echo "FAIL $f has a manifest after a failed run"; failures=$((failures + 1)); }
+done
+
+echo "$pass passed, $failures failed"
+[ "$failures" = 0 ]
