@@ -32,4 +32,6 @@ build-gpu/bench/bench_embed --benchmark_filter='sample|small' --benchmark_repeti
   --benchmark_out_format=json 2>&1 | tee -a "$out/suite.log"
 build-gpu/bench/bench_morph --benchmark_repetitions=3 --benchmark_report_aggregates_only=true \
   --benchmark_out="$out/bench_morph.json" --benchmark_out_format=json 2>&1 | tee -a "$out/suite.log"
+build-gpu/bench/bench_pipeline --benchmark_out="$out/bench_pipeline.json" \
+  --benchmark_out_format=json 2>&1 | tee -a "$out/suite.log"
 log "done"

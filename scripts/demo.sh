@@ -34,8 +34,15 @@ echo
 echo "== the sample world: body, KDSM, shirt, 8 random poses and their ground-truth drapes"
 $kdsm sample --gt --poses 8 --previews 4 --out out/demo/sample
 echo
+echo "== a small sample dataset: 256 poses, their ground truth, d(θ) and pixel images"
+rm -rf out/demo/dataset
+$kdsm generate --poses 256 --methods hybrid,method1,method2 --out out/demo/dataset
+echo
 echo "Outputs in out/demo/: rest.ply and pose0.ply (open in ParaView), positions.npy (numpy);"
 echo "out/demo/kdsm/: model.kdsm, kdsm.vtu (ParaView), body.ply, kdsm.node/.ele, build.json;"
 echo "out/demo/shirt/tshirt.obj (with front|back pixel coordinates as texture coordinates);"
 echo "out/demo/sample/: body.glb, tshirt.obj, rotations.npy, inputs.npy, gt.npy (numpy) and"
-echo "the ground-truth previews gt_0000.png … gt_0003.png (skinned through the KDSM | draped)."
+echo "the ground-truth previews gt_0000.png … gt_0003.png (skinned through the KDSM | draped);"
+echo "out/demo/dataset/: the dataset (inputs.npy, d_*.npy, images_*.npy, gt.npy, split.json,"
+echo "manifest.json, previews/*.png) and its Table 1:"
+cat out/demo/dataset/table1.md

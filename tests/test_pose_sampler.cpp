@@ -26,9 +26,15 @@ TEST(PoseSampler, SameSeedSamePosesAndLimitsRespected) {
         ASSERT_GE(x.angles_deg[l][size_t(k)], a.limits()[l].min_deg[size_t(k)]);
         ASSERT_LE(x.angles_deg[l][size_t(k)], a.limits()[l].max_deg[size_t(k)]);
       }
-      // The pose is exactly those angles.
+      // The pose is those angles, each quaternion coefficient rounded to float (so that a
+      // float32 rotations.npy holds it exactly).
       const int j = a.joints()[l];
-      ASSERT_TRUE(x.pose.local_rotations[size_t(j)].isApprox(a.local_rotation(j, x.angles_deg[l])));
+      const Eigen::Quaterniond& q = x.pose.local_rotations[size_t(j)];
+      ASSERT_TRUE(q.isApprox(a.local_rotation(j, x.angles_deg[l]), 1e-7));
+      for (int c = 0; c < 4; ++c) {
+        volatile float f = float(q.coeffs()[c]);  // volatile: the rounding must happen
+        ASSERT_EQ(q.coeffs()[c], double(f));
+      }
     }
     // Legs, hips and head stay at rest.
     for (const char* still : {"Hips", "LeftUpLeg", "RightLeg", "Head"}) {
