@@ -3,10 +3,12 @@
 // stack, points taken in Morton order (OpenMP over blocks of them), each block listing its
 // hits; the lists are scattered back into point order, so the CSR does not depend on the
 // thread count.
+#include <immintrin.h>
 #include <omp.h>
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 
 #include "morton.h"
 #include "point_in_tet.h"
@@ -34,6 +36,84 @@ std::vector<uint32_t> morton_order(std::span<const float> points, const std::vec
   return order;
 }
 
+// The binary tree collapsed into 4-wide nodes for the CPU traversal: a node's four child
+// boxes are tested at once (SSE), so a query takes ~3× fewer, better-predicted steps. The
+// leaves are the binary tree's leaves, so the candidates are exactly the binary traversal's.
+// Child slot c: kLeaf | binary leaf node, a 4-wide node index, or kEmpty.
+struct Bvh4 {
+  static constexpr uint32_t kLeaf = 0x80000000u, kEmpty = 0xffffffffu;
+  std::vector<uint32_t> child;   // 4 per node
+  std::vector<uint32_t> source;  // 4 per node: the binary node whose box the slot takes
+  uint32_t root = kEmpty;        // a 4-wide node, or kLeaf | the binary root when it is a leaf
+};
+
+uint32_t subtree_tets(const TetBvh& b, uint32_t n, std::vector<uint32_t>& memo) {
+  if (memo[n] != 0) return memo[n];
+  return memo[n] = b.count[n] > 0 ? b.count[n]
+                                  : subtree_tets(b, b.first[n], memo) + subtree_tets(b, b.first[n] + 1, memo);
+}
+
+Bvh4 collapse(const TetBvh& b) {
+  Bvh4 w;
+  if (b.num_nodes() == 0) return w;
+  if (b.count[0] > 0) {
+    w.root = Bvh4::kLeaf | 0u;
+    return w;
+  }
+  std::vector<uint32_t> memo(b.num_nodes(), 0);
+  // Node k stands for binary internal node `of`: open the largest internal child until four.
+  std::vector<std::pair<uint32_t, uint32_t>> todo{{0u, 0u}};  // (4-wide node, binary node)
+  w.child.assign(4, Bvh4::kEmpty);
+  w.source.assign(4, Bvh4::kEmpty);
+  w.root = 0;
+  while (!todo.empty()) {
+    const auto [k, of] = todo.back();
+    todo.pop_back();
+    std::vector<uint32_t> slots{b.first[of], b.first[of] + 1};
+    while (slots.size() < 4) {
+      int open = -1;
+      for (size_t i = 0; i < slots.size(); ++i) {
+        if (b.count[slots[i]] == 0 && (open < 0 || subtree_tets(b, slots[i], memo) > subtree_tets(b, slots[size_t(open)], memo))) {
+          open = int(i);
+        }
+      }
+      if (open < 0) break;
+      const uint32_t n = slots[size_t(open)];
+      slots[size_t(open)] = b.first[n];
+      slots.insert(slots.begin() + open + 1, b.first[n] + 1);
+    }
+    for (size_t i = 0; i < slots.size(); ++i) {
+      w.source[4 * k + i] = slots[i];
+      if (b.count[slots[i]] > 0) {
+        w.child[4 * k + i] = Bvh4::kLeaf | slots[i];
+      } else {
+        const auto next = uint32_t(w.child.size() / 4);
+        w.child[4 * k + i] = next;
+        w.child.insert(w.child.end(), 4, Bvh4::kEmpty);
+        w.source.insert(w.source.end(), 4, Bvh4::kEmpty);
+        todo.emplace_back(next, slots[i]);
+      }
+    }
+  }
+  return w;
+}
+
+// The 4-wide nodes' child boxes from the binary refit, structure of arrays: node k's 24
+// floats are min x, y, z then max x, y, z, each for its 4 slots; empty slots never hold.
+std::vector<float> bvh4_boxes(const Bvh4& w, const std::vector<float>& box) {
+  const size_t nodes = w.child.size() / 4;
+  std::vector<float> soa(nodes * 24);
+  for (size_t k = 0; k < nodes; ++k) {
+    for (size_t i = 0; i < 4; ++i) {
+      const uint32_t n = w.source[4 * k + i];
+      for (size_t a = 0; a < 6; ++a) {
+        soa[24 * k + 4 * a + i] = n == Bvh4::kEmpty ? (a < 3 ? INFINITY : -INFINITY) : box[6 * size_t(n) + a];
+      }
+    }
+  }
+  return soa;
+}
+
 class PointInTetCpu final : public PointInTetKernel {
  public:
   std::string_view backend_name() const override { return "cpu"; }
@@ -42,15 +122,27 @@ class PointInTetCpu final : public PointInTetKernel {
   void do_set_mesh(std::span<const uint32_t> tets, const TetBvh& bvh) override {
     tets_.assign(tets.begin(), tets.end());
     bvh_ = bvh;
+    wide_ = collapse(bvh_);
+    box_vertices_.clear();
   }
 
   void do_run(std::span<const float> vertices, std::span<const float> points,
               const PointInTetParams& params, TetCandidates* candidates,
               TetCandidates* parents) override {
     const auto t0 = std::chrono::steady_clock::now();
-    const std::vector<float> box = refit_tet_bvh(bvh_, tets_, vertices, params.margin);
+    // The refit, unless these are the last call's vertices and margin (the rest KDSM that
+    // every rest embedding queries): comparing costs ~1 % of refitting.
+    if (!(params.margin == box_margin_ && vertices.size() == box_vertices_.size() &&
+          std::equal(vertices.begin(), vertices.end(), box_vertices_.begin()))) {
+      box_ = refit_tet_bvh(bvh_, tets_, vertices, params.margin);
+      wide_box_ = bvh4_boxes(wide_, box_);
+      box_vertices_.assign(vertices.begin(), vertices.end());
+      box_margin_ = params.margin;
+    }
+    const std::vector<float>& box = box_;
     const size_t np = points.size() / 3;
     const std::vector<uint32_t> order = morton_order(points, box);
+    const std::vector<float>& wide = wide_box_;
     constexpr size_t kBlock = 256;
     const size_t blocks = (np + kBlock - 1) / kBlock;
     std::vector<TetCandidates> part(blocks);
@@ -60,25 +152,11 @@ class PointInTetCpu final : public PointInTetKernel {
       TetCandidates& out = part[size_t(blk)];
       const size_t p0 = size_t(blk) * kBlock, p1 = std::min(np, p0 + kBlock);
       out.offsets.push_back(0);
-      uint32_t stack[64];
+      uint32_t stack[128];  // 4-wide depth ~9: at most 3 per level waiting
       for (size_t slot = p0; slot < p1; ++slot) {
         const float* q = &points[3 * size_t(order[slot])];
         const size_t first = out.tets.size();
-        auto holds = [&](uint32_t n) {
-          const float* b = &box[size_t(n) * 6];
-          return !(q[0] < b[0] || q[1] < b[1] || q[2] < b[2] || q[0] > b[3] || q[1] > b[4] || q[2] > b[5]);
-        };
-        int top = 0;
-        if (holds(0)) stack[top++] = 0;
-        while (top > 0) {
-          const uint32_t n = stack[--top];
-          if (bvh_.count[n] == 0) {
-            // The two children's boxes are adjacent: test both here, push those that hold q.
-            const uint32_t c = bvh_.first[n];
-            if (holds(c + 1)) stack[top++] = c + 1;
-            if (holds(c)) stack[top++] = c;
-            continue;
-          }
+        auto leaf = [&](uint32_t n) {
           for (uint32_t i = bvh_.first[n]; i < bvh_.first[n] + bvh_.count[n]; ++i) {
             const uint32_t t = bvh_.leaf_tets[i];
             const uint32_t* c = &tets_[4 * size_t(t)];
@@ -90,6 +168,33 @@ class PointInTetCpu final : public PointInTetKernel {
             if (l[0] >= lowest && l[1] >= lowest && l[2] >= lowest && l[3] >= lowest) {
               out.tets.push_back(t);
               out.bary.insert(out.bary.end(), l, l + 4);
+            }
+          }
+        };
+        if (wide_.root & Bvh4::kLeaf) {
+          // A one-leaf tree: its box decides.
+          const float* bx = &box[0];
+          if (wide_.root != Bvh4::kEmpty && q[0] >= bx[0] && q[1] >= bx[1] && q[2] >= bx[2] && q[0] <= bx[3] &&
+              q[1] <= bx[4] && q[2] <= bx[5]) {
+            leaf(wide_.root & ~Bvh4::kLeaf);
+          }
+        } else {
+          const __m128 qx = _mm_set1_ps(q[0]), qy = _mm_set1_ps(q[1]), qz = _mm_set1_ps(q[2]);
+          int top = 0;
+          stack[top++] = wide_.root;
+          while (top > 0) {
+            const uint32_t k = stack[--top];
+            const float* b = &wide[24 * size_t(k)];
+            __m128 in = _mm_and_ps(_mm_cmpge_ps(qx, _mm_loadu_ps(b)), _mm_cmple_ps(qx, _mm_loadu_ps(b + 12)));
+            in = _mm_and_ps(in, _mm_and_ps(_mm_cmpge_ps(qy, _mm_loadu_ps(b + 4)), _mm_cmple_ps(qy, _mm_loadu_ps(b + 16))));
+            in = _mm_and_ps(in, _mm_and_ps(_mm_cmpge_ps(qz, _mm_loadu_ps(b + 8)), _mm_cmple_ps(qz, _mm_loadu_ps(b + 20))));
+            for (int mask = _mm_movemask_ps(in); mask != 0; mask &= mask - 1) {
+              const uint32_t c = wide_.child[4 * size_t(k) + size_t(__builtin_ctz(unsigned(mask)))];
+              if (c & Bvh4::kLeaf) {
+                leaf(c & ~Bvh4::kLeaf);
+              } else {
+                stack[top++] = c;
+              }
             }
           }
         }
@@ -148,6 +253,9 @@ class PointInTetCpu final : public PointInTetKernel {
 
   std::vector<uint32_t> tets_;
   TetBvh bvh_;
+  Bvh4 wide_;
+  std::vector<float> box_, wide_box_, box_vertices_;  // the last refit (binary, 4-wide) and its vertices
+  float box_margin_ = NAN;
 };
 
 }  // namespace

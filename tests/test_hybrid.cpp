@@ -21,17 +21,29 @@
 namespace kdsm {
 namespace {
 
-TEST(Hybrid, TableOneShapeOnFiftySamplePoses) {
+// The sample KDSM and shirt, `count` sampled poses and their drapes.
+struct SamplePoses {
   const build::Kdsm& k = test::mannequin_kdsm_model();
   const cloth::Tshirt shirt = cloth::make_tshirt({}, k.body);
+  std::vector<body::Pose> poses;
+  std::vector<std::vector<float>> gt;
+  SamplePoses(uint64_t seed, size_t count) {
+    const cloth::DrapeRig drape(k, shirt.vertices, shirt.triangles);
+    dataset::PoseSampler sampler(k.body.skeleton, seed);
+    for (size_t i = 0; i < count; ++i) poses.push_back(sampler.next().pose);
+    gt.resize(count);
+    cloth::run_drape(drape, {}, poses, 0, [&](size_t i, cloth::DrapeResult&& r) { gt[i] = r.positions; });
+  }
+};
+
+TEST(Hybrid, TableOneShapeOnFiftySamplePoses) {
+  const SamplePoses sample(6, 50);
+  const build::Kdsm& k = sample.k;
+  const cloth::Tshirt& shirt = sample.shirt;
+  const std::vector<body::Pose>& poses = sample.poses;
+  const std::vector<std::vector<float>>& gt = sample.gt;
   auto kernel = kernels::make_point_in_tet_cpu();
   embed::MethodsRunner runner(k, shirt.vertices, shirt.triangles, *kernel, 9);
-  const cloth::DrapeRig drape(k, shirt.vertices, shirt.triangles);
-  dataset::PoseSampler sampler(k.body.skeleton, 6);
-  std::vector<body::Pose> poses;
-  for (int i = 0; i < 50; ++i) poses.push_back(sampler.next().pose);
-  std::vector<std::vector<float>> gt(poses.size());
-  cloth::run_drape(drape, {}, poses, 0, [&](size_t i, cloth::DrapeResult&& r) { gt[i] = r.positions; });
   for (size_t i = 0; i < poses.size(); ++i) {
     const embed::PoseMethods m = runner.run(poses[i], gt[i], i);
     // Every hybrid vertex is in exactly one state, and defined ones carry a parent's value.
@@ -73,15 +85,11 @@ TEST(Hybrid, TableOneShapeOnFiftySamplePoses) {
 // rounds still end by themselves, every vertex gets a finite value, and with no candidate
 // at all the hybrid is Method 2's result.
 TEST(Hybrid, TerminatesWhenManyVerticesHaveNoCandidate) {
-  const build::Kdsm& k = test::mannequin_kdsm_model();
-  const cloth::Tshirt shirt = cloth::make_tshirt({}, k.body);
+  const SamplePoses sample(11, 1);
   auto kernel = kernels::make_point_in_tet_cpu();
-  embed::MethodsRunner runner(k, shirt.vertices, shirt.triangles, *kernel, 3);
-  const cloth::DrapeRig drape(k, shirt.vertices, shirt.triangles);
-  dataset::PoseSampler sampler(k.body.skeleton, 11);
-  const body::Pose pose = sampler.next().pose;
-  std::vector<float> gt;
-  cloth::run_drape(drape, {}, {&pose, 1}, 0, [&](size_t, cloth::DrapeResult&& r) { gt = r.positions; });
+  embed::MethodsRunner runner(sample.k, sample.shirt.vertices, sample.shirt.triangles, *kernel, 3);
+  const body::Pose& pose = sample.poses[0];
+  const std::vector<float>& gt = sample.gt[0];
   const size_t np = gt.size() / 3;
   for (const double share : {0.3, 1.0}) {
     std::vector<float> moved = gt;

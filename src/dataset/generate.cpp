@@ -12,6 +12,7 @@
 #include <csignal>
 #include <cstdio>
 #include <fstream>
+#include <future>
 #include <map>
 #include <memory>
 #include <random>
@@ -418,6 +419,7 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
   std::string csv = kCsvHeader;
   const size_t nchunks = (rows + settings.chunk - 1) / settings.chunk;
   size_t poses_done = 0;
+  std::future<void> writer;  // the previous chunk's writing
   for (size_t c = 0; c < nchunks; ++c) {
     const size_t first = c * settings.chunk, count = std::min(settings.chunk, rows - first);
     const size_t gfirst = job.begin + first;
@@ -427,6 +429,7 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
 
     // A finished chunk: verify its rows against its record, then take its results.
     if (resume && fs::exists(record)) {
+      if (writer.valid()) writer.get();  // the arrays' running CRCs stay in chunk order
       std::ifstream in(record);
       std::string line, head;
       std::getline(in, head);
@@ -558,6 +561,7 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
 
     // Rows into the arrays (NaN for failed poses), synced, then the chunk's record.
     std::vector<std::vector<float>> values(arrays.size());
+    for (size_t a = 0; a < arrays.size(); ++a) values[a].reserve(count * arrays[a].file->row_values());
     std::vector<std::pair<size_t, std::string>> fails;
     embed::Table1 table;
     for (size_t k = 0; k < count; ++k) {
@@ -578,6 +582,8 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
         if (o.error.empty()) {
           dv.insert(dv.end(), o.d[mi].begin(), o.d[mi].end());
           iv.insert(iv.end(), o.images[mi].begin(), o.images[mi].end());
+          std::vector<float>().swap(o.d[mi]);  // one copy of the chunk in memory at a time
+          std::vector<float>().swap(o.images[mi]);
         } else {
           dv.insert(dv.end(), 3 * nv, NAN);
           iv.insert(iv.end(), size_t(6) * R * R, NAN);
@@ -595,21 +601,26 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
       report.ms_table += o.ms[3];
       report.ms_images += o.ms[4];
     }
-    std::ostringstream rec;
-    rec << "kdsm-chunk 1 " << gfirst << ' ' << count << "\n";
-    for (size_t a = 0; a < arrays.size(); ++a) {
-      const std::vector<uint8_t> bytes = arrays[a].file->write_rows(first, values[a]);
-      const uint32_t crc = crc_of(bytes);
-      arrays[a].data_crc = uint32_t(crc32_combine(arrays[a].data_crc, crc, z_off_t(bytes.size())));
-      arrays[a].data_bytes += bytes.size();
-      rec << "crc " << arrays[a].name << ' ' << hex(crc) << "\n";
-    }
-    for (ArrayFile& a : arrays) a.file->sync();
-    rec << "table " << table.serialize() << "\n";
-    for (const auto& [p, why] : fails) rec << "fail " << p << ' ' << one_line(why) << "\n";
-    for (const PoseOut& o : outs) rec << "row " << o.csv << "\n";
-    rec << "end\n";
-    write_text(record, rec.str());
+    // The rows are written, checksummed and synced, and the record renamed into place, by a
+    // writer thread while the next chunk computes (one chunk in flight; chunks in order).
+    std::string tail = "table " + table.serialize() + "\n";
+    for (const auto& [p, why] : fails) tail += "fail " + std::to_string(p) + ' ' + one_line(why) + "\n";
+    for (const PoseOut& o : outs) tail += "row " + o.csv + "\n";
+    tail += "end\n";
+    if (writer.valid()) writer.get();
+    writer = std::async(std::launch::async, [&arrays, values = std::move(values), tail = std::move(tail), record,
+                                             first, gfirst, count]() {
+      std::string rec = "kdsm-chunk 1 " + std::to_string(gfirst) + ' ' + std::to_string(count) + "\n";
+      for (size_t a = 0; a < arrays.size(); ++a) {
+        const std::vector<uint8_t> bytes = arrays[a].file->write_rows(first, values[a]);
+        const uint32_t crc = crc_of(bytes);
+        arrays[a].data_crc = uint32_t(crc32_combine(arrays[a].data_crc, crc, z_off_t(bytes.size())));
+        arrays[a].data_bytes += bytes.size();
+        rec += "crc " + arrays[a].name + ' ' + hex(crc) + "\n";
+      }
+      for (ArrayFile& a : arrays) a.file->sync();
+      write_text(record, rec + tail);
+    });
     for (const PoseOut& o : outs) csv += o.csv + "\n";
     report.table.add(table);
     report.failures.insert(report.failures.end(), fails.begin(), fails.end());
@@ -620,6 +631,7 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
       break;
     }
   }
+  if (writer.valid()) writer.get();
   std::signal(SIGINT, old_handler);
   report.poses = rows;
   report.seconds = ms_since(t_start) / 1e3;
