@@ -20,8 +20,9 @@
 //            opposite the kept tet's smallest-weight vertex (ties: the lower corner); keep
 //            the next survivor; repeat. The survivors, in that order, are the parents.
 //
-// One interface, two backends: point_in_tet_cpu.cpp (the oracle, OpenMP over points) and
-// point_in_tet_vk.cpp + compute_shaders/point_in_tet_*.comp.
+// One interface, two backends: point_in_tet_cpu.cpp (the oracle, OpenMP over points; it
+// walks a 4-wide collapse of the same tree with SSE box tests — the same leaves, so the
+// same candidates) and point_in_tet_vk.cpp + compute_shaders/point_in_tet_*.comp.
 #include <cstdint>
 #include <memory>
 #include <span>

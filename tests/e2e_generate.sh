@@ -193,6 +193,43 @@ check bad-shard 2 '--shard 5/4: needs 0 ≤ I < N' -- "$kdsm" generate --out "$w
 check bad-shard-form 2 '--shard x: expected I/N' -- "$kdsm" generate --out "$work/s" --shard x $small
 check bad-method 2 "unknown method 'method3'" -- "$kdsm" generate --out "$work/s" --methods hybrid,method3 $small
 check bad-dtype 2 'float32 or float16' -- "$kdsm" generate --out "$work/s" --dtype int8 $small
+# Poses from a BVH motion (3 frames raising the left arm), ground truth draped here.
+printf 'HIERARCHY\nROOT Hips\n{\n OFFSET 0 90 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation\n JOINT LeftArm\n {\n  OFFSET 20 50 0\n  CHANNELS 3 Zrotation Yrotation Xrotation\n  End Site\n  {\n   OFFSET 30 0 0\n  }\n }\n}\nMOTION\nFrames: 3\nFrame Time: 0.1\n0 0 0 0 0 0 0 0 0\n0 0 0 0 0 0 20 0 0\n0 0 0 0 0 0 40 0 0\n' > "$work/arm.bvh"
+check motion 0 'kdsm generate: 3 poses' -- "$kdsm" generate --out "$work/motion" --kdsm "$work/full/model.kdsm" \
+  --motion "$work/arm.bvh" --table-poses all --backend cpu --quiet
+pycheck motion-poses '
+import sys, numpy as np
+r = np.load(sys.argv[1] + "/rotations.npy"); g = np.load(sys.argv[1] + "/gt.npy")
+assert r.shape == (3, 20, 4) and g.shape == (3, 7293, 3) and np.isfinite(g).all()
+moved = np.abs(r[2] - r[0]).max(axis=1)
+assert (moved > 0.1).sum() >= 1 and np.abs(r[0] - [1, 0, 0, 0]).max() < 1e-6, moved
+' "$work/motion"
+check missing-motion 5 'absent.bvh' -- "$kdsm" generate --out "$work/m2" --kdsm "$work/full/model.kdsm" \
+  --motion "$work/absent.bvh" --quiet
+
+# A user's cloth file and a folder of OBJ frames (pose 5's frame missing): the same arrays
+# as from the sample shirt and gt.npy (OBJ keeps 9 digits: floats round-trip exactly).
+"$kdsm" shirt --sample --out "$work/shirt" >/dev/null 2>&1
+"$py" -c '
+import sys, os, numpy as np
+d = sys.argv[1]; g = np.load(d + "/g8.npy"); os.makedirs(d + "/frames")
+faces = [l for l in open(d + "/shirt/tshirt.obj") if l.startswith("f ")]
+faces = ["f " + " ".join(w.split("/")[0] for w in l.split()[1:]) + "\n" for l in faces]
+for p in range(8):
+    if p == 5: continue
+    with open(d + "/frames/frame_%04d.obj" % p, "w") as f:
+        f.writelines("v %.9g %.9g %.9g\n" % tuple(v) for v in g[p]); f.writelines(faces)
+' "$work"
+check gt-folder 0 '1 failed poses .* pose 5: .*no frame for pose 5' -- "$kdsm" generate --out "$work/folder" \
+  --kdsm "$work/full/model.kdsm" --cloth "$work/shirt/tshirt.obj" --gt "$work/frames" --poses "$work/r8.npy" \
+  --table-poses 2 --backend cpu
+pycheck gt-folder-equals-npy '
+import sys, numpy as np
+a = np.load(sys.argv[1] + "/d_hybrid.npy"); b = np.load(sys.argv[2] + "/d_hybrid.npy")
+keep = [p for p in range(8) if p != 5]
+assert np.array_equal(a[keep], b[keep]) and np.isnan(a[5]).all()
+' "$work/folder" "$work/f32"
+
 for f in "$work"/{short,seven,absent,nanstop}; do
   [ -e "$f/manifest.json" ] && { echo "FAIL $f has a manifest after a failed run"; failures=$((failures + 1)); }
 done
