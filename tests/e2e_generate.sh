@@ -145,6 +145,23 @@ t = json.load(open(sys.argv[1] + "/manifest.json"))["timings"]
 assert t["redone_chunks"] == 1 and t["resumed_poses"] >= 16, t
 print("redone 1 chunk, kept %d poses" % t["resumed_poses"])
 ' "$work/killed"
+# SIGINT: the current chunk is finished, the run exits with 130, --resume completes it.
+"$kdsm" generate --out "$work/sigint" $data --methods hybrid,method1 --table-poses all --batch 8 \
+  --threads 1 --backend cpu --quiet >"$work/sigint.log" 2>&1 &
+pid=$!
+for _ in $(seq 600); do [ -f "$work/sigint/chunks/chunk_000000.txt" ] && break; sleep 0.1; done
+kill -INT $pid
+wait $pid
+rc=$?
+if [ "$rc" = 130 ] && grep -q 'interrupted after .* run again with --resume' "$work/sigint.log" &&
+   [ ! -e "$work/sigint/manifest.json" ]; then
+  echo "ok   sigint-stops-cleanly"; pass=$((pass + 1))
+else
+  echo "FAIL sigint-stops-cleanly: exit $rc"; tail -3 "$work/sigint.log"; failures=$((failures + 1))
+fi
+check sigint-resume 0 'resumed' -- "$kdsm" generate --out "$work/sigint" $data --methods hybrid,method1 \
+  --table-poses all --batch 8 --backend cpu --resume --quiet
+same_arrays sigint-resumed-byte-identical "$work/again" "$work/sigint" $arrays
 check resume-other-settings 2 'other settings or inputs' -- bash -c "mkdir -p '$work/k2' && echo 'settings x' > '$work/k2/run.txt' && '$kdsm' generate --out '$work/k2' $data --resume --quiet"
 check finished-dataset 2 'already holds a finished dataset' -- "$kdsm" generate --out "$work/full" \
   --poses 64 --quiet
