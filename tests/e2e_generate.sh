@@ -247,6 +247,24 @@ keep = [p for p in range(8) if p != 5]
 assert np.array_equal(a[keep], b[keep]) and np.isnan(a[5]).all()
 ' "$work/folder" "$work/f32"
 
+# Another body: ybot (glTF, 65 joints) when ../shared/assets is beside the checkout: its
+# KDSM is built, its T-shirt made and draped, four poses generated.
+ybot="$(cd "$(dirname "$0")" && pwd)/../../shared/assets/ybot.glb"
+if [ -f "$ybot" ]; then
+  check ybot 0 'kdsm generate: 4 poses' -- "$kdsm" generate --out "$work/ybot" --body "$ybot" --poses 4 \
+    --table-poses all --backend cpu --quiet
+  pycheck ybot-dataset '
+import json, sys, numpy as np
+d = sys.argv[1]; m = json.load(open(d + "/manifest.json"))
+r = np.load(d + "/rotations.npy"); dh = np.load(d + "/d_hybrid.npy")
+assert r.shape == (4, 65, 4) and dh.shape[0] == 4 and dh.shape[2] == 3 and np.isfinite(dh).all()
+assert m["failures"] == [] and m["table1"]["hybrid"]["mean_error_cm"] < 0.2 * m["table1"]["method2"]["mean_error_cm"]
+print("%d cloth vertices, hybrid %.3g cm vs method 2 %.3g cm" % (dh.shape[1], m["table1"]["hybrid"]["mean_error_cm"], m["table1"]["method2"]["mean_error_cm"]))
+' "$work/ybot"
+else
+  echo "skip ybot: $ybot not found"
+fi
+
 for f in "$work"/{short,seven,absent,nanstop}; do
   [ -e "$f/manifest.json" ] && { echo "FAIL $f has a manifest after a failed run"; failures=$((failures + 1)); }
 done
