@@ -6,7 +6,7 @@ project(kdsm VERSION 0.1.0 LANGUAGES CXX)
 
 option(KDSM_VULKAN "Build the Vulkan compute backend" ON)
 option(KDSM_WITH_TETGEN "Build the TetGen mesher (AGPL-3: a binary built with it is AGPL)" OFF)
-option(KDSM_WITH_TORCH "Build network training with libtorch" OFF)
+option(KDSM_WITH_TORCH "Build network training (kdsm train) with libtorch" ON)
 option(KDSM_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(KDSM_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(KDSM_NATIVE "Compile for the build machine's CPU (-march=native)" ON)
@@ -32,6 +32,11 @@ find_package(ZLIB REQUIRED)
 # Debian installs OpenVDB's CMake module here; it also needs libboost-iostreams-dev.
 list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
 find_package(OpenVDB REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+if(KDSM_WITH_TORCH)
+  # Debian's libtorch-dev (1.13); its flags carry the C++11 ABI define.
+  find_package(Torch REQUIRED)
+endif()
 
 if(KDSM_VULKAN)
   find_package(Vulkan REQUIRED)

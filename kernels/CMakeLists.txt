@@ -12,7 +12,9 @@ add_library(kdsm_kernels_cpu STATIC
   point_in_tet_cpu.cpp
   poisson_jacobi.cpp
   poisson_jacobi_cpu.cpp
-  poisson_direct.cpp)
+  poisson_direct.cpp
+  conv_transpose.cpp
+  conv_transpose_cpu.cpp)
 # The barycentric formula and the Jacobi sweep round every operation as the shaders'
 # `precise` expressions do.
 set_source_files_properties(point_in_tet.cpp poisson_jacobi_cpu.cpp
@@ -32,7 +34,8 @@ if(KDSM_VULKAN)
     vk/command_stream.cpp
     lbs_vk.cpp
     point_in_tet_vk.cpp
-    poisson_jacobi_vk.cpp)
+    poisson_jacobi_vk.cpp
+    conv_transpose_vk.cpp)
   target_link_libraries(kdsm_kernels_vk PUBLIC kdsm_kernels_cpu Vulkan::Vulkan)
   # Vulkan structs are written `VkX info{VK_STRUCTURE_TYPE_X};`, the rest zeroed.
   target_compile_options(kdsm_kernels_vk PRIVATE -Wno-missing-field-initializers)
@@ -42,7 +45,8 @@ if(KDSM_VULKAN)
     ${PROJECT_SOURCE_DIR}/compute_shaders/point_in_tet_query.comp
     ${PROJECT_SOURCE_DIR}/compute_shaders/point_in_tet_scan.comp
     ${PROJECT_SOURCE_DIR}/compute_shaders/point_in_tet_prune.comp
-    ${PROJECT_SOURCE_DIR}/compute_shaders/poisson_jacobi.comp)
+    ${PROJECT_SOURCE_DIR}/compute_shaders/poisson_jacobi.comp
+    ${PROJECT_SOURCE_DIR}/compute_shaders/conv_transpose.comp)
   target_link_libraries(kdsm_kernels PUBLIC kdsm_kernels_vk)
   target_compile_definitions(kdsm_kernels PRIVATE KDSM_HAVE_VULKAN)
 endif()

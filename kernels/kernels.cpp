@@ -6,6 +6,7 @@
 #include "error.h"
 
 #ifdef KDSM_HAVE_VULKAN
+#include "conv_transpose_vk.h"
 #include "lbs_vk.h"
 #include "point_in_tet_vk.h"
 #include "poisson_jacobi_vk.h"
@@ -49,6 +50,7 @@ Kernels cpu_kernels(std::string notice) {
   k.lbs = make_lbs_cpu();
   k.point_in_tet = make_point_in_tet_cpu();
   k.jacobi = make_jacobi_cpu();
+  k.conv = make_conv_transpose_cpu();
   return k;
 }
 
@@ -72,6 +74,9 @@ Kernels vulkan_kernels(vk::Context& context, const KernelOptions& options) {
   JacobiVkOptions jacobi;
   jacobi.workgroup_size = options.workgroup_size;
   k.jacobi = make_jacobi_vk(jacobi);
+  ConvVkOptions conv;
+  conv.workgroup_size = options.workgroup_size;
+  k.conv = make_conv_transpose_vk(conv);
   return k;
 }
 
@@ -126,6 +131,10 @@ Kernels make_kernels(const KernelOptions& options) {
 }
 
 std::unique_ptr<LbsKernel> make_lbs_vk() {
+  throw Error("vulkan", ErrorKind::kUnsupported, "this build has no Vulkan (KDSM_VULKAN=OFF)");
+}
+
+std::unique_ptr<ConvTransposeKernel> make_conv_transpose_vk() {
   throw Error("vulkan", ErrorKind::kUnsupported, "this build has no Vulkan (KDSM_VULKAN=OFF)");
 }
 

@@ -5,6 +5,7 @@
 #include <string>
 #include <string_view>
 
+#include "conv_transpose.h"
 #include "lbs.h"
 #include "point_in_tet.h"
 #include "poisson_jacobi.h"
@@ -33,6 +34,7 @@ struct Kernels {
   std::unique_ptr<LbsKernel> lbs;
   std::unique_ptr<PointInTetKernel> point_in_tet;
   std::unique_ptr<JacobiKernel> jacobi;
+  std::unique_ptr<ConvTransposeKernel> conv;
 };
 
 // kVulkan: the Vulkan device or a kdsm::Error (kDevice). kAuto: Vulkan on a GPU; the CPU

@@ -34,7 +34,11 @@ add_library(kdsm_core STATIC
   io/ply.cpp
   io/mesh_io.cpp
   io/bitmap_font.cpp
-  cloth/cloth_import.cpp)
+  cloth/cloth_import.cpp
+  io/plot.cpp
+  net/network.cpp
+  net/model_file.cpp
+  net/training_data.cpp)
 target_include_directories(kdsm_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 if(KDSM_WITH_TETGEN)
   # TetGen is AGPL-3: a binary linked with it is AGPL (README). No CMake config upstream.
@@ -45,7 +49,7 @@ if(KDSM_WITH_TETGEN)
   target_link_libraries(kdsm_core PRIVATE ${TETGEN_LIBRARY})
   target_compile_definitions(kdsm_core PUBLIC KDSM_HAVE_TETGEN)
 endif()
-target_link_libraries(kdsm_core PUBLIC kdsm_kernels Eigen3::Eigen
+target_link_libraries(kdsm_core PUBLIC kdsm_kernels Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE TinyGLTF::TinyGLTF OpenVDB::openvdb ZLIB::ZLIB)
 target_compile_definitions(kdsm_core PRIVATE KDSM_VERSION="${PROJECT_VERSION}")
 
@@ -61,6 +65,14 @@ add_executable(kdsm
   cli/progress.cpp
   cli/lbs_command.cpp
   cli/import_command.cpp
-  cli/generate_command.cpp)
+  cli/generate_command.cpp
+  cli/train_command.cpp)
 target_link_libraries(kdsm PRIVATE kdsm_core)
+if(KDSM_WITH_TORCH)
+  # Training and libtorch's forward pass: the only code that includes torch/torch.h.
+  add_library(kdsm_torch STATIC net/train.cpp)
+  target_link_libraries(kdsm_torch PUBLIC kdsm_core ${TORCH_LIBRARIES})
+  target_compile_definitions(kdsm_torch PUBLIC KDSM_HAVE_TORCH)
+  target_link_libraries(kdsm PRIVATE kdsm_torch)
+endif()
 target_compile_definitions(kdsm PRIVATE KDSM_VERSION="${PROJECT_VERSION}")

@@ -109,3 +109,8 @@ set_tests_properties(staging.poisson_jacobi_conformance PROPERTIES
   ENVIRONMENT "KDSM_VK_FORCE_STAGING=1" LABELS conformance)
 kdsm_test(test_hybrid)
 gtest_discover_tests(test_hybrid PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+kdsm_test(test_conv_transpose)
+gtest_discover_tests(test_conv_transpose TEST_FILTER "ConvTranspose.*"
+  PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(test_conv_transpose TEST_FILTER "*ConvConformance.*:ConvChunking.*"
+  PROPERTIES LABELS conformance DISCOVERY_TIMEOUT 60)

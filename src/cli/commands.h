@@ -26,6 +26,7 @@ int run_lbs(Args& args);
 int run_import(Args& args);
 int run_generate(Args& args);
 int run_merge(Args& args);
+int run_train(Args& args);
 
 extern const char* const kDevicesHelp;
 extern const char* const kBodyHelp;
@@ -37,6 +38,7 @@ extern const char* const kLbsHelp;
 extern const char* const kImportHelp;
 extern const char* const kGenerateHelp;
 extern const char* const kMergeHelp;
+extern const char* const kTrainHelp;
 
 
 }  // namespace kdsm::cli

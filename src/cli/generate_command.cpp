@@ -21,6 +21,7 @@
 #include "error.h"
 #include "io/mesh_io.h"
 #include "io/npy.h"
+#include "io/ply.h"
 #include "kdsm/build.h"
 
 namespace kdsm::cli {
@@ -405,6 +406,15 @@ int run_generate(Args& args) {
       " of " + std::to_string(total) + "), cloth " + std::to_string(nv) + " vertices, KDSM " +
       std::to_string(kdsm.tets.num_tets()) + " tets");
 
+  // The world travels with the data: inference and evaluation read DIR/model.kdsm and
+  // DIR/cloth.ply. (Not over a finished dataset: run_generate refuses that below.)
+  if (!fs::exists(out / "manifest.json")) {
+    io::write_ply_mesh(out / "cloth.ply", job.rest_cloth, job.triangles);
+    if ((kdsm_arg || body_arg) &&
+        !(kdsm_arg && fs::exists(out / "model.kdsm") && fs::equivalent(*kdsm_arg, out / "model.kdsm"))) {
+      build::write_kdsm((out / "model.kdsm").string(), kdsm);
+    }
+  }
   Progress progress("generate", job.end - job.begin, quiet);
   const dataset::GenerateReport r = dataset::run_generate(job, settings, out, resume, [&](size_t done, size_t) {
     progress.update(done);

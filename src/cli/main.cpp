@@ -45,6 +45,8 @@ const Command kCommands[] = {
      kGenerateHelp, run_generate},
     {"merge", "join the shards of a `generate --shard` job into one dataset", kMergeHelp,
      run_merge},
+    {"train", "train the network on a dataset (libtorch): d(θ) images from the pose", kTrainHelp,
+     run_train},
 };
 
 void print_help() {

@@ -129,10 +129,12 @@ namespace {
 struct Header {
   std::vector<size_t> shape;
   size_t data_offset = 0;
+  size_t item_bytes = 4;  // 2 for float16
 };
 
-// The header of a little-endian float32 C-order .npy, checked against the file's size.
-Header read_header(std::istream& in, const std::filesystem::path& path) {
+// The header of a little-endian float32 (or, with allow_half, float16) C-order .npy,
+// checked against the file's size.
+Header read_header(std::istream& in, const std::filesystem::path& path, bool allow_half = false) {
   auto bad = [&](const std::string& why) {
     throw Error("io", ErrorKind::kInput, path.string() + ": " + why);
   };
@@ -142,13 +144,17 @@ Header read_header(std::istream& in, const std::filesystem::path& path) {
   const size_t length = size_t(uint8_t(preamble[8])) | size_t(uint8_t(preamble[9])) << 8;
   std::string h(length, '\0');
   if (!in.read(h.data(), std::streamsize(length))) bad("truncated header");
-  if (h.find("'descr': '<f4'") == std::string::npos) bad("dtype is not little-endian float32");
+  const bool half = allow_half && h.find("'descr': '<f2'") != std::string::npos;
+  if (!half && h.find("'descr': '<f4'") == std::string::npos) {
+    bad(allow_half ? "dtype is not little-endian float32 or float16" : "dtype is not little-endian float32");
+  }
   if (h.find("'fortran_order': False") == std::string::npos) bad("Fortran order is not read");
   const size_t open = h.find('(', h.find("'shape'"));
   const size_t close = h.find(')', open);
   if (open == std::string::npos || close == std::string::npos) bad("no shape in header");
   Header out;
   out.data_offset = 10 + length;
+  out.item_bytes = half ? 2 : 4;
   const std::string dims = h.substr(open + 1, close - open - 1);
   size_t pos = 0;
   while (pos < dims.size()) {
@@ -169,9 +175,9 @@ Header read_header(std::istream& in, const std::filesystem::path& path) {
   for (size_t d : out.shape) count *= (long double)d;
   std::error_code ec;
   const uintmax_t size = std::filesystem::file_size(path, ec);
-  if (!ec && count * 4 > (long double)(size - std::min<uintmax_t>(size, out.data_offset))) {
-    bad("truncated data: the shape claims " + std::to_string((unsigned long long)count) +
-        " floats, the file holds " + std::to_string((size - std::min<uintmax_t>(size, out.data_offset)) / 4));
+  if (!ec && count * out.item_bytes > (long double)(size - std::min<uintmax_t>(size, out.data_offset))) {
+    bad("truncated data: the shape claims " + std::to_string((unsigned long long)count) + " values, the file holds " +
+        std::to_string((size - std::min<uintmax_t>(size, out.data_offset)) / out.item_bytes));
   }
   return out;
 }
@@ -197,9 +203,10 @@ NpyArray read_npy_f32(const std::filesystem::path& path) {
 NpyRowReader::NpyRowReader(const std::filesystem::path& path) : path_(path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw Error("io", ErrorKind::kIo, "cannot open " + path.string());
-  const Header h = read_header(in, path);
+  const Header h = read_header(in, path, true);
   shape_ = h.shape;
   data_offset_ = h.data_offset;
+  item_bytes_ = h.item_bytes;
   if (shape_.empty()) throw Error("io", ErrorKind::kInput, path.string() + ": a 0-d array has no rows");
   row_values_ = std::accumulate(shape_.begin() + 1, shape_.end(), size_t(1), std::multiplies<>());
   file_ = std::fopen(path.c_str(), "rb");
@@ -217,11 +224,40 @@ std::vector<float> NpyRowReader::read_rows(size_t first, size_t count) const {
                     " past its " + std::to_string(rows()));
   }
   std::vector<float> out(count * row_values_);
+  if (item_bytes_ == 2) {
+    std::vector<uint16_t> half(out.size());
+    if (fseeko(file_, off_t(data_offset_ + first * row_values_ * 2), SEEK_SET) != 0 ||
+        std::fread(half.data(), 2, half.size(), file_) != half.size()) {
+      throw Error("io", ErrorKind::kIo, "cannot read rows of " + path_.string());
+    }
+    for (size_t i = 0; i < half.size(); ++i) out[i] = half_to_float(half[i]);
+    return out;
+  }
   if (fseeko(file_, off_t(data_offset_ + first * row_values_ * 4), SEEK_SET) != 0 ||
       std::fread(out.data(), 4, out.size(), file_) != out.size()) {
     throw Error("io", ErrorKind::kIo, "cannot read rows of " + path_.string());
   }
   return out;
+}
+
+float half_to_float(uint16_t h) {
+  const uint32_t sign = uint32_t(h & 0x8000u) << 16, exponent = (h >> 10) & 0x1fu, mantissa = h & 0x3ffu;
+  uint32_t bits;
+  if (exponent == 0) {
+    if (mantissa == 0) {
+      bits = sign;
+    } else {  // subnormal: mantissa · 2^-24, exact in float
+      const float f = float(mantissa) * 0x1p-24f;
+      return sign ? -f : f;
+    }
+  } else if (exponent == 31) {
+    bits = sign | 0x7f800000u | mantissa << 13;
+  } else {
+    bits = sign | (exponent + 112) << 23 | mantissa << 13;
+  }
+  float f;
+  std::memcpy(&f, &bits, 4);
+  return f;
 }
 
 uint16_t float_to_half(float f) {

@@ -82,13 +82,15 @@ class NpyPartFile {
 
 // IEEE binary16 of a float, rounded to nearest even (numpy's float32 → float16 cast).
 uint16_t float_to_half(float f);
+// The float of an IEEE binary16 (exact).
+float half_to_float(uint16_t h);
 
 // The byte offset of the data in a .npy file (after its header) and its dtype string, for
 // copying rows raw. Throws kdsm::Error (kInput/kIo) naming the file.
 size_t npy_data_offset(const std::filesystem::path& path, std::string* descr = nullptr);
 
-// Reads rows of a float32 C-order .npy without loading it: shape() from the header,
-// read_rows(first, count) by offset. Throws kdsm::Error (kInput/kIo) naming the file.
+// Reads rows of a float32 (or float16, converted) C-order .npy without loading it: shape()
+// from the header, read_rows(first, count) by offset. Throws kdsm::Error (kInput/kIo) naming the file.
 class NpyRowReader {
  public:
   explicit NpyRowReader(const std::filesystem::path& path);
@@ -103,7 +105,7 @@ class NpyRowReader {
   std::filesystem::path path_;
   std::FILE* file_ = nullptr;
   std::vector<size_t> shape_;
-  size_t row_values_ = 0, data_offset_ = 0;
+  size_t row_values_ = 0, data_offset_ = 0, item_bytes_ = 4;
 };
 
 struct NpyArray {

@@ -1,0 +1,156 @@
+// Vulkan backend of the forward pass (conv_transpose_vk.h): uploads, binds, dispatches,
+// reads back. The arithmetic lives in compute_shaders/conv_transpose.comp.
+//
+// The weights go up once per network, each layer's output channels padded to a multiple of
+// 4 (vec4 loads). A run takes the batch in chunks of examples small enough that no
+// activation exceeds the binding limit; each chunk is one command buffer — its input, every
+// layer (a barrier between layers, activations ping-ponging between two buffers), the
+// output's download — and one submit.
+#include "conv_transpose_vk.h"
+
+#include <algorithm>
+#include <array>
+#include <string>
+
+#include "conv_transpose_spv.h"
+#include "error.h"
+#include "vk/buffer.h"
+#include "vk/command_stream.h"
+#include "vk/context.h"
+#include "vk/pipeline.h"
+
+namespace kdsm::kernels {
+namespace {
+
+uint64_t div_up(uint64_t a, uint64_t b) { return (a + b - 1) / b; }
+
+class VkConvKernel final : public ConvTransposeKernel {
+ public:
+  VkConvKernel(vk::Context& context, const ConvVkOptions& options)
+      : context_(context),
+        workgroup_size_(options.workgroup_size ? options.workgroup_size : vk::default_workgroup_size(context)),
+        pipeline_(context, vk::PipelineSpec{"conv_transpose", kConvTransposeSpv, 4, 0, sizeof(ConvParams),
+                                            workgroup_size_, {}}),
+        sets_(context, pipeline_),
+        stream_(context),
+        input_(context),
+        output_(context),
+        act_{vk::StorageArray(context), vk::StorageArray(context)} {
+    const uint64_t device_range = context.properties().max_storage_buffer_range;
+    max_binding_ = options.max_binding_bytes ? std::min(options.max_binding_bytes, device_range) : device_range;
+  }
+
+  std::string_view backend_name() const override { return "vulkan"; }
+  ConvVkStats stats() const { return stats_; }
+
+ private:
+  void do_set_network(const ConvNet& net) override {
+    weights_.clear();
+    bias_.clear();
+    weight_bytes_.clear();
+    stream_.begin();
+    for (size_t i = 0; i < net.layers.size(); ++i) {
+      const ConvLayer& l = net.layers[i];
+      const uint64_t groups = div_up(l.out_channels, 4), taps = uint64_t(l.kernel) * l.kernel;
+      std::vector<float> w(l.in_channels * taps * groups * 4, 0.0f), b(groups * 4, 0.0f);
+      for (uint64_t r = 0; r < l.in_channels * taps; ++r) {
+        std::copy_n(&l.weights[r * l.out_channels], l.out_channels, &w[r * groups * 4]);
+      }
+      std::copy(l.bias.begin(), l.bias.end(), b.begin());
+      if (w.size() * 4 > max_binding_) {
+        throw Error("net", ErrorKind::kUnsupported,
+                    "layer " + std::to_string(i) + "'s weights (" + std::to_string(w.size() * 4) +
+                        " bytes) exceed the device's storage binding limit of " + std::to_string(max_binding_) +
+                        " bytes");
+      }
+      weights_.emplace_back(context_);
+      bias_.emplace_back(context_);
+      weights_.back().reserve(w.size() * 4);
+      bias_.back().reserve(b.size() * 4);
+      stream_.upload(weights_.back(), 0, w.data(), w.size() * 4);
+      stream_.upload(bias_.back(), 0, b.data(), b.size() * 4);
+      weight_bytes_.push_back(w.size() * 4);
+    }
+    stream_.submit_and_wait();
+  }
+
+  void do_run(std::span<const float> inputs, size_t batch, std::span<float> out) override {
+    stats_ = {};
+    const std::vector<ConvLayer>& layers = net_.layers;
+    // Examples per chunk: every activation of the chunk within the binding limit.
+    uint64_t per_example = net_.input_size() * 4;
+    for (const ConvLayer& l : layers) per_example = std::max(per_example, l.out_values() * 4);
+    const uint64_t chunk = std::min<uint64_t>(batch, max_binding_ / per_example);
+    if (chunk == 0) {
+      throw Error("net", ErrorKind::kUnsupported,
+                  "one example's activations (" + std::to_string(per_example) +
+                      " bytes) exceed the device's storage binding limit of " + std::to_string(max_binding_) + " bytes");
+    }
+    stats_.examples_per_chunk = uint32_t(chunk);
+    uint64_t act_bytes = 4;
+    for (size_t i = 0; i + 1 < layers.size(); ++i) act_bytes = std::max(act_bytes, chunk * layers[i].out_values() * 4);
+    input_.reserve(chunk * net_.input_size() * 4);
+    output_.reserve(chunk * net_.output_size() * 4);
+    for (vk::StorageArray& a : act_) a.reserve(act_bytes);
+
+    const uint64_t per_dispatch = uint64_t(context_.properties().max_workgroup_count_x) * workgroup_size_;
+    for (uint64_t first = 0; first < batch; first += chunk) {
+      const uint64_t m = std::min<uint64_t>(chunk, batch - first);
+      sets_.reset();
+      stream_.begin();
+      stream_.upload(input_, 0, &inputs[first * net_.input_size()], m * net_.input_size() * 4);
+      for (size_t i = 0; i < layers.size(); ++i) {
+        const ConvLayer& l = layers[i];
+        const bool last = i + 1 == layers.size();
+        const vk::StorageArray& from = i == 0 ? input_ : act_[(i - 1) % 2];
+        const vk::StorageArray& to = last ? output_ : act_[i % 2];
+        const std::array<vk::BufferRange, 4> bindings = {
+            vk::BufferRange{from.handle(), 0, std::max<uint64_t>(4, m * l.in_values() * 4)},
+            vk::BufferRange{weights_[i].handle(), 0, weight_bytes_[i]},
+            vk::BufferRange{bias_[i].handle(), 0, div_up(l.out_channels, 4) * 16},
+            vk::BufferRange{to.handle(), 0, m * l.out_values() * 4}};
+        const VkDescriptorSet set = sets_.allocate(bindings);
+        if (i > 0) stream_.barrier();
+        ConvParams p{l.in_channels, l.out_channels, l.in_size, l.out_size(), l.kernel, l.stride, l.padding,
+                     l.relu ? 1u : 0u, uint32_t(div_up(l.out_channels, 4)), last ? 1u : 0u, 0, 0};
+        const uint64_t grid = m * uint64_t(l.out_size()) * l.out_size() * p.channel_groups;
+        for (uint64_t b = 0; b < grid; b += per_dispatch) {
+          p.invocation_begin = uint32_t(b);
+          p.invocation_count = uint32_t(std::min(per_dispatch, grid - b));
+          stream_.dispatch(pipeline_, set, &p, uint32_t(div_up(p.invocation_count, workgroup_size_)));
+        }
+      }
+      stream_.download(output_, 0, &out[first * net_.output_size()], m * net_.output_size() * 4);
+      stats_.dispatches += stream_.dispatches();
+      last_device_ms_ += std::max(stream_.submit_and_wait(), 0.0);
+      ++stats_.submits;
+    }
+  }
+
+  vk::Context& context_;
+  uint32_t workgroup_size_;
+  uint64_t max_binding_ = 0;
+  vk::ComputePipeline pipeline_;
+  vk::DescriptorSets sets_;
+  vk::CommandStream stream_;
+  std::vector<vk::StorageArray> weights_, bias_;
+  std::vector<uint64_t> weight_bytes_;
+  vk::StorageArray input_, output_;
+  std::array<vk::StorageArray, 2> act_;
+  ConvVkStats stats_;
+};
+
+}  // namespace
+
+std::unique_ptr<ConvTransposeKernel> make_conv_transpose_vk(const ConvVkOptions& options) {
+  return std::make_unique<VkConvKernel>(vk::Context::shared(), options);
+}
+
+std::unique_ptr<ConvTransposeKernel> make_conv_transpose_vk() { return make_conv_transpose_vk(ConvVkOptions{}); }
+
+ConvVkStats conv_vk_stats(const ConvTransposeKernel& kernel) {
+  const auto* k = dynamic_cast<const VkConvKernel*>(&kernel);
+  return k ? k->stats() : ConvVkStats{};
+}
+
+}  // namespace kdsm::kernels

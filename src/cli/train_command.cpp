@@ -1,0 +1,81 @@
+// `kdsm train`: the network on a dataset (net/train.h).
+#include <cstdio>
+#include <filesystem>
+
+#include "cli/commands.h"
+#include "cli/progress.h"
+#include "error.h"
+#ifdef KDSM_HAVE_TORCH
+#include "net/train.h"
+#endif
+
+namespace kdsm::cli {
+
+const char* const kTrainHelp =
+    "usage: kdsm train --data DIR --out MODEL [--epochs N] [--batch B] [--preset small|paper]\n"
+    "                  [--target hybrid|method1|method2|uvn] [--lr RATE] [--seed S] [--threads T]\n"
+    "                  [--max-train N] [--resume] [--quiet]\n"
+    "\n"
+    "Trains the network that maps the 90 pose inputs to the 6×R×R images of d(θ) (the paper's\n"
+    "§7, after Jin et al.) on a dataset made by `kdsm generate` (DIR): its training rows\n"
+    "(split.json; --max-train keeps only the first N), images_<target>.npy (default hybrid;\n"
+    "uvn is the body-surface baseline on Method 2's offsets), L2 loss over covered pixels of\n"
+    "the per-channel normalised images, Adam at --lr (default 1e-3), --batch (default 32),\n"
+    "--epochs (default 30), --preset small (default: trains on two cores in minutes) or paper\n"
+    "(3.5 M parameters). Every epoch: the validation loss and RMS image error (cm), MODEL (a\n"
+    "safetensors file: weights, architecture, normalisation; see src/net/model_file.h),\n"
+    "MODEL.ckpt/ (the checkpoint) and MODEL.loss.png (the loss curve). --resume continues\n"
+    "from the checkpoint, also after Ctrl-C (which stops after the current batch, saving it;\n"
+    "exit code 130). Needs a build with libtorch (KDSM_WITH_TORCH).\n";
+
+int run_train(Args& args) {
+  const std::optional<std::string> data = args.value("--data"), out = args.value("--out");
+#ifdef KDSM_HAVE_TORCH
+  net::TrainConfig c = net::TrainConfig::defaults();
+  c.epochs = uint32_t(args.integer("--epochs", c.epochs, 1, 100000));
+  c.batch = uint32_t(args.integer("--batch", c.batch, 2, 65536));
+  c.preset = args.text("--preset", c.preset);
+  c.target = args.text("--target", c.target);
+  c.seed = args.integer("--seed", c.seed, 0, UINT64_MAX);
+  c.threads = int(args.integer("--threads", 0, 0, 1024));
+  c.max_train = args.integer("--max-train", 0, 0, UINT64_MAX);
+  if (const auto lr = args.value("--lr")) {
+    try {
+      c.learning_rate = std::stof(*lr);
+    } catch (const std::exception&) {
+      throw Error("cli", ErrorKind::kUsage, "--lr " + *lr + ": not a number");
+    }
+  }
+  const bool resume = args.flag("--resume"), quiet = args.flag("--quiet");
+  args.finish();
+  if (!data || !out) throw Error("cli", ErrorKind::kUsage, "kdsm train needs --data DIR and --out MODEL");
+  std::unique_ptr<Progress> progress;
+  const net::TrainReport r = net::run_train(
+      c, *data, *out, resume,
+      [&](const std::string& line) {
+        if (!quiet) std::fprintf(stderr, "train: %s\n", line.c_str());
+      },
+      [&](size_t done, size_t total) {
+        if (!progress) progress = std::make_unique<Progress>("train", total, quiet);
+        progress->update(done);
+      });
+  if (r.interrupted) {
+    std::fprintf(stderr, "kdsm train: interrupted after %zu epochs; run again with --resume to continue\n",
+                 r.epochs.size());
+    return 130;
+  }
+  if (progress) progress->finish();
+  if (!r.epochs.empty()) {
+    const net::EpochReport& e = r.epochs.back();
+    std::printf("kdsm train: %s after %u epochs: validation loss %.5f, RMS %.3f cm (%zu parameters)\n", out->c_str(),
+                e.epoch, e.val_loss, e.val_rms_cm, r.parameters);
+  }
+  return 0;
+#else
+  (void)data;
+  (void)out;
+  throw Error("train", ErrorKind::kUnsupported, "this build has no libtorch (configure with -DKDSM_WITH_TORCH=ON)");
+#endif
+}
+
+}  // namespace kdsm::cli

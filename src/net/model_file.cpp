@@ -1,0 +1,169 @@
+// safetensors writer and checked reader for the network (model_file.h).
+#include "net/model_file.h"
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <set>
+
+#include "error.h"
+#include "io/atomic_file.h"
+
+namespace kdsm::net {
+namespace {
+
+namespace fs = std::filesystem;
+constexpr char kFormat[] = "kdsm-net-1";
+constexpr uint64_t kMaxHeader = 100u << 20;  // safetensors' own limit
+
+struct Entry {
+  std::string name;
+  std::vector<size_t> shape;
+  std::vector<float>* data;  // the network's array (read: resized to the shape)
+};
+
+// The tensors of a network in file order, with the shapes its architecture gives.
+std::vector<Entry> entries(Network& net) {
+  std::vector<Entry> out;
+  for (size_t i = 0; i < net.layers.size(); ++i) {
+    LayerWeights& l = net.layers[i];
+    const std::string p = "layers." + std::to_string(i) + ".";
+    out.push_back({p + "conv.weight", {l.in_channels, l.out_channels, 4, 4}, &l.weight});
+    out.push_back({p + "conv.bias", {l.out_channels}, &l.bias});
+    if (l.has_batch_norm()) {
+      out.push_back({p + "bn.weight", {l.out_channels}, &l.bn_weight});
+      out.push_back({p + "bn.bias", {l.out_channels}, &l.bn_bias});
+      out.push_back({p + "bn.running_mean", {l.out_channels}, &l.bn_mean});
+      out.push_back({p + "bn.running_var", {l.out_channels}, &l.bn_var});
+    }
+  }
+  out.push_back({"norm.mean", {net.spec.out_channels}, &net.norm_mean});
+  out.push_back({"norm.std", {net.spec.out_channels}, &net.norm_std});
+  return out;
+}
+
+std::string dims(const std::vector<size_t>& shape) {
+  std::string s = "[";
+  for (size_t i = 0; i < shape.size(); ++i) s += (i ? ", " : "") + std::to_string(shape[i]);
+  return s + "]";
+}
+
+}  // namespace
+
+void write_model(const fs::path& path, const Network& network) {
+  Network net = network;  // entries() takes pointers into it
+  const std::vector<Entry> list = entries(net);
+  nlohmann::json header;
+  nlohmann::json meta = nlohmann::json::object();
+  meta["format"] = kFormat;
+  meta["spec"] = net.spec.json();
+  for (const auto& [k, v] : net.info) {
+    if (k != "format" && k != "spec") meta[k] = v;
+  }
+  header["__metadata__"] = meta;
+  uint64_t offset = 0;
+  for (const Entry& e : list) {
+    const uint64_t bytes = e.data->size() * 4;
+    header[e.name] = {{"dtype", "F32"}, {"shape", e.shape}, {"data_offsets", {offset, offset + bytes}}};
+    offset += bytes;
+  }
+  std::string text = header.dump();
+  text.append((8 - text.size() % 8) % 8, ' ');  // the data 8-byte aligned, as safetensors pads
+  io::write_atomically(path, [&](std::ostream& o) {
+    const uint64_t n = text.size();
+    uint8_t le[8];
+    for (int i = 0; i < 8; ++i) le[i] = uint8_t(n >> (8 * i));
+    o.write(reinterpret_cast<const char*>(le), 8);
+    o.write(text.data(), std::streamsize(text.size()));
+    for (const Entry& e : list) o.write(reinterpret_cast<const char*>(e.data->data()), std::streamsize(e.data->size() * 4));
+  });
+}
+
+Network read_model(const fs::path& path) {
+  const std::string where = path.string();
+  auto fail = [&](const std::string& what) -> void { throw Error("model", ErrorKind::kInput, where + ": " + what); };
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error("model", ErrorKind::kIo, where + ": cannot open (" + std::strerror(errno) + ")");
+  std::error_code ec;
+  const uint64_t file_size = fs::file_size(path, ec);
+  if (ec) throw Error("model", ErrorKind::kIo, where + ": " + ec.message());
+  uint8_t le[8] = {};
+  if (file_size < 8 || !in.read(reinterpret_cast<char*>(le), 8)) fail("too short for a safetensors file");
+  uint64_t n = 0;
+  for (int i = 0; i < 8; ++i) n |= uint64_t(le[i]) << (8 * i);
+  if (n < 2 || n > kMaxHeader || n > file_size - 8) {
+    fail("header length " + std::to_string(n) + " does not fit the file (" + std::to_string(file_size) +
+         " bytes): not a safetensors file, or truncated");
+  }
+  std::string text(n, '\0');
+  if (!in.read(text.data(), std::streamsize(n))) fail("truncated header");
+  nlohmann::json header;
+  try {
+    header = nlohmann::json::parse(text);
+  } catch (const nlohmann::json::exception& e) {
+    fail(std::string("the header is not JSON: ") + e.what());
+  }
+  if (!header.is_object() || !header.contains("__metadata__") || !header["__metadata__"].is_object()) {
+    fail("no __metadata__ in the header: not a kdsm model");
+  }
+  const nlohmann::json& meta = header["__metadata__"];
+  if (!meta.contains("format") || meta["format"] != kFormat) {
+    fail("format " + (meta.contains("format") ? meta["format"].dump() : std::string("missing")) + ", expected \"" +
+         kFormat + "\"");
+  }
+  if (!meta.contains("spec") || !meta["spec"].is_string()) fail("no architecture (\"spec\") in the metadata");
+  Network net = make_network(NetSpec::parse(meta["spec"].get<std::string>(), where));
+  for (const auto& [k, v] : meta.items()) {
+    if (k != "format" && k != "spec" && v.is_string()) net.info[k] = v.get<std::string>();
+  }
+  const uint64_t data_bytes = file_size - 8 - n;
+  std::vector<Entry> list = entries(net);
+  std::set<std::string> expected;
+  std::vector<std::pair<uint64_t, uint64_t>> ranges;
+  for (const Entry& e : list) {
+    expected.insert(e.name);
+    if (!header.contains(e.name)) fail("tensor " + e.name + " is missing (the architecture needs it)");
+    const nlohmann::json& t = header[e.name];
+    try {
+      if (t.at("dtype") != "F32") fail(e.name + " has dtype " + t.at("dtype").dump() + ", expected F32");
+      const std::vector<size_t> shape = t.at("shape").get<std::vector<size_t>>();
+      if (shape != e.shape) {
+        fail(e.name + " has shape " + dims(shape) + ", the architecture in the header needs " + dims(e.shape));
+      }
+      const auto off = t.at("data_offsets").get<std::vector<uint64_t>>();
+      size_t count = 1;
+      for (size_t d : shape) count *= d;
+      if (off.size() != 2 || off[0] > off[1] || off[1] > data_bytes || off[1] - off[0] != count * 4) {
+        fail(e.name + ": data_offsets " + t.at("data_offsets").dump() + " do not hold " + std::to_string(count) +
+             " floats inside the file's " + std::to_string(data_bytes) + " data bytes");
+      }
+      ranges.emplace_back(off[0], off[1]);
+    } catch (const nlohmann::json::exception& ex) {
+      fail(e.name + ": malformed entry: " + ex.what());
+    }
+  }
+  for (const auto& [k, v] : header.items()) {
+    if (k != "__metadata__" && !expected.count(k)) fail("unexpected tensor " + k + " for this architecture");
+  }
+  std::vector<std::pair<uint64_t, uint64_t>> sorted = ranges;
+  std::sort(sorted.begin(), sorted.end());
+  for (size_t i = 1; i < sorted.size(); ++i) {
+    if (sorted[i].first < sorted[i - 1].second) fail("two tensors overlap in the data");
+  }
+  for (size_t i = 0; i < list.size(); ++i) {
+    std::vector<float>& v = *list[i].data;
+    in.seekg(std::streamoff(8 + n + ranges[i].first));
+    if (!in.read(reinterpret_cast<char*>(v.data()), std::streamsize(v.size() * 4))) fail("truncated data in " + list[i].name);
+    for (float x : v) {
+      if (!std::isfinite(x)) fail(list[i].name + " holds a value that is not finite");
+    }
+  }
+  for (float s : net.norm_std) {
+    if (!(s > 0)) fail("norm.std holds a value that is not positive");
+  }
+  return net;
+}
+
+}  // namespace kdsm::net

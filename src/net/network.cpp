@@ -1,0 +1,192 @@
+// The decoder network's shapes, initialisation and batch-norm folding (network.h).
+#include "net/network.h"
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <random>
+
+#include "error.h"
+
+namespace kdsm::net {
+namespace {
+
+[[noreturn]] void fail(const std::string& message) { throw Error("net", ErrorKind::kInput, message); }
+
+// n with resolution = 4·2^n, or 0 when it is not of that form.
+uint32_t doublings(uint32_t resolution) {
+  uint32_t n = 0, r = 4;
+  while (r < resolution) {
+    r *= 2;
+    ++n;
+  }
+  return r == resolution ? n : 0;
+}
+
+}  // namespace
+
+NetSpec NetSpec::preset(std::string_view name, uint32_t resolution) {
+  const uint32_t n = doublings(resolution);
+  if (n == 0) {
+    throw Error("cli", ErrorKind::kUsage,
+                "image size " + std::to_string(resolution) + ": the network needs 4·2^n pixels (8, 16, …, 128, 256)");
+  }
+  uint32_t first = 0, floor = 0;
+  if (name == "small") {
+    first = 128;
+    floor = 8;
+  } else if (name == "paper") {
+    first = 512;
+    floor = 16;
+  } else {
+    throw Error("cli", ErrorKind::kUsage, "--preset " + std::string(name) + ": expected small or paper");
+  }
+  NetSpec spec;
+  spec.resolution = resolution;
+  for (uint32_t i = 0, w = first; i < n; ++i, w = std::max(floor, w / 2)) spec.widths.push_back(w);
+  return spec;
+}
+
+size_t NetSpec::num_layers() const { return widths.size() + 1; }
+
+void NetSpec::validate() const {
+  const uint32_t n = doublings(resolution);
+  if (inputs == 0 || out_channels == 0) fail("the network has no inputs or outputs");
+  if (n == 0 || widths.size() != n) {
+    fail("a " + std::to_string(resolution) + "² output needs " + std::to_string(n) + " hidden widths, the spec has " +
+         std::to_string(widths.size()));
+  }
+  for (uint32_t w : widths) {
+    if (w == 0 || w > 65536) fail("hidden width " + std::to_string(w) + " is out of range");
+  }
+  if (!(bn_eps > 0) || !std::isfinite(bn_eps)) fail("batch norm epsilon must be positive");
+}
+
+std::string NetSpec::json() const {
+  nlohmann::json j;
+  j["inputs"] = inputs;
+  j["resolution"] = resolution;
+  j["out_channels"] = out_channels;
+  j["widths"] = widths;
+  j["kernel"] = 4;
+  j["bn_eps"] = bn_eps;
+  return j.dump();
+}
+
+NetSpec NetSpec::parse(const std::string& text, const std::string& where) {
+  NetSpec spec;
+  try {
+    const nlohmann::json j = nlohmann::json::parse(text);
+    spec.inputs = j.at("inputs").get<uint32_t>();
+    spec.resolution = j.at("resolution").get<uint32_t>();
+    spec.out_channels = j.at("out_channels").get<uint32_t>();
+    spec.widths = j.at("widths").get<std::vector<uint32_t>>();
+    spec.bn_eps = j.at("bn_eps").get<float>();
+    if (j.at("kernel").get<uint32_t>() != 4) fail(where + ": kernel " + j.at("kernel").dump() + " (kdsm builds 4)");
+  } catch (const nlohmann::json::exception& e) {
+    fail(where + ": the architecture is not valid: " + e.what());
+  }
+  try {
+    spec.validate();
+  } catch (const Error& e) {
+    fail(where + ": " + e.message());
+  }
+  return spec;
+}
+
+Network make_network(const NetSpec& spec) {
+  spec.validate();
+  Network net;
+  net.spec = spec;
+  uint32_t cin = spec.inputs, size = 1;
+  for (size_t i = 0; i < spec.num_layers(); ++i) {
+    LayerWeights l;
+    const bool last = i + 1 == spec.num_layers();
+    l.in_channels = cin;
+    l.out_channels = last ? spec.out_channels : spec.widths[i];
+    l.in_size = size;
+    l.stride = i == 0 ? 1 : 2;
+    l.padding = i == 0 ? 0 : 1;
+    l.weight.assign(size_t(l.in_channels) * l.out_channels * 16, 0.0f);
+    l.bias.assign(l.out_channels, 0.0f);
+    if (!last) {
+      l.bn_weight.assign(l.out_channels, 1.0f);
+      l.bn_bias.assign(l.out_channels, 0.0f);
+      l.bn_mean.assign(l.out_channels, 0.0f);
+      l.bn_var.assign(l.out_channels, 1.0f);
+    }
+    size = i == 0 ? 4 : size * 2;
+    cin = l.out_channels;
+    net.layers.push_back(std::move(l));
+  }
+  net.norm_mean.assign(spec.out_channels, 0.0f);
+  net.norm_std.assign(spec.out_channels, 1.0f);
+  return net;
+}
+
+Network random_network(const NetSpec& spec, uint64_t seed) {
+  Network net = make_network(spec);
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<float> unit(-1.0f, 1.0f), near_one(0.5f, 1.5f);
+  for (LayerWeights& l : net.layers) {
+    const float scale = 1.0f / std::sqrt(float(l.in_channels) * 16.0f);
+    for (float& w : l.weight) w = scale * unit(rng);
+    for (float& b : l.bias) b = scale * unit(rng);
+    for (float& g : l.bn_weight) g = near_one(rng);
+    for (float& b : l.bn_bias) b = 0.1f * unit(rng);
+    for (float& m : l.bn_mean) m = 0.1f * unit(rng);
+    for (float& v : l.bn_var) v = near_one(rng);
+  }
+  for (float& m : net.norm_mean) m = 0.01f * unit(rng);
+  for (float& s : net.norm_std) s = 0.02f * near_one(rng);
+  return net;
+}
+
+size_t num_parameters(const Network& network) {
+  size_t n = 0;
+  for (const LayerWeights& l : network.layers) n += l.weight.size() + l.bias.size() + l.bn_weight.size() + l.bn_bias.size();
+  return n;
+}
+
+kernels::ConvNet fold_network(const Network& network) {
+  kernels::ConvNet out;
+  for (size_t i = 0; i < network.layers.size(); ++i) {
+    const LayerWeights& l = network.layers[i];
+    const bool last = i + 1 == network.layers.size();
+    kernels::ConvLayer c;
+    c.in_channels = l.in_channels;
+    c.out_channels = l.out_channels;
+    c.in_size = l.in_size;
+    c.kernel = 4;
+    c.stride = l.stride;
+    c.padding = l.padding;
+    c.relu = !last;
+    // y = s·(conv + b) + t per output channel: s = γ/√(σ² + ε), t = β − s·μ for batch norm;
+    // s = std, t = mean for the output normalisation.
+    std::vector<double> s(l.out_channels, 1.0), t(l.out_channels, 0.0);
+    for (uint32_t co = 0; co < l.out_channels; ++co) {
+      if (l.has_batch_norm()) {
+        s[co] = double(l.bn_weight[co]) / std::sqrt(double(l.bn_var[co]) + double(network.spec.bn_eps));
+        t[co] = double(l.bn_bias[co]) - s[co] * double(l.bn_mean[co]);
+      } else if (last) {
+        s[co] = network.norm_std[co];
+        t[co] = network.norm_mean[co];
+      }
+    }
+    c.weights.resize(l.weight.size());
+    for (uint32_t ci = 0; ci < l.in_channels; ++ci) {
+      for (uint32_t co = 0; co < l.out_channels; ++co) {
+        for (uint32_t tap = 0; tap < 16; ++tap) {
+          c.weights[(size_t(ci) * 16 + tap) * l.out_channels + co] =
+              float(s[co] * double(l.weight[(size_t(ci) * l.out_channels + co) * 16 + tap]));
+        }
+      }
+    }
+    c.bias.resize(l.out_channels);
+    for (uint32_t co = 0; co < l.out_channels; ++co) c.bias[co] = float(s[co] * double(l.bias[co]) + t[co]);
+    out.layers.push_back(std::move(c));
+  }
+  return out;
+}
+
+}  // namespace kdsm::net

@@ -1,0 +1,75 @@
+#pragma once
+// The network that learns d(θ) from the pose (paper §7 "Network Training", after Jin et
+// al.; DESIGN.md §9): 90 inputs as a 90×1×1 image, a transpose convolution to 4×4, then
+// stride-2 transpose convolutions (kernel 4, padding 1) doubling the size up to R×R, each
+// hidden layer followed by batch norm and ReLU, the last one giving the 6 image channels
+// (d of the front, 0–2, and back, 3–5) with neither.
+//
+// The network predicts normalised images, (image − mean_c) / std_c per channel c over the
+// covered pixels of the training set; the normalisation travels with the weights and is
+// folded, with batch norm, into the forward pass's last layer (fold_network), so the
+// kernels' output is the image itself.
+//
+// Weights are kept in PyTorch's layout (ConvTranspose2d weight Cin × Cout × k × k) under
+// PyTorch-style names, so the model file (model_file.h) reads the same in Python.
+#include <array>
+#include <cstdint>
+#include <map>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "conv_transpose.h"
+
+namespace kdsm::net {
+
+struct NetSpec {
+  uint32_t inputs = 90;
+  uint32_t resolution = 128;  // R: 4·2^n, n ≥ 1
+  uint32_t out_channels = 6;
+  // Channels of the hidden layers: layer 0 (1→4) and each doubling but the last, n in all.
+  std::vector<uint32_t> widths;
+  float bn_eps = 1e-5f;
+
+  // "small" (trains on two CPU cores in minutes: 128 channels halving per layer, at least
+  // 8) or "paper" (512 halving, at least 16: 3.5 M parameters at R = 128). Throws
+  // kdsm::Error (kUsage) for another name or a resolution that is not 4·2^n, n ≥ 1.
+  static NetSpec preset(std::string_view name, uint32_t resolution = 128);
+  // Layers: widths.size() + 1. Throws kdsm::Error (stage "net", kInput) when the widths do
+  // not fit the resolution.
+  size_t num_layers() const;
+  void validate() const;
+  // One line of JSON: {"inputs": 90, "resolution": 128, "out_channels": 6, "widths": [...],
+  // "kernel": 4, "bn_eps": 1e-05}; parse_spec reads it back (throws kdsm::Error kInput).
+  std::string json() const;
+  static NetSpec parse(const std::string& json, const std::string& where);
+};
+
+struct LayerWeights {
+  uint32_t in_channels = 0, out_channels = 0, in_size = 1, stride = 1, padding = 0;
+  std::vector<float> weight;  // Cin × Cout × 4 × 4 (PyTorch ConvTranspose2d)
+  std::vector<float> bias;    // Cout
+  // Batch norm of a hidden layer (γ, β, running mean and variance); empty on the last layer.
+  std::vector<float> bn_weight, bn_bias, bn_mean, bn_var;
+  bool has_batch_norm() const { return !bn_weight.empty(); }
+};
+
+struct Network {
+  NetSpec spec;
+  std::vector<LayerWeights> layers;
+  std::vector<float> norm_mean, norm_std;    // out_channels each: image = output·std + mean
+  std::map<std::string, std::string> info;   // target, dataset, epochs, … (model file metadata)
+};
+
+// The layers of a spec with zeroed weights, unit batch norm and identity normalisation.
+Network make_network(const NetSpec& spec);
+// Weights drawn uniformly in ±1/√(Cin·k²) (PyTorch's default scale), batch norm statistics
+// and normalisation drawn near identity; seeded. For tests and benchmarks.
+Network random_network(const NetSpec& spec, uint64_t seed);
+size_t num_parameters(const Network& network);
+
+// The forward pass's layers: batch norm and the output normalisation folded into the
+// weights and biases, ReLU on every hidden layer, weights in the kernels' layout.
+kernels::ConvNet fold_network(const Network& network);
+
+}  // namespace kdsm::net

@@ -1,0 +1,390 @@
+// libtorch training and forward pass (train.h). torch/torch.h stays in this file.
+#include "net/train.h"
+
+#include <torch/torch.h>
+
+#include <nlohmann/json.hpp>
+
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <fstream>
+#include <random>
+#include <thread>
+
+#include "error.h"
+#include "io/atomic_file.h"
+#include "io/plot.h"
+#include "net/model_file.h"
+#include "net/training_data.h"
+
+namespace kdsm::net {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+std::atomic<bool> g_stop{false};
+void on_sigint(int) { g_stop = true; }
+
+[[noreturn]] void fail(ErrorKind kind, const std::string& what) { throw Error("train", kind, what); }
+
+// The decoder as a torch module: conv0 … convN, bn0 … bnN−1 (network.h's layers).
+struct DecoderImpl : torch::nn::Module {
+  explicit DecoderImpl(const NetSpec& spec) {
+    const Network shape = make_network(spec);
+    for (size_t i = 0; i < shape.layers.size(); ++i) {
+      const LayerWeights& l = shape.layers[i];
+      conv.push_back(register_module(
+          "conv" + std::to_string(i),
+          torch::nn::ConvTranspose2d(torch::nn::ConvTranspose2dOptions(l.in_channels, l.out_channels, 4)
+                                         .stride(l.stride)
+                                         .padding(l.padding))));
+      if (l.has_batch_norm()) {
+        bn.push_back(register_module("bn" + std::to_string(i),
+                                     torch::nn::BatchNorm2d(torch::nn::BatchNorm2dOptions(l.out_channels).eps(spec.bn_eps))));
+      }
+    }
+  }
+  torch::Tensor forward(torch::Tensor x) {
+    x = x.view({x.size(0), x.size(1), 1, 1});
+    for (size_t i = 0; i < conv.size(); ++i) {
+      x = conv[i](x);
+      if (i < bn.size()) x = torch::relu(bn[i](x));
+    }
+    return x;
+  }
+  std::vector<torch::nn::ConvTranspose2d> conv;
+  std::vector<torch::nn::BatchNorm2d> bn;
+};
+TORCH_MODULE(Decoder);
+
+torch::Tensor tensor_of(const std::vector<float>& v) {
+  return torch::from_blob(const_cast<float*>(v.data()), {int64_t(v.size())}, torch::kFloat32).clone();
+}
+
+std::vector<float> vector_of(const torch::Tensor& t) {
+  const torch::Tensor c = t.detach().contiguous().to(torch::kFloat32).view({-1});
+  return std::vector<float>(c.data_ptr<float>(), c.data_ptr<float>() + c.numel());
+}
+
+void to_torch(const Network& net, Decoder& model) {
+  torch::NoGradGuard no_grad;
+  for (size_t i = 0; i < net.layers.size(); ++i) {
+    const LayerWeights& l = net.layers[i];
+    model->conv[i]->weight.copy_(tensor_of(l.weight).view_as(model->conv[i]->weight));
+    model->conv[i]->bias.copy_(tensor_of(l.bias));
+    if (l.has_batch_norm()) {
+      model->bn[i]->weight.copy_(tensor_of(l.bn_weight));
+      model->bn[i]->bias.copy_(tensor_of(l.bn_bias));
+      model->bn[i]->running_mean.copy_(tensor_of(l.bn_mean));
+      model->bn[i]->running_var.copy_(tensor_of(l.bn_var));
+    }
+  }
+}
+
+void from_torch(Decoder& model, Network& net) {
+  for (size_t i = 0; i < net.layers.size(); ++i) {
+    LayerWeights& l = net.layers[i];
+    l.weight = vector_of(model->conv[i]->weight);
+    l.bias = vector_of(model->conv[i]->bias);
+    if (l.has_batch_norm()) {
+      l.bn_weight = vector_of(model->bn[i]->weight);
+      l.bn_bias = vector_of(model->bn[i]->bias);
+      l.bn_mean = vector_of(model->bn[i]->running_mean);
+      l.bn_var = vector_of(model->bn[i]->running_var);
+    }
+  }
+}
+
+// Per-channel mean and standard deviation of the covered pixels of the training rows.
+void normalisation(const TrainingData& data, const std::vector<size_t>& rows, std::vector<float>& mean,
+                   std::vector<float>& stdev) {
+  const size_t r2 = size_t(data.resolution()) * data.resolution();
+  std::vector<double> sum(6, 0.0), sq(6, 0.0), n(6, 0.0);
+  std::vector<float> images;
+  for (size_t first = 0; first < rows.size(); first += 64) {
+    const size_t m = std::min<size_t>(64, rows.size() - first);
+    data.read(std::span(rows).subspan(first, m), nullptr, &images);
+    for (size_t k = 0; k < m; ++k) {
+      for (size_t c = 0; c < 6; ++c) {
+        const float* img = &images[(k * 6 + c) * r2];
+        const float* mask = &data.mask()[(c / 3) * r2];
+        for (size_t p = 0; p < r2; ++p) {
+          if (mask[p] > 0.5f) {
+            sum[c] += img[p];
+            sq[c] += double(img[p]) * img[p];
+            n[c] += 1;
+          }
+        }
+      }
+    }
+  }
+  mean.assign(6, 0.0f);
+  stdev.assign(6, 1.0f);
+  for (size_t c = 0; c < 6; ++c) {
+    if (n[c] == 0) continue;
+    const double m = sum[c] / n[c];
+    mean[c] = float(m);
+    stdev[c] = float(std::max(1e-6, std::sqrt(std::max(0.0, sq[c] / n[c] - m * m))));
+  }
+}
+
+std::string key_of(const TrainConfig& c, const TrainingData& data) {
+  return "preset=" + c.preset + " target=" + c.target + " batch=" + std::to_string(c.batch) +
+         " lr=" + std::to_string(c.learning_rate) + " seed=" + std::to_string(c.seed) +
+         " max_train=" + std::to_string(c.max_train) + " rows=" + std::to_string(data.rows()) +
+         " resolution=" + std::to_string(data.resolution());
+}
+
+struct Checkpoint {
+  std::string key;
+  uint32_t epoch = 0;        // epochs finished
+  size_t next_batch = 0;     // of epoch + 1, when interrupted inside it
+  double partial_loss = 0;   // sum of that epoch's batch losses so far
+  std::vector<float> mean, stdev;
+  std::vector<EpochReport> history;
+};
+
+nlohmann::json to_json(const Checkpoint& c) {
+  nlohmann::json j;
+  j["key"] = c.key;
+  j["epoch"] = c.epoch;
+  j["next_batch"] = c.next_batch;
+  j["partial_loss"] = c.partial_loss;
+  j["norm_mean"] = c.mean;
+  j["norm_std"] = c.stdev;
+  j["history"] = nlohmann::json::array();
+  for (const EpochReport& e : c.history) {
+    j["history"].push_back({{"epoch", e.epoch}, {"train_loss", e.train_loss}, {"val_loss", e.val_loss},
+                            {"val_rms_cm", e.val_rms_cm}, {"seconds", e.seconds}});
+  }
+  return j;
+}
+
+Checkpoint checkpoint_of(const nlohmann::json& j) {
+  Checkpoint c;
+  c.key = j.at("key").get<std::string>();
+  c.epoch = j.at("epoch").get<uint32_t>();
+  c.next_batch = j.at("next_batch").get<size_t>();
+  c.partial_loss = j.at("partial_loss").get<double>();
+  c.mean = j.at("norm_mean").get<std::vector<float>>();
+  c.stdev = j.at("norm_std").get<std::vector<float>>();
+  for (const nlohmann::json& e : j.at("history")) {
+    c.history.push_back({e.at("epoch").get<uint32_t>(), e.at("train_loss").get<double>(), e.at("val_loss").get<double>(),
+                         e.at("val_rms_cm").get<double>(), e.at("seconds").get<double>()});
+  }
+  return c;
+}
+
+// The checkpoint directory holds model.pt, optim.pt and state.json; a new one is written
+// beside it and swapped in by renames, so a kill leaves the old one or the new one whole.
+void save_checkpoint(const fs::path& dir, Decoder& model, torch::optim::Adam& optim, const Checkpoint& c) {
+  const fs::path tmp = dir.string() + ".new", old = dir.string() + ".old";
+  std::error_code ec;
+  fs::remove_all(tmp, ec);
+  fs::create_directories(tmp, ec);
+  if (ec) fail(ErrorKind::kIo, "cannot create " + tmp.string() + ": " + ec.message());
+  try {
+    torch::save(model, (tmp / "model.pt").string());
+    torch::save(optim, (tmp / "optim.pt").string());
+  } catch (const c10::Error& e) {
+    fail(ErrorKind::kIo, "cannot write the checkpoint " + tmp.string() + ": " + e.what_without_backtrace());
+  }
+  io::write_atomically(tmp / "state.json", [&](std::ostream& o) { o << to_json(c).dump(1) << "\n"; });
+  fs::remove_all(old, ec);
+  if (fs::exists(dir)) fs::rename(dir, old);
+  fs::rename(tmp, dir);
+  fs::remove_all(old, ec);
+}
+
+torch::Tensor batch_tensor(std::vector<float>& v, std::vector<int64_t> shape) {
+  return torch::from_blob(v.data(), shape, torch::kFloat32);
+}
+
+// Loss over covered pixels: Σ mask·(pred − y)² / (Σ mask · batch).
+torch::Tensor masked_loss(const torch::Tensor& pred, const torch::Tensor& y, const torch::Tensor& mask6, double covered) {
+  return ((pred - y).pow(2) * mask6).sum() / (covered * double(pred.size(0)));
+}
+
+void plot_losses(const fs::path& path, const std::vector<EpochReport>& history, const std::string& title) {
+  io::PlotSeries train{"train", {}, {}, {31, 119, 180}}, val{"validation", {}, {}, {214, 39, 40}};
+  for (const EpochReport& e : history) {
+    train.x.push_back(e.epoch);
+    train.y.push_back(e.train_loss);
+    val.x.push_back(e.epoch);
+    val.y.push_back(e.val_loss);
+  }
+  io::PlotOptions o;
+  o.title = title;
+  o.x_label = "epoch";
+  o.y_label = "loss (normalised, log)";
+  o.log_y = true;
+  io::write_line_plot(path, {train, val}, o);
+}
+
+}  // namespace
+
+int torch_threads(int threads) {
+  const int n = threads > 0 ? threads : int(std::max(1u, std::thread::hardware_concurrency()));
+  if (torch::get_num_threads() != n) torch::set_num_threads(n);
+  return n;
+}
+
+std::vector<float> torch_forward(const Network& network, std::span<const float> inputs, size_t batch, int threads) {
+  torch_threads(threads);
+  Decoder model(network.spec);
+  to_torch(network, model);
+  model->eval();
+  torch::NoGradGuard no_grad;
+  std::vector<float> x(inputs.begin(), inputs.end());
+  const torch::Tensor out = model->forward(batch_tensor(x, {int64_t(batch), int64_t(network.spec.inputs)}));
+  const torch::Tensor mean = tensor_of(network.norm_mean).view({1, -1, 1, 1});
+  const torch::Tensor stdev = tensor_of(network.norm_std).view({1, -1, 1, 1});
+  return vector_of(out * stdev + mean);
+}
+
+TrainReport run_train(const TrainConfig& config, const fs::path& data_dir, const fs::path& model_path, bool resume,
+                      const std::function<void(const std::string&)>& say,
+                      const std::function<void(size_t, size_t)>& progress) {
+  if (config.epochs == 0 || config.batch < 2) fail(ErrorKind::kUsage, "--epochs must be ≥ 1 and --batch ≥ 2");
+  if (!(config.learning_rate > 0)) fail(ErrorKind::kUsage, "--lr must be positive");
+  const TrainingData data(data_dir, config.target);
+  std::vector<size_t> train_rows = data.train();
+  if (config.max_train > 0 && train_rows.size() > config.max_train) train_rows.resize(config.max_train);
+  if (train_rows.size() < config.batch) {
+    fail(ErrorKind::kInput, data_dir.string() + ": " + std::to_string(train_rows.size()) +
+                                " training rows, fewer than one batch of " + std::to_string(config.batch));
+  }
+  if (data.val().empty()) fail(ErrorKind::kInput, data_dir.string() + ": the split has no validation rows");
+  torch_threads(config.threads);
+  const NetSpec spec = NetSpec::preset(config.preset, data.resolution());
+  const fs::path ckpt = model_path.string() + ".ckpt";
+  const fs::path curve = model_path.string() + ".loss.png";
+
+  torch::manual_seed(config.seed);
+  Decoder model(spec);
+  torch::optim::Adam optim(model->parameters(), torch::optim::AdamOptions(config.learning_rate));
+  Checkpoint state;
+  state.key = key_of(config, data);
+  if (resume && fs::exists(ckpt / "state.json")) {
+    std::ifstream in(ckpt / "state.json");
+    try {
+      Checkpoint saved = checkpoint_of(nlohmann::json::parse(in));
+      if (saved.key != state.key) {
+        fail(ErrorKind::kUsage, ckpt.string() + " was trained with " + saved.key + "; this run asks " + state.key);
+      }
+      state = saved;
+      torch::load(model, (ckpt / "model.pt").string());
+      torch::load(optim, (ckpt / "optim.pt").string());
+    } catch (const nlohmann::json::exception& e) {
+      fail(ErrorKind::kInput, (ckpt / "state.json").string() + ": " + e.what());
+    } catch (const c10::Error& e) {
+      fail(ErrorKind::kInput, ckpt.string() + ": cannot load: " + e.what_without_backtrace());
+    }
+    say("resuming after epoch " + std::to_string(state.epoch) +
+        (state.next_batch ? " and batch " + std::to_string(state.next_batch) : std::string()));
+  } else {
+    if (resume) say("no checkpoint at " + ckpt.string() + ": starting afresh");
+    normalisation(data, train_rows, state.mean, state.stdev);
+  }
+
+  Network net = make_network(spec);
+  net.norm_mean = state.mean;
+  net.norm_std = state.stdev;
+  TrainReport report;
+  report.parameters = num_parameters(net);
+  say(std::to_string(train_rows.size()) + " training rows, " + std::to_string(data.val().size()) + " validation, " +
+      config.preset + " network (" + std::to_string(report.parameters) + " parameters, " +
+      std::to_string(data.resolution()) + "² images), target " + config.target + ", " +
+      std::to_string(torch::get_num_threads()) + " threads");
+
+  const int64_t R = data.resolution();
+  std::vector<float> mask6(size_t(6 * R * R));
+  for (int64_t c = 0; c < 6; ++c) std::copy_n(&data.mask()[size_t((c / 3) * R * R)], R * R, &mask6[size_t(c * R * R)]);
+  const torch::Tensor mask = batch_tensor(mask6, {1, 6, R, R});
+  const double covered = mask.sum().item<double>();
+  const torch::Tensor mean = tensor_of(state.mean).view({1, 6, 1, 1}), stdev = tensor_of(state.stdev).view({1, 6, 1, 1});
+
+  const size_t batches = train_rows.size() / config.batch;  // the remainder is left out of each epoch
+  auto old_handler = std::signal(SIGINT, on_sigint);
+  g_stop = false;
+  std::vector<float> x, y;
+  for (uint32_t epoch = state.epoch + 1; epoch <= config.epochs && !report.interrupted; ++epoch) {
+    const auto t0 = Clock::now();
+    std::vector<size_t> order = train_rows;
+    std::mt19937_64 rng(config.seed * 1000003ULL + epoch);
+    for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[size_t(rng() % i)]);
+    model->train();
+    double loss_sum = state.next_batch ? state.partial_loss : 0.0;
+    for (size_t b = state.next_batch; b < batches; ++b) {
+      data.read(std::span(order).subspan(b * config.batch, config.batch), &x, &y);
+      const int64_t B = config.batch;
+      const torch::Tensor xt = batch_tensor(x, {B, 90});
+      const torch::Tensor yt = (batch_tensor(y, {B, 6, R, R}) - mean) / stdev;
+      optim.zero_grad();
+      const torch::Tensor loss = masked_loss(model->forward(xt), yt, mask, covered);
+      loss.backward();
+      optim.step();
+      loss_sum += loss.item<double>();
+      progress((epoch - 1) * batches + b + 1, config.epochs * batches);
+      if (g_stop && b + 1 < batches) {
+        state.next_batch = b + 1;
+        state.partial_loss = loss_sum;
+        state.epoch = epoch - 1;
+        save_checkpoint(ckpt, model, optim, state);
+        report.interrupted = true;
+        break;
+      }
+    }
+    if (report.interrupted) break;
+    state.next_batch = 0;
+    state.partial_loss = 0;
+
+    // Validation, eval mode.
+    model->eval();
+    double val_sum = 0, val_cm2 = 0;
+    {
+      torch::NoGradGuard no_grad;
+      const std::vector<size_t>& val = data.val();
+      for (size_t first = 0; first < val.size(); first += config.batch) {
+        const size_t m = std::min<size_t>(config.batch, val.size() - first);
+        data.read(std::span(val).subspan(first, m), &x, &y);
+        const torch::Tensor yt = (batch_tensor(y, {int64_t(m), 6, R, R}) - mean) / stdev;
+        const torch::Tensor pred = model->forward(batch_tensor(x, {int64_t(m), 90}));
+        val_sum += ((pred - yt).pow(2) * mask).sum().item<double>();
+        val_cm2 += (((pred - yt) * stdev * 100.0).pow(2) * mask).sum().item<double>();
+      }
+      val_sum /= covered * double(val.size());
+      val_cm2 /= covered * double(val.size());
+    }
+    EpochReport e{epoch, loss_sum / double(batches), val_sum, std::sqrt(val_cm2),
+                  std::chrono::duration<double>(Clock::now() - t0).count()};
+    state.history.push_back(e);
+    state.epoch = epoch;
+    save_checkpoint(ckpt, model, optim, state);
+    from_torch(model, net);
+    net.info = {{"target", config.target},
+                {"dataset", fs::absolute(data_dir).lexically_normal().string()},
+                {"preset", config.preset},
+                {"epochs", std::to_string(epoch)},
+                {"batch", std::to_string(config.batch)},
+                {"learning_rate", std::to_string(config.learning_rate)},
+                {"seed", std::to_string(config.seed)},
+                {"train_rows", std::to_string(train_rows.size())},
+                {"val_loss", std::to_string(e.val_loss)},
+                {"val_rms_cm", std::to_string(e.val_rms_cm)}};
+    write_model(model_path, net);
+    plot_losses(curve, state.history, "kdsm train: " + config.target + ", " + config.preset);
+    char line[200];
+    std::snprintf(line, sizeof line, "epoch %u/%u: train loss %.5f, validation loss %.5f (RMS %.3f cm), %.1f s", epoch,
+                  config.epochs, e.train_loss, e.val_loss, e.val_rms_cm, e.seconds);
+    say(line);
+    if (g_stop) report.interrupted = epoch < config.epochs;
+  }
+  std::signal(SIGINT, old_handler);
+  report.epochs = state.history;
+  return report;
+}
+
+}  // namespace kdsm::net

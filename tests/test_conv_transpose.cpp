@@ -1,0 +1,215 @@
+// The network's forward pass (kernels/conv_transpose.h, net/network.h): the CPU kernel
+// against a plain double-precision evaluation of the unfused network (batch norm and the
+// output normalisation applied as separate steps), and the Vulkan kernel against the CPU
+// one, on fresh seeded random weights and inputs, outputs poisoned with NaN first.
+//
+// Tolerance: 1e-4 norm-wise relative error (kernels::conv_relative_error), the issue's
+// figure for fp32. A layer sums Cin·4 products (≤ 2 048 in these cases) in float in two
+// different orders; the rounding error grows like √n·2⁻²⁴ ≈ 3e-6 per layer and six layers
+// compound to well under 1e-4, while a wrong tap, channel or folding gives O(1).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <random>
+
+#include "conv_transpose.h"
+#include "conv_transpose_vk.h"
+#include "net/network.h"
+#include "vk_test_env.h"
+
+namespace kdsm {
+namespace {
+
+using net::LayerWeights;
+using net::Network;
+using net::NetSpec;
+
+// The unfused network in double: conv, + bias, batch norm (running statistics), ReLU; the
+// last layer's output de-normalised. inputs batch × 90 → batch × 6×R×R channel-major.
+std::vector<double> reference_forward(const Network& n, const std::vector<float>& inputs, size_t batch) {
+  std::vector<double> out;
+  for (size_t b = 0; b < batch; ++b) {
+    std::vector<double> x(inputs.begin() + std::ptrdiff_t(b * n.spec.inputs),
+                          inputs.begin() + std::ptrdiff_t((b + 1) * n.spec.inputs));  // C × 1 × 1
+    size_t s = 1;
+    for (size_t li = 0; li < n.layers.size(); ++li) {
+      const LayerWeights& l = n.layers[li];
+      const size_t o = (s - 1) * l.stride + 4 - 2 * l.padding;
+      std::vector<double> y(size_t(l.out_channels) * o * o, 0.0);  // channel-major
+      for (size_t ci = 0; ci < l.in_channels; ++ci) {
+        for (size_t iy = 0; iy < s; ++iy) {
+          for (size_t ix = 0; ix < s; ++ix) {
+            const double v = x[(ci * s + iy) * s + ix];
+            for (size_t co = 0; co < l.out_channels; ++co) {
+              for (size_t ky = 0; ky < 4; ++ky) {
+                for (size_t kx = 0; kx < 4; ++kx) {
+                  const long oy = long(iy * l.stride + ky) - long(l.padding), ox = long(ix * l.stride + kx) - long(l.padding);
+                  if (oy < 0 || ox < 0 || oy >= long(o) || ox >= long(o)) continue;
+                  y[(co * o + size_t(oy)) * o + size_t(ox)] += v * l.weight[((ci * l.out_channels + co) * 4 + ky) * 4 + kx];
+                }
+              }
+            }
+          }
+        }
+      }
+      for (size_t co = 0; co < l.out_channels; ++co) {
+        for (size_t p = 0; p < o * o; ++p) {
+          double& v = y[co * o * o + p];
+          v += l.bias[co];
+          if (l.has_batch_norm()) {
+            v = (v - l.bn_mean[co]) / std::sqrt(double(l.bn_var[co]) + n.spec.bn_eps) * l.bn_weight[co] + l.bn_bias[co];
+            v = std::max(v, 0.0);
+          } else {
+            v = v * n.norm_std[co] + n.norm_mean[co];
+          }
+        }
+      }
+      x = std::move(y);
+      s = o;
+    }
+    out.insert(out.end(), x.begin(), x.end());
+  }
+  return out;
+}
+
+std::vector<float> random_inputs(size_t n, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);  // rotation-matrix entries
+  std::vector<float> x(n);
+  for (float& v : x) v = u(rng);
+  return x;
+}
+
+NetSpec spec_of(uint32_t resolution, std::vector<uint32_t> widths) {
+  NetSpec s;
+  s.resolution = resolution;
+  s.widths = std::move(widths);
+  return s;
+}
+
+std::vector<float> run(kernels::ConvTransposeKernel& k, const std::vector<float>& x, size_t batch) {
+  std::vector<float> out(batch * k.network().output_size(), std::numeric_limits<float>::quiet_NaN());
+  k.run(x, batch, out);
+  return out;
+}
+
+double error_against(const std::vector<float>& a, const std::vector<double>& ref) {
+  std::vector<float> r(ref.begin(), ref.end());
+  return kernels::conv_relative_error(a, r);
+}
+
+TEST(ConvTranspose, FoldedCpuMatchesTheUnfusedNetworkInDouble) {
+  struct Case {
+    uint32_t resolution;
+    std::vector<uint32_t> widths;
+    size_t batch;
+  };
+  const Case cases[] = {{8, {7}, 1}, {16, {32, 5}, 3}, {32, {24, 12, 6}, 2}, {64, {16, 9, 8, 3}, 5}};
+  uint64_t seed = 11;
+  for (const Case& c : cases) {
+    const Network n = net::random_network(spec_of(c.resolution, c.widths), seed++);
+    const std::vector<float> x = random_inputs(c.batch * 90, seed++);
+    auto cpu = kernels::make_conv_transpose_cpu();
+    cpu->set_network(net::fold_network(n));
+    const std::vector<float> y = run(*cpu, x, c.batch);
+    const double e = error_against(y, reference_forward(n, x, c.batch));
+    EXPECT_LT(e, 1e-4) << "R " << c.resolution << ", batch " << c.batch;
+  }
+}
+
+TEST(ConvTranspose, AWrongFoldIsCaught) {
+  // The comparison can fail: a 1 % error in one batch norm scale is outside the tolerance,
+  // and the kernel taps read transposed (ky ↔ kx) are far outside.
+  const Network n = net::random_network(spec_of(16, {32, 5}), 3);
+  const std::vector<float> x = random_inputs(2 * 90, 4);
+  const std::vector<double> ref = reference_forward(n, x, 2);
+  auto cpu = kernels::make_conv_transpose_cpu();
+  Network scaled = n;
+  for (float& g : scaled.layers[1].bn_weight) g *= 1.01f;
+  cpu->set_network(net::fold_network(scaled));
+  EXPECT_GT(error_against(run(*cpu, x, 2), ref), 1e-4);
+  Network transposed = n;
+  for (LayerWeights& l : transposed.layers) {
+    for (size_t m = 0; m < l.weight.size(); m += 16) {
+      for (size_t ky = 0; ky < 4; ++ky) {
+        for (size_t kx = ky + 1; kx < 4; ++kx) std::swap(l.weight[m + ky * 4 + kx], l.weight[m + kx * 4 + ky]);
+      }
+    }
+  }
+  cpu->set_network(net::fold_network(transposed));
+  EXPECT_GT(error_against(run(*cpu, x, 2), ref), 1e-2);
+}
+
+TEST(ConvTranspose, PresetsHaveTheirShapes) {
+  const Network paper = net::make_network(NetSpec::preset("paper", 128));
+  EXPECT_EQ(paper.layers.size(), 6u);
+  EXPECT_NEAR(double(net::num_parameters(paper)), 3.5e6, 0.1e6);
+  const kernels::ConvNet folded = net::fold_network(paper);
+  EXPECT_EQ(folded.output_size(), 6u * 128 * 128);
+  EXPECT_EQ(net::NetSpec::preset("small", 64).widths.size(), 4u);
+  EXPECT_THROW(net::NetSpec::preset("small", 100), Error);
+  EXPECT_THROW(net::NetSpec::preset("huge", 128), Error);
+}
+
+TEST(ConvTranspose, RejectsBadShapes) {
+  kernels::ConvNet bad = net::fold_network(net::random_network(spec_of(16, {8, 4}), 1));
+  bad.layers[1].in_channels = 9;
+  auto cpu = kernels::make_conv_transpose_cpu();
+  EXPECT_THROW(cpu->set_network(bad), Error);
+  cpu->set_network(net::fold_network(net::random_network(spec_of(16, {8, 4}), 1)));
+  std::vector<float> x(90 * 2), y(6 * 16 * 16);
+  EXPECT_THROW(cpu->run(x, 2, y), Error);  // room for one output, a batch of two
+}
+
+class ConvConformance : public ::testing::TestWithParam<std::tuple<uint32_t, size_t>> {};
+
+TEST_P(ConvConformance, VulkanMatchesTheCpuOracle) {
+  KDSM_REQUIRE_VULKAN();
+  const auto [resolution, batch] = GetParam();
+  // Widths that are not multiples of 4 exercise the padded channel groups.
+  std::vector<uint32_t> widths;
+  for (uint32_t r = 8, w = 37; r <= resolution; r *= 2, w = std::max(3u, w / 2)) widths.push_back(w);
+  const Network n = net::random_network(spec_of(resolution, widths), 100 + resolution + batch);
+  const std::vector<float> x = random_inputs(batch * 90, 200 + batch);
+  const kernels::ConvNet folded = net::fold_network(n);
+  auto cpu = kernels::make_conv_transpose_cpu();
+  auto vk = kernels::make_conv_transpose_vk();
+  cpu->set_network(folded);
+  vk->set_network(folded);
+  const std::vector<float> a = run(*cpu, x, batch), b = run(*vk, x, batch);
+  EXPECT_LT(kernels::conv_relative_error(b, a), 1e-5) << "R " << resolution << ", batch " << batch;
+  kdsm::test::expect_no_validation_messages();
+}
+
+INSTANTIATE_TEST_SUITE_P(Grid, ConvConformance,
+                         ::testing::Combine(::testing::Values(8u, 32u, 128u), ::testing::Values(size_t(1), size_t(3), size_t(17))),
+                         [](const auto& info) {
+                           return "R" + std::to_string(std::get<0>(info.param)) + "_B" +
+                                  std::to_string(std::get<1>(info.param));
+                         });
+
+TEST(ConvChunking, BatchesLargerThanOneBindingRunInChunks) {
+  KDSM_REQUIRE_VULKAN();
+  const Network n = net::random_network(spec_of(32, {4, 4, 4}), 7);
+  const kernels::ConvNet folded = net::fold_network(n);
+  const size_t batch = 23;
+  const std::vector<float> x = random_inputs(batch * 90, 8);
+  auto cpu = kernels::make_conv_transpose_cpu();
+  cpu->set_network(folded);
+  kernels::ConvVkOptions o;
+  // The largest activation of one example is the output, 6 × 32² floats = 24 KiB: 5 fit
+  // (every layer's weights, ≤ 90 × 16 × 4 floats, fit too).
+  o.max_binding_bytes = 5 * 6 * 32 * 32 * 4 + 100;
+  auto vk = kernels::make_conv_transpose_vk(o);
+  vk->set_network(folded);
+  const std::vector<float> a = run(*cpu, x, batch), b = run(*vk, x, batch);
+  const kernels::ConvVkStats s = kernels::conv_vk_stats(*vk);
+  EXPECT_EQ(s.examples_per_chunk, 5u);
+  EXPECT_EQ(s.submits, 5u);  // ⌈23 / 5⌉
+  EXPECT_LT(kernels::conv_relative_error(b, a), 1e-5);
+  kdsm::test::expect_no_validation_messages();
+}
+
+}  // namespace
+}  // namespace kdsm
