@@ -114,3 +114,8 @@ gtest_discover_tests(test_conv_transpose TEST_FILTER "ConvTranspose.*"
   PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 gtest_discover_tests(test_conv_transpose TEST_FILTER "*ConvConformance.*:ConvChunking.*"
   PROPERTIES LABELS conformance DISCOVERY_TIMEOUT 60)
+kdsm_test(test_net)
+if(KDSM_WITH_TORCH)
+  target_link_libraries(test_net PRIVATE kdsm_torch)
+endif()
+gtest_discover_tests(test_net PROPERTIES LABELS unit DISCOVERY_TIMEOUT 120)

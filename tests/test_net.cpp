@@ -1,0 +1,222 @@
+// The model file (net/model_file.h) and, in builds with libtorch, training and libtorch's
+// forward pass (net/train.h): the kernels against libtorch on the same weights, the loss
+// falling on a tiny dataset, a checkpoint resuming to the same loss.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+#include "conv_transpose.h"
+#include "error.h"
+#include "io/npy.h"
+#include "net/model_file.h"
+#include "net/network.h"
+#include "vk_test_env.h"
+#ifdef KDSM_HAVE_TORCH
+#include "net/train.h"
+#endif
+
+namespace kdsm {
+namespace {
+
+namespace fs = std::filesystem;
+
+fs::path temp_dir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("kdsm_test_net_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+net::NetSpec spec_of(uint32_t resolution, std::vector<uint32_t> widths) {
+  net::NetSpec s;
+  s.resolution = resolution;
+  s.widths = std::move(widths);
+  return s;
+}
+
+std::string error_of(const fs::path& path) {
+  try {
+    net::read_model(path);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(ModelFile, RoundTripsEveryTensorAndTheMetadata) {
+  const fs::path d = temp_dir("roundtrip");
+  net::Network n = net::random_network(spec_of(32, {20, 10, 5}), 5);
+  n.info = {{"target", "hybrid"}, {"epochs", "3"}};
+  net::write_model(d / "m.safetensors", n);
+  const net::Network r = net::read_model(d / "m.safetensors");
+  EXPECT_EQ(r.spec.json(), n.spec.json());
+  ASSERT_EQ(r.layers.size(), n.layers.size());
+  for (size_t i = 0; i < n.layers.size(); ++i) {
+    EXPECT_EQ(r.layers[i].weight, n.layers[i].weight);
+    EXPECT_EQ(r.layers[i].bias, n.layers[i].bias);
+    EXPECT_EQ(r.layers[i].bn_var, n.layers[i].bn_var);
+  }
+  EXPECT_EQ(r.norm_std, n.norm_std);
+  EXPECT_EQ(r.info.at("epochs"), "3");
+  fs::remove_all(d);
+}
+
+TEST(ModelFile, BadFilesNameTheFileAndTheProblem) {
+  const fs::path d = temp_dir("bad");
+  const fs::path good = d / "good.safetensors";
+  net::write_model(good, net::random_network(spec_of(16, {8, 4}), 1));
+  std::string bytes;
+  {
+    std::ifstream in(good, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  auto write = [&](const std::string& name, const std::string& b) {
+    std::ofstream(d / name, std::ios::binary) << b;
+    return d / name;
+  };
+  // Truncated data.
+  EXPECT_NE(error_of(write("short.safetensors", bytes.substr(0, bytes.size() - 10))).find("short.safetensors"),
+            std::string::npos);
+  // A header length past the end.
+  std::string huge = bytes;
+  huge[5] = char(0x7f);
+  EXPECT_NE(error_of(write("huge.safetensors", huge)).find("does not fit the file"), std::string::npos);
+  // An architecture that does not match the weights: widths [8, 4] claimed as [9, 4].
+  std::string other = bytes;
+  const size_t at = other.find("[8,4]");
+  ASSERT_NE(at, std::string::npos);
+  other.replace(at, 5, "[9,4]");
+  const std::string e = error_of(write("arch.safetensors", other));
+  EXPECT_NE(e.find("arch.safetensors"), std::string::npos) << e;
+  EXPECT_NE(e.find("the architecture in the header needs"), std::string::npos) << e;
+  // Not a model at all.
+  EXPECT_NE(error_of(write("text.safetensors", "hello")).find("text.safetensors"), std::string::npos);
+  fs::remove_all(d);
+}
+
+#ifdef KDSM_HAVE_TORCH
+
+TEST(TorchForward, KernelsMatchLibtorchOnTheSameWeights) {
+  struct Case {
+    net::NetSpec spec;
+    size_t batch;
+  };
+  const Case cases[] = {{net::NetSpec::preset("small", 32), 1},
+                        {net::NetSpec::preset("small", 128), 4},
+                        {spec_of(64, {33, 17, 9, 5}), 3},
+                        {net::NetSpec::preset("paper", 128), 2}};
+  uint64_t seed = 1;
+  for (const Case& c : cases) {
+    const net::Network n = net::random_network(c.spec, seed++);
+    std::mt19937_64 rng(seed++);
+    std::uniform_real_distribution<float> u(-1, 1);
+    std::vector<float> x(c.batch * 90);
+    for (float& v : x) v = u(rng);
+    const std::vector<float> want = net::torch_forward(n, x, c.batch);
+    const kernels::ConvNet folded = net::fold_network(n);
+    auto cpu = kernels::make_conv_transpose_cpu();
+    cpu->set_network(folded);
+    std::vector<float> got(want.size(), NAN);
+    cpu->run(x, c.batch, got);
+    EXPECT_LT(kernels::conv_relative_error(got, want), 1e-4) << "cpu, R " << c.spec.resolution;
+    std::string reason;
+    if (vk::Context::try_shared(&reason)) {
+      auto vk = kernels::make_conv_transpose_vk();
+      vk->set_network(folded);
+      std::fill(got.begin(), got.end(), NAN);
+      vk->run(x, c.batch, got);
+      EXPECT_LT(kernels::conv_relative_error(got, want), 1e-4) << "vulkan, R " << c.spec.resolution;
+      kdsm::test::expect_no_validation_messages();
+    }
+  }
+}
+
+// A dataset directory of `rows` examples whose images are smooth functions of the inputs
+// (what a network can learn in a few epochs), with the files TrainingData reads.
+fs::path tiny_dataset(const std::string& name, size_t rows, uint32_t r) {
+  const fs::path d = temp_dir(name);
+  std::mt19937_64 rng(42);
+  std::uniform_real_distribution<float> u(-1, 1);
+  std::vector<float> inputs(rows * 90), images(rows * 6 * r * r), mask(2 * r * r);
+  for (size_t i = 0; i < 2 * r * r; ++i) {
+    const size_t p = i % (r * r), y = p / r, x = p % r;
+    mask[i] = (x > 1 && y > 1 && x + 2 < r && y + 2 < r) ? 1.0f : 0.0f;
+  }
+  for (size_t k = 0; k < rows; ++k) {
+    float* in = &inputs[k * 90];
+    for (size_t j = 0; j < 90; ++j) in[j] = u(rng);
+    for (size_t c = 0; c < 6; ++c) {
+      for (size_t y = 0; y < r; ++y) {
+        for (size_t x = 0; x < r; ++x) {
+          const float fx = float(x) / float(r), fy = float(y) / float(r);
+          images[((k * 6 + c) * r + y) * r + x] =
+              0.02f * (in[c] * fx + in[c + 6] * fy + in[c + 12] * fx * fy + 0.5f * in[c + 18]);
+        }
+      }
+    }
+  }
+  const size_t is[] = {rows, 90}, ims[] = {rows, 6, r, r}, ms[] = {2, r, r};
+  io::write_npy(d / "inputs.npy", inputs, is);
+  io::write_npy(d / "images_hybrid.npy", images, ims);
+  io::write_npy(d / "mask.npy", mask, ms);
+  std::ofstream split(d / "split.json");
+  const size_t train = rows * 8 / 10, val = rows / 10;
+  split << "{\"train\": [";
+  for (size_t k = 0; k < train; ++k) split << (k ? ", " : "") << k;
+  split << "], \"val\": [";
+  for (size_t k = train; k < train + val; ++k) split << (k > train ? ", " : "") << k;
+  split << "], \"test\": [";
+  for (size_t k = train + val; k < rows; ++k) split << (k > train + val ? ", " : "") << k;
+  split << "]}\n";
+  std::ofstream(d / "manifest.json") << "{}\n";
+  return d;
+}
+
+net::TrainConfig tiny_config(uint32_t epochs) {
+  net::TrainConfig c;
+  c.epochs = epochs;
+  c.batch = 16;
+  c.threads = 2;
+  return c;
+}
+
+const auto kQuiet = [](const std::string&) {};
+const auto kNoProgress = [](size_t, size_t) {};
+
+TEST(Training, TheLossFallsWithinAFewEpochs) {
+  const fs::path d = tiny_dataset("falls", 160, 16);
+  const net::TrainReport r = net::run_train(tiny_config(6), d, d / "model.safetensors", false, kQuiet, kNoProgress);
+  ASSERT_EQ(r.epochs.size(), 6u);
+  // Normalised targets start near unit variance. Over 6 epochs of 8 batches the training
+  // loss of this learnable map falls at least 4× (measured: 1.19 → 0.19) and the loss on
+  // the 16 unseen validation rows at least 1.5× (0.97 → 0.48); a network that does not
+  // learn, or a loss that ignores the targets, falls by neither.
+  EXPECT_LT(r.epochs.back().train_loss, r.epochs.front().train_loss / 4) << r.epochs.front().train_loss;
+  EXPECT_LT(r.epochs.back().val_loss, r.epochs.front().val_loss / 1.5) << r.epochs.front().val_loss;
+  EXPECT_TRUE(fs::exists(d / "model.safetensors.loss.png"));
+  const net::Network m = net::read_model(d / "model.safetensors");
+  EXPECT_EQ(m.info.at("epochs"), "6");
+  fs::remove_all(d);
+}
+
+TEST(Training, ACheckpointResumesToTheSameLoss) {
+  const fs::path d = tiny_dataset("resume", 96, 16);
+  const net::TrainReport full = net::run_train(tiny_config(3), d, d / "a.safetensors", false, kQuiet, kNoProgress);
+  net::run_train(tiny_config(2), d, d / "b.safetensors", false, kQuiet, kNoProgress);
+  const net::TrainReport resumed = net::run_train(tiny_config(3), d, d / "b.safetensors", true, kQuiet, kNoProgress);
+  ASSERT_EQ(full.epochs.size(), 3u);
+  ASSERT_EQ(resumed.epochs.size(), 3u);
+  EXPECT_NEAR(resumed.epochs[2].train_loss, full.epochs[2].train_loss, 1e-6 * full.epochs[2].train_loss);
+  EXPECT_NEAR(resumed.epochs[2].val_loss, full.epochs[2].val_loss, 1e-6 * full.epochs[2].val_loss);
+  const net::Network a = net::read_model(d / "a.safetensors"), b = net::read_model(d / "b.safetensors");
+  EXPECT_LT(kernels::conv_relative_error(b.layers[2].weight, a.layers[2].weight), 1e-6);
+  fs::remove_all(d);
+}
+
+#endif
+
+}  // namespace
+}  // namespace kdsm
