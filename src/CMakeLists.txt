@@ -38,7 +38,10 @@ add_library(kdsm_core STATIC
   io/plot.cpp
   net/network.cpp
   net/model_file.cpp
-  net/training_data.cpp)
+  net/training_data.cpp
+  net/infer.cpp
+  eval/volume.cpp
+  eval/evaluate.cpp)
 target_include_directories(kdsm_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 if(KDSM_WITH_TETGEN)
   # TetGen is AGPL-3: a binary linked with it is AGPL (README). No CMake config upstream.
@@ -66,7 +69,9 @@ add_executable(kdsm
   cli/lbs_command.cpp
   cli/import_command.cpp
   cli/generate_command.cpp
-  cli/train_command.cpp)
+  cli/train_command.cpp
+  cli/infer_command.cpp
+  cli/eval_command.cpp)
 target_link_libraries(kdsm PRIVATE kdsm_core)
 if(KDSM_WITH_TORCH)
   # Training and libtorch's forward pass: the only code that includes torch/torch.h.

@@ -451,4 +451,9 @@ int run_merge(Args& args) {
   return 0;
 }
 
+std::vector<body::Pose> read_pose_rotations(const fs::path& path, const body::Skeleton& skeleton,
+                                            std::vector<std::string>& error) {
+  return read_poses(path, skeleton, error);
+}
+
 }  // namespace kdsm::cli

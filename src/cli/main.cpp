@@ -47,6 +47,8 @@ const Command kCommands[] = {
      run_merge},
     {"train", "train the network on a dataset (libtorch): d(θ) images from the pose", kTrainHelp,
      run_train},
+    {"infer", "a trained model's cloth for poses, a BVH clip or random poses", kInferHelp, run_infer},
+    {"eval", "trained models against the ground truth: the paper's Tables 2 and 3", kEvalHelp, run_eval},
 };
 
 void print_help() {

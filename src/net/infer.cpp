@@ -1,0 +1,118 @@
+#include "net/infer.h"
+
+#include <algorithm>
+
+#include "cloth/pixel_image.h"
+#include "dataset/pose_sampler.h"
+#include "embed/embed.h"
+#include "error.h"
+#include "lbs.h"
+
+namespace kdsm::net {
+
+ClothDecoder::ClothDecoder(const DatasetWorld& world, uint32_t resolution, const std::string& target,
+                           kernels::PointInTetKernel& kernel)
+    : world_(world), body_surface_(target == "uvn"), kernel_(kernel) {
+  map_ = cloth::make_pixel_map(world.rest_cloth, world.triangles, resolution);
+  if (body_surface_) {
+    anchors_ = embed::make_anchors(world.kdsm.body.mesh, world.rest_cloth);
+  } else {
+    kernel_.set_mesh(world.kdsm.tets.tets, uint32_t(world.kdsm.tets.num_vertices()),
+                     kernels::build_tet_bvh(world.kdsm.tets.vertices, world.kdsm.tets.tets));
+  }
+}
+
+std::vector<float> ClothDecoder::decode(std::span<const float> image) const {
+  const size_t r = map_.resolution;
+  if (image.size() != 6 * r * r) {
+    throw Error("infer", ErrorKind::kInput,
+                "an image of " + std::to_string(image.size()) + " values for " + std::to_string(r) + "² pixel maps");
+  }
+  cloth::PixelImage img;
+  img.resolution = map_.resolution;
+  img.data.assign(image.begin(), image.end());
+  img.mask.assign(2 * r * r, 1);  // the network predicts every pixel
+  return cloth::decode_pixels(map_, img);
+}
+
+std::vector<float> ClothDecoder::cloth(std::span<const float> values, const body::Pose& pose, InferStats* stats) {
+  const build::Kdsm& k = world_.kdsm;
+  if (body_surface_) return embed::apply_uvn(k.body.mesh, embed::pose_body(k.body, pose), anchors_, values);
+  const size_t nv = world_.rest_cloth.size() / 3;
+  std::vector<float> um(3 * nv);
+  for (size_t i = 0; i < um.size(); ++i) um[i] = world_.rest_cloth[i] + values[i];
+  const embed::Embedding e = embed::embed_points(kernel_, k.tets.tets, k.tets.vertices, um);
+  // Skin only the parents' vertices.
+  std::vector<uint32_t> used;
+  used.reserve(4 * nv);
+  for (uint32_t t : e.tet) used.insert(used.end(), &k.tets.tets[4 * size_t(t)], &k.tets.tets[4 * size_t(t)] + 4);
+  std::sort(used.begin(), used.end());
+  used.erase(std::unique(used.begin(), used.end()), used.end());
+  std::vector<float> transforms;
+  body::append_skinning_transforms(k.body.skeleton, pose, transforms);
+  const kernels::LbsRig rig{k.tets.vertices, k.joints, k.weights, k.influences, uint32_t(k.body.skeleton.size())};
+  std::vector<float> skinned(3 * used.size());
+  kernels::lbs_cpu(rig, transforms, used, skinned);
+  std::vector<float> out(3 * nv, 0.0f);
+  for (size_t p = 0; p < nv; ++p) {
+    const uint32_t* tet = &k.tets.tets[4 * size_t(e.tet[p])];
+    for (int c = 0; c < 4; ++c) {
+      const size_t at = size_t(std::lower_bound(used.begin(), used.end(), tet[c]) - used.begin());
+      for (int a = 0; a < 3; ++a) out[3 * p + size_t(a)] += e.bary[4 * p + size_t(c)] * skinned[3 * at + size_t(a)];
+    }
+  }
+  if (stats) {
+    stats->clamped = e.clamped;
+    stats->skinned_vertices = used.size();
+  }
+  return out;
+}
+
+namespace {
+
+std::string target_of(const Network& n) {
+  const auto it = n.info.find("target");
+  return it == n.info.end() ? std::string("hybrid") : it->second;
+}
+
+}  // namespace
+
+ClothPredictor::ClothPredictor(const Network& network, const DatasetWorld& world, kernels::Kernels& kernels)
+    : world_(world),
+      kernels_(kernels),
+      target_(target_of(network)),
+      resolution_(network.spec.resolution),
+      decoder_(world, network.spec.resolution, target_, *kernels.point_in_tet) {
+  kernels_.conv->set_network(fold_network(network));
+}
+
+std::vector<float> ClothPredictor::images(std::span<const body::Pose> poses) {
+  const size_t image = 6 * size_t(resolution_) * resolution_;
+  std::vector<float> x(90 * poses.size()), out(image * poses.size());
+  for (size_t i = 0; i < poses.size(); ++i) {
+    const std::array<float, 90> in = dataset::network_input(world_.kdsm.body.skeleton, poses[i]);
+    std::copy(in.begin(), in.end(), &x[90 * i]);
+  }
+  constexpr size_t kBatch = 64;
+  for (size_t first = 0; first < poses.size(); first += kBatch) {
+    const size_t m = std::min(kBatch, poses.size() - first);
+    kernels_.conv->run(std::span(x).subspan(90 * first, 90 * m), m, std::span(out).subspan(image * first, image * m));
+    forward_ms_ += kernels_.conv->last_device_ms();
+  }
+  return out;
+}
+
+std::vector<std::vector<float>> ClothPredictor::predict(std::span<const body::Pose> poses,
+                                                        std::vector<InferStats>* stats) {
+  const std::vector<float> img = images(poses);
+  const size_t image = 6 * size_t(resolution_) * resolution_;
+  std::vector<std::vector<float>> out(poses.size());
+  if (stats) stats->assign(poses.size(), {});
+  for (size_t i = 0; i < poses.size(); ++i) {
+    const std::vector<float> values = decoder_.decode(std::span(img).subspan(image * i, image));
+    out[i] = decoder_.cloth(values, poses[i], stats ? &(*stats)[i] : nullptr);
+  }
+  return out;
+}
+
+}  // namespace kdsm::net

@@ -1,0 +1,75 @@
+#pragma once
+// Inference back to world space (paper §7 "Network Inference"; DESIGN.md §9). From one
+// pose's predicted images:
+//   KDSM targets (hybrid, method1, method2): d̂ read at each cloth vertex's pixel
+//     (cloth/pixel_image.h), û^m = u^{m_o} + d̂, embedded in the rest KDSM (the deepest
+//     candidate; outside every tet, the nearest tet with clamped barycentrics — counted),
+//     then only the parent tets' vertices are skinned to the pose and û(θ) = Σ λ v(θ).
+//   the body-surface baseline (uvn, Jin et al.): the offsets read at the vertices, applied
+//     at each vertex's anchor on the body skinned to the pose (embed/method2.h).
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "body/skeleton.h"
+#include "cloth/pixel_map.h"
+#include "embed/method2.h"
+#include "kernels.h"
+#include "net/network.h"
+#include "net/training_data.h"
+
+namespace kdsm::net {
+
+struct InferStats {
+  size_t clamped = 0;         // vertices of û^m outside every rest tet (KDSM targets)
+  size_t skinned_vertices = 0;  // KDSM vertices skinned for the pose
+};
+
+class ClothDecoder {
+ public:
+  // world must outlive the decoder. target: hybrid, method1, method2 (KDSM) or uvn.
+  // kernel: any point-in-tet backend; its mesh is set here (the rest KDSM, once).
+  ClothDecoder(const DatasetWorld& world, uint32_t resolution, const std::string& target,
+               kernels::PointInTetKernel& kernel);
+
+  bool body_surface() const { return body_surface_; }
+  const cloth::PixelMap& pixel_map() const { return map_; }
+  // image: 6×R×R channel-major → the values at the cloth vertices, #V×3.
+  std::vector<float> decode(std::span<const float> image) const;
+  // The cloth in `pose`, #V×3 metres, from the values at the vertices (d̂ or offsets).
+  std::vector<float> cloth(std::span<const float> values, const body::Pose& pose, InferStats* stats = nullptr);
+
+ private:
+  const DatasetWorld& world_;
+  bool body_surface_ = false;
+  cloth::PixelMap map_;
+  kernels::PointInTetKernel& kernel_;
+  embed::SurfaceAnchors anchors_;
+};
+
+// The whole path from poses: the network inputs (dataset::network_input), the forward pass
+// on the kernels' backend (batches of up to 64), decoding, and the cloth in each pose.
+class ClothPredictor {
+ public:
+  // network: a trained model; its info "target" picks the decoding. world and kernels
+  // must outlive the predictor.
+  ClothPredictor(const Network& network, const DatasetWorld& world, kernels::Kernels& kernels);
+  const std::string& target() const { return target_; }
+  // Images of the poses: poses.size() × 6×R×R.
+  std::vector<float> images(std::span<const body::Pose> poses);
+  // The cloth (#V×3 each) in every pose; stats (optional) one per pose.
+  std::vector<std::vector<float>> predict(std::span<const body::Pose> poses, std::vector<InferStats>* stats = nullptr);
+  ClothDecoder& decoder() { return decoder_; }
+  double forward_ms() const { return forward_ms_; }  // summed over the calls so far
+
+ private:
+  const DatasetWorld& world_;
+  kernels::Kernels& kernels_;
+  std::string target_;
+  uint32_t resolution_;
+  ClothDecoder decoder_;
+  double forward_ms_ = 0;
+};
+
+}  // namespace kdsm::net
