@@ -7,19 +7,7 @@
 # usage: e2e_generate.sh path/to/kdsm
 set -u
 kdsm=$1
-py=/usr/bin/python3
 . "$(dirname "$0")/e2e_lib.sh"
-
-pycheck() {  # pycheck NAME SCRIPT ARGS... : the script raises (non-zero exit) on failure
-  local name=$1 script=$2
-  shift 2
-  local out
-  if out=$("$py" -c "$script" "$@" 2>&1); then
-    echo "ok   $name${out:+: $out}"; pass=$((pass + 1))
-  else
-    echo "FAIL $name"; echo "$out" | tail -8; failures=$((failures + 1))
-  fi
-}
 
 same_arrays() {  # same_arrays NAME DIR_A DIR_B FILE... : byte-identical arrays
   local name=$1 a=$2 b=$3 f bad=""

@@ -3,6 +3,7 @@ work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 failures=0
 pass=0
+py=/usr/bin/python3  # Debian's, with numpy
 
 check() {  # check NAME EXPECTED_RC PATTERN -- command... : exit code and an output line
   local name=$1 want=$2 pattern=$3
@@ -18,3 +19,15 @@ check() {  # check NAME EXPECTED_RC PATTERN -- command... : exit code and an out
   fi
   echo "ok   $name"; pass=$((pass + 1))
 }
+
+pycheck() {  # pycheck NAME SCRIPT ARGS... : the script raises (non-zero exit) on failure
+  local name=$1 script=$2
+  shift 2
+  local out
+  if out=$("$py" -c "$script" "$@" 2>&1); then
+    echo "ok   $name${out:+: $out}"; pass=$((pass + 1))
+  else
+    echo "FAIL $name"; echo "$out" | tail -8; failures=$((failures + 1))
+  fi
+}
+

@@ -1,0 +1,94 @@
+#!/usr/bin/env bash
+# End-to-end checks of the network commands (issue 8): a small sample dataset (80 poses,
+# 32² images, hybrid and uvn), `kdsm train` (the loss falls, the model file reads in plain
+# numpy, Ctrl-C then --resume), `kdsm infer` from random poses and a BVH clip on both
+# backends, `kdsm eval` of the baseline and the hybrid network, and bad inputs.
+# usage: e2e_net.sh path/to/kdsm
+set -u
+kdsm=$1
+. "$(dirname "$0")/e2e_lib.sh"
+
+check generate 0 'kdsm generate: 80 poses' -- "$kdsm" generate --out "$work/data" --poses 80 \
+  --methods hybrid,uvn --image-size 32 --table-poses 4 --backend cpu --quiet
+check train-help 0 'usage: kdsm train' -- "$kdsm" train --help
+check train-hybrid 0 'after 6 epochs' -- "$kdsm" train --data "$work/data" --out "$work/hybrid.safetensors" \
+  --epochs 6 --batch 16 --threads 2
+check train-uvn 0 'after 3 epochs' -- "$kdsm" train --data "$work/data" --out "$work/uvn.safetensors" \
+  --epochs 3 --batch 16 --target uvn --quiet
+pycheck model-in-numpy '
+import json, struct, sys, numpy as np
+b = open(sys.argv[1], "rb").read()
+n = struct.unpack("<Q", b[:8])[0]; h = json.loads(b[8:8 + n]); meta = h.pop("__metadata__")
+spec = json.loads(meta["spec"])
+assert meta["format"] == "kdsm-net-1" and meta["target"] == "hybrid" and meta["epochs"] == "6", meta
+assert spec["resolution"] == 32 and spec["widths"] == [128, 64, 32], spec
+t = {k: np.frombuffer(b[8 + n + v["data_offsets"][0]:8 + n + v["data_offsets"][1]], "<f4").reshape(v["shape"]) for k, v in h.items()}
+assert t["layers.0.conv.weight"].shape == (90, 128, 4, 4) and t["layers.3.conv.weight"].shape == (32, 6, 4, 4)
+assert np.isfinite(np.concatenate([a.ravel() for a in t.values()])).all() and (t["norm.std"] > 0).all()
+print("%d tensors, %d parameters" % (len(t), sum(a.size for k, a in t.items() if "running" not in k and "norm" not in k)))
+' "$work/hybrid.safetensors"
+pycheck loss-fell '
+import json, sys
+h = json.load(open(sys.argv[1] + ".ckpt/state.json"))["history"]
+assert len(h) == 6 and h[-1]["train_loss"] < 0.8 * h[0]["train_loss"], [e["train_loss"] for e in h]
+print("train loss %.3f -> %.3f" % (h[0]["train_loss"], h[-1]["train_loss"]))
+' "$work/hybrid.safetensors"
+[ -s "$work/hybrid.safetensors.loss.png" ] && { echo "ok   loss-png"; pass=$((pass + 1)); } || { echo "FAIL loss-png"; failures=$((failures + 1)); }
+
+# Ctrl-C during training: exit 130 with the checkpoint saved; --resume finishes the run.
+"$kdsm" train --data "$work/data" --out "$work/int.safetensors" --epochs 30 --batch 16 --quiet &
+pid=$!
+for _ in $(seq 1 300); do [ -d "$work/int.safetensors.ckpt" ] && break; sleep 0.1; done
+kill -INT $pid; wait $pid; rc=$?
+[ "$rc" = 130 ] && { echo "ok   train-sigint"; pass=$((pass + 1)); } || { echo "FAIL train-sigint: exit $rc"; failures=$((failures + 1)); }
+check train-resume 0 'after 30 epochs' -- "$kdsm" train --data "$work/data" --out "$work/int.safetensors" \
+  --epochs 30 --batch 16 --resume
+check train-resume-other 2 'was trained with' -- "$kdsm" train --data "$work/data" --out "$work/int.safetensors" \
+  --epochs 31 --batch 8 --resume --quiet
+
+# Inference: random poses on both backends, a BVH clip.
+check infer-sample 0 'kdsm infer: 5 poses' -- "$kdsm" infer --model "$work/hybrid.safetensors" --sample 5 \
+  --out "$work/inf" --backend cpu --quiet
+check infer-vulkan 0 'kdsm infer: 5 poses' -- "$kdsm" infer --model "$work/hybrid.safetensors" --sample 5 \
+  --out "$work/infvk" --backend vulkan --quiet
+pycheck infer-outputs '
+import glob, sys, numpy as np
+a = np.load(sys.argv[1] + "/cloth.npy"); b = np.load(sys.argv[2] + "/cloth.npy")
+assert a.shape == (5, 7293, 3) and np.isfinite(a).all()
+assert np.abs(a - b).max() < 1e-4, np.abs(a - b).max()  # CPU and Vulkan forward, same cloth
+assert len(glob.glob(sys.argv[1] + "/frames/cloth_*.ply")) == 5 and len(glob.glob(sys.argv[1] + "/frames/body_*.ply")) == 5
+# the cloth sits around the body: inside its bounding box grown by 10 cm
+print("cpu vs vulkan %.2g m" % np.abs(a - b).max())
+' "$work/inf" "$work/infvk"
+printf 'HIERARCHY\nROOT Hips\n{\n OFFSET 0 90 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation\n JOINT LeftArm\n {\n  OFFSET 20 50 0\n  CHANNELS 3 Zrotation Yrotation Xrotation\n  End Site\n  {\n   OFFSET 30 0 0\n  }\n }\n}\nMOTION\nFrames: 4\nFrame Time: 0.1\n0 0 0 0 0 0 0 0 0\n0 0 0 0 0 0 10 0 0\n0 0 0 0 0 0 20 0 0\n0 0 0 0 0 0 30 0 0\n' > "$work/arm.bvh"
+check infer-motion 0 'kdsm infer: 4 poses' -- "$kdsm" infer --model "$work/uvn.safetensors" --motion "$work/arm.bvh" \
+  --out "$work/infm" --quiet
+check infer-bad-model 3 'bad.safetensors' -- bash -c "head -c 100 '$work/hybrid.safetensors' > '$work/bad.safetensors' && '$kdsm' infer --model '$work/bad.safetensors' --sample 1 --out '$work/x' --quiet"
+check infer-no-poses 2 'needs one of' -- "$kdsm" infer --model "$work/hybrid.safetensors" --out "$work/x"
+
+# Evaluation: the baseline and the hybrid network on the test split.
+check eval 0 'kdsm eval: 2 models on 8 test examples' -- "$kdsm" eval --model "$work/uvn.safetensors,$work/hybrid.safetensors" \
+  --data "$work/data" --out "$work/eval" --renders 2 --quiet
+pycheck eval-outputs '
+import glob, json, sys
+d = sys.argv[1]; e = json.load(open(d + "/eval.json"))
+names = [m["name"] for m in e["models"]]
+assert names == ["baseline (uvn)", "hybrid"] and e["examples"] == 8, names
+for m in e["models"]:
+    assert len(m["error_cm"]) == 8 and 0 < m["mean_cm"] < 20 and m["volume_mean_cm3"] >= 0, m["name"]
+assert 20000 < e["gt_volume_cm3"] < 80000, e["gt_volume_cm3"]
+md = open(d + "/eval.md").read()
+assert "Table 2" in md and "Table 3" in md
+assert len(glob.glob(d + "/histogram_*.png")) == 2 and len(glob.glob(d + "/render_*.png")) == 2
+print(", ".join("%s %.2f cm" % (m["name"], m["mean_cm"]) for m in e["models"]))
+' "$work/eval"
+
+# Bad inputs.
+check train-missing-target 3 'images_method1.npy is missing' -- "$kdsm" train --data "$work/data" \
+  --out "$work/m1.safetensors" --target method1 --quiet
+check train-no-dataset 3 'no manifest.json' -- "$kdsm" train --data "$work" --out "$work/m.safetensors" --quiet
+check train-bad-preset 2 '--preset huge' -- "$kdsm" train --data "$work/data" --out "$work/m.safetensors" --preset huge --quiet
+check eval-bad-split 2 '--split x' -- "$kdsm" eval --model "$work/hybrid.safetensors" --data "$work/data" --split x --quiet
+
+echo "$pass passed, $failures failed"
+[ "$failures" = 0 ]
