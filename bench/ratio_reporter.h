@@ -1,7 +1,8 @@
 #pragma once
 // A console reporter that, after the usual table, prints the Vulkan/CPU time ratio of
-// every pair of benchmarks named BM_x/cpu/... and BM_x/vk/... with the same arguments,
-// so the comparison reads off one run.
+// every pair of benchmarks named BM_x/cpu/... and BM_x/vk/... with the same arguments
+// (and vk/torch, cpu/torch where a libtorch twin BM_x/torch/... ran), so the comparison
+// reads off one run.
 #include <benchmark/benchmark.h>
 
 #include <cstdio>
@@ -29,19 +30,26 @@ class RatioReporter : public benchmark::ConsoleReporter {
 
   void Finalize() override {
     ConsoleReporter::Finalize();
-    bool header = false;
-    for (const auto& [name, cpu_time] : times_) {
-      const size_t at = name.find("/cpu/");
-      if (at == std::string::npos) continue;
-      std::string vk_name = name;
-      vk_name.replace(at, 5, "/vk/");
-      const auto vk = times_.find(vk_name);
-      if (vk == times_.end()) continue;
-      if (!header) {
-        std::printf("\n%-48s %12s\n", "vk / cpu wall-time ratio", "ratio");
-        header = true;
+    // Each BM_x/<a>/... against BM_x/<b>/... with the same rest: vk against cpu, and where a
+    // third implementation (libtorch) ran, vk and cpu against it.
+    const std::pair<const char*, const char*> pairs[] = {{"/vk/", "/cpu/"}, {"/vk/", "/torch/"}, {"/cpu/", "/torch/"}};
+    for (const auto& [a, b] : pairs) {
+      bool header = false;
+      for (const auto& [name, b_time] : times_) {
+        const size_t at = name.find(b);
+        if (at == std::string::npos) continue;
+        std::string a_name = name;
+        a_name.replace(at, std::string(b).size(), a);
+        const auto other = times_.find(a_name);
+        if (other == times_.end()) continue;
+        if (!header) {
+          const std::string title = std::string(a).substr(1, std::string(a).size() - 2) + " / " +
+                                    std::string(b).substr(1, std::string(b).size() - 2) + " wall-time ratio";
+          std::printf("\n%-48s %12s\n", title.c_str(), "ratio");
+          header = true;
+        }
+        std::printf("%-48s %12.2f\n", a_name.c_str(), other->second / b_time);
       }
-      std::printf("%-48s %12.2f\n", vk_name.c_str(), vk->second / cpu_time);
     }
   }
 

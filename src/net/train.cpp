@@ -231,17 +231,56 @@ int torch_threads(int threads) {
   return n;
 }
 
-std::vector<float> torch_forward(const Network& network, std::span<const float> inputs, size_t batch, int threads) {
+struct TorchForward::Impl {
+  explicit Impl(const Network& n) : model(n.spec) {
+    to_torch(n, model);
+    model->eval();
+    mean = tensor_of(n.norm_mean).view({1, -1, 1, 1});
+    stdev = tensor_of(n.norm_std).view({1, -1, 1, 1});
+    inputs = int64_t(n.spec.inputs);
+  }
+  Decoder model;
+  torch::Tensor mean, stdev;
+  int64_t inputs = 90;
+};
+
+TorchForward::TorchForward(const Network& network, int threads) {
   torch_threads(threads);
-  Decoder model(network.spec);
-  to_torch(network, model);
-  model->eval();
+  impl_ = std::make_unique<Impl>(network);
+}
+
+TorchForward::~TorchForward() = default;
+
+std::vector<float> TorchForward::run(std::span<const float> inputs, size_t batch) {
   torch::NoGradGuard no_grad;
   std::vector<float> x(inputs.begin(), inputs.end());
-  const torch::Tensor out = model->forward(batch_tensor(x, {int64_t(batch), int64_t(network.spec.inputs)}));
-  const torch::Tensor mean = tensor_of(network.norm_mean).view({1, -1, 1, 1});
-  const torch::Tensor stdev = tensor_of(network.norm_std).view({1, -1, 1, 1});
-  return vector_of(out * stdev + mean);
+  const torch::Tensor out = impl_->model->forward(batch_tensor(x, {int64_t(batch), impl_->inputs}));
+  return vector_of(out * impl_->stdev + impl_->mean);
+}
+
+std::vector<float> torch_forward(const Network& network, std::span<const float> inputs, size_t batch, int threads) {
+  return TorchForward(network, threads).run(inputs, batch);
+}
+
+double time_train_steps(const NetSpec& spec, uint32_t batch, int steps, int threads) {
+  torch_threads(threads);
+  torch::manual_seed(1);
+  Decoder model(spec);
+  torch::optim::Adam optim(model->parameters(), torch::optim::AdamOptions(1e-3));
+  const int64_t R = spec.resolution;
+  const torch::Tensor x = torch::rand({int64_t(batch), int64_t(spec.inputs)}) * 2 - 1;
+  const torch::Tensor y = torch::randn({int64_t(batch), int64_t(spec.out_channels), R, R});
+  const torch::Tensor mask = (torch::rand({1, int64_t(spec.out_channels), R, R}) > 0.5).to(torch::kFloat32);
+  const double covered = mask.sum().item<double>();
+  Clock::time_point t0;
+  for (int s = 0; s <= steps; ++s) {
+    if (s == 1) t0 = Clock::now();
+    optim.zero_grad();
+    const torch::Tensor loss = masked_loss(model->forward(x), y, mask, covered);
+    loss.backward();
+    optim.step();
+  }
+  return std::chrono::duration<double>(Clock::now() - t0).count() / std::max(1, steps);
 }
 
 TrainReport run_train(const TrainConfig& config, const fs::path& data_dir, const fs::path& model_path, bool resume,

@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <memory>
 #include <span>
 #include <string>
 #include <vector>
@@ -57,6 +58,22 @@ TrainReport run_train(const TrainConfig& config, const std::filesystem::path& da
 // de-normalised: batch × 6×R×R images, channel-major. inputs: batch × 90.
 std::vector<float> torch_forward(const Network& network, std::span<const float> inputs, size_t batch,
                                  int threads = 0);
+
+// The same, keeping the torch module between calls (for benchmarks).
+class TorchForward {
+ public:
+  explicit TorchForward(const Network& network, int threads = 0);
+  ~TorchForward();
+  std::vector<float> run(std::span<const float> inputs, size_t batch);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Seconds per training step (forward, masked L2 loss, backward, Adam) of a network of this
+// spec at this batch on random data, averaged over `steps` after one warm-up step.
+double time_train_steps(const NetSpec& spec, uint32_t batch, int steps, int threads = 0);
 
 // libtorch's CPU thread count after set (0: every core).
 int torch_threads(int threads);

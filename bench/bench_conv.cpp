@@ -1,0 +1,98 @@
+// bench_conv: the network's forward pass (kernels/conv_transpose.h) for the small and paper
+// presets (128² images) at batch 1, 16 and 64 — Vulkan, the CPU kernel and libtorch's
+// eval-mode forward on the same weights, in one run — and one training step of the small
+// preset (libtorch: forward, masked L2 loss, backward, Adam) at batch 32.
+//   BM_conv/<backend>/<preset>/batch:B   counters: examples/s, GMAC/s (multiply-adds done)
+//   BM_train_step/torch/small/batch:32   counters: examples/s (an epoch of 8 000 rows takes
+//                                        8 000 / that)
+#include <benchmark/benchmark.h>
+
+#include <random>
+
+#include "conv_transpose.h"
+#include "conv_transpose_vk.h"
+#include "net/network.h"
+#include "net/train.h"
+#include "ratio_reporter.h"
+
+namespace kdsm::bench {
+namespace {
+
+std::vector<float> inputs(size_t n) {
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<float> u(-1, 1);
+  std::vector<float> x(n * 90);
+  for (float& v : x) v = u(rng);
+  return x;
+}
+
+void BM_conv(benchmark::State& state, const char* backend, const char* preset) {
+  const size_t batch = size_t(state.range(0));
+  const net::Network n = net::random_network(net::NetSpec::preset(preset, 128), 1);
+  const std::vector<float> x = inputs(batch);
+  const kernels::ConvNet folded = net::fold_network(n);
+  std::vector<float> y(batch * folded.output_size());
+  std::unique_ptr<kernels::ConvTransposeKernel> k;
+  std::unique_ptr<net::TorchForward> t;
+  const bool torch = std::string(backend) == "torch";
+  if (torch) {
+    t = std::make_unique<net::TorchForward>(n);
+  } else {
+    try {
+      k = std::string(backend) == "vk" ? kernels::make_conv_transpose_vk() : kernels::make_conv_transpose_cpu();
+      k->set_network(folded);
+    } catch (const std::exception& e) {
+      state.SkipWithError(e.what());
+      return;
+    }
+  }
+  for (auto _ : state) {
+    if (torch) {
+      y = t->run(x, batch);
+    } else {
+      k->run(x, batch, y);
+    }
+    benchmark::DoNotOptimize(y.data());
+  }
+  state.counters["examples/s"] = benchmark::Counter(double(batch), benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["GMAC/s"] =
+      benchmark::Counter(double(batch * folded.macs()) * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+}
+
+void BM_train_step(benchmark::State& state) {
+  const uint32_t batch = uint32_t(state.range(0));
+  const net::NetSpec spec = net::NetSpec::preset("small", 128);
+  double seconds = 0;
+  for (auto _ : state) {
+    seconds = net::time_train_steps(spec, batch, 3);
+    state.SetIterationTime(seconds);
+  }
+  state.counters["examples/s"] = double(batch) / seconds;
+  state.counters["s/epoch(8000)"] = 8000.0 / (double(batch) / seconds);
+}
+
+void register_all() {
+  benchmark::RegisterBenchmark("BM_train_step/torch/small", BM_train_step)
+      ->ArgName("batch")
+      ->Arg(32)
+      ->Iterations(1)
+      ->UseManualTime()
+      ->Unit(benchmark::kMillisecond);
+  for (const char* preset : {"small", "paper"}) {
+    for (const char* backend : {"vk", "cpu", "torch"}) {
+      benchmark::RegisterBenchmark((std::string("BM_conv/") + backend + "/" + preset).c_str(), BM_conv, backend, preset)
+          ->ArgName("batch")
+          ->Arg(1)
+          ->Arg(16)
+          ->Arg(64)
+          ->Unit(benchmark::kMillisecond)
+          ->UseRealTime()
+          ->MinTime(0.5);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace kdsm::bench
+
+int main(int argc, char** argv) { return kdsm::bench::run_with_ratios(argc, argv, kdsm::bench::register_all); }
