@@ -12,7 +12,9 @@
 #include "conv_transpose.h"
 #include "conv_transpose_vk.h"
 #include "net/network.h"
+#ifdef KDSM_HAVE_TORCH
 #include "net/train.h"
+#endif
 #include "ratio_reporter.h"
 
 namespace kdsm::bench {
@@ -33,10 +35,14 @@ void BM_conv(benchmark::State& state, const char* backend, const char* preset) {
   const kernels::ConvNet folded = net::fold_network(n);
   std::vector<float> y(batch * folded.output_size());
   std::unique_ptr<kernels::ConvTransposeKernel> k;
+#ifdef KDSM_HAVE_TORCH
   std::unique_ptr<net::TorchForward> t;
+#endif
   const bool torch = std::string(backend) == "torch";
   if (torch) {
+#ifdef KDSM_HAVE_TORCH
     t = std::make_unique<net::TorchForward>(n);
+#endif
   } else {
     try {
       k = std::string(backend) == "vk" ? kernels::make_conv_transpose_vk() : kernels::make_conv_transpose_cpu();
@@ -48,7 +54,9 @@ void BM_conv(benchmark::State& state, const char* backend, const char* preset) {
   }
   for (auto _ : state) {
     if (torch) {
+#ifdef KDSM_HAVE_TORCH
       y = t->run(x, batch);
+#endif
     } else {
       k->run(x, batch, y);
     }
@@ -59,6 +67,7 @@ void BM_conv(benchmark::State& state, const char* backend, const char* preset) {
       benchmark::Counter(double(batch * folded.macs()) * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
 }
 
+#ifdef KDSM_HAVE_TORCH
 void BM_train_step(benchmark::State& state) {
   const uint32_t batch = uint32_t(state.range(0));
   const net::NetSpec spec = net::NetSpec::preset("small", 128);
@@ -70,16 +79,22 @@ void BM_train_step(benchmark::State& state) {
   state.counters["examples/s"] = double(batch) / seconds;
   state.counters["s/epoch(8000)"] = 8000.0 / (double(batch) / seconds);
 }
+#endif
 
 void register_all() {
+#ifdef KDSM_HAVE_TORCH
   benchmark::RegisterBenchmark("BM_train_step/torch/small", BM_train_step)
       ->ArgName("batch")
       ->Arg(32)
       ->Iterations(1)
       ->UseManualTime()
       ->Unit(benchmark::kMillisecond);
+  const char* backends[] = {"vk", "cpu", "torch"};
+#else
+  const char* backends[] = {"vk", "cpu"};  // a build without libtorch has no torch rows
+#endif
   for (const char* preset : {"small", "paper"}) {
-    for (const char* backend : {"vk", "cpu", "torch"}) {
+    for (const char* backend : backends) {
       benchmark::RegisterBenchmark((std::string("BM_conv/") + backend + "/" + preset).c_str(), BM_conv, backend, preset)
           ->ArgName("batch")
           ->Arg(1)

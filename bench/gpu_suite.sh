@@ -12,8 +12,10 @@ log() { echo "== $*" | tee -a "$out/suite.log"; }
 
 log "machine"; { nproc; nvidia-smi -L 2>/dev/null || true; } | tee -a "$out/suite.log"
 log "build"
+torch=OFF  # libtorch only where Debian's package is installed (the forward pass needs none)
+[ -d /usr/lib/x86_64-linux-gnu/cmake/Torch ] && torch=ON
 cmake -S . -B build-gpu -G Ninja -DCMAKE_BUILD_TYPE=Release -DKDSM_BUILD_TESTS=ON \
-  -DKDSM_BUILD_BENCH=ON >>"$out/suite.log" 2>&1 && cmake --build build-gpu >>"$out/suite.log" 2>&1 \
+  -DKDSM_BUILD_BENCH=ON -DKDSM_WITH_TORCH=$torch >>"$out/suite.log" 2>&1 && cmake --build build-gpu >>"$out/suite.log" 2>&1 \
   || { log "build failed"; tail -30 "$out/suite.log"; exit 1; }
 
 unset VK_DRIVER_FILES VK_ICD_FILENAMES
@@ -33,5 +35,7 @@ build-gpu/bench/bench_embed --benchmark_filter='sample|small' --benchmark_repeti
 build-gpu/bench/bench_morph --benchmark_repetitions=3 --benchmark_report_aggregates_only=true \
   --benchmark_out="$out/bench_morph.json" --benchmark_out_format=json 2>&1 | tee -a "$out/suite.log"
 build-gpu/bench/bench_pipeline --benchmark_out="$out/bench_pipeline.json" \
+  --benchmark_out_format=json 2>&1 | tee -a "$out/suite.log"
+build-gpu/bench/bench_conv --benchmark_filter='conv' --benchmark_out="$out/bench_conv.json" \
   --benchmark_out_format=json 2>&1 | tee -a "$out/suite.log"
 log "done"

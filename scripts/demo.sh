@@ -36,7 +36,17 @@ $kdsm sample --gt --poses 8 --previews 4 --out out/demo/sample
 echo
 echo "== a small sample dataset: 256 poses, their ground truth, d(θ) and pixel images"
 rm -rf out/demo/dataset
-$kdsm generate --poses 256 --methods hybrid,method1,method2 --out out/demo/dataset
+$kdsm generate --poses 256 --methods hybrid,method1,method2,uvn --out out/demo/dataset
+echo
+echo "== the network: the hybrid and the body-surface baseline, 5 epochs each (small preset),"
+echo "   a BVH-free inference of 4 random poses, and Tables 2 and 3 on the test split"
+rm -rf out/demo/net
+mkdir -p out/demo/net
+$kdsm train --data out/demo/dataset --out out/demo/net/hybrid.safetensors --epochs 5
+$kdsm train --data out/demo/dataset --out out/demo/net/uvn.safetensors --target uvn --epochs 5 --quiet
+$kdsm infer --model out/demo/net/hybrid.safetensors --sample 4 --out out/demo/net/infer
+$kdsm eval --model out/demo/net/uvn.safetensors,out/demo/net/hybrid.safetensors --data out/demo/dataset \
+  --out out/demo/net/eval --renders 2
 echo
 echo "Outputs in out/demo/: rest.ply and pose0.ply (open in ParaView), positions.npy (numpy);"
 echo "out/demo/kdsm/: model.kdsm, kdsm.vtu (ParaView), body.ply, kdsm.node/.ele, build.json;"
@@ -44,5 +54,7 @@ echo "out/demo/shirt/tshirt.obj (with front|back pixel coordinates as texture co
 echo "out/demo/sample/: body.glb, tshirt.obj, rotations.npy, inputs.npy, gt.npy (numpy) and"
 echo "the ground-truth previews gt_0000.png … gt_0003.png (skinned through the KDSM | draped);"
 echo "out/demo/dataset/: the dataset (inputs.npy, d_*.npy, images_*.npy, gt.npy, split.json,"
-echo "manifest.json, previews/*.png) and its Table 1:"
+echo "manifest.json, previews/*.png); out/demo/net/: the models (safetensors), their loss"
+echo "curves (*.loss.png), infer/cloth.npy and infer/frames/*.ply (ParaView), eval/eval.md,"
+echo "eval/histogram_*.png and eval/render_*.png. The dataset's Table 1:"
 cat out/demo/dataset/table1.md

@@ -91,6 +91,7 @@ done
 check merge 0 'kdsm merge: 4 shards, 64 poses' -- "$kdsm" merge --out "$work/merged" \
   "$work/shard2" "$work/shard0" "$work/shard3" "$work/shard1"
 same_arrays shards-merged-byte-identical "$work/again" "$work/merged" $arrays
+same_arrays merged-world "$work/again" "$work/merged" cloth.ply model.kdsm
 pycheck merged-table '
 import json, sys
 a = json.load(open(sys.argv[1] + "/table1.json")); b = json.load(open(sys.argv[2] + "/table1.json"))

@@ -703,6 +703,10 @@ GenerateReport merge_datasets(const std::vector<fs::path>& shards, const fs::pat
   std::error_code ec;
   fs::create_directories(out / "previews", ec);
   if (fs::exists(out / "manifest.json")) fail(ErrorKind::kUsage, out.string() + " already holds a dataset");
+  // The world the shards share (their inputs digest agrees): the first shard's copy.
+  for (const char* world : {"model.kdsm", "cloth.ply"}) {
+    if (fs::exists(shards.front() / world)) fs::copy_file(shards.front() / world, out / world, fs::copy_options::overwrite_existing);
+  }
 
   GenerateReport report;
   Meta meta = m0;
