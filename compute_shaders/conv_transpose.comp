@@ -1,12 +1,15 @@
 #version 450
 // One transpose-convolution layer of the network's forward pass (kernels/conv_transpose.h,
 // DESIGN.md §9): batch norm folded into the weights and bias, ReLU fused. Invocation i
-// computes 4 output channels (group g) of one output pixel (b, oy, ox):
+// computes 4 output channels (group g) of kPixels output pixels of one row that are
+// `stride` apart, (b, oy, ox0 + k·stride) for k < kPixels: they have the same taps, so each
+// weight load serves kPixels pixels (lavapipe loads storage buffers lane by lane, and the
+// weight loads dominated). For every pixel
 //   acc = bias[g] + Σ over taps (ky, kx) with oy + padding − ky = iy·stride, 0 ≤ iy < S
 //                   (and likewise for x) of Σ_ci x[b, iy, ix, ci] · w[ci, tap, g]
 // then max(acc, 0) when relu ≠ 0. Consecutive invocations are the channel groups of one
-// pixel, so a subgroup reads one input value and contiguous weights.
-// Mirrors kdsm::kernels::ConvParams.
+// pixel set, so a subgroup reads the same inputs and contiguous weights.
+// Mirrors kdsm::kernels::ConvParams (and kConvPixels in conv_transpose_vk.h).
 //
 // binding 0  x     float[B·S·S·Cin]        the layer's input, channels-last
 // binding 1  w     vec4 [Cin·k·k·G]        folded weights, G = ⌈Cout/4⌉ groups, zero-padded
@@ -14,8 +17,9 @@
 // binding 3  y     float[B·O·O·Cout]       channels-last, or channel-major (b, c, row, col)
 //                                          when channel_major ≠ 0 (the network's output)
 //
-// Dispatch: x covers invocation_count invocations from invocation_begin (the grid is
-// B·O·O·G invocations; large grids take several dispatches).
+// Dispatch: x covers invocation_count invocations from invocation_begin; the grid is
+// B·O·slots·G invocations, slots = ⌈O / (kPixels·stride)⌉·stride per row (large grids
+// take several dispatches).
 
 layout(local_size_x_id = 0) in;
 layout(constant_id = 1) const uint kSubgroupSize = 8;  // unused here; set by the runtime
@@ -40,45 +44,65 @@ layout(push_constant) uniform Params {
   uint invocation_count;
 } p;
 
+const uint kPixels = 4;
+
 void main() {
   if (gl_GlobalInvocationID.x >= p.invocation_count) return;
   const uint id = p.invocation_begin + gl_GlobalInvocationID.x;
   const uint g = id % p.channel_groups;
-  const uint pixel = id / p.channel_groups;
-  const uint ox = pixel % p.out_size;
-  const uint oy = (pixel / p.out_size) % p.out_size;
-  const uint b = pixel / (p.out_size * p.out_size);
+  const uint set = id / p.channel_groups;
+  const uint slots = (p.out_size + kPixels * p.stride - 1) / (kPixels * p.stride) * p.stride;
+  const uint q = set % slots;
+  const uint oy = (set / slots) % p.out_size;
+  const uint b = set / (slots * p.out_size);
+  const uint ox0 = q / p.stride * (kPixels * p.stride) + q % p.stride;
   const uint taps = p.kernel_size * p.kernel_size;
   const int stride = int(p.stride);
 
-  vec4 acc = bias[g];
+  vec4 acc[kPixels];
+  for (uint k = 0; k < kPixels; ++k) acc[k] = bias[g];
   for (uint ky = 0; ky < p.kernel_size; ++ky) {
     const int ty = int(oy) + int(p.padding) - int(ky);
     if (ty >= 0 && ty % stride == 0 && ty / stride < int(p.in_size)) {
       const uint iy = uint(ty / stride);
       for (uint kx = 0; kx < p.kernel_size; ++kx) {
-        const int tx = int(ox) + int(p.padding) - int(kx);
-        if (tx >= 0 && tx % stride == 0 && tx / stride < int(p.in_size)) {
-          const uint ix = uint(tx / stride);
-          const uint xi = ((b * p.in_size + iy) * p.in_size + ix) * p.in_channels;
+        // Pixel k reads input column (ox0 + k·stride + padding − kx) / stride when that is a
+        // whole number in range: the same divisibility for every k.
+        const int tx0 = int(ox0) + int(p.padding) - int(kx);
+        if ((tx0 + int(p.kernel_size) * stride) % stride == 0) {
+          float use[kPixels];
+          uint xi[kPixels];
+          for (uint k = 0; k < kPixels; ++k) {
+            const int tx = tx0 + int(k) * stride;
+            const bool inside = tx >= 0 && tx / stride < int(p.in_size) && ox0 + k * p.stride < p.out_size;
+            use[k] = inside ? 1.0 : 0.0;
+            xi[k] = inside ? ((b * p.in_size + iy) * p.in_size + uint(tx / stride)) * p.in_channels : 0u;
+          }
           uint wi = (ky * p.kernel_size + kx) * p.channel_groups + g;
           for (uint ci = 0; ci < p.in_channels; ++ci) {
-            acc += x[xi + ci] * w[wi];
+            const vec4 wv = w[wi];
+            for (uint k = 0; k < kPixels; ++k) acc[k] += (use[k] * x[xi[k] + ci]) * wv;
             wi += taps * p.channel_groups;
           }
         }
       }
     }
   }
-  if (p.relu != 0) acc = max(acc, vec4(0.0));
 
-  for (uint j = 0; j < 4; ++j) {
-    const uint co = 4 * g + j;
-    if (co < p.out_channels) {
-      if (p.channel_major != 0) {
-        y[((b * p.out_channels + co) * p.out_size + oy) * p.out_size + ox] = acc[j];
-      } else {
-        y[pixel * p.out_channels + co] = acc[j];
+  for (uint k = 0; k < kPixels; ++k) {
+    const uint ox = ox0 + k * p.stride;
+    if (ox < p.out_size) {
+      const vec4 v = p.relu != 0 ? max(acc[k], vec4(0.0)) : acc[k];
+      const uint pixel = (b * p.out_size + oy) * p.out_size + ox;
+      for (uint j = 0; j < 4; ++j) {
+        const uint co = 4 * g + j;
+        if (co < p.out_channels) {
+          if (p.channel_major != 0) {
+            y[((b * p.out_channels + co) * p.out_size + oy) * p.out_size + ox] = v[j];
+          } else {
+            y[pixel * p.out_channels + co] = v[j];
+          }
+        }
       }
     }
   }

@@ -113,7 +113,8 @@ class VkConvKernel final : public ConvTransposeKernel {
         if (i > 0) stream_.barrier();
         ConvParams p{l.in_channels, l.out_channels, l.in_size, l.out_size(), l.kernel, l.stride, l.padding,
                      l.relu ? 1u : 0u, uint32_t(div_up(l.out_channels, 4)), last ? 1u : 0u, 0, 0};
-        const uint64_t grid = m * uint64_t(l.out_size()) * l.out_size() * p.channel_groups;
+        const uint64_t slots = div_up(l.out_size(), uint64_t(kConvPixels) * l.stride) * l.stride;
+        const uint64_t grid = m * uint64_t(l.out_size()) * slots * p.channel_groups;
         for (uint64_t b = 0; b < grid; b += per_dispatch) {
           p.invocation_begin = uint32_t(b);
           p.invocation_count = uint32_t(std::min(per_dispatch, grid - b));

@@ -19,6 +19,9 @@ struct ConvParams {
   uint32_t invocation_count;  // invocations in this dispatch
 };
 static_assert(sizeof(ConvParams) == 48, "must match the push-constant block of conv_transpose.comp");
+// Output pixels one invocation computes (kPixels in the shader): a row's pixels `stride`
+// apart, which share every weight load.
+inline constexpr uint32_t kConvPixels = 4;
 
 struct ConvVkOptions {
   // Largest byte range bound to one descriptor; 0: the device's maxStorageBufferRange. A

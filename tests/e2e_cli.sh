@@ -220,7 +220,7 @@ print('table ok')"
 check methods-vulkan 0 '^\| Hybrid \|' -- "$kdsm" methods --backend vulkan --poses 2 --quiet \
   --out "$work/methods_vk"
 check methods-same-table 0 '' -- cmp "$work/methods/table1.json" "$work/methods_vk/table1.json"
-check methods-bad-threshold 2 '--threshold 0: expected centimetres' -- "$kdsm" methods \
+check methods-bad-threshold 2 '--threshold 0: expected a number in \(0, 100\)' -- "$kdsm" methods \
   --threshold 0 --out "$work/x"
 
 echo "$pass passed, $failures failed"

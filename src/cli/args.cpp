@@ -1,5 +1,8 @@
 #include "cli/args.h"
 
+#include <cstdlib>
+#include <sstream>
+
 #include "error.h"
 
 namespace kdsm::cli {
@@ -63,6 +66,19 @@ std::optional<uint64_t> Args::optional_integer(std::string_view name, uint64_t m
           " to " + std::to_string(max));
   }
   return parsed;
+}
+
+double Args::real(std::string_view name, double fallback, double min, double max) {
+  const std::optional<std::string> v = value(name);
+  if (!v) return fallback;
+  char* end = nullptr;
+  const double x = std::strtod(v->c_str(), &end);
+  if (end == v->c_str() || *end || !(x > min && x < max)) {
+    std::ostringstream range;
+    range << "(" << min << ", " << max << ")";
+    usage(std::string(name) + " " + *v + ": expected a number in " + range.str());
+  }
+  return x;
 }
 
 std::vector<std::string> Args::positional() {

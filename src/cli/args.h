@@ -19,6 +19,8 @@ class Args {
   // An integer in [min, max]; throws kUsage naming the option otherwise.
   uint64_t integer(std::string_view name, uint64_t fallback, uint64_t min, uint64_t max);
   std::optional<uint64_t> optional_integer(std::string_view name, uint64_t min, uint64_t max);
+  // A number in the open interval (min, max); throws kUsage naming the option otherwise.
+  double real(std::string_view name, double fallback, double min, double max);
   // Arguments not starting with "--" that no option consumed, in order; marks them read.
   std::vector<std::string> positional();
   // Throws kUsage for anything not read.

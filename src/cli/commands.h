@@ -1,11 +1,6 @@
 #pragma once
 // The kdsm subcommands. Each takes its arguments (after the subcommand name), prints
 // what it did and returns the process exit code; errors are thrown as kdsm::Error.
-#include <filesystem>
-#include <string>
-#include <vector>
-
-#include "body/skeleton.h"
 #include "cli/args.h"
 #include "kernels.h"
 
@@ -48,11 +43,6 @@ extern const char* const kMergeHelp;
 extern const char* const kTrainHelp;
 extern const char* const kInferHelp;
 extern const char* const kEvalHelp;
-
-// Poses from an N×J×4 rotations .npy (generate_command.cpp): a pose that is not unit or not
-// finite is the rest pose with its reason in `error`. Throws kdsm::Error for a bad file.
-std::vector<body::Pose> read_pose_rotations(const std::filesystem::path& path, const body::Skeleton& skeleton,
-                                            std::vector<std::string>& error);
 
 
 }  // namespace kdsm::cli

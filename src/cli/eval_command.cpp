@@ -31,14 +31,7 @@ int run_eval(Args& args) {
   c.split = args.text("--split", c.split);
   c.renders = args.integer("--renders", c.renders, 0, 1000);
   c.max_examples = args.integer("--max-examples", 0, 0, UINT64_MAX);
-  if (const auto r = args.value("--range")) {
-    try {
-      c.render_range_cm = std::stof(*r);
-    } catch (const std::exception&) {
-      throw Error("cli", ErrorKind::kUsage, "--range " + *r + ": not a number");
-    }
-    if (!(c.render_range_cm > 0)) throw Error("cli", ErrorKind::kUsage, "--range must be positive");
-  }
+  c.render_range_cm = float(args.real("--range", c.render_range_cm, 0.0, 1000.0));
   if (motion) c.motion_data = *motion;
   const bool quiet = args.flag("--quiet");
   const kernels::KernelOptions backend = read_backend_options(args);

@@ -67,7 +67,7 @@ int run_infer(Args& args) {
   std::vector<body::Pose> poses;
   std::vector<std::string> errors;
   if (poses_arg) {
-    poses = read_pose_rotations(*poses_arg, skeleton, errors);
+    poses = dataset::read_pose_rotations(*poses_arg, skeleton, errors);
     for (size_t i = 0; i < errors.size(); ++i) {
       if (!errors[i].empty()) throw Error("infer", ErrorKind::kInput, errors[i]);
     }

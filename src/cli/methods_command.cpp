@@ -110,14 +110,7 @@ int run_methods(Args& args) {
   const uint64_t seed = args.integer("--seed", 1, 0, UINT64_MAX);
   const bool quiet = args.flag("--quiet");
   embed::HybridConfig hybrid;
-  if (const auto t = args.value("--threshold")) {
-    char* end = nullptr;
-    const double cm = std::strtod(t->c_str(), &end);
-    if (end == t->c_str() || *end || !(cm > 0 && cm < 100)) {
-      throw Error("cli", ErrorKind::kUsage, "--threshold " + *t + ": expected centimetres in (0, 100)");
-    }
-    hybrid.threshold = float(cm / 100);
-  }
+  hybrid.threshold = float(args.real("--threshold", 100.0 * hybrid.threshold, 0.0, 100.0) / 100);
   const kernels::KernelOptions options = read_backend_options(args);
   args.finish();
   if (!out_arg) throw Error("cli", ErrorKind::kUsage, "kdsm methods needs --out DIR");

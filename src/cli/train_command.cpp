@@ -39,13 +39,7 @@ int run_train(Args& args) {
   c.seed = args.integer("--seed", c.seed, 0, UINT64_MAX);
   c.threads = int(args.integer("--threads", 0, 0, 1024));
   c.max_train = args.integer("--max-train", 0, 0, UINT64_MAX);
-  if (const auto lr = args.value("--lr")) {
-    try {
-      c.learning_rate = std::stof(*lr);
-    } catch (const std::exception&) {
-      throw Error("cli", ErrorKind::kUsage, "--lr " + *lr + ": not a number");
-    }
-  }
+  c.learning_rate = float(args.real("--lr", c.learning_rate, 0.0, 1.0));
   const bool resume = args.flag("--resume"), quiet = args.flag("--quiet");
   args.finish();
   if (!data || !out) throw Error("cli", ErrorKind::kUsage, "kdsm train needs --data DIR and --out MODEL");

@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "error.h"
+#include "io/npy.h"
 #include "levelset/level_set.h"
 
 namespace kdsm::dataset {
@@ -106,6 +107,44 @@ std::array<float, 90> network_input(const body::Skeleton& skeleton, const body::
     }
   }
   return out;
+}
+
+// Poses from an N×J×4 rotations .npy. A pose with a non-finite quaternion, or one off unit
+// length by more than 1e-3, is kept as the rest pose with its reason in `error` (it fails
+// alone; the run goes on).
+std::vector<body::Pose> read_pose_rotations(const std::filesystem::path& path, const body::Skeleton& skeleton,
+                                            std::vector<std::string>& error) {
+  const io::NpyArray a = io::read_npy_f32(path);
+  const size_t nj = skeleton.size();
+  if (a.shape.size() != 3 || a.shape[2] != 4 || a.shape[1] != nj || a.shape[0] == 0) {
+    std::string dims;
+    for (size_t d : a.shape) dims += (dims.empty() ? "" : "×") + std::to_string(d);
+    throw Error("poses", ErrorKind::kInput,
+                path.string() + ": poses of shape " + dims + "; expected N×" + std::to_string(nj) +
+                    "×4 (the skeleton's joints, quaternions w, x, y, z)");
+  }
+  std::vector<body::Pose> poses(a.shape[0], body::Pose::rest(skeleton));
+  error.assign(poses.size(), "");
+  for (size_t p = 0; p < poses.size(); ++p) {
+    for (size_t j = 0; j < nj && error[p].empty(); ++j) {
+      const float* q = &a.data[(p * nj + j) * 4];
+      const double norm = std::sqrt(double(q[0]) * q[0] + double(q[1]) * q[1] + double(q[2]) * q[2] + double(q[3]) * q[3]);
+      if (!std::isfinite(norm) || std::abs(norm - 1) > 1e-3) {
+        error[p] = path.filename().string() + ": pose " + std::to_string(p) + " joint " + skeleton.names[j] +
+                   (std::isfinite(norm) ? " is not a unit quaternion" : " is not finite");
+      }
+    }
+    if (!error[p].empty()) continue;
+    for (size_t j = 0; j < nj; ++j) {
+      const float* q = &a.data[(p * nj + j) * 4];
+      // Taken exactly when unit to float precision (kdsm's own files: a regenerated dataset
+      // reproduces the original bit for bit), else normalised.
+      Eigen::Quaterniond r(q[0], q[1], q[2], q[3]);
+      if (std::abs(r.norm() - 1) > 1e-6) r.normalize();
+      poses[p].local_rotations[j] = r;
+    }
+  }
+  return poses;
 }
 
 }  // namespace kdsm::dataset

@@ -18,6 +18,10 @@
 //   RightForeArm   −30 … 30          0 … 140 (flex +)    0
 //   L/R Hand (with wrists)  0      −20 … 20            −30 … 30
 #include <array>
+#include <filesystem>
+#include <string>
+#include <filesystem>
+#include <string>
 #include <cstdint>
 #include <random>
 #include <string>
@@ -67,5 +71,13 @@ class PoseSampler {
 // The 90 numbers: the 3×3 rotation part (row-major) of T_j(θ) = G_j(θ) G_j(rest)⁻¹ for the
 // ten kNetworkJoints, in order. Throws when the skeleton lacks one of them.
 std::array<float, 90> network_input(const body::Skeleton& skeleton, const body::Pose& pose);
+
+// Poses from an N×J×4 rotations .npy (w, x, y, z per joint; rotations.npy of a dataset). A
+// pose with a non-finite quaternion, or one off unit length by more than 1e-3, is kept as
+// the rest pose with its reason in error[pose] (it fails alone). A quaternion unit to float
+// precision is taken exactly, so a dataset's poses come back bit for bit. Throws
+// kdsm::Error (stage "poses", kInput) for a file of another shape.
+std::vector<body::Pose> read_pose_rotations(const std::filesystem::path& path, const body::Skeleton& skeleton,
+                                            std::vector<std::string>& error);
 
 }  // namespace kdsm::dataset

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <sstream>
 
+#include "dataset/pose_sampler.h"
 #include "error.h"
 #include "eval/volume.h"
 #include "io/atomic_file.h"
@@ -25,21 +26,12 @@ namespace fs = std::filesystem;
 
 [[noreturn]] void fail(ErrorKind kind, const std::string& what) { throw Error("eval", kind, what); }
 
-// The poses of a dataset's rows (rotations.npy, N×J×4), exactly as generate wrote them.
+// The poses of a dataset's rows (rotations.npy), exactly as generate wrote them.
 std::vector<body::Pose> dataset_poses(const fs::path& dir, const body::Skeleton& skeleton) {
-  const io::NpyArray a = io::read_npy_f32(dir / "rotations.npy");
-  const size_t nj = skeleton.size();
-  if (a.shape.size() != 3 || a.shape[1] != nj || a.shape[2] != 4) {
-    fail(ErrorKind::kInput, (dir / "rotations.npy").string() + ": not N×" + std::to_string(nj) + "×4 rotations");
-  }
-  std::vector<body::Pose> poses(a.shape[0], body::Pose::rest(skeleton));
-  for (size_t p = 0; p < poses.size(); ++p) {
-    for (size_t j = 0; j < nj; ++j) {
-      const float* q = &a.data[(p * nj + j) * 4];
-      Eigen::Quaterniond r(q[0], q[1], q[2], q[3]);
-      if (std::abs(r.norm() - 1) > 1e-6) r.normalize();
-      poses[p].local_rotations[j] = r;
-    }
+  std::vector<std::string> errors;
+  std::vector<body::Pose> poses = dataset::read_pose_rotations(dir / "rotations.npy", skeleton, errors);
+  for (const std::string& e : errors) {
+    if (!e.empty()) fail(ErrorKind::kInput, (dir / "rotations.npy").string() + ": " + e);
   }
   return poses;
 }
