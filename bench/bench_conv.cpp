@@ -2,7 +2,8 @@
 // presets (128² images) at batch 1, 16 and 64 — Vulkan, the CPU kernel and libtorch's
 // eval-mode forward on the same weights, in one run — and one training step of the small
 // preset (libtorch: forward, masked L2 loss, backward, Adam) at batch 32.
-//   BM_conv/<backend>/<preset>/batch:B   counters: examples/s, GMAC/s (multiply-adds done)
+//   BM_conv/<backend>/<preset>/batch:B   counters: examples/s, GMAC/s (multiply-adds done),
+//                                        device_ms (timestamps on Vulkan)
 //   BM_train_step/torch/small/batch:32   counters: examples/s (an epoch of 8 000 rows takes
 //                                        8 000 / that)
 #include <benchmark/benchmark.h>
@@ -52,6 +53,7 @@ void BM_conv(benchmark::State& state, const char* backend, const char* preset) {
       return;
     }
   }
+  double device_ms = 0;
   for (auto _ : state) {
     if (torch) {
 #ifdef KDSM_HAVE_TORCH
@@ -59,9 +61,12 @@ void BM_conv(benchmark::State& state, const char* backend, const char* preset) {
 #endif
     } else {
       k->run(x, batch, y);
+      device_ms += k->last_device_ms();
     }
     benchmark::DoNotOptimize(y.data());
   }
+  // GPU time between timestamps (Vulkan) or the kernel's wall time (CPU), per pass.
+  if (!torch) state.counters["device_ms"] = device_ms / double(state.iterations());
   state.counters["examples/s"] = benchmark::Counter(double(batch), benchmark::Counter::kIsIterationInvariantRate);
   state.counters["GMAC/s"] =
       benchmark::Counter(double(batch * folded.macs()) * 1e-9, benchmark::Counter::kIsIterationInvariantRate);

@@ -11,11 +11,16 @@
 // pixel set, so a subgroup reads the same inputs and contiguous weights.
 // Mirrors kdsm::kernels::ConvParams (and kConvPixels in conv_transpose_vk.h).
 //
-// binding 0  x     float[B·S·S·Cin]        the layer's input, channels-last
-// binding 1  w     vec4 [Cin·k·k·G]        folded weights, G = ⌈Cout/4⌉ groups, zero-padded
+// Activations are channels-last with the channels padded to whole vec4 groups (zeros), so
+// an input is read 4 channels per load: Gin = ⌈Cin/4⌉, G = ⌈Cout/4⌉.
+//
+// binding 0  x     vec4 [B·S·S·Gin]        the layer's input, channels-last, padded
+// binding 1  w     vec4 [4·Gin·k·k·G]      folded weights (ci, tap, g), zero-padded
 // binding 2  bias  vec4 [G]                folded bias, zero-padded
-// binding 3  y     float[B·O·O·Cout]       channels-last, or channel-major (b, c, row, col)
-//                                          when channel_major ≠ 0 (the network's output)
+// binding 3  y     float[B·Cout·O·O]       the network's output, channel-major (b, c, row,
+//                                          col), when channel_major ≠ 0
+// binding 4  y4    vec4 [B·O·O·G]          a hidden layer's output, channels-last, padded,
+//                                          when channel_major = 0 (3 and 4 may alias)
 //
 // Dispatch: x covers invocation_count invocations from invocation_begin; the grid is
 // B·O·slots·G invocations, slots = ⌈O / (kPixels·stride)⌉·stride per row (large grids
@@ -24,13 +29,14 @@
 layout(local_size_x_id = 0) in;
 layout(constant_id = 1) const uint kSubgroupSize = 8;  // unused here; set by the runtime
 
-layout(std430, binding = 0) readonly buffer X { float x[]; };
+layout(std430, binding = 0) readonly buffer X { vec4 x[]; };
 layout(std430, binding = 1) readonly buffer W { vec4 w[]; };
 layout(std430, binding = 2) readonly buffer Bias { vec4 bias[]; };
 layout(std430, binding = 3) writeonly buffer Y { float y[]; };
+layout(std430, binding = 4) writeonly buffer Y4 { vec4 y4[]; };
 
 layout(push_constant) uniform Params {
-  uint in_channels;
+  uint in_groups;
   uint out_channels;
   uint in_size;
   uint out_size;
@@ -76,13 +82,17 @@ void main() {
             const int tx = tx0 + int(k) * stride;
             const bool inside = tx >= 0 && tx / stride < int(p.in_size) && ox0 + k * p.stride < p.out_size;
             use[k] = inside ? 1.0 : 0.0;
-            xi[k] = inside ? ((b * p.in_size + iy) * p.in_size + uint(tx / stride)) * p.in_channels : 0u;
+            xi[k] = inside ? ((b * p.in_size + iy) * p.in_size + uint(tx / stride)) * p.in_groups : 0u;
           }
+          const uint step = taps * p.channel_groups;  // from one input channel's weights to the next
           uint wi = (ky * p.kernel_size + kx) * p.channel_groups + g;
-          for (uint ci = 0; ci < p.in_channels; ++ci) {
-            const vec4 wv = w[wi];
-            for (uint k = 0; k < kPixels; ++k) acc[k] += (use[k] * x[xi[k] + ci]) * wv;
-            wi += taps * p.channel_groups;
+          for (uint c4 = 0; c4 < p.in_groups; ++c4) {
+            const vec4 w0 = w[wi], w1 = w[wi + step], w2 = w[wi + 2 * step], w3 = w[wi + 3 * step];
+            for (uint k = 0; k < kPixels; ++k) {
+              const vec4 v = use[k] * x[xi[k] + c4];
+              acc[k] += v.x * w0 + v.y * w1 + v.z * w2 + v.w * w3;
+            }
+            wi += 4 * step;
           }
         }
       }
@@ -94,15 +104,13 @@ void main() {
     if (ox < p.out_size) {
       const vec4 v = p.relu != 0 ? max(acc[k], vec4(0.0)) : acc[k];
       const uint pixel = (b * p.out_size + oy) * p.out_size + ox;
-      for (uint j = 0; j < 4; ++j) {
-        const uint co = 4 * g + j;
-        if (co < p.out_channels) {
-          if (p.channel_major != 0) {
-            y[((b * p.out_channels + co) * p.out_size + oy) * p.out_size + ox] = v[j];
-          } else {
-            y[pixel * p.out_channels + co] = v[j];
-          }
+      if (p.channel_major != 0) {
+        for (uint j = 0; j < 4; ++j) {
+          const uint co = 4 * g + j;
+          if (co < p.out_channels) y[((b * p.out_channels + co) * p.out_size + oy) * p.out_size + ox] = v[j];
         }
+      } else {
+        y4[pixel * p.channel_groups + g] = v;
       }
     }
   }

@@ -11,7 +11,8 @@ namespace kdsm::kernels {
 
 // Push-constant block of compute_shaders/conv_transpose.comp (one dispatch of one layer).
 struct ConvParams {
-  uint32_t in_channels, out_channels, in_size, out_size;
+  uint32_t in_groups;  // ⌈in_channels / 4⌉: the input's vec4 groups per pixel
+  uint32_t out_channels, in_size, out_size;
   uint32_t kernel, stride, padding, relu;
   uint32_t channel_groups;    // ⌈out_channels / 4⌉
   uint32_t channel_major;     // 1: the output is written (b, c, row, column)

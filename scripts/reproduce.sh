@@ -46,5 +46,5 @@ done
 {
   echo
   echo "Dataset: $poses sampled poses of the built-in sample, ${size}² images; networks: preset $preset,"
-  echo "$epochs epochs at batch $batch (Adam 1e-3); kdsm $("$kdsm" --version 2>&1 | head -1); $(($(date +%s) - start)) s on $(nproc) cores."
+  echo "$epochs epochs at batch $batch (Adam 1e-3); $("$kdsm" --version 2>&1 | head -1); $(($(date +%s) - start)) s on $(nproc) cores."
 } | tee -a "$out/eval/eval.md"
