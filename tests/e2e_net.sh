@@ -2,7 +2,8 @@
 # End-to-end checks of the network commands (issue 8): a small sample dataset (80 poses,
 # 32² images, hybrid and uvn), `kdsm train` (the loss falls, the model file reads in plain
 # numpy, Ctrl-C then --resume), `kdsm infer` from random poses and a BVH clip on both
-# backends, `kdsm eval` of the baseline and the hybrid network, and bad inputs.
+# backends, `kdsm eval` of the baseline and the hybrid network (with the jitter over a
+# motion dataset), and bad inputs.
 # usage: e2e_net.sh path/to/kdsm
 set -u
 kdsm=$1
@@ -82,6 +83,19 @@ assert "Table 2" in md and "Table 3" in md
 assert len(glob.glob(d + "/histogram_*.png")) == 2 and len(glob.glob(d + "/render_*.png")) == 2
 print(", ".join("%s %.2f cm" % (m["name"], m["mean_cm"]) for m in e["models"]))
 ' "$work/eval"
+
+# Jitter over a motion: a 4-frame dataset of the same KDSM and cloth made from the clip.
+check generate-motion 0 'kdsm generate: 4 poses' -- "$kdsm" generate --out "$work/motion" \
+  --kdsm "$work/data/model.kdsm" --motion "$work/arm.bvh" --methods hybrid,uvn --image-size 32 \
+  --table-poses 1 --backend cpu --quiet
+check eval-motion 0 'Jitter over the motion' -- "$kdsm" eval --model "$work/uvn.safetensors,$work/hybrid.safetensors" \
+  --data "$work/data" --out "$work/evalm" --renders 0 --motion-data "$work/motion" --quiet
+pycheck eval-jitter '
+import json, sys
+e = json.load(open(sys.argv[1] + "/eval.json"))
+assert e["gt_jitter_cm"] > 0 and all(m["jitter_cm"] > 0 for m in e["models"]), e["gt_jitter_cm"]
+print("ground truth %.3f cm, models %s" % (e["gt_jitter_cm"], ", ".join("%.3f" % m["jitter_cm"] for m in e["models"])))
+' "$work/evalm"
 
 # Bad inputs.
 check train-missing-target 3 'images_method1.npy is missing' -- "$kdsm" train --data "$work/data" \
