@@ -39,7 +39,7 @@ rm -rf out/demo/dataset
 $kdsm generate --poses 256 --methods hybrid,method1,method2,uvn --out out/demo/dataset
 echo
 echo "== the network: the hybrid and the body-surface baseline, 5 epochs each (small preset),"
-echo "   a BVH-free inference of 4 random poses, and Tables 2 and 3 on the test split"
+echo "   an inference of 4 random poses, and Tables 2 and 3 on the test split"
 rm -rf out/demo/net
 mkdir -p out/demo/net
 $kdsm train --data out/demo/dataset --out out/demo/net/hybrid.safetensors --epochs 5
