@@ -97,11 +97,40 @@ assert e["gt_jitter_cm"] > 0 and all(m["jitter_cm"] > 0 for m in e["models"]), e
 print("ground truth %.3f cm, models %s" % (e["gt_jitter_cm"], ", ".join("%.3f" % m["jitter_cm"] for m in e["models"])))
 ' "$work/evalm"
 
+# Another body: ybot (glTF, 65 joints) and a CMU walk clip when ../shared/assets is beside
+# the checkout: its dataset, a network, the walk's cloth sequence, and evaluation.
+assets="$(cd "$(dirname "$0")" && pwd)/../../shared/assets"
+if [ -f "$assets/ybot.glb" ] && [ -f "$assets/cmu_02_01_walk.bvh" ]; then
+  check ybot-generate 0 'kdsm generate: 40 poses' -- "$kdsm" generate --out "$work/ybot" --body "$assets/ybot.glb" \
+    --poses 40 --methods hybrid --image-size 32 --table-poses 2 --backend cpu --quiet
+  check ybot-train 0 'after 2 epochs' -- "$kdsm" train --data "$work/ybot" --out "$work/ybot.safetensors" \
+    --epochs 2 --batch 8 --quiet
+  check ybot-walk 0 'kdsm infer: 343 poses' -- "$kdsm" infer --model "$work/ybot.safetensors" \
+    --motion "$assets/cmu_02_01_walk.bvh" --out "$work/walk" --no-frames --quiet
+  pycheck ybot-walk-cloth '
+import sys, numpy as np
+a = np.load(sys.argv[1] + "/cloth.npy")
+assert a.shape[0] == 343 and a.shape[2] == 3 and np.isfinite(a).all(), a.shape
+step = np.linalg.norm(a[1:] - a[:-1], axis=2).mean()
+assert step < 0.05, step  # a walk moves the shirt by millimetres a frame, not decimetres
+print("%d vertices, mean move %.2f mm a frame" % (a.shape[1], 1000 * step))
+' "$work/walk"
+  check ybot-eval 0 'kdsm eval: 1 models on 4 test examples' -- "$kdsm" eval --model "$work/ybot.safetensors" \
+    --data "$work/ybot" --renders 1 --quiet
+else
+  echo "skip ybot: $assets not found"
+fi
+
 # Bad inputs.
 check train-missing-target 3 'images_method1.npy is missing' -- "$kdsm" train --data "$work/data" \
   --out "$work/m1.safetensors" --target method1 --quiet
 check train-no-dataset 3 'no manifest.json' -- "$kdsm" train --data "$work" --out "$work/m.safetensors" --quiet
 check train-bad-preset 2 '--preset huge' -- "$kdsm" train --data "$work/data" --out "$work/m.safetensors" --preset huge --quiet
+# A model used with another cloth (a one-triangle cloth.ply beside the same KDSM) is refused.
+mkdir -p "$work/other" && cp "$work/data/model.kdsm" "$work/other/"
+printf 'ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 1 0\n1 1 0\n0 1 1\n3 0 1 2\n' > "$work/other/cloth.ply"
+check infer-other-cloth 3 'trained on a cloth of 7293 vertices; this dataset.s cloth has 3' -- "$kdsm" infer \
+  --model "$work/hybrid.safetensors" --data "$work/other" --sample 1 --out "$work/x2" --quiet
 check eval-bad-split 2 '--split x' -- "$kdsm" eval --model "$work/hybrid.safetensors" --data "$work/data" --split x --quiet
 
 echo "$pass passed, $failures failed"

@@ -83,6 +83,13 @@ ClothPredictor::ClothPredictor(const Network& network, const DatasetWorld& world
       target_(target_of(network)),
       resolution_(network.spec.resolution),
       decoder_(world, network.spec.resolution, target_, *kernels.point_in_tet) {
+  const auto v = network.info.find("cloth_vertices");
+  const size_t nv = world.rest_cloth.size() / 3;
+  if (v != network.info.end() && v->second != std::to_string(nv)) {
+    throw Error("infer", ErrorKind::kInput,
+                "the model was trained on a cloth of " + v->second + " vertices; this dataset's cloth has " +
+                    std::to_string(nv));
+  }
   kernels_.conv->set_network(fold_network(network));
 }
 

@@ -14,6 +14,7 @@
 
 #include "error.h"
 #include "io/atomic_file.h"
+#include "io/mesh_io.h"
 #include "io/plot.h"
 #include "net/model_file.h"
 #include "net/training_data.h"
@@ -298,6 +299,9 @@ TrainReport run_train(const TrainConfig& config, const fs::path& data_dir, const
   if (data.val().empty()) fail(ErrorKind::kInput, data_dir.string() + ": the split has no validation rows");
   torch_threads(config.threads);
   const NetSpec spec = NetSpec::preset(config.preset, data.resolution());
+  // The cloth the images belong to, so inference can refuse another one.
+  size_t cloth_vertices = 0;
+  if (fs::exists(data_dir / "cloth.ply")) cloth_vertices = io::read_mesh(data_dir / "cloth.ply").vertices.size() / 3;
   const fs::path ckpt = model_path.string() + ".ckpt";
   const fs::path curve = model_path.string() + ".loss.png";
 
@@ -413,6 +417,7 @@ TrainReport run_train(const TrainConfig& config, const fs::path& data_dir, const
                 {"train_rows", std::to_string(train_rows.size())},
                 {"val_loss", std::to_string(e.val_loss)},
                 {"val_rms_cm", std::to_string(e.val_rms_cm)}};
+    if (cloth_vertices > 0) net.info["cloth_vertices"] = std::to_string(cloth_vertices);
     write_model(model_path, net);
     plot_losses(curve, state.history, "kdsm train: " + config.target + ", " + config.preset);
     char line[200];
