@@ -4,8 +4,12 @@
 //   BM_embed/refit/<backend>/<kdsm>    the refit of its boxes to a pose (CPU only timing)
 //   BM_embed/query/<backend>/<kdsm>    refit + candidate query, no pruning
 //   BM_embed/pose/<backend>/<kdsm>     refit + query + prune: one whole pose
-//   BM_embed/query_rebuilt/cpu/<kdsm>  the query against a tree rebuilt from the deformed
+//   BM_embed/query_rebuilt/cpu/<kdsm>  the traversal against a tree rebuilt from the deformed
 //                                      tets (what a refit costs in query time)
+//   BM_embed/{query,pose}_traverse/cpu/<kdsm>  as query/pose, the CPU made to traverse
+//                                      (query/cpu picks the sweep for a whole cloth)
+//   BM_embed/points/<strategy>/<n>     n of the drape's points, traverse against sweep: the
+//                                      break-even behind QueryStrategy::kAuto
 //   BM_embed/brute/cpu/small           every point against every tet, on a small KDSM
 //   BM_embed/bvh/cpu/small             the BVH pose on the same small case
 // <kdsm>: "sample" (the default mannequin KDSM) or "300k" (δ = 8 cm, ~290k tets). Poses:
@@ -54,7 +58,8 @@ void bm_refit(benchmark::State& state, const std::string& which) {
 
 // Refit + query (+ prune): `rebuilt` queries a tree built from the deformed positions.
 void bm_query(benchmark::State& state, const std::string& backend, const std::string& which,
-              bool prune, bool rebuilt) {
+              bool prune, bool rebuilt, kernels::QueryStrategy strategy, size_t max_points,
+              bool one_pose) {
   const World& w = world(which);
   std::string why;
   auto kernel = make(backend, &why);
@@ -69,17 +74,29 @@ void bm_query(benchmark::State& state, const std::string& backend, const std::st
     kernel->set_mesh(w.kdsm.tets.tets, uint32_t(w.kdsm.tets.num_vertices()), w.bvh);
   }
   kernels::TetCandidates cand, parents;
+  kernels::PointInTetParams params;
+  params.strategy = strategy;
+  // max_points: every k-th drape vertex, so the subset spans the whole cloth.
+  std::vector<std::vector<float>> subsets;
+  for (const auto& gt : w.gt) {
+    const size_t n = gt.size() / 3, keep = max_points ? std::min(max_points, n) : n;
+    subsets.emplace_back();
+    for (size_t j = 0; j < keep; ++j) {
+      const size_t v = j * n / keep;
+      subsets.back().insert(subsets.back().end(), &gt[3 * v], &gt[3 * v] + 3);
+    }
+  }
   size_t i = 0, points = 0, pairs = 0;
   double device_ms = 0;
   for (auto _ : state) {
-    const size_t pose = i++ % 8;
+    const size_t pose = one_pose ? 0 : i++ % 8;
     if (rebuilt) {
       state.PauseTiming();
       kernel->set_mesh(w.kdsm.tets.tets, uint32_t(w.kdsm.tets.num_vertices()), trees[pose]);
       state.ResumeTiming();
     }
-    kernel->run(w.deformed[pose], w.gt[pose], {}, &cand, prune ? &parents : nullptr);
-    points += w.gt[pose].size() / 3;
+    kernel->run(w.deformed[pose], subsets[pose], params, &cand, prune ? &parents : nullptr);
+    points += subsets[pose].size() / 3;
     pairs += cand.tets.size();
     device_ms += kernel->last_device_ms();
   }
@@ -143,13 +160,35 @@ void register_all() {
     RegisterBenchmark(("BM_embed/refit/cpu/" + k).c_str(), bm_refit, k)->Unit(benchmark::kMillisecond);
     for (const char* backend : {"cpu", "vk"}) {
       const std::string b = backend;
-      RegisterBenchmark(("BM_embed/query/" + b + "/" + k).c_str(), bm_query, b, k, false, false)
+      RegisterBenchmark(("BM_embed/query/" + b + "/" + k).c_str(), bm_query, b, k, false, false,
+                        kernels::QueryStrategy::kAuto, size_t(0), false)
           ->Unit(benchmark::kMillisecond)->UseRealTime();
-      RegisterBenchmark(("BM_embed/pose/" + b + "/" + k).c_str(), bm_query, b, k, true, false)
+      RegisterBenchmark(("BM_embed/pose/" + b + "/" + k).c_str(), bm_query, b, k, true, false,
+                        kernels::QueryStrategy::kAuto, size_t(0), false)
           ->Unit(benchmark::kMillisecond)->UseRealTime();
     }
-    RegisterBenchmark(("BM_embed/query_rebuilt/cpu/" + k).c_str(), bm_query, std::string("cpu"), k, false, true)
+    RegisterBenchmark(("BM_embed/query_rebuilt/cpu/" + k).c_str(), bm_query, std::string("cpu"), k, false, true,
+                      kernels::QueryStrategy::kTraverse, size_t(0), false)
         ->Unit(benchmark::kMillisecond)->UseRealTime();
+    RegisterBenchmark(("BM_embed/query_traverse/cpu/" + k).c_str(), bm_query, std::string("cpu"), k, false, false,
+                      kernels::QueryStrategy::kTraverse, size_t(0), false)
+        ->Unit(benchmark::kMillisecond)->UseRealTime();
+    RegisterBenchmark(("BM_embed/pose_traverse/cpu/" + k).c_str(), bm_query, std::string("cpu"), k, true, false,
+                      kernels::QueryStrategy::kTraverse, size_t(0), false)
+        ->Unit(benchmark::kMillisecond)->UseRealTime();
+  }
+  // The strategies' break-even (kSweepTetsPerPoint): fewer of the drape's points, a new
+  // pose each time ("points") or the same pose, whose refit the traversal keeps ("same_pose").
+  for (bool same : {false, true}) {
+    for (size_t n : {250, 1000, 2000, 4000}) {
+      for (auto [name, strategy] : {std::pair{"traverse", kernels::QueryStrategy::kTraverse},
+                                    std::pair{"sweep", kernels::QueryStrategy::kSweep}}) {
+        RegisterBenchmark(("BM_embed/" + std::string(same ? "same_pose/" : "points/") + name + "/" +
+                           std::to_string(n)).c_str(),
+                          bm_query, std::string("cpu"), std::string("sample"), false, false, strategy, n, same)
+            ->Unit(benchmark::kMillisecond)->UseRealTime();
+      }
+    }
   }
   RegisterBenchmark("BM_embed/brute/cpu/small", bm_small, true)->Unit(benchmark::kMillisecond)->UseRealTime();
   RegisterBenchmark("BM_embed/bvh/cpu/small", bm_small, false)->Unit(benchmark::kMillisecond)->UseRealTime();

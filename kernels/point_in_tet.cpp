@@ -157,6 +157,11 @@ void prune_candidates(std::span<const uint32_t> tets, const TetCandidates& in, s
                       std::vector<uint32_t>& out_tets, std::vector<float>& out_bary) {
   const uint32_t begin = in.offsets[point], end = in.offsets[point + 1];
   const uint32_t n = end - begin;
+  if (n <= 1) {  // most points: nothing to prune
+    out_tets.insert(out_tets.end(), in.tets.begin() + begin, in.tets.begin() + end);
+    out_bary.insert(out_bary.end(), in.bary.begin() + 4 * size_t(begin), in.bary.begin() + 4 * size_t(end));
+    return;
+  }
   // Order by minimum barycentric, largest first; ties by tet index.
   std::vector<uint32_t> order(n);
   std::vector<float> key(n);
@@ -224,6 +229,10 @@ void PointInTetKernel::run(std::span<const float> vertices, std::span<const floa
   }
   if (!(params.epsilon >= 0) || !(params.margin >= 0)) {
     throw Error("embed", ErrorKind::kInput, "point-in-tet: negative epsilon or margin");
+  }
+  if (!(params.sweep_cell > 0 && params.sweep_cell < 1e3f)) {
+    throw Error("embed", ErrorKind::kInput,
+                "point-in-tet: sweep cell scale " + std::to_string(params.sweep_cell) + " is outside (0, 1000)");
   }
   do_run(vertices, points, params, candidates, parents);
 }

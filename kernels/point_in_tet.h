@@ -20,9 +20,10 @@
 //            opposite the kept tet's smallest-weight vertex (ties: the lower corner); keep
 //            the next survivor; repeat. The survivors, in that order, are the parents.
 //
-// One interface, two backends: point_in_tet_cpu.cpp (the oracle, OpenMP over points; it
-// walks a 4-wide collapse of the same tree with SSE box tests — the same leaves, so the
-// same candidates) and point_in_tet_vk.cpp + compute_shaders/point_in_tet_*.comp.
+// One interface, two backends: point_in_tet_cpu.cpp (the oracle; it walks a 4-wide
+// collapse of the same tree with SSE box tests, or sweeps the leaves over a grid of the
+// points — the same leaves either way, so the same candidates; see QueryStrategy) and
+// point_in_tet_vk.cpp + compute_shaders/point_in_tet_*.comp.
 #include <cstdint>
 #include <memory>
 #include <span>
@@ -61,9 +62,25 @@ struct TetCandidates {
   size_t count(size_t p) const { return offsets[p + 1] - offsets[p]; }
 };
 
+// How the CPU backend finds each point's leaves (the Vulkan backend always traverses).
+// Both test the same leaves' boxes and tets with the same operations, so they return the
+// same candidates bit for bit (tests/test_point_in_tet.cpp checks it).
+//   kTraverse  every point walks the tree (a 4-wide collapse, SSE box tests): cost ∝ points.
+//   kSweep     every leaf visits the points in its box through a uniform grid over the
+//              points (point_in_tet_cpu.cpp): cost ∝ tets, ~3× cheaper for a whole cloth.
+//   kAuto      kTraverse only when the tree's boxes are already fitted to these vertices
+//              (the same vertices as the last run, e.g. repeated rest embeddings) and
+//              points · kSweepTetsPerPoint < tets; else kSweep (leaves of ≤ 16 tets). A
+//              refit costs more than a sweep: bench_embed's BM_embed/points/* and
+//              BM_embed/same_pose/* measure the break-even.
+enum class QueryStrategy { kAuto, kTraverse, kSweep };
+inline constexpr size_t kSweepTetsPerPoint = 150;
+
 struct PointInTetParams {
   float margin = 1e-3f;   // box thickening, metres
   float epsilon = 1e-4f;  // barycentric tolerance
+  QueryStrategy strategy = QueryStrategy::kAuto;
+  float sweep_cell = 1.0f;  // kSweep's grid cell: the points' box volume per point, cube root, times this
 };
 
 // Pruning of one point's candidates (entries [begin, end) of `in`), appended to `out_tets`

@@ -1,8 +1,12 @@
 // CPU backend of the point-in-tet query (point_in_tet.h): the oracle the Vulkan kernel is
-// checked against. Refit level by level, then every point traverses the tree with a
-// stack, points taken in Morton order (OpenMP over blocks of them), each block listing its
-// hits; the lists are scattered back into point order, so the CSR does not depend on the
-// thread count.
+// checked against. Two strategies over the same leaves (QueryStrategy):
+//   traverse  refit level by level, then every point walks the tree with a stack, points
+//             taken in Morton order (OpenMP over blocks of them), each block listing its
+//             hits; the lists are scattered back into point order.
+//   sweep     every leaf (OpenMP over leaves) fits its box and tests the points a grid over
+//             the points puts in it; the hits are sorted into point order, tets ascending.
+// Either way the CSR does not depend on the thread count; the pruning runs per point in
+// parallel blocks.
 #include <immintrin.h>
 #include <omp.h>
 
@@ -114,6 +118,234 @@ std::vector<float> bvh4_boxes(const Bvh4& w, const std::vector<float>& box) {
   return soa;
 }
 
+// The tet-major sweep: the finite points binned in a uniform grid over their box, then
+// every leaf of the tree computes its box from its deformed tets — the refit's leaf level,
+// the same float operations, so the same box — visits the cells that box overlaps, and
+// tests the points inside it against its tets, four tets at a time. The same leaves and
+// boxes as the traversal, hence the same candidates; no tree walk, and each tet's corners
+// are fetched once per pose instead of once per point whose leaf box holds it. Its cost
+// grows with the tets, the traversal's with the points (see PointInTetParams::strategy).
+struct Hit {
+  uint32_t point, tet;
+  float bary[4];
+};
+
+// The grid over the points: cell (x, y, z) holds binned points [start[c], start[c + 1]),
+// c = (z·ny + y)·nx + x; their coordinates in binned order as structure of arrays.
+struct PointGrid {
+  float lo[3], hi[3], h = 1;
+  int dim[3] = {1, 1, 1};
+  std::vector<uint32_t> start, binned;  // binned[k]: the point index
+  std::vector<float> x, y, z;           // padded by 3 with NaN, which no box holds
+
+  // The cell along axis a of coordinate v, clamped: monotone in v, so a box's cell range
+  // holds every point the box holds.
+  int cell(float v, int a) const {
+    const float u = (v - lo[a]) / h;
+    return u >= float(dim[a]) ? dim[a] - 1 : u >= 0 ? int(u) : 0;
+  }
+};
+
+PointGrid bin_points(std::span<const float> points, float cell_scale) {
+  const size_t np = points.size() / 3;
+  PointGrid g;
+  size_t finite = 0;
+  for (int a = 0; a < 3; ++a) {
+    g.lo[a] = INFINITY;
+    g.hi[a] = -INFINITY;
+  }
+  auto is_finite = [&](size_t p) {
+    return std::isfinite(points[3 * p]) && std::isfinite(points[3 * p + 1]) && std::isfinite(points[3 * p + 2]);
+  };
+  for (size_t p = 0; p < np; ++p) {
+    if (!is_finite(p)) continue;  // in no box: no candidates, as in the traversal
+    ++finite;
+    for (int a = 0; a < 3; ++a) {
+      g.lo[a] = std::min(g.lo[a], points[3 * p + size_t(a)]);
+      g.hi[a] = std::max(g.hi[a], points[3 * p + size_t(a)]);
+    }
+  }
+  if (finite == 0) {
+    for (int a = 0; a < 3; ++a) g.lo[a] = g.hi[a] = 0;
+  }
+  // Cell edge: the box's volume shared out among the points, times cell_scale.
+  double volume = 1;
+  for (int a = 0; a < 3; ++a) volume *= std::max(double(g.hi[a]) - double(g.lo[a]), 1e-6);
+  const double h = std::cbrt(volume / double(std::max<size_t>(finite, 1))) * double(cell_scale);
+  g.h = std::isfinite(h) && h > 0 ? float(h) : 1.0f;
+  for (int a = 0; a < 3; ++a) {
+    const double cells = (double(g.hi[a]) - double(g.lo[a])) / double(g.h);
+    g.dim[a] = cells < 255 ? int(cells) + 1 : 256;
+  }
+  const size_t cells = size_t(g.dim[0]) * size_t(g.dim[1]) * size_t(g.dim[2]);
+  std::vector<uint32_t> of(np, UINT32_MAX);
+  g.start.assign(cells + 1, 0);
+  for (size_t p = 0; p < np; ++p) {
+    if (!is_finite(p)) continue;
+    const float* q = &points[3 * p];
+    of[p] = uint32_t((size_t(g.cell(q[2], 2)) * size_t(g.dim[1]) + size_t(g.cell(q[1], 1))) * size_t(g.dim[0]) +
+                     size_t(g.cell(q[0], 0)));
+    ++g.start[of[p] + 1];
+  }
+  for (size_t c = 0; c < cells; ++c) g.start[c + 1] += g.start[c];
+  std::vector<uint32_t> at(g.start.begin(), g.start.end() - 1);
+  g.binned.resize(finite);
+  g.x.assign(finite + 3, NAN);
+  g.y.assign(finite + 3, NAN);
+  g.z.assign(finite + 3, NAN);
+  for (size_t p = 0; p < np; ++p) {
+    if (of[p] == UINT32_MAX) continue;
+    const uint32_t k = at[of[p]]++;
+    g.binned[k] = uint32_t(p);
+    g.x[k] = points[3 * p];
+    g.y[k] = points[3 * p + 1];
+    g.z[k] = points[3 * p + 2];
+  }
+  return g;
+}
+
+// Up to four tets at once (SSE lanes): corner[3·k + a] holds coordinate a of corner k
+// (a, b, c, d) of the four lanes' tets.
+struct Tets4 {
+  __m128 corner[12];
+};
+
+// point_in_tet_bary for four tets at once: the same operations in the same order (this
+// file, too, is compiled without contraction), so the same bits. Returns the mask of
+// lanes whose tet is not degenerate and whose barycentrics are all ≥ lowest; bary[4·c + i]
+// is barycentric c of lane i.
+int bary4(const float* q, const Tets4& t, __m128 lowest, float* bary) {
+  const __m128 p[3] = {_mm_set1_ps(q[0]), _mm_set1_ps(q[1]), _mm_set1_ps(q[2])};
+  __m128 A[3], B[3], C[3], D[3];
+  for (int i = 0; i < 3; ++i) {
+    A[i] = _mm_sub_ps(t.corner[0 + i], p[i]);
+    B[i] = _mm_sub_ps(t.corner[3 + i], p[i]);
+    C[i] = _mm_sub_ps(t.corner[6 + i], p[i]);
+    D[i] = _mm_sub_ps(t.corner[9 + i], p[i]);
+  }
+  auto det = [](const __m128* x, const __m128* y, const __m128* z) {
+    const __m128 t0 = _mm_mul_ps(x[0], _mm_sub_ps(_mm_mul_ps(y[1], z[2]), _mm_mul_ps(y[2], z[1])));
+    const __m128 t1 = _mm_mul_ps(x[1], _mm_sub_ps(_mm_mul_ps(y[2], z[0]), _mm_mul_ps(y[0], z[2])));
+    const __m128 t2 = _mm_mul_ps(x[2], _mm_sub_ps(_mm_mul_ps(y[0], z[1]), _mm_mul_ps(y[1], z[0])));
+    return _mm_add_ps(_mm_add_ps(t0, t1), t2);
+  };
+  const __m128 w[4] = {det(B, C, D), det(A, D, C), det(A, B, D), det(A, C, B)};
+  const __m128 sum = _mm_add_ps(_mm_add_ps(w[0], w[1]), _mm_add_ps(w[2], w[3]));
+  __m128 ok = _mm_cmpgt_ps(_mm_andnot_ps(_mm_set1_ps(-0.0f), sum), _mm_set1_ps(1e-30f));
+  for (int c = 0; c < 4; ++c) {
+    const __m128 l = _mm_div_ps(w[c], sum);
+    _mm_storeu_ps(bary + 4 * c, l);
+    ok = _mm_and_ps(ok, _mm_cmpge_ps(l, lowest));
+  }
+  return _mm_movemask_ps(ok);
+}
+
+constexpr uint32_t kSweepMaxLeaf = 16;  // a leaf's tets fit four Tets4 groups
+
+TetCandidates sweep_candidates(const TetBvh& bvh, const std::vector<uint32_t>& leaves,
+                               const std::vector<uint32_t>& leaf_order_tets, std::span<const float> vertices,
+                               std::span<const float> points, const PointInTetParams& params) {
+  const size_t np = points.size() / 3;
+  const PointGrid g = bin_points(points, params.sweep_cell);
+  const float margin = params.margin;
+  std::vector<std::vector<Hit>> found(static_cast<size_t>(omp_get_max_threads()));
+#pragma omp parallel
+  {
+    std::vector<Hit>& out = found[size_t(omp_get_thread_num())];
+    const __m128 lowest = _mm_set1_ps(-params.epsilon);
+    // Near-cloth leaves are runs in leaf order: dynamic chunks share them out.
+#pragma omp for schedule(dynamic, 1024)
+    for (int64_t li = 0; li < int64_t(g.binned.empty() ? 0 : leaves.size()); ++li) {
+      const uint32_t n = leaves[size_t(li)];
+      const uint32_t first = bvh.first[n], count = bvh.count[n];
+      float b[6] = {INFINITY, INFINITY, INFINITY, -INFINITY, -INFINITY, -INFINITY};
+      Tets4 group[kSweepMaxLeaf / 4];
+      const uint32_t groups = (count + 3) / 4;
+      for (uint32_t k = 0; k < groups; ++k) {
+        alignas(16) float soa[12][4];
+        for (uint32_t lane = 0; lane < 4; ++lane) {
+          // Lanes past the leaf's last tet repeat it; the mask drops them.
+          const uint32_t* c = &leaf_order_tets[4 * size_t(first + std::min(4 * k + lane, count - 1))];
+          for (int corner = 0; corner < 4; ++corner) {
+            const float* v = &vertices[3 * size_t(c[corner])];
+            for (int a = 0; a < 3; ++a) {
+              soa[3 * corner + a][lane] = v[a];
+              b[a] = std::min(b[a], v[a]);
+              b[3 + a] = std::max(b[3 + a], v[a]);
+            }
+          }
+        }
+        for (int r = 0; r < 12; ++r) group[k].corner[r] = _mm_load_ps(soa[r]);
+      }
+      for (int a = 0; a < 3; ++a) {
+        b[a] -= margin;
+        b[3 + a] += margin;
+      }
+      if (!(b[3] >= g.lo[0] && b[4] >= g.lo[1] && b[5] >= g.lo[2] && b[0] <= g.hi[0] && b[1] <= g.hi[1] &&
+            b[2] <= g.hi[2])) {
+        continue;
+      }
+      const __m128 x0 = _mm_set1_ps(b[0]), y0 = _mm_set1_ps(b[1]), z0 = _mm_set1_ps(b[2]);
+      const __m128 x1 = _mm_set1_ps(b[3]), y1 = _mm_set1_ps(b[4]), z1 = _mm_set1_ps(b[5]);
+      const int cx0 = g.cell(b[0], 0), cx1 = g.cell(b[3], 0);
+      for (int cz = g.cell(b[2], 2); cz <= g.cell(b[5], 2); ++cz) {
+        for (int cy = g.cell(b[1], 1); cy <= g.cell(b[4], 1); ++cy) {
+          const size_t row = (size_t(cz) * size_t(g.dim[1]) + size_t(cy)) * size_t(g.dim[0]);
+          const uint32_t k0 = g.start[row + size_t(cx0)], k1 = g.start[row + size_t(cx1) + 1];
+          // Four points at a time against the leaf's box.
+          for (uint32_t k4 = k0; k4 < k1; k4 += 4) {
+            const __m128 px = _mm_loadu_ps(&g.x[k4]), py = _mm_loadu_ps(&g.y[k4]), pz = _mm_loadu_ps(&g.z[k4]);
+            __m128 in = _mm_and_ps(_mm_cmpge_ps(px, x0), _mm_cmple_ps(px, x1));
+            in = _mm_and_ps(in, _mm_and_ps(_mm_cmpge_ps(py, y0), _mm_cmple_ps(py, y1)));
+            in = _mm_and_ps(in, _mm_and_ps(_mm_cmpge_ps(pz, z0), _mm_cmple_ps(pz, z1)));
+            const uint32_t live = k1 - k4 >= 4 ? 0xfu : (1u << (k1 - k4)) - 1;
+            for (uint32_t pm = uint32_t(_mm_movemask_ps(in)) & live; pm != 0; pm &= pm - 1) {
+              const uint32_t k = k4 + uint32_t(__builtin_ctz(pm));
+              const float q[3] = {g.x[k], g.y[k], g.z[k]};
+              for (uint32_t grp = 0; grp < groups; ++grp) {
+                alignas(16) float l[16];
+                const uint32_t lanes = count - 4 * grp >= 4 ? 0xfu : (1u << (count - 4 * grp)) - 1;
+                for (uint32_t m = uint32_t(bary4(q, group[grp], lowest, l)) & lanes; m != 0; m &= m - 1) {
+                  const uint32_t lane = uint32_t(__builtin_ctz(m));
+                  Hit hit;
+                  hit.point = g.binned[k];
+                  hit.tet = bvh.leaf_tets[first + 4 * grp + lane];
+                  for (int c = 0; c < 4; ++c) hit.bary[c] = l[4 * c + int(lane)];
+                  out.push_back(hit);
+                }
+              }
+            }
+          }
+        }
+      }
+    }
+  }
+  // CSR in point order, each point's tets ascending.
+  TetCandidates all;
+  all.offsets.assign(np + 1, 0);
+  for (const auto& part : found) {
+    for (const Hit& hit : part) ++all.offsets[hit.point + 1];
+  }
+  for (size_t p = 0; p < np; ++p) all.offsets[p + 1] += all.offsets[p];
+  std::vector<const Hit*> slot(all.offsets[np]);
+  std::vector<uint32_t> fill(all.offsets.begin(), all.offsets.end() - 1);
+  for (const auto& part : found) {
+    for (const Hit& hit : part) slot[fill[hit.point]++] = &hit;
+  }
+  all.tets.resize(slot.size());
+  all.bary.resize(4 * slot.size());
+  for (size_t p = 0; p < np; ++p) {
+    const auto b = slot.begin() + all.offsets[p], e = slot.begin() + all.offsets[p + 1];
+    if (e - b > 1) std::sort(b, e, [](const Hit* x, const Hit* y) { return x->tet < y->tet; });
+    for (auto s = b; s != e; ++s) {
+      const auto i = size_t(s - slot.begin());
+      all.tets[i] = (*s)->tet;
+      std::copy_n((*s)->bary, 4, &all.bary[4 * i]);
+    }
+  }
+  return all;
+}
+
 class PointInTetCpu final : public PointInTetKernel {
  public:
   std::string_view backend_name() const override { return "cpu"; }
@@ -124,16 +356,96 @@ class PointInTetCpu final : public PointInTetKernel {
     bvh_ = bvh;
     wide_ = collapse(bvh_);
     box_vertices_.clear();
+    leaves_.clear();
+    // The sweep's copy of the mesh: tets in leaf order, their vertices renumbered in order
+    // of first use, so a leaf's corners lie close together in the per-pose copy.
+    leaf_order_tets_.resize(tets_.size());
+    sweep_vertex_.clear();
+    std::vector<uint32_t> renumber(num_vertices_, UINT32_MAX);
+    for (size_t i = 0; i < bvh_.leaf_tets.size(); ++i) {
+      for (int c = 0; c < 4; ++c) {
+        uint32_t& r = renumber[tets_[4 * size_t(bvh_.leaf_tets[i]) + size_t(c)]];
+        if (r == UINT32_MAX) {
+          r = uint32_t(sweep_vertex_.size());
+          sweep_vertex_.push_back(tets_[4 * size_t(bvh_.leaf_tets[i]) + size_t(c)]);
+        }
+        leaf_order_tets_[4 * i + size_t(c)] = r;
+      }
+    }
+    for (uint32_t n = 0; n < bvh_.num_nodes(); ++n) {
+      if (bvh_.count[n] > 0) leaves_.push_back(n);
+    }
   }
 
   void do_run(std::span<const float> vertices, std::span<const float> points,
               const PointInTetParams& params, TetCandidates* candidates,
               TetCandidates* parents) override {
     const auto t0 = std::chrono::steady_clock::now();
+    TetCandidates all;
+    if (use_sweep(vertices, points.size() / 3, params)) {
+      sweep_vertices_.resize(3 * sweep_vertex_.size());
+      for (size_t i = 0; i < sweep_vertex_.size(); ++i) {
+        std::copy_n(&vertices[3 * size_t(sweep_vertex_[i])], 3, &sweep_vertices_[3 * i]);
+      }
+      all = sweep_candidates(bvh_, leaves_, leaf_order_tets_, sweep_vertices_, points, params);
+    } else {
+      all = traverse(vertices, points, params);
+    }
+    if (parents) *parents = prune_all(all);
+    if (candidates) *candidates = std::move(all);
+    last_device_ms_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  }
+
+  // The refit boxes are these vertices' (and margin's): the traversal need not refit.
+  bool boxes_current(std::span<const float> vertices, float margin) const {
+    return margin == box_margin_ && vertices.size() == box_vertices_.size() &&
+           std::equal(vertices.begin(), vertices.end(), box_vertices_.begin());
+  }
+
+  bool use_sweep(std::span<const float> vertices, size_t points, const PointInTetParams& params) const {
+    if (bvh_.leaf_size > kSweepMaxLeaf) return false;
+    switch (params.strategy) {
+      case QueryStrategy::kTraverse: return false;
+      case QueryStrategy::kSweep: return true;
+      case QueryStrategy::kAuto: break;
+    }
+    return points * kSweepTetsPerPoint >= num_tets_ || !boxes_current(vertices, params.margin);
+  }
+
+  // Every point's candidates pruned (prune_candidates), blocks of points in parallel,
+  // joined in point order.
+  TetCandidates prune_all(const TetCandidates& all) const {
+    const size_t np = all.num_points();
+    constexpr size_t kBlock = 512;
+    const size_t blocks = (np + kBlock - 1) / kBlock;
+    std::vector<TetCandidates> part(blocks);
+#pragma omp parallel for schedule(dynamic, 1)
+    for (int64_t blk = 0; blk < int64_t(blocks); ++blk) {
+      TetCandidates& out = part[size_t(blk)];
+      const size_t p0 = size_t(blk) * kBlock, p1 = std::min(np, p0 + kBlock);
+      for (size_t p = p0; p < p1; ++p) {
+        prune_candidates(tets_, all, p, out.tets, out.bary);
+        out.offsets.push_back(uint32_t(out.tets.size()));
+      }
+    }
+    TetCandidates pruned;
+    pruned.offsets.reserve(np + 1);
+    pruned.offsets.push_back(0);
+    for (const TetCandidates& c : part) {
+      const auto base = uint32_t(pruned.tets.size());
+      for (uint32_t end : c.offsets) pruned.offsets.push_back(base + end);
+      pruned.tets.insert(pruned.tets.end(), c.tets.begin(), c.tets.end());
+      pruned.bary.insert(pruned.bary.end(), c.bary.begin(), c.bary.end());
+    }
+    return pruned;
+  }
+
+  // The traversal of the 4-wide tree, points in Morton order.
+  TetCandidates traverse(std::span<const float> vertices, std::span<const float> points,
+                         const PointInTetParams& params) {
     // The refit, unless these are the last call's vertices and margin (the rest KDSM that
     // every rest embedding queries): comparing costs ~1 % of refitting.
-    if (!(params.margin == box_margin_ && vertices.size() == box_vertices_.size() &&
-          std::equal(vertices.begin(), vertices.end(), box_vertices_.begin()))) {
+    if (!boxes_current(vertices, params.margin)) {
       box_ = refit_tet_bvh(bvh_, tets_, vertices, params.margin);
       wide_box_ = bvh4_boxes(wide_, box_);
       box_vertices_.assign(vertices.begin(), vertices.end());
@@ -237,23 +549,16 @@ class PointInTetCpu final : public PointInTetKernel {
                   all.bary.begin() + 4 * size_t(at));
       }
     }
-    if (parents) {
-      TetCandidates pruned;
-      pruned.offsets.reserve(np + 1);
-      pruned.offsets.push_back(0);
-      for (size_t p = 0; p < np; ++p) {
-        prune_candidates(tets_, all, p, pruned.tets, pruned.bary);
-        pruned.offsets.push_back(uint32_t(pruned.tets.size()));
-      }
-      *parents = std::move(pruned);
-    }
-    if (candidates) *candidates = std::move(all);
-    last_device_ms_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    return all;
   }
 
   std::vector<uint32_t> tets_;
   TetBvh bvh_;
   Bvh4 wide_;
+  std::vector<uint32_t> leaves_;           // the binary tree's leaf nodes
+  std::vector<uint32_t> leaf_order_tets_;  // #T×4, the tets in leaf order, sweep numbering
+  std::vector<uint32_t> sweep_vertex_;     // sweep numbering → mesh vertex
+  std::vector<float> sweep_vertices_;      // this pose's vertices in sweep numbering
   std::vector<float> box_, wide_box_, box_vertices_;  // the last refit (binary, 4-wide) and its vertices
   float box_margin_ = NAN;
 };

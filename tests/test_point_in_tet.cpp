@@ -173,14 +173,18 @@ TEST(PointInTet, CpuCandidatesEqualBruteForceOnDeformedGrids) {
       auto k = kernels::make_point_in_tet_cpu();
       k->set_mesh(c.mesh.tets, uint32_t(c.mesh.vertices.size() / 3),
                   kernels::build_tet_bvh(c.mesh.vertices, c.mesh.tets));
-      kernels::TetCandidates got;
-      const kernels::PointInTetParams params;
-      k->run(c.mesh.vertices, c.points, params, &got, nullptr);
-      expect_matches_brute_force(c, params, got, &borderline);
-      pairs += got.tets.size();
+      for (auto strategy : {kernels::QueryStrategy::kTraverse, kernels::QueryStrategy::kSweep}) {
+        SCOPED_TRACE(strategy == kernels::QueryStrategy::kSweep ? "sweep" : "traverse");
+        kernels::TetCandidates got;
+        kernels::PointInTetParams params;
+        params.strategy = strategy;
+        k->run(c.mesh.vertices, c.points, params, &got, nullptr);
+        expect_matches_brute_force(c, params, got, &borderline);
+        pairs += got.tets.size();
+      }
     }
   }
-  EXPECT_GT(pairs, 1000u);
+  EXPECT_GT(pairs, 2000u);
   EXPECT_LT(borderline, pairs / 1000 + 1) << "too many pairs on the tolerance's edge";
 }
 
@@ -368,6 +372,103 @@ std::vector<float> more_points(const Case& c, int n, size_t count, uint32_t seed
   return p;
 }
 
+// The CPU backend's two strategies on the same input: the same candidates and parents,
+// bit for bit (they test the same leaves' boxes with the same operations).
+void expect_strategies_agree(kernels::PointInTetKernel& k, std::span<const float> vertices,
+                             std::span<const float> points, kernels::PointInTetParams params,
+                             const std::string& what, size_t* pairs) {
+  params.strategy = kernels::QueryStrategy::kTraverse;
+  const Result walk = run_kernel(k, vertices, points, params);
+  params.strategy = kernels::QueryStrategy::kSweep;
+  const Result sweep = run_kernel(k, vertices, points, params);
+  EXPECT_EQ(sweep.candidates.offsets, walk.candidates.offsets) << what;
+  EXPECT_EQ(sweep.candidates.tets, walk.candidates.tets) << what;
+  ASSERT_EQ(sweep.candidates.bary.size(), walk.candidates.bary.size()) << what;
+  EXPECT_TRUE(same_bits(sweep.candidates.bary.data(), walk.candidates.bary.data(), walk.candidates.bary.size()))
+      << what;
+  EXPECT_EQ(sweep.parents.offsets, walk.parents.offsets) << what;
+  EXPECT_EQ(sweep.parents.tets, walk.parents.tets) << what;
+  *pairs += walk.candidates.tets.size();
+}
+
+TEST(PointInTet, SweepAndTraversalAgreeBitForBitOnGrids) {
+  struct Grid {
+    uint32_t seed;
+    int n;
+    float jitter;
+    uint32_t leaf_size;  // 17: past the sweep's limit, so both traverse
+    size_t points;
+  };
+  const Grid grids[] = {{31, 1, 0.0f, 4, 1},  {32, 3, 0.6f, 1, 65},  {33, 4, 0.3f, 2, 700}, {34, 5, 0.6f, 7, 2000},
+                        {35, 6, 0.4f, 16, 3000}, {36, 4, 0.2f, 17, 500}, {37, 8, 0.5f, 4, 6000}};
+  const kernels::PointInTetParams params_list[] = {{1e-3f, 1e-4f}, {0.0f, 0.0f}, {0.01f, 0.05f}};
+  auto k = kernels::make_point_in_tet_cpu();
+  size_t pairs = 0;
+  for (const Grid& grid : grids) {
+    const Case c = make_case(grid.seed, grid.n, grid.jitter);
+    std::vector<float> points = more_points(c, grid.n, grid.points, grid.seed + 200);
+    // Points no box holds or that stretch the sweep's grid: non-finite, far away, repeated.
+    const float inf = std::numeric_limits<float>::infinity(), nan = std::numeric_limits<float>::quiet_NaN();
+    points.insert(points.end(), {nan, 0.01f, 0.01f, inf, 0.0f, 0.0f, -inf, -inf, -inf, 1e30f, 1e30f, -1e30f});
+    points.insert(points.end(), points.begin(), points.begin() + 30);
+    k->set_mesh(c.mesh.tets, uint32_t(c.mesh.vertices.size() / 3),
+                kernels::build_tet_bvh(c.mesh.vertices, c.mesh.tets, grid.leaf_size));
+    for (const kernels::PointInTetParams& params : params_list) {
+      expect_strategies_agree(*k, c.mesh.vertices, points, params,
+                              "grid seed " + std::to_string(grid.seed) + " epsilon " + std::to_string(params.epsilon),
+                              &pairs);
+    }
+    for (float cell : {0.05f, 0.5f, 4.0f, 50.0f}) {
+      kernels::PointInTetParams params;
+      params.sweep_cell = cell;
+      expect_strategies_agree(*k, c.mesh.vertices, points, params, "cell scale " + std::to_string(cell), &pairs);
+    }
+    expect_strategies_agree(*k, c.mesh.vertices, {}, {}, "no points", &pairs);
+  }
+  EXPECT_GT(pairs, 50000u);
+  kernels::PointInTetParams bad;
+  bad.sweep_cell = 0;
+  EXPECT_THROW(k->run(make_case(31, 1, 0).mesh.vertices, std::vector<float>{0, 0, 0}, bad, nullptr, nullptr), Error);
+}
+
+// The sample KDSM in sampled poses: points near tet centroids, on vertices, and anywhere
+// in the deformed mesh's box.
+TEST(PointInTet, SweepAndTraversalAgreeBitForBitOnTheSampleKdsm) {
+  const build::Kdsm& k = test::mannequin_kdsm_model();
+  const kernels::LbsRig rig{k.tets.vertices, k.joints, k.weights, k.influences,
+                            uint32_t(k.body.skeleton.size())};
+  const auto nv = uint32_t(k.tets.num_vertices());
+  auto cpu = kernels::make_point_in_tet_cpu();
+  cpu->set_mesh(k.tets.tets, nv, kernels::build_tet_bvh(k.tets.vertices, k.tets.tets));
+  dataset::PoseSampler sampler(k.body.skeleton, 707);
+  std::mt19937 rng(708);
+  size_t pairs = 0;
+  for (int pose = 0; pose < 3; ++pose) {
+    std::vector<float> transforms;
+    body::append_skinning_transforms(k.body.skeleton, sampler.next().pose, transforms);
+    std::vector<float> v(k.tets.vertices.size());
+    kernels::lbs_cpu(rig, transforms, {}, v);
+    std::uniform_int_distribution<size_t> tet(0, k.tets.num_tets() - 1), vertex(0, nv - 1);
+    std::uniform_real_distribution<float> jitter(-0.01f, 0.01f), any(-1.0f, 1.0f);
+    std::vector<float> points;
+    for (int i = 0; i < 8000; ++i) {
+      Eigen::Vector3f p = Eigen::Vector3f::Zero();
+      if (i < 6000) {
+        const uint32_t* t = &k.tets.tets[4 * tet(rng)];
+        for (int c = 0; c < 4; ++c) p += Eigen::Vector3f(&v[3 * t[c]]) / 4;
+        p += Eigen::Vector3f(jitter(rng), jitter(rng), jitter(rng));
+      } else if (i < 7000) {
+        p = Eigen::Vector3f(&v[3 * vertex(rng)]);
+      } else {
+        p = Eigen::Vector3f(any(rng), any(rng), any(rng)) + Eigen::Vector3f(0, 1, 0);
+      }
+      points.insert(points.end(), {p.x(), p.y(), p.z()});
+    }
+    expect_strategies_agree(*cpu, v, points, {}, "pose " + std::to_string(pose), &pairs);
+  }
+  EXPECT_GT(pairs, 20000u);
+}
+
 TEST_F(PointInTetConformance, GridsOfSeveralSizesMatchTheCpuOracle) {
   struct Grid {
     uint32_t seed;
@@ -549,6 +650,11 @@ TEST_F(PointInTetConformance, SampleKdsmInSampledPosesMatchesTheCpuOracle) {
     if (a.borderline == 0) {
       EXPECT_EQ(got.candidates.offsets, want.candidates.offsets);
     }
+    // Candidates alone (no pruning asked for): the same lists as with the pruning.
+    kernels::TetCandidates only = poisoned();
+    gpu->run(v, points, params, &only, nullptr);
+    EXPECT_EQ(only.offsets, got.candidates.offsets) << "pose " << pose;
+    EXPECT_EQ(only.tets, got.candidates.tets) << "pose " << pose;
     pairs += a.pairs;
     not_bit_equal += a.bary_not_bit_equal;
     borderline += a.borderline;
