@@ -30,6 +30,10 @@ class Tokens {
     throw Error("bvh", ErrorKind::kInput, path_.string() + ":" + std::to_string(line) + ": " + what);
   }
   bool done() const { return pos_ >= items_.size(); }
+  size_t remaining() const { return items_.size() - pos_; }
+  size_t position() const { return pos_; }
+  size_t line() const { return done() ? 0 : items_[pos_].second; }
+  size_t line_at(size_t k) const { return items_[k].second; }
   const std::string& peek() const {
     if (done()) bad("unexpected end of file");
     return items_[pos_].first;
@@ -137,12 +141,25 @@ BvhMotion load_bvh(const std::filesystem::path& path) {
   t.expect("Time:");
   m.frame_time = t.number();
   if (!(m.frame_time > 0)) t.bad("Frame Time must be positive");
+  // The claim against what the file holds, before any frame is kept: a header that
+  // promises 10⁹ frames is refused at once.
+  if (frames * double(m.channels) > double(t.remaining())) {
+    t.bad("Frames: " + std::to_string(size_t(frames)) + " claims " + std::to_string(size_t(frames) * m.channels) +
+          " values (" + std::to_string(m.channels) + " channels a frame), the file holds " +
+          std::to_string(t.remaining()));
+  }
+  m.frames.reserve(size_t(frames));
   for (size_t f = 0; f < size_t(frames); ++f) {
-    std::vector<double> values(m.channels);
-    for (double& v : values) {
-      if (t.done()) t.bad("frame " + std::to_string(f) + " of " + std::to_string(size_t(frames)) + " is missing or short");
-      v = t.number();
+    // One frame a line, as wide as the hierarchy's channels.
+    const size_t line = t.line();
+    size_t width = 0;
+    for (size_t k = t.position(); k < t.position() + t.remaining() && t.line_at(k) == line; ++k) ++width;
+    if (width != m.channels) {
+      t.bad("frame " + std::to_string(f) + " has " + std::to_string(width) + " values, the hierarchy has " +
+            std::to_string(m.channels) + " channels");
     }
+    std::vector<double> values(m.channels);
+    for (double& v : values) v = t.number();
     m.frames.push_back(std::move(values));
   }
   if (!t.done()) t.bad("more values than " + std::to_string(size_t(frames)) + " frames hold");

@@ -129,10 +129,15 @@ std::vector<double> Importer::read(int index, int components, const char* what) 
   const size_t stride = view.byteStride ? view.byteStride : packed;
   const size_t start = view.byteOffset + a.byteOffset;
   const size_t count = a.count;
-  if (count > 0 &&
-      (start + stride * (count - 1) + packed > view.byteOffset + view.byteLength ||
-       view.byteOffset + view.byteLength > data.size())) {
-    bad(std::string(what) + " reads past the end of its buffer (truncated file?)");
+  // The claimed count against the bytes there are, before anything is allocated and
+  // without overflow: an accessor claiming 10¹² elements is refused here.
+  if (view.byteOffset > data.size() || view.byteLength > data.size() - view.byteOffset) {
+    bad(std::string(what) + ": its buffer view reaches past the end of its buffer (truncated file?)");
+  }
+  if (count > 0 && (a.byteOffset > view.byteLength || packed > view.byteLength - a.byteOffset ||
+                    count - 1 > (view.byteLength - a.byteOffset - packed) / stride)) {
+    bad(std::string(what) + " claims " + std::to_string(count) + " elements, more than its buffer view's " +
+        std::to_string(view.byteLength) + " bytes hold (truncated file?)");
   }
   std::vector<double> out(count * size_t(components));
   for (size_t i = 0; i < count; ++i) {
@@ -256,6 +261,9 @@ void Importer::add_primitive(const tinygltf::Mesh& mesh, const tinygltf::Primiti
   std::vector<double> joints = read(attr("JOINTS_0"), 4, "JOINTS_0");
   std::vector<double> weights = read(attr("WEIGHTS_0"), 4, "WEIGHTS_0");
   int sets = 1;
+  if (attr("JOINTS_2") >= 0 || attr("WEIGHTS_2") >= 0) {
+    unsupported(name + ": more than 8 joint influences per vertex (JOINTS_2/WEIGHTS_2); kdsm reads at most 8");
+  }
   if (attr("JOINTS_1") >= 0 && attr("WEIGHTS_1") >= 0) {
     const std::vector<double> j1 = read(attr("JOINTS_1"), 4, "JOINTS_1");
     const std::vector<double> w1 = read(attr("WEIGHTS_1"), 4, "WEIGHTS_1");

@@ -140,13 +140,39 @@ int run_build(Args& args) {
   progress("body: " + body.source + ", " + std::to_string(body.skeleton.size()) + " joints, " +
            std::to_string(body.mesh.num_vertices()) + " vertices");
 
-  build::BuildReport report;
-  const build::Kdsm k = build::run_build(config, body, &report, progress);
-
   const std::filesystem::path dir(*out_dir);
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec) throw Error("io", ErrorKind::kIo, "cannot create " + dir.string() + ": " + ec.message());
+
+  // The pose report's inputs are read before the build, so a bad one fails in seconds
+  // and leaves no KDSM behind.
+  std::vector<body::Pose> poses;
+  if (report_animation) {
+    bool found = false;
+    for (const body::Animation& a : body.animations) {
+      if (a.name == *report_animation) {
+        poses = a.frames;
+        found = true;
+      }
+    }
+    if (!found) throw Error("cli", ErrorKind::kUsage, "no animation " + *report_animation + " in " + body.source);
+  }
+  if (report_bvh) {
+    body::RetargetConfig rc;
+    if (name_map) rc.name_map = body::load_name_map(*name_map);
+    const body::Animation motion = body::retarget(body::load_bvh(*report_bvh), body.skeleton, rc);
+    progress("motion: " + *report_bvh + ", " + std::to_string(motion.frames.size()) + " frames");
+    poses.insert(poses.end(), motion.frames.begin(), motion.frames.end());
+  }
+  if (report_n > 0) {
+    dataset::PoseSampler sampler(body.skeleton, seed);
+    for (uint64_t i = 0; i < report_n; ++i) poses.push_back(sampler.next().pose);
+  }
+
+  build::BuildReport report;
+  const build::Kdsm k = build::run_build(config, body, &report, progress);
+
   build::write_kdsm((dir / "model.kdsm").string(), k);
   std::vector<io::VtuArray> point_data(2), cell_data(4);
   point_data[0].name = "dominant_joint";
@@ -183,28 +209,6 @@ int run_build(Args& args) {
   std::printf("  times: level set %.1f s, tets %.1f s, weights %.1f s\n", report.level_set_s,
               report.mesh_s, report.weights_s);
 
-  std::vector<body::Pose> poses;
-  if (report_animation) {
-    bool found = false;
-    for (const body::Animation& a : body.animations) {
-      if (a.name == *report_animation) {
-        poses = a.frames;
-        found = true;
-      }
-    }
-    if (!found) throw Error("cli", ErrorKind::kUsage, "no animation " + *report_animation + " in " + body.source);
-  }
-  if (report_bvh) {
-    body::RetargetConfig rc;
-    if (name_map) rc.name_map = body::load_name_map(*name_map);
-    const body::Animation motion = body::retarget(body::load_bvh(*report_bvh), body.skeleton, rc);
-    progress("motion: " + *report_bvh + ", " + std::to_string(motion.frames.size()) + " frames");
-    poses.insert(poses.end(), motion.frames.begin(), motion.frames.end());
-  }
-  if (report_n > 0) {
-    dataset::PoseSampler sampler(body.skeleton, seed);
-    for (uint64_t i = 0; i < report_n; ++i) poses.push_back(sampler.next().pose);
-  }
   if (!poses.empty()) report_poses(k, poses, backend, dir / "pose_report.csv");
   return 0;
 }

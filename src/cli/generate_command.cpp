@@ -317,7 +317,15 @@ int run_generate(Args& args) {
     };
     inputs += ", \"gt\": " + quoted(*gt_arg) + ", \"gt_bytes\": " + std::to_string(fs::file_size(*gt_arg));
   } else {
-    rig = std::make_unique<cloth::DrapeRig>(kdsm, job.rest_cloth, job.triangles);
+    try {
+      rig = std::make_unique<cloth::DrapeRig>(kdsm, job.rest_cloth, job.triangles);
+    } catch (const Error& e) {  // name the cloth (a user's file) and the KDSM it missed
+      if (e.kind() != ErrorKind::kInput) throw;
+      throw Error(e.stage(), e.kind(),
+                  (cloth_arg ? *cloth_arg : std::string("the sample T-shirt")) + " in " +
+                      (kdsm_arg ? *kdsm_arg : body_arg ? "the KDSM of " + *body_arg : std::string("the sample KDSM")) +
+                      ": " + e.message());
+    }
     job.gt_generated = true;
     const int threads = settings.threads;
     loader = [&rig, &job, threads](size_t first, size_t count, std::vector<std::vector<float>>& gt,
