@@ -54,6 +54,8 @@ add_test(NAME e2e.generate COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e_generate.sh $
 set_tests_properties(e2e.generate PROPERTIES LABELS e2e TIMEOUT 600)
 add_test(NAME e2e.bad_input COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e_bad_input.sh $<TARGET_FILE:kdsm>)
 set_tests_properties(e2e.bad_input PROPERTIES LABELS e2e TIMEOUT 300)
+add_test(NAME e2e.faults COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e_faults.sh $<TARGET_FILE:kdsm>)
+set_tests_properties(e2e.faults PROPERTIES LABELS e2e TIMEOUT 300)
 
 kdsm_test(test_gltf)
 gtest_discover_tests(test_gltf PROPERTIES LABELS unit)

@@ -21,7 +21,8 @@ Buffer::Buffer(Context& context, VkDeviceSize bytes, VkBufferUsageFlags usage,
   VkMemoryAllocateInfo alloc{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO};
   alloc.allocationSize = needs.size;
   alloc.memoryTypeIndex = context.memory_type(needs.memoryTypeBits, required, preferred);
-  const VkResult result = vkAllocateMemory(device_, &alloc, nullptr, &memory_);
+  VkResult result = injected_fault("alloc");
+  if (result == VK_SUCCESS) result = vkAllocateMemory(device_, &alloc, nullptr, &memory_);
   if (result != VK_SUCCESS) {
     reset();
     check(result, ("vkAllocateMemory of " + std::to_string(bytes) + " bytes").c_str());

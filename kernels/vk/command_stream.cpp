@@ -181,7 +181,9 @@ double CommandStream::submit_and_wait() {
   VkSubmitInfo submit{VK_STRUCTURE_TYPE_SUBMIT_INFO};
   submit.commandBufferCount = 1;
   submit.pCommandBuffers = &commands_;
-  check(vkQueueSubmit(context_.queue(), 1, &submit, fence_), "vkQueueSubmit");
+  VkResult submitted = injected_fault("submit");
+  if (submitted == VK_SUCCESS) submitted = vkQueueSubmit(context_.queue(), 1, &submit, fence_);
+  check(submitted, "vkQueueSubmit");
   const VkResult waited = vkWaitForFences(device, 1, &fence_, VK_TRUE, kFenceTimeoutNs);
   if (waited == VK_TIMEOUT) {
     throw Error("vulkan", ErrorKind::kDevice,

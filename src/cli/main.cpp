@@ -1,5 +1,6 @@
 // kdsm: the command line. Parses the subcommand, runs it, maps kdsm::Error kinds to exit
 // codes (kernels/error.h) and prints one clear line for an error.
+#include <csignal>
 #include <cstdio>
 #include <cstring>
 #include <string>
@@ -110,6 +111,9 @@ int run(int argc, char** argv) {
 }  // namespace kdsm::cli
 
 int main(int argc, char** argv) {
+  // A file-size limit (ulimit -f) then fails the write with EFBIG, reported like a full
+  // disk (exit 5), instead of killing the process.
+  std::signal(SIGXFSZ, SIG_IGN);
   try {
     return kdsm::cli::run(argc, argv);
   } catch (const kdsm::Error& e) {

@@ -230,7 +230,8 @@ std::string timings_json(const GenerateReport& r) {
     << (r.seconds > r.gt_seconds ? double(r.poses - r.done_before) / (r.seconds - r.gt_seconds) : 0.0)
     << ", \"thread_ms\": {\"method1\": " << r.ms_method1 << ", \"method2\": " << r.ms_method2
     << ", \"hybrid\": " << r.ms_hybrid << ", \"table1\": " << r.ms_table << ", \"images\": " << r.ms_images
-    << "}, \"resumed_poses\": " << r.done_before << ", \"redone_chunks\": " << r.redone_chunks;
+    << "}, \"resumed_poses\": " << r.done_before << ", \"redone_chunks\": " << r.redone_chunks
+    << ", \"device_fallbacks\": " << r.device_fallbacks;
   return o.str();
 }
 
@@ -387,25 +388,32 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
   kernels::Kernels probe = kernels::make_kernels(settings.kernels);
   GenerateReport report;
   report.backend = probe.device_name;
-  const bool on_device = probe.backend == kernels::Backend::kVulkan;
-  const int threads = on_device ? 1 : (settings.threads > 0 ? settings.threads : omp_get_max_threads());
+  bool on_device = probe.backend == kernels::Backend::kVulkan;
+  int threads = 0;
   struct Worker {
     kernels::Kernels kernels;
     std::unique_ptr<embed::MethodsRunner> runner;
   };
-  std::vector<Worker> workers(static_cast<size_t>(threads));
-  for (size_t w = 0; w < workers.size(); ++w) {
-    if (w == 0) {
-      workers[w].kernels = std::move(probe);
-    } else {
-      kernels::KernelOptions cpu = settings.kernels;
-      cpu.backend = kernels::Backend::kCpu;
-      workers[w].kernels = kernels::make_kernels(cpu);
+  std::vector<Worker> workers;
+  // Worker 0 takes `first` (the chosen backend's kernels); the others are CPU workers.
+  auto make_workers = [&](kernels::Kernels first) {
+    threads = on_device ? 1 : (settings.threads > 0 ? settings.threads : omp_get_max_threads());
+    workers.clear();
+    workers.resize(static_cast<size_t>(threads));
+    for (size_t w = 0; w < workers.size(); ++w) {
+      if (w == 0) {
+        workers[w].kernels = std::move(first);
+      } else {
+        kernels::KernelOptions cpu = settings.kernels;
+        cpu.backend = kernels::Backend::kCpu;
+        workers[w].kernels = kernels::make_kernels(cpu);
+      }
+      workers[w].runner = std::make_unique<embed::MethodsRunner>(
+          *job.kdsm, job.rest_cloth, job.triangles, *workers[w].kernels.point_in_tet, settings.seed, settings.hybrid,
+          workers[w].kernels.jacobi.get());
     }
-    workers[w].runner = std::make_unique<embed::MethodsRunner>(
-        *job.kdsm, job.rest_cloth, job.triangles, *workers[w].kernels.point_in_tet, settings.seed, settings.hybrid,
-        workers[w].kernels.jacobi.get());
-  }
+  };
+  make_workers(std::move(probe));
   const cloth::PixelMap map = cloth::make_pixel_map(job.rest_cloth, job.triangles, R);
   {
     const cloth::PixelImage blank = cloth::encode_pixels(map, job.rest_cloth, job.triangles, std::vector<float>(3 * nv, 0.0f));
@@ -487,76 +495,97 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
     job.gt(gfirst, count, gt, gt_error);
     report.gt_seconds += ms_since(t_gt) / 1e3;
 
-    // The poses, in parallel on the CPU.
-    std::vector<PoseOut> outs(count);
+    // The poses, in parallel on the CPU. A device failure is not the pose's fault: under
+    // --backend auto the chunk is redone on the CPU backend, which the rest of the run
+    // keeps; with --backend vulkan it ends the run (exit 6; --resume continues it).
+    std::vector<PoseOut> outs;
+    for (;;) {
+      outs.assign(count, PoseOut{});
+      std::string device_error;
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
-    for (int64_t k = 0; k < int64_t(count); ++k) {
-      PoseOut& o = outs[size_t(k)];
-      const size_t p = gfirst + size_t(k);
-      try {
-        if (!gt_error[size_t(k)].empty()) throw Error("gt", ErrorKind::kInput, gt_error[size_t(k)]);
-        const std::vector<float>& g = gt[size_t(k)];
-        if (g.size() != 3 * nv) {
-          throw Error("gt", ErrorKind::kInput, "ground truth has " + std::to_string(g.size() / 3) +
-                                                   " vertices, the cloth " + std::to_string(nv));
-        }
-        for (size_t i = 0; i < g.size(); ++i) {
-          if (!std::isfinite(g[i])) {
-            throw Error("gt", ErrorKind::kInput, "ground truth vertex " + std::to_string(i / 3) + " is not finite");
+      for (int64_t k = 0; k < int64_t(count); ++k) {
+        PoseOut& o = outs[size_t(k)];
+        const size_t p = gfirst + size_t(k);
+        try {
+          if (!gt_error[size_t(k)].empty()) throw Error("gt", ErrorKind::kInput, gt_error[size_t(k)]);
+          const std::vector<float>& g = gt[size_t(k)];
+          if (g.size() != 3 * nv) {
+            throw Error("gt", ErrorKind::kInput, "ground truth has " + std::to_string(g.size() / 3) +
+                                                     " vertices, the cloth " + std::to_string(nv));
           }
-        }
-        embed::MethodsRunner& runner = *workers[size_t(omp_get_thread_num())].runner;
-        const bool eval = evaluated(p, total, settings.table_poses);
-        const embed::PoseMethods m = runner.run(job.poses[p], g, p, eval);
-        o.table = m.table;
-        o.ms[0] = m.ms_method1;
-        o.ms[1] = m.ms_method2;
-        o.ms[2] = m.ms_hybrid;
-        o.ms[3] = m.ms_table;
-        const auto t_img = Clock::now();
-        for (GenMethod gm : settings.methods) {
-          std::vector<float> d;
-          if (gm == GenMethod::kMethod1) {
-            d = m.method1.d;  // undefined vertices (no candidate) take Method 2's value
-            for (size_t i = 0; i < d.size(); ++i) d[i] = std::isnan(d[i]) ? m.method2.d[i] : d[i];
-          } else if (gm == GenMethod::kMethod2) {
-            d = m.method2.d;
-          } else if (gm == GenMethod::kHybrid) {
-            d = m.hybrid.d;
-          } else {
-            d = m.method2.offsets;
+          for (size_t i = 0; i < g.size(); ++i) {
+            if (!std::isfinite(g[i])) {
+              throw Error("gt", ErrorKind::kInput, "ground truth vertex " + std::to_string(i / 3) + " is not finite");
+            }
           }
-          cloth::PixelImage image = cloth::encode_pixels(map, job.rest_cloth, job.triangles, d);
-          if (p - job.begin < settings.previews) {
-            char png[64];
-            std::snprintf(png, sizeof(png), "pose_%06zu_%s.png", p, method_name(gm));
-            cloth::write_pixel_preview(out / "previews" / png, image);
+          embed::MethodsRunner& runner = *workers[size_t(omp_get_thread_num())].runner;
+          const bool eval = evaluated(p, total, settings.table_poses);
+          const embed::PoseMethods m = runner.run(job.poses[p], g, p, eval);
+          o.table = m.table;
+          o.ms[0] = m.ms_method1;
+          o.ms[1] = m.ms_method2;
+          o.ms[2] = m.ms_hybrid;
+          o.ms[3] = m.ms_table;
+          const auto t_img = Clock::now();
+          for (GenMethod gm : settings.methods) {
+            std::vector<float> d;
+            if (gm == GenMethod::kMethod1) {
+              d = m.method1.d;  // undefined vertices (no candidate) take Method 2's value
+              for (size_t i = 0; i < d.size(); ++i) d[i] = std::isnan(d[i]) ? m.method2.d[i] : d[i];
+            } else if (gm == GenMethod::kMethod2) {
+              d = m.method2.d;
+            } else if (gm == GenMethod::kHybrid) {
+              d = m.hybrid.d;
+            } else {
+              d = m.method2.offsets;
+            }
+            cloth::PixelImage image = cloth::encode_pixels(map, job.rest_cloth, job.triangles, d);
+            if (p - job.begin < settings.previews) {
+              char png[64];
+              std::snprintf(png, sizeof(png), "pose_%06zu_%s.png", p, method_name(gm));
+              cloth::write_pixel_preview(out / "previews" / png, image);
+            }
+            o.d.push_back(std::move(d));
+            o.images.push_back(std::move(image.data));
           }
-          o.d.push_back(std::move(d));
-          o.images.push_back(std::move(image.data));
+          o.ms[4] = ms_since(t_img);
+          const embed::Table1& t = m.table;
+          std::ostringstream r;
+          r.precision(6);
+          const embed::PoseStats& s = m.method1.stats;
+          r << p << ",1," << s.inverted_tets << ',' << s.candidates[0] << ',' << s.candidates[1] << ','
+            << s.candidates[2] << ',' << s.parents[0] << ',' << s.parents[1] << ',' << s.parents[2] << ','
+            << s.largest_list << ',' << m.hybrid.single << ',' << m.hybrid.chosen << ',' << m.hybrid.validated << ','
+            << m.hybrid.morphed << ',' << m.hybrid.rounds << ',' << (eval ? 1 : 0) << ',';
+          for (const embed::MethodStats* ms : {&t.method1, &t.method2, &t.hybrid}) {
+            if (eval) r << 1e2 * ms->mean_error();
+            r << ',';
+          }
+          for (double x : o.ms) r << x << ',';
+          o.csv = r.str();
+        } catch (const std::exception& e) {
+          const auto* error = dynamic_cast<const Error*>(&e);
+          if (error && error->kind() == ErrorKind::kDevice) {
+#pragma omp critical(kdsm_generate_device_error)
+            device_error = e.what();
+          }
+          o.error = e.what();
+          o.d.clear();
+          o.images.clear();
+          o.table = {};
+          o.csv = std::to_string(p) + ",0,,,,,,,,,,,,,,,,,,,,,,," + one_line(o.error);
         }
-        o.ms[4] = ms_since(t_img);
-        const embed::Table1& t = m.table;
-        std::ostringstream r;
-        r.precision(6);
-        const embed::PoseStats& s = m.method1.stats;
-        r << p << ",1," << s.inverted_tets << ',' << s.candidates[0] << ',' << s.candidates[1] << ','
-          << s.candidates[2] << ',' << s.parents[0] << ',' << s.parents[1] << ',' << s.parents[2] << ','
-          << s.largest_list << ',' << m.hybrid.single << ',' << m.hybrid.chosen << ',' << m.hybrid.validated << ','
-          << m.hybrid.morphed << ',' << m.hybrid.rounds << ',' << (eval ? 1 : 0) << ',';
-        for (const embed::MethodStats* ms : {&t.method1, &t.method2, &t.hybrid}) {
-          if (eval) r << 1e2 * ms->mean_error();
-          r << ',';
-        }
-        for (double x : o.ms) r << x << ',';
-        o.csv = r.str();
-      } catch (const std::exception& e) {
-        o.error = e.what();
-        o.d.clear();
-        o.images.clear();
-        o.table = {};
-        o.csv = std::to_string(p) + ",0,,,,,,,,,,,,,,,,,,,,,,," + one_line(o.error);
       }
+      if (device_error.empty()) break;
+      if (!(on_device && settings.kernels.backend == kernels::Backend::kAuto)) fail(ErrorKind::kDevice, device_error);
+      std::fprintf(stderr, "kdsm: the Vulkan device failed at pose %zu (%s); redoing that chunk and going on with the CPU backend\n",
+                   gfirst, device_error.c_str());
+      on_device = false;
+      kernels::KernelOptions cpu = settings.kernels;
+      cpu.backend = kernels::Backend::kCpu;
+      make_workers(kernels::make_kernels(cpu));
+      report.backend = "cpu (after a Vulkan failure on " + report.backend + ")";
+      ++report.device_fallbacks;
     }
 
     // Rows into the arrays (NaN for failed poses), synced, then the chunk's record.

@@ -85,6 +85,7 @@ struct GenerateJob {
 struct GenerateReport {
   size_t poses = 0, done_before = 0;   // rows; chunks' poses found finished by --resume
   size_t redone_chunks = 0;            // chunks --resume found damaged and redid
+  size_t device_fallbacks = 0;         // --backend auto: the Vulkan device failed, the CPU took over
   std::vector<std::pair<size_t, std::string>> failures;  // global pose, reason
   embed::Table1 table;
   double seconds = 0, gt_seconds = 0;
