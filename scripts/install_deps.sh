@@ -10,6 +10,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   nlohmann-json3-dev libtorch-dev
   python3-numpy
+  clang libclang-rt-14-dev
 )
 
 missing=()

@@ -4,18 +4,48 @@
 # run (these test binaries are AGPL-3 through TetGen and are not distributed), and runs
 # every CTest test with the Vulkan validation layers on and Mesa lavapipe forced, so a
 # validation message fails.
+#
+#   scripts/test.sh [CTEST_ARGS...]             the suite above
+#   scripts/test.sh --sanitize [CTEST_ARGS...]  the CPU suite under AddressSanitizer,
+#       LeakSanitizer and UndefinedBehaviorSanitizer (gcc) in build-asan/: the unit and
+#       e2e tests (not the Vulkan conformance ones, nor those needing libtorch, which is
+#       not instrumented and is left out of this build); any report fails its test.
+#       Suppressions: scripts/sanitize.supp, each with its reason.
+#   scripts/test.sh --fuzz [SECONDS]            scripts/fuzz.sh: every reader under libFuzzer
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-scripts/install_deps.sh
-cmake -S . -B build-test -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g -D_GLIBCXX_ASSERTIONS" \
-  -DKDSM_BUILD_TESTS=ON -DKDSM_BUILD_BENCH=ON -DKDSM_WITH_TETGEN=ON
-cmake --build build-test
+mode=normal
+case "${1:-}" in
+  --sanitize) mode=sanitize; shift ;;
+  --fuzz) shift; scripts/install_deps.sh; exec scripts/fuzz.sh "$@" ;;
+esac
 
+scripts/install_deps.sh
 lvp=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json
 [ -f "$lvp" ] || { echo "test: lavapipe ICD $lvp missing (mesa-vulkan-drivers)" >&2; exit 1; }
 export VK_DRIVER_FILES=$lvp VK_ICD_FILENAMES=$lvp
 export KDSM_VK_VALIDATION=1
-cd build-test
-ctest --output-on-failure -j2 --timeout 600 "$@"
+
+if [ "$mode" = normal ]; then
+  cmake -S . -B build-test -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g -D_GLIBCXX_ASSERTIONS" \
+    -DKDSM_BUILD_TESTS=ON -DKDSM_BUILD_BENCH=ON -DKDSM_WITH_TETGEN=ON
+  cmake --build build-test
+  cd build-test
+  exec ctest --output-on-failure -j2 --timeout 600 "$@"
+fi
+
+san="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer"
+cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Sanitize \
+  -DCMAKE_CXX_FLAGS_SANITIZE="-O1 -g $san" -DCMAKE_C_FLAGS_SANITIZE="-O1 -g $san" \
+  -DCMAKE_EXE_LINKER_FLAGS_SANITIZE="$san" -DCMAKE_SHARED_LINKER_FLAGS_SANITIZE="$san" \
+  -DKDSM_BUILD_TESTS=ON -DKDSM_BUILD_BENCH=OFF -DKDSM_WITH_TORCH=OFF -DKDSM_WITH_TETGEN=ON
+cmake --build build-asan
+supp=$PWD/scripts/sanitize.supp
+export ASAN_OPTIONS=detect_leaks=1:abort_on_error=0:strict_string_checks=1:detect_stack_use_after_return=1
+export LSAN_OPTIONS=suppressions=$supp:print_suppressions=0
+export UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
+export KDSM_SANITIZE=1  # the e2e scripts skip their address-space limits (ASan maps terabytes of shadow)
+cd build-asan
+exec ctest --output-on-failure -j2 --timeout 1200 -L 'unit|e2e' -E '^e2e\.net$|^Training\.|^TorchForward\.' "$@"

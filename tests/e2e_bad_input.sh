@@ -37,7 +37,11 @@ bad() {
   done
 }
 # Memory-limited run (virtual memory, KiB): a claimed size must be refused before allocating.
-limited() { local kib=$1; shift; bash -c 'ulimit -v "$0"; exec "$@"' "$kib" "$@"; }
+# Not under AddressSanitizer (KDSM_SANITIZE), whose shadow memory alone exceeds any limit.
+limited() {
+  local kib=$1; shift
+  if [ -n "${KDSM_SANITIZE:-}" ]; then "$@"; else bash -c 'ulimit -v "$0"; exec "$@"' "$kib" "$@"; fi
+}
 o=$work/out  # each case's output folder: $o/NAME
 dataset_files() { echo "$o/$1/manifest.json $o/$1/dataset.txt $o/$1/gt.npy $o/$1/d_hybrid.npy"; }
 

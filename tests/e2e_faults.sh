@@ -67,14 +67,19 @@ check vk-fault-resume 0 '6 poses' -- "$kdsm" generate --kdsm "$m" --previews 0 -
 # --- bounded memory: 80 poses of 512² images (6.3 MB a pose, ~500 MB of images) under a
 # 1.2 GB address-space limit; the process alone maps ~1 GB (libraries, threads, the KDSM),
 # so the arrays cannot all be in memory at once (measured: 1.1 GB is enough for any count).
-check bounded-memory 0 '80 poses' -- bash -c 'ulimit -v 1200000; exec "$@"' _ "$kdsm" generate --kdsm "$m" \
-  --previews 0 --quiet --out "$work/big" --poses 80 --batch 4 --image-size 512 --backend cpu
-pycheck bounded-memory-output "
+if [ -n "${KDSM_SANITIZE:-}" ]; then
+  echo "skip bounded-memory: AddressSanitizer's shadow memory exceeds any address-space limit (the normal suite runs it)"
+else
+  check bounded-memory 0 '80 poses' -- bash -c 'ulimit -v 1200000; exec "$@"' _ "$kdsm" generate --kdsm "$m" \
+    --previews 0 --quiet --out "$work/big" --poses 80 --batch 4 --image-size 512 --backend cpu
+  pycheck bounded-memory-output "
 import os, sys
 size = os.path.getsize(sys.argv[1] + '/images_hybrid.npy')
 assert size > 500e6, size
 print(f'{size / 1e6:.0f} MB of images under a 1 200 MB address-space limit')
 " "$work/big"
+
+fi
 
 echo "$pass passed, $failures failed"
 [ "$failures" -eq 0 ]

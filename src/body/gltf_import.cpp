@@ -200,6 +200,10 @@ void Importer::build_skeleton() {
   }
   const int scene = model_.defaultScene >= 0 ? model_.defaultScene : 0;
   if (model_.scenes.empty()) bad("the file has no scene");
+  if (size_t(scene) >= model_.scenes.size()) {
+    bad("the default scene " + std::to_string(scene) + " does not exist (" + std::to_string(model_.scenes.size()) +
+        " scenes)");
+  }
   for (int root : model_.scenes[size_t(scene)].nodes) {
     if (root < 0 || size_t(root) >= n) bad("the scene names a missing node");
     compute_world(root, Eigen::Affine3d::Identity());

@@ -184,33 +184,39 @@ Meta read_meta(const fs::path& dir) {
     const size_t sp = line.find(' ');
     const std::string key = line.substr(0, sp), rest = sp == std::string::npos ? "" : line.substr(sp + 1);
     std::istringstream r(rest);
-    if (key == "settings") m.settings_key = rest;
-    else if (key == "inputs") m.inputs_key = rest;
-    else if (key == "range") r >> m.begin >> m.end >> m.total;
-    else if (key == "shard") r >> m.shard_index >> m.shard_count;
-    else if (key == "seed") r >> m.seed;
-    else if (key == "vertices") r >> m.vertices;
-    else if (key == "backend") m.backend = rest;
-    else if (key == "table") m.table = embed::Table1::parse(rest);
-    else if (key == "inputs_json") m.inputs_json = rest;
-    else if (key == "fail") {
-      size_t p = 0;
-      r >> p;
-      std::string why;
-      std::getline(r >> std::ws, why);
-      m.failures.emplace_back(p, why);
-    } else if (key == "file") {
-      Meta::File f;
-      std::string crc;
-      r >> f.name >> f.dtype >> crc;
-      f.crc = uint32_t(std::stoul(crc, nullptr, 16));
-      size_t d;
-      while (r >> d) f.shape.push_back(d);
-      if (f.shape.empty()) bad("malformed line: " + line.substr(0, 60));
-      m.files.push_back(f);
-      continue;
-    }
-    if (!r && key != "settings" && key != "inputs" && key != "backend" && key != "table" && key != "inputs_json") {
+    try {  // a number that does not parse (std::stoul and Table1::parse throw) is a bad line
+      if (key == "settings") m.settings_key = rest;
+      else if (key == "inputs") m.inputs_key = rest;
+      else if (key == "range") r >> m.begin >> m.end >> m.total;
+      else if (key == "shard") r >> m.shard_index >> m.shard_count;
+      else if (key == "seed") r >> m.seed;
+      else if (key == "vertices") r >> m.vertices;
+      else if (key == "backend") m.backend = rest;
+      else if (key == "table") m.table = embed::Table1::parse(rest);
+      else if (key == "inputs_json") m.inputs_json = rest;
+      else if (key == "fail") {
+        size_t p = 0;
+        r >> p;
+        std::string why;
+        std::getline(r >> std::ws, why);
+        m.failures.emplace_back(p, why);
+      } else if (key == "file") {
+        Meta::File f;
+        std::string crc;
+        r >> f.name >> f.dtype >> crc;
+        f.crc = uint32_t(std::stoul(crc, nullptr, 16));
+        size_t d;
+        while (r >> d) f.shape.push_back(d);
+        if (f.shape.empty()) bad("malformed line: " + line.substr(0, 60));
+        m.files.push_back(f);
+        continue;
+      }
+      if (!r && key != "settings" && key != "inputs" && key != "backend" && key != "table" && key != "inputs_json") {
+        bad("malformed line: " + line.substr(0, 60));
+      }
+    } catch (const Error&) {
+      throw;
+    } catch (const std::exception&) {
       bad("malformed line: " + line.substr(0, 60));
     }
   }
@@ -448,19 +454,23 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
       bool ok = head == "kdsm-chunk 1 " + std::to_string(gfirst) + " " + std::to_string(count);
       bool ended = false;
       while (ok && !ended && std::getline(in, line)) {
-        if (line.rfind("crc ", 0) == 0) {
-          const size_t sp = line.rfind(' ');
-          crcs[line.substr(4, sp - 4)] = uint32_t(std::stoul(line.substr(sp + 1), nullptr, 16));
-        } else if (line.rfind("row ", 0) == 0) {
-          lines.push_back(line.substr(4));
-        } else if (line.rfind("table ", 0) == 0) {
-          table = embed::Table1::parse(line.substr(6));
-        } else if (line.rfind("fail ", 0) == 0) {
-          const size_t sp = line.find(' ', 5);
-          fails.emplace_back(std::stoul(line.substr(5, sp - 5)), line.substr(sp + 1));
-        } else if (line == "end") {
-          ended = true;
-        } else {
+        try {  // a damaged record (a number that does not parse) means: redo the chunk
+          if (line.rfind("crc ", 0) == 0) {
+            const size_t sp = line.rfind(' ');
+            crcs[line.substr(4, sp - 4)] = uint32_t(std::stoul(line.substr(sp + 1), nullptr, 16));
+          } else if (line.rfind("row ", 0) == 0) {
+            lines.push_back(line.substr(4));
+          } else if (line.rfind("table ", 0) == 0) {
+            table = embed::Table1::parse(line.substr(6));
+          } else if (line.rfind("fail ", 0) == 0) {
+            const size_t sp = line.find(' ', 5);
+            fails.emplace_back(std::stoul(line.substr(5, sp - 5)), line.substr(sp + 1));
+          } else if (line == "end") {
+            ended = true;
+          } else {
+            ok = false;
+          }
+        } catch (const std::exception&) {
           ok = false;
         }
       }
@@ -709,7 +719,9 @@ GenerateReport merge_datasets(const std::vector<fs::path>& shards, const fs::pat
   std::sort(parts.begin(), parts.end(), [](const auto& a, const auto& b) { return a.first.begin < b.first.begin; });
   const Meta& m0 = parts[0].first;
   size_t next = 0;
-  for (const auto& [m, dir] : parts) {
+  for (const auto& part : parts) {
+    const Meta& m = part.first;
+    const fs::path& dir = part.second;  // not a structured binding: clang 14 cannot capture one
     auto bad = [&](const std::string& why) { fail(ErrorKind::kInput, dir.string() + ": " + why); };
     if (m.settings_key != m0.settings_key) bad("settings differ from " + parts[0].second.string() + "'s");
     if (m.inputs_key != m0.inputs_key) bad("inputs differ from " + parts[0].second.string() + "'s");
@@ -801,6 +813,11 @@ GenerateReport merge_datasets(const std::vector<fs::path>& shards, const fs::pat
   report.table = meta.table;
   report.failures = meta.failures;
   return report;
+}
+
+size_t dataset_poses(const fs::path& dir) {
+  const Meta m = read_meta(dir);
+  return m.end - m.begin;
 }
 
 }  // namespace kdsm::dataset

@@ -263,6 +263,7 @@ TriMesh read_ply(const std::filesystem::path& path) {
       mesh.vertices.reserve(size_t(e.count) * 3);
     }
     if (is_face) mesh.triangles.reserve(size_t(e.count) * 3);
+    if (e.properties.empty()) continue;  // items of nothing: no bytes to read, whatever the count
     std::vector<uint32_t> polygon;
     for (uint64_t item = 0; item < e.count; ++item) {
       const std::string where = "element '" + e.name + "' item " + std::to_string(item) + " of " +

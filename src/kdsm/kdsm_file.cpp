@@ -75,7 +75,7 @@ class Reader {
     const uint64_t n = pod<uint64_t>();
     if (n > (bytes_.size() - pos_) / sizeof(T)) bad("truncated array");
     std::vector<T> v(n);
-    std::memcpy(v.data(), bytes_.data() + pos_, n * sizeof(T));
+    if (n > 0) std::memcpy(v.data(), bytes_.data() + pos_, n * sizeof(T));  // no null pointer for an empty array
     pos_ += n * sizeof(T);
     return v;
   }
@@ -193,7 +193,9 @@ Kdsm read_kdsm(const std::string& path) {
   const std::string payload = all.substr(16, length);
   uint64_t stored;
   std::memcpy(&stored, all.data() + 16 + length, 8);
+#ifndef FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION  // the fuzzer reaches the sections behind it
   if (stored != fnv1a(payload)) head.bad("checksum mismatch (file corrupted)");
+#endif
 
   Kdsm k;
   Reader r(payload, path);
@@ -268,6 +270,24 @@ Kdsm read_kdsm(const std::string& path) {
   }
   for (uint32_t j : k.joints) {
     if (j >= nj) r.bad("a tet weight names joint " + std::to_string(j) + " of " + std::to_string(nj));
+  }
+  const size_t body_vertices = k.body.mesh.vertices.size() / 3;
+  if (k.body.mesh.vertices.size() % 3 || k.body.mesh.triangles.size() % 3) r.bad("body mesh arrays of the wrong size");
+  for (uint32_t v : k.body.mesh.triangles) {
+    if (v >= body_vertices) r.bad("a body triangle names vertex " + std::to_string(v) + " of " + std::to_string(body_vertices));
+  }
+  if (k.body.mesh.joints.size() != k.body.mesh.weights.size() ||
+      (body_vertices > 0 && k.body.mesh.joints.size() % body_vertices)) {
+    r.bad("body skin weights do not match the body vertices");
+  }
+  for (uint32_t j : k.body.mesh.joints) {
+    if (j >= nj) r.bad("a body skin weight names joint " + std::to_string(j) + " of " + std::to_string(nj));
+  }
+  for (const body::BodyPiece& p : k.body.pieces) {
+    if (uint64_t(p.first_vertex) + p.num_vertices > body_vertices ||
+        uint64_t(p.first_triangle) + p.num_triangles > k.body.mesh.triangles.size() / 3) {
+      r.bad("body piece " + p.name + " reaches past the body mesh");
+    }
   }
   body::validate_skeleton(k.body.skeleton);
   return k;
