@@ -155,7 +155,8 @@ PointGrid bin_points(std::span<const float> points, float cell_scale) {
     g.hi[a] = -INFINITY;
   }
   auto is_finite = [&](size_t p) {
-    return std::isfinite(points[3 * p]) && std::isfinite(points[3 * p + 1]) && std::isfinite(points[3 * p + 2]);
+    return std::isfinite(points[3 * p]) && std::isfinite(points[3 * p + 1]) &&
+           std::isfinite(points[3 * p + 2]);
   };
   for (size_t p = 0; p < np; ++p) {
     if (!is_finite(p)) continue;  // in no box: no candidates, as in the traversal
@@ -183,7 +184,8 @@ PointGrid bin_points(std::span<const float> points, float cell_scale) {
   for (size_t p = 0; p < np; ++p) {
     if (!is_finite(p)) continue;
     const float* q = &points[3 * p];
-    of[p] = uint32_t((size_t(g.cell(q[2], 2)) * size_t(g.dim[1]) + size_t(g.cell(q[1], 1))) * size_t(g.dim[0]) +
+    of[p] = uint32_t((size_t(g.cell(q[2], 2)) * size_t(g.dim[1]) + size_t(g.cell(q[1], 1))) *
+                         size_t(g.dim[0]) +
                      size_t(g.cell(q[0], 0)));
     ++g.start[of[p] + 1];
   }
@@ -243,8 +245,9 @@ int bary4(const float* q, const Tets4& t, __m128 lowest, float* bary) {
 constexpr uint32_t kSweepMaxLeaf = 16;  // a leaf's tets fit four Tets4 groups
 
 TetCandidates sweep_candidates(const TetBvh& bvh, const std::vector<uint32_t>& leaves,
-                               const std::vector<uint32_t>& leaf_order_tets, std::span<const float> vertices,
-                               std::span<const float> points, const PointInTetParams& params) {
+                               const std::vector<uint32_t>& leaf_order_tets,
+                               std::span<const float> vertices, std::span<const float> points,
+                               const PointInTetParams& params) {
   const size_t np = points.size() / 3;
   const PointGrid g = bin_points(points, params.sweep_cell);
   const float margin = params.margin;
@@ -265,7 +268,8 @@ TetCandidates sweep_candidates(const TetBvh& bvh, const std::vector<uint32_t>& l
         alignas(16) float soa[12][4];
         for (uint32_t lane = 0; lane < 4; ++lane) {
           // Lanes past the leaf's last tet repeat it; the mask drops them.
-          const uint32_t* c = &leaf_order_tets[4 * size_t(first + std::min(4 * k + lane, count - 1))];
+          const uint32_t* c =
+              &leaf_order_tets[4 * size_t(first + std::min(4 * k + lane, count - 1))];
           for (int corner = 0; corner < 4; ++corner) {
             const float* v = &vertices[3 * size_t(c[corner])];
             for (int a = 0; a < 3; ++a) {
@@ -281,8 +285,8 @@ TetCandidates sweep_candidates(const TetBvh& bvh, const std::vector<uint32_t>& l
         b[a] -= margin;
         b[3 + a] += margin;
       }
-      if (!(b[3] >= g.lo[0] && b[4] >= g.lo[1] && b[5] >= g.lo[2] && b[0] <= g.hi[0] && b[1] <= g.hi[1] &&
-            b[2] <= g.hi[2])) {
+      if (!(b[3] >= g.lo[0] && b[4] >= g.lo[1] && b[5] >= g.lo[2] && b[0] <= g.hi[0] &&
+            b[1] <= g.hi[1] && b[2] <= g.hi[2])) {
         continue;
       }
       const __m128 x0 = _mm_set1_ps(b[0]), y0 = _mm_set1_ps(b[1]), z0 = _mm_set1_ps(b[2]);
@@ -294,7 +298,8 @@ TetCandidates sweep_candidates(const TetBvh& bvh, const std::vector<uint32_t>& l
           const uint32_t k0 = g.start[row + size_t(cx0)], k1 = g.start[row + size_t(cx1) + 1];
           // Four points at a time against the leaf's box.
           for (uint32_t k4 = k0; k4 < k1; k4 += 4) {
-            const __m128 px = _mm_loadu_ps(&g.x[k4]), py = _mm_loadu_ps(&g.y[k4]), pz = _mm_loadu_ps(&g.z[k4]);
+            const __m128 px = _mm_loadu_ps(&g.x[k4]), py = _mm_loadu_ps(&g.y[k4]),
+                         pz = _mm_loadu_ps(&g.z[k4]);
             __m128 in = _mm_and_ps(_mm_cmpge_ps(px, x0), _mm_cmple_ps(px, x1));
             in = _mm_and_ps(in, _mm_and_ps(_mm_cmpge_ps(py, y0), _mm_cmple_ps(py, y1)));
             in = _mm_and_ps(in, _mm_and_ps(_mm_cmpge_ps(pz, z0), _mm_cmple_ps(pz, z1)));
@@ -305,7 +310,8 @@ TetCandidates sweep_candidates(const TetBvh& bvh, const std::vector<uint32_t>& l
               for (uint32_t grp = 0; grp < groups; ++grp) {
                 alignas(16) float l[16];
                 const uint32_t lanes = count - 4 * grp >= 4 ? 0xfu : (1u << (count - 4 * grp)) - 1;
-                for (uint32_t m = uint32_t(bary4(q, group[grp], lowest, l)) & lanes; m != 0; m &= m - 1) {
+                for (uint32_t m = uint32_t(bary4(q, group[grp], lowest, l)) & lanes; m != 0;
+                     m &= m - 1) {
                   const uint32_t lane = uint32_t(__builtin_ctz(m));
                   Hit hit;
                   hit.point = g.binned[k];

@@ -7,7 +7,8 @@
 #
 #   scripts/test.sh [CTEST_ARGS...]             the suite above
 #   scripts/test.sh --sanitize [CTEST_ARGS...]  the CPU suite under AddressSanitizer,
-#       LeakSanitizer and UndefinedBehaviorSanitizer (gcc) in build-asan/: the unit and
+#       LeakSanitizer and UndefinedBehaviorSanitizer (clang: it builds this tree ~4× faster
+#       than gcc with the same sanitizers) in build-asan/: the unit and
 #       e2e tests (not the Vulkan conformance ones, nor those needing libtorch, which is
 #       not instrumented and is left out of this build); any report fails its test.
 #       Suppressions: scripts/sanitize.supp, each with its reason.
@@ -37,7 +38,7 @@ if [ "$mode" = normal ]; then
 fi
 
 san="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer"
-cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Sanitize \
+CC=clang CXX=clang++ cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Sanitize \
   -DCMAKE_CXX_FLAGS_SANITIZE="-O1 -g $san" -DCMAKE_C_FLAGS_SANITIZE="-O1 -g $san" \
   -DCMAKE_EXE_LINKER_FLAGS_SANITIZE="$san" -DCMAKE_SHARED_LINKER_FLAGS_SANITIZE="$san" \
   -DKDSM_BUILD_TESTS=ON -DKDSM_BUILD_BENCH=OFF -DKDSM_WITH_TORCH=OFF -DKDSM_WITH_TETGEN=ON
