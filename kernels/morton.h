@@ -14,6 +14,12 @@ inline uint32_t morton_spread10(uint32_t x) {
   return x;
 }
 
+// The Morton cell 0..1023 of u, a position scaled to [0, 1] of a box: clamped, and 0 for
+// NaN (a float-to-integer conversion of NaN or of an out-of-range value is undefined).
+inline uint32_t morton_cell(float u) {
+  return u >= 1.0f ? 1023u : u >= 0.0f ? uint32_t(u * 1023.0f) : 0u;
+}
+
 // The 30-bit code of cell (x, y, z), each in 0..1023; x takes the highest bit of each triple.
 inline uint32_t morton_code(uint32_t x, uint32_t y, uint32_t z) {
   return morton_spread10(x) << 2 | morton_spread10(y) << 1 | morton_spread10(z);

@@ -34,7 +34,7 @@ TetBvh build_tet_bvh(std::span<const float> rest, std::span<const uint32_t> tets
     for (int a = 0; a < 3; ++a) {
       const float extent = hi[size_t(a)] - lo[size_t(a)];
       const float u = extent > 0 ? (centre[t][size_t(a)] - lo[size_t(a)]) / extent : 0.0f;
-      cell[a] = uint32_t(std::clamp(u * 1023.0f, 0.0f, 1023.0f));
+      cell[a] = morton_cell(u);
     }
     code[t] = morton_code(cell[0], cell[1], cell[2]);
   }

@@ -30,7 +30,7 @@ std::vector<uint32_t> morton_order(std::span<const float> points, const std::vec
     for (int a = 0; a < 3; ++a) {
       const float extent = box[size_t(3 + a)] - box[size_t(a)];
       const float u = extent > 0 ? (points[3 * p + size_t(a)] - box[size_t(a)]) / extent : 0.0f;
-      cell[a] = uint32_t(std::clamp(u, 0.0f, 1.0f) * 1023.0f);
+      cell[a] = morton_cell(u);
     }
     key[p] = uint64_t(morton_code(cell[0], cell[1], cell[2])) << 32 | p;  // the index breaks ties
   }

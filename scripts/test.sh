@@ -10,8 +10,9 @@
 #       LeakSanitizer and UndefinedBehaviorSanitizer (clang: it builds this tree ~4× faster
 #       than gcc with the same sanitizers) in build-asan/: the unit and
 #       e2e tests (not the Vulkan conformance ones, nor those needing libtorch, which is
-#       not instrumented and is left out of this build); any report fails its test.
-#       Suppressions: scripts/sanitize.supp, each with its reason.
+#       not instrumented and is left out of this build), without the Vulkan validation
+#       layer (its own leaks); any report fails its test. Suppressions:
+#       scripts/sanitize.supp, each with its reason (none needed so far).
 #   scripts/test.sh --fuzz [SECONDS]            scripts/fuzz.sh: every reader under libFuzzer
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -41,12 +42,17 @@ san="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-fram
 CC=clang CXX=clang++ cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Sanitize \
   -DCMAKE_CXX_FLAGS_SANITIZE="-O1 -g $san" -DCMAKE_C_FLAGS_SANITIZE="-O1 -g $san" \
   -DCMAKE_EXE_LINKER_FLAGS_SANITIZE="$san" -DCMAKE_SHARED_LINKER_FLAGS_SANITIZE="$san" \
-  -DKDSM_BUILD_TESTS=ON -DKDSM_BUILD_BENCH=OFF -DKDSM_WITH_TORCH=OFF -DKDSM_WITH_TETGEN=ON
+  -DKDSM_BUILD_TESTS=ON -DKDSM_BUILD_BENCH=OFF -DKDSM_WITH_TORCH=OFF -DKDSM_WITH_TETGEN=ON \
+  -DKDSM_TEST_TIMEOUT_SCALE=5
 cmake --build build-asan
 supp=$PWD/scripts/sanitize.supp
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=0:strict_string_checks=1:detect_stack_use_after_return=1
 export LSAN_OPTIONS=suppressions=$supp:print_suppressions=0
 export UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
 export KDSM_SANITIZE=1  # the e2e scripts skip their address-space limits (ASan maps terabytes of shadow)
+# The Khronos validation layer leaks ~14 KB per instance, and the loader unloads it before
+# LeakSanitizer looks, so the report cannot even name it: the sanitizer suite runs without
+# the layer (the normal suite runs every Vulkan test with it).
+export KDSM_VK_VALIDATION=0
 cd build-asan
 exec ctest --output-on-failure -j2 --timeout 1200 -L 'unit|e2e' -E '^e2e\.net$|^Training\.|^TorchForward\.' "$@"

@@ -1,6 +1,9 @@
 # Tests: GoogleTest binaries discovered by CTest, plus the command-line end-to-end script.
 # Labels: unit, conformance (CPU vs Vulkan), e2e, slow.
 include(GoogleTest)
+# The e2e scripts' time limits, scaled for instrumented builds (scripts/test.sh --sanitize
+# sets 5: the sanitizers slow kdsm's own code 3–5×).
+set(KDSM_TEST_TIMEOUT_SCALE 1 CACHE STRING "factor on the e2e tests' time limits")
 
 if(NOT KDSM_VULKAN)
   message(WARNING "KDSM_VULKAN is OFF: the test suite needs the Vulkan backend; tests skipped")
@@ -49,13 +52,17 @@ set_tests_properties(staging.lbs_conformance staging.vk_runtime PROPERTIES
   ENVIRONMENT "KDSM_VK_FORCE_STAGING=1" LABELS conformance)
 
 add_test(NAME e2e.cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e_cli.sh $<TARGET_FILE:kdsm>)
-set_tests_properties(e2e.cli PROPERTIES LABELS e2e TIMEOUT 300)
+math(EXPR e2e_cli_timeout "300 * ${KDSM_TEST_TIMEOUT_SCALE}")
+set_tests_properties(e2e.cli PROPERTIES LABELS e2e TIMEOUT ${e2e_cli_timeout})
 add_test(NAME e2e.generate COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e_generate.sh $<TARGET_FILE:kdsm>)
-set_tests_properties(e2e.generate PROPERTIES LABELS e2e TIMEOUT 600)
+math(EXPR e2e_generate_timeout "600 * ${KDSM_TEST_TIMEOUT_SCALE}")
+set_tests_properties(e2e.generate PROPERTIES LABELS e2e TIMEOUT ${e2e_generate_timeout})
 add_test(NAME e2e.bad_input COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e_bad_input.sh $<TARGET_FILE:kdsm>)
-set_tests_properties(e2e.bad_input PROPERTIES LABELS e2e TIMEOUT 300)
+math(EXPR e2e_bad_input_timeout "300 * ${KDSM_TEST_TIMEOUT_SCALE}")
+set_tests_properties(e2e.bad_input PROPERTIES LABELS e2e TIMEOUT ${e2e_bad_input_timeout})
 add_test(NAME e2e.faults COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e_faults.sh $<TARGET_FILE:kdsm>)
-set_tests_properties(e2e.faults PROPERTIES LABELS e2e TIMEOUT 300)
+math(EXPR e2e_faults_timeout "300 * ${KDSM_TEST_TIMEOUT_SCALE}")
+set_tests_properties(e2e.faults PROPERTIES LABELS e2e TIMEOUT ${e2e_faults_timeout})
 
 kdsm_test(test_gltf)
 gtest_discover_tests(test_gltf PROPERTIES LABELS unit)
@@ -126,4 +133,5 @@ gtest_discover_tests(test_net PROPERTIES LABELS unit DISCOVERY_TIMEOUT 120)
 kdsm_test(test_infer)
 gtest_discover_tests(test_infer PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 add_test(NAME e2e.net COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e_net.sh $<TARGET_FILE:kdsm>)
-set_tests_properties(e2e.net PROPERTIES LABELS e2e TIMEOUT 600)
+math(EXPR e2e_net_timeout "600 * ${KDSM_TEST_TIMEOUT_SCALE}")
+set_tests_properties(e2e.net PROPERTIES LABELS e2e TIMEOUT ${e2e_net_timeout})

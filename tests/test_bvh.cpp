@@ -103,12 +103,14 @@ void expect_bad(const std::string& name, const std::string& text, const std::str
 
 TEST(Bvh, BrokenFilesGiveAClearError) {
   const std::string good = two_joint_bvh("Hips", "LeftArm", "Zrotation Yrotation Xrotation", "0 0 0 0 0 0 1 2 3");
-  expect_bad("short.bvh", good.substr(0, good.size() - 6), "missing or short");
+  expect_bad("short.bvh", good.substr(0, good.size() - 6), "claims 18 values (9 channels a frame), the file holds 15");
   expect_bad("channel.bvh", two_joint_bvh("Hips", "LeftArm", "Zrotation Yrotation Wrotation", "0 0 0 0 0 0 1 2 3"),
              "unknown channel Wrotation");
   expect_bad("nan.bvh", two_joint_bvh("Hips", "LeftArm", "Zrotation Yrotation Xrotation", "0 0 0 0 0 0 1 nan 3"),
              "finite number");
   expect_bad("nohier.bvh", "ROOT Hips {", "expected 'HIERARCHY'");
+  expect_bad("wide.bvh", two_joint_bvh("Hips", "LeftArm", "Zrotation Yrotation Xrotation", "0 0 0 0 0 0 1 2 3 4"),
+             "frame 1 has 10 values, the hierarchy has 9 channels");
   EXPECT_THROW(body::load_bvh(fs::temp_directory_path() / "kdsm_absent.bvh"), Error);
   // No joint name in common with the body, and a bad name map line.
   const body::BvhMotion m = body::load_bvh(write("alien.bvh", two_joint_bvh("Root", "Tentacle",
