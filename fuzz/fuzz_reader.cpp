@@ -1,5 +1,6 @@
 // libFuzzer target for one reader of outside data (issue 9), chosen at compile time by
-// KDSM_FUZZ_READER (fuzz/CMakeLists.txt builds one binary per reader). The readers take
+// KDSM_FUZZ_READER (fuzz/CMakeLists.txt builds one binary per reader), or at run time by
+// replay_main.cpp. The readers take
 // paths, so each input is written to a file in a private folder under /dev/shm (or
 // TMPDIR) and read back; the extension is the reader's. A reader may refuse an input only
 // by throwing kdsm::Error: any other exception, a crash or a sanitizer report is a finding.
@@ -21,6 +22,15 @@
 #include "io/npy.h"
 #include "kdsm/kdsm.h"
 #include "net/model_file.h"
+
+// The reader under test: fixed at compile time for a libFuzzer target, set from the
+// command line by replay_main.cpp otherwise.
+#ifdef KDSM_FUZZ_READER
+const char* fuzz_reader_name() { return KDSM_FUZZ_READER; }
+#else
+const char* g_fuzz_reader = "";
+const char* fuzz_reader_name() { return g_fuzz_reader; }
+#endif
 
 namespace {
 
@@ -44,7 +54,7 @@ fs::path put(const char* name, const uint8_t* data, size_t size) {
 }
 
 void read_one(const uint8_t* data, size_t size) {
-  const std::string reader = KDSM_FUZZ_READER;
+  const std::string reader = fuzz_reader_name();
   if (reader == "gltf") {
     // The glTF magic picks the binary container, anything else is read as JSON.
     const bool binary = size >= 4 && std::memcmp(data, "glTF", 4) == 0;
@@ -69,7 +79,7 @@ void read_one(const uint8_t* data, size_t size) {
     put("dataset/dataset.txt", data, size);
     kdsm::dataset::dataset_poses(scratch() / "dataset");
   } else {
-    std::fprintf(stderr, "unknown KDSM_FUZZ_READER %s\n", reader.c_str());
+    std::fprintf(stderr, "unknown reader '%s' (gltf, bvh, obj, ply, npy, kdsm, model, manifest)\n", reader.c_str());
     std::abort();
   }
 }

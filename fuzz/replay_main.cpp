@@ -1,5 +1,5 @@
-// A main for fuzz_reader.cpp without libFuzzer: runs the reader once on every file named
-// (or in every folder named) on the command line, so the seed corpus and the inputs that
+// A main for fuzz_reader.cpp without libFuzzer: `fuzz_replay READER PATH...` runs the
+// reader once on every file named (or in every folder named), so the seed corpus and the inputs that
 // once crashed (fuzz/regressions) are regression tests in the normal suite, on any
 // compiler. Exit 0 when every input was read or refused with a kdsm::Error.
 #include <cstdint>
@@ -10,11 +10,17 @@
 #include <vector>
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size);
+extern const char* g_fuzz_reader;
 
 int main(int argc, char** argv) {
   namespace fs = std::filesystem;
+  if (argc < 2) {
+    std::fprintf(stderr, "usage: fuzz_replay READER PATH...\n");
+    return 2;
+  }
+  g_fuzz_reader = argv[1];
   size_t inputs = 0;
-  for (int i = 1; i < argc; ++i) {
+  for (int i = 2; i < argc; ++i) {
     std::vector<fs::path> files;
     if (fs::is_directory(argv[i])) {
       for (const auto& e : fs::directory_iterator(argv[i])) {
