@@ -1,6 +1,6 @@
 # The readers of outside data under test with arbitrary bytes (fuzz_reader.cpp):
 #   fuzz_<reader>  libFuzzer targets, one per reader (KDSM_BUILD_FUZZ, clang; scripts/fuzz.sh
-#                  builds the whole tree with -fsanitize=fuzzer-no-link,address,undefined)
+#                  builds kdsm_io, the readers, with -fsanitize=fuzzer-no-link,address,undefined)
 #   fuzz_replay    the same readers with replay_main.cpp (`fuzz_replay READER PATH...`):
 #                  the seed corpus and the regression inputs as CTest tests
 #                  (fuzz.replay.<reader>), any compiler
@@ -13,12 +13,12 @@ if(KDSM_BUILD_FUZZ)
     add_executable(fuzz_${reader} fuzz_reader.cpp)
     target_compile_definitions(fuzz_${reader} PRIVATE KDSM_FUZZ_READER="${reader}")
     target_link_options(fuzz_${reader} PRIVATE -fsanitize=fuzzer)
-    target_link_libraries(fuzz_${reader} PRIVATE kdsm_core kdsm_kernels)
+    target_link_libraries(fuzz_${reader} PRIVATE kdsm_io)
     target_include_directories(fuzz_${reader} PRIVATE ${PROJECT_SOURCE_DIR}/src)
   endforeach()
 else()
   add_executable(fuzz_replay fuzz_reader.cpp replay_main.cpp)
-  target_link_libraries(fuzz_replay PRIVATE kdsm_core kdsm_kernels)
+  target_link_libraries(fuzz_replay PRIVATE kdsm_io)
   target_include_directories(fuzz_replay PRIVATE ${PROJECT_SOURCE_DIR}/src)
   if(KDSM_BUILD_TESTS)
     foreach(reader ${KDSM_FUZZ_READERS})

@@ -133,7 +133,7 @@ struct Hit {
 // The grid over the points: cell (x, y, z) holds binned points [start[c], start[c + 1]),
 // c = (z·ny + y)·nx + x; their coordinates in binned order as structure of arrays.
 struct PointGrid {
-  float lo[3], hi[3], h = 1;
+  float lo[3], hi[3], h = 1, inv_h = 1;
   int dim[3] = {1, 1, 1};
   std::vector<uint32_t> start, binned;  // binned[k]: the point index
   std::vector<float> x, y, z;           // padded by 3 with NaN, which no box holds
@@ -141,7 +141,7 @@ struct PointGrid {
   // The cell along axis a of coordinate v, clamped: monotone in v, so a box's cell range
   // holds every point the box holds.
   int cell(float v, int a) const {
-    const float u = (v - lo[a]) / h;
+    const float u = (v - lo[a]) * inv_h;  // any monotone map will do: binning uses it too
     return u >= float(dim[a]) ? dim[a] - 1 : u >= 0 ? int(u) : 0;
   }
 };
@@ -174,6 +174,7 @@ PointGrid bin_points(std::span<const float> points, float cell_scale) {
   for (int a = 0; a < 3; ++a) volume *= std::max(double(g.hi[a]) - double(g.lo[a]), 1e-6);
   const double h = std::cbrt(volume / double(std::max<size_t>(finite, 1))) * double(cell_scale);
   g.h = std::isfinite(h) && h > 0 ? float(h) : 1.0f;
+  g.inv_h = 1.0f / g.h;
   for (int a = 0; a < 3; ++a) {
     const double cells = (double(g.hi[a]) - double(g.lo[a])) / double(g.h);
     g.dim[a] = cells < 255 ? int(cells) + 1 : 256;
@@ -255,32 +256,38 @@ TetCandidates sweep_candidates(const TetBvh& bvh, const std::vector<uint32_t>& l
 #pragma omp parallel
   {
     std::vector<Hit>& out = found[size_t(omp_get_thread_num())];
+    std::vector<std::pair<uint32_t, uint32_t>> spans;
     const __m128 lowest = _mm_set1_ps(-params.epsilon);
     // Near-cloth leaves are runs in leaf order: dynamic chunks share them out.
 #pragma omp for schedule(dynamic, 1024)
     for (int64_t li = 0; li < int64_t(g.binned.empty() ? 0 : leaves.size()); ++li) {
       const uint32_t n = leaves[size_t(li)];
       const uint32_t first = bvh.first[n], count = bvh.count[n];
-      float b[6] = {INFINITY, INFINITY, INFINITY, -INFINITY, -INFINITY, -INFINITY};
-      Tets4 group[kSweepMaxLeaf / 4];
+      // Each corner is one unaligned 16-byte load (x, y, z and the next vertex's x; the
+      // vertices are padded by one float), the box its lane-wise min and max, and a 4×4
+      // transpose per corner turns four lanes' corners into x, y and z vectors. _mm_min_ps(v,
+      // lo) is v < lo ? v : lo, std::min(lo, v), so the box has the refit's bits.
+      __m128 lo = _mm_set1_ps(INFINITY), hi = _mm_set1_ps(-INFINITY);
+      __m128 c[kSweepMaxLeaf / 4][4][4];  // [group][corner][lane]
       const uint32_t groups = (count + 3) / 4;
       for (uint32_t k = 0; k < groups; ++k) {
-        alignas(16) float soa[12][4];
         for (uint32_t lane = 0; lane < 4; ++lane) {
           // Lanes past the leaf's last tet repeat it; the mask drops them.
-          const uint32_t* c =
-              &leaf_order_tets[4 * size_t(first + std::min(4 * k + lane, count - 1))];
+          const uint32_t* t = &leaf_order_tets[4 * size_t(first + std::min(4 * k + lane, count - 1))];
           for (int corner = 0; corner < 4; ++corner) {
-            const float* v = &vertices[3 * size_t(c[corner])];
-            for (int a = 0; a < 3; ++a) {
-              soa[3 * corner + a][lane] = v[a];
-              b[a] = std::min(b[a], v[a]);
-              b[3 + a] = std::max(b[3 + a], v[a]);
-            }
+            const __m128 v = _mm_loadu_ps(&vertices[3 * size_t(t[corner])]);
+            lo = _mm_min_ps(v, lo);
+            hi = _mm_max_ps(v, hi);
+            c[k][corner][lane] = v;
           }
         }
-        for (int r = 0; r < 12; ++r) group[k].corner[r] = _mm_load_ps(soa[r]);
       }
+      alignas(16) float b[8];
+      _mm_store_ps(b, lo);
+      _mm_store_ps(b + 4, hi);
+      b[3] = b[4];  // b[0..2]: the low corner, b[3..5]: the high one
+      b[4] = b[5];
+      b[5] = b[6];
       for (int a = 0; a < 3; ++a) {
         b[a] -= margin;
         b[3 + a] += margin;
@@ -289,36 +296,51 @@ TetCandidates sweep_candidates(const TetBvh& bvh, const std::vector<uint32_t>& l
             b[1] <= g.hi[1] && b[2] <= g.hi[2])) {
         continue;
       }
-      const __m128 x0 = _mm_set1_ps(b[0]), y0 = _mm_set1_ps(b[1]), z0 = _mm_set1_ps(b[2]);
-      const __m128 x1 = _mm_set1_ps(b[3]), y1 = _mm_set1_ps(b[4]), z1 = _mm_set1_ps(b[5]);
-      const int cx0 = g.cell(b[0], 0), cx1 = g.cell(b[3], 0);
-      for (int cz = g.cell(b[2], 2); cz <= g.cell(b[5], 2); ++cz) {
-        for (int cy = g.cell(b[1], 1); cy <= g.cell(b[4], 1); ++cy) {
+      // The binned points of the cells the box overlaps, one span per row of cells; most
+      // leaves near the points still find none and stop here, before the transposes.
+      spans.clear();
+      const int cx0 = g.cell(b[0], 0), cx1 = g.cell(b[3], 0), cy0 = g.cell(b[1], 1), cy1 = g.cell(b[4], 1);
+      const int cz0 = g.cell(b[2], 2), cz1 = g.cell(b[5], 2);
+      for (int cz = cz0; cz <= cz1; ++cz) {
+        for (int cy = cy0; cy <= cy1; ++cy) {
           const size_t row = (size_t(cz) * size_t(g.dim[1]) + size_t(cy)) * size_t(g.dim[0]);
           const uint32_t k0 = g.start[row + size_t(cx0)], k1 = g.start[row + size_t(cx1) + 1];
-          // Four points at a time against the leaf's box.
-          for (uint32_t k4 = k0; k4 < k1; k4 += 4) {
-            const __m128 px = _mm_loadu_ps(&g.x[k4]), py = _mm_loadu_ps(&g.y[k4]),
-                         pz = _mm_loadu_ps(&g.z[k4]);
-            __m128 in = _mm_and_ps(_mm_cmpge_ps(px, x0), _mm_cmple_ps(px, x1));
-            in = _mm_and_ps(in, _mm_and_ps(_mm_cmpge_ps(py, y0), _mm_cmple_ps(py, y1)));
-            in = _mm_and_ps(in, _mm_and_ps(_mm_cmpge_ps(pz, z0), _mm_cmple_ps(pz, z1)));
-            const uint32_t live = k1 - k4 >= 4 ? 0xfu : (1u << (k1 - k4)) - 1;
-            for (uint32_t pm = uint32_t(_mm_movemask_ps(in)) & live; pm != 0; pm &= pm - 1) {
-              const uint32_t k = k4 + uint32_t(__builtin_ctz(pm));
-              const float q[3] = {g.x[k], g.y[k], g.z[k]};
-              for (uint32_t grp = 0; grp < groups; ++grp) {
-                alignas(16) float l[16];
-                const uint32_t lanes = count - 4 * grp >= 4 ? 0xfu : (1u << (count - 4 * grp)) - 1;
-                for (uint32_t m = uint32_t(bary4(q, group[grp], lowest, l)) & lanes; m != 0;
-                     m &= m - 1) {
-                  const uint32_t lane = uint32_t(__builtin_ctz(m));
-                  Hit hit;
-                  hit.point = g.binned[k];
-                  hit.tet = bvh.leaf_tets[first + 4 * grp + lane];
-                  for (int c = 0; c < 4; ++c) hit.bary[c] = l[4 * c + int(lane)];
-                  out.push_back(hit);
-                }
+          if (k0 < k1) spans.push_back({k0, k1});
+        }
+      }
+      if (spans.empty()) continue;
+      Tets4 group[kSweepMaxLeaf / 4];
+      for (uint32_t k = 0; k < groups; ++k) {
+        for (int corner = 0; corner < 4; ++corner) {
+          _MM_TRANSPOSE4_PS(c[k][corner][0], c[k][corner][1], c[k][corner][2], c[k][corner][3]);
+          for (int a = 0; a < 3; ++a) group[k].corner[3 * corner + a] = c[k][corner][a];
+        }
+      }
+      const __m128 x0 = _mm_set1_ps(b[0]), y0 = _mm_set1_ps(b[1]), z0 = _mm_set1_ps(b[2]);
+      const __m128 x1 = _mm_set1_ps(b[3]), y1 = _mm_set1_ps(b[4]), z1 = _mm_set1_ps(b[5]);
+      for (const auto& [k0, k1] : spans) {
+        // Four points at a time against the leaf's box.
+        for (uint32_t k4 = k0; k4 < k1; k4 += 4) {
+          const __m128 px = _mm_loadu_ps(&g.x[k4]), py = _mm_loadu_ps(&g.y[k4]),
+                       pz = _mm_loadu_ps(&g.z[k4]);
+          __m128 in = _mm_and_ps(_mm_cmpge_ps(px, x0), _mm_cmple_ps(px, x1));
+          in = _mm_and_ps(in, _mm_and_ps(_mm_cmpge_ps(py, y0), _mm_cmple_ps(py, y1)));
+          in = _mm_and_ps(in, _mm_and_ps(_mm_cmpge_ps(pz, z0), _mm_cmple_ps(pz, z1)));
+          const uint32_t live = k1 - k4 >= 4 ? 0xfu : (1u << (k1 - k4)) - 1;
+          for (uint32_t pm = uint32_t(_mm_movemask_ps(in)) & live; pm != 0; pm &= pm - 1) {
+            const uint32_t k = k4 + uint32_t(__builtin_ctz(pm));
+            const float q[3] = {g.x[k], g.y[k], g.z[k]};
+            for (uint32_t grp = 0; grp < groups; ++grp) {
+              alignas(16) float l[16];
+              const uint32_t lanes = count - 4 * grp >= 4 ? 0xfu : (1u << (count - 4 * grp)) - 1;
+              for (uint32_t m = uint32_t(bary4(q, group[grp], lowest, l)) & lanes; m != 0;
+                   m &= m - 1) {
+                const uint32_t lane = uint32_t(__builtin_ctz(m));
+                Hit hit;
+                hit.point = g.binned[k];
+                hit.tet = bvh.leaf_tets[first + 4 * grp + lane];
+                for (int c = 0; c < 4; ++c) hit.bary[c] = l[4 * c + int(lane)];
+                out.push_back(hit);
               }
             }
           }
@@ -389,9 +411,14 @@ class PointInTetCpu final : public PointInTetKernel {
     const auto t0 = std::chrono::steady_clock::now();
     TetCandidates all;
     if (use_sweep(vertices, points.size() / 3, params)) {
-      sweep_vertices_.resize(3 * sweep_vertex_.size());
+      // One float of padding: the sweep loads every vertex as four floats.
+      sweep_vertices_.resize(3 * sweep_vertex_.size() + 1, 0.0f);
+      float* to = sweep_vertices_.data();
       for (size_t i = 0; i < sweep_vertex_.size(); ++i) {
-        std::copy_n(&vertices[3 * size_t(sweep_vertex_[i])], 3, &sweep_vertices_[3 * i]);
+        const float* from = &vertices[3 * size_t(sweep_vertex_[i])];
+        to[3 * i] = from[0];  // three stores, not a 12-byte memmove call per vertex
+        to[3 * i + 1] = from[1];
+        to[3 * i + 2] = from[2];
       }
       all = sweep_candidates(bvh_, leaves_, leaf_order_tets_, sweep_vertices_, points, params);
     } else {
@@ -564,7 +591,7 @@ class PointInTetCpu final : public PointInTetKernel {
   std::vector<uint32_t> leaves_;           // the binary tree's leaf nodes
   std::vector<uint32_t> leaf_order_tets_;  // #T×4, the tets in leaf order, sweep numbering
   std::vector<uint32_t> sweep_vertex_;     // sweep numbering → mesh vertex
-  std::vector<float> sweep_vertices_;      // this pose's vertices in sweep numbering
+  std::vector<float> sweep_vertices_;      // this pose's vertices in sweep numbering, + 1 float
   std::vector<float> box_, wide_box_, box_vertices_;  // the last refit (binary, 4-wide) and its vertices
   float box_margin_ = NAN;
 };

@@ -1,19 +1,27 @@
 #!/usr/bin/env bash
-# The whole test suite: installs what is missing, builds with assertions on (optimised,
-# NDEBUG off, libstdc++ assertions) into build-test/, with the TetGen mesher so its tests
-# run (these test binaries are AGPL-3 through TetGen and are not distributed), and runs
-# every CTest test with the Vulkan validation layers on and Mesa lavapipe forced, so a
-# validation message fails.
+# The whole test suite (the README's second command; .ci/run calls it). Installs what is
+# missing, then:
+#   1. the suite: builds with assertions on (optimised, NDEBUG off, libstdc++ assertions,
+#      line tables for backtraces) into build-test/, with the TetGen mesher so its tests
+#      run (these test binaries are AGPL-3 through TetGen and are not distributed), and runs
+#      every CTest test with the Vulkan validation layers on and Mesa lavapipe forced, so a
+#      validation message fails;
+#   2. the readers of outside data under AddressSanitizer, LeakSanitizer and
+#      UndefinedBehaviorSanitizer: scripts/fuzz.sh builds them (kdsm_io) with clang and
+#      libFuzzer into build-fuzz/ and runs each from its seed corpus and the inputs that once
+#      failed, KDSM_FUZZ_SECONDS each (default 20). Any finding fails the run.
 #
-#   scripts/test.sh [CTEST_ARGS...]             the suite above
-#   scripts/test.sh --sanitize [CTEST_ARGS...]  the CPU suite under AddressSanitizer,
-#       LeakSanitizer and UndefinedBehaviorSanitizer (clang: it builds this tree ~4× faster
-#       than gcc with the same sanitizers) in build-asan/: the unit and
-#       e2e tests (not the Vulkan conformance ones, nor those needing libtorch, which is
-#       not instrumented and is left out of this build), without the Vulkan validation
-#       layer (its own leaks); any report fails its test. Suppressions:
-#       scripts/sanitize.supp, each with its reason (none needed so far).
-#   scripts/test.sh --fuzz [SECONDS]            scripts/fuzz.sh: every reader under libFuzzer
+#   scripts/test.sh                      1 and 2
+#   scripts/test.sh CTEST_ARGS...        1 only, with those ctest arguments (-R, -L, ...)
+#   scripts/test.sh --sanitize [CTEST_ARGS...]  the whole CPU suite under ASan, LSan and
+#       UBSan (clang: it builds this tree ~4× faster than gcc with the same sanitizers) in
+#       build-asan/: the unit and e2e tests (not the Vulkan conformance ones, nor those
+#       needing libtorch, which is not instrumented and is left out of this build), without
+#       the Vulkan validation layer (its own leaks); any report fails its test.
+#       Suppressions: scripts/sanitize.supp, each with its reason (none needed so far). Not
+#       part of 1–2: its build and run take well over an hour of this 2-core machine's time
+#       (README, Reliability), past CI's budget.
+#   scripts/test.sh --fuzz [SECONDS]     scripts/fuzz.sh: every reader under libFuzzer
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -30,12 +38,18 @@ export VK_DRIVER_FILES=$lvp VK_ICD_FILENAMES=$lvp
 export KDSM_VK_VALIDATION=1
 
 if [ "$mode" = normal ]; then
+  # -g1: line tables (backtraces with file and line) cost a quarter less to compile than -g.
   cmake -S . -B build-test -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g -D_GLIBCXX_ASSERTIONS" \
+    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1 -D_GLIBCXX_ASSERTIONS" \
     -DKDSM_BUILD_TESTS=ON -DKDSM_BUILD_BENCH=ON -DKDSM_WITH_TETGEN=ON
   cmake --build build-test
-  cd build-test
-  exec ctest --output-on-failure -j2 --timeout 600 "$@"
+  if [ $# -gt 0 ]; then
+    cd build-test
+    exec ctest --output-on-failure -j2 --timeout 600 "$@"
+  fi
+  (cd build-test && ctest --output-on-failure -j2 --timeout 600)
+  echo "test: the suite passed; now the readers under the sanitizers (scripts/fuzz.sh)"
+  exec scripts/fuzz.sh "${KDSM_FUZZ_SECONDS:-20}"
 fi
 
 san="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer"

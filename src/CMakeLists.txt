@@ -1,20 +1,36 @@
-# Core: stages, data types, I/O (no Vulkan types). The kdsm executable: the CLI.
-add_library(kdsm_core STATIC
+# File formats: the readers of outside data and their writers, with the data types they
+# fill (no stage of the pipeline, no Vulkan): what the fuzz targets link (fuzz/).
+add_library(kdsm_io STATIC
   body/body.cpp
   body/skeleton.cpp
   body/gltf_import.cpp
   body/gltf_export.cpp
   body/bvh_import.cpp
+  io/atomic_file.cpp
+  io/npy.cpp
+  io/ply.cpp
+  io/mesh_io.cpp
+  tetmesh/tet_mesh.cpp
+  kdsm/kdsm_file.cpp
+  net/network.cpp
+  net/model_file.cpp
+  dataset/manifest.cpp
+  embed/table1.cpp)
+target_include_directories(kdsm_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(kdsm_io PUBLIC kdsm_kernels_cpu Eigen3::Eigen nlohmann_json::nlohmann_json
+  PRIVATE TinyGLTF::TinyGLTF ZLIB::ZLIB)
+target_compile_definitions(kdsm_io PRIVATE KDSM_VERSION="${PROJECT_VERSION}")
+
+# Core: the stages (no Vulkan types). The kdsm executable: the CLI.
+add_library(kdsm_core STATIC
   body/mannequin.cpp
   levelset/level_set.cpp
   levelset/marching_tets.cpp
-  tetmesh/tet_mesh.cpp
   tetmesh/red_green.cpp
   tetmesh/tet_locator.cpp
   body/closest_point.cpp
   skinning/tet_weights.cpp
   io/vtu.cpp
-  kdsm/kdsm_file.cpp
   kdsm/build.cpp
   cloth/tshirt.cpp
   cloth/pixel_map.cpp
@@ -29,15 +45,9 @@ add_library(kdsm_core STATIC
   dataset/pose_sampler.cpp
   dataset/generate.cpp
   sample/lbs_sample.cpp
-  io/atomic_file.cpp
-  io/npy.cpp
-  io/ply.cpp
-  io/mesh_io.cpp
   io/bitmap_font.cpp
   cloth/cloth_import.cpp
   io/plot.cpp
-  net/network.cpp
-  net/model_file.cpp
   net/training_data.cpp
   net/infer.cpp
   eval/volume.cpp
@@ -52,7 +62,7 @@ if(KDSM_WITH_TETGEN)
   target_link_libraries(kdsm_core PRIVATE ${TETGEN_LIBRARY})
   target_compile_definitions(kdsm_core PUBLIC KDSM_HAVE_TETGEN)
 endif()
-target_link_libraries(kdsm_core PUBLIC kdsm_kernels Eigen3::Eigen nlohmann_json::nlohmann_json
+target_link_libraries(kdsm_core PUBLIC kdsm_io kdsm_kernels Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE TinyGLTF::TinyGLTF OpenVDB::openvdb ZLIB::ZLIB)
 target_compile_definitions(kdsm_core PRIVATE KDSM_VERSION="${PROJECT_VERSION}")
 

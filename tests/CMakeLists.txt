@@ -17,6 +17,15 @@ if(NOT KDSM_VULKAN)
   return()
 endif()
 
+# The sample KDSM, built once per CTest run by the CLI (fixture.sample_kdsm). The tests of
+# the stages after the build load it instead of building it in every test process
+# (tests/kdsm_fixture.h); SampleKdsmFixture.* checks it is the model they would build.
+set(sample_kdsm_dir ${CMAKE_CURRENT_BINARY_DIR}/fixture_sample_kdsm)
+add_test(NAME fixture.sample_kdsm COMMAND kdsm build --sample --out ${sample_kdsm_dir})
+set_tests_properties(fixture.sample_kdsm PROPERTIES FIXTURES_SETUP sample_kdsm LABELS unit)
+set(uses_sample_kdsm FIXTURES_REQUIRED sample_kdsm
+  ENVIRONMENT KDSM_TEST_SAMPLE_KDSM=${sample_kdsm_dir}/model.kdsm)
+
 function(kdsm_test name)
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE kdsm_core kdsm_kernels GTest::gtest_main)
@@ -74,7 +83,7 @@ gtest_discover_tests(test_red_green PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 kdsm_test(test_tet_weights)
 gtest_discover_tests(test_tet_weights PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 kdsm_test(test_build)
-gtest_discover_tests(test_build PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(test_build PROPERTIES ${uses_sample_kdsm} LABELS unit DISCOVERY_TIMEOUT 60)
 if(KDSM_WITH_TETGEN)
   kdsm_test(test_tetgen)
   gtest_discover_tests(test_tetgen PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
@@ -88,23 +97,23 @@ gtest_discover_tests(test_pixel_image PROPERTIES LABELS unit DISCOVERY_TIMEOUT 6
 kdsm_test(test_bvh)
 gtest_discover_tests(test_bvh PROPERTIES LABELS unit)
 kdsm_test(test_drape)
-gtest_discover_tests(test_drape PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(test_drape PROPERTIES ${uses_sample_kdsm} LABELS unit DISCOVERY_TIMEOUT 60)
 kdsm_test(test_mesh_render)
 gtest_discover_tests(test_mesh_render PROPERTIES LABELS unit)
 kdsm_test(test_cloth_import)
 gtest_discover_tests(test_cloth_import PROPERTIES LABELS unit)
 kdsm_test(test_point_in_tet)
 gtest_discover_tests(test_point_in_tet TEST_FILTER "PointInTet.*"
-  PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+  PROPERTIES ${uses_sample_kdsm} LABELS unit DISCOVERY_TIMEOUT 60)
 gtest_discover_tests(test_point_in_tet TEST_FILTER "PointInTetConformance.*"
-  PROPERTIES LABELS conformance DISCOVERY_TIMEOUT 60)
+  PROPERTIES ${uses_sample_kdsm} LABELS conformance DISCOVERY_TIMEOUT 60)
 # The Vulkan point-in-tet through staging buffers (the discrete-GPU memory path).
 add_test(NAME staging.point_in_tet_conformance
   COMMAND test_point_in_tet --gtest_filter=PointInTetConformance.*:-*SampleKdsm*)
 set_tests_properties(staging.point_in_tet_conformance PROPERTIES
   ENVIRONMENT "KDSM_VK_FORCE_STAGING=1" LABELS conformance)
 kdsm_test(test_embed)
-gtest_discover_tests(test_embed PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(test_embed PROPERTIES ${uses_sample_kdsm} LABELS unit DISCOVERY_TIMEOUT 60)
 kdsm_test(test_method2)
 gtest_discover_tests(test_method2 PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 kdsm_test(test_poisson_jacobi)
@@ -118,7 +127,7 @@ add_test(NAME staging.poisson_jacobi_conformance
 set_tests_properties(staging.poisson_jacobi_conformance PROPERTIES
   ENVIRONMENT "KDSM_VK_FORCE_STAGING=1" LABELS conformance)
 kdsm_test(test_hybrid)
-gtest_discover_tests(test_hybrid PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(test_hybrid PROPERTIES ${uses_sample_kdsm} LABELS unit DISCOVERY_TIMEOUT 60)
 kdsm_test(test_conv_transpose)
 gtest_discover_tests(test_conv_transpose TEST_FILTER "ConvTranspose.*"
   PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
@@ -130,5 +139,5 @@ if(KDSM_WITH_TORCH)
 endif()
 gtest_discover_tests(test_net PROPERTIES LABELS unit DISCOVERY_TIMEOUT 120)
 kdsm_test(test_infer)
-gtest_discover_tests(test_infer PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(test_infer PROPERTIES ${uses_sample_kdsm} LABELS unit DISCOVERY_TIMEOUT 60)
 kdsm_e2e(net 600)

@@ -1,8 +1,9 @@
 #pragma once
-// Shared by the KDSM tests: the mannequin's KDSM built once per test binary at default
+// Shared by the KDSM tests: the mannequin's KDSM built once per test process at default
 // settings, and the face count behind the conformity checks.
 #include <algorithm>
 #include <array>
+#include <cstdlib>
 #include <map>
 
 #include "body/mannequin.h"
@@ -33,17 +34,27 @@ inline const MannequinKdsm& mannequin_kdsm() {
   return b;
 }
 
-// The same as a build::Kdsm (what a .kdsm file holds), for the stages after the build.
+// mannequin_kdsm() as a build::Kdsm (what a .kdsm file holds).
+inline build::Kdsm mannequin_kdsm_built() {
+  const MannequinKdsm& m = mannequin_kdsm();
+  build::Kdsm x;
+  x.body = m.body;
+  x.tets = m.mesh;
+  x.joints = m.weights.joints;
+  x.weights = m.weights.weights;
+  x.influences = m.weights.influences;
+  return x;
+}
+
+// The sample KDSM for the stages after the build. Under CTest it is the file that
+// `kdsm build --sample` wrote once for the whole run (fixture.sample_kdsm, named by
+// KDSM_TEST_SAMPLE_KDSM): building it in every test process cost ~9 s each (~2 min under
+// the sanitizers). Run by hand, a test builds it itself. SampleKdsmFixture.* checks that
+// the two are the same model.
 inline const build::Kdsm& mannequin_kdsm_model() {
   static const build::Kdsm k = [] {
-    const MannequinKdsm& m = mannequin_kdsm();
-    build::Kdsm x;
-    x.body = m.body;
-    x.tets = m.mesh;
-    x.joints = m.weights.joints;
-    x.weights = m.weights.weights;
-    x.influences = m.weights.influences;
-    return x;
+    const char* file = std::getenv("KDSM_TEST_SAMPLE_KDSM");
+    return file && *file ? build::read_kdsm(file) : mannequin_kdsm_built();
   }();
   return k;
 }

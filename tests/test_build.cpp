@@ -8,6 +8,7 @@
 #include "body/mannequin.h"
 #include "error.h"
 #include "kdsm/build.h"
+#include "kdsm_fixture.h"
 
 namespace kdsm {
 namespace {
@@ -71,6 +72,39 @@ TEST(Build, FileRoundTripsEverything) {
   }
   build::write_kdsm(file.string(), textured);
   EXPECT_EQ(build::read_kdsm(file.string()).body.mesh.texcoords, textured.body.mesh.texcoords);
+}
+
+void expect_same_model(const build::Kdsm& a, const build::Kdsm& b) {
+  EXPECT_EQ(a.tets.vertices, b.tets.vertices);
+  EXPECT_EQ(a.tets.tets, b.tets.tets);
+  EXPECT_EQ(a.tets.levels, b.tets.levels);
+  EXPECT_EQ(a.tets.green, b.tets.green);
+  EXPECT_EQ(a.joints, b.joints);
+  EXPECT_EQ(a.weights, b.weights);
+  EXPECT_EQ(a.influences, b.influences);
+  EXPECT_EQ(a.body.skeleton.names, b.body.skeleton.names);
+  EXPECT_EQ(a.body.skeleton.parents, b.body.skeleton.parents);
+  ASSERT_EQ(a.body.skeleton.size(), b.body.skeleton.size());
+  for (size_t j = 0; j < a.body.skeleton.size(); ++j) {
+    EXPECT_TRUE(a.body.skeleton.rest_local[j].matrix() == b.body.skeleton.rest_local[j].matrix()) << "joint " << j;
+  }
+  EXPECT_EQ(a.body.mesh.vertices, b.body.mesh.vertices);
+  EXPECT_EQ(a.body.mesh.triangles, b.body.mesh.triangles);
+  EXPECT_EQ(a.body.mesh.weights, b.body.mesh.weights);
+}
+
+// The tests after the build load the sample KDSM that `kdsm build --sample` wrote for the
+// CTest run (kdsm_fixture.h): it must be the model they would build themselves. Run by
+// hand (no file), the CLI's code path, run_build at its defaults, stands in for it.
+TEST(SampleKdsmFixture, IsTheModelTheTestsWouldBuild) {
+  const build::Kdsm own = test::mannequin_kdsm_built();
+  const char* file = std::getenv("KDSM_TEST_SAMPLE_KDSM");
+  if (file && *file) {
+    expect_same_model(build::read_kdsm(file), own);
+  } else {
+    expect_same_model(build::run_build(build::BuildConfig::defaults(), body::make_mannequin(), nullptr), own);
+  }
+  EXPECT_GT(own.tets.num_tets(), 100000u);
 }
 
 TEST(Build, TwoBuildsWithTheSameSettingsAreByteIdentical) {

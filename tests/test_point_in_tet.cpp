@@ -283,7 +283,8 @@ struct Agreement {
   size_t parents_set_aside = 0;  // points whose candidates differ, so pruning may too
 };
 
-bool same_bits(const float* a, const float* b, size_t n) { return std::memcmp(a, b, 4 * n) == 0; }
+// n = 0 may come with null pointers (empty vectors), which memcmp must not be given.
+bool same_bits(const float* a, const float* b, size_t n) { return n == 0 || std::memcmp(a, b, 4 * n) == 0; }
 
 // Candidates and parents of both backends for the same input, point by point.
 Agreement compare_backends(const Result& cpu, const Result& gpu, float epsilon) {

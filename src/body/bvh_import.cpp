@@ -7,7 +7,7 @@
 #include <sstream>
 
 #include "error.h"
-#include "levelset/level_set.h"
+#include "body/skeleton.h"
 
 namespace kdsm::body {
 namespace {
@@ -190,11 +190,11 @@ Animation retarget(const BvhMotion& m, const Skeleton& skeleton, const RetargetC
   std::vector<int> source(skeleton.size(), -1);
   size_t mapped = 0;
   for (size_t b = 0; b < m.joints.size(); ++b) {
-    const std::string bvh = levelset::bare_joint_name(m.joints[b].name);
+    const std::string bvh = bare_joint_name(m.joints[b].name);
     const auto it = config.name_map.find(bvh);
     const std::string target = it != config.name_map.end() ? it->second : bvh;
     for (size_t j = 0; j < skeleton.size(); ++j) {
-      if (levelset::bare_joint_name(skeleton.names[j]) == target && source[j] < 0) {
+      if (bare_joint_name(skeleton.names[j]) == target && source[j] < 0) {
         source[j] = int(b);
         ++mapped;
       }

@@ -69,4 +69,9 @@ void append_skinning_transforms(const Skeleton& skeleton, const Pose& pose,
   }
 }
 
+std::string bare_joint_name(const std::string& name) {
+  const size_t colon = name.rfind(':');
+  return colon == std::string::npos ? name : name.substr(colon + 1);
+}
+
 }  // namespace kdsm::body

@@ -42,4 +42,7 @@ std::vector<Eigen::Affine3d> global_transforms(const Skeleton& skeleton, const P
 void append_skinning_transforms(const Skeleton& skeleton, const Pose& pose,
                                 std::vector<float>& out);
 
+// The name without a "namespace:" prefix ("mixamorig:LeftArm" → "LeftArm").
+std::string bare_joint_name(const std::string& name);
+
 }  // namespace kdsm::body

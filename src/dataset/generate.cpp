@@ -24,6 +24,7 @@
 #include "error.h"
 #include "io/atomic_file.h"
 #include "io/npy.h"
+#include "dataset/manifest.h"
 
 #ifndef KDSM_VERSION
 #define KDSM_VERSION "unknown"
@@ -54,32 +55,6 @@ uint32_t crc_of(std::span<const uint8_t> bytes, uint32_t crc = 0) {
     at += n;
   } while (at < bytes.size());
   return crc;
-}
-
-std::string hex(uint32_t v) {
-  char b[16];
-  std::snprintf(b, sizeof(b), "%08x", v);
-  return b;
-}
-
-std::string one_line(std::string s) {
-  for (char& c : s) {
-    if (c == '\n' || c == '\r' || c == ',') c = ';';
-  }
-  return s;
-}
-
-std::string json_string(const std::string& s) {
-  std::string o = "\"";
-  for (char c : s) {
-    if (c == '"' || c == '\\') o += '\\';
-    if (c == '\n') {
-      o += "\\n";
-      continue;
-    }
-    o += c;
-  }
-  return o + "\"";
 }
 
 // One array of the dataset: its name and row shape, and the CRC-32 of its data so far.
@@ -114,115 +89,6 @@ const char* const kCsvHeader =
     "parents_many,largest_list,hybrid_single,hybrid_chosen,hybrid_validated,hybrid_morphed,"
     "hybrid_rounds,evaluated,error_method1_cm,error_method2_cm,error_hybrid_cm,ms_method1,"
     "ms_method2,ms_hybrid,ms_table,ms_images,error\n";
-
-// The facts of a finished dataset (dataset.txt) and what the manifest prints of them.
-struct Meta {
-  std::string settings_key, inputs_key, inputs_json, backend;
-  size_t begin = 0, end = 0, total = 0, shard_index = 0, shard_count = 1, vertices = 0;
-  uint64_t seed = 1;
-  struct File {
-    std::string name, dtype;
-    std::vector<size_t> shape;
-    uint32_t crc = 0;
-  };
-  std::vector<File> files;
-  embed::Table1 table;
-  std::vector<std::pair<size_t, std::string>> failures;
-  std::string timings_json;  // a JSON object's body
-};
-
-std::string shape_text(const std::vector<size_t>& s, const char* sep) {
-  std::string o;
-  for (size_t i = 0; i < s.size(); ++i) o += (i ? sep : "") + std::to_string(s[i]);
-  return o;
-}
-
-void write_meta(const fs::path& out, const Meta& m) {
-  std::ostringstream t;
-  t << "kdsm-dataset 1\nsettings " << m.settings_key << "\ninputs " << m.inputs_key << "\nrange " << m.begin
-    << ' ' << m.end << ' ' << m.total << "\nshard " << m.shard_index << ' ' << m.shard_count << "\nseed "
-    << m.seed << "\nvertices " << m.vertices << "\nbackend " << m.backend << "\n";
-  for (const Meta::File& f : m.files) {
-    t << "file " << f.name << ' ' << f.dtype << ' ' << hex(f.crc) << ' ' << shape_text(f.shape, " ") << "\n";
-  }
-  t << "table " << m.table.serialize() << "\n";
-  for (const auto& [p, why] : m.failures) t << "fail " << p << ' ' << one_line(why) << "\n";
-  t << "inputs_json " << one_line(m.inputs_json) << "\n";
-  io::write_atomically(out / "dataset.txt", [&](std::ostream& o) { o << t.str(); });
-
-  std::ostringstream j;
-  j << "{\n  \"kdsm_version\": " << json_string(KDSM_VERSION) << ",\n  \"format\": 1,\n"
-    << "  \"poses\": {\"begin\": " << m.begin << ", \"end\": " << m.end << ", \"total\": " << m.total
-    << "},\n  \"shard\": {\"index\": " << m.shard_index << ", \"count\": " << m.shard_count << "},\n"
-    << "  \"cloth_vertices\": " << m.vertices << ",\n  \"backend\": " << json_string(m.backend) << ",\n"
-    << "  \"settings\": " << json_string(m.settings_key) << ",\n  \"inputs_key\": " << json_string(m.inputs_key)
-    << ",\n  \"inputs\": {" << m.inputs_json << "},\n  \"files\": {\n";
-  for (size_t i = 0; i < m.files.size(); ++i) {
-    const Meta::File& f = m.files[i];
-    j << "    " << json_string(f.name) << ": {\"dtype\": \"" << f.dtype << "\", \"shape\": ["
-      << shape_text(f.shape, ", ") << "], \"crc32\": \"" << hex(f.crc) << "\"}" << (i + 1 < m.files.size() ? "," : "")
-      << "\n";
-  }
-  j << "  },\n  \"timings\": {" << m.timings_json << "},\n  \"failures\": [";
-  for (size_t i = 0; i < m.failures.size(); ++i) {
-    j << (i ? ", " : "") << "{\"pose\": " << m.failures[i].first << ", \"reason\": " << json_string(m.failures[i].second)
-      << "}";
-  }
-  j << "],\n  \"table1\": " << m.table.json() << "}\n";
-  io::write_atomically(out / "manifest.json", [&](std::ostream& o) { o << j.str(); });
-}
-
-Meta read_meta(const fs::path& dir) {
-  const fs::path path = dir / "dataset.txt";
-  std::ifstream in(path);
-  if (!in) fail(ErrorKind::kInput, path.string() + ": missing (not a finished kdsm dataset)");
-  auto bad = [&](const std::string& why) { fail(ErrorKind::kInput, path.string() + ": " + why); };
-  Meta m;
-  std::string line;
-  if (!std::getline(in, line) || line != "kdsm-dataset 1") bad("not a kdsm dataset record");
-  while (std::getline(in, line)) {
-    const size_t sp = line.find(' ');
-    const std::string key = line.substr(0, sp), rest = sp == std::string::npos ? "" : line.substr(sp + 1);
-    std::istringstream r(rest);
-    try {  // a number that does not parse (std::stoul and Table1::parse throw) is a bad line
-      if (key == "settings") m.settings_key = rest;
-      else if (key == "inputs") m.inputs_key = rest;
-      else if (key == "range") r >> m.begin >> m.end >> m.total;
-      else if (key == "shard") r >> m.shard_index >> m.shard_count;
-      else if (key == "seed") r >> m.seed;
-      else if (key == "vertices") r >> m.vertices;
-      else if (key == "backend") m.backend = rest;
-      else if (key == "table") m.table = embed::Table1::parse(rest);
-      else if (key == "inputs_json") m.inputs_json = rest;
-      else if (key == "fail") {
-        size_t p = 0;
-        r >> p;
-        std::string why;
-        std::getline(r >> std::ws, why);
-        m.failures.emplace_back(p, why);
-      } else if (key == "file") {
-        Meta::File f;
-        std::string crc;
-        r >> f.name >> f.dtype >> crc;
-        f.crc = uint32_t(std::stoul(crc, nullptr, 16));
-        size_t d;
-        while (r >> d) f.shape.push_back(d);
-        if (f.shape.empty()) bad("malformed line: " + line.substr(0, 60));
-        m.files.push_back(f);
-        continue;
-      }
-      if (!r && key != "settings" && key != "inputs" && key != "backend" && key != "table" && key != "inputs_json") {
-        bad("malformed line: " + line.substr(0, 60));
-      }
-    } catch (const Error&) {
-      throw;
-    } catch (const std::exception&) {
-      bad("malformed line: " + line.substr(0, 60));
-    }
-  }
-  if (m.end <= m.begin || m.end > m.total) bad("bad pose range");
-  return m;
-}
 
 bool evaluated(size_t pose, size_t total, size_t table_poses) {
   if (table_poses == 0) return true;
@@ -684,7 +550,7 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
   for (const auto& f : report.failures) failed.push_back(f.first);
   std::sort(failed.begin(), failed.end());
   write_text(out / "split.json", split_json(total, settings.seed, failed, job.begin, job.end));
-  Meta meta;
+  DatasetMeta meta;
   meta.settings_key = settings.key();
   meta.inputs_key = job.inputs_key;
   meta.inputs_json = job.inputs_json;
@@ -706,7 +572,7 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
   meta.failures = report.failures;
   report.seconds = ms_since(t_start) / 1e3;
   meta.timings_json = timings_json(report);
-  write_meta(out, meta);
+  write_dataset_meta(out, meta);
   fs::remove_all(chunks, ec);
   fs::remove(run_file, ec);
   return report;
@@ -714,13 +580,13 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
 
 GenerateReport merge_datasets(const std::vector<fs::path>& shards, const fs::path& out) {
   if (shards.empty()) fail(ErrorKind::kUsage, "kdsm merge needs shard directories");
-  std::vector<std::pair<Meta, fs::path>> parts;
-  for (const fs::path& d : shards) parts.emplace_back(read_meta(d), d);
+  std::vector<std::pair<DatasetMeta, fs::path>> parts;
+  for (const fs::path& d : shards) parts.emplace_back(read_dataset_meta(d), d);
   std::sort(parts.begin(), parts.end(), [](const auto& a, const auto& b) { return a.first.begin < b.first.begin; });
-  const Meta& m0 = parts[0].first;
+  const DatasetMeta& m0 = parts[0].first;
   size_t next = 0;
   for (const auto& part : parts) {
-    const Meta& m = part.first;
+    const DatasetMeta& m = part.first;
     const fs::path& dir = part.second;  // not a structured binding: clang 14 cannot capture one
     auto bad = [&](const std::string& why) { fail(ErrorKind::kInput, dir.string() + ": " + why); };
     if (m.settings_key != m0.settings_key) bad("settings differ from " + parts[0].second.string() + "'s");
@@ -750,7 +616,7 @@ GenerateReport merge_datasets(const std::vector<fs::path>& shards, const fs::pat
   }
 
   GenerateReport report;
-  Meta meta = m0;
+  DatasetMeta meta = m0;
   meta.begin = 0;
   meta.end = meta.total;
   meta.shard_index = 0;
@@ -808,16 +674,11 @@ GenerateReport merge_datasets(const std::vector<fs::path>& shards, const fs::pat
   std::sort(failed.begin(), failed.end());
   write_text(out / "split.json", split_json(meta.total, meta.seed, failed, 0, meta.total));
   meta.timings_json = "\"merged_shards\": " + std::to_string(parts.size());
-  write_meta(out, meta);
+  write_dataset_meta(out, meta);
   report.poses = meta.total;
   report.table = meta.table;
   report.failures = meta.failures;
   return report;
-}
-
-size_t dataset_poses(const fs::path& dir) {
-  const Meta m = read_meta(dir);
-  return m.end - m.begin;
 }
 
 }  // namespace kdsm::dataset

@@ -35,6 +35,7 @@
 
 #include "body/body.h"
 #include "embed/hybrid.h"
+#include "dataset/manifest.h"
 #include "embed/methods.h"
 #include "kdsm/kdsm.h"
 #include "kernels.h"
@@ -115,8 +116,5 @@ GenerateReport merge_datasets(const std::vector<std::filesystem::path>& shards,
 // Set by SIGINT (installed by run_generate): finish the current chunk and stop.
 void request_stop();
 
-// The pose count of a finished dataset, read from DIR/dataset.txt with every check merge
-// applies to it (kdsm::Error kInput naming the file otherwise); the manifest fuzzer's entry.
-size_t dataset_poses(const std::filesystem::path& dir);
 
 }  // namespace kdsm::dataset

@@ -43,16 +43,6 @@ std::pair<uint32_t, double> nearest(const kernels::TetCandidates& parents, size_
 
 }  // namespace
 
-const char* state_name(HybridState s) {
-  switch (s) {
-    case HybridState::kSingle: return "single";
-    case HybridState::kChosen: return "chosen";
-    case HybridState::kValidated: return "validated";
-    case HybridState::kMorphed: return "morphed";
-  }
-  return "?";
-}
-
 kernels::JacobiSystem morph_laplacian(const HybridConfig& config, std::span<const float> rest_cloth,
                                       std::span<const uint32_t> triangles) {
   return config.cotangent ? kernels::cotangent_laplacian(rest_cloth, triangles)

@@ -40,11 +40,6 @@ std::vector<std::string> upper_body_joints() {
           "RightForeArm"};
 }
 
-std::string bare_joint_name(const std::string& name) {
-  const size_t colon = name.rfind(':');
-  return colon == std::string::npos ? name : name.substr(colon + 1);
-}
-
 namespace {
 
 // Inside votes of one piece at every grid node, by winding number along one axis: walking

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "body/body.h"
+#include "body/skeleton.h"
 #include "levelset/grid.h"
 
 namespace kdsm::levelset {
@@ -54,7 +55,6 @@ struct LevelSet {
 // has no vertex in the region, kUsage for a bad configuration.
 LevelSet run_level_set(const LevelSetConfig& config, const body::Body& body);
 
-// The name without a "namespace:" prefix ("mixamorig:LeftArm" → "LeftArm").
-std::string bare_joint_name(const std::string& name);
+using body::bare_joint_name;  // body/skeleton.h
 
 }  // namespace kdsm::levelset
