@@ -9,7 +9,7 @@
 #   2. the readers of outside data under AddressSanitizer, LeakSanitizer and
 #      UndefinedBehaviorSanitizer: scripts/fuzz.sh builds them (kdsm_io) with clang and
 #      libFuzzer into build-fuzz/ and runs each from its seed corpus and the inputs that once
-#      failed, KDSM_FUZZ_SECONDS each (default 20). Any finding fails the run.
+#      failed, KDSM_FUZZ_SECONDS each (default 30). Any finding fails the run.
 #
 #   scripts/test.sh                      1 and 2
 #   scripts/test.sh CTEST_ARGS...        1 only, with those ctest arguments (-R, -L, ...)
@@ -49,7 +49,7 @@ if [ "$mode" = normal ]; then
   fi
   (cd build-test && ctest --output-on-failure -j2 --timeout 600)
   echo "test: the suite passed; now the readers under the sanitizers (scripts/fuzz.sh)"
-  exec scripts/fuzz.sh "${KDSM_FUZZ_SECONDS:-20}"
+  exec scripts/fuzz.sh "${KDSM_FUZZ_SECONDS:-30}"
 fi
 
 san="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer"
