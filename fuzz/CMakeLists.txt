@@ -1,6 +1,7 @@
 # The readers of outside data under test with arbitrary bytes (fuzz_reader.cpp):
 #   fuzz_<reader>  libFuzzer targets, one per reader (KDSM_BUILD_FUZZ, clang; scripts/fuzz.sh
 #                  builds kdsm_io, the readers, with -fsanitize=fuzzer-no-link,address,undefined)
+#   sanitized_test_{io,bvh,gltf}  the readers' unit tests in that build (KDSM_BUILD_FUZZ)
 #   fuzz_replay    the same readers with replay_main.cpp (`fuzz_replay READER PATH...`):
 #                  the seed corpus and the regression inputs as CTest tests
 #                  (fuzz.replay.<reader>), any compiler
@@ -15,6 +16,14 @@ if(KDSM_BUILD_FUZZ)
     target_link_options(fuzz_${reader} PRIVATE -fsanitize=fuzzer)
     target_link_libraries(fuzz_${reader} PRIVATE kdsm_io)
     target_include_directories(fuzz_${reader} PRIVATE ${PROJECT_SOURCE_DIR}/src)
+  endforeach()
+  # The readers' and writers' own unit tests, in the same instrumented build (scripts/fuzz.sh
+  # runs them before fuzzing): what of the test suite runs under the sanitizers in CI.
+  find_package(GTest REQUIRED)
+  foreach(name test_io test_bvh test_gltf)
+    add_executable(sanitized_${name} ${PROJECT_SOURCE_DIR}/tests/${name}.cpp)
+    target_link_libraries(sanitized_${name} PRIVATE kdsm_io GTest::gtest_main)
+    target_include_directories(sanitized_${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   endforeach()
 else()
   add_executable(fuzz_replay fuzz_reader.cpp replay_main.cpp)

@@ -1,11 +1,14 @@
 #!/usr/bin/env bash
-# Fuzzes every reader of outside data (glTF/glb, BVH, OBJ, PLY, npy, the .kdsm file, the
-# model file, the dataset manifest) with libFuzzer under AddressSanitizer and
-# UndefinedBehaviorSanitizer, SECONDS each (default 30), starting from the committed seed
-# corpus (fuzz/corpus/READER) and the inputs that once failed (fuzz/regressions/READER).
-# Builds the readers (kdsm_io, and kdsm_kernels_cpu under it) into build-fuzz/ with clang. A finding (crash, sanitizer report, an exception other
-# than kdsm::Error, a leak, a timeout) leaves its input in build-fuzz/findings/READER/
-# and fails the script: copy it into fuzz/regressions/READER once fixed.
+# The readers of outside data under AddressSanitizer, LeakSanitizer and
+# UndefinedBehaviorSanitizer. Builds them (kdsm_io, and kdsm_kernels_cpu under it) into
+# build-fuzz/ with clang and libFuzzer, runs the readers' and writers' unit tests in that
+# build (test_io, test_bvh, test_gltf), then fuzzes every reader — glTF/glb, BVH, OBJ, PLY,
+# npy, the .kdsm file, the model file, the dataset manifest — SECONDS each (default 30),
+# two at a time, starting from the committed seed corpus (fuzz/corpus/READER) and the
+# inputs that once failed (fuzz/regressions/READER). A finding (crash, sanitizer report, an
+# exception other than kdsm::Error, a leak, a timeout) leaves its input in
+# build-fuzz/findings/READER/ and fails the script: copy it into fuzz/regressions/READER
+# once fixed.
 # Usage: scripts/fuzz.sh [SECONDS] [READER...]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -21,10 +24,24 @@ CC=clang CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=Fuzz \
   -DCMAKE_CXX_FLAGS_FUZZ="$flags" -DCMAKE_C_FLAGS_FUZZ="$flags" \
   -DKDSM_BUILD_FUZZ=ON -DKDSM_BUILD_TESTS=OFF -DKDSM_BUILD_BENCH=OFF -DKDSM_WITH_TORCH=OFF \
   -DKDSM_VULKAN=OFF -DKDSM_WITH_TETGEN=OFF >/dev/null
-cmake --build build-fuzz --target $(printf 'fuzz_%s ' "${readers[@]}")
+tests=(sanitized_test_io sanitized_test_bvh sanitized_test_gltf)
+cmake --build build-fuzz --target $(printf 'fuzz_%s ' "${readers[@]}") "${tests[@]}"
 
 export ASAN_OPTIONS=detect_leaks=1:allocator_may_return_null=1
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+# First the readers' and writers' unit tests in this instrumented build (run from the
+# repository root, where they find ../shared/assets).
+status=0
+for t in "${tests[@]}"; do
+  if build-fuzz/fuzz/"$t" --gtest_brief=1 >"build-fuzz/$t.log" 2>&1; then
+    echo "fuzz: $t under ASan+LSan+UBSan: $(grep -o '[0-9]* tests\? from [0-9]* test suites\? ran' "build-fuzz/$t.log" | head -1), passed"
+  else
+    echo "fuzz: $t under ASan+LSan+UBSan FAILED:"
+    grep -E 'FAILED|ERROR|SUMMARY|runtime error|Failure' "build-fuzz/$t.log" | head -20
+    status=1
+  fi
+done
+
 # One reader: fuzz it, then print one line (or the report) and exit non-zero on a finding.
 fuzz_one() {
   local r=$1 corpus=build-fuzz/corpus/$1 findings=build-fuzz/findings/$1 log=build-fuzz/fuzz_$1.log
@@ -46,7 +63,6 @@ fuzz_one() {
 }
 
 # Two readers at a time (one per core; each libFuzzer run is single-threaded).
-status=0
 for ((i = 0; i < ${#readers[@]}; i += 2)); do
   pids=()
   for r in "${readers[@]:i:2}"; do

@@ -1,6 +1,9 @@
 # File formats: the readers of outside data and their writers, with the data types they
-# fill (no stage of the pipeline, no Vulkan): what the fuzz targets link (fuzz/).
+# fill, and the built-in mannequin (no stage of the pipeline, no Vulkan): what the fuzz
+# targets and the sanitized reader tests link (fuzz/).
 add_library(kdsm_io STATIC
+  body/mannequin.cpp
+  levelset/marching_tets.cpp
   body/body.cpp
   body/skeleton.cpp
   body/gltf_import.cpp
@@ -23,9 +26,7 @@ target_compile_definitions(kdsm_io PRIVATE KDSM_VERSION="${PROJECT_VERSION}")
 
 # Core: the stages (no Vulkan types). The kdsm executable: the CLI.
 add_library(kdsm_core STATIC
-  body/mannequin.cpp
   levelset/level_set.cpp
-  levelset/marching_tets.cpp
   tetmesh/red_green.cpp
   tetmesh/tet_locator.cpp
   body/closest_point.cpp

@@ -38,42 +38,7 @@ build::BuildConfig quick() {
   return c;
 }
 
-TEST(Build, FileRoundTripsEverything) {
-  build::BuildReport report;
-  const build::Kdsm k = build::run_build(quick(), mannequin(), &report);
-  EXPECT_EQ(report.quality.inverted, 0u);
-  const fs::path file = scratch("a.kdsm");
-  build::write_kdsm(file.string(), k);
-  const build::Kdsm back = build::read_kdsm(file.string());
-  EXPECT_EQ(back.tets.vertices, k.tets.vertices);
-  EXPECT_EQ(back.tets.tets, k.tets.tets);
-  EXPECT_EQ(back.tets.levels, k.tets.levels);
-  EXPECT_EQ(back.tets.green, k.tets.green);
-  EXPECT_EQ(back.joints, k.joints);
-  EXPECT_EQ(back.weights, k.weights);
-  EXPECT_EQ(back.influences, k.influences);
-  EXPECT_EQ(back.body.skeleton.names, k.body.skeleton.names);
-  EXPECT_EQ(back.body.skeleton.parents, k.body.skeleton.parents);
-  for (size_t j = 0; j < k.body.skeleton.size(); ++j) {
-    EXPECT_TRUE(back.body.skeleton.rest_local[j].matrix() == k.body.skeleton.rest_local[j].matrix());
-  }
-  EXPECT_EQ(back.body.mesh.vertices, k.body.mesh.vertices);
-  EXPECT_EQ(back.body.mesh.triangles, k.body.mesh.triangles);
-  EXPECT_EQ(back.body.mesh.weights, k.body.mesh.weights);
-  EXPECT_EQ(back.settings_json, k.settings_json);
-  ASSERT_EQ(back.body.pieces.size(), 1u);
-  EXPECT_TRUE(back.body.mesh.texcoords.empty());  // the mannequin has none
-
-  // Texture coordinates, where a body has them, travel in their own section.
-  build::Kdsm textured = k;
-  for (size_t v = 0; v < k.body.mesh.num_vertices(); ++v) {
-    textured.body.mesh.texcoords.push_back(0.5f * float(v % 7));
-    textured.body.mesh.texcoords.push_back(0.25f * float(v % 5));
-  }
-  build::write_kdsm(file.string(), textured);
-  EXPECT_EQ(build::read_kdsm(file.string()).body.mesh.texcoords, textured.body.mesh.texcoords);
-}
-
+// Every array of the model, bit for bit.
 void expect_same_model(const build::Kdsm& a, const build::Kdsm& b) {
   EXPECT_EQ(a.tets.vertices, b.tets.vertices);
   EXPECT_EQ(a.tets.tets, b.tets.tets);
@@ -91,6 +56,28 @@ void expect_same_model(const build::Kdsm& a, const build::Kdsm& b) {
   EXPECT_EQ(a.body.mesh.vertices, b.body.mesh.vertices);
   EXPECT_EQ(a.body.mesh.triangles, b.body.mesh.triangles);
   EXPECT_EQ(a.body.mesh.weights, b.body.mesh.weights);
+}
+
+TEST(Build, FileRoundTripsEverything) {
+  build::BuildReport report;
+  const build::Kdsm k = build::run_build(quick(), mannequin(), &report);
+  EXPECT_EQ(report.quality.inverted, 0u);
+  const fs::path file = scratch("a.kdsm");
+  build::write_kdsm(file.string(), k);
+  const build::Kdsm back = build::read_kdsm(file.string());
+  expect_same_model(back, k);
+  EXPECT_EQ(back.settings_json, k.settings_json);
+  ASSERT_EQ(back.body.pieces.size(), 1u);
+  EXPECT_TRUE(back.body.mesh.texcoords.empty());  // the mannequin has none
+
+  // Texture coordinates, where a body has them, travel in their own section.
+  build::Kdsm textured = k;
+  for (size_t v = 0; v < k.body.mesh.num_vertices(); ++v) {
+    textured.body.mesh.texcoords.push_back(0.5f * float(v % 7));
+    textured.body.mesh.texcoords.push_back(0.25f * float(v % 5));
+  }
+  build::write_kdsm(file.string(), textured);
+  EXPECT_EQ(build::read_kdsm(file.string()).body.mesh.texcoords, textured.body.mesh.texcoords);
 }
 
 // The tests after the build load the sample KDSM that `kdsm build --sample` wrote for the
