@@ -29,18 +29,22 @@ cmake --build build-fuzz --target $(printf 'fuzz_%s ' "${readers[@]}") "${tests[
 
 export ASAN_OPTIONS=detect_leaks=1:allocator_may_return_null=1
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-# First the readers' and writers' unit tests in this instrumented build (run from the
-# repository root, where they find ../shared/assets).
-status=0
-for t in "${tests[@]}"; do
-  if build-fuzz/fuzz/"$t" --gtest_brief=1 >"build-fuzz/$t.log" 2>&1; then
-    echo "fuzz: $t under ASan+LSan+UBSan: $(grep -o '[0-9]* tests\? from [0-9]* test suites\? ran' "build-fuzz/$t.log" | head -1), passed"
-  else
-    echo "fuzz: $t under ASan+LSan+UBSan FAILED:"
-    grep -E 'FAILED|ERROR|SUMMARY|runtime error|Failure' "build-fuzz/$t.log" | head -20
-    status=1
-  fi
-done
+# The readers' and writers' unit tests in this instrumented build (run from the repository
+# root, where they find ../shared/assets), beside the fuzzing: the fuzzers' time is fixed,
+# so the tests cost them executions, not wall time.
+sanitized_tests() {
+  local t st=0
+  for t in "${tests[@]}"; do
+    if build-fuzz/fuzz/"$t" --gtest_brief=1 >"build-fuzz/$t.log" 2>&1; then
+      echo "fuzz: $t under ASan+LSan+UBSan: $(grep -o '[0-9]* tests\? from [0-9]* test suites\? ran' "build-fuzz/$t.log" | head -1), passed"
+    else
+      echo "fuzz: $t under ASan+LSan+UBSan FAILED (build-fuzz/$t.log):"
+      grep -E 'FAILED|ERROR|SUMMARY|runtime error|Failure' "build-fuzz/$t.log" | head -20
+      st=1
+    fi
+  done
+  return $st
+}
 
 # One reader: fuzz it, then print one line (or the report) and exit non-zero on a finding.
 fuzz_one() {
@@ -62,6 +66,9 @@ fuzz_one() {
   fi
 }
 
+status=0
+sanitized_tests > build-fuzz/sanitized_tests.summary &
+tests_pid=$!
 # Two readers at a time (one per core; each libFuzzer run is single-threaded).
 for ((i = 0; i < ${#readers[@]}; i += 2)); do
   pids=()
@@ -72,4 +79,6 @@ for ((i = 0; i < ${#readers[@]}; i += 2)); do
   for pid in "${pids[@]}"; do wait "$pid" || status=1; done
   for r in "${readers[@]:i:2}"; do cat "build-fuzz/fuzz_$r.summary"; done
 done
+wait "$tests_pid" || status=1
+cat build-fuzz/sanitized_tests.summary
 exit $status

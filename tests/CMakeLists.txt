@@ -9,7 +9,8 @@ set(KDSM_TEST_TIMEOUT_SCALE 1 CACHE STRING "factor on the e2e tests' time limits
 function(kdsm_e2e name seconds)
   add_test(NAME e2e.${name} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e_${name}.sh $<TARGET_FILE:kdsm>)
   math(EXPR limit "${seconds} * ${KDSM_TEST_TIMEOUT_SCALE}")
-  set_tests_properties(e2e.${name} PROPERTIES LABELS e2e TIMEOUT ${limit})
+  # COST: ctest -j starts the long e2e scripts first, and the short unit tests fill in.
+  set_tests_properties(e2e.${name} PROPERTIES LABELS e2e TIMEOUT ${limit} COST ${seconds})
 endfunction()
 
 if(NOT KDSM_VULKAN)
