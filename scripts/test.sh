@@ -19,8 +19,8 @@
 #       needing libtorch, which is not instrumented and is left out of this build), without
 #       the Vulkan validation layer (its own leaks); any report fails its test.
 #       Suppressions: scripts/sanitize.supp, each with its reason (none needed so far). Not
-#       part of 1–2: its build and run take well over an hour of this 2-core machine's time
-#       (README, Reliability), past CI's budget.
+#       part of 1–2: its build and run take about an hour of this 2-core machine's time
+#       (bench/RESULTS.md, issue 9), past CI's budget.
 #   scripts/test.sh --fuzz [SECONDS]     scripts/fuzz.sh: every reader under libFuzzer
 set -euo pipefail
 cd "$(dirname "$0")/.."
