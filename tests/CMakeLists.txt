@@ -9,8 +9,8 @@ set(KDSM_TEST_TIMEOUT_SCALE 1 CACHE STRING "factor on the e2e tests' time limits
 function(kdsm_e2e name seconds)
   add_test(NAME e2e.${name} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e_${name}.sh $<TARGET_FILE:kdsm>)
   math(EXPR limit "${seconds} * ${KDSM_TEST_TIMEOUT_SCALE}")
-  # No COST to start these first: two multi-threaded e2e scripts side by side on two cores
-  # slowed each other (ctest 499 → 538 s); beside single-threaded unit tests they do not.
+  # No COST to start these first: tried, with no gain (ctest 538 s with it, 499 and 535 s
+  # without; this VM drifts ~20 %), and the two longest scripts then share the two cores.
   set_tests_properties(e2e.${name} PROPERTIES LABELS e2e TIMEOUT ${limit})
 endfunction()
 
