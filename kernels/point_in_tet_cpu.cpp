@@ -268,7 +268,7 @@ TetCandidates sweep_candidates(const TetBvh& bvh, const std::vector<uint32_t>& l
       // transpose per corner turns four lanes' corners into x, y and z vectors. _mm_min_ps(v,
       // lo) is v < lo ? v : lo, std::min(lo, v), so the box has the refit's bits.
       __m128 lo = _mm_set1_ps(INFINITY), hi = _mm_set1_ps(-INFINITY);
-      __m128 c[kSweepMaxLeaf / 4][4][4];  // [group][corner][lane]
+      __m128 lanes4[kSweepMaxLeaf / 4][4][4];  // [group][corner][lane]
       const uint32_t groups = (count + 3) / 4;
       for (uint32_t k = 0; k < groups; ++k) {
         for (uint32_t lane = 0; lane < 4; ++lane) {
@@ -278,7 +278,7 @@ TetCandidates sweep_candidates(const TetBvh& bvh, const std::vector<uint32_t>& l
             const __m128 v = _mm_loadu_ps(&vertices[3 * size_t(t[corner])]);
             lo = _mm_min_ps(v, lo);
             hi = _mm_max_ps(v, hi);
-            c[k][corner][lane] = v;
+            lanes4[k][corner][lane] = v;
           }
         }
       }
@@ -312,8 +312,8 @@ TetCandidates sweep_candidates(const TetBvh& bvh, const std::vector<uint32_t>& l
       Tets4 group[kSweepMaxLeaf / 4];
       for (uint32_t k = 0; k < groups; ++k) {
         for (int corner = 0; corner < 4; ++corner) {
-          _MM_TRANSPOSE4_PS(c[k][corner][0], c[k][corner][1], c[k][corner][2], c[k][corner][3]);
-          for (int a = 0; a < 3; ++a) group[k].corner[3 * corner + a] = c[k][corner][a];
+          _MM_TRANSPOSE4_PS(lanes4[k][corner][0], lanes4[k][corner][1], lanes4[k][corner][2], lanes4[k][corner][3]);
+          for (int a = 0; a < 3; ++a) group[k].corner[3 * corner + a] = lanes4[k][corner][a];
         }
       }
       const __m128 x0 = _mm_set1_ps(b[0]), y0 = _mm_set1_ps(b[1]), z0 = _mm_set1_ps(b[2]);
