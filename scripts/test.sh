@@ -9,64 +9,81 @@
 #   2. the readers of outside data under AddressSanitizer, LeakSanitizer and
 #      UndefinedBehaviorSanitizer: scripts/fuzz.sh builds them (kdsm_io) with clang and
 #      libFuzzer into build-fuzz/ and runs each from its seed corpus and the inputs that once
-#      failed, KDSM_FUZZ_SECONDS each (default 30). Any finding fails the run.
+#      failed, KDSM_FUZZ_SECONDS each (default 30). Any finding fails the run;
+#   3. the CPU suite under ASan, LSan and UBSan (clang: it builds this tree ~4× faster than
+#      gcc with the same sanitizers) in build-asan/: the unit and e2e tests (not the Vulkan
+#      conformance ones, nor those needing libtorch, which is not instrumented and is left
+#      out of this build), without the Vulkan validation layer (its own leaks); any report
+#      fails its test. Suppressions: scripts/sanitize.supp, each with its reason (none
+#      needed so far); what is not instrumented, and why: scripts/sanitize_ignore.txt.
 #
-#   scripts/test.sh                      1 and 2
+#   scripts/test.sh                      1, 2 and 3
 #   scripts/test.sh CTEST_ARGS...        1 only, with those ctest arguments (-R, -L, ...)
-#   scripts/test.sh --sanitize [CTEST_ARGS...]  the whole CPU suite under ASan, LSan and
-#       UBSan (clang: it builds this tree ~4× faster than gcc with the same sanitizers) in
-#       build-asan/: the unit and e2e tests (not the Vulkan conformance ones, nor those
-#       needing libtorch, which is not instrumented and is left out of this build), without
-#       the Vulkan validation layer (its own leaks); any report fails its test.
-#       Suppressions: scripts/sanitize.supp, each with its reason (none needed so far). Not
-#       part of 1–2: its build and run take about an hour of this 2-core machine's time
-#       (bench/RESULTS.md, issue 9), past CI's budget.
-#   scripts/test.sh --fuzz [SECONDS]     scripts/fuzz.sh: every reader under libFuzzer
+#   scripts/test.sh --sanitize [CTEST_ARGS...]  3 only
+#   scripts/test.sh --fuzz [SECONDS]     2 only (scripts/fuzz.sh: every reader under libFuzzer)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-mode=normal
+mode=all
 case "${1:-}" in
   --sanitize) mode=sanitize; shift ;;
   --fuzz) shift; scripts/install_deps.sh; exec scripts/fuzz.sh "$@" ;;
+  ?*) mode=suite ;;
 esac
 
 scripts/install_deps.sh
 lvp=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json
 [ -f "$lvp" ] || { echo "test: lavapipe ICD $lvp missing (mesa-vulkan-drivers)" >&2; exit 1; }
 export VK_DRIVER_FILES=$lvp VK_ICD_FILENAMES=$lvp
-export KDSM_VK_VALIDATION=1
 
-if [ "$mode" = normal ]; then
+suite() {  # 1, with ctest arguments
   # -g1: line tables (backtraces with file and line) cost a quarter less to compile than -g.
   cmake -S . -B build-test -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
     -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1 -D_GLIBCXX_ASSERTIONS" \
     -DKDSM_BUILD_TESTS=ON -DKDSM_BUILD_BENCH=ON -DKDSM_WITH_TETGEN=ON
   cmake --build build-test
-  if [ $# -gt 0 ]; then
-    cd build-test
-    exec ctest --output-on-failure -j2 --timeout 600 "$@"
-  fi
-  (cd build-test && ctest --output-on-failure -j2 --timeout 600)
-  echo "test: the suite passed; now the readers under the sanitizers (scripts/fuzz.sh)"
-  exec scripts/fuzz.sh "${KDSM_FUZZ_SECONDS:-30}"
-fi
+  (cd build-test && KDSM_VK_VALIDATION=1 ctest --output-on-failure -j2 --timeout 600 "$@")
+}
 
-san="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer"
-CC=clang CXX=clang++ cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Sanitize \
-  -DCMAKE_CXX_FLAGS_SANITIZE="-O1 -g $san" -DCMAKE_C_FLAGS_SANITIZE="-O1 -g $san" \
-  -DCMAKE_EXE_LINKER_FLAGS_SANITIZE="$san" -DCMAKE_SHARED_LINKER_FLAGS_SANITIZE="$san" \
-  -DKDSM_BUILD_TESTS=ON -DKDSM_BUILD_BENCH=OFF -DKDSM_WITH_TORCH=OFF -DKDSM_WITH_TETGEN=ON \
-  -DKDSM_TEST_TIMEOUT_SCALE=5
-cmake --build build-asan
-supp=$PWD/scripts/sanitize.supp
-export ASAN_OPTIONS=detect_leaks=1:abort_on_error=0:strict_string_checks=1:detect_stack_use_after_return=1
-export LSAN_OPTIONS=suppressions=$supp:print_suppressions=0
-export UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
-export KDSM_SANITIZE=1  # the e2e scripts skip their address-space limits (ASan maps terabytes of shadow)
-# The Khronos validation layer leaks ~14 KB per instance, and the loader unloads it before
-# LeakSanitizer looks, so the report cannot even name it: the sanitizer suite runs without
-# the layer (the normal suite runs every Vulkan test with it).
-export KDSM_VK_VALIDATION=0
-cd build-asan
-exec ctest --output-on-failure -j2 --timeout 1200 -L 'unit|e2e' -E '^e2e\.net$|^Training\.|^TorchForward\.' "$@"
+sanitized_suite() {  # 3, with ctest arguments
+  # UBSan without object-size: AddressSanitizer finds the same out-of-bounds accesses,
+  # exactly, and that check's code in every small accessor stopped the inliner (10× on the
+  # closest-point loop). Eigen's own code is not UBSan-instrumented, for the reason in
+  # scripts/sanitize_ignore.txt. -g1: line tables are all a report's stack needs.
+  local san="-fsanitize=address,undefined -fno-sanitize=object-size -fno-sanitize-recover=undefined"
+  local cflags="-O1 -g1 -fno-omit-frame-pointer $san -fsanitize-ignorelist=$PWD/scripts/sanitize_ignore.txt"
+  # One CTest test per test binary (KDSM_TEST_PER): a binary's tests share one process, so
+  # the mannequin's KDSM and the drapes they use are made once per binary.
+  CC=clang CXX=clang++ cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Sanitize \
+    -DCMAKE_CXX_FLAGS_SANITIZE="$cflags" -DCMAKE_C_FLAGS_SANITIZE="$cflags" \
+    -DCMAKE_EXE_LINKER_FLAGS_SANITIZE="$san" -DCMAKE_SHARED_LINKER_FLAGS_SANITIZE="$san" \
+    -DKDSM_BUILD_TESTS=ON -DKDSM_BUILD_BENCH=OFF -DKDSM_WITH_TORCH=OFF -DKDSM_WITH_TETGEN=ON \
+    -DKDSM_TEST_TIMEOUT_SCALE=5 -DKDSM_TEST_PER=binary
+  cmake --build build-asan
+  local supp=$PWD/scripts/sanitize.supp
+  # The Khronos validation layer leaks ~14 KB per instance, and the loader unloads it before
+  # LeakSanitizer looks, so the report cannot even name it: this suite runs without the
+  # layer (the normal suite runs every Vulkan test with it).
+  # KDSM_SANITIZE: the e2e scripts skip their address-space limits (ASan maps terabytes of
+  # shadow). KDSM_E2E_POSES: e2e.generate's checks on a 16-pose dataset, not 64: the same
+  # code, a quarter of the poses (each costs ~2 s here).
+  (cd build-asan &&
+    ASAN_OPTIONS=detect_leaks=1:abort_on_error=0:strict_string_checks=1:detect_stack_use_after_return=1 \
+    LSAN_OPTIONS=suppressions=$supp:print_suppressions=0 \
+    UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
+    KDSM_SANITIZE=1 KDSM_E2E_POSES=16 KDSM_VK_VALIDATION=0 \
+    ctest --output-on-failure -j2 --timeout 1200 -L 'unit|e2e' -E '^e2e\.net$' "$@")
+}
+
+case "$mode" in
+  suite) suite "$@" ;;
+  sanitize) sanitized_suite "$@" ;;
+  all)
+    suite
+    echo "test: the suite passed; now the readers under the sanitizers (scripts/fuzz.sh)"
+    scripts/fuzz.sh "${KDSM_FUZZ_SECONDS:-30}"
+    echo "test: the readers passed; now the CPU suite under the sanitizers"
+    sanitized_suite
+    echo "test: all passed"
+    ;;
+esac

@@ -28,6 +28,47 @@ set_tests_properties(fixture.sample_kdsm PROPERTIES FIXTURES_SETUP sample_kdsm L
 set(uses_sample_kdsm FIXTURES_REQUIRED sample_kdsm
   ENVIRONMENT KDSM_TEST_SAMPLE_KDSM=${sample_kdsm_dir}/model.kdsm)
 
+# How the GoogleTest binaries appear in CTest. "test" (the default): one CTest test per
+# GoogleTest test (gtest_discover_tests), each in its own process. "binary": one CTest test
+# per binary and filter, all its tests in one process, so what a binary's tests share (the
+# mannequin's KDSM, a drape) is made once instead of once per test: the sanitizer suite
+# (scripts/test.sh --sanitize) runs this way, where that setup costs most.
+set(KDSM_TEST_PER test CACHE STRING "one CTest test per GoogleTest test (test) or per binary (binary)")
+set_property(CACHE KDSM_TEST_PER PROPERTY STRINGS test binary)
+
+# kdsm_gtests(TARGET [GROUP NAME] [TEST_FILTER F] [NO_PRETTY_VALUES] [DISCOVERY_TIMEOUT S]
+#             [PROPERTIES ...]): TARGET's tests (those F selects) under KDSM_TEST_PER. A
+# binary-mode test is named TARGET, or TARGET.NAME where one binary has several filters.
+function(kdsm_gtests target)
+  cmake_parse_arguments(arg "NO_PRETTY_VALUES" "GROUP;TEST_FILTER;DISCOVERY_TIMEOUT" "PROPERTIES" ${ARGN})
+  if(KDSM_TEST_PER STREQUAL "binary")
+    set(name ${target})
+    if(arg_GROUP)
+      set(name ${target}.${arg_GROUP})
+    endif()
+    set(filter "*")
+    if(arg_TEST_FILTER)
+      set(filter "${arg_TEST_FILTER}")
+    endif()
+    add_test(NAME ${name} COMMAND ${target} --gtest_filter=${filter})
+    if(arg_PROPERTIES)
+      set_tests_properties(${name} PROPERTIES ${arg_PROPERTIES})
+    endif()
+    return()
+  endif()
+  set(extra)
+  if(arg_TEST_FILTER)
+    list(APPEND extra TEST_FILTER "${arg_TEST_FILTER}")
+  endif()
+  if(arg_NO_PRETTY_VALUES)
+    list(APPEND extra NO_PRETTY_VALUES)
+  endif()
+  if(arg_DISCOVERY_TIMEOUT)
+    list(APPEND extra DISCOVERY_TIMEOUT ${arg_DISCOVERY_TIMEOUT})
+  endif()
+  gtest_discover_tests(${target} ${extra} PROPERTIES ${arg_PROPERTIES})
+endfunction()
+
 function(kdsm_test name)
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE kdsm_core kdsm_kernels GTest::gtest_main)
@@ -35,19 +76,19 @@ function(kdsm_test name)
 endfunction()
 
 kdsm_test(test_lbs)
-gtest_discover_tests(test_lbs TEST_FILTER "LbsCpu.*:LbsInput.*:LbsBackend.*"
+kdsm_gtests(test_lbs GROUP unit TEST_FILTER "LbsCpu.*:LbsInput.*:LbsBackend.*"
   PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
-gtest_discover_tests(test_lbs TEST_FILTER "*LbsConformance.*:LbsChunking.*"
+kdsm_gtests(test_lbs GROUP conformance TEST_FILTER "*LbsConformance.*:LbsChunking.*"
   NO_PRETTY_VALUES PROPERTIES LABELS conformance DISCOVERY_TIMEOUT 60)
 
 kdsm_test(test_vk_runtime)
-gtest_discover_tests(test_vk_runtime TEST_FILTER "VkRuntime.*"
+kdsm_gtests(test_vk_runtime TEST_FILTER "VkRuntime.*"
   PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 
 kdsm_test(test_skeleton)
-gtest_discover_tests(test_skeleton PROPERTIES LABELS unit)
+kdsm_gtests(test_skeleton PROPERTIES LABELS unit)
 kdsm_test(test_io)
-gtest_discover_tests(test_io PROPERTIES LABELS unit)
+kdsm_gtests(test_io PROPERTIES LABELS unit)
 
 # No Vulkan driver visible: the runtime reports why, `auto` falls back to the CPU, and the
 # Vulkan tests skip with the reason instead of failing.
@@ -75,39 +116,39 @@ kdsm_e2e(bad_input 300)
 kdsm_e2e(faults 300)
 
 kdsm_test(test_gltf)
-gtest_discover_tests(test_gltf PROPERTIES LABELS unit)
+kdsm_gtests(test_gltf PROPERTIES LABELS unit)
 kdsm_test(test_mannequin)
-gtest_discover_tests(test_mannequin PROPERTIES LABELS unit)
+kdsm_gtests(test_mannequin PROPERTIES LABELS unit)
 kdsm_test(test_level_set)
-gtest_discover_tests(test_level_set PROPERTIES LABELS unit)
+kdsm_gtests(test_level_set PROPERTIES LABELS unit)
 kdsm_test(test_red_green)
-gtest_discover_tests(test_red_green PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+kdsm_gtests(test_red_green PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 kdsm_test(test_tet_weights)
-gtest_discover_tests(test_tet_weights PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+kdsm_gtests(test_tet_weights PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 kdsm_test(test_build)
-gtest_discover_tests(test_build PROPERTIES ${uses_sample_kdsm} LABELS unit DISCOVERY_TIMEOUT 60)
+kdsm_gtests(test_build PROPERTIES ${uses_sample_kdsm} LABELS unit DISCOVERY_TIMEOUT 60)
 if(KDSM_WITH_TETGEN)
   kdsm_test(test_tetgen)
-  gtest_discover_tests(test_tetgen PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+  kdsm_gtests(test_tetgen PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 endif()
 kdsm_test(test_tshirt)
-gtest_discover_tests(test_tshirt PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+kdsm_gtests(test_tshirt PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 kdsm_test(test_pose_sampler)
-gtest_discover_tests(test_pose_sampler PROPERTIES LABELS unit)
+kdsm_gtests(test_pose_sampler PROPERTIES LABELS unit)
 kdsm_test(test_pixel_image)
-gtest_discover_tests(test_pixel_image PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+kdsm_gtests(test_pixel_image PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 kdsm_test(test_bvh)
-gtest_discover_tests(test_bvh PROPERTIES LABELS unit)
+kdsm_gtests(test_bvh PROPERTIES LABELS unit)
 kdsm_test(test_drape)
-gtest_discover_tests(test_drape PROPERTIES ${uses_sample_kdsm} LABELS unit DISCOVERY_TIMEOUT 60)
+kdsm_gtests(test_drape PROPERTIES ${uses_sample_kdsm} LABELS unit DISCOVERY_TIMEOUT 60)
 kdsm_test(test_mesh_render)
-gtest_discover_tests(test_mesh_render PROPERTIES LABELS unit)
+kdsm_gtests(test_mesh_render PROPERTIES LABELS unit)
 kdsm_test(test_cloth_import)
-gtest_discover_tests(test_cloth_import PROPERTIES LABELS unit)
+kdsm_gtests(test_cloth_import PROPERTIES LABELS unit)
 kdsm_test(test_point_in_tet)
-gtest_discover_tests(test_point_in_tet TEST_FILTER "PointInTet.*"
+kdsm_gtests(test_point_in_tet GROUP unit TEST_FILTER "PointInTet.*"
   PROPERTIES ${uses_sample_kdsm} LABELS unit DISCOVERY_TIMEOUT 60)
-gtest_discover_tests(test_point_in_tet TEST_FILTER "PointInTetConformance.*"
+kdsm_gtests(test_point_in_tet GROUP conformance TEST_FILTER "PointInTetConformance.*"
   PROPERTIES ${uses_sample_kdsm} LABELS conformance DISCOVERY_TIMEOUT 60)
 # The Vulkan point-in-tet through staging buffers (the discrete-GPU memory path).
 add_test(NAME staging.point_in_tet_conformance
@@ -115,13 +156,13 @@ add_test(NAME staging.point_in_tet_conformance
 set_tests_properties(staging.point_in_tet_conformance PROPERTIES
   ENVIRONMENT "KDSM_VK_FORCE_STAGING=1" LABELS conformance)
 kdsm_test(test_embed)
-gtest_discover_tests(test_embed PROPERTIES ${uses_sample_kdsm} LABELS unit DISCOVERY_TIMEOUT 60)
+kdsm_gtests(test_embed PROPERTIES ${uses_sample_kdsm} LABELS unit DISCOVERY_TIMEOUT 60)
 kdsm_test(test_method2)
-gtest_discover_tests(test_method2 PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+kdsm_gtests(test_method2 PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 kdsm_test(test_poisson_jacobi)
-gtest_discover_tests(test_poisson_jacobi TEST_FILTER "PoissonJacobi.*"
+kdsm_gtests(test_poisson_jacobi GROUP unit TEST_FILTER "PoissonJacobi.*"
   PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
-gtest_discover_tests(test_poisson_jacobi TEST_FILTER "PoissonJacobiConformance.*"
+kdsm_gtests(test_poisson_jacobi GROUP conformance TEST_FILTER "PoissonJacobiConformance.*"
   PROPERTIES LABELS conformance DISCOVERY_TIMEOUT 60)
 # The Vulkan Jacobi solve through staging buffers (the discrete-GPU memory path).
 add_test(NAME staging.poisson_jacobi_conformance
@@ -129,17 +170,17 @@ add_test(NAME staging.poisson_jacobi_conformance
 set_tests_properties(staging.poisson_jacobi_conformance PROPERTIES
   ENVIRONMENT "KDSM_VK_FORCE_STAGING=1" LABELS conformance)
 kdsm_test(test_hybrid)
-gtest_discover_tests(test_hybrid PROPERTIES ${uses_sample_kdsm} LABELS unit DISCOVERY_TIMEOUT 60)
+kdsm_gtests(test_hybrid PROPERTIES ${uses_sample_kdsm} LABELS unit DISCOVERY_TIMEOUT 60)
 kdsm_test(test_conv_transpose)
-gtest_discover_tests(test_conv_transpose TEST_FILTER "ConvTranspose.*"
+kdsm_gtests(test_conv_transpose GROUP unit TEST_FILTER "ConvTranspose.*"
   PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
-gtest_discover_tests(test_conv_transpose TEST_FILTER "*ConvConformance.*:ConvChunking.*"
+kdsm_gtests(test_conv_transpose GROUP conformance TEST_FILTER "*ConvConformance.*:ConvChunking.*"
   PROPERTIES LABELS conformance DISCOVERY_TIMEOUT 60)
 kdsm_test(test_net)
 if(KDSM_WITH_TORCH)
   target_link_libraries(test_net PRIVATE kdsm_torch)
 endif()
-gtest_discover_tests(test_net PROPERTIES LABELS unit DISCOVERY_TIMEOUT 120)
+kdsm_gtests(test_net PROPERTIES LABELS unit DISCOVERY_TIMEOUT 120)
 kdsm_test(test_infer)
-gtest_discover_tests(test_infer PROPERTIES ${uses_sample_kdsm} LABELS unit DISCOVERY_TIMEOUT 60)
+kdsm_gtests(test_infer PROPERTIES ${uses_sample_kdsm} LABELS unit DISCOVERY_TIMEOUT 60)
 kdsm_e2e(net 600)

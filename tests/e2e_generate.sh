@@ -5,9 +5,17 @@
 # Vulkan, 4 shards merged against the unsharded run, a run killed by SIGKILL and resumed
 # (with a chunk corrupted on disk in between), float16 images, and bad inputs.
 # usage: e2e_generate.sh path/to/kdsm
+# KDSM_E2E_POSES (default 64, a multiple of 16) sets the dataset's size: the sanitizer suite
+# (scripts/test.sh --sanitize) runs the same checks on 16 poses, where each costs ~2 s.
 set -u
 kdsm=$1
 . "$(dirname "$0")/e2e_lib.sh"
+n=${KDSM_E2E_POSES:-64}
+if [ $((n % 16)) != 0 ] || [ "$n" -lt 16 ]; then
+  echo "e2e_generate: KDSM_E2E_POSES=$n: needs a multiple of 16" >&2
+  exit 2
+fi
+kb=$((n / 8))  # the batch of the killed and interrupted runs: 8 chunks
 
 same_arrays() {  # same_arrays NAME DIR_A DIR_B FILE... : byte-identical arrays
   local name=$1 a=$2 b=$3 f bad=""
@@ -18,17 +26,17 @@ same_arrays() {  # same_arrays NAME DIR_A DIR_B FILE... : byte-identical arrays
 
 arrays="inputs.npy rotations.npy d_hybrid.npy d_method1.npy images_hybrid.npy images_method1.npy"
 
-# The sample, 64 poses, draped here; Table 1's vertex errors on every pose.
+# The sample, n poses, draped here; Table 1's vertex errors on every pose.
 check help 0 'usage: kdsm generate' -- "$kdsm" generate --help
-check generate-64 0 'kdsm generate: 64 poses' -- "$kdsm" generate --out "$work/full" --poses 64 \
+check generate-$n 0 "kdsm generate: $n poses" -- "$kdsm" generate --out "$work/full" --poses $n \
   --methods hybrid,method1 --table-poses all --batch 16 --previews 2 --backend cpu --quiet
 pycheck numpy-shapes '
 import json, sys, numpy as np
-d = sys.argv[1]
+d, n = sys.argv[1], int(sys.argv[2])
 m = json.load(open(d + "/manifest.json"))
-want = {"inputs.npy": ((64, 90), "float32"), "rotations.npy": ((64, 20, 4), "float32"),
-        "d_hybrid.npy": ((64, 7293, 3), "float32"), "d_method1.npy": ((64, 7293, 3), "float32"),
-        "images_hybrid.npy": ((64, 6, 128, 128), "float32"), "gt.npy": ((64, 7293, 3), "float32")}
+want = {"inputs.npy": ((n, 90), "float32"), "rotations.npy": ((n, 20, 4), "float32"),
+        "d_hybrid.npy": ((n, 7293, 3), "float32"), "d_method1.npy": ((n, 7293, 3), "float32"),
+        "images_hybrid.npy": ((n, 6, 128, 128), "float32"), "gt.npy": ((n, 7293, 3), "float32")}
 for f, (shape, dtype) in want.items():
     a = np.load(d + "/" + f, mmap_mode="r")
     assert a.shape == shape and a.dtype == dtype, (f, a.shape, a.dtype)
@@ -39,20 +47,21 @@ img = np.load(d + "/images_hybrid.npy", mmap_mode="r")
 assert (img[:, :3][:, :, mask[0] == 0] == 0).all() and mask.mean() > 0.2
 split = json.load(open(d + "/split.json"))
 rows = sorted(split["train"] + split["val"] + split["test"])
-assert rows == list(range(64)) and len(split["train"]) == 51, split
-assert m["failures"] == [] and m["table1"]["evaluated_poses"] == 64
+# 80 % train, 10 % validation (both rounded down), the rest test: 51/6/7 of 64.
+assert rows == list(range(n)) and len(split["train"]) == n * 8 // 10 and len(split["val"]) == n // 10, split
+assert m["failures"] == [] and m["table1"]["evaluated_poses"] == n
 # d is the hybrid displacement: rest + d lies in material space near the rest shirt.
 d_h = np.load(d + "/d_hybrid.npy")
 assert 0.001 < np.abs(d_h).mean() < 0.1, np.abs(d_h).mean()
 import glob
 assert len(glob.glob(d + "/previews/*.png")) == 4
 assert not glob.glob(d + "/*.part") and not glob.glob(d + "/chunks")
-print("6 arrays, split 51/6/7")
-' "$work/full"
+print("6 arrays, split %d/%d/%d" % tuple(len(split[k]) for k in ("train", "val", "test")))
+' "$work/full" $n
 
 # The hybrid's statistics equal those of the methods stage run directly on the same poses.
-check methods-64 0 'kdsm methods: 64 poses' -- "$kdsm" methods --kdsm "$work/full/model.kdsm" \
-  --poses 64 --out "$work/methods" --backend cpu --quiet
+check methods-$n 0 "kdsm methods: $n poses" -- "$kdsm" methods --kdsm "$work/full/model.kdsm" \
+  --poses $n --out "$work/methods" --backend cpu --quiet
 pycheck table-matches-methods '
 import json, sys
 g = json.load(open(sys.argv[1] + "/table1.json"))
@@ -67,12 +76,12 @@ print("hybrid mean error %.4g cm, max |dd| %.4g cm in both" % (g["hybrid"]["mean
 
 # Determinism: the same inputs on one thread (GT and KDSM from the first run).
 data="--kdsm $work/full/model.kdsm --gt $work/full/gt.npy --poses $work/full/rotations.npy"
-check one-thread 0 'kdsm generate: 64 poses' -- "$kdsm" generate --out "$work/again" $data \
+check one-thread 0 "kdsm generate: $n poses" -- "$kdsm" generate --out "$work/again" $data \
   --methods hybrid,method1 --table-poses all --batch 16 --threads 1 --backend cpu --quiet
 same_arrays threads-byte-identical "$work/full" "$work/again" $arrays
 
 # CPU against Vulkan (lavapipe here): the kernels agree bit for bit, so the arrays do.
-check vulkan 0 'kdsm generate: 64 poses' -- "$kdsm" generate --out "$work/vk" $data \
+check vulkan 0 "kdsm generate: $n poses" -- "$kdsm" generate --out "$work/vk" $data \
   --methods hybrid,method1 --table-poses 8 --batch 16 --backend vulkan --quiet
 pycheck vulkan-equals-cpu '
 import sys, numpy as np
@@ -85,10 +94,10 @@ print("max |vk - cpu| %.3g m" % max(np.abs(np.load(sys.argv[1] + "/d_hybrid.npy"
 
 # Four shards merged equal the unsharded run.
 for i in 0 1 2 3; do
-  check shard-$i 0 "kdsm generate: 16 poses" -- "$kdsm" generate --out "$work/shard$i" $data \
+  check shard-$i 0 "kdsm generate: $((n / 4)) poses" -- "$kdsm" generate --out "$work/shard$i" $data \
     --methods hybrid,method1 --table-poses all --batch 16 --shard $i/4 --backend cpu --quiet
 done
-check merge 0 'kdsm merge: 4 shards, 64 poses' -- "$kdsm" merge --out "$work/merged" \
+check merge 0 "kdsm merge: 4 shards, $n poses" -- "$kdsm" merge --out "$work/merged" \
   "$work/shard2" "$work/shard0" "$work/shard3" "$work/shard1"
 same_arrays shards-merged-byte-identical "$work/again" "$work/merged" $arrays
 same_arrays merged-world "$work/again" "$work/merged" cloth.ply model.kdsm
@@ -100,12 +109,12 @@ for method in ("method1", "method2", "hybrid"):
         assert abs(a[method][key] - b[method][key]) <= 1e-9 * max(1.0, abs(b[method][key])), (method, key)
 assert open(sys.argv[1] + "/split.json").read() == open(sys.argv[2] + "/split.json").read()
 ' "$work/again" "$work/merged"
-check merge-gap 3 'poses 16..32 are in no shard' -- "$kdsm" merge --out "$work/gap" "$work/shard0" \
+check merge-gap 3 "poses $((n / 4))..$((n / 2)) are in no shard" -- "$kdsm" merge --out "$work/gap" "$work/shard0" \
   "$work/shard2" "$work/shard3"
 check merge-mismatch 3 'settings differ' -- "$kdsm" merge --out "$work/mix" "$work/shard0" "$work/vk"
 
 # Resume: SIGKILL mid-run, a finished chunk corrupted on disk, then --resume.
-"$kdsm" generate --out "$work/killed" $data --methods hybrid,method1 --table-poses all --batch 8 \
+"$kdsm" generate --out "$work/killed" $data --methods hybrid,method1 --table-poses all --batch $kb \
   --threads 1 --backend cpu --quiet >/dev/null 2>&1 &
 pid=$!
 for _ in $(seq 600); do [ -f "$work/killed/chunks/chunk_000002.txt" ] && break; sleep 0.1; done
@@ -113,29 +122,29 @@ kill -9 $pid 2>/dev/null
 wait $pid 2>/dev/null
 pycheck killed-looks-unfinished '
 import glob, os, sys
-d = sys.argv[1]
+d, kb = sys.argv[1], int(sys.argv[2])
 assert not os.path.exists(d + "/manifest.json") and not os.path.exists(d + "/d_hybrid.npy")
 assert os.path.exists(d + "/d_hybrid.npy.part") and len(glob.glob(d + "/chunks/chunk_*.txt")) >= 3
-# Corrupt chunk 1 (rows 8..15) of d_hybrid: one float flipped.
+# Corrupt chunk 1 (rows kb..2kb-1) of d_hybrid: one float flipped.
 f = d + "/d_hybrid.npy.part"
 with open(f, "r+b") as h:
     head = h.read(10); n = head[8] | head[9] << 8
-    h.seek(10 + n + (8 * 7293 * 3 + 100) * 4); x = h.read(4); h.seek(-4, 1); h.write(bytes(b ^ 0xff for b in x))
+    h.seek(10 + n + (kb * 7293 * 3 + 100) * 4); x = h.read(4); h.seek(-4, 1); h.write(bytes(b ^ 0xff for b in x))
 print(len(glob.glob(d + "/chunks/chunk_*.txt")), "chunks done when killed")
-' "$work/killed"
+' "$work/killed" $kb
 check unfinished-needs-resume 2 'holds an unfinished run: pass --resume' -- "$kdsm" generate \
-  --out "$work/killed" $data --methods hybrid,method1 --table-poses all --batch 8 --backend cpu --quiet
+  --out "$work/killed" $data --methods hybrid,method1 --table-poses all --batch $kb --backend cpu --quiet
 check resume 0 'resumed' -- "$kdsm" generate --out "$work/killed" $data --methods hybrid,method1 \
-  --table-poses all --batch 8 --backend cpu --resume --quiet
+  --table-poses all --batch $kb --backend cpu --resume --quiet
 same_arrays resumed-byte-identical "$work/again" "$work/killed" $arrays
 pycheck corrupted-chunk-redone '
 import json, sys
 t = json.load(open(sys.argv[1] + "/manifest.json"))["timings"]
-assert t["redone_chunks"] == 1 and t["resumed_poses"] >= 16, t
+assert t["redone_chunks"] == 1 and t["resumed_poses"] >= 2 * int(sys.argv[2]), t
 print("redone 1 chunk, kept %d poses" % t["resumed_poses"])
-' "$work/killed"
+' "$work/killed" $kb
 # SIGINT: the current chunk is finished, the run exits with 130, --resume completes it.
-"$kdsm" generate --out "$work/sigint" $data --methods hybrid,method1 --table-poses all --batch 8 \
+"$kdsm" generate --out "$work/sigint" $data --methods hybrid,method1 --table-poses all --batch $kb \
   --threads 1 --backend cpu --quiet >"$work/sigint.log" 2>&1 &
 pid=$!
 for _ in $(seq 600); do [ -f "$work/sigint/chunks/chunk_000000.txt" ] && break; sleep 0.1; done
@@ -149,11 +158,11 @@ else
   echo "FAIL sigint-stops-cleanly: exit $rc"; tail -3 "$work/sigint.log"; failures=$((failures + 1))
 fi
 check sigint-resume 0 'resumed' -- "$kdsm" generate --out "$work/sigint" $data --methods hybrid,method1 \
-  --table-poses all --batch 8 --backend cpu --resume --quiet
+  --table-poses all --batch $kb --backend cpu --resume --quiet
 same_arrays sigint-resumed-byte-identical "$work/again" "$work/sigint" $arrays
 check resume-other-settings 2 'other settings or inputs' -- bash -c "mkdir -p '$work/k2' && echo 'settings x' > '$work/k2/run.txt' && '$kdsm' generate --out '$work/k2' $data --resume --quiet"
 check finished-dataset 2 'already holds a finished dataset' -- "$kdsm" generate --out "$work/full" \
-  --poses 64 --quiet
+  --poses $n --quiet
 
 # Small inputs for the rest: the first 8 poses, their GT, a NaN pose, a wrong vertex count.
 "$py" -c '

@@ -1,23 +1,29 @@
 # Shared by the e2e scripts (sourced): a scratch folder, pass/fail counters and check().
+# Each passing check prints its wall time, so a slow one can be found in the test log.
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 failures=0
 pass=0
 py=/usr/bin/python3  # Debian's, with numpy
 
+elapsed() {  # elapsed START : seconds since START (an $EPOCHREALTIME), e.g. 3.2 s
+  awk -v a="$1" -v b="$EPOCHREALTIME" 'BEGIN { printf "%.1f s", b - a }'
+}
+
 check() {  # check NAME EXPECTED_RC PATTERN -- command... : exit code and an output line
   local name=$1 want=$2 pattern=$3
   shift 4
-  local out rc
+  local out rc t0=$EPOCHREALTIME
   out=$("$@" 2>&1)
   rc=$?
+  local took; took=$(elapsed "$t0")
   if [ "$rc" != "$want" ]; then
     echo "FAIL $name: exit $rc, expected $want"; echo "$out" | tail -8; failures=$((failures + 1)); return
   fi
   if ! grep -Eq -- "$pattern" <<<"$out"; then
     echo "FAIL $name: output lacks /$pattern/"; echo "$out" | tail -8; failures=$((failures + 1)); return
   fi
-  echo "ok   $name"; pass=$((pass + 1))
+  echo "ok   $name ($took)"; pass=$((pass + 1))
 }
 
 pycheck() {  # pycheck NAME SCRIPT ARGS... : the script raises (non-zero exit) on failure

@@ -228,7 +228,11 @@ int run_generate(Args& args) {
   if (!out_arg) throw Error("cli", ErrorKind::kUsage, "kdsm generate needs --out DIR");
   if (kdsm_arg && body_arg) throw Error("cli", ErrorKind::kUsage, "--kdsm and --body: give one");
   if (motion_arg && poses_arg) throw Error("cli", ErrorKind::kUsage, "--motion and --poses: give one");
+  // What can be refused without the inputs is refused before they are loaded.
+  const std::optional<std::pair<size_t, size_t>> shard =
+      shard_arg ? std::optional(parse_shard(*shard_arg)) : std::nullopt;
   const fs::path out = *out_arg;
+  dataset::check_output_folder(out, resume);
   std::error_code ec;
   fs::create_directories(out, ec);
   if (ec) throw Error("generate", ErrorKind::kIo, "cannot create " + out.string() + ": " + ec.message());
@@ -365,8 +369,8 @@ int run_generate(Args& args) {
 
   job.begin = 0;
   job.end = total;
-  if (shard_arg) {
-    const auto [i, n] = parse_shard(*shard_arg);
+  if (shard) {
+    const auto [i, n] = *shard;
     job.shard_index = i;
     job.shard_count = n;
     job.begin = total * i / n;

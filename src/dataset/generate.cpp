@@ -185,6 +185,15 @@ std::string split_json(size_t n, uint64_t seed, const std::vector<size_t>& faile
   return o.str();
 }
 
+void check_output_folder(const fs::path& out, bool resume) {
+  if (fs::exists(out / "manifest.json")) {
+    fail(ErrorKind::kUsage, out.string() + " already holds a finished dataset (manifest.json): remove it or choose another --out");
+  }
+  if (!resume && fs::exists(out / "run.txt")) {
+    fail(ErrorKind::kUsage, out.string() + " holds an unfinished run: pass --resume to continue it, or choose another --out");
+  }
+}
+
 GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& settings, const fs::path& out,
                             bool resume, const std::function<void(size_t, size_t)>& done) {
   const auto t_start = Clock::now();
@@ -204,17 +213,12 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
   std::error_code ec;
   fs::create_directories(out, ec);
   if (ec) fail(ErrorKind::kIo, "cannot create " + out.string() + ": " + ec.message());
-  if (fs::exists(out / "manifest.json")) {
-    fail(ErrorKind::kUsage, out.string() + " already holds a finished dataset (manifest.json): remove it or choose another --out");
-  }
+  check_output_folder(out, resume);
   const fs::path chunks = out / "chunks", run_file = out / "run.txt";
   const std::string run_key = "settings " + settings.key() + "\ninputs " + job.inputs_key + "\nrange " +
                               std::to_string(job.begin) + " " + std::to_string(job.end) + " " +
                               std::to_string(total) + "\n";
   if (fs::exists(run_file)) {
-    if (!resume) {
-      fail(ErrorKind::kUsage, out.string() + " holds an unfinished run: pass --resume to continue it, or choose another --out");
-    }
     std::ifstream in(run_file);
     const std::string have((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
     if (have != run_key) {

@@ -102,6 +102,10 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
                             const std::filesystem::path& out, bool resume,
                             const std::function<void(size_t, size_t)>& done = {});
 
+// Throws kdsm::Error (kUsage) when `out` holds a finished dataset, or an unfinished run and
+// not resume: what run_generate checks first, for a caller to check before it loads inputs.
+void check_output_folder(const std::filesystem::path& out, bool resume);
+
 // The train/val/test split of poses 0..n−1 less `failed` (sorted), seeded: 80/10/10 of a
 // seeded permutation. Rows relative to `begin` for those in [begin, end).
 std::string split_json(size_t n, uint64_t seed, const std::vector<size_t>& failed, size_t begin,
