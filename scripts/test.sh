@@ -9,15 +9,21 @@
 #   2. the readers of outside data under AddressSanitizer, LeakSanitizer and
 #      UndefinedBehaviorSanitizer: scripts/fuzz.sh builds them (kdsm_io) with clang and
 #      libFuzzer into build-fuzz/ and runs each from its seed corpus and the inputs that once
-#      failed, KDSM_FUZZ_SECONDS each (default 30). Any finding fails the run;
-#   3. the CPU suite under ASan, LSan and UBSan (clang: it builds this tree ~4× faster than
-#      gcc with the same sanitizers) in build-asan/: the unit and e2e tests (not the Vulkan
-#      conformance ones, nor those needing libtorch, which is not instrumented and is left
-#      out of this build), without the Vulkan validation layer (its own leaks); any report
-#      fails its test. Suppressions: scripts/sanitize.supp, each with its reason (none
-#      needed so far); what is not instrumented, and why: scripts/sanitize_ignore.txt.
+#      failed, KDSM_FUZZ_SECONDS each (default 30). Any finding fails the run.
+#   3. (--sanitize) the CPU suite under ASan, LSan and UBSan (clang: it builds this tree ~4×
+#      faster than gcc with the same sanitizers) in build-asan/: the unit and e2e tests (not
+#      the Vulkan conformance ones, nor those needing libtorch, which is not instrumented and
+#      is left out of this build), without the Vulkan validation layer (its own leaks); any
+#      report fails its test. Suppressions: scripts/sanitize.supp, each with its reason (none
+#      needed so far); what is not instrumented, and why: scripts/sanitize_ignore.txt. Not
+#      part of the default run: its build and run take ~18 minutes of this 2-core machine,
+#      which with 1–2 (~19 minutes) is past CI's 25 (bench/RESULTS.md, issue 9).
 #
-#   scripts/test.sh                      1, 2 and 3
+# Both suites run one CTest test per test binary (KDSM_TEST_PER=binary in tests/CMakeLists):
+# a binary's tests share one process, so the mannequin's KDSM and the drapes they use are
+# made once per binary, not once per test (the suite's unit tests: 520 → 180 s of CPU).
+#
+#   scripts/test.sh                      1 and 2
 #   scripts/test.sh CTEST_ARGS...        1 only, with those ctest arguments (-R, -L, ...)
 #   scripts/test.sh --sanitize [CTEST_ARGS...]  3 only
 #   scripts/test.sh --fuzz [SECONDS]     2 only (scripts/fuzz.sh: every reader under libFuzzer)
@@ -40,7 +46,7 @@ suite() {  # 1, with ctest arguments
   # -g1: line tables (backtraces with file and line) cost a quarter less to compile than -g.
   cmake -S . -B build-test -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
     -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1 -D_GLIBCXX_ASSERTIONS" \
-    -DKDSM_BUILD_TESTS=ON -DKDSM_BUILD_BENCH=ON -DKDSM_WITH_TETGEN=ON
+    -DKDSM_BUILD_TESTS=ON -DKDSM_BUILD_BENCH=ON -DKDSM_WITH_TETGEN=ON -DKDSM_TEST_PER=binary
   cmake --build build-test
   (cd build-test && KDSM_VK_VALIDATION=1 ctest --output-on-failure -j2 --timeout 600 "$@")
 }
@@ -52,8 +58,6 @@ sanitized_suite() {  # 3, with ctest arguments
   # scripts/sanitize_ignore.txt. -g1: line tables are all a report's stack needs.
   local san="-fsanitize=address,undefined -fno-sanitize=object-size -fno-sanitize-recover=undefined"
   local cflags="-O1 -g1 -fno-omit-frame-pointer $san -fsanitize-ignorelist=$PWD/scripts/sanitize_ignore.txt"
-  # One CTest test per test binary (KDSM_TEST_PER): a binary's tests share one process, so
-  # the mannequin's KDSM and the drapes they use are made once per binary.
   CC=clang CXX=clang++ cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Sanitize \
     -DCMAKE_CXX_FLAGS_SANITIZE="$cflags" -DCMAKE_C_FLAGS_SANITIZE="$cflags" \
     -DCMAKE_EXE_LINKER_FLAGS_SANITIZE="$san" -DCMAKE_SHARED_LINKER_FLAGS_SANITIZE="$san" \
@@ -82,8 +86,5 @@ case "$mode" in
     suite
     echo "test: the suite passed; now the readers under the sanitizers (scripts/fuzz.sh)"
     scripts/fuzz.sh "${KDSM_FUZZ_SECONDS:-30}"
-    echo "test: the readers passed; now the CPU suite under the sanitizers"
-    sanitized_suite
-    echo "test: all passed"
     ;;
 esac
