@@ -104,6 +104,13 @@ void expect_bad(const std::string& name, const std::string& text, const std::str
 TEST(Bvh, BrokenFilesGiveAClearError) {
   const std::string good = two_joint_bvh("Hips", "LeftArm", "Zrotation Yrotation Xrotation", "0 0 0 0 0 0 1 2 3");
   expect_bad("short.bvh", good.substr(0, good.size() - 6), "claims 18 values (9 channels a frame), the file holds 15");
+  // A claim past every integer type (2^100 frames) is refused in full; fuzz_bvh found its
+  // conversion to an integer for this message undefined.
+  std::string huge = good;
+  huge.replace(huge.find("Frames: 2"), 9, "Frames: 1267650600228229401496703205376");
+  expect_bad("huge.bvh", huge,
+             "Frames: 1267650600228229401496703205376 claims 11408855402054064613470328848384 values "
+             "(9 channels a frame)");
   expect_bad("channel.bvh", two_joint_bvh("Hips", "LeftArm", "Zrotation Yrotation Wrotation", "0 0 0 0 0 0 1 2 3"),
              "unknown channel Wrotation");
   expect_bad("nan.bvh", two_joint_bvh("Hips", "LeftArm", "Zrotation Yrotation Xrotation", "0 0 0 0 0 0 1 nan 3"),

@@ -193,6 +193,26 @@ TEST(Gltf, MissingSkinNaNPositionsAndMissingFilesAreRejected) {
   expect_gltf_error(scratch("absent.glb"), ErrorKind::kIo, "no such file");
 }
 
+// A float JOINTS_0 value far past any joint index (1e23, past size_t's range) is refused by
+// name. fuzz_gltf found its conversion to an index undefined.
+TEST(Gltf, JointIndexPastTheSkinIsRejected) {
+  std::string json = tiny_gltf(true, kTriangle);
+  const auto swap = [&json](const std::string& from, const std::string& to) {
+    const size_t at = json.find(from);
+    ASSERT_NE(at, std::string::npos) << from;
+    json.replace(at, from.size(), to);
+  };
+  // JOINTS_0 as float32 VEC4s, the first vertex's first joint 1e23.
+  swap(R"({"byteLength":12,"uri":"data:application/octet-stream;base64,AAAAAAAAAAAAAAAA"})",
+       R"({"byteLength":48,"uri":"data:application/octet-stream;base64,FmipZQAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAA"})");
+  swap(R"({"buffer":1,"byteLength":12})", R"({"buffer":1,"byteLength":48})");
+  swap(R"({"bufferView":1,"componentType":5121,)", R"({"bufferView":1,"componentType":5126,)");
+  const fs::path file = scratch("joint1e23.gltf");
+  std::ofstream(file) << json;
+  // The float32 nearest 1e23, in full (numpy: int(np.float32(1e23))).
+  expect_gltf_error(file, ErrorKind::kInput, "vertex 0 names skin joint 99999997781963083612160 of 1");
+}
+
 // ---- Export: write_glb, read back with load_gltf ------------------------------------
 
 const body::Body& mannequin() {

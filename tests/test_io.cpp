@@ -89,6 +89,31 @@ TEST(Npy, TruncatedFileIsRejectedNamingIt) {
   std::filesystem::remove_all(dir);
 }
 
+// A shape whose product is past every integer type (2^96 values) is refused with that
+// number, before anything is allocated. fuzz_npy found the message's conversion of the
+// count to an integer undefined for such a shape.
+TEST(Npy, ShapePastEveryIntegerTypeIsRefusedWithItsCount) {
+  const auto dir = temp_dir();
+  std::string header = "{'descr': '<f4', 'fortran_order': False, 'shape': (4294967296, 4294967296, 4294967296), }";
+  while ((10 + header.size() + 1) % 64 != 0) header += ' ';
+  header += '\n';
+  std::string file = std::string("\x93NUMPY\x01\x00", 8);
+  file += char(header.size() & 0xff);
+  file += char(header.size() >> 8);
+  file += header + std::string(16, '\0');
+  std::ofstream(dir / "huge.npy", std::ios::binary) << file;
+  try {
+    io::read_npy_f32(dir / "huge.npy");
+    FAIL() << "read a file claiming 2^96 values";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("huge.npy"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("claims 79228162514264337593543950336 values, the file holds 4"),
+              std::string::npos)
+        << e.what();
+  }
+  std::filesystem::remove_all(dir);
+}
+
 TEST(AtomicFile, FailedWriteLeavesNoFile) {
   const auto dir = temp_dir();
   EXPECT_THROW(io::write_atomically(dir / "x.bin",

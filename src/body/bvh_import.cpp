@@ -144,7 +144,8 @@ BvhMotion load_bvh(const std::filesystem::path& path) {
   // The claim against what the file holds, before any frame is kept: a header that
   // promises 10⁹ frames is refused at once.
   if (frames * double(m.channels) > double(t.remaining())) {
-    t.bad("Frames: " + std::to_string(size_t(frames)) + " claims " + std::to_string(size_t(frames) * m.channels) +
+    // number_text, not a cast: the claim can be past any integer type (found by fuzz_bvh).
+    t.bad("Frames: " + number_text(frames) + " claims " + number_text((long double)frames * m.channels) +
           " values (" + std::to_string(m.channels) + " channels a frame), the file holds " +
           std::to_string(t.remaining()));
   }

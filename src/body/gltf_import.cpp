@@ -320,11 +320,16 @@ void Importer::add_primitive(const tinygltf::Mesh& mesh, const tinygltf::Primiti
   for (size_t v = 0; v < nv; ++v) {
     std::vector<std::pair<double, uint32_t>> infl;
     for (size_t k = 0; k < per; ++k) {
-      const double w = weights[v * per + k];
-      const auto j = size_t(joints[v * per + k]);
+      const double w = weights[v * per + k], joint = joints[v * per + k];
       if (!(w >= 0.0) || !std::isfinite(w)) bad(name + ": vertex " + std::to_string(v) + " has a bad weight");
       if (w == 0.0) continue;
-      if (j >= skin.joints.size()) bad(name + ": vertex " + std::to_string(v) + " names skin joint " + std::to_string(j) + " of " + std::to_string(skin.joints.size()));
+      // Compared as a double first: a float JOINTS value past size_t's range would make
+      // the conversion undefined (found by fuzz_gltf).
+      if (!(joint >= 0.0 && joint < double(skin.joints.size()))) {
+        bad(name + ": vertex " + std::to_string(v) + " names skin joint " + number_text(joint) + " of " +
+            std::to_string(skin.joints.size()));
+      }
+      const auto j = size_t(joint);
       infl.emplace_back(w, uint32_t(j));
     }
     double sum = 0.0;
@@ -356,7 +361,10 @@ void Importer::add_primitive(const tinygltf::Mesh& mesh, const tinygltf::Primiti
   }
   if (idx.size() % 3 != 0) bad(name + ": index count " + std::to_string(idx.size()) + " is not a multiple of 3");
   for (double i : idx) {
-    if (i >= double(nv)) bad(name + ": index " + std::to_string(size_t(i)) + " past its " + std::to_string(nv) + " vertices");
+    // (Negative and NaN too: a float accessor can hold them, and converting them is undefined.)
+    if (!(i >= 0 && i < double(nv))) {
+      bad(name + ": index " + number_text(i) + " is not one of its " + std::to_string(nv) + " vertices");
+    }
     body.mesh.triangles.push_back(base + uint32_t(i));
   }
   piece.num_triangles = uint32_t(idx.size() / 3);

@@ -176,7 +176,8 @@ Header read_header(std::istream& in, const std::filesystem::path& path, bool all
   std::error_code ec;
   const uintmax_t size = std::filesystem::file_size(path, ec);
   if (!ec && count * out.item_bytes > (long double)(size - std::min<uintmax_t>(size, out.data_offset))) {
-    bad("truncated data: the shape claims " + std::to_string((unsigned long long)count) + " values, the file holds " +
+    // number_text, not a cast: the product can be past any integer type (found by fuzz_npy).
+    bad("truncated data: the shape claims " + number_text(count) + " values, the file holds " +
         std::to_string((size - std::min<uintmax_t>(size, out.data_offset)) / out.item_bytes));
   }
   return out;
