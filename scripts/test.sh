@@ -17,7 +17,7 @@
 #      report fails its test. Suppressions: scripts/sanitize.supp, each with its reason (none
 #      needed so far); what is not instrumented, and why: scripts/sanitize_ignore.txt. Not
 #      part of the default run: its build and run take ~18 minutes of this 2-core machine,
-#      which with 1–2 (~19 minutes) is past CI's 25 (bench/RESULTS.md, issue 9).
+#      which with 1–2 (~18 minutes) is past CI's 25 (bench/RESULTS.md, issue 9).
 #
 # Both suites run one CTest test per test binary (KDSM_TEST_PER=binary in tests/CMakeLists):
 # a binary's tests share one process, so the mannequin's KDSM and the drapes they use are
