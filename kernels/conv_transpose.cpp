@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <string>
 
 #include "error.h"
@@ -58,6 +59,40 @@ double conv_relative_error(std::span<const float> a, std::span<const float> b) {
     scale = std::max(scale, std::abs(double(b[i])));
   }
   return scale > 0 ? diff / scale : diff;
+}
+
+ConvErrorReport conv_elementwise_error(std::span<const float> a, std::span<const float> b, size_t batch,
+                                       size_t channels, size_t size, double floor) {
+  ConvErrorReport r;
+  const size_t plane = size * size;
+  if (a.size() != b.size() || a.size() != batch * channels * plane) {
+    r.worst = INFINITY;
+    return r;
+  }
+  for (size_t e = 0; e < batch; ++e) {
+    for (size_t c = 0; c < channels; ++c) {
+      const size_t base = (e * channels + c) * plane;
+      double m = 0;
+      for (size_t p = 0; p < plane; ++p) m = std::max(m, std::abs(double(b[base + p])));
+      for (size_t p = 0; p < plane; ++p) {
+        const double x = a[base + p], y = b[base + p];
+        const double err = std::isfinite(x) && std::isfinite(y)
+                               ? std::abs(x - y) / std::max({std::abs(y), floor * m, 1e-30})
+                               : INFINITY;
+        if (err > r.worst || (std::isinf(err) && !std::isinf(r.worst))) {
+          r = {err, e, c, p, a[base + p], b[base + p], m};
+        }
+      }
+    }
+  }
+  return r;
+}
+
+std::string ConvErrorReport::describe() const {
+  char line[200];
+  std::snprintf(line, sizeof line, "element-wise error %.3g at example %zu, channel %zu, pixel %zu: %.9g against %.9g (channel's largest |value| %.3g)",
+                worst, example, channel, pixel, double(got), double(want), channel_scale);
+  return line;
 }
 
 void ConvTransposeKernel::set_network(const ConvNet& net) {

@@ -18,6 +18,7 @@
 #include <cstdint>
 #include <memory>
 #include <span>
+#include <string>
 #include <string_view>
 #include <vector>
 
@@ -52,6 +53,22 @@ void validate_conv_net(const ConvNet& net);
 // Relative error of a forward pass against a reference: max |a − b| / max |b| (norm-wise,
 // so an output near zero is judged on the output's scale); NaN anywhere gives +inf.
 double conv_relative_error(std::span<const float> a, std::span<const float> b);
+
+// Element-wise relative error of images a against a reference b, both batch × channels ×
+// size × size, channel-major: the largest |a − b| / max(|b|, floor · m) over every element,
+// where m is the largest |b| of that element's image channel (one example, one channel).
+// Each channel is judged on its own scale, so a small channel's error cannot hide behind a
+// large one; the floor keeps elements that cancel to ~0 from dividing by nothing. NaN or
+// Inf anywhere, or sizes that disagree, give worst = +inf.
+struct ConvErrorReport {
+  double worst = 0;             // the largest element-wise error
+  size_t example = 0, channel = 0, pixel = 0;  // where (pixel = row · size + column)
+  float got = 0, want = 0;      // a and b there
+  double channel_scale = 0;     // m there
+  std::string describe() const;  // one line: the error, where, the values
+};
+ConvErrorReport conv_elementwise_error(std::span<const float> a, std::span<const float> b, size_t batch,
+                                       size_t channels, size_t size, double floor = 1e-2);
 
 class ConvTransposeKernel {
  public:

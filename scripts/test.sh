@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The whole test suite (the README's second command; .ci/run calls it). Installs what is
-# missing, then:
+# missing, then runs, in this order, and fails on the first part that fails:
 #   1. the suite: builds with assertions on (optimised, NDEBUG off, libstdc++ assertions,
 #      line tables for backtraces) into build-test/, with the TetGen mesher so its tests
 #      run (these test binaries are AGPL-3 through TetGen and are not distributed), and runs
@@ -10,20 +10,23 @@
 #      UndefinedBehaviorSanitizer: scripts/fuzz.sh builds them (kdsm_io) with clang and
 #      libFuzzer into build-fuzz/ and runs each from its seed corpus and the inputs that once
 #      failed, KDSM_FUZZ_SECONDS each (default 30). Any finding fails the run.
-#   3. (--sanitize) the CPU suite under ASan, LSan and UBSan (clang: it builds this tree ~4×
-#      faster than gcc with the same sanitizers) in build-asan/: the unit and e2e tests (not
-#      the Vulkan conformance ones, nor those needing libtorch, which is not instrumented and
-#      is left out of this build), without the Vulkan validation layer (its own leaks); any
-#      report fails its test. Suppressions: scripts/sanitize.supp, each with its reason (none
-#      needed so far); what is not instrumented, and why: scripts/sanitize_ignore.txt. Not
-#      part of the default run: its build and run take ~18 minutes of this 2-core machine,
-#      which with 1–2 (~18 minutes) is past CI's 25 (bench/RESULTS.md, issue 9).
+#   3. the CPU suite under ASan, LSan and UBSan (clang: it builds this tree ~4× faster than
+#      gcc with the same sanitizers) in build-asan/: the unit and e2e tests (not the Vulkan
+#      conformance ones, nor those needing libtorch, which is not instrumented and is left
+#      out of this build), without the Vulkan validation layer (its own leaks); any report
+#      fails its test. Suppressions: scripts/sanitize.supp, each with its reason (none
+#      needed so far); what is not instrumented, and why: scripts/sanitize_ignore.txt.
+# Times of each part on this 2-core machine: README, "Two commands"; bench/RESULTS.md.
+#
+# No test passes by skipping (tests/test_policy.h): under CI (CI=true) or with
+# KDSM_REQUIRE_DEVICE=1, a test that needs a Vulkan device and finds none fails, and so does
+# a test binary whose tests all skipped. Outside CI such a skip is reported as a skip.
 #
 # Both suites run one CTest test per test binary (KDSM_TEST_PER=binary in tests/CMakeLists):
 # a binary's tests share one process, so the mannequin's KDSM and the drapes they use are
 # made once per binary, not once per test (the suite's unit tests: 520 → 180 s of CPU).
 #
-#   scripts/test.sh                      1 and 2
+#   scripts/test.sh                      1, 2 and 3
 #   scripts/test.sh CTEST_ARGS...        1 only, with those ctest arguments (-R, -L, ...)
 #   scripts/test.sh --sanitize [CTEST_ARGS...]  3 only
 #   scripts/test.sh --fuzz [SECONDS]     2 only (scripts/fuzz.sh: every reader under libFuzzer)
@@ -39,8 +42,13 @@ esac
 
 scripts/install_deps.sh
 lvp=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json
-[ -f "$lvp" ] || { echo "test: lavapipe ICD $lvp missing (mesa-vulkan-drivers)" >&2; exit 1; }
-export VK_DRIVER_FILES=$lvp VK_ICD_FILENAMES=$lvp
+if [ -f "$lvp" ]; then
+  export VK_DRIVER_FILES=$lvp VK_ICD_FILENAMES=$lvp
+else
+  # Not forced: the tests see whatever driver the loader finds, and with none the Vulkan
+  # tests skip (outside CI) or fail (CI, KDSM_REQUIRE_DEVICE=1).
+  echo "test: lavapipe ICD $lvp missing (mesa-vulkan-drivers); the Vulkan tests use the loader's drivers" >&2
+fi
 
 suite() {  # 1, with ctest arguments
   # -g1: line tables (backtraces with file and line) cost a quarter less to compile than -g.
@@ -83,8 +91,17 @@ case "$mode" in
   suite) suite "$@" ;;
   sanitize) sanitized_suite "$@" ;;
   all)
-    suite
-    echo "test: the suite passed; now the readers under the sanitizers (scripts/fuzz.sh)"
-    scripts/fuzz.sh "${KDSM_FUZZ_SECONDS:-30}"
+    timed() {  # timed NAME COMMAND...: runs it, then prints its wall time
+      local t0=$SECONDS
+      "$@"
+      echo "test: $1 passed in $(( (SECONDS - t0) / 60 )) min $(( (SECONDS - t0) % 60 )) s"
+    }
+    t_all=$SECONDS
+    timed suite
+    echo "test: now the readers under the sanitizers (scripts/fuzz.sh)"
+    timed scripts/fuzz.sh "${KDSM_FUZZ_SECONDS:-30}"
+    echo "test: now the CPU suite under the sanitizers (build-asan/)"
+    timed sanitized_suite
+    echo "test: all three parts passed in $(( (SECONDS - t_all) / 60 )) min $(( (SECONDS - t_all) % 60 )) s"
     ;;
 esac

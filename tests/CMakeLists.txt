@@ -11,7 +11,7 @@ function(kdsm_e2e name seconds)
   math(EXPR limit "${seconds} * ${KDSM_TEST_TIMEOUT_SCALE}")
   # No COST to start these first: tried, with no gain (ctest 538 s with it, 499 and 535 s
   # without; this VM drifts ~20 %), and the two longest scripts then share the two cores.
-  set_tests_properties(e2e.${name} PROPERTIES LABELS e2e TIMEOUT ${limit})
+  set_tests_properties(e2e.${name} PROPERTIES LABELS e2e TIMEOUT ${limit} ENVIRONMENT KDSM_E2E_LIMIT=${limit})
 endfunction()
 
 if(NOT KDSM_VULKAN)
@@ -51,9 +51,7 @@ function(kdsm_gtests target)
       set(filter "${arg_TEST_FILTER}")
     endif()
     add_test(NAME ${name} COMMAND ${target} --gtest_filter=${filter})
-    if(arg_PROPERTIES)
-      set_tests_properties(${name} PROPERTIES ${arg_PROPERTIES})
-    endif()
+    set_tests_properties(${name} PROPERTIES SKIP_RETURN_CODE 77 ${arg_PROPERTIES})
     return()
   endif()
   set(extra)
@@ -66,12 +64,17 @@ function(kdsm_gtests target)
   if(arg_DISCOVERY_TIMEOUT)
     list(APPEND extra DISCOVERY_TIMEOUT ${arg_DISCOVERY_TIMEOUT})
   endif()
-  gtest_discover_tests(${target} ${extra} PROPERTIES ${arg_PROPERTIES})
+  gtest_discover_tests(${target} ${extra} PROPERTIES SKIP_RETURN_CODE 77 ${arg_PROPERTIES})
 endfunction()
+
+# GoogleTest's main with the skip rule of test_policy.h: a binary whose tests all skipped
+# exits 77 (CTest: Skipped, SKIP_RETURN_CODE below), or 1 under CI.
+add_library(kdsm_gtest_main STATIC gtest_main.cpp)
+target_link_libraries(kdsm_gtest_main PUBLIC GTest::gtest)
 
 function(kdsm_test name)
   add_executable(${name} ${name}.cpp)
-  target_link_libraries(${name} PRIVATE kdsm_core kdsm_kernels GTest::gtest_main)
+  target_link_libraries(${name} PRIVATE kdsm_core kdsm_kernels kdsm_gtest_main)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 endfunction()
 
@@ -102,15 +105,39 @@ set_tests_properties(no_device.conformance_skips PROPERTIES
   PASS_REGULAR_EXPRESSION "SKIPPED.*no Vulkan device: no Vulkan driver"
   FAIL_REGULAR_EXPRESSION "FAILED")
 
+# The skip rule (test_policy.h, gtest_main.cpp): under CI a missing device fails the tests
+# that need it, and a binary whose tests all skipped fails; outside CI it is reported as
+# skipped (exit 77), not passed.
+set(expect_exit ${CMAKE_CURRENT_SOURCE_DIR}/expect_exit.sh)
+add_test(NAME no_device.required_fails
+  COMMAND env CI=true VK_DRIVER_FILES=/nonexistent/kdsm_no_driver.json ${expect_exit} 1
+          "no Vulkan device: no Vulkan driver.*required: CI is set" --
+          $<TARGET_FILE:test_lbs> --gtest_filter=Grid/LbsConformance.MatchesTheCpuOracle/V64_B7_K4:LbsChunking.*)
+add_test(NAME skip_rule.all_skipped_fails_under_ci
+  COMMAND env CI=true ${expect_exit} 1 "FAILED: 2 tests run, all skipped, and CI is set" --
+          $<TARGET_FILE:test_vk_runtime> --gtest_filter=NoDevice.*)
+add_test(NAME skip_rule.all_skipped_fails_when_required
+  COMMAND env -u CI KDSM_REQUIRE_DEVICE=1 ${expect_exit} 1 "FAILED: 2 tests run, all skipped, and KDSM_REQUIRE_DEVICE=1" --
+          $<TARGET_FILE:test_vk_runtime> --gtest_filter=NoDevice.*)
+add_test(NAME skip_rule.all_skipped_is_a_skip_outside_ci
+  COMMAND env -u CI -u KDSM_REQUIRE_DEVICE ${expect_exit} 77 "2 tests run, all skipped \\(exit 77" --
+          $<TARGET_FILE:test_vk_runtime> --gtest_filter=NoDevice.*)
+add_test(NAME skip_rule.empty_filter_fails_under_ci
+  COMMAND env CI=true ${expect_exit} 1 "FAILED: 0 tests run" --
+          $<TARGET_FILE:test_vk_runtime> --gtest_filter=NoSuchTest.*)
+set_tests_properties(no_device.required_fails skip_rule.all_skipped_fails_under_ci
+  skip_rule.all_skipped_fails_when_required skip_rule.all_skipped_is_a_skip_outside_ci
+  skip_rule.empty_filter_fails_under_ci PROPERTIES LABELS unit)
+
 # The discrete-GPU memory path (device-local buffers, staging copies, transfer barriers)
 # on lavapipe: every LBS conformance case of one size row and the chunking tests again.
 add_test(NAME staging.lbs_conformance
   COMMAND test_lbs --gtest_filter=*LbsConformance*V10007*:LbsChunking.*:-*LargerThanOneBinding*)
 add_test(NAME staging.vk_runtime COMMAND test_vk_runtime --gtest_filter=VkRuntime.*)
 set_tests_properties(staging.lbs_conformance staging.vk_runtime PROPERTIES
-  ENVIRONMENT "KDSM_VK_FORCE_STAGING=1" LABELS conformance)
+  ENVIRONMENT "KDSM_VK_FORCE_STAGING=1" LABELS conformance SKIP_RETURN_CODE 77)
 
-kdsm_e2e(cli 300)
+kdsm_e2e(cli 400)
 kdsm_e2e(generate 600)
 kdsm_e2e(bad_input 300)
 kdsm_e2e(faults 300)
@@ -154,7 +181,7 @@ kdsm_gtests(test_point_in_tet GROUP conformance TEST_FILTER "PointInTetConforman
 add_test(NAME staging.point_in_tet_conformance
   COMMAND test_point_in_tet --gtest_filter=PointInTetConformance.*:-*SampleKdsm*)
 set_tests_properties(staging.point_in_tet_conformance PROPERTIES
-  ENVIRONMENT "KDSM_VK_FORCE_STAGING=1" LABELS conformance)
+  ENVIRONMENT "KDSM_VK_FORCE_STAGING=1" LABELS conformance SKIP_RETURN_CODE 77)
 kdsm_test(test_embed)
 kdsm_gtests(test_embed PROPERTIES ${uses_sample_kdsm} LABELS unit DISCOVERY_TIMEOUT 60)
 kdsm_test(test_method2)
@@ -168,7 +195,7 @@ kdsm_gtests(test_poisson_jacobi GROUP conformance TEST_FILTER "PoissonJacobiConf
 add_test(NAME staging.poisson_jacobi_conformance
   COMMAND test_poisson_jacobi --gtest_filter=PoissonJacobiConformance.*)
 set_tests_properties(staging.poisson_jacobi_conformance PROPERTIES
-  ENVIRONMENT "KDSM_VK_FORCE_STAGING=1" LABELS conformance)
+  ENVIRONMENT "KDSM_VK_FORCE_STAGING=1" LABELS conformance SKIP_RETURN_CODE 77)
 kdsm_test(test_hybrid)
 kdsm_gtests(test_hybrid PROPERTIES ${uses_sample_kdsm} LABELS unit DISCOVERY_TIMEOUT 60)
 kdsm_test(test_conv_transpose)

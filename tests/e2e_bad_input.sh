@@ -119,5 +119,4 @@ bad dataset-manifest-cut-short 3 'ds_cut_manifest/dataset\.txt: bad pose range' 
 
 echo "$cases catalogue cases"
 [ "$cases" -ge 20 ] || { echo "FAIL: the catalogue needs at least 20 cases"; failures=$((failures + 1)); }
-echo "$pass passed, $failures failed"
-[ "$failures" -eq 0 ]
+finish

@@ -223,5 +223,4 @@ check methods-same-table 0 '' -- cmp "$work/methods/table1.json" "$work/methods_
 check methods-bad-threshold 2 '--threshold 0: expected a number in \(0, 100\)' -- "$kdsm" methods \
   --threshold 0 --out "$work/x"
 
-echo "$pass passed, $failures failed"
-[ "$failures" = 0 ]
+finish

@@ -81,5 +81,4 @@ print(f'{size / 1e6:.0f} MB of images under a 1 200 MB address-space limit')
 
 fi
 
-echo "$pass passed, $failures failed"
-[ "$failures" -eq 0 ]
+finish

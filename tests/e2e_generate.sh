@@ -50,6 +50,9 @@ rows = sorted(split["train"] + split["val"] + split["test"])
 # 80 % train, 10 % validation (both rounded down), the rest test: 51/6/7 of 64.
 assert rows == list(range(n)) and len(split["train"]) == n * 8 // 10 and len(split["val"]) == n // 10, split
 assert m["failures"] == [] and m["table1"]["evaluated_poses"] == n
+# The solves of the hybrid morph: at least one a pose, every one converged.
+morph = m["table1"]["hybrid_morph"]
+assert morph["solves"] >= n and morph["unconverged"] == 0 and morph["most_sweeps"] > 0, morph
 # d is the hybrid displacement: rest + d lies in material space near the rest shirt.
 d_h = np.load(d + "/d_hybrid.npy")
 assert 0.001 < np.abs(d_h).mean() < 0.1, np.abs(d_h).mean()
@@ -71,6 +74,7 @@ for method in ("method1", "method2", "hybrid"):
         a, b = g[method][key], m[method][key]
         assert abs(a - b) <= 1e-9 * max(1.0, abs(b)), (method, key, a, b)
 assert g["hybrid_states"] == m["hybrid_states"], (g["hybrid_states"], m["hybrid_states"])
+assert g["hybrid_morph"] == m["hybrid_morph"], (g["hybrid_morph"], m["hybrid_morph"])
 print("hybrid mean error %.4g cm, max |dd| %.4g cm in both" % (g["hybrid"]["mean_error_cm"], g["hybrid"]["max_dd_cm"]))
 ' "$work/full" "$work/methods"
 
@@ -267,5 +271,4 @@ for f in "$work"/{short,seven,absent,nanstop}; do
   [ -e "$f/manifest.json" ] && { echo "FAIL $f has a manifest after a failed run"; failures=$((failures + 1)); }
 done
 
-echo "$pass passed, $failures failed"
-[ "$failures" = 0 ]
+finish

@@ -2,6 +2,10 @@
 # Each passing check prints its wall time, so a slow one can be found in the test log.
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
+script_start=$EPOCHREALTIME
+# One sample T-shirt per script: its calls of the CLI share the shirt they all make
+# (cloth::make_tshirt_cached); the first makes it, so that path is checked too.
+export KDSM_CACHE_DIR="$work/cache"
 failures=0
 pass=0
 py=/usr/bin/python3  # Debian's, with numpy
@@ -37,3 +41,11 @@ pycheck() {  # pycheck NAME SCRIPT ARGS... : the script raises (non-zero exit) o
   fi
 }
 
+
+finish() {  # the closing lines: counts, total time against the CTest limit; the exit status
+  local total
+  total=$(awk -v a="$script_start" -v b="$EPOCHREALTIME" 'BEGIN { printf "%.0f", b - a }')
+  echo "$(basename "$0"): $total s in all${KDSM_E2E_LIMIT:+, limit $KDSM_E2E_LIMIT s}"
+  echo "$pass passed, $failures failed"
+  [ "$failures" -eq 0 ]
+}

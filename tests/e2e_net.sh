@@ -133,5 +133,4 @@ check infer-other-cloth 3 'trained on a cloth of 7293 vertices; this dataset.s c
   --model "$work/hybrid.safetensors" --data "$work/other" --sample 1 --out "$work/x2" --quiet
 check eval-bad-split 2 '--split x' -- "$kdsm" eval --model "$work/hybrid.safetensors" --data "$work/data" --split x --quiet
 
-echo "$pass passed, $failures failed"
-[ "$failures" = 0 ]
+finish

@@ -3,8 +3,8 @@
 // output normalisation applied as separate steps), and the Vulkan kernel against the CPU
 // one, on fresh seeded random weights and inputs, outputs poisoned with NaN first.
 //
-// Tolerance: 1e-4 norm-wise relative error (kernels::conv_relative_error), the issue's
-// figure for fp32. A layer sums Cin·4 products (≤ 2 048 in these cases) in float in two
+// Tolerance: 1e-4 norm-wise relative error (kernels::conv_relative_error) against the double
+// evaluation and 1e-5 between the backends, and 1e-5 element-wise (kElementwiseTolerance). A layer sums Cin·4 products (≤ 2 048 in these cases) in float in two
 // different orders; the rounding error grows like √n·2⁻²⁴ ≈ 3e-6 per layer and six layers
 // compound to well under 1e-4, while a wrong tap, channel or folding gives O(1).
 #include <gtest/gtest.h>
@@ -20,6 +20,12 @@
 
 namespace kdsm {
 namespace {
+
+// Element-wise (kernels::conv_elementwise_error): each example's image channel judged on its
+// own scale, elements below 1 % of the channel's largest |value| against that 1 %. fp32,
+// relative 1e-5 (DESIGN.md §11): the two sums' orders differ by a few ulps a layer, measured
+// here ≤ 1.2e-6 over every case; a wrong tap or channel gives O(1).
+constexpr double kElementwiseTolerance = 1e-5;
 
 using net::LayerWeights;
 using net::Network;
@@ -99,6 +105,13 @@ double error_against(const std::vector<float>& a, const std::vector<double>& ref
   return kernels::conv_relative_error(a, r);
 }
 
+// Element-wise, each image channel on its own scale (kernels::conv_elementwise_error).
+kernels::ConvErrorReport elementwise(const kernels::ConvTransposeKernel& k, const std::vector<float>& a,
+                                     const std::vector<float>& b, size_t batch) {
+  const kernels::ConvLayer& last = k.network().layers.back();
+  return kernels::conv_elementwise_error(a, b, batch, last.out_channels, last.out_size());
+}
+
 TEST(ConvTranspose, FoldedCpuMatchesTheUnfusedNetworkInDouble) {
   struct Case {
     uint32_t resolution;
@@ -113,8 +126,12 @@ TEST(ConvTranspose, FoldedCpuMatchesTheUnfusedNetworkInDouble) {
     auto cpu = kernels::make_conv_transpose_cpu();
     cpu->set_network(net::fold_network(n));
     const std::vector<float> y = run(*cpu, x, c.batch);
-    const double e = error_against(y, reference_forward(n, x, c.batch));
+    const std::vector<double> ref = reference_forward(n, x, c.batch);
+    const double e = error_against(y, ref);
     EXPECT_LT(e, 1e-4) << "R " << c.resolution << ", batch " << c.batch;
+    const kernels::ConvErrorReport w = elementwise(*cpu, y, std::vector<float>(ref.begin(), ref.end()), c.batch);
+    std::printf("R %u: norm-wise %.3g, %s\n", c.resolution, e, w.describe().c_str());
+    EXPECT_LT(w.worst, kElementwiseTolerance) << w.describe();
   }
 }
 
@@ -139,6 +156,37 @@ TEST(ConvTranspose, AWrongFoldIsCaught) {
   }
   cpu->set_network(net::fold_network(transposed));
   EXPECT_GT(error_against(run(*cpu, x, 2), ref), 1e-2);
+}
+
+// Element-wise with a per-channel scale finds what the norm-wise measure hides: one output
+// channel 1000× smaller than the others, off by 1 %, is a norm-wise error of ~1e-5 (inside
+// 1e-4) and an element-wise one of ~1e-2.
+TEST(ConvTranspose, ASmallChannelsErrorDoesNotHide) {
+  kernels::ConvNet folded = net::fold_network(net::random_network(spec_of(16, {8, 6}), 5));
+  kernels::ConvLayer& last = folded.layers.back();
+  auto scale_channel = [&](kernels::ConvNet& n, size_t co, float f) {
+    kernels::ConvLayer& l = n.layers.back();
+    for (size_t i = co; i < l.weights.size(); i += l.out_channels) l.weights[i] *= f;
+    l.bias[co] *= f;
+  };
+  scale_channel(folded, 3, 1e-3f);
+  kernels::ConvNet wrong = folded;
+  scale_channel(wrong, 3, 1.01f);
+  const std::vector<float> x = random_inputs(2 * 90, 6);
+  auto a = kernels::make_conv_transpose_cpu(), b = kernels::make_conv_transpose_cpu();
+  a->set_network(folded);
+  b->set_network(wrong);
+  const std::vector<float> want = run(*a, x, 2), got = run(*b, x, 2);
+  const double norm_wise = kernels::conv_relative_error(got, want);
+  const kernels::ConvErrorReport w = kernels::conv_elementwise_error(got, want, 2, last.out_channels, last.out_size());
+  std::printf("norm-wise %.3g, %s\n", norm_wise, w.describe().c_str());
+  EXPECT_LT(norm_wise, 1e-4);
+  EXPECT_GT(w.worst, 5e-3);
+  EXPECT_EQ(w.channel, 3u);
+  // A NaN anywhere is infinitely wrong.
+  std::vector<float> nan = want;
+  nan[17] = NAN;
+  EXPECT_TRUE(std::isinf(kernels::conv_elementwise_error(nan, want, 2, last.out_channels, last.out_size()).worst));
 }
 
 TEST(ConvTranspose, PresetsHaveTheirShapes) {
@@ -179,6 +227,9 @@ TEST_P(ConvConformance, VulkanMatchesTheCpuOracle) {
   vk->set_network(folded);
   const std::vector<float> a = run(*cpu, x, batch), b = run(*vk, x, batch);
   EXPECT_LT(kernels::conv_relative_error(b, a), 1e-5) << "R " << resolution << ", batch " << batch;
+  const kernels::ConvErrorReport w = elementwise(*cpu, b, a, batch);
+  std::printf("R %u, batch %zu: %s\n", resolution, batch, w.describe().c_str());
+  EXPECT_LT(w.worst, kElementwiseTolerance) << w.describe();
   kdsm::test::expect_no_validation_messages();
 }
 
@@ -208,6 +259,7 @@ TEST(ConvChunking, BatchesLargerThanOneBindingRunInChunks) {
   EXPECT_EQ(s.examples_per_chunk, 5u);
   EXPECT_EQ(s.submits, 5u);  // ⌈23 / 5⌉
   EXPECT_LT(kernels::conv_relative_error(b, a), 1e-5);
+  EXPECT_LT(elementwise(*cpu, b, a, batch).worst, kElementwiseTolerance) << elementwise(*cpu, b, a, batch).describe();
   kdsm::test::expect_no_validation_messages();
 }
 

@@ -67,6 +67,9 @@ TEST(Hybrid, TableOneShapeOnFiftySamplePoses) {
   EXPECT_LT(t.hybrid.max_dd, 0.5 * t.method1.max_dd);           // far below Method 1
   EXPECT_LT(t.most_rounds, embed::HybridConfig{}.max_rounds);   // ended by itself
   EXPECT_GT(t.validated, 0u);
+  EXPECT_GE(t.morph_solves, poses.size());  // at least one morph a pose
+  EXPECT_EQ(t.morph_unconverged, 0u) << "morphs stopped at the sweep cap";
+  EXPECT_NE(t.markdown().find("all converged"), std::string::npos);
   EXPECT_NE(t.json().find("\"hybrid\""), std::string::npos);
 
   // The cotangent-weighted morph on the same data (first 10 poses): the same shape.
@@ -79,6 +82,41 @@ TEST(Hybrid, TableOneShapeOnFiftySamplePoses) {
   EXPECT_LT(c.hybrid.mean_error(), 0.2 * c.method2.mean_error());
   EXPECT_LT(c.hybrid.max_dd, 0.5 * c.method1.max_dd);
   EXPECT_LT(c.most_rounds, cot.max_rounds);
+}
+
+// A morph that stops at its sweep cap without converging is counted per pose, summed over
+// poses, kept through the chunk record (serialize/parse) and reported in Table 1's text and
+// JSON (the manifest's "table1"). A cap of one check (8 sweeps) cannot reach 1e-6 m.
+TEST(Hybrid, MorphsStoppedAtTheSweepCapAreCountedAndReported) {
+  const SamplePoses sample(6, 3);
+  auto kernel = kernels::make_point_in_tet_cpu();
+  embed::HybridConfig capped;
+  capped.jacobi.max_sweeps = capped.jacobi.check_every;
+  embed::MethodsRunner runner(sample.k, sample.shirt.vertices, sample.shirt.triangles, *kernel, 9, capped);
+  size_t solves = 0, unconverged = 0;
+  for (size_t i = 0; i < sample.poses.size(); ++i) {
+    const embed::PoseMethods m = runner.run(sample.poses[i], sample.gt[i], i, false);
+    EXPECT_GE(m.hybrid.morph_solves, 1u);
+    EXPECT_EQ(m.hybrid.morph_most_sweeps, capped.jacobi.max_sweeps);
+    EXPECT_EQ(m.table.morph_unconverged, m.hybrid.morph_unconverged);
+    solves += m.hybrid.morph_solves;
+    unconverged += m.hybrid.morph_unconverged;
+  }
+  const embed::Table1& t = runner.table();
+  EXPECT_GT(unconverged, 0u);
+  EXPECT_EQ(t.morph_solves, solves);
+  EXPECT_EQ(t.morph_unconverged, unconverged);
+  const embed::Table1 back = embed::Table1::parse(t.serialize());
+  EXPECT_EQ(back.morph_solves, solves);
+  EXPECT_EQ(back.morph_unconverged, unconverged);
+  EXPECT_EQ(back.morph_most_sweeps, capped.jacobi.max_sweeps);
+  EXPECT_NE(t.markdown().find(std::to_string(unconverged) + " stopped at the sweep cap"), std::string::npos)
+      << t.markdown();
+  EXPECT_NE(t.json().find("\"unconverged\": " + std::to_string(unconverged)), std::string::npos) << t.json();
+  // The same poses with the default cap: every morph converges.
+  embed::MethodsRunner uncapped(sample.k, sample.shirt.vertices, sample.shirt.triangles, *kernel, 9);
+  for (size_t i = 0; i < sample.poses.size(); ++i) uncapped.run(sample.poses[i], sample.gt[i], i, false);
+  EXPECT_EQ(uncapped.table().morph_unconverged, 0u);
 }
 
 // Poses where many or all GT vertices lie outside the deformed KDSM (no candidate): the

@@ -325,8 +325,9 @@ TEST(LbsBackend, CpuAndAutoAlwaysGiveAWorkingKernel) {
 }
 
 TEST(LbsBackend, AutoUsesTheCpuPathWhenTheOnlyDeviceIsACpu) {
+  KDSM_REQUIRE_VULKAN();
   vk::Context* context = vk::Context::try_shared(nullptr);
-  if (!context || !context->is_cpu()) GTEST_SKIP() << "needs a CPU Vulkan device (lavapipe)";
+  if (!context->is_cpu()) GTEST_SKIP() << "needs a CPU Vulkan device (lavapipe), not " << context->properties().name;
   kernels::Kernels k = kernels::make_kernels({});
   EXPECT_EQ(k.backend, kernels::Backend::kCpu);
   EXPECT_EQ(k.lbs->backend_name(), "cpu");

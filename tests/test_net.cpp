@@ -99,7 +99,9 @@ TEST(ModelFile, BadFilesNameTheFileAndTheProblem) {
 
 #ifdef KDSM_HAVE_TORCH
 
-TEST(TorchForward, KernelsMatchLibtorchOnTheSameWeights) {
+// The forward pass of both backends against libtorch's on the same random weights, over
+// the presets and an odd-width network. backend: nullptr for the CPU kernel.
+void expect_kernel_matches_libtorch(bool vulkan) {
   struct Case {
     net::NetSpec spec;
     size_t batch;
@@ -116,22 +118,25 @@ TEST(TorchForward, KernelsMatchLibtorchOnTheSameWeights) {
     std::vector<float> x(c.batch * 90);
     for (float& v : x) v = u(rng);
     const std::vector<float> want = net::torch_forward(n, x, c.batch);
-    const kernels::ConvNet folded = net::fold_network(n);
-    auto cpu = kernels::make_conv_transpose_cpu();
-    cpu->set_network(folded);
+    auto kernel = vulkan ? kernels::make_conv_transpose_vk() : kernels::make_conv_transpose_cpu();
+    kernel->set_network(net::fold_network(n));
     std::vector<float> got(want.size(), NAN);
-    cpu->run(x, c.batch, got);
-    EXPECT_LT(kernels::conv_relative_error(got, want), 1e-4) << "cpu, R " << c.spec.resolution;
-    std::string reason;
-    if (vk::Context::try_shared(&reason)) {
-      auto vk = kernels::make_conv_transpose_vk();
-      vk->set_network(folded);
-      std::fill(got.begin(), got.end(), NAN);
-      vk->run(x, c.batch, got);
-      EXPECT_LT(kernels::conv_relative_error(got, want), 1e-4) << "vulkan, R " << c.spec.resolution;
-      kdsm::test::expect_no_validation_messages();
-    }
+    kernel->run(x, c.batch, got);
+    // libtorch sums in its own order: 1e-4 norm-wise, and 1e-4 element-wise with each image
+    // channel judged on its own scale (floor 1 % of the channel's largest value).
+    EXPECT_LT(kernels::conv_relative_error(got, want), 1e-4) << kernel->backend_name() << ", R " << c.spec.resolution;
+    const kernels::ConvErrorReport e = kernels::conv_elementwise_error(got, want, c.batch, 6, c.spec.resolution);
+    std::printf("%s, R %u: %s\n", std::string(kernel->backend_name()).c_str(), c.spec.resolution, e.describe().c_str());
+    EXPECT_LT(e.worst, 1e-4) << kernel->backend_name() << ", R " << c.spec.resolution << ": " << e.describe();
   }
+}
+
+TEST(TorchForward, CpuKernelMatchesLibtorchOnTheSameWeights) { expect_kernel_matches_libtorch(false); }
+
+TEST(TorchForward, VulkanKernelMatchesLibtorchOnTheSameWeights) {
+  KDSM_REQUIRE_VULKAN();
+  expect_kernel_matches_libtorch(true);
+  kdsm::test::expect_no_validation_messages();
 }
 
 // A dataset directory of `rows` examples whose images are smooth functions of the inputs

@@ -2,6 +2,9 @@
 // mixing of front and back.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <set>
@@ -57,6 +60,58 @@ const Shirt& shirt() {
   return s;
 }
 
+// The 3D distance from each vertex v to the farthest vertex whose value can reach v's
+// decoded value. Decoding averages, with non-negative weights, the covered pixels of v's
+// 2×2 bilinear footprint on its side; each pixel holds a barycentric mix of the values of
+// the three vertices of a triangle drawn into that side whose projection covers the pixel's
+// centre (a superset: every such triangle whose bounding box does), or the average of the
+// vertices splatted into it. So the decoded value is a convex mix of those vertices' values.
+std::vector<double> footprint_reach(const Shirt& s) {
+  const size_t nv = s.map.side.size();
+  const int r = int(s.map.resolution);
+  auto projected = [&](size_t u, int side) {
+    const double col = s.map.side[u] == side ? s.map.pixel[2 * u] : r - s.map.pixel[2 * u];
+    return std::array<double, 2>{col, s.map.pixel[2 * u + 1]};
+  };
+  std::vector<std::vector<uint32_t>> writers(2 * size_t(r) * size_t(r));
+  for (size_t f = 0; f < s.shirt.triangles.size(); f += 3) {
+    const uint32_t* t = &s.shirt.triangles[f];
+    for (int side = 0; side < 2; ++side) {
+      if (s.map.side[t[0]] != side && s.map.side[t[1]] != side && s.map.side[t[2]] != side) continue;
+      double lo[2] = {1e9, 1e9}, hi[2] = {-1e9, -1e9};
+      for (int c = 0; c < 3; ++c) {
+        const auto p = projected(t[c], side);
+        for (int k = 0; k < 2; ++k) lo[k] = std::min(lo[k], p[k]), hi[k] = std::max(hi[k], p[k]);
+      }
+      for (int y = std::max(0, int(std::floor(lo[1] - 0.5))); y <= std::min(r - 1, int(std::ceil(hi[1] - 0.5))); ++y) {
+        for (int x = std::max(0, int(std::floor(lo[0] - 0.5))); x <= std::min(r - 1, int(std::ceil(hi[0] - 0.5))); ++x) {
+          auto& w = writers[(size_t(side) * size_t(r) + size_t(y)) * size_t(r) + size_t(x)];
+          w.insert(w.end(), t, t + 3);
+        }
+      }
+    }
+  }
+  for (size_t v = 0; v < nv; ++v) {  // splats: a vertex into its own pixel
+    const int x = std::clamp(int(s.map.pixel[2 * v]), 0, r - 1), y = std::clamp(int(s.map.pixel[2 * v + 1]), 0, r - 1);
+    writers[(size_t(s.map.side[v]) * size_t(r) + size_t(y)) * size_t(r) + size_t(x)].push_back(uint32_t(v));
+  }
+  std::vector<double> reach(nv, 0.0);
+  const Eigen::Map<const Eigen::Matrix3Xf> x(s.shirt.vertices.data(), 3, Eigen::Index(nv));
+  for (size_t v = 0; v < nv; ++v) {
+    const double fx = s.map.pixel[2 * v] - 0.5, fy = s.map.pixel[2 * v + 1] - 0.5;
+    const int x0 = int(std::floor(fx)), y0 = int(std::floor(fy));
+    for (int dy = 0; dy < 2; ++dy) {
+      for (int dx = 0; dx < 2; ++dx) {
+        const int px = std::clamp(x0 + dx, 0, r - 1), py = std::clamp(y0 + dy, 0, r - 1);
+        for (uint32_t u : writers[(size_t(s.map.side[v]) * size_t(r) + size_t(py)) * size_t(r) + size_t(px)]) {
+          reach[v] = std::max(reach[v], double((x.col(Eigen::Index(u)) - x.col(Eigen::Index(v))).norm()));
+        }
+      }
+    }
+  }
+  return reach;
+}
+
 TEST(PixelImage, SmoothFieldRoundTripsWithSmallError) {
   const Shirt& s = shirt();
   const size_t nv = s.map.side.size();
@@ -68,24 +123,71 @@ TEST(PixelImage, SmoothFieldRoundTripsWithSmallError) {
     field[3 * v + 1] = 0.02f * std::cos(30 * y);
     field[3 * v + 2] = 0.02f * std::sin(20 * (x + z));
   }
+  // Each component's largest gradient norm (m per m): it changes by at most G·|w − v|
+  // between any two points w, v of space.
+  const double gradient[3] = {0.02 * 30, 0.02 * 30, 0.02 * 20 * std::sqrt(2.0)};
   const cloth::PixelImage img = cloth::encode_pixels(s.map, s.shirt.vertices, s.shirt.triangles, field);
   const std::vector<float> back = cloth::decode_pixels(s.map, img);
   const std::vector<char> clear = clear_of_silhouette(s);
-  double worst = 0, worst_clear = 0, sum = 0;
+  const std::vector<double> reach = footprint_reach(s);
+  double worst = 0, worst_clear = 0, sum = 0, reach_clear = 0, worst_ratio = 0;
+  size_t over = 0;
   for (size_t i = 0; i < field.size(); ++i) {
     const double e = std::abs(back[i] - field[i]);
     worst = std::max(worst, e);
-    if (clear[i / 3]) worst_clear = std::max(worst_clear, e);
+    if (clear[i / 3]) {
+      worst_clear = std::max(worst_clear, e);
+      reach_clear = std::max(reach_clear, reach[i / 3]);
+    }
     sum += e;
+    // The bound: a convex mix of values within `reach` of the vertex, plus the float
+    // rounding of ~2 cm values (a few 1e-9 m).
+    const double bound = gradient[i % 3] * reach[i / 3] + 1e-7;
+    worst_ratio = std::max(worst_ratio, e / bound);
+    if (e > bound && over++ < 5) ADD_FAILURE() << "vertex " << i / 3 << " channel " << i % 3 << ": error " << e << " m over the bound " << bound << " m";
+  }
+  double pixel = 0;  // metres per pixel: the front's x extent over its column extent
+  {
+    double x0 = 1e9, x1 = -1e9, c0 = 1e9, c1 = -1e9;
+    for (size_t v = 0; v < nv; ++v) {
+      if (s.map.side[v] != 0) continue;
+      x0 = std::min(x0, double(s.shirt.vertices[3 * v])), x1 = std::max(x1, double(s.shirt.vertices[3 * v]));
+      c0 = std::min(c0, double(s.map.pixel[2 * v])), c1 = std::max(c1, double(s.map.pixel[2 * v]));
+    }
+    pixel = (x1 - x0) / (c1 - c0);
   }
   std::printf("pixel round trip on a ±2 cm field: mean %.3f mm, max %.3f mm (%.3f mm away from "
-              "the silhouette)\n", 1000 * sum / double(field.size()), 1000 * worst, 1000 * worst_clear);
-  // Pixels are ~5.7 mm on this 128² image; the field changes by up to 0.6 mm per mm, and
-  // bilinear reads of barycentrically filled pixels err by a fraction of a pixel's change.
-  // At the silhouette seam triangles from both sides share pixels and errors are larger.
+              "the silhouette); pixel %.2f mm, footprint reach %.1f mm away from the silhouette; "
+              "largest error / bound %.3f\n", 1000 * sum / double(field.size()), 1000 * worst, 1000 * worst_clear,
+              1000 * pixel, 1000 * reach_clear, worst_ratio);
+  EXPECT_EQ(over, 0u) << "vertices over their bound";
+  // Where the surface faces the viewer, a footprint writer's vertices lie within the
+  // footprint (≤ 2√2 pixels across) plus one triangle edge of the vertex: so its error is at
+  // most the gradient times (2√2 pixels + the longest edge), 0.6 × (15 + ~20 mm) here.
+  // Where two layers overlap in the projection (the sleeve over the torso's side near the
+  // armpit) the depth test picks one, the bound takes both, and the reach is several
+  // centimetres: those are the last few percent.
+  double longest_edge = 0;
+  for (size_t f = 0; f < s.shirt.triangles.size(); f += 3) {
+    for (int c = 0; c < 3; ++c) {
+      const float* a = &s.shirt.vertices[3 * s.shirt.triangles[f + size_t(c)]];
+      const float* b = &s.shirt.vertices[3 * s.shirt.triangles[f + size_t((c + 1) % 3)]];
+      longest_edge = std::max(longest_edge, double(std::hypot(a[0] - b[0], a[1] - b[1], a[2] - b[2])));
+    }
+  }
+  std::vector<double> clear_reach;
+  for (size_t v = 0; v < nv; ++v) {
+    if (clear[v]) clear_reach.push_back(reach[v]);
+  }
+  std::sort(clear_reach.begin(), clear_reach.end());
+  const double p90 = clear_reach[clear_reach.size() * 9 / 10];
+  const double facing = 2 * std::sqrt(2.0) * pixel + longest_edge;
+  std::printf("reach of vertices clear of the silhouette: median %.1f mm, 90th percentile %.1f mm; "
+              "2√2 pixels + the longest edge %.1f mm\n",
+              1000 * clear_reach[clear_reach.size() / 2], 1000 * p90, 1000 * facing);
+  EXPECT_LT(p90, facing);
   EXPECT_LT(sum / double(field.size()), 0.0005);
   EXPECT_LT(worst_clear, 0.003);
-  EXPECT_LT(worst, 0.02);
   const std::filesystem::path png = std::filesystem::temp_directory_path() / "kdsm_pixel_preview.png";
   cloth::write_pixel_preview(png, img);
   std::ifstream in(png, std::ios::binary);

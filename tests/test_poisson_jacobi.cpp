@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <bit>
 #include <chrono>
+#include <cmath>
 #include <cstring>
 #include <iostream>
 #include <limits>
@@ -184,21 +185,58 @@ TEST(PoissonJacobi, AFieldThatIsAlreadyTheSolutionStaysPut) {
   for (size_t i = 0; i < p.x.size(); ++i) EXPECT_NEAR(p.x[i], start[i], 1e-6f);
 }
 
-TEST(PoissonJacobi, TheCpuKernelIsTheOracle) {
+// The CPU backend of the kernel interface (what the stages call) against the independent
+// reference, the sparse direct solve, on cotangent weights and other patches than above.
+// Its error is bounded by the stopping rule: when the changes of Jacobi's sweeps shrink by a
+// factor ρ per sweep (measured from the last two checks), the error left after a change c
+// is at most Σ_{k≥1} c·ρ^k = c·ρ / (1 − ρ); the bound is asserted with a factor 2 for the
+// estimate of ρ, and is itself small (the test can fail: a kernel that stopped early or
+// converged to another field is caught).
+TEST(PoissonJacobi, TheCpuKernelMatchesTheDirectSolve) {
   Problem p = make_problem(4, 12, 0.04f);
+  p.system = kernels::cotangent_laplacian(p.shirt.vertices, p.shirt.triangles);
+  const Problem fixed_from = make_problem(4, 12, 0.04f);
+  p.system.fixed = fixed_from.system.fixed;
   kernels::JacobiParams params;
-  params.tolerance = 1e-7f;
-  std::vector<float> want = p.x, got = p.x;
-  const kernels::JacobiReport r = kernels::jacobi_cpu(p.system, want, params);
+  params.tolerance = 1e-8f;
   auto cpu = kernels::make_jacobi_cpu();
   EXPECT_EQ(cpu->backend_name(), "cpu");
   cpu->set_system(p.system);
-  const kernels::JacobiReport k = cpu->run(got, params);
-  EXPECT_EQ(k.sweeps, r.sweeps);
-  EXPECT_EQ(k.converged, r.converged);
-  EXPECT_EQ(std::bit_cast<uint32_t>(k.last_change), std::bit_cast<uint32_t>(r.last_change));
-  EXPECT_EQ(std::memcmp(got.data(), want.data(), want.size() * sizeof(float)), 0);
+  std::vector<float> x = p.x;
+  const kernels::JacobiReport r = cpu->run(x, params);
+  ASSERT_TRUE(r.converged) << r.sweeps << " sweeps";
+  ASSERT_GT(r.sweeps, 2 * params.check_every);
   EXPECT_GT(cpu->last_device_ms(), 0.0);
+  // The change at the check before the last: the same start, check_every sweeps fewer.
+  kernels::JacobiParams shorter = params;
+  shorter.max_sweeps = r.sweeps - params.check_every;
+  std::vector<float> y = p.x;
+  const kernels::JacobiReport before = cpu->run(y, shorter);
+  ASSERT_FALSE(before.converged);
+  ASSERT_GT(before.last_change, r.last_change);
+  const double rho = std::pow(double(r.last_change) / double(before.last_change), 1.0 / params.check_every);
+  ASSERT_LT(rho, 1.0);
+  const double bound = 2.0 * double(r.last_change) * rho / (1.0 - rho);
+  const std::vector<double> want = direct(p);
+  double worst = 0;
+  size_t free = 0;
+  for (size_t v = 0; v < p.system.num_vertices(); ++v) {
+    free += !p.system.fixed[v];
+    for (int c = 0; c < 3; ++c) {
+      const size_t i = 3 * v + size_t(c);
+      if (p.system.fixed[v]) {
+        EXPECT_EQ(x[i], p.x[i]) << "fixed vertex " << v << " moved";
+      } else {
+        worst = std::max(worst, std::abs(double(x[i]) - want[i]));
+      }
+    }
+  }
+  std::printf("%zu free vertices, %u sweeps, ρ %.5f, max |kernel − direct| %.3g m, bound %.3g m\n", free,
+              r.sweeps, rho, worst, bound);
+  EXPECT_GT(free, 100u);
+  // Float rounding of the iterate adds ~1e-9 m (2⁻²⁴ of centimetre values) to the bound.
+  EXPECT_LT(worst, bound + 1e-8);
+  EXPECT_LT(bound, 1e-5);
 }
 
 // Every malformed system and parameter set is refused with stage "morph", kind kInput.

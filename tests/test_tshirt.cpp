@@ -2,7 +2,11 @@
 // four boundary loops, well-shaped triangles, inside the KDSM and outside the body.
 #include <gtest/gtest.h>
 
+#include <chrono>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <unistd.h>
 #include <map>
 
 #include "body/gltf_import.h"
@@ -98,6 +102,58 @@ TEST(Tshirt, YbotShirtHasFourOpeningsToo) {
 
 namespace kdsm {
 namespace {
+
+// The shirt cache (make_tshirt_cached): the first call makes and stores the shirt, the
+// second reads it back bit for bit; a damaged file, a changed setting or a changed body is
+// made anew, never read.
+TEST(Tshirt, CacheGivesTheSameShirtAndRemakesWhatChanged) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("kdsm_shirt_cache_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  const body::Body& body = test::mannequin_kdsm().body;
+  cloth::TshirtConfig config;
+  config.spacing = 0.03;  // coarse: this test is about the cache
+  const cloth::Tshirt fresh = cloth::make_tshirt(config, body);
+  auto same = [](const cloth::Tshirt& a, const cloth::Tshirt& b) {
+    return a.vertices.size() == b.vertices.size() && a.triangles == b.triangles &&
+           a.boundary_loops == b.boundary_loops &&
+           std::memcmp(a.vertices.data(), b.vertices.data(), a.vertices.size() * sizeof(float)) == 0;
+  };
+  EXPECT_TRUE(same(cloth::make_tshirt_cached(config, body, dir.string()), fresh));
+  std::vector<fs::path> files;
+  for (const auto& e : fs::directory_iterator(dir)) files.push_back(e.path());
+  ASSERT_EQ(files.size(), 1u);  // no .part left behind
+  EXPECT_EQ(files[0].filename().string().rfind("tshirt-", 0), 0u);
+  // Read back: change the stored file's time to see that it is not rewritten.
+  const auto stamp = fs::last_write_time(files[0]) - std::chrono::hours(1);
+  fs::last_write_time(files[0], stamp);
+  EXPECT_TRUE(same(cloth::make_tshirt_cached(config, body, dir.string()), fresh));
+  EXPECT_EQ(fs::last_write_time(files[0]), stamp);
+  // A flipped byte in the stored vertices: the checksum refuses it and the shirt is remade.
+  {
+    std::fstream f(files[0], std::ios::in | std::ios::out | std::ios::binary);
+    f.seekg(40);
+    const char c = char(f.get());
+    f.seekp(40);
+    f.put(char(c ^ 0xff));
+  }
+  EXPECT_TRUE(same(cloth::make_tshirt_cached(config, body, dir.string()), fresh));
+  EXPECT_NE(fs::last_write_time(files[0]), stamp);
+  // Another offset, or a moved body vertex: another key, another shirt.
+  cloth::TshirtConfig looser = config;
+  looser.offset = 0.03;
+  const cloth::Tshirt other = cloth::make_tshirt_cached(looser, body, dir.string());
+  EXPECT_FALSE(same(other, fresh));
+  body::Body moved = body;
+  moved.mesh.vertices[0] += 1e-4f;
+  cloth::make_tshirt_cached(config, moved, dir.string());
+  size_t count = 0;
+  for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir)) ++count;
+  EXPECT_EQ(count, 3u);
+  // No folder: no cache, the same shirt.
+  EXPECT_TRUE(same(cloth::make_tshirt_cached(config, body, ""), fresh));
+  fs::remove_all(dir);
+}
 
 TEST(PixelMap, SidesFollowTheNormalAndPixelsStayInTheImage) {
   const cloth::Tshirt s = cloth::make_tshirt({}, test::mannequin_kdsm().body);

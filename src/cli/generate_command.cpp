@@ -267,7 +267,7 @@ int run_generate(Args& args) {
     job.triangles = rest.triangles;
     inputs += ", \"cloth\": " + quoted(*cloth_arg);
   } else {
-    const cloth::Tshirt shirt = cloth::make_tshirt({}, kdsm.body);
+    const cloth::Tshirt shirt = cloth::make_tshirt_cached({}, kdsm.body, cloth::shirt_cache_dir());
     job.rest_cloth = shirt.vertices;
     job.triangles = shirt.triangles;
     inputs += ", \"cloth\": \"sample T-shirt\"";

@@ -130,7 +130,7 @@ int run_methods(Args& args) {
                     ": kdsm methods runs on the sample (a KDSM built from the mannequin); this "
                     "one was built from " + kdsm.body.source);
   }
-  const cloth::Tshirt shirt = cloth::make_tshirt({}, kdsm.body);
+  const cloth::Tshirt shirt = cloth::make_tshirt_cached({}, kdsm.body, cloth::shirt_cache_dir());
   const cloth::PixelMap map = cloth::make_pixel_map(shirt.vertices, shirt.triangles, 128);
   dataset::PoseSampler sampler(kdsm.body.skeleton, seed);
   std::vector<body::Pose> poses;

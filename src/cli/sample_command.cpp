@@ -129,7 +129,7 @@ int run_sample(Args& args) {
   write_text(out / "build.json", build::report_json(build_config, kdsm, build_report));
 
   // T-shirt and its pixel map.
-  const cloth::Tshirt shirt = cloth::make_tshirt({}, body);
+  const cloth::Tshirt shirt = cloth::make_tshirt_cached({}, body, cloth::shirt_cache_dir());
   const cloth::PixelMap map = cloth::make_pixel_map(shirt.vertices, shirt.triangles, 128);
   cloth::write_obj((out / "tshirt.obj").string(), shirt.vertices, shirt.triangles, cloth::atlas_uv(map));
   {

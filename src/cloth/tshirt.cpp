@@ -3,8 +3,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <cstdio>
 #include <map>
 #include <numeric>
+#include <unistd.h>
 
 #include "error.h"
 #include "io/atomic_file.h"
@@ -316,6 +322,149 @@ void write_obj(const std::string& path, std::span<const float> vertices,
       out << '\n';
     }
   });
+}
+
+namespace {
+
+// Bumped whenever make_tshirt's output changes for the same inputs.
+constexpr uint32_t kShirtCacheVersion = 1;
+
+struct Fnv {
+  uint64_t h = 1469598103934665603ull;
+  void bytes(const void* p, size_t n) {
+    for (size_t i = 0; i < n; ++i) {
+      h ^= static_cast<const unsigned char*>(p)[i];
+      h *= 1099511628211ull;
+    }
+  }
+  template <class T>
+  void value(const T& v) { bytes(&v, sizeof v); }
+  template <class T>
+  void array(const std::vector<T>& v) {
+    value(uint64_t(v.size()));
+    bytes(v.data(), v.size() * sizeof(T));
+  }
+  void text(const std::string& s) {
+    value(uint64_t(s.size()));
+    bytes(s.data(), s.size());
+  }
+};
+
+uint64_t shirt_key(const TshirtConfig& c, const body::Body& body) {
+  Fnv f;
+  f.value(kShirtCacheVersion);
+  for (double v : {c.offset, c.spacing, c.neck_drop, c.waist_drop, c.sleeve_fraction}) f.value(v);
+  f.value(c.relax_iterations);
+  f.array(body.mesh.vertices);
+  f.array(body.mesh.triangles);
+  f.value(uint64_t(body.pieces.size()));
+  for (const body::BodyPiece& p : body.pieces) {
+    f.text(p.name);
+    for (uint32_t v : {p.first_vertex, p.num_vertices, p.first_triangle, p.num_triangles}) f.value(v);
+  }
+  f.value(uint64_t(body.skeleton.size()));
+  for (size_t j = 0; j < body.skeleton.size(); ++j) {
+    f.text(body.skeleton.names[j]);
+    f.value(body.skeleton.parents[j]);
+    const Eigen::Matrix4d m = body.skeleton.rest_local[j].matrix();
+    f.bytes(m.data(), sizeof(double) * 16);
+  }
+  return f.h;
+}
+
+// The payload: key, then each array as u64 count + raw values; the file: "KDSMSHRT",
+// payload, u64 FNV-1a of the payload.
+std::string shirt_payload(uint64_t key, const Tshirt& t) {
+  std::string out;
+  auto put = [&](const void* p, size_t n) { out.append(static_cast<const char*>(p), n); };
+  auto put_array = [&](const auto& v) {
+    const uint64_t n = v.size();
+    put(&n, 8);
+    put(v.data(), v.size() * sizeof(v[0]));
+  };
+  put(&key, 8);
+  put_array(t.vertices);
+  put_array(t.triangles);
+  const uint64_t loops = t.boundary_loops.size();
+  put(&loops, 8);
+  for (const auto& l : t.boundary_loops) put_array(l);
+  return out;
+}
+
+// The cached shirt, or false when the file is missing, damaged or of another key.
+bool read_cached_shirt(const std::filesystem::path& path, uint64_t key, Tshirt& t) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return false;
+  const std::string file((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (file.size() < 24 || file.compare(0, 8, "KDSMSHRT") != 0) return false;
+  const std::string payload = file.substr(8, file.size() - 16);
+  Fnv f;
+  f.bytes(payload.data(), payload.size());
+  uint64_t sum = 0;
+  std::memcpy(&sum, file.data() + file.size() - 8, 8);
+  if (sum != f.h) return false;
+  size_t at = 0;
+  auto get = [&](void* p, size_t n) {
+    if (payload.size() - at < n) return false;
+    std::memcpy(p, payload.data() + at, n);
+    at += n;
+    return true;
+  };
+  auto get_array = [&](auto& v) {
+    uint64_t n = 0;
+    if (!get(&n, 8) || n > (payload.size() - at) / sizeof(v[0])) return false;
+    v.resize(n);
+    return get(v.data(), n * sizeof(v[0]));
+  };
+  uint64_t stored = 0, loops = 0;
+  if (!get(&stored, 8) || stored != key || !get_array(t.vertices) || !get_array(t.triangles) || !get(&loops, 8) ||
+      loops > 64) {
+    return false;
+  }
+  t.boundary_loops.resize(loops);
+  for (auto& l : t.boundary_loops) {
+    if (!get_array(l)) return false;
+  }
+  return at == payload.size();
+}
+
+}  // namespace
+
+Tshirt make_tshirt_cached(const TshirtConfig& config, const body::Body& body, const std::string& cache_dir) {
+  if (cache_dir.empty()) return make_tshirt(config, body);
+  const uint64_t key = shirt_key(config, body);
+  char name[40];
+  std::snprintf(name, sizeof name, "tshirt-%016llx.bin", static_cast<unsigned long long>(key));
+  const std::filesystem::path path = std::filesystem::path(cache_dir) / name;
+  Tshirt t;
+  if (read_cached_shirt(path, key, t)) return t;
+  t = make_tshirt(config, body);
+  // A cache that cannot be written is no error: the shirt is made either way.
+  std::error_code ec;
+  std::filesystem::create_directories(cache_dir, ec);
+  const std::filesystem::path part = path.string() + ".part." + std::to_string(::getpid());
+  {
+    std::ofstream out(part, std::ios::binary);
+    const std::string payload = shirt_payload(key, t);
+    Fnv f;
+    f.bytes(payload.data(), payload.size());
+    out.write("KDSMSHRT", 8);
+    out.write(payload.data(), std::streamsize(payload.size()));
+    out.write(reinterpret_cast<const char*>(&f.h), 8);
+    if (!out) {
+      out.close();
+      std::filesystem::remove(part, ec);
+      return t;
+    }
+  }
+  std::filesystem::rename(part, path, ec);
+  if (ec) std::filesystem::remove(part, ec);
+  return t;
+}
+
+std::string shirt_cache_dir() {
+  const char* d = std::getenv("KDSM_CACHE_DIR");
+  return d ? std::string(d) : std::string();
 }
 
 }  // namespace kdsm::cloth

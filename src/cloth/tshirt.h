@@ -37,6 +37,17 @@ struct Tshirt {
 // Throws kdsm::Error (stage "cloth", kInput) when a needed joint is missing.
 Tshirt make_tshirt(const TshirtConfig& config, const body::Body& body);
 
+// make_tshirt through a cache folder (each `kdsm generate`, `methods`, `sample` of the
+// sample shirt otherwise redoes its level set, ~2 s here): cache_dir/tshirt-<key>.bin, key a
+// 64-bit FNV-1a of everything make_tshirt reads (the config, the body's mesh, pieces and
+// skeleton) and of this code's version. A missing, damaged or other-key file is remade and
+// replaced (written under a per-process name, then renamed). Empty cache_dir: make_tshirt.
+// The result is bit-identical to make_tshirt's.
+Tshirt make_tshirt_cached(const TshirtConfig& config, const body::Body& body, const std::string& cache_dir);
+
+// The folder the CLI caches sample shirts in: $KDSM_CACHE_DIR, or "" (no cache) when unset.
+std::string shirt_cache_dir();
+
 // OBJ with `vt` texture coordinates (one per vertex, e.g. pixel coordinates), atomically.
 void write_obj(const std::string& path, std::span<const float> vertices,
                std::span<const uint32_t> triangles, std::span<const float> uv = {});

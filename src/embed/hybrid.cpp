@@ -91,12 +91,16 @@ HybridResult run_hybrid(const HybridConfig& config, const kernels::TetCandidates
         if (system.fixed[p]) field[i] = r.um[i] - um2[i];
       }
     }
+    kernels::JacobiReport solve;
     if (jacobi) {
       jacobi->set_system(system);
-      jacobi->run(field, config.jacobi);
+      solve = jacobi->run(field, config.jacobi);
     } else {
-      kernels::jacobi_cpu(system, field, config.jacobi);
+      solve = kernels::jacobi_cpu(system, field, config.jacobi);
     }
+    ++r.morph_solves;
+    r.morph_unconverged += !solve.converged;
+    r.morph_most_sweeps = std::max(r.morph_most_sweeps, solve.sweeps);
     size_t validated = 0;
     for (size_t p = 0; p < np; ++p) {
       if (system.fixed[p]) continue;

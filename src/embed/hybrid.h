@@ -38,6 +38,9 @@ struct HybridResult {
   std::vector<HybridState> state;
   size_t single = 0, chosen = 0, validated = 0, morphed = 0;
   int rounds = 0;
+  // The morph's Jacobi solves (one a round): how many, how many stopped at
+  // config.jacobi.max_sweeps without reaching the tolerance, and the most sweeps one took.
+  uint32_t morph_solves = 0, morph_unconverged = 0, morph_most_sweeps = 0;
 };
 
 // parents: every vertex's surviving parents in the pose (Method1Result::parents); tets /

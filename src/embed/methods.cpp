@@ -99,6 +99,9 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
   t.morphed = m.hybrid.morphed;
   t.method1_undefined = m.method1.stats.parents[0];
   t.most_rounds = m.hybrid.rounds;
+  t.morph_solves = m.hybrid.morph_solves;
+  t.morph_unconverged = m.hybrid.morph_unconverged;
+  t.morph_most_sweeps = m.hybrid.morph_most_sweeps;
   table_.add(t);
   m.ms_method1 = ms(t0, t1);
   m.ms_method2 = ms(t1, t2);

@@ -35,6 +35,10 @@ struct Table1 {
   size_t single = 0, chosen = 0, validated = 0, morphed = 0;  // hybrid vertex states
   size_t method1_undefined = 0;                               // vertices with no candidate
   int most_rounds = 0;
+  // The hybrid's morph solves (HybridResult): in all, stopped at the sweep cap without
+  // converging, and the most sweeps of one.
+  size_t morph_solves = 0, morph_unconverged = 0;
+  uint32_t morph_most_sweeps = 0;
   HybridState worst_state_a = HybridState::kSingle, worst_state_b = HybridState::kSingle;  // at hybrid.worst_a/b
   void add(const Table1& other);  // the union of two pose sets (max of maxima, sums of sums)
   // Every field as one line of numbers (exact: %.17g), and back; parse throws kdsm::Error

@@ -53,13 +53,17 @@ void Table1::add(const Table1& o) {
   morphed += o.morphed;
   method1_undefined += o.method1_undefined;
   most_rounds = std::max(most_rounds, o.most_rounds);
+  morph_solves += o.morph_solves;
+  morph_unconverged += o.morph_unconverged;
+  morph_most_sweeps = std::max(morph_most_sweeps, o.morph_most_sweeps);
 }
 
 std::string Table1::serialize() const {
   std::ostringstream o;
   o.precision(17);
   o << poses << ' ' << evaluated << ' ' << single << ' ' << chosen << ' ' << validated << ' ' << morphed << ' '
-    << method1_undefined << ' ' << most_rounds << ' ' << int(worst_state_a) << ' ' << int(worst_state_b);
+    << method1_undefined << ' ' << most_rounds << ' ' << int(worst_state_a) << ' ' << int(worst_state_b) << ' '
+    << morph_solves << ' ' << morph_unconverged << ' ' << morph_most_sweeps;
   for (const MethodStats* m : {&method1, &method2, &hybrid}) {
     o << ' ' << m->max_error << ' ' << m->sum_error << ' ' << m->max_dd << ' ' << m->sum_dd << ' '
       << m->vertices << ' ' << m->edges << ' ' << m->worst_pose << ' ' << m->worst_a << ' ' << m->worst_b;
@@ -72,7 +76,7 @@ Table1 Table1::parse(const std::string& line) {
   Table1 t;
   int a = 0, b = 0;
   in >> t.poses >> t.evaluated >> t.single >> t.chosen >> t.validated >> t.morphed >> t.method1_undefined >>
-      t.most_rounds >> a >> b;
+      t.most_rounds >> a >> b >> t.morph_solves >> t.morph_unconverged >> t.morph_most_sweeps;
   for (MethodStats* m : {&t.method1, &t.method2, &t.hybrid}) {
     in >> m->max_error >> m->sum_error >> m->max_dd >> m->sum_dd >> m->vertices >> m->edges >> m->worst_pose >>
         m->worst_a >> m->worst_b;
@@ -108,6 +112,13 @@ std::string Table1::markdown() const {
     << method1_undefined << " vertex·poses, left out of its row. Hybrid's largest ‖Δd‖: pose "
     << hybrid.worst_pose << ", edge " << hybrid.worst_a << " (" << state_name(worst_state_a) << ") – "
     << hybrid.worst_b << " (" << state_name(worst_state_b) << ").\n";
+  o << "Morph: " << morph_solves << " Jacobi solves, at most " << morph_most_sweeps << " sweeps; ";
+  if (morph_unconverged == 0) {
+    o << "all converged.\n";
+  } else {
+    o << "**" << morph_unconverged << " stopped at the sweep cap without converging** (their morphed "
+      << "vertices carry the last iterate).\n";
+  }
   return o.str();
 }
 
@@ -128,7 +139,9 @@ std::string Table1::json() const {
   o << "  \"hybrid_states\": {\"single\": " << single << ", \"chosen\": " << chosen
     << ", \"validated\": " << validated << ", \"morphed\": " << morphed << "},\n"
     << "  \"hybrid_most_rounds\": " << most_rounds << ",\n  \"method1_undefined\": "
-    << method1_undefined << ",\n  \"hybrid_max_dd_states\": [\"" << state_name(worst_state_a)
+    << method1_undefined << ",\n  \"hybrid_morph\": {\"solves\": " << morph_solves
+    << ", \"unconverged\": " << morph_unconverged << ", \"most_sweeps\": " << morph_most_sweeps
+    << "},\n  \"hybrid_max_dd_states\": [\"" << state_name(worst_state_a)
     << "\", \"" << state_name(worst_state_b) << "\"]\n}\n";
   return o.str();
 }

@@ -103,7 +103,7 @@ DatasetWorld load_world(const fs::path& dir) {
     w.rest_cloth = cloth.vertices;
     w.triangles = cloth.triangles;
   } else {
-    const cloth::Tshirt shirt = cloth::make_tshirt({}, w.kdsm.body);
+    const cloth::Tshirt shirt = cloth::make_tshirt_cached({}, w.kdsm.body, cloth::shirt_cache_dir());
     w.rest_cloth = shirt.vertices;
     w.triangles = shirt.triangles;
   }
