@@ -13,6 +13,7 @@ add_library(kdsm_kernels_cpu STATIC
   poisson_jacobi.cpp
   poisson_jacobi_cpu.cpp
   poisson_direct.cpp
+  pd_chebyshev_cpu.cpp
   conv_transpose.cpp
   conv_transpose_cpu.cpp)
 # The barycentric formula and the Jacobi sweep round every operation as the shaders'

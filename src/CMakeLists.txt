@@ -37,6 +37,7 @@ add_library(kdsm_core STATIC
   cloth/pixel_map.cpp
   cloth/pixel_image.cpp
   cloth/drape.cpp
+  sim/cloth_sim.cpp
   embed/embed.cpp
   embed/method2.cpp
   embed/hybrid.cpp

@@ -1,0 +1,438 @@
+// Projective-dynamics cloth (cloth_sim.h): Bouaziz et al. 2014 (membrane and bending
+// constraints, the local/global alternation), strain limiting as a clamped projection
+// (Wang, O'Brien & Ramamoorthi 2010's limits in PD form), Coulomb friction on contacts as
+// position-level corrections bounded by μ times the normal push (Macklin et al. 2014).
+#include "sim/cloth_sim.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <string>
+
+#include "error.h"
+
+namespace kdsm::sim {
+namespace {
+
+using Vec3 = Eigen::Vector3d;
+using Vec2 = Eigen::Vector2d;
+
+[[noreturn]] void fail(const std::string& what) { throw Error("sim", ErrorKind::kInput, what); }
+
+Vec3 at(std::span<const double> x, size_t i) { return {x[3 * i], x[3 * i + 1], x[3 * i + 2]}; }
+
+// F = U Σ Vᵀ of a 3×2 deformation gradient, by the eigenvectors of FᵀF (closed form):
+// u1, u2 orthonormal even when F is rank-deficient.
+struct Svd32 {
+  Vec3 u1, u2;
+  Vec2 v1, v2;
+  double s1 = 1, s2 = 1;
+};
+
+Svd32 svd32(const Eigen::Matrix<double, 3, 2>& f) {
+  const double p = f.col(0).squaredNorm(), q = f.col(0).dot(f.col(1)), r = f.col(1).squaredNorm();
+  const double mean = 0.5 * (p + r), half = std::sqrt(0.25 * (p - r) * (p - r) + q * q);
+  Svd32 s;
+  const double l1 = mean + half, l2 = std::max(mean - half, 0.0);
+  if (std::abs(q) > 1e-300 && half > 0) {
+    s.v1 = Vec2(l1 - r, q);
+    if (s.v1.squaredNorm() < 1e-300) s.v1 = Vec2(q, l1 - p);
+    s.v1.normalize();
+  } else {
+    s.v1 = p >= r ? Vec2(1, 0) : Vec2(0, 1);
+  }
+  s.v2 = Vec2(-s.v1.y(), s.v1.x());
+  s.s1 = std::sqrt(l1);
+  s.s2 = std::sqrt(l2);
+  const Vec3 a = f * s.v1, b = f * s.v2;
+  s.u1 = a.norm() > 1e-300 ? Vec3(a.normalized()) : Vec3::UnitX();
+  Vec3 c = b - s.u1.dot(b) * s.u1;
+  if (c.norm() < 1e-12 * std::max(1.0, s.s1)) {
+    c = s.u1.cross(std::abs(s.u1.x()) < 0.9 ? Vec3::UnitX() : Vec3::UnitY());
+  }
+  s.u2 = c.normalized();
+  return s;
+}
+
+}  // namespace
+
+SurfaceContact BoxCollider::query(const Eigen::Vector3d& p, double) const {
+  const Vec3 d = p - centre_;
+  const Vec3 q = d.cwiseAbs() - half_;
+  const Vec3 outside = q.cwiseMax(0.0);
+  SurfaceContact c;
+  if (outside.squaredNorm() > 0) {
+    c.distance = outside.norm();
+    c.normal = outside.cwiseProduct(d.cwiseSign()).normalized();
+  } else {
+    int axis = 0;
+    q.maxCoeff(&axis);
+    c.distance = q[axis];
+    c.normal = Vec3::Zero();
+    c.normal[axis] = d[axis] >= 0 ? 1.0 : -1.0;
+  }
+  return c;
+}
+
+ClothSim::ClothSim(std::span<const float> rest, std::span<const uint32_t> triangles, const SimConfig& config)
+    : config_(config), triangles_(triangles.begin(), triangles.end()), rest_(rest.begin(), rest.end()) {
+  const size_t nv = rest.size() / 3;
+  if (rest.size() % 3 || triangles.size() % 3 || triangles.empty()) fail("the cloth needs #V×3 positions and #F×3 triangles");
+  for (double v : rest_) {
+    if (!std::isfinite(v)) fail("the rest cloth has a non-finite position");
+  }
+  for (uint32_t t : triangles_) {
+    if (t >= nv) fail("triangle index " + std::to_string(t) + " ≥ " + std::to_string(nv) + " vertices");
+  }
+  const Fabric& f = config_.fabric;
+  if (!(f.density > 0 && f.stretch > 0 && f.strain_limit > 0 && f.bending >= 0 && f.friction >= 0) ||
+      !(config_.frame_rate > 0 && config_.substeps > 0 && config_.iterations > 0 && config_.chebyshev > 0 &&
+        config_.damping >= 0 && config_.contact_thickness >= 0 && config_.limit_weight >= 0 &&
+        config_.contact_weight > 0)) {
+    fail("simulation settings out of range");
+  }
+  x_ = rest_;
+  v_.assign(rest_.size(), 0.0);
+  pinned_.assign(nv, 0);
+  pin_target_.assign(rest_.size(), 0.0);
+  build_system();
+}
+
+void ClothSim::build_system() {
+  const size_t nv = num_vertices(), nf = triangles_.size() / 3;
+  const Fabric& fab = config_.fabric;
+  const double h = config_.substep(), inv_h2 = 1.0 / (h * h);
+  mass_.assign(nv, 0.0);
+  area_.resize(nf);
+  grad_.resize(6 * nf);
+  std::map<std::pair<uint32_t, uint32_t>, double> off;  // the matrix's off-diagonal entries
+  std::vector<double> diag(nv, 0.0);
+  auto add = [&](uint32_t a, uint32_t b, double w) {
+    if (a == b) {
+      diag[a] += w;
+    } else {
+      off[{a, b}] += w;
+    }
+  };
+  const double w_membrane = fab.stretch * (1.0 + config_.limit_weight);
+  for (size_t t = 0; t < nf; ++t) {
+    const uint32_t* c = &triangles_[3 * t];
+    const Vec3 x0 = at(rest_, c[0]), e1 = at(rest_, c[1]) - x0, e2 = at(rest_, c[2]) - x0;
+    const Vec3 n = e1.cross(e2);
+    const double area = 0.5 * n.norm();
+    if (!(area > 1e-14)) fail("triangle " + std::to_string(t) + " is degenerate");
+    const Vec3 t1 = e1.normalized(), t2 = n.normalized().cross(t1);
+    Eigen::Matrix2d dm;
+    dm << e1.dot(t1), e2.dot(t1), e1.dot(t2), e2.dot(t2);
+    const Eigen::Matrix2d inv = dm.inverse();
+    const Vec2 g1 = inv.row(0).transpose(), g2 = inv.row(1).transpose(), g0 = -g1 - g2;
+    const Vec2 g[3] = {g0, g1, g2};
+    area_[t] = area;
+    for (int k = 0; k < 3; ++k) {
+      grad_[6 * t + 2 * size_t(k)] = g[k].x();
+      grad_[6 * t + 2 * size_t(k) + 1] = g[k].y();
+      mass_[c[k]] += fab.density * area / 3.0;
+    }
+    for (int a = 0; a < 3; ++a) {
+      for (int b = 0; b < 3; ++b) add(c[a], c[b], w_membrane * area * g[a].dot(g[b]));
+    }
+  }
+  // Vertex → (triangle, corner).
+  corner_start_.assign(nv + 1, 0);
+  for (uint32_t v : triangles_) ++corner_start_[v + 1];
+  for (size_t v = 0; v < nv; ++v) corner_start_[v + 1] += corner_start_[v];
+  corner_of_.resize(triangles_.size());
+  {
+    std::vector<uint32_t> fill(corner_start_.begin(), corner_start_.end() - 1);
+    for (size_t i = 0; i < triangles_.size(); ++i) corner_of_[fill[triangles_[i]]++] = uint32_t(i);
+  }
+  // Bending stencils: cotangent weights, interior vertices only (a boundary vertex's
+  // Laplacian is not a curvature).
+  std::map<std::pair<uint32_t, uint32_t>, int> edge_count;
+  std::map<std::pair<uint32_t, uint32_t>, double> cot;
+  for (size_t t = 0; t < nf; ++t) {
+    const uint32_t* c = &triangles_[3 * t];
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t o = c[k], a = c[(k + 1) % 3], b = c[(k + 2) % 3];
+      ++edge_count[std::minmax(a, b)];
+      const Vec3 ea = at(rest_, a) - at(rest_, o), eb = at(rest_, b) - at(rest_, o);
+      const double ct = ea.dot(eb) / std::max(ea.cross(eb).norm(), 1e-300);
+      cot[std::minmax(a, b)] += 0.5 * ct;
+    }
+  }
+  std::vector<uint8_t> boundary(nv, 0);
+  for (const auto& [e, count] : edge_count) {
+    if (count == 1) boundary[e.first] = boundary[e.second] = 1;
+  }
+  std::vector<std::vector<std::pair<uint32_t, double>>> ring(nv);
+  for (const auto& [e, w] : cot) {
+    ring[e.first].emplace_back(e.second, w);
+    ring[e.second].emplace_back(e.first, w);
+  }
+  bend_vertex_.clear();
+  bend_start_.assign(1, 0);
+  bend_index_.clear();
+  bend_coeff_.clear();
+  bend_area_.clear();
+  bend_rest_.clear();
+  if (config_.bending && fab.bending > 0) {
+    for (size_t i = 0; i < nv; ++i) {
+      if (boundary[i] || ring[i].empty()) continue;
+      std::sort(ring[i].begin(), ring[i].end());
+      double area = 0;
+      Vec3 normal = Vec3::Zero();
+      for (uint32_t k = corner_start_[i]; k < corner_start_[i + 1]; ++k) {
+        const size_t t = corner_of_[k] / 3;
+        area += area_[t] / 3.0;
+        const uint32_t* c = &triangles_[3 * t];
+        normal += (at(rest_, c[1]) - at(rest_, c[0])).cross(at(rest_, c[2]) - at(rest_, c[0]));
+      }
+      double sum = 0;
+      Vec3 lap = Vec3::Zero();
+      bend_vertex_.push_back(uint32_t(i));
+      bend_index_.push_back(uint32_t(i));
+      bend_coeff_.push_back(0.0);
+      const size_t self = bend_coeff_.size() - 1;
+      for (const auto& [j, w] : ring[i]) {
+        bend_index_.push_back(j);
+        bend_coeff_.push_back(w);
+        sum += w;
+        lap += w * (at(rest_, j) - at(rest_, i));
+      }
+      bend_coeff_[self] = -sum;
+      bend_start_.push_back(uint32_t(bend_index_.size()));
+      bend_area_.push_back(area);
+      bend_rest_.push_back(lap.dot(normal.normalized()) / area);
+      const size_t s0 = bend_start_[bend_start_.size() - 2], s1 = bend_start_.back();
+      for (size_t a = s0; a < s1; ++a) {
+        for (size_t b = s0; b < s1; ++b) add(bend_index_[a], bend_index_[b], fab.bending / area * bend_coeff_[a] * bend_coeff_[b]);
+      }
+    }
+  }
+  bend_owner_.resize(bend_index_.size());
+  for (size_t q = 0; q + 1 < bend_start_.size(); ++q) {
+    for (uint32_t k = bend_start_[q]; k < bend_start_[q + 1]; ++k) bend_owner_[k] = uint32_t(q);
+  }
+  // Vertex → (stencil entry), for gathering.
+  bend_in_start_.assign(nv + 1, 0);
+  for (uint32_t v : bend_index_) ++bend_in_start_[v + 1];
+  for (size_t v = 0; v < nv; ++v) bend_in_start_[v + 1] += bend_in_start_[v];
+  bend_in_.resize(bend_index_.size());
+  {
+    std::vector<uint32_t> fill(bend_in_start_.begin(), bend_in_start_.end() - 1);
+    for (size_t k = 0; k < bend_index_.size(); ++k) bend_in_[fill[bend_index_[k]]++] = uint32_t(k);
+  }
+  // The matrix, CSR, and its eigenvalue interval (pd_chebyshev.h).
+  kernels::PdSystem& s = system_;
+  s.offsets.assign(nv + 1, 0);
+  s.neighbours.clear();
+  s.values.clear();
+  s.diagonal.resize(nv);
+  for (const auto& [e, w] : off) ++s.offsets[e.first + 1];
+  for (size_t v = 0; v < nv; ++v) s.offsets[v + 1] += s.offsets[v];
+  for (const auto& [e, w] : off) {  // the map's order is row-major: rows fill in order
+    s.neighbours.push_back(e.second);
+    s.values.push_back(float(w));
+  }
+  double lower = 1.0, upper = 1.0;
+  for (size_t v = 0; v < nv; ++v) {
+    if (!(mass_[v] > 0)) fail("vertex " + std::to_string(v) + " is in no triangle");
+    const double d = mass_[v] * inv_h2 + diag[v];
+    s.diagonal[v] = float(d);
+    double row = 0;
+    for (uint32_t k = s.offsets[v]; k < s.offsets[v + 1]; ++k) row += std::abs(double(s.values[k]));
+    lower = std::min(lower, mass_[v] * inv_h2 / double(s.diagonal[v]));
+    upper = std::max(upper, (double(s.diagonal[v]) + row) / double(s.diagonal[v]));
+  }
+  // float rounding of the stored entries: widen the interval by a few ulps' worth.
+  s.lower = lower * (1 - 1e-5);
+  s.upper = upper * (1 + 1e-5);
+  kernels::validate_pd_system(s);
+}
+
+void ClothSim::pin(uint32_t v, const Eigen::Vector3d& target) {
+  if (v >= num_vertices()) fail("pin: vertex " + std::to_string(v) + " out of range");
+  pinned_[v] = 1;
+  for (int c = 0; c < 3; ++c) pin_target_[3 * v + size_t(c)] = target[c];
+}
+
+void ClothSim::unpin(uint32_t v) {
+  if (v < num_vertices()) pinned_[v] = 0;
+}
+
+void ClothSim::set_positions(std::span<const double> x) {
+  if (x.size() != x_.size()) fail("set_positions: " + std::to_string(x.size() / 3) + " positions for " +
+                                  std::to_string(num_vertices()) + " vertices");
+  x_.assign(x.begin(), x.end());
+  std::fill(v_.begin(), v_.end(), 0.0);
+}
+
+SurfaceContact ClothSim::nearest(const Eigen::Vector3d& p) const {
+  SurfaceContact best;
+  const double reach = config_.contact_thickness + 0.05;
+  for (const Collider* c : colliders_) {
+    const SurfaceContact q = c->query(p, reach);
+    if (q.distance < best.distance) best = q;
+  }
+  return best;
+}
+
+void ClothSim::substep() {
+  const size_t nv = num_vertices();
+  const double h = config_.substep(), inv_h2 = 1.0 / (h * h);
+  const double thickness = config_.contact_thickness, mu = config_.fabric.friction;
+  const std::vector<double> x_prev = x_;
+  const ptrdiff_t n = ptrdiff_t(nv);
+  const bool parallel = nv >= kernels::kPdParallelVertices;
+  std::vector<double> s(3 * nv);
+  for (size_t i = 0; i < 3 * nv; ++i) s[i] = x_[i] + h * v_[i] + h * h * config_.gravity[int(i % 3)];
+  const Fabric& fab = config_.fabric;
+  const double k = fab.stretch, kl = fab.stretch * config_.limit_weight, lo = 1 - fab.strain_limit,
+               hi = 1 + fab.strain_limit;
+  const size_t nf = triangles_.size() / 3;
+  std::vector<double> proj(6 * nf), bend_target(3 * bend_vertex_.size()), rhs(3 * nv), residual(3 * nv);
+  std::vector<float> extra(nv), b(3 * nv), dx(3 * nv);
+  // The first guess is the last position, not the prediction: at a static equilibrium the
+  // guess is then the solution, so an inexact solve leaves equilibria where they are.
+  for (int iteration = 0; iteration < config_.iterations; ++iteration) {
+    // Local: every triangle's weighted projections A·(k·R + k_l·clamped), 3×2.
+#pragma omp parallel for schedule(static) if (parallel)
+    for (ptrdiff_t t = 0; t < ptrdiff_t(nf); ++t) {
+      const uint32_t* c = &triangles_[3 * size_t(t)];
+      Eigen::Matrix<double, 3, 2> f = Eigen::Matrix<double, 3, 2>::Zero();
+      for (int a = 0; a < 3; ++a) {
+        f += at(x_, c[a]) * Vec2(grad_[6 * size_t(t) + 2 * size_t(a)], grad_[6 * size_t(t) + 2 * size_t(a) + 1]).transpose();
+      }
+      const Svd32 d = svd32(f);
+      const Eigen::Matrix<double, 3, 2> rot = d.u1 * d.v1.transpose() + d.u2 * d.v2.transpose();
+      const Eigen::Matrix<double, 3, 2> lim = std::clamp(d.s1, lo, hi) * d.u1 * d.v1.transpose() +
+                                              std::clamp(d.s2, lo, hi) * d.u2 * d.v2.transpose();
+      const Eigen::Matrix<double, 3, 2> p = area_[size_t(t)] * (k * rot + kl * lim);
+      std::copy(p.data(), p.data() + 6, &proj[6 * size_t(t)]);
+    }
+    // Bending targets: the rest curvature along the current vertex normal.
+#pragma omp parallel for schedule(static) if (parallel)
+    for (ptrdiff_t q = 0; q < ptrdiff_t(bend_vertex_.size()); ++q) {
+      const uint32_t i = bend_vertex_[size_t(q)];
+      Vec3 normal = Vec3::Zero();
+      for (uint32_t e = corner_start_[i]; e < corner_start_[i + 1]; ++e) {
+        const uint32_t* c = &triangles_[3 * (corner_of_[e] / 3)];
+        normal += (at(x_, c[1]) - at(x_, c[0])).cross(at(x_, c[2]) - at(x_, c[0]));
+      }
+      const Vec3 target = bend_rest_[size_t(q)] * normal.normalized();
+      for (int c = 0; c < 3; ++c) bend_target[3 * size_t(q) + size_t(c)] = target[c];
+    }
+    // Gather the right-hand side per vertex; contacts and pins on the diagonal.
+#pragma omp parallel for schedule(static) if (parallel)
+    for (ptrdiff_t i = 0; i < n; ++i) {
+      const size_t v = size_t(i);
+      Vec3 r = mass_[v] * inv_h2 * at(s, v);
+      for (uint32_t e = corner_start_[v]; e < corner_start_[v + 1]; ++e) {
+        const size_t t = corner_of_[e] / 3, corner = corner_of_[e] % 3;
+        const Eigen::Map<const Eigen::Matrix<double, 3, 2>> p(&proj[6 * t]);
+        r += p * Vec2(grad_[6 * t + 2 * corner], grad_[6 * t + 2 * corner + 1]);
+      }
+      for (uint32_t e = bend_in_start_[v]; e < bend_in_start_[v + 1]; ++e) {
+        const uint32_t entry = bend_in_[e];
+        const size_t q = bend_owner_[entry];
+        r += fab.bending * bend_coeff_[entry] * Vec3(bend_target[3 * q], bend_target[3 * q + 1], bend_target[3 * q + 2]);
+      }
+      float e_diag = 0;
+      if (pinned_[v]) {
+        const double w = config_.contact_weight * double(system_.diagonal[v]);
+        r += w * at(pin_target_, v);
+        e_diag += float(w);
+      }
+      extra[v] = e_diag;
+      for (int c = 0; c < 3; ++c) rhs[3 * v + size_t(c)] = r[c];
+    }
+    // Global: solve for the correction from the prediction, (A + E)(x − s) = rhs − (A + E)s,
+    // so float carries millimetres, not metres.
+#pragma omp parallel for schedule(static) if (parallel)
+    for (ptrdiff_t i = 0; i < n; ++i) {
+      const size_t v = size_t(i);
+      const double d = double(system_.diagonal[v]) + double(extra[v]);
+      for (int c = 0; c < 3; ++c) {
+        double acc = d * s[3 * v + size_t(c)];
+        for (uint32_t e = system_.offsets[v]; e < system_.offsets[v + 1]; ++e) {
+          acc += double(system_.values[e]) * s[3 * system_.neighbours[e] + size_t(c)];
+        }
+        b[3 * v + size_t(c)] = float(rhs[3 * v + size_t(c)] - acc);
+        dx[3 * v + size_t(c)] = float(x_[3 * v + size_t(c)] - s[3 * v + size_t(c)]);
+      }
+    }
+    kernels::pd_chebyshev_cpu(system_, extra, b, dx, uint32_t(config_.chebyshev));
+    for (size_t i = 0; i < 3 * nv; ++i) x_[i] = s[i] + double(dx[i]);
+  }
+  // Contacts, after the solve: a vertex nearer a collider than the contact distance is
+  // pushed out along the normal by d, and its substep's tangential motion relative to the
+  // surface is cut by μ·d, all of it when it is smaller (static friction): Coulomb's law on
+  // the impulse the push stands for. Pins are exact.
+  if (!colliders_.empty()) {
+#pragma omp parallel for schedule(static) if (parallel)
+    for (ptrdiff_t i = 0; i < n; ++i) {
+      const size_t v = size_t(i);
+      Vec3 p = at(x_, v);
+      const SurfaceContact q = nearest(p);
+      if (q.distance >= thickness) continue;
+      const double depth = thickness - q.distance;
+      p += depth * q.normal;
+      Vec3 slip = (p - at(x_prev, v)) - h * q.velocity;
+      slip -= slip.dot(q.normal) * q.normal;
+      const double len = slip.norm(), budget = mu * depth;
+      p -= len <= budget ? slip : Vec3(slip * (budget / len));
+      for (int c = 0; c < 3; ++c) x_[3 * v + size_t(c)] = p[c];
+    }
+  }
+  for (size_t v = 0; v < nv; ++v) {
+    if (!pinned_[v]) continue;
+    for (int c = 0; c < 3; ++c) x_[3 * v + size_t(c)] = pin_target_[3 * v + size_t(c)];
+  }
+  const double keep = std::exp(-config_.damping * h);
+  for (size_t i = 0; i < 3 * nv; ++i) v_[i] = (x_[i] - x_prev[i]) / h * keep;
+}
+
+void ClothSim::frame() {
+  for (int i = 0; i < config_.substeps; ++i) substep();
+}
+
+double ClothSim::kinetic_energy() const {
+  double e = 0;
+  for (size_t v = 0; v < num_vertices(); ++v) e += 0.5 * mass_[v] * at(v_, v).squaredNorm();
+  return e;
+}
+
+double ClothSim::max_speed() const {
+  double s = 0;
+  for (size_t v = 0; v < num_vertices(); ++v) s = std::max(s, at(v_, v).norm());
+  return s;
+}
+
+StrainStats ClothSim::strain() const {
+  StrainStats st;
+  const size_t nf = triangles_.size() / 3;
+  std::vector<double> worst(nf);
+  for (size_t t = 0; t < nf; ++t) {
+    const uint32_t* c = &triangles_[3 * t];
+    Eigen::Matrix<double, 3, 2> f = Eigen::Matrix<double, 3, 2>::Zero();
+    for (int a = 0; a < 3; ++a) f += at(x_, c[a]) * Vec2(grad_[6 * t + 2 * size_t(a)], grad_[6 * t + 2 * size_t(a) + 1]).transpose();
+    const Svd32 d = svd32(f);
+    st.max = std::max(st.max, d.s1 - 1);
+    st.min = std::min(st.min, d.s2 - 1);
+    worst[t] = std::max(std::abs(d.s1 - 1), std::abs(d.s2 - 1));
+  }
+  std::sort(worst.begin(), worst.end());
+  st.p99_abs = worst[std::min(nf - 1, nf * 99 / 100)];
+  return st;
+}
+
+double ClothSim::deepest_penetration() const {
+  double deepest = 0;
+  for (size_t v = 0; v < num_vertices(); ++v) {
+    deepest = std::max(deepest, -nearest(at(x_, v)).distance);
+  }
+  return deepest;
+}
+
+}  // namespace kdsm::sim

@@ -1,0 +1,132 @@
+#pragma once
+// The cloth simulator (issue 18; DESIGN.md §7): implicit dynamics in SI units by projective
+// dynamics (Bouaziz et al. 2014), every inner solve data-parallel (kernels/pd_chebyshev.h).
+//
+// Per substep of h = 1 / (frame_rate · substeps) seconds:
+//   predict   s = x + h·v + h²·g
+//   solve     minimise ½h⁻²‖x − s‖²_M + Σ E over x by `iterations` local/global rounds:
+//     local   every triangle t (rest area A_t, deformation gradient F_t = [x₁−x₀, x₂−x₀]·D_t⁻¹,
+//             3×2, D_t its rest edges in a 2D frame of the rest triangle):
+//               membrane      E = ½ k A_t ‖F_t − R_t‖²,  R_t = U Vᵀ (F = UΣVᵀ): the
+//                             as-rigid-as-possible energy; at small strain ε along one
+//                             direction its stress is k·ε: k is the 2D Young's modulus
+//                             (Fabric::stretch, N/m) with no Poisson coupling;
+//               strain limit  E = ½ k_l A_t ‖F_t − U clamp(Σ, 1 ± ℓ) Vᵀ‖², k_l = limit_weight·k:
+//                             zero while both principal stretches are within 1 ± ℓ;
+//             every interior vertex i (Voronoi-ish area A_i = ⅓ Σ adjacent areas, cotangent
+//             Laplacian row l_i, (L x)_i / A_i the mean-curvature normal 2H·n):
+//               bending       E = ½ B A_i ‖(L x)_i / A_i − H⁰_i n_i‖², H⁰_i the rest
+//                             (L x⁰)_i / A_i along the rest normal, n_i the current vertex
+//                             normal: the rest curvature kept, signed (B = Fabric::bending);
+//             pinned vertices: a stiff spring to their target.
+//     global  (M/h² + Σ w SᵀS + E) x = M/h² s + Σ w Sᵀp: one constant matrix for the
+//             three coordinates (built once), pins on its diagonal only, solved
+//             for the correction x − s by `chebyshev` preconditioned Chebyshev steps
+//             (kernels/pd_chebyshev.h), warm-started from the last round.
+//   contact   every vertex nearer a collider than contact_thickness is pushed out along the
+//             normal by d, and its tangential motion over the substep relative to the
+//             surface is cut by μ·d (all of it when smaller: static friction), Coulomb's law
+//             for the impulse the push stands for (Macklin et al. 2014); contacts push, never
+//             pull. Outside the solve: a stiff contact spring inside it would need the
+//             Chebyshev steps to converge on its rows, which a wide interval does not give.
+//             Pinned vertices are set to their targets.
+//   velocity  v = (x − x_prev)/h · exp(−damping·h).
+//
+// No self-collision yet (issue 18, item 4), and no body mesh collider yet: analytic
+// colliders (colliders.h). Deterministic: the same bytes for any thread count.
+#include <Eigen/Core>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "pd_chebyshev.h"
+#include "sim/colliders.h"
+#include "sim/fabric.h"
+
+namespace kdsm::sim {
+
+struct SimConfig {
+  Fabric fabric = Fabric::cotton_jersey();
+  double frame_rate = 60;            // frames per second
+  // Substeps, rounds and Chebyshev steps: the global solve converges at a rate set by
+  // κ ≈ stiffness·h²/mass (kernels/pd_chebyshev.h), so small substeps with few rounds beat
+  // long ones with many (measured on a sheet draped over a box, bench/RESULTS.md, issue 18).
+  int substeps = 16;                 // per frame
+  int iterations = 2;                // local/global rounds per substep
+  int chebyshev = 16;                // Chebyshev steps per global solve
+  double damping = 1.0;              // 1/s, of the velocity
+  Eigen::Vector3d gravity{0, -9.81, 0};  // m/s²
+  double contact_thickness = 0.003;  // m, distance kept from colliders
+  double limit_weight = 2;           // the strain limit's stiffness over the membrane's
+  double contact_weight = 100;       // a contact's or pin's spring over its vertex's diagonal
+  bool bending = true;
+
+  double substep() const { return 1.0 / (frame_rate * substeps); }
+};
+
+// Principal stretches of the triangles, as strains σ − 1.
+struct StrainStats {
+  double max = 0;       // the largest stretch strain
+  double min = 0;       // the largest compression (negative)
+  double p99_abs = 0;   // 99th percentile of the per-triangle largest |strain|
+};
+
+class ClothSim {
+ public:
+  // rest: #V×3 rest positions (metres), triangles #F×3. The cloth starts at rest, still.
+  // Throws kdsm::Error (stage "sim", kInput) for an index out of range, a degenerate
+  // triangle or a non-finite position, or a config whose values are out of range.
+  ClothSim(std::span<const float> rest, std::span<const uint32_t> triangles, const SimConfig& config = {});
+
+  size_t num_vertices() const { return x_.size() / 3; }
+  const SimConfig& config() const { return config_; }
+
+  // Pins vertex v to `target` (metres); unpin releases it.
+  void pin(uint32_t v, const Eigen::Vector3d& target);
+  void unpin(uint32_t v);
+  // Colliders are not owned: they must outlive the simulation (or be cleared).
+  void add_collider(const Collider* c) { colliders_.push_back(c); }
+  void clear_colliders() { colliders_.clear(); }
+  // Replaces the positions (#V×3) and zeroes the velocities.
+  void set_positions(std::span<const double> x);
+
+  void substep();
+  void frame();  // `substeps` substeps
+
+  std::span<const double> positions() const { return x_; }
+  std::span<const double> velocities() const { return v_; }
+  double mass(size_t v) const { return mass_[v]; }
+  double kinetic_energy() const;                 // J
+  double max_speed() const;                      // m/s
+  StrainStats strain() const;
+  // The deepest vertex inside a collider (0 when none is), metres.
+  double deepest_penetration() const;
+  // The global step's matrix (kernels/pd_chebyshev.h), for tests and benchmarks.
+  const kernels::PdSystem& system() const { return system_; }
+
+ private:
+  void build_system();
+  void local_step(std::span<const double> x, std::span<const double> x_prev, std::vector<double>& rhs,
+                  std::vector<float>& extra) const;
+  SurfaceContact nearest(const Eigen::Vector3d& p) const;
+
+  SimConfig config_;
+  std::vector<uint32_t> triangles_;
+  std::vector<double> rest_, x_, v_, mass_;
+  // Per triangle: area and the gradients g₀, g₁, g₂ (2-vectors) of F in its corners.
+  std::vector<double> area_, grad_;
+  // Per interior vertex: its Laplacian stencil (CSR: vertex, coefficient), area, rest H⁰.
+  std::vector<uint32_t> bend_vertex_, bend_start_, bend_index_;
+  std::vector<double> bend_coeff_, bend_area_, bend_rest_;
+  // Vertex → (triangle, corner) incidences, for gathering the right-hand side.
+  std::vector<uint32_t> corner_start_, corner_of_;
+  // Vertex → (bending stencil, entry) incidences.
+  std::vector<uint32_t> bend_in_start_, bend_in_;
+  std::vector<uint32_t> bend_owner_;  // stencil entry → its stencil
+  std::vector<double> pin_target_;
+  std::vector<uint8_t> pinned_;
+  std::vector<const Collider*> colliders_;
+  kernels::PdSystem system_;
+};
+
+}  // namespace kdsm::sim

@@ -1,0 +1,299 @@
+// The cloth simulator (src/sim/cloth_sim.h) against physics a reader can check by hand, and
+// its data-parallel global step (kernels/pd_chebyshev.h) against a direct solve.
+#include <gtest/gtest.h>
+#include <omp.h>
+
+#include <Eigen/Sparse>
+#include <Eigen/SparseCholesky>
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <random>
+
+#include "error.h"
+#include "pd_chebyshev.h"
+#include "sim/cloth_sim.h"
+
+namespace kdsm {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// A rectangular sheet of nx × ny vertices, `width` × `height` metres, in the plane spanned
+// by `u` (along x indices) and `v` (along y indices) from `origin`, alternating diagonals.
+struct Sheet {
+  std::vector<float> vertices;
+  std::vector<uint32_t> triangles;
+  int nx = 0, ny = 0;
+  uint32_t id(int i, int j) const { return uint32_t(j * nx + i); }
+};
+
+Sheet make_sheet(int nx, int ny, double width, double height, const Eigen::Vector3d& origin,
+                 const Eigen::Vector3d& u, const Eigen::Vector3d& v) {
+  Sheet s;
+  s.nx = nx;
+  s.ny = ny;
+  for (int j = 0; j < ny; ++j) {
+    for (int i = 0; i < nx; ++i) {
+      const Eigen::Vector3d p = origin + u * (width * i / (nx - 1)) + v * (height * j / (ny - 1));
+      for (int c = 0; c < 3; ++c) s.vertices.push_back(float(p[c]));
+    }
+  }
+  for (int j = 0; j + 1 < ny; ++j) {
+    for (int i = 0; i + 1 < nx; ++i) {
+      const uint32_t a = s.id(i, j), b = s.id(i + 1, j), c = s.id(i + 1, j + 1), d = s.id(i, j + 1);
+      if ((i + j) % 2 == 0) {
+        s.triangles.insert(s.triangles.end(), {a, b, c, a, c, d});
+      } else {
+        s.triangles.insert(s.triangles.end(), {a, b, d, b, c, d});
+      }
+    }
+  }
+  return s;
+}
+
+Eigen::Vector3d position(const sim::ClothSim& s, size_t v) {
+  const auto x = s.positions();
+  return {x[3 * v], x[3 * v + 1], x[3 * v + 2]};
+}
+
+// GarmentCodeData's settle rule: at most 1.5 % of vertices moved more than 0.3 mm in the
+// last frame.
+bool settled(const sim::ClothSim& s, const std::vector<double>& before) {
+  size_t moving = 0;
+  for (size_t v = 0; v < s.num_vertices(); ++v) {
+    const Eigen::Vector3d d(s.positions()[3 * v] - before[3 * v], s.positions()[3 * v + 1] - before[3 * v + 1],
+                            s.positions()[3 * v + 2] - before[3 * v + 2]);
+    moving += d.norm() > 3e-4;
+  }
+  return double(moving) <= 0.015 * double(s.num_vertices());
+}
+
+// The Chebyshev global step against the direct (sparse LDLT, double) solution of the same
+// system, with and without a contact diagonal. Chebyshev's theorem bounds the error in the
+// energy norm: ‖e_k‖_A ≤ 2 c^k ‖e_0‖_A, c = (√κ − 1)/(√κ + 1), κ = upper / lower, for every
+// k, given that the interval holds the spectrum; the float iterate adds ~1e-7 relative.
+TEST(PdChebyshev, MeetsChebyshevsBoundAndConvergesToTheDirectSolve) {
+  const Sheet sheet = make_sheet(23, 17, 0.5, 0.4, {0, 0, 0}, Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY());
+  const sim::ClothSim cloth(sheet.vertices, sheet.triangles);
+  const kernels::PdSystem& s = cloth.system();
+  ASSERT_NO_THROW(kernels::validate_pd_system(s));
+  const size_t n = s.num_vertices();
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-1, 1);
+  std::vector<float> b(3 * n), extra(n, 0.0f);
+  for (float& x : b) x = u(rng);
+  for (size_t i = 0; i < n; i += 7) extra[i] = 100 * s.diagonal[i];  // contacts
+  const double kappa = s.upper / s.lower, c = (std::sqrt(kappa) - 1) / (std::sqrt(kappa) + 1);
+  for (const bool with_extra : {false, true}) {
+    const std::span<const float> e = with_extra ? std::span<const float>(extra) : std::span<const float>();
+    std::vector<Eigen::Triplet<double>> t;
+    for (size_t i = 0; i < n; ++i) {
+      t.emplace_back(int(i), int(i), double(s.diagonal[i]) + (with_extra ? double(extra[i]) : 0.0));
+      for (uint32_t k = s.offsets[i]; k < s.offsets[i + 1]; ++k) t.emplace_back(int(i), int(s.neighbours[k]), double(s.values[k]));
+    }
+    const Eigen::Index dim = Eigen::Index(n);
+    Eigen::SparseMatrix<double> a(dim, dim);
+    a.setFromTriplets(t.begin(), t.end());
+    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(a);
+    ASSERT_EQ(ldlt.info(), Eigen::Success);
+    Eigen::MatrixXd want(dim, 3);
+    for (int k = 0; k < 3; ++k) {
+      Eigen::VectorXd rhs(dim);
+      for (size_t i = 0; i < n; ++i) rhs[Eigen::Index(i)] = b[3 * i + size_t(k)];
+      want.col(k) = ldlt.solve(rhs);
+    }
+    auto energy = [&](const Eigen::MatrixXd& err) { return std::sqrt((err.transpose() * (a * err)).trace()); };
+    const double e0 = energy(want);  // from x = 0
+    for (const uint32_t iterations : {8u, 32u, 128u, 512u, 2048u}) {
+      std::vector<float> x(3 * n, 0.0f);
+      kernels::pd_chebyshev_cpu(s, e, b, x, iterations);
+      Eigen::MatrixXd err(dim, 3);
+      double worst = 0;
+      for (size_t i = 0; i < n; ++i) {
+        for (int k = 0; k < 3; ++k) {
+          err(Eigen::Index(i), k) = double(x[3 * i + size_t(k)]) - want(Eigen::Index(i), k);
+          worst = std::max(worst, std::abs(err(Eigen::Index(i), k)));
+        }
+      }
+      const double ek = energy(err), bound = 2 * std::pow(c, iterations);
+      std::printf("%s, %4u Chebyshev steps: ‖e‖_A / ‖e₀‖_A = %.3g, bound %.3g; max |x − direct| / max |direct| = %.3g\n",
+                  with_extra ? "with contacts" : "free", iterations, ek / e0, bound, worst / want.cwiseAbs().maxCoeff());
+      EXPECT_LE(ek / e0, bound + 1e-6) << iterations;
+      if (iterations == 2048) {
+        EXPECT_LT(worst / want.cwiseAbs().maxCoeff(), 1e-5);
+      }
+    }
+  }
+}
+
+TEST(PdChebyshev, RejectsABrokenSystem) {
+  const Sheet sheet = make_sheet(4, 4, 0.1, 0.1, {0, 0, 0}, Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY());
+  const sim::ClothSim cloth(sheet.vertices, sheet.triangles);
+  kernels::PdSystem s = cloth.system();
+  s.diagonal[3] = -1;
+  EXPECT_THROW(kernels::validate_pd_system(s), Error);
+  s = cloth.system();
+  s.neighbours[0] = 0;  // vertex 0's own column in the off-diagonal list
+  EXPECT_THROW(kernels::validate_pd_system(s), Error);
+  s = cloth.system();
+  s.lower = 2;
+  EXPECT_THROW(kernels::validate_pd_system(s), Error);
+}
+
+// A sheet pinned along its top edge hangs under its own weight. The membrane's stress is
+// k·ε (no Poisson coupling), and the tension at a height s above the bottom carries the
+// weight below it, ρ g s per unit width: ε(s) = ρ g s / k, so the sheet lengthens by
+// ∫ ε = ρ g L² / (2k). Lumped masses give the same sum exactly (a midpoint rule), so what
+// remains is the triangulation (its diagonals shear a little): 3 %.
+TEST(ClothSim, HangingSheetStretchesAsThePresetPredicts) {
+  const double width = 0.3, length = 0.4;
+  const Sheet sheet = make_sheet(13, 17, width, length, {0, -length, 0}, Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY());
+  sim::SimConfig config;
+  config.fabric.stretch = 20;  // soft, so the stretch is centimetres-scale: 7 mm
+  config.damping = 2.0;
+  sim::ClothSim cloth(sheet.vertices, sheet.triangles, config);
+  for (int i = 0; i < sheet.nx; ++i) {
+    const uint32_t v = sheet.id(i, sheet.ny - 1);
+    cloth.pin(v, position(cloth, v));
+  }
+  double peak = 0, last = 0;
+  for (int f = 0; f < 240; ++f) {
+    cloth.frame();
+    peak = std::max(peak, cloth.kinetic_energy());
+    last = cloth.kinetic_energy();
+  }
+  double extension = 0;
+  for (int i = 0; i < sheet.nx; ++i) extension += -length - position(cloth, sheet.id(i, 0)).y();
+  extension /= sheet.nx;
+  const double rho = config.fabric.density, g = 9.81, k = config.fabric.stretch;
+  const double want = rho * g * length * length / (2 * k);
+  const sim::StrainStats strain = cloth.strain();
+  std::printf("hanging sheet: bottom edge lowered %.3f mm, predicted %.3f mm (%.2f %%); top strain %.3f (predicted "
+              "%.3f); kinetic energy peak %.3g J, after 4 s %.3g J\n",
+              1e3 * extension, 1e3 * want, 100 * (extension / want - 1), strain.max, rho * g * length / k, peak, last);
+  EXPECT_NEAR(extension, want, 0.03 * want);
+  EXPECT_NEAR(strain.max, rho * g * length / k, 0.1 * rho * g * length / k);
+  EXPECT_GT(peak, 0.0);
+  EXPECT_LT(last, 1e-6 * peak);  // the kinetic energy has decayed
+  for (int i = 0; i < sheet.nx; ++i) {  // pins hold
+    const uint32_t v = sheet.id(i, sheet.ny - 1);
+    EXPECT_NEAR(position(cloth, v).y(), 0.0, 1e-5);
+  }
+}
+
+// A sheet dropped on a sphere and on a box drapes over it: nothing inside, the middle rests
+// on top at the contact distance, the corners hang below the top, and it settles.
+TEST(ClothSim, SheetDrapesOverASphereAndABox) {
+  const sim::SphereCollider sphere({0, 0, 0}, 0.15);
+  const sim::BoxCollider box({0, -0.1, 0}, {0.1, 0.1, 0.1});
+  const sim::PlaneCollider floor({0, -0.4, 0}, {0, 1, 0});
+  for (const sim::Collider* shape : std::initializer_list<const sim::Collider*>{&sphere, &box}) {
+    const bool is_sphere = shape == &sphere;
+    const double top = is_sphere ? 0.15 : 0.0;
+    const Sheet sheet = make_sheet(25, 25, 0.6, 0.6, {-0.3, top + 0.05, 0.3}, Eigen::Vector3d::UnitX(), -Eigen::Vector3d::UnitZ());
+    sim::SimConfig config;
+    config.damping = 2.0;
+    sim::ClothSim cloth(sheet.vertices, sheet.triangles, config);
+    cloth.add_collider(shape);
+    cloth.add_collider(&floor);
+    int frames = 0;
+    double deepest = 0;
+    bool done = false;
+    for (int f = 0; f < 480 && !done; ++f) {
+      const std::vector<double> before(cloth.positions().begin(), cloth.positions().end());
+      cloth.frame();
+      deepest = std::max(deepest, cloth.deepest_penetration());
+      done = f > 30 && settled(cloth, before);
+      frames = f + 1;
+    }
+    const Eigen::Vector3d middle = position(cloth, sheet.id(12, 12)), corner = position(cloth, sheet.id(0, 0));
+    const sim::StrainStats strain = cloth.strain();
+    std::printf("%s: settled after %d frames; middle at y %.4f m (top %.2f + %.3f), corner at y %.3f; deepest "
+                "inside %.3g m; strain %.3f … %.3f (p99 |ε| %.3f)\n",
+                is_sphere ? "sphere" : "box", frames, middle.y(), top, config.contact_thickness, corner.y(), deepest,
+                strain.min, strain.max, strain.p99_abs);
+    EXPECT_TRUE(done) << "not settled in 8 s";
+    EXPECT_EQ(deepest, 0.0);
+    EXPECT_NEAR(middle.y(), top + config.contact_thickness, 2e-3);
+    EXPECT_NEAR(middle.x(), 0.0, 5e-3);
+    EXPECT_LT(corner.y(), top - 0.1);  // hangs down
+    // On the sphere the strain stays within the limit; over the box's edges it does not
+    // (measured p99 ~10 %, max ~15 %: the limit is a soft constraint of weight 2k, issue 18).
+    if (is_sphere) {
+      EXPECT_LT(strain.p99_abs, config.fabric.strain_limit);
+    }
+  }
+}
+
+// Friction: a sheet lying on a plane tilted by θ stays put while tan θ < μ and slides
+// otherwise with the acceleration g (sin θ − μ cos θ) (no air damping here).
+TEST(ClothSim, FrictionHoldsBelowTheAngleOfReposeAndSlidesAbove) {
+  const double mu = sim::Fabric::cotton_jersey().friction;  // 0.4: repose at 21.8°
+  for (const double degrees : {15.0, 30.0}) {
+    const double theta = degrees * kPi / 180;
+    const Eigen::Vector3d normal(0, std::cos(theta), std::sin(theta)), down_slope(0, -std::sin(theta), std::cos(theta));
+    const sim::PlaneCollider plane({0, 0, 0}, normal);
+    sim::SimConfig config;
+    config.damping = 0;
+    const Eigen::Vector3d origin = -0.1 * down_slope - 0.1 * Eigen::Vector3d::UnitX() + config.contact_thickness * normal;
+    const Sheet sheet = make_sheet(11, 11, 0.2, 0.2, origin, Eigen::Vector3d::UnitX(), down_slope);
+    sim::ClothSim cloth(sheet.vertices, sheet.triangles, config);
+    cloth.add_collider(&plane);
+    const double seconds = 0.5;
+    auto centroid = [&] {
+      Eigen::Vector3d c = Eigen::Vector3d::Zero();
+      for (size_t v = 0; v < cloth.num_vertices(); ++v) c += position(cloth, v);
+      return Eigen::Vector3d(c / double(cloth.num_vertices()));
+    };
+    const Eigen::Vector3d start = centroid();
+    for (int f = 0; f < int(seconds * config.frame_rate); ++f) cloth.frame();
+    const double slid = (centroid() - start).dot(down_slope);
+    const double want = std::tan(theta) < mu ? 0.0 : 0.5 * 9.81 * (std::sin(theta) - mu * std::cos(theta)) * seconds * seconds;
+    std::printf("tilted %.0f° (tan %.3f, μ %.2f): slid %.4f m in %.1f s, Coulomb predicts %.4f m\n", degrees,
+                std::tan(theta), mu, slid, seconds, want);
+    if (want == 0) {
+      EXPECT_LT(std::abs(slid), 1e-3);
+    } else {
+      EXPECT_NEAR(slid, want, 0.05 * want);
+    }
+    EXPECT_EQ(cloth.deepest_penetration(), 0.0);
+  }
+}
+
+// One thread or two: the same bytes (a sheet big enough for the loops to run in parallel).
+TEST(ClothSim, SameBytesForAnyThreadCount) {
+  const sim::SphereCollider sphere({0, 0, 0}, 0.1);
+  const Sheet sheet = make_sheet(65, 65, 0.4, 0.4, {-0.2, 0.12, 0.2}, Eigen::Vector3d::UnitX(), -Eigen::Vector3d::UnitZ());
+  ASSERT_GE(sheet.vertices.size() / 3, kernels::kPdParallelVertices);
+  std::vector<double> result[2];
+  for (int threads : {1, 2}) {
+    omp_set_num_threads(threads);
+    sim::ClothSim cloth(sheet.vertices, sheet.triangles);
+    cloth.add_collider(&sphere);
+    for (int f = 0; f < 3; ++f) cloth.frame();
+    result[threads - 1].assign(cloth.positions().begin(), cloth.positions().end());
+  }
+  omp_set_num_threads(omp_get_num_procs());
+  ASSERT_EQ(result[0].size(), result[1].size());
+  EXPECT_EQ(std::memcmp(result[0].data(), result[1].data(), result[0].size() * sizeof(double)), 0);
+}
+
+TEST(ClothSim, RejectsBadInput) {
+  const Sheet sheet = make_sheet(3, 3, 0.1, 0.1, {0, 0, 0}, Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY());
+  std::vector<uint32_t> bad = sheet.triangles;
+  bad[4] = 99;
+  EXPECT_THROW(sim::ClothSim(sheet.vertices, bad), Error);
+  std::vector<float> nan = sheet.vertices;
+  nan[2] = NAN;
+  EXPECT_THROW(sim::ClothSim(nan, sheet.triangles), Error);
+  std::vector<float> flat = sheet.vertices;
+  for (size_t i = 0; i < flat.size(); i += 3) flat[i] = 0;  // every triangle degenerate
+  EXPECT_THROW(sim::ClothSim(flat, sheet.triangles), Error);
+  sim::SimConfig config;
+  config.substeps = 0;
+  EXPECT_THROW(sim::ClothSim(sheet.vertices, sheet.triangles, config), Error);
+}
+
+}  // namespace
+}  // namespace kdsm
