@@ -25,3 +25,5 @@ target_include_directories(bench_conv PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 if(KDSM_WITH_TORCH)
   target_link_libraries(bench_conv PRIVATE kdsm_torch)  # the libtorch rows
 endif()
+add_executable(bench_sim bench_sim.cpp)
+target_link_libraries(bench_sim PRIVATE kdsm_core kdsm_kernels benchmark::benchmark)

@@ -57,6 +57,11 @@ suite() {  # 1, with ctest arguments
     -DKDSM_BUILD_TESTS=ON -DKDSM_BUILD_BENCH=ON -DKDSM_WITH_TETGEN=ON -DKDSM_TEST_PER=binary
   cmake --build build-test
   (cd build-test && KDSM_VK_VALIDATION=1 ctest --output-on-failure -j2 --timeout 600 "$@")
+  e2e_totals build-test
+}
+
+e2e_totals() {  # each e2e script's closing time line, so its margin to the limit shows
+  grep -h "s in all" "$1/Testing/Temporary/LastTest.log" 2>/dev/null | sed 's/^/test: /' || true
 }
 
 sanitized_suite() {  # 3, with ctest arguments
@@ -85,6 +90,7 @@ sanitized_suite() {  # 3, with ctest arguments
     UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
     KDSM_SANITIZE=1 KDSM_E2E_POSES=16 KDSM_VK_VALIDATION=0 \
     ctest --output-on-failure -j2 --timeout 1200 -L 'unit|e2e' -E '^e2e\.net$' "$@")
+  e2e_totals build-asan
 }
 
 case "$mode" in

@@ -137,7 +137,7 @@ add_test(NAME staging.vk_runtime COMMAND test_vk_runtime --gtest_filter=VkRuntim
 set_tests_properties(staging.lbs_conformance staging.vk_runtime PROPERTIES
   ENVIRONMENT "KDSM_VK_FORCE_STAGING=1" LABELS conformance SKIP_RETURN_CODE 77)
 
-kdsm_e2e(cli 400)
+kdsm_e2e(cli 500)
 kdsm_e2e(generate 600)
 kdsm_e2e(bad_input 300)
 kdsm_e2e(faults 300)

@@ -1,0 +1,70 @@
+// BM_sim: the cloth simulator (src/sim/cloth_sim.h) on the sample shirt (the mannequin's,
+// ~7.3k vertices), at default settings, one thread and two.
+//   BM_sim_substep/T      one substep (2 local/global rounds, 16 Chebyshev steps each),
+//                         the shirt pinned at its neck loop, falling under gravity
+//   BM_pd_chebyshev/T     one global solve alone (16 Chebyshev steps + 2 translation
+//                         corrections) on the shirt's matrix
+// Counters: vertices, off-diagonal entries, and for the solve its
+// bytes and flops, against which RESULTS.md quotes the floor. CPU only so far (issue 18
+// item 7: the Vulkan twin comes with the batched pipeline).
+#include <benchmark/benchmark.h>
+#include <omp.h>
+
+#include <chrono>
+#include <random>
+
+#include "body/mannequin.h"
+#include "cloth/tshirt.h"
+#include "pd_chebyshev.h"
+#include "sim/cloth_sim.h"
+
+namespace kdsm::bench {
+namespace {
+
+const cloth::Tshirt& shirt() {
+  static const cloth::Tshirt s = cloth::make_tshirt({}, body::make_mannequin());
+  return s;
+}
+
+void bm_substep(benchmark::State& state) {
+  omp_set_num_threads(int(state.range(0)));
+  const cloth::Tshirt& s = shirt();
+  sim::ClothSim cloth(s.vertices, s.triangles);
+  for (uint32_t v : s.boundary_loops.front()) {
+    cloth.pin(v, {s.vertices[3 * v], s.vertices[3 * v + 1], s.vertices[3 * v + 2]});
+  }
+  for (auto _ : state) cloth.substep();
+  state.counters["vertices"] = double(cloth.num_vertices());
+  state.counters["entries"] = double(cloth.system().neighbours.size());
+}
+
+void bm_chebyshev(benchmark::State& state) {
+  omp_set_num_threads(int(state.range(0)));
+  const cloth::Tshirt& s = shirt();
+  const sim::ClothSim cloth(s.vertices, s.triangles);
+  const kernels::PdSystem& sys = cloth.system();
+  const size_t n = sys.num_vertices();
+  std::mt19937 rng(1);
+  std::uniform_real_distribution<float> u(-1, 1);
+  std::vector<float> b(3 * n), x(3 * n, 0.0f);
+  for (float& v : b) v = u(rng);
+  for (auto _ : state) {
+    kernels::pd_chebyshev_cpu(sys, {}, b, x, 16);
+    benchmark::DoNotOptimize(x.data());
+  }
+  // Per Chebyshev step: the matrix (a float and an index per entry, a float diagonal) and
+  // four #V×3 double vectors read or written; 2 flops per entry and coordinate.
+  const double entries = double(sys.neighbours.size());
+  state.counters["vertices"] = double(n);
+  state.counters["entries"] = entries;
+  state.counters["MB_per_step"] = (8 * entries + 4 * double(n) + 4 * 24 * double(n)) / 1e6;
+  state.counters["Mflop_per_step"] = 6 * (entries + double(n)) / 1e6;
+}
+
+BENCHMARK(bm_substep)->Name("BM_sim_substep")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(bm_chebyshev)->Name("BM_pd_chebyshev")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+}  // namespace
+}  // namespace kdsm::bench
+
+BENCHMARK_MAIN();
