@@ -38,6 +38,7 @@ add_library(kdsm_core STATIC
   cloth/pixel_image.cpp
   cloth/drape.cpp
   sim/cloth_sim.cpp
+  sim/mesh_collider.cpp
   embed/embed.cpp
   embed/method2.cpp
   embed/hybrid.cpp

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <map>
 #include <random>
 
 #include "error.h"
@@ -259,6 +260,123 @@ TEST(ClothSim, FrictionHoldsBelowTheAngleOfReposeAndSlidesAbove) {
     }
     EXPECT_EQ(cloth.deepest_penetration(), 0.0);
   }
+}
+
+// A closed mesh: the icosahedron subdivided `levels` times onto the sphere (centre, radius).
+struct Mesh {
+  std::vector<float> vertices;
+  std::vector<uint32_t> triangles;
+};
+
+Mesh icosphere(const Eigen::Vector3d& centre, double radius, int levels) {
+  const double t = (1 + std::sqrt(5.0)) / 2;
+  std::vector<Eigen::Vector3d> v = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0}, {0, -1, t}, {0, 1, t},
+                                    {0, -1, -t}, {0, 1, -t}, {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
+  std::vector<uint32_t> f = {0, 11, 5, 0, 5, 1, 0, 1, 7, 0, 7, 10, 0, 10, 11, 1, 5, 9, 5, 11, 4, 11, 10, 2, 10, 7, 6, 7, 1, 8,
+                             3, 9, 4, 3, 4, 2, 3, 2, 6, 3, 6, 8, 3, 8, 9, 4, 9, 5, 2, 4, 11, 6, 2, 10, 8, 6, 7, 9, 8, 1};
+  for (auto& p : v) p.normalize();
+  for (int l = 0; l < levels; ++l) {
+    std::map<std::pair<uint32_t, uint32_t>, uint32_t> mid;
+    auto middle = [&](uint32_t a, uint32_t b) {
+      const auto key = std::minmax(a, b);
+      const auto it = mid.find(key);
+      if (it != mid.end()) return it->second;
+      v.push_back((v[a] + v[b]).normalized());
+      return mid[key] = uint32_t(v.size() - 1);
+    };
+    std::vector<uint32_t> g;
+    for (size_t i = 0; i < f.size(); i += 3) {
+      const uint32_t a = f[i], b = f[i + 1], c = f[i + 2], ab = middle(a, b), bc = middle(b, c), ca = middle(c, a);
+      g.insert(g.end(), {a, ab, ca, b, bc, ab, c, ca, bc, ab, bc, ca});
+    }
+    f = g;
+  }
+  Mesh m;
+  for (const auto& p : v) {
+    for (int c = 0; c < 3; ++c) m.vertices.push_back(float(centre[c] + radius * p[c]));
+  }
+  m.triangles = f;
+  return m;
+}
+
+// An axis-aligned box as 12 triangles, counter-clockwise seen from outside.
+Mesh box_mesh(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
+  Mesh m;
+  for (int i = 0; i < 8; ++i) {
+    m.vertices.push_back(float(i & 1 ? hi.x() : lo.x()));
+    m.vertices.push_back(float(i & 2 ? hi.y() : lo.y()));
+    m.vertices.push_back(float(i & 4 ? hi.z() : lo.z()));
+  }
+  m.triangles = {0, 2, 3, 0, 3, 1, 4, 5, 7, 4, 7, 6, 0, 1, 5, 0, 5, 4, 2, 6, 7, 2, 7, 3, 0, 4, 6, 0, 6, 2, 1, 3, 7, 1, 7, 5};
+  return m;
+}
+
+// The mesh collider on a sphere's mesh agrees with the sphere: the sign of every point
+// outside the gap between the mesh and the sphere (its largest distance to the sphere, the
+// sagitta), and the distance within the sagitta; points just off vertices and edges (where
+// only the pseudo-normal decides the side) included.
+TEST(MeshCollider, AgreesWithTheSphereItApproximates) {
+  const double radius = 0.2;
+  const Mesh m = icosphere({0.1, 0.2, -0.1}, radius, 3);
+  const sim::MeshCollider mesh(m.vertices, m.triangles);
+  const sim::SphereCollider sphere({0.1, 0.2, -0.1}, radius);
+  // The gap: the centroid of a face is the mesh point farthest inside the sphere.
+  double sagitta = 0;
+  for (size_t f = 0; f < m.triangles.size(); f += 3) {
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (int k = 0; k < 3; ++k) c += Eigen::Vector3f(&m.vertices[3 * m.triangles[f + size_t(k)]]).cast<double>() / 3;
+    sagitta = std::max(sagitta, radius - (c - Eigen::Vector3d(0.1, 0.2, -0.1)).norm());
+  }
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-0.3, 0.3);
+  std::vector<Eigen::Vector3d> points;
+  for (int i = 0; i < 2000; ++i) points.emplace_back(0.1 + u(rng), 0.2 + u(rng), -0.1 + u(rng));
+  for (size_t v = 0; v < m.vertices.size() / 3; v += 7) {  // just off vertices, both sides
+    const Eigen::Vector3d p = Eigen::Vector3f(&m.vertices[3 * v]).cast<double>(), d = p - Eigen::Vector3d(0.1, 0.2, -0.1);
+    points.push_back(p + 0.02 * d);
+    points.push_back(p - 0.02 * d);
+  }
+  size_t checked = 0;
+  for (const Eigen::Vector3d& p : points) {
+    const sim::SurfaceContact a = mesh.query(p, 1.0), b = sphere.query(p, 1.0);
+    EXPECT_NEAR(a.distance, b.distance, sagitta + 1e-6) << p.transpose();
+    if (std::abs(b.distance) > sagitta + 1e-6) {
+      EXPECT_EQ(a.distance > 0, b.distance > 0) << p.transpose();
+      EXPECT_GT(a.normal.dot(b.normal), 0.9) << p.transpose();
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 1500u);
+  // A query beyond its reach reports no contact.
+  EXPECT_GE(mesh.query({1.5, 0.2, -0.1}, 0.05).distance, 0.05);
+}
+
+// A sheet resting on a mesh box that rises at 0.5 m/s rides up with it (static friction,
+// the surface's velocity), never inside.
+TEST(MeshCollider, AMovingMeshCarriesTheClothAndNothingEntersIt) {
+  Mesh floor = box_mesh({-0.5, -0.1, -0.5}, {0.5, 0.0, 0.5});
+  sim::MeshCollider mesh(floor.vertices, floor.triangles);
+  sim::SimConfig config;
+  const Sheet sheet = make_sheet(11, 11, 0.3, 0.3, {-0.15, config.contact_thickness, 0.15}, Eigen::Vector3d::UnitX(),
+                                 -Eigen::Vector3d::UnitZ());
+  sim::ClothSim cloth(sheet.vertices, sheet.triangles, config);
+  cloth.add_collider(&mesh);
+  const double speed = 0.5, h = config.substep();
+  double lift = 0, deepest = 0;
+  for (int step = 0; step < int(0.3 / h); ++step) {
+    lift += speed * h;
+    std::vector<float> moved = floor.vertices;
+    for (size_t i = 1; i < moved.size(); i += 3) moved[i] += float(lift);
+    mesh.move_to(moved, h);
+    cloth.substep();
+    deepest = std::max(deepest, cloth.deepest_penetration());
+  }
+  double mean_y = 0;
+  for (size_t v = 0; v < cloth.num_vertices(); ++v) mean_y += position(cloth, v).y() / double(cloth.num_vertices());
+  std::printf("floor lifted %.3f m; sheet at %.4f m above the start; deepest inside %.3g m\n", lift,
+              mean_y - config.contact_thickness, deepest);
+  EXPECT_EQ(deepest, 0.0);
+  EXPECT_NEAR(mean_y - config.contact_thickness, lift, 2e-3);
 }
 
 // One thread or two: the same bytes (a sheet big enough for the loops to run in parallel).

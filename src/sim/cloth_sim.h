@@ -32,8 +32,10 @@
 //             Pinned vertices are set to their targets.
 //   velocity  v = (x − x_prev)/h · exp(−damping·h).
 //
-// No self-collision yet (issue 18, item 4), and no body mesh collider yet: analytic
-// colliders (colliders.h). Deterministic: the same bytes for any thread count.
+// Colliders (colliders.h): analytic shapes and a moving closed mesh (the skinned body, set
+// every substep with its velocity). Not yet: self-collision (issue 18, item 4), and the
+// drive from the rest pose to a target pose. Deterministic: the same bytes for any thread
+// count.
 #include <Eigen/Core>
 #include <cstdint>
 #include <span>

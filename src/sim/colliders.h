@@ -1,9 +1,16 @@
 #pragma once
 // What the cloth collides with (src/sim/cloth_sim.h): a signed distance, the outward
 // normal and the surface's velocity at the nearest surface point. Analytic shapes for
-// tests a reader can check by hand; the skinned body mesh follows with the pipeline's
-// simulator (issue 18).
+// tests a reader can check by hand, and a moving closed triangle mesh (the skinned body).
 #include <Eigen/Core>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <vector>
+
+namespace kdsm::body {
+class ClosestPointQuery;
+}
 
 namespace kdsm::sim {
 
@@ -57,6 +64,32 @@ class BoxCollider final : public Collider {
 
  private:
   Eigen::Vector3d centre_, half_;
+};
+
+// A closed triangle mesh that moves (the skinned body, set every substep): the distance to
+// the nearest surface point (an exact search over a grid of triangle boxes,
+// body/closest_point.h), signed by the angle-weighted pseudo-normal of the feature it lies
+// on — face, edge or vertex (Bærentzen & Aanæs 2005: correct for any closed, consistently
+// oriented mesh, including at edges and corners) — and the surface's velocity there,
+// interpolated from the vertices' motion since the last move.
+class MeshCollider final : public Collider {
+ public:
+  // triangles: #F×3 over vertices (#V×3, metres), counter-clockwise seen from outside.
+  // Throws kdsm::Error (stage "sim", kInput) for an index out of range or an empty mesh.
+  MeshCollider(std::span<const float> vertices, std::span<const uint32_t> triangles);
+  ~MeshCollider() override;
+  // The mesh reached `vertices` (#V×3) `dt` seconds after its last positions (dt 0: it
+  // jumped there, with no velocity).
+  void move_to(std::span<const float> vertices, double dt);
+  SurfaceContact query(const Eigen::Vector3d& p, double reach) const override;
+
+ private:
+  void rebuild();
+  std::vector<uint32_t> triangles_;
+  std::vector<float> x_;
+  std::vector<double> velocity_;                 // #V×3, m/s
+  std::vector<Eigen::Vector3d> face_normal_, vertex_normal_, edge_normal_;  // edge: 3 per face
+  std::unique_ptr<body::ClosestPointQuery> grid_;
 };
 
 }  // namespace kdsm::sim
