@@ -55,6 +55,18 @@ Svd32 svd32(const Eigen::Matrix<double, 3, 2>& f) {
   return s;
 }
 
+// The inverse of a list of vertex indices, as CSR: vertex v's positions in `of` are
+// items[start[v] .. start[v+1]), in increasing order.
+void invert_incidence(std::span<const uint32_t> of, size_t num_vertices, std::vector<uint32_t>& start,
+                      std::vector<uint32_t>& items) {
+  start.assign(num_vertices + 1, 0);
+  for (uint32_t v : of) ++start[v + 1];
+  for (size_t v = 0; v < num_vertices; ++v) start[v + 1] += start[v];
+  items.resize(of.size());
+  std::vector<uint32_t> fill(start.begin(), start.end() - 1);
+  for (size_t i = 0; i < of.size(); ++i) items[fill[of[i]]++] = uint32_t(i);
+}
+
 }  // namespace
 
 SurfaceContact BoxCollider::query(const Eigen::Vector3d& p, double) const {
@@ -139,14 +151,7 @@ void ClothSim::build_system() {
     }
   }
   // Vertex → (triangle, corner).
-  corner_start_.assign(nv + 1, 0);
-  for (uint32_t v : triangles_) ++corner_start_[v + 1];
-  for (size_t v = 0; v < nv; ++v) corner_start_[v + 1] += corner_start_[v];
-  corner_of_.resize(triangles_.size());
-  {
-    std::vector<uint32_t> fill(corner_start_.begin(), corner_start_.end() - 1);
-    for (size_t i = 0; i < triangles_.size(); ++i) corner_of_[fill[triangles_[i]]++] = uint32_t(i);
-  }
+  invert_incidence(triangles_, nv, corner_start_, corner_of_);
   // Bending stencils: cotangent weights, interior vertices only (a boundary vertex's
   // Laplacian is not a curvature).
   std::map<std::pair<uint32_t, uint32_t>, int> edge_count;
@@ -215,14 +220,7 @@ void ClothSim::build_system() {
     for (uint32_t k = bend_start_[q]; k < bend_start_[q + 1]; ++k) bend_owner_[k] = uint32_t(q);
   }
   // Vertex → (stencil entry), for gathering.
-  bend_in_start_.assign(nv + 1, 0);
-  for (uint32_t v : bend_index_) ++bend_in_start_[v + 1];
-  for (size_t v = 0; v < nv; ++v) bend_in_start_[v + 1] += bend_in_start_[v];
-  bend_in_.resize(bend_index_.size());
-  {
-    std::vector<uint32_t> fill(bend_in_start_.begin(), bend_in_start_.end() - 1);
-    for (size_t k = 0; k < bend_index_.size(); ++k) bend_in_[fill[bend_index_[k]]++] = uint32_t(k);
-  }
+  invert_incidence(bend_index_, nv, bend_in_start_, bend_in_);
   // The matrix, CSR, and its eigenvalue interval (pd_chebyshev.h).
   kernels::PdSystem& s = system_;
   s.offsets.assign(nv + 1, 0);
