@@ -34,6 +34,7 @@ find_package(ZLIB REQUIRED)
 list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
 find_package(OpenVDB REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
+find_package(OpenMesh REQUIRED)
 if(KDSM_WITH_TORCH)
   # Debian's libtorch-dev (1.13); its flags carry the C++11 ABI define.
   find_package(Torch REQUIRED)

@@ -26,7 +26,8 @@ void bm_pipeline(benchmark::State& state, const std::string& backend) {
   for (size_t i = 0; i < n; ++i) job.poses.push_back(w.poses[i % w.poses.size()]);
   job.begin = 0;
   job.end = n;
-  job.gt = [&](size_t first, size_t count, std::vector<std::vector<float>>& gt, std::vector<std::string>&) {
+  job.gt = [&](size_t first, size_t count, std::vector<std::vector<float>>& gt, std::vector<std::string>&,
+                std::vector<std::string>&) {
     for (size_t k = 0; k < count; ++k) gt[k] = w.gt[(first + k) % w.gt.size()];
   };
   job.inputs_key = "bench";

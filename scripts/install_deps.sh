@@ -8,7 +8,7 @@ packages=(
   libeigen3-dev libtinygltf-dev libopenvdb-dev libboost-iostreams-dev libtet1.5-dev zlib1g-dev
   libvulkan-dev mesa-vulkan-drivers vulkan-validationlayers vulkan-tools glslang-tools
   libgtest-dev libgmock-dev libbenchmark-dev
-  nlohmann-json3-dev libtorch-dev
+  nlohmann-json3-dev libtorch-dev libopenmesh-dev
   python3-numpy
   clang libclang-rt-14-dev
 )

@@ -39,6 +39,9 @@ add_library(kdsm_core STATIC
   cloth/drape.cpp
   sim/cloth_sim.cpp
   sim/mesh_collider.cpp
+  sim/piercing.cpp
+  sim/collision_body.cpp
+  sim/ground_truth.cpp
   embed/embed.cpp
   embed/method2.cpp
   embed/hybrid.cpp
@@ -66,7 +69,7 @@ if(KDSM_WITH_TETGEN)
   target_compile_definitions(kdsm_core PUBLIC KDSM_HAVE_TETGEN)
 endif()
 target_link_libraries(kdsm_core PUBLIC kdsm_io kdsm_kernels Eigen3::Eigen nlohmann_json::nlohmann_json
-  PRIVATE TinyGLTF::TinyGLTF OpenVDB::openvdb ZLIB::ZLIB)
+  PRIVATE TinyGLTF::TinyGLTF OpenVDB::openvdb ZLIB::ZLIB OpenMeshCore OpenMeshTools)
 target_compile_definitions(kdsm_core PRIVATE KDSM_VERSION="${PROJECT_VERSION}")
 
 add_executable(kdsm
@@ -77,6 +80,7 @@ add_executable(kdsm
   cli/build_command.cpp
   cli/shirt_command.cpp
   cli/sample_command.cpp
+  cli/ground_truth_source.cpp
   cli/methods_command.cpp
   cli/progress.cpp
   cli/lbs_command.cpp

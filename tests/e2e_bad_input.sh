@@ -16,7 +16,7 @@ check setup-sample 0 'sample' -- "$kdsm" sample --poses 1 --out "$work/s"
 m=$work/s/model.kdsm
 joints=$(wc -l < "$work/s/joints.txt")
 check setup-files 0 '' -- "$py" "$here/bad_inputs.py" "$b" "$joints"
-check setup-dataset 0 '3 poses' -- "$kdsm" generate --kdsm "$m" --poses 3 --previews 0 --quiet --out "$work/ds"
+check setup-dataset 0 '3 poses' -- "$kdsm" generate --kdsm "$m" --poses 3 --ground-truth drape --previews 0 --quiet --out "$work/ds"
 head -c 100000 "$m" > "$b/truncated.kdsm"
 cp "$m" "$b/flipped.kdsm"
 printf '\x55' | dd of="$b/flipped.kdsm" bs=1 seek=5000 conv=notrunc status=none
@@ -85,7 +85,7 @@ bad gt-npy-truncated 3 'gt_truncated\.npy: truncated' "$(dataset_files g0)" -- \
   "$kdsm" generate --kdsm "$m" --poses "$b/poses3.npy" --gt "$b/gt_truncated.npy" --quiet --out "$o/g0"
 
 # --- KDSM files, poses, the drape (kdsm generate) ---
-gen() { local name=$1; shift; "$kdsm" generate --quiet --previews 0 --out "$o/$name" "$@"; }
+gen() { local name=$1; shift; "$kdsm" generate --ground-truth drape --quiet --previews 0 --out "$o/$name" "$@"; }
 bad kdsm-empty 3 'empty\.kdsm: not a \.kdsm file' "$(dataset_files g1)" -- gen g1 --kdsm "$b/empty.kdsm" --poses 3
 bad kdsm-truncated 3 'truncated\.kdsm: truncated or padded' "$(dataset_files g2)" -- \
   gen g2 --kdsm "$b/truncated.kdsm" --poses 3

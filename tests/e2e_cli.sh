@@ -178,9 +178,10 @@ print("import ok")
 PY
 fi
 
-# The sample world with ground truth for three poses; numpy reads what it wrote.
+# The sample world with ground truth simulated for two poses (src/sim/ground_truth.h);
+# numpy reads what it wrote, and the plausibility figures are where the docs say.
 s="$work/sample"
-check sample-gt 0 'ground truth: .* poses/s' -- "$kdsm" sample --poses 3 --gt \
+check sample-gt 0 'ground truth: .* poses/s' -- "$kdsm" sample --poses 2 --gt \
   --previews 1 --seed 5 --out "$s"
 check sample-no-out 2 'kdsm sample needs --out DIR' -- "$kdsm" sample --poses 3
 check sample-bad-poses 2 '--poses 0' -- "$kdsm" sample --poses 0 --out "$s"
@@ -191,23 +192,30 @@ names = open(f"{s}/joints.txt").read().split()
 rot = np.load(f"{s}/rotations.npy"); inp = np.load(f"{s}/inputs.npy"); gt = np.load(f"{s}/gt.npy")
 meta = json.load(open(f"{s}/sample.json"))
 v = meta["shirt_vertices"]
-assert rot.shape == (3, len(names), 4) and rot.dtype == np.float32, rot.shape
+assert rot.shape == (2, len(names), 4) and rot.dtype == np.float32, rot.shape
 assert np.allclose(np.linalg.norm(rot, axis=2), 1, atol=1e-5)
-assert inp.shape == (3, 90) and gt.shape == (3, v, 3) and gt.dtype == np.float32, (inp.shape, gt.shape)
-R = inp.reshape(3, 10, 3, 3)  # rotations: orthonormal, det 1
+assert inp.shape == (2, 90) and gt.shape == (2, v, 3) and gt.dtype == np.float32, (inp.shape, gt.shape)
+R = inp.reshape(2, 10, 3, 3)  # rotations: orthonormal, det 1
 assert np.allclose(R @ R.transpose(0, 1, 3, 2), np.eye(3), atol=1e-5)
 assert np.isfinite(gt).all() and 0.5 < gt[:, :, 1].mean() < 2.0  # metres, about chest height
 obj = [l for l in open(f"{s}/gt_0000.obj") if l.startswith("v ")]
 assert len(obj) == v and np.allclose([float(x) for x in obj[0].split()[1:]], gt[0, 0], atol=1e-5)
-for f in ["body.glb", "model.kdsm", "tshirt.obj", "gt_0000.png", "gt_0000_left.png", "drape.csv"]:
+for f in ["body.glb", "model.kdsm", "tshirt.obj", "gt_0000.png", "gt_0000_settle.png", "drape.csv"]:
     assert open(f"{s}/{f}", "rb").read(4), f
 assert open(f"{s}/body.glb", "rb").read(4) == b"glTF"
-assert len(open(f"{s}/drape.csv").read().splitlines()) == 4
+rows = [l.split(",") for l in open(f"{s}/drape.csv").read().splitlines()]
+assert len(rows) == 3 and rows[0][0] == "pose" and "gt_body_piercing" in rows[0] and rows[0][-1] == "rejected", rows[0]
+col = {c: i for i, c in enumerate(rows[0])}
+for r in rows[1:]:
+    assert len(r) == len(rows[0]) and int(r[col["gt_frames"]]) > 0, r
+    assert (r[-1] != "") == (int(r[col["gt_body_piercing"]]) > 35 or int(r[col["gt_self_piercing"]]) > 300
+                             or float(r[col["gt_strain_max"]]) > 1.0), r
+assert meta["gt_settled"] <= 2 and len(meta["gt_rejected"]) == sum(r[-1] != "" for r in rows[1:]), meta
 print("sample ok")
 PY
 
 # The three methods and Table 1 on two poses of the sample.
-check methods 0 '^\| Hybrid \|' -- "$kdsm" methods --poses 2 --quiet --out "$work/methods"
+check methods 0 '^\| Hybrid \|' -- "$kdsm" methods --poses 2 --ground-truth drape --quiet --out "$work/methods"
 check methods-table 0 'table ok' -- "$py" -c "
 import json, sys
 t = json.load(open('$work/methods/table1.json'))
@@ -217,7 +225,7 @@ assert t['hybrid']['mean_error_cm'] < t['method2']['mean_error_cm'], t
 assert open('$work/methods/d_pose0.png', 'rb').read(4) == b'\\x89PNG'
 print('table ok')"
 # Point-in-tet and Jacobi are bit-equal across backends: the same table on Vulkan.
-check methods-vulkan 0 '^\| Hybrid \|' -- "$kdsm" methods --backend vulkan --poses 2 --quiet \
+check methods-vulkan 0 '^\| Hybrid \|' -- "$kdsm" methods --backend vulkan --poses 2 --ground-truth drape --quiet \
   --out "$work/methods_vk"
 check methods-same-table 0 '' -- cmp "$work/methods/table1.json" "$work/methods_vk/table1.json"
 check methods-bad-threshold 2 '--threshold 0: expected a number in \(0, 100\)' -- "$kdsm" methods \

@@ -14,7 +14,7 @@ kdsm=$1
 
 check setup-sample 0 'sample' -- "$kdsm" sample --poses 1 --out "$work/s"
 m=$work/s/model.kdsm
-gen() { local out=$1; shift; "$kdsm" generate --kdsm "$m" --previews 0 --quiet --out "$out" "$@"; }
+gen() { local out=$1; shift; "$kdsm" generate --kdsm "$m" --ground-truth drape --previews 0 --quiet --out "$out" "$@"; }
 same_arrays() {  # same_arrays A B: the finished datasets' arrays byte for byte
   for f in d_hybrid.npy gt.npy images_hybrid.npy inputs.npy rotations.npy; do
     cmp "$1/$f" "$2/$f" || return 1
@@ -33,7 +33,7 @@ if mount -t tmpfs -o size=18m tmpfs "$full" 2>/dev/null; then
   how="tmpfs of 18 MB, remounted at 64 MB"
 else  # no mount here: a file-size limit, which the run reports like a full disk
   check disk-full 5 'io error: .*full/d/[a-z_]+\.npy\.part: File too large' -- \
-    bash -c 'ulimit -f 15000; exec "$@"' _ "$kdsm" generate --kdsm "$m" --previews 0 --quiet --out "$full/d" $small
+    bash -c 'ulimit -f 15000; exec "$@"' _ "$kdsm" generate --kdsm "$m" --ground-truth drape --previews 0 --quiet --out "$full/d" $small
   how="ulimit -f 15000"
 fi
 echo "     (disk full by $how)"
@@ -45,7 +45,7 @@ check disk-full-same-bytes 0 '' -- same_arrays "$work/ref" "$full/d"
 # --- Vulkan failures ---
 # --backend auto with --device 0: the device is used even when it is lavapipe.
 check vk-fault-auto-continues 0 'Vulkan device failed at pose [0-9]+ .*injected by KDSM_VK_FAULT.*going on with the CPU backend' -- \
-  env KDSM_VK_FAULT=submit:3 "$kdsm" generate --kdsm "$m" --previews 0 --out "$work/vk_auto" \
+  env KDSM_VK_FAULT=submit:3 "$kdsm" generate --kdsm "$m" --ground-truth drape --previews 0 --out "$work/vk_auto" \
   --poses 6 --batch 2 --backend auto --device 0
 pycheck vk-fault-auto-manifest "
 import json, sys, numpy as np
@@ -56,12 +56,12 @@ d = np.load(sys.argv[1] + '/d_hybrid.npy')
 assert np.isfinite(d).all(), 'rows not finite'
 " "$work/vk_auto"
 check vk-fault-alloc-vulkan-exits-6 6 'device error: vulkan: vkAllocateMemory of [0-9]+ bytes failed: VK_ERROR_OUT_OF_DEVICE_MEMORY \(injected by KDSM_VK_FAULT\)' -- \
-  env KDSM_VK_FAULT=alloc:4 "$kdsm" generate --kdsm "$m" --previews 0 --quiet --out "$work/vk_only" \
+  env KDSM_VK_FAULT=alloc:4 "$kdsm" generate --kdsm "$m" --ground-truth drape --previews 0 --quiet --out "$work/vk_only" \
   --poses 6 --batch 2 --backend vulkan
 check vk-fault-submit-vulkan-exits-6 6 'vkQueueSubmit failed: VK_ERROR_DEVICE_LOST .*injected' -- \
-  env KDSM_VK_FAULT=submit:2 "$kdsm" generate --kdsm "$m" --previews 0 --quiet --out "$work/vk_only2" \
+  env KDSM_VK_FAULT=submit:2 "$kdsm" generate --kdsm "$m" --ground-truth drape --previews 0 --quiet --out "$work/vk_only2" \
   --poses 6 --batch 2 --backend vulkan
-check vk-fault-resume 0 '6 poses' -- "$kdsm" generate --kdsm "$m" --previews 0 --quiet --out "$work/vk_only2" \
+check vk-fault-resume 0 '6 poses' -- "$kdsm" generate --kdsm "$m" --ground-truth drape --previews 0 --quiet --out "$work/vk_only2" \
   --poses 6 --batch 2 --backend vulkan --resume
 
 # --- bounded memory: 80 poses of 512² images (6.3 MB a pose, ~500 MB of images) under a
@@ -70,7 +70,7 @@ check vk-fault-resume 0 '6 poses' -- "$kdsm" generate --kdsm "$m" --previews 0 -
 if [ -n "${KDSM_SANITIZE:-}" ]; then
   echo "skip bounded-memory: AddressSanitizer's shadow memory exceeds any address-space limit (the normal suite runs it)"
 else
-  check bounded-memory 0 '80 poses' -- bash -c 'ulimit -v 1200000; exec "$@"' _ "$kdsm" generate --kdsm "$m" \
+  check bounded-memory 0 '80 poses' -- bash -c 'ulimit -v 1200000; exec "$@"' _ "$kdsm" generate --kdsm "$m" --ground-truth drape \
     --previews 0 --quiet --out "$work/big" --poses 80 --batch 4 --image-size 512 --backend cpu
   pycheck bounded-memory-output "
 import os, sys

@@ -28,7 +28,7 @@ arrays="inputs.npy rotations.npy d_hybrid.npy d_method1.npy images_hybrid.npy im
 
 # The sample, n poses, draped here; Table 1's vertex errors on every pose.
 check help 0 'usage: kdsm generate' -- "$kdsm" generate --help
-check generate-$n 0 "kdsm generate: $n poses" -- "$kdsm" generate --out "$work/full" --poses $n \
+check generate-$n 0 "kdsm generate: $n poses" -- "$kdsm" generate --out "$work/full" --poses $n --ground-truth drape \
   --methods hybrid,method1 --table-poses all --batch 16 --previews 2 --backend cpu --quiet
 pycheck numpy-shapes '
 import json, sys, numpy as np
@@ -63,7 +63,7 @@ print("6 arrays, split %d/%d/%d" % tuple(len(split[k]) for k in ("train", "val",
 ' "$work/full" $n
 
 # The hybrid's statistics equal those of the methods stage run directly on the same poses.
-check methods-$n 0 "kdsm methods: $n poses" -- "$kdsm" methods --kdsm "$work/full/model.kdsm" \
+check methods-$n 0 "kdsm methods: $n poses" -- "$kdsm" methods --kdsm "$work/full/model.kdsm" --ground-truth drape \
   --poses $n --out "$work/methods" --backend cpu --quiet
 pycheck table-matches-methods '
 import json, sys
@@ -215,7 +215,7 @@ check bad-dtype 2 'float32 or float16' -- "$kdsm" generate --out "$work/s" --dty
 # Poses from a BVH motion (3 frames raising the left arm), ground truth draped here.
 printf 'HIERARCHY\nROOT Hips\n{\n OFFSET 0 90 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation\n JOINT LeftArm\n {\n  OFFSET 20 50 0\n  CHANNELS 3 Zrotation Yrotation Xrotation\n  End Site\n  {\n   OFFSET 30 0 0\n  }\n }\n}\nMOTION\nFrames: 3\nFrame Time: 0.1\n0 0 0 0 0 0 0 0 0\n0 0 0 0 0 0 20 0 0\n0 0 0 0 0 0 40 0 0\n' > "$work/arm.bvh"
 check motion 0 'kdsm generate: 3 poses' -- "$kdsm" generate --out "$work/motion" --kdsm "$work/full/model.kdsm" \
-  --motion "$work/arm.bvh" --table-poses all --backend cpu --quiet
+  --motion "$work/arm.bvh" --ground-truth drape --table-poses all --backend cpu --quiet
 pycheck motion-poses '
 import sys, numpy as np
 r = np.load(sys.argv[1] + "/rotations.npy"); g = np.load(sys.argv[1] + "/gt.npy")
@@ -250,7 +250,7 @@ assert np.array_equal(a[keep], b[keep]) and np.isnan(a[5]).all()
 ' "$work/folder" "$work/f32"
 
 # Another body: ybot (glTF, 65 joints) when ../shared/assets is beside the checkout: its
-# KDSM is built, its T-shirt made and draped, four poses generated.
+# KDSM is built, its T-shirt made, four poses simulated and generated.
 ybot="$(cd "$(dirname "$0")" && pwd)/../../shared/assets/ybot.glb"
 if [ -f "$ybot" ]; then
   check ybot 0 'kdsm generate: 4 poses' -- "$kdsm" generate --out "$work/ybot" --body "$ybot" --poses 4 \
@@ -259,13 +259,58 @@ if [ -f "$ybot" ]; then
 import json, sys, numpy as np
 d = sys.argv[1]; m = json.load(open(d + "/manifest.json"))
 r = np.load(d + "/rotations.npy"); dh = np.load(d + "/d_hybrid.npy")
-assert r.shape == (4, 65, 4) and dh.shape[0] == 4 and dh.shape[2] == 3 and np.isfinite(dh).all()
-assert m["failures"] == [] and m["table1"]["hybrid"]["mean_error_cm"] < 0.2 * m["table1"]["method2"]["mean_error_cm"]
-print("%d cloth vertices, hybrid %.3g cm vs method 2 %.3g cm" % (dh.shape[1], m["table1"]["hybrid"]["mean_error_cm"], m["table1"]["method2"]["mean_error_cm"]))
+assert r.shape == (4, 65, 4) and dh.shape[0] == 4 and dh.shape[2] == 3
+# Simulated on ybot: a pose is either rejected (named, no d) or kept (finite d); some are kept.
+rejected = [f["pose"] for f in m["failures"] if "implausible ground truth: " in f["reason"]]
+assert len(rejected) == len(m["failures"]) == m["rejected"] and len(rejected) < 4, m["failures"]
+kept = [p for p in range(4) if p not in rejected]
+assert np.isfinite(dh[kept]).all() and np.isnan(dh[rejected]).all()
+assert m["table1"]["evaluated_poses"] == len(kept), m["table1"]
+assert m["table1"]["hybrid"]["mean_error_cm"] < 0.2 * m["table1"]["method2"]["mean_error_cm"]
+print("%d cloth vertices, %d of 4 poses kept, hybrid %.3g cm vs method 2 %.3g cm" % (dh.shape[1], len(kept), m["table1"]["hybrid"]["mean_error_cm"], m["table1"]["method2"]["mean_error_cm"]))
 ' "$work/ybot"
 else
   echo "skip ybot: $ybot not found"
 fi
+
+# Ground truth simulated here (issue 18; the runs above use the drape to test the dataset's
+# plumbing fast): the plausibility figures in stats.csv and the manifest, each pose beyond
+# the limits (0 here, so that most are) rejected and out of the split, the others kept, the
+# cloth of every pose in gt.npy; and
+# the simulator does not read the KDSM: a thicker, coarser KDSM gives byte-identical gt.npy.
+sim_n=2
+"$py" -c 'import sys, numpy as np; np.save(sys.argv[2], np.load(sys.argv[1])[[3, 9]])' \
+  "$work/full/rotations.npy" "$work/r_sim.npy"
+check simulated 0 "kdsm generate: $sim_n poses" -- "$kdsm" generate --out "$work/sim" --kdsm "$work/full/model.kdsm" \
+  --poses "$work/r_sim.npy" --max-body-piercing 0 --max-self-piercing 0 --table-poses all --backend cpu --quiet
+check build-thicker 0 'tets' -- "$kdsm" build --sample --thickness 9 --tet-size 3 --out "$work/thick"
+check simulated-other-kdsm 0 "kdsm generate: $sim_n poses" -- "$kdsm" generate --out "$work/sim2" \
+  --kdsm "$work/thick/model.kdsm" --poses "$work/r_sim.npy" --max-body-piercing 0 --max-self-piercing 0 \
+  --table-poses all --backend cpu --quiet
+check gt-independent-of-kdsm 0 '' -- cmp "$work/sim/gt.npy" "$work/sim2/gt.npy"
+check kdsms-differ 1 '' -- cmp -s "$work/full/model.kdsm" "$work/thick/model.kdsm"
+pycheck simulated-dataset '
+import csv, json, sys, numpy as np
+d, n = sys.argv[1], int(sys.argv[2])
+m = json.load(open(d + "/manifest.json")); split = json.load(open(d + "/split.json"))
+rows = list(csv.DictReader(open(d + "/stats.csv")))
+assert len(rows) == n and "simulated here" in m["inputs"]["gt"], m["inputs"]
+for c in ("gt_frames", "gt_settled", "gt_body_piercing", "gt_self_piercing", "gt_strain_p99", "error"):
+    assert c in rows[0], c
+kept = sorted(split["train"] + split["val"] + split["test"])
+rejected = [int(r["pose"]) for r in rows if "implausible ground truth: " in r["error"]]
+for r in rows:
+    p, over = int(r["pose"]), int(r["gt_body_piercing"]) > 0 or int(r["gt_self_piercing"]) > 0
+    assert int(r["gt_frames"]) > int(r["gt_drive_frames"]) > 0, r
+    assert over == (p in rejected) and over != (p in kept), r
+    if over: assert "pierce the" in r["error"] and "(limit 0)" in r["error"], r["error"]
+assert m["rejected"] == len(rejected) and len(m["failures"]) == len(rejected), m
+gt = np.load(d + "/gt.npy"); dh = np.load(d + "/d_hybrid.npy")
+# Every pose has its cloth in gt.npy, rejected or not (to look at); a rejected pose has no d.
+assert gt.shape == (n, 7293, 3) and np.isfinite(gt).all() and 0.5 < gt[:, :, 1].mean() < 2
+assert np.isnan(dh[rejected]).all() and np.isfinite(dh[kept]).all()
+print("%d of %d poses rejected: %s" % (len(rejected), n, [r["error"][-60:] for r in rows if r["error"]]))
+' "$work/sim" $sim_n
 
 for f in "$work"/{short,seven,absent,nanstop}; do
   [ -e "$f/manifest.json" ] && { echo "FAIL $f has a manifest after a failed run"; failures=$((failures + 1)); }

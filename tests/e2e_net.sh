@@ -9,7 +9,7 @@ set -u
 kdsm=$1
 . "$(dirname "$0")/e2e_lib.sh"
 
-check generate 0 'kdsm generate: 80 poses' -- "$kdsm" generate --out "$work/data" --poses 80 \
+check generate 0 'kdsm generate: 80 poses' -- "$kdsm" generate --out "$work/data" --poses 80 --ground-truth drape \
   --methods hybrid,uvn --image-size 32 --table-poses 4 --backend cpu --quiet
 check train-help 0 'usage: kdsm train' -- "$kdsm" train --help
 check train-hybrid 0 'after 6 epochs' -- "$kdsm" train --data "$work/data" --out "$work/hybrid.safetensors" \
@@ -85,7 +85,7 @@ print(", ".join("%s %.2f cm" % (m["name"], m["mean_cm"]) for m in e["models"]))
 ' "$work/eval"
 
 # Jitter over a motion: a 4-frame dataset of the same KDSM and cloth made from the clip.
-check generate-motion 0 'kdsm generate: 4 poses' -- "$kdsm" generate --out "$work/motion" \
+check generate-motion 0 'kdsm generate: 4 poses' -- "$kdsm" generate --out "$work/motion" --ground-truth drape \
   --kdsm "$work/data/model.kdsm" --motion "$work/arm.bvh" --methods hybrid,uvn --image-size 32 \
   --table-poses 1 --backend cpu --quiet
 check eval-motion 0 'Jitter over the motion' -- "$kdsm" eval --model "$work/uvn.safetensors,$work/hybrid.safetensors" \
@@ -101,7 +101,7 @@ print("ground truth %.3f cm, models %s" % (e["gt_jitter_cm"], ", ".join("%.3f" %
 # the checkout: its dataset, a network, the walk's cloth sequence, and evaluation.
 assets="$(cd "$(dirname "$0")" && pwd)/../../shared/assets"
 if [ -f "$assets/ybot.glb" ] && [ -f "$assets/cmu_02_01_walk.bvh" ]; then
-  check ybot-generate 0 'kdsm generate: 40 poses' -- "$kdsm" generate --out "$work/ybot" --body "$assets/ybot.glb" \
+  check ybot-generate 0 'kdsm generate: 40 poses' -- "$kdsm" generate --out "$work/ybot" --body "$assets/ybot.glb" --ground-truth drape \
     --poses 40 --methods hybrid --image-size 32 --table-poses 2 --backend cpu --quiet
   check ybot-train 0 'after 2 epochs' -- "$kdsm" train --data "$work/ybot" --out "$work/ybot.safetensors" \
     --epochs 2 --batch 8 --quiet

@@ -12,9 +12,9 @@
 #include "body/gltf_import.h"
 #include "body/mannequin.h"
 #include "cli/commands.h"
+#include "cli/ground_truth_source.h"
 #include "cli/progress.h"
 #include "cloth/cloth_import.h"
-#include "cloth/drape.h"
 #include "cloth/tshirt.h"
 #include "dataset/generate.h"
 #include "dataset/pose_sampler.h"
@@ -39,14 +39,17 @@ const char* const kGenerateHelp =
     "\n"
     "Data (none: the built-in sample — the mannequin's KDSM, built once and kept as\n"
     "DIR/model.kdsm, the sample T-shirt, --poses N random poses (default 10000), and their\n"
-    "ground truth by the drape solver):\n"
+    "ground truth simulated from the rest pose, src/sim/ground_truth.h):\n"
     "  --kdsm FILE | --body FILE.glb   a KDSM from `kdsm build`, or a body to build one for\n"
     "  --cloth REST.obj|.ply           the rest cloth (default: the sample T-shirt on the body)\n"
     "  --poses FILE.npy                N×J×4 float32 local joint rotations (w, x, y, z)\n"
     "  --motion FILE.bvh               poses from a BVH motion, retargeted by joint name\n"
     "  --gt FILE.npy | DIR             N×V×3 float32 ground truth, or a folder of one OBJ/PLY per\n"
     "                                  pose (the last digits of a name give its pose); without\n"
-    "                                  it the ground truth is draped here and kept as gt.npy\n"
+    "                                  it the ground truth is simulated here and kept as gt.npy;\n"
+    "                                  a pose it judges implausible is rejected: out of the\n"
+    "                                  split, named in the manifest, its cloth kept in gt.npy\n"
+    KDSM_GROUND_TRUTH_OPTIONS_HELP
     "Settings:\n"
     "  --methods LIST    of hybrid, method1, method2, uvn (Method 2's body-surface offsets,\n"
     "                    the Jin et al. baseline's target); default hybrid\n"
@@ -64,7 +67,7 @@ const char* const kGenerateHelp =
     "  --threshold CM    the hybrid's validation distance (default 1)\n"
     "\n"
     "Writes inputs.npy (N×90), rotations.npy (N×J×4), d_<m>.npy (N×V×3), images_<m>.npy\n"
-    "(N×6×R×R), gt.npy when draped, mask.npy, stats.csv, table1.md/.json, split.json,\n"
+    "(N×6×R×R), gt.npy when simulated, mask.npy, stats.csv, table1.md/.json, split.json,\n"
     "previews/*.png and manifest.json (src/dataset/generate.h). While running, arrays are\n"
     "*.part files; they are renamed, and manifest.json written, only when every pose is done.\n"
     "Ctrl-C finishes the current chunk and stops (exit 130; --resume continues).\n"
@@ -157,7 +160,7 @@ dataset::GtLoader folder_gt(const fs::path& dir, size_t num_poses, size_t nv) {
   }
   if (files->empty()) throw Error("generate", ErrorKind::kInput, dir.string() + ": no OBJ or PLY frame with a pose number");
   return [files, dir, nv, num_poses](size_t first, size_t count, std::vector<std::vector<float>>& gt,
-                                     std::vector<std::string>& error) {
+                                     std::vector<std::string>& error, std::vector<std::string>&) {
     for (size_t k = 0; k < count; ++k) {
       const size_t p = first + k;
       auto f = files->find(p);
@@ -194,6 +197,7 @@ int run_generate(Args& args) {
   const std::optional<std::string> cloth_arg = args.value("--cloth"), motion_arg = args.value("--motion");
   const std::optional<std::string> gt_arg = args.value("--gt"), poses_arg = args.value("--poses");
   const std::optional<std::string> shard_arg = args.value("--shard");
+  const GroundTruthOptions gt_options = read_ground_truth_options(args);
   dataset::GenerateSettings settings;
   settings.methods = dataset::parse_methods(args.text("--methods", "hybrid"));
   settings.seed = args.integer("--seed", 1, 0, UINT64_MAX);
@@ -295,7 +299,7 @@ int run_generate(Args& args) {
   const size_t total = job.poses.size();
 
   // The ground truth.
-  std::unique_ptr<cloth::DrapeRig> rig;
+  std::unique_ptr<GroundTruthSource> rig;
   std::shared_ptr<io::NpyRowReader> gt_npy;
   dataset::GtLoader loader;
   if (gt_arg && fs::is_directory(*gt_arg)) {
@@ -315,37 +319,44 @@ int run_generate(Args& args) {
       throw Error("generate", ErrorKind::kInput, *gt_arg + ": " + std::to_string(s[0]) + " poses of ground truth for " +
                                                      std::to_string(total) + " poses");
     }
-    loader = [gt_npy, nv](size_t first, size_t count, std::vector<std::vector<float>>& gt, std::vector<std::string>&) {
+    loader = [gt_npy, nv](size_t first, size_t count, std::vector<std::vector<float>>& gt, std::vector<std::string>&,
+                          std::vector<std::string>&) {
       const std::vector<float> rows = gt_npy->read_rows(first, count);
       for (size_t k = 0; k < count; ++k) gt[k].assign(rows.begin() + std::ptrdiff_t(k * 3 * nv), rows.begin() + std::ptrdiff_t((k + 1) * 3 * nv));
     };
     inputs += ", \"gt\": " + quoted(*gt_arg) + ", \"gt_bytes\": " + std::to_string(fs::file_size(*gt_arg));
   } else {
     try {
-      rig = std::make_unique<cloth::DrapeRig>(kdsm, job.rest_cloth, job.triangles);
-    } catch (const Error& e) {  // name the cloth (a user's file) and the KDSM it missed
+      rig = std::make_unique<GroundTruthSource>(gt_options, kdsm, job.rest_cloth, job.triangles);
+    } catch (const Error& e) {  // name the cloth (a user's file) and the KDSM or body it missed
       if (e.kind() != ErrorKind::kInput) throw;
       throw Error(e.stage(), e.kind(),
-                  (cloth_arg ? *cloth_arg : std::string("the sample T-shirt")) + " in " +
-                      (kdsm_arg ? *kdsm_arg : body_arg ? "the KDSM of " + *body_arg : std::string("the sample KDSM")) +
-                      ": " + e.message());
+                  (cloth_arg ? *cloth_arg : std::string("the sample T-shirt")) +
+                      (gt_options.drape ? " in " : " on the body of ") +
+                      (kdsm_arg ? *kdsm_arg : body_arg ? *body_arg : std::string("the sample KDSM")) + ": " + e.message());
     }
     job.gt_generated = true;
+    if (rig->simulated()) job.gt_columns = sim::kGroundTruthCsvColumns;
     const int threads = settings.threads;
     loader = [&rig, &job, threads](size_t first, size_t count, std::vector<std::vector<float>>& gt,
-                                   std::vector<std::string>& error) {
-      cloth::run_drape(*rig, cloth::DrapeConfig::defaults(), std::span(job.poses).subspan(first, count), threads,
-                       [&](size_t i, cloth::DrapeResult&& r) {
-                         if (!r.error.empty()) error[i] = "drape: " + r.error;
-                         else gt[i] = std::move(r.positions);
-                       });
+                                   std::vector<std::string>& error, std::vector<std::string>& csv) {
+      rig->run(std::span(job.poses).subspan(first, count), threads, [&](size_t i, sim::GroundTruthResult&& r) {
+                              if (!r.error.empty()) {
+                                error[i] = "simulation: " + r.error;
+                                return;
+                              }
+                              if (rig->simulated()) csv[i] = sim::ground_truth_csv(r.stats);
+                              // A rejected pose is out of the split, its cloth kept in gt.npy to look at.
+                              if (!r.rejected.empty()) error[i] = dataset::kRejectedPrefix + r.rejected;
+                              gt[i] = std::move(r.positions);
+                            });
     };
-    inputs += ", \"gt\": \"draped here (src/cloth/drape.h, default settings)\"";
+    inputs += ", \"gt\": " + quoted(rig->describe());
   }
   // Poses that could not be read fail alone.
   job.gt = [loader, &pose_error](size_t first, size_t count, std::vector<std::vector<float>>& gt,
-                                 std::vector<std::string>& error) {
-    loader(first, count, gt, error);
+                                 std::vector<std::string>& error, std::vector<std::string>& csv) {
+    loader(first, count, gt, error, csv);
     for (size_t k = 0; k < count; ++k) {
       if (!pose_error[first + k].empty()) error[k] = pose_error[first + k];
     }
@@ -364,7 +375,7 @@ int run_generate(Args& args) {
     }
   }
   job.inputs_key = hex(crc) + " poses=" + std::to_string(total) + " vertices=" + std::to_string(nv) +
-                   " gt=" + (job.gt_generated ? std::string("draped") : *gt_arg);
+                   " gt=" + (job.gt_generated ? std::string(rig->simulated() ? "simulated" : "draped") : *gt_arg);
   job.inputs_json = inputs + ", \"digest\": \"" + hex(crc) + "\"";
 
   job.begin = 0;

@@ -34,7 +34,7 @@ const Command kCommands[] = {
     {"body", "load a skinned glTF character and summarise or export it", kBodyHelp, run_body},
     {"build", "build the KDSM of a body (or the built-in mannequin)", kBuildHelp, run_build},
     {"shirt", "make the sample T-shirt of a body, with its pixel coordinates", kShirtHelp, run_shirt},
-    {"sample", "write the sample world: body, KDSM, shirt, poses and ground-truth drapes",
+    {"sample", "write the sample world: body, KDSM, shirt, poses and simulated ground truth",
      kSampleHelp, run_sample},
     {"methods", "Method 1, Method 2 and the Hybrid on the sample: the paper's Table 1",
      kMethodsHelp, run_methods},

@@ -7,7 +7,6 @@
 #include "body/mannequin.h"
 #include "cli/commands.h"
 #include "cli/progress.h"
-#include "cloth/drape.h"
 #include "cloth/pixel_image.h"
 #include "cloth/pixel_map.h"
 #include "cloth/tshirt.h"
@@ -19,6 +18,7 @@
 #include "io/mesh_render.h"
 #include "io/png.h"
 #include "kdsm/build.h"
+#include "cli/ground_truth_source.h"
 
 namespace kdsm::cli {
 
@@ -28,7 +28,7 @@ const char* const kMethodsHelp =
     "\n"
     "Runs the paper's three ways of turning ground-truth cloth into material-space\n"
     "displacements d(θ) on the built-in sample: N random poses (default 20, --seed), their\n"
-    "ground-truth drapes of the sample T-shirt, then per pose Method 1 (a random parent among\n"
+    "simulated ground truth of the sample T-shirt, then per pose Method 1 (a random parent among\n"
     "the pruned candidates), Method 2 (UVN offsets from the body surface) and the Hybrid\n"
     "(Method 1 where unambiguous, Poisson morph of Method 2 elsewhere; --threshold, default\n"
     "1 cm). The KDSM is built at default settings unless --kdsm gives one built from the\n"
@@ -112,6 +112,7 @@ int run_methods(Args& args) {
   embed::HybridConfig hybrid;
   hybrid.threshold = float(args.real("--threshold", 100.0 * hybrid.threshold, 0.0, 100.0) / 100);
   const kernels::KernelOptions options = read_backend_options(args);
+  const GroundTruthOptions gt_options = read_ground_truth_options(args);
   args.finish();
   if (!out_arg) throw Error("cli", ErrorKind::kUsage, "kdsm methods needs --out DIR");
   std::error_code ec;
@@ -137,10 +138,12 @@ int run_methods(Args& args) {
   for (size_t i = 0; i < num_poses; ++i) poses.push_back(sampler.next().pose);
   std::vector<std::vector<float>> gt(num_poses);
   {
-    const cloth::DrapeRig rig(kdsm, shirt.vertices, shirt.triangles);
+    // Simulated (src/sim/ground_truth.h); an implausible pose is used all the same here
+    // (`kdsm generate` rejects it).
+    const GroundTruthSource source(gt_options, kdsm, shirt.vertices, shirt.triangles);
     Progress progress("ground truth", num_poses, quiet);
     size_t done = 0;
-    cloth::run_drape(rig, {}, poses, 0, [&](size_t i, cloth::DrapeResult&& r) {
+    source.run(poses, 0, [&](size_t i, sim::GroundTruthResult&& r) {
       if (!r.error.empty()) throw Error("methods", ErrorKind::kInternal, "pose " + std::to_string(i) + ": " + r.error);
       gt[i] = std::move(r.positions);
       progress.update(++done);

@@ -1,5 +1,5 @@
 // `kdsm sample`: the built-in sample world on disk (DESIGN.md §7) — the mannequin body, its
-// KDSM, the T-shirt, random poses and, with --gt, the ground-truth drape of every pose.
+// KDSM, the T-shirt, random poses and, with --gt, the simulated ground truth of every pose.
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -10,7 +10,6 @@
 #include "body/mannequin.h"
 #include "cli/commands.h"
 #include "cli/progress.h"
-#include "cloth/drape.h"
 #include "cloth/pixel_image.h"
 #include "cloth/pixel_map.h"
 #include "cloth/tshirt.h"
@@ -19,7 +18,9 @@
 #include "io/atomic_file.h"
 #include "io/mesh_render.h"
 #include "io/npy.h"
+#include "dataset/manifest.h"
 #include "kdsm/build.h"
+#include "sim/ground_truth.h"
 
 namespace kdsm::cli {
 
@@ -37,13 +38,16 @@ const char* const kSampleHelp =
     "  inputs.npy         N×90 float32: the network input (3×3 rotations of T_j for Spine,\n"
     "                     Spine1, Spine2, Neck, LeftShoulder, LeftArm, LeftForeArm,\n"
     "                     RightShoulder, RightArm, RightForeArm; row-major)\n"
-    "With --gt, the ground-truth drape of every pose (a quasi-static cloth solve started from\n"
-    "the shirt skinned through the KDSM; src/cloth/drape.h):\n"
+    "With --gt, the ground truth of every pose, simulated: the shirt at rest on the body in\n"
+    "its rest pose, carried to the pose by the body's motion and left to settle (no part of\n"
+    "the KDSM in it; src/sim/ground_truth.h):\n"
     "  gt.npy             N×V×3 float32, metres, model frame\n"
-    "  gt_NNNN.obj/.png   the first K poses (--previews, default 4) as OBJ and as a PNG:\n"
-    "                     skinned through the KDSM | draped, front, and draped from the left\n"
-    "  drape.csv          per pose: depth below the body, mean move from the skinned start,\n"
-    "                     mean |strain|, contacts, milliseconds\n"
+    "  gt_NNNN.obj/.png   the first K poses (--previews, default 4) as OBJ and as a PNG, on\n"
+    "                     the body (its decimated collision mesh), front | from the left\n"
+    "  gt_0000_settle.png pose 0's simulation, frames 0, 6, 12, …: the drive, then the hold\n"
+    "  drape.csv          per pose: frames, settled, cloth edges piercing the body and the\n"
+    "                     cloth, depth inside the body, principal strains, seconds, and why\n"
+    "                     it is implausible (the pose is kept in gt.npy; generate rejects it)\n"
     "and sample.json, the settings and counts. Poses: random upper-body poses within joint\n"
     "limits (src/dataset/pose_sampler.h), seeded (--seed, default 1; --wrists adds wrist\n"
     "bends); default 200. Threads: every core (--threads). Every file is written atomically.\n";
@@ -61,30 +65,39 @@ void write_text(const std::filesystem::path& path, const std::string& text) {
   io::write_atomically(path, [&](std::ostream& out) { out << text; });
 }
 
-// gt_NNNN.obj, gt_NNNN.png (skinned through the KDSM, orange, beside the drape, blue,
-// front view) and gt_NNNN_left.png (the drape from the character's left).
-void write_preview(const std::filesystem::path& out, size_t i, const cloth::DrapeRig& rig,
-                   const body::Pose& pose, std::span<const float> draped, const cloth::PixelMap& map) {
-  if (draped.empty() || !std::isfinite(draped[0])) return;
+// gt_NNNN.obj, gt_NNNN.png (the simulated shirt on the body, front and from the left).
+void write_preview(const std::filesystem::path& out, size_t i, const sim::GroundTruthRig& rig,
+                   const body::Pose& pose, std::span<const float> cloth, const cloth::PixelMap& map) {
+  if (cloth.empty() || !std::isfinite(cloth[0])) return;
   char stem[32];
   std::snprintf(stem, sizeof(stem), "gt_%04zu", i);
   const auto triangles = rig.cloth_triangles();
-  cloth::write_obj((out / (std::string(stem) + ".obj")).string(), draped, triangles, cloth::atlas_uv(map));
-  std::vector<float> skinned = rig.skin_through_kdsm(pose);
+  cloth::write_obj((out / (std::string(stem) + ".obj")).string(), cloth, triangles, cloth::atlas_uv(map));
   const std::vector<float> body = rig.skin_body(pose);
-  std::vector<float> body_left = body;
-  for (size_t v = 0; v < skinned.size() / 3; ++v) skinned[3 * v] -= 0.9f;
-  for (size_t v = 0; v < body_left.size() / 3; ++v) body_left[3 * v] -= 0.9f;
-  const io::RenderMesh front[] = {{body_left, rig.body_triangles(), {205, 205, 205}},
-                                  {skinned, triangles, {225, 140, 80}},
-                                  {body, rig.body_triangles(), {205, 205, 205}},
-                                  {draped, triangles, {80, 135, 220}}};
-  const io::View front_view[] = {io::View::kFront};
-  io::write_render_png(out / (std::string(stem) + ".png"), front, front_view, {});
-  const io::RenderMesh side[] = {{body, rig.body_triangles(), {205, 205, 205}},
-                                 {draped, triangles, {80, 135, 220}}};
-  const io::View left_view[] = {io::View::kLeft};
-  io::write_render_png(out / (std::string(stem) + "_left.png"), side, left_view, {});
+  const io::RenderMesh meshes[] = {{body, rig.body_triangles(), {205, 205, 205}}, {cloth, triangles, {80, 135, 220}}};
+  const io::View views[] = {io::View::kFront, io::View::kLeft};
+  io::write_render_png(out / (std::string(stem) + ".png"), meshes, views, {});
+}
+
+// gt_0000_settle.png: frames of one pose's simulation side by side, body and cloth, 0.8 m
+// apart — the drive from the rest pose, then the hold.
+void write_settle_strip(const std::filesystem::path& path, const sim::GroundTruthRig& rig,
+                        const std::vector<std::pair<std::vector<float>, std::vector<float>>>& frames) {
+  std::vector<std::vector<float>> shifted;
+  std::vector<io::RenderMesh> meshes;
+  shifted.reserve(2 * frames.size());
+  for (size_t k = 0; k < frames.size(); ++k) {
+    for (const std::vector<float>* x : {&frames[k].first, &frames[k].second}) {
+      shifted.push_back(*x);
+      for (size_t v = 0; v < shifted.back().size(); v += 3) shifted.back()[v] += 0.8f * float(k);
+    }
+  }
+  for (size_t k = 0; k < frames.size(); ++k) {
+    meshes.push_back({shifted[2 * k], rig.body_triangles(), {205, 205, 205}});
+    meshes.push_back({shifted[2 * k + 1], rig.cloth_triangles(), {80, 135, 220}});
+  }
+  const io::View views[] = {io::View::kFront};
+  io::write_render_png(path, meshes, views, {});
 }
 
 // Ground-truth files of an earlier run in `out`: removed first, so that a run without
@@ -170,41 +183,58 @@ int run_sample(Args& args) {
   io::write_npy(out / "inputs.npy", inputs, in_shape);
   say("poses: " + std::to_string(num_poses) + " (seed " + std::to_string(seed) + ")");
 
-  // Ground truth.
-  std::vector<std::string> failures;
-  double gt_seconds = 0, solve_seconds = 0, worst_depth = 0, mean_move = 0, mean_strain = 0;
+  // Ground truth: the simulator (src/sim/ground_truth.h), from the rest pose.
+  std::vector<std::string> failures, rejected;
+  double gt_seconds = 0, sim_seconds = 0;
+  size_t settled = 0;
+  sim::GroundTruthStats worst;
   if (gt) {
-    const cloth::DrapeConfig drape = cloth::DrapeConfig::defaults();
-    const cloth::DrapeRig rig(kdsm, shirt.vertices, shirt.triangles, drape);
+    const sim::GroundTruthRig rig(body, shirt.vertices, shirt.triangles);
     io::NpyRowWriter gt_npy(out / "gt.npy", num_poses, {nv, 3});
-    std::vector<cloth::DrapeStats> stats(num_poses);
+    std::vector<sim::GroundTruthStats> stats(num_poses);
+    std::vector<std::string> why(num_poses);
     Progress progress("gt", num_poses, quiet);
     size_t done = 0;
     std::vector<std::vector<float>> preview(std::min(previews, num_poses));
-    cloth::run_drape(rig, drape, poses, threads, [&](size_t i, cloth::DrapeResult&& r) {
+    // Pose 0's frames for the settling strip: 8 spread over the drive and the hold.
+    std::vector<std::pair<std::vector<float>, std::vector<float>>> strip;
+    auto observe = [&](size_t i) -> sim::FrameObserver {
+      if (i != 0 || previews == 0) return {};
+      return [&](const sim::SimFrame& f) {
+        if (f.frame % 6 != 0 || strip.size() >= 10) return;
+        strip.emplace_back(std::vector<float>(f.body.begin(), f.body.end()), std::vector<float>(f.cloth.begin(), f.cloth.end()));
+      };
+    };
+    sim::run_ground_truth(rig, poses, threads, [&](size_t i, sim::GroundTruthResult&& r) {
       if (!r.error.empty()) {  // recorded, and its row is NaN: the batch goes on
         failures.push_back("pose " + std::to_string(i) + ": " + r.error);
         r.positions.assign(3 * nv, NAN);
+      } else if (!r.rejected.empty()) {  // kept in gt.npy, named here: the user decides
+        rejected.push_back("pose " + std::to_string(i) + ": " + r.rejected);
+        why[i] = r.rejected;
       }
       gt_npy.write_row(i, r.positions);
       stats[i] = r.stats;
       if (i < preview.size()) preview[i] = std::move(r.positions);
       progress.update(++done);
-    });
+    }, observe);
     gt_npy.finish();
     progress.finish();
     gt_seconds = progress.elapsed_s();
     for (size_t i = 0; i < preview.size(); ++i) write_preview(out, i, rig, poses[i], preview[i], map);
+    if (!strip.empty()) write_settle_strip(out / "gt_0000_settle.png", rig, strip);
     std::ostringstream csv;
-    csv << "pose,depth_mm,mean_move_cm,mean_abs_strain,contacts,ms\n";
+    csv << "pose," << sim::kGroundTruthCsvColumns << ",rejected\n";
     for (size_t i = 0; i < num_poses; ++i) {
-      const cloth::DrapeStats& s = stats[i];
-      csv << i << ',' << 1e3 * s.max_penetration << ',' << 1e2 * s.mean_from_start << ','
-          << s.mean_abs_strain << ',' << s.contacts << ',' << 1e3 * s.seconds << '\n';
-      worst_depth = std::max(worst_depth, s.max_penetration);
-      mean_move += s.mean_from_start / double(num_poses);
-      mean_strain += s.mean_abs_strain / double(num_poses);
-      solve_seconds += s.seconds;
+      const sim::GroundTruthStats& s = stats[i];
+      csv << i << ',' << sim::ground_truth_csv(s) << ',' << dataset::one_line(why[i]) << '\n';
+      settled += s.settled ? 1 : 0;
+      worst.body_piercing = std::max(worst.body_piercing, s.body_piercing);
+      worst.self_piercing = std::max(worst.self_piercing, s.self_piercing);
+      worst.max_penetration = std::max(worst.max_penetration, s.max_penetration);
+      worst.strain.p99_abs = std::max(worst.strain.p99_abs, s.strain.p99_abs);
+      worst.frames = std::max(worst.frames, s.frames);
+      sim_seconds += s.seconds;
     }
     write_text(out / "drape.csv", csv.str());
   }
@@ -215,17 +245,14 @@ int run_sample(Args& args) {
        << ", \"shirt_vertices\": " << nv << ", \"shirt_triangles\": " << shirt.triangles.size() / 3
        << ", \"kdsm_tets\": " << kdsm.tets.num_tets() << ",\n  \"gt\": " << (gt ? "true" : "false");
   if (gt) {
-    json << ", \"gt_seconds\": " << gt_seconds << ", \"gt_worst_depth_mm\": " << 1e3 * worst_depth
-         << ", \"gt_mean_move_cm\": " << 1e2 * mean_move << ", \"gt_mean_abs_strain\": " << mean_strain
+    json << ", \"gt_seconds\": " << gt_seconds << ", \"gt_settled\": " << settled
+         << ", \"gt_most_frames\": " << worst.frames << ", \"gt_most_body_piercing\": " << worst.body_piercing
+         << ", \"gt_most_self_piercing\": " << worst.self_piercing << ", \"gt_deepest_mm\": "
+         << 1e3 * worst.max_penetration << ", \"gt_worst_strain_p99\": " << worst.strain.p99_abs
          << ",\n  \"gt_failures\": [";
-    for (size_t i = 0; i < failures.size(); ++i) {
-      std::string text;
-      for (char c : failures[i]) {
-        if (c == '"' || c == '\\') text += '\\';
-        text += c;
-      }
-      json << (i ? ", " : "") << '"' << text << '"';
-    }
+    for (size_t i = 0; i < failures.size(); ++i) json << (i ? ", " : "") << dataset::json_string(failures[i]);
+    json << "],\n  \"gt_rejected\": [";
+    for (size_t i = 0; i < rejected.size(); ++i) json << (i ? ", " : "") << dataset::json_string(rejected[i]);
     json << "]";
   }
   json << "\n}\n";
@@ -234,11 +261,12 @@ int run_sample(Args& args) {
   std::printf("kdsm sample: %zu poses, shirt %zu vertices, KDSM %zu tets → %s\n", num_poses, nv,
               kdsm.tets.num_tets(), out.string().c_str());
   if (gt) {
-    std::printf("  ground truth: %.1f s, %.1f poses/s (%.0f ms of solve per pose and thread), mean move "
-                "from the skinned start %.2f cm, mean |strain| %.3f, deepest %.2f mm; "
-                "%zu failed; previews gt_0000.png …\n",
-                gt_seconds, double(num_poses) / gt_seconds, 1e3 * solve_seconds / double(num_poses),
-                1e2 * mean_move, mean_strain, 1e3 * worst_depth, failures.size());
+    std::printf("  ground truth: %.1f s, %.2f poses/s (%.1f s of simulation per pose and thread); %zu of %zu "
+                "settled, at most %u body-piercing and %u self-piercing edges, deepest %.2f mm, worst |strain| "
+                "p99 %.3f; %zu rejected, %zu failed; previews gt_0000.png …\n",
+                gt_seconds, double(num_poses) / gt_seconds, sim_seconds / double(num_poses), settled, num_poses,
+                worst.body_piercing, worst.self_piercing, 1e3 * worst.max_penetration, worst.strain.p99_abs,
+                rejected.size(), failures.size());
   }
   return 0;
 }

@@ -84,11 +84,24 @@ struct PoseOut {
   double ms[5] = {0, 0, 0, 0, 0};  // method1, method2, hybrid, table, images
 };
 
-const char* const kCsvHeader =
+// stats.csv's columns, less the ground truth's (GenerateJob::gt_columns) and the last, error.
+const char* const kCsvColumns =
     "pose,ok,inverted_tets,candidates_0,candidates_1,candidates_many,parents_0,parents_1,"
     "parents_many,largest_list,hybrid_single,hybrid_chosen,hybrid_validated,hybrid_morphed,"
     "hybrid_rounds,evaluated,error_method1_cm,error_method2_cm,error_hybrid_cm,ms_method1,"
-    "ms_method2,ms_hybrid,ms_table,ms_images,error\n";
+    "ms_method2,ms_hybrid,ms_table,ms_images";
+
+std::string csv_header(const std::string& gt_columns) {
+  return std::string(kCsvColumns) + (gt_columns.empty() ? "" : "," + gt_columns) + ",error\n";
+}
+
+// The ground-truth fields of a row, each followed by its comma: the loader's values, or as
+// many empty fields as the columns when it gave none.
+std::string gt_fields(const std::string& gt_columns, const std::string& values) {
+  if (gt_columns.empty()) return "";
+  if (!values.empty()) return values + ",";
+  return std::string(size_t(std::count(gt_columns.begin(), gt_columns.end(), ',')) + 1, ',');
+}
 
 bool evaluated(size_t pose, size_t total, size_t table_poses) {
   if (table_poses == 0) return true;
@@ -300,7 +313,7 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
 
   auto old_handler = std::signal(SIGINT, on_sigint);
   g_stop = false;
-  std::string csv = kCsvHeader;
+  std::string csv = csv_header(job.gt_columns);
   const size_t nchunks = (rows + settings.chunk - 1) / settings.chunk;
   size_t poses_done = 0;
   std::future<void> writer;  // the previous chunk's writing
@@ -371,8 +384,8 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
     // Ground truth of the chunk.
     const auto t_gt = Clock::now();
     std::vector<std::vector<float>> gt(count);
-    std::vector<std::string> gt_error(count);
-    job.gt(gfirst, count, gt, gt_error);
+    std::vector<std::string> gt_error(count), gt_csv(count);
+    job.gt(gfirst, count, gt, gt_error, gt_csv);
     report.gt_seconds += ms_since(t_gt) / 1e3;
 
     // The poses, in parallel on the CPU. A device failure is not the pose's fault: under
@@ -442,7 +455,7 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
             r << ',';
           }
           for (double x : o.ms) r << x << ',';
-          o.csv = r.str();
+          o.csv = r.str() + gt_fields(job.gt_columns, gt_csv[size_t(k)]);
         } catch (const std::exception& e) {
           const auto* error = dynamic_cast<const Error*>(&e);
           if (error && error->kind() == ErrorKind::kDevice) {
@@ -453,7 +466,8 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
           o.d.clear();
           o.images.clear();
           o.table = {};
-          o.csv = std::to_string(p) + ",0,,,,,,,,,,,,,,,,,,,,,,," + one_line(o.error);
+          o.csv = std::to_string(p) + ",0,,,,,,,,,,,,,,,,,,,,,,," + gt_fields(job.gt_columns, gt_csv[size_t(k)]) +
+                  one_line(o.error);
         }
       }
       if (device_error.empty()) break;
@@ -627,13 +641,14 @@ GenerateReport merge_datasets(const std::vector<fs::path>& shards, const fs::pat
   meta.shard_count = 1;
   meta.failures.clear();
   meta.table = {};
-  std::string csv = kCsvHeader;
+  std::string csv;
   for (const auto& [m, dir] : parts) {
     meta.table.add(m.table);
     meta.failures.insert(meta.failures.end(), m.failures.begin(), m.failures.end());
     std::ifstream in(dir / "stats.csv");
     std::string line;
-    std::getline(in, line);
+    std::getline(in, line);  // the header: the first shard's (their inputs agree)
+    if (csv.empty()) csv = line + "\n";
     while (std::getline(in, line)) csv += line + "\n";
     for (const auto& e : fs::directory_iterator(dir / "previews", ec)) {
       fs::copy_file(e.path(), out / "previews" / e.path().filename(), fs::copy_options::overwrite_existing, ec);

@@ -65,10 +65,11 @@ struct GenerateSettings {
 };
 
 // Ground truth of poses [first, first + count) (global indices): gt[k] #V×3 or, for a pose
-// that has none, empty with error[k] saying why. Throws kdsm::Error only for what stops the
-// whole job (an unreadable file).
+// that has none, empty with error[k] saying why; csv[k] the pose's values of
+// GenerateJob::gt_columns (the simulator's plausibility figures), or empty. Throws
+// kdsm::Error only for what stops the whole job (an unreadable file).
 using GtLoader = std::function<void(size_t first, size_t count, std::vector<std::vector<float>>& gt,
-                                    std::vector<std::string>& error)>;
+                                    std::vector<std::string>& error, std::vector<std::string>& csv)>;
 
 struct GenerateJob {
   const build::Kdsm* kdsm = nullptr;
@@ -78,7 +79,10 @@ struct GenerateJob {
   size_t begin = 0, end = 0;         // this run's range of them
   size_t shard_index = 0, shard_count = 1;
   GtLoader gt;
-  bool gt_generated = false;         // gt comes from the drape: write gt.npy
+  bool gt_generated = false;         // gt comes from the simulator: write gt.npy
+  // stats.csv's ground-truth columns (sim::kGroundTruthCsvColumns when simulated here),
+  // placed before its last column, `error`; empty: none.
+  std::string gt_columns;
   std::string inputs_key;            // digest of the inputs: must agree on resume and merge
   std::string inputs_json;           // the inputs for the manifest (a JSON object's body)
 };

@@ -53,6 +53,12 @@ std::string shape_text(const std::vector<size_t>& s, const char* sep) {
 
 }  // namespace
 
+size_t rejected_poses(const std::vector<std::pair<size_t, std::string>>& failures) {
+  size_t n = 0;
+  for (const auto& f : failures) n += f.second.find(kRejectedPrefix) != std::string::npos ? 1 : 0;
+  return n;
+}
+
 void write_dataset_meta(const fs::path& out, const DatasetMeta& m) {
   std::ostringstream t;
   t << "kdsm-dataset 1\nsettings " << m.settings_key << "\ninputs " << m.inputs_key << "\nrange " << m.begin
@@ -84,7 +90,7 @@ void write_dataset_meta(const fs::path& out, const DatasetMeta& m) {
     j << (i ? ", " : "") << "{\"pose\": " << m.failures[i].first << ", \"reason\": " << json_string(m.failures[i].second)
       << "}";
   }
-  j << "],\n  \"table1\": " << m.table.json() << "}\n";
+  j << "],\n  \"rejected\": " << rejected_poses(m.failures) << ",\n  \"table1\": " << m.table.json() << "}\n";
   io::write_atomically(out / "manifest.json", [&](std::ostream& o) { o << j.str(); });
 }
 

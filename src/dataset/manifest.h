@@ -28,6 +28,11 @@ struct DatasetMeta {
   std::string timings_json;  // a JSON object's body
 };
 
+// A pose whose simulated ground truth failed the plausibility filters fails with a reason
+// holding this; the manifest counts them as "rejected".
+inline constexpr const char* kRejectedPrefix = "implausible ground truth: ";
+size_t rejected_poses(const std::vector<std::pair<size_t, std::string>>& failures);
+
 // Writes DIR/dataset.txt and DIR/manifest.json, each atomically.
 void write_dataset_meta(const std::filesystem::path& out, const DatasetMeta& m);
 // Reads DIR/dataset.txt; kdsm::Error (stage "generate", kInput) naming the file for a

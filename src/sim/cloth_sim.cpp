@@ -5,6 +5,8 @@
 #include "sim/cloth_sim.h"
 
 #include <Eigen/Dense>
+#include <Eigen/Sparse>
+#include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <cmath>
 #include <map>
@@ -69,6 +71,11 @@ void invert_incidence(std::span<const uint32_t> of, size_t num_vertices, std::ve
 
 }  // namespace
 
+struct ClothSim::Factor {
+  std::vector<float> extra;  // the pin diagonal it was made with
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt;
+};
+
 SurfaceContact BoxCollider::query(const Eigen::Vector3d& p, double) const {
   const Vec3 d = p - centre_;
   const Vec3 q = d.cwiseAbs() - half_;
@@ -100,7 +107,7 @@ ClothSim::ClothSim(std::span<const float> rest, std::span<const uint32_t> triang
   const Fabric& f = config_.fabric;
   if (!(f.density > 0 && f.stretch > 0 && f.strain_limit > 0 && f.bending >= 0 && f.friction >= 0) ||
       !(config_.frame_rate > 0 && config_.substeps > 0 && config_.iterations > 0 && config_.chebyshev > 0 &&
-        config_.damping >= 0 && config_.contact_thickness >= 0 && config_.limit_weight >= 0 &&
+        config_.damping >= 0 && config_.contact_thickness >= 0 && config_.contact_reach >= 0 && config_.limit_weight >= 0 &&
         config_.contact_weight > 0)) {
     fail("simulation settings out of range");
   }
@@ -264,11 +271,12 @@ void ClothSim::set_positions(std::span<const double> x) {
                                   std::to_string(num_vertices()) + " vertices");
   x_.assign(x.begin(), x.end());
   std::fill(v_.begin(), v_.end(), 0.0);
+  clearance_.clear();
 }
 
 SurfaceContact ClothSim::nearest(const Eigen::Vector3d& p) const {
   SurfaceContact best;
-  const double reach = config_.contact_thickness + 0.05;
+  const double reach = config_.contact_thickness + config_.contact_reach;
   for (const Collider* c : colliders_) {
     const SurfaceContact q = c->query(p, reach);
     if (q.distance < best.distance) best = q;
@@ -360,7 +368,35 @@ void ClothSim::substep() {
         dx[3 * v + size_t(c)] = float(x_[3 * v + size_t(c)] - s[3 * v + size_t(c)]);
       }
     }
-    kernels::pd_chebyshev_cpu(system_, extra, b, dx, uint32_t(config_.chebyshev));
+    if (config_.solver == GlobalSolver::kChebyshev) {
+      kernels::pd_chebyshev_cpu(system_, extra, b, dx, uint32_t(config_.chebyshev));
+    } else {
+      if (!factor_ || factor_->extra != extra) {
+        auto f = std::make_shared<Factor>();
+        f->extra = extra;
+        std::vector<Eigen::Triplet<double>> t;
+        t.reserve(system_.neighbours.size() + nv);
+        for (size_t v = 0; v < nv; ++v) {
+          t.emplace_back(int(v), int(v), double(system_.diagonal[v]) + double(extra[v]));
+          for (uint32_t e = system_.offsets[v]; e < system_.offsets[v + 1]; ++e) {
+            t.emplace_back(int(v), int(system_.neighbours[e]), double(system_.values[e]));
+          }
+        }
+        Eigen::SparseMatrix<double> a{Eigen::Index(nv), Eigen::Index(nv)};
+        a.setFromTriplets(t.begin(), t.end());
+        f->ldlt.compute(a);
+        if (f->ldlt.info() != Eigen::Success) throw Error("sim", ErrorKind::kInternal, "the global step's matrix has no LDLT factor");
+        factor_ = std::move(f);
+      }
+      Eigen::MatrixXd rhs3(Eigen::Index(nv), 3);
+      for (size_t v = 0; v < nv; ++v) {
+        for (int c = 0; c < 3; ++c) rhs3(Eigen::Index(v), c) = double(b[3 * v + size_t(c)]);
+      }
+      const Eigen::MatrixXd sol = factor_->ldlt.solve(rhs3);
+      for (size_t v = 0; v < nv; ++v) {
+        for (int c = 0; c < 3; ++c) dx[3 * v + size_t(c)] = float(sol(Eigen::Index(v), c));
+      }
+    }
     for (size_t i = 0; i < 3 * nv; ++i) x_[i] = s[i] + double(dx[i]);
   }
   // Contacts, after the solve: a vertex nearer a collider than the contact distance is
@@ -368,11 +404,22 @@ void ClothSim::substep() {
   // surface is cut by μ·d, all of it when it is smaller (static friction): Coulomb's law on
   // the impulse the push stands for. Pins are exact.
   if (!colliders_.empty()) {
+    // A vertex whose last query found the colliders farther than the contact distance by
+    // more than it and they have moved since is skipped (conservative: its clearance shrinks
+    // by its own move and the colliders' largest move every substep).
+    double collider_step = 0;
+    for (const Collider* c : colliders_) collider_step = std::max(collider_step, c->last_step());
+    if (clearance_.size() != nv) clearance_.assign(nv, -1.0);
+    const double reach = thickness + config_.contact_reach;
 #pragma omp parallel for schedule(static) if (parallel)
     for (ptrdiff_t i = 0; i < n; ++i) {
       const size_t v = size_t(i);
       Vec3 p = at(x_, v);
+      double& clear = clearance_[v];
+      clear -= (p - at(x_prev, v)).norm() + collider_step;
+      if (clear > 0) continue;
       const SurfaceContact q = nearest(p);
+      clear = std::min(q.distance, reach) - thickness;
       if (q.distance >= thickness) continue;
       const double depth = thickness - q.distance;
       p += depth * q.normal;
@@ -381,6 +428,7 @@ void ClothSim::substep() {
       const double len = slip.norm(), budget = mu * depth;
       p -= len <= budget ? slip : Vec3(slip * (budget / len));
       for (int c = 0; c < 3; ++c) x_[3 * v + size_t(c)] = p[c];
+      clear = 0;  // it moved by the push: queried again next substep
     }
   }
   for (size_t v = 0; v < nv; ++v) {

@@ -38,6 +38,7 @@
 // count.
 #include <Eigen/Core>
 #include <cstdint>
+#include <memory>
 #include <span>
 #include <vector>
 
@@ -47,8 +48,14 @@
 
 namespace kdsm::sim {
 
+// How the global step is solved: a sparse LDLᵀ factor of the constant matrix, made once and
+// shared by copies (exact; the CPU's choice), or `chebyshev` preconditioned Chebyshev steps
+// (kernels/pd_chebyshev.h: data-parallel, what a device runs; tests hold it to the factor).
+enum class GlobalSolver { kDirect, kChebyshev };
+
 struct SimConfig {
   Fabric fabric = Fabric::cotton_jersey();
+  GlobalSolver solver = GlobalSolver::kDirect;
   double frame_rate = 60;            // frames per second
   // Substeps, rounds and Chebyshev steps: the global solve converges at a rate set by
   // κ ≈ stiffness·h²/mass (kernels/pd_chebyshev.h), so small substeps with few rounds beat
@@ -59,6 +66,7 @@ struct SimConfig {
   double damping = 1.0;              // 1/s, of the velocity
   Eigen::Vector3d gravity{0, -9.81, 0};  // m/s²
   double contact_thickness = 0.003;  // m, distance kept from colliders
+  double contact_reach = 0.02;       // m, how deep inside a collider a vertex is still pushed out
   double limit_weight = 2;           // the strain limit's stiffness over the membrane's
   double contact_weight = 100;       // a contact's or pin's spring over its vertex's diagonal
   bool bending = true;
@@ -87,7 +95,10 @@ class ClothSim {
   void pin(uint32_t v, const Eigen::Vector3d& target);
   void unpin(uint32_t v);
   // Colliders are not owned: they must outlive the simulation (or be cleared).
-  void add_collider(const Collider* c) { colliders_.push_back(c); }
+  void add_collider(const Collider* c) {
+    colliders_.push_back(c);
+    clearance_.clear();
+  }
   void clear_colliders() { colliders_.clear(); }
   // Replaces the positions (#V×3) and zeroes the velocities.
   void set_positions(std::span<const double> x);
@@ -128,7 +139,10 @@ class ClothSim {
   std::vector<double> pin_target_;
   std::vector<uint8_t> pinned_;
   std::vector<const Collider*> colliders_;
+  std::vector<double> clearance_;  // per vertex: a lower bound on its gap beyond the contact distance
   kernels::PdSystem system_;
+  struct Factor;                              // LDLᵀ of the matrix with a pin diagonal
+  mutable std::shared_ptr<const Factor> factor_;  // shared by copies; remade when pins change
 };
 
 }  // namespace kdsm::sim

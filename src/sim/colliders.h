@@ -26,6 +26,9 @@ class Collider {
   // The surface nearest p. Only distances below `reach` matter: an implementation may
   // return any distance ≥ reach without its normal when the surface is farther.
   virtual SurfaceContact query(const Eigen::Vector3d& p, double reach) const = 0;
+  // The farthest any point of the surface moved in its last move (metres; 0 for a fixed
+  // shape): lets the cloth skip queries for vertices that were farther than that.
+  virtual double last_step() const { return 0.0; }
 };
 
 // The half-space below the plane through `point` with unit normal `normal` (solid below).
@@ -82,13 +85,17 @@ class MeshCollider final : public Collider {
   // jumped there, with no velocity).
   void move_to(std::span<const float> vertices, double dt);
   SurfaceContact query(const Eigen::Vector3d& p, double reach) const override;
+  double last_step() const override { return last_step_; }
 
  private:
   void rebuild();
+  double last_step_ = 0;
   std::vector<uint32_t> triangles_;
   std::vector<float> x_;
   std::vector<double> velocity_;                 // #V×3, m/s
   std::vector<Eigen::Vector3d> face_normal_, vertex_normal_, edge_normal_;  // edge: 3 per face
+  std::vector<uint32_t> edge_of_;                // per face corner k: its edge k → k+1
+  size_t num_edges_ = 0;
   std::unique_ptr<body::ClosestPointQuery> grid_;
 };
 

@@ -31,19 +31,39 @@ MeshCollider::~MeshCollider() = default;
 
 void MeshCollider::move_to(std::span<const float> vertices, double dt) {
   if (vertices.size() != x_.size()) throw Error("sim", ErrorKind::kInput, "mesh collider: moved with another vertex count");
-  for (size_t i = 0; i < x_.size(); ++i) {
-    velocity_[i] = dt > 0 ? (double(vertices[i]) - double(x_[i])) / dt : 0.0;
-    x_[i] = vertices[i];
+  double step2 = 0;
+  for (size_t i = 0; i < x_.size(); i += 3) {
+    double d2 = 0;
+    for (size_t c = i; c < i + 3; ++c) {
+      const double d = double(vertices[c]) - double(x_[c]);
+      d2 += d * d;
+      velocity_[c] = dt > 0 ? d / dt : 0.0;
+      x_[c] = vertices[c];
+    }
+    step2 = std::max(step2, d2);
   }
+  // A point inside a triangle moves by a convex combination of its corners' moves.
+  last_step_ = std::sqrt(step2);
   rebuild();
 }
 
 void MeshCollider::rebuild() {
   const size_t nf = triangles_.size() / 3, nv = x_.size() / 3;
+  if (edge_of_.empty()) {  // the topology, once: every face corner's edge (k → k+1)
+    std::map<std::pair<uint32_t, uint32_t>, uint32_t> id;
+    edge_of_.resize(3 * nf);
+    for (size_t f = 0; f < nf; ++f) {
+      for (int k = 0; k < 3; ++k) {
+        const auto e = std::minmax(triangles_[3 * f + size_t(k)], triangles_[3 * f + size_t((k + 1) % 3)]);
+        edge_of_[3 * f + size_t(k)] = id.try_emplace(e, uint32_t(id.size())).first->second;
+      }
+    }
+    num_edges_ = id.size();
+  }
   face_normal_.assign(nf, Eigen::Vector3d::Zero());
   vertex_normal_.assign(nv, Eigen::Vector3d::Zero());
-  edge_normal_.assign(3 * nf, Eigen::Vector3d::Zero());
-  std::map<std::pair<uint32_t, uint32_t>, Eigen::Vector3d> edge_sum;
+  // Eigen's vectors start uninitialised: zeroed here.
+  std::vector<Eigen::Vector3d> edge_sum(num_edges_, Eigen::Vector3d::Zero());
   for (size_t f = 0; f < nf; ++f) {
     const uint32_t* t = &triangles_[3 * f];
     const Eigen::Vector3d p[3] = {corner(x_, t[0]), corner(x_, t[1]), corner(x_, t[2])};
@@ -53,15 +73,11 @@ void MeshCollider::rebuild() {
       const Eigen::Vector3d a = p[(k + 1) % 3] - p[k], b = p[(k + 2) % 3] - p[k];
       const double angle = std::atan2(a.cross(b).norm(), a.dot(b));
       vertex_normal_[t[k]] += angle * face_normal_[f];
-      // Eigen's vectors start uninitialised: the map's new entries are zeroed here.
-      const auto [it, fresh] = edge_sum.try_emplace(std::minmax(t[k], t[(k + 1) % 3]), Eigen::Vector3d::Zero());
-      it->second += face_normal_[f];
+      edge_sum[edge_of_[3 * f + size_t(k)]] += face_normal_[f];
     }
   }
-  for (size_t f = 0; f < nf; ++f) {
-    const uint32_t* t = &triangles_[3 * f];
-    for (int k = 0; k < 3; ++k) edge_normal_[3 * f + size_t(k)] = edge_sum[std::minmax(t[k], t[(k + 1) % 3])];
-  }
+  edge_normal_.resize(3 * nf);
+  for (size_t i = 0; i < 3 * nf; ++i) edge_normal_[i] = edge_sum[edge_of_[i]];
   grid_ = std::make_unique<body::ClosestPointQuery>(x_, triangles_);
 }
 

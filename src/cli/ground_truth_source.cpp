@@ -1,0 +1,55 @@
+// The ground-truth source of `generate` and `methods` (ground_truth_source.h).
+#include "cli/ground_truth_source.h"
+
+#include "cloth/drape.h"
+#include "error.h"
+
+namespace kdsm::cli {
+
+GroundTruthOptions read_ground_truth_options(Args& args) {
+  GroundTruthOptions o;
+  const std::string source = args.text("--ground-truth", "sim");
+  if (source != "sim" && source != "drape") throw Error("cli", ErrorKind::kUsage, "--ground-truth " + source + ": sim or drape");
+  o.drape = source == "drape";
+  sim::PlausibilityLimits& l = o.config.limits;
+  l.max_body_piercing = uint32_t(args.integer("--max-body-piercing", l.max_body_piercing, 0, UINT32_MAX));
+  l.max_self_piercing = uint32_t(args.integer("--max-self-piercing", l.max_self_piercing, 0, UINT32_MAX));
+  l.require_settled = args.flag("--require-settled");
+  return o;
+}
+
+GroundTruthSource::GroundTruthSource(const GroundTruthOptions& options, const build::Kdsm& kdsm,
+                                     std::span<const float> rest_cloth, std::span<const uint32_t> triangles) {
+  if (options.drape) {
+    drape_ = std::make_unique<cloth::DrapeRig>(kdsm, rest_cloth, triangles);
+  } else {
+    sim_ = std::make_unique<sim::GroundTruthRig>(kdsm.body, rest_cloth, triangles, options.config);
+  }
+}
+
+GroundTruthSource::~GroundTruthSource() = default;
+
+std::string GroundTruthSource::describe() const {
+  if (!sim_) return "the quasi-static drape (src/cloth/drape.h, started from the KDSM; --ground-truth drape)";
+  const sim::PlausibilityLimits& l = sim_->config().limits;
+  return "simulated here (src/sim/ground_truth.h; rejected beyond " + std::to_string(l.max_body_piercing) +
+         " body-piercing or " + std::to_string(l.max_self_piercing) + " self-piercing edges" +
+         (l.require_settled ? ", or unsettled)" : ")");
+}
+
+void GroundTruthSource::run(std::span<const body::Pose> poses, int threads,
+                            const std::function<void(size_t, sim::GroundTruthResult&&)>& done) const {
+  if (sim_) {
+    sim::run_ground_truth(*sim_, poses, threads, done);
+    return;
+  }
+  cloth::run_drape(*drape_, cloth::DrapeConfig::defaults(), poses, threads, [&](size_t i, cloth::DrapeResult&& d) {
+    sim::GroundTruthResult r;
+    r.positions = std::move(d.positions);
+    r.error = std::move(d.error);
+    r.stats.seconds = d.stats.seconds;
+    done(i, std::move(r));
+  });
+}
+
+}  // namespace kdsm::cli

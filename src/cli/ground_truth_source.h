@@ -1,0 +1,59 @@
+#pragma once
+// Where `generate` and `methods` get ground truth when none is given: the simulator
+// (src/sim/ground_truth.h, the default: independent of the KDSM) or the old quasi-static
+// drape (src/cloth/drape.h: seconds faster per pose, but started from the shirt skinned
+// through the KDSM, so not independent of what it judges — kept for smoke tests of the
+// dataset path and quick looks, and named in the manifest when used).
+#include <functional>
+#include <memory>
+#include <span>
+#include <string>
+
+#include "cli/args.h"
+#include "kdsm/kdsm.h"
+#include "sim/ground_truth.h"
+
+namespace kdsm::cloth {
+class DrapeRig;
+}
+
+namespace kdsm::cli {
+
+// The options' help lines, for the commands' --help texts (a literal, so they can be
+// concatenated into them).
+#define KDSM_GROUND_TRUTH_OPTIONS_HELP                                                              \
+  "  --ground-truth sim|drape   without --gt: simulate each pose from the rest pose (default;\n"  \
+  "                    src/sim/ground_truth.h), or the old quasi-static drape started from the\n"  \
+  "                    shirt skinned through the KDSM (fast, not independent of the KDSM)\n"      \
+  "  --max-body-piercing N, --max-self-piercing N   reject a simulated pose with more cloth\n"    \
+  "                    edges through the body / the cloth (defaults 35, 300); --require-settled\n" \
+  "                    also rejects a pose that did not settle within the frame cap\n"
+
+struct GroundTruthOptions {
+  bool drape = false;               // --ground-truth drape (default sim)
+  sim::GroundTruthConfig config;    // the simulator's, with --max-body-piercing N,
+                                    // --max-self-piercing N, --require-settled
+};
+GroundTruthOptions read_ground_truth_options(Args& args);
+
+// Built once per KDSM and cloth; run() threads over poses like sim::run_ground_truth (the
+// drape's results come back with empty stats and no rejection).
+class GroundTruthSource {
+ public:
+  // Throws kdsm::Error (kInput) for a cloth the chosen source cannot take.
+  GroundTruthSource(const GroundTruthOptions& options, const build::Kdsm& kdsm, std::span<const float> rest_cloth,
+                    std::span<const uint32_t> triangles);
+  ~GroundTruthSource();
+  bool simulated() const { return sim_ != nullptr; }
+  const sim::GroundTruthRig* simulator() const { return sim_.get(); }
+  // For the manifest's inputs: which source, at which settings.
+  std::string describe() const;
+  void run(std::span<const body::Pose> poses, int threads,
+           const std::function<void(size_t, sim::GroundTruthResult&&)>& done) const;
+
+ private:
+  std::unique_ptr<sim::GroundTruthRig> sim_;
+  std::unique_ptr<cloth::DrapeRig> drape_;
+};
+
+}  // namespace kdsm::cli

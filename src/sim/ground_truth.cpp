@@ -1,0 +1,315 @@
+// Ground truth by simulation (ground_truth.h): the drive from the rest pose, the hold, the
+// plausibility figures.
+#include "sim/ground_truth.h"
+
+#include <omp.h>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cmath>
+#include <exception>
+#include <mutex>
+
+#include "body/skeleton.h"
+#include "error.h"
+#include "lbs.h"
+#include "sim/collision_body.h"
+#include "sim/piercing.h"
+
+namespace kdsm::sim {
+namespace {
+
+[[noreturn]] void fail(ErrorKind kind, const std::string& what) { throw Error("sim", kind, what); }
+
+double ease(double tau) {
+  tau = std::clamp(tau, 0.0, 1.0);
+  return tau * tau * (3 - 2 * tau);
+}
+
+}  // namespace
+
+std::string implausible(const GroundTruthStats& s, const PlausibilityLimits& l) {
+  std::string why;
+  auto add = [&](const std::string& m) { why += (why.empty() ? "" : "; ") + m; };
+  if (s.body_piercing > l.max_body_piercing) {
+    add(std::to_string(s.body_piercing) + " cloth edges pierce the body (limit " + std::to_string(l.max_body_piercing) + ")");
+  }
+  if (s.self_piercing > l.max_self_piercing) {
+    add(std::to_string(s.self_piercing) + " cloth edges pierce the cloth (limit " + std::to_string(l.max_self_piercing) + ")");
+  }
+  if (!(s.strain.max <= l.max_strain)) {
+    add("a triangle is stretched by " + std::to_string(s.strain.max) + " (limit " + std::to_string(l.max_strain) + ")");
+  }
+  if (l.require_settled && !s.settled) add("not settled after " + std::to_string(s.frames) + " frames");
+  return why;
+}
+
+const char* const kGroundTruthCsvColumns =
+    "gt_frames,gt_drive_frames,gt_settled,gt_moving_share,gt_body_piercing,gt_self_piercing,gt_depth_mm,"
+    "gt_strain_max,gt_strain_min,gt_strain_p99,gt_seconds";
+
+std::string ground_truth_csv(const GroundTruthStats& s) {
+  char line[256];
+  std::snprintf(line, sizeof line, "%d,%d,%d,%.4f,%u,%u,%.3f,%.4f,%.4f,%.4f,%.3f", s.frames, s.drive_frames,
+                s.settled ? 1 : 0, s.moving_share, s.body_piercing, s.self_piercing, 1e3 * s.max_penetration,
+                s.strain.max, s.strain.min, s.strain.p99_abs, s.seconds);
+  return line;
+}
+
+GroundTruthRig::GroundTruthRig(const body::Body& body, std::span<const float> cloth_vertices,
+                               std::span<const uint32_t> cloth_triangles, const GroundTruthConfig& config,
+                               const CollisionBody* proxy)
+    : config_(config),
+      skeleton_(body.skeleton),
+      body_rest_(body.mesh.vertices),
+      body_joints_(body.mesh.joints),
+      body_weights_(body.mesh.weights),
+      rest_(cloth_vertices.begin(), cloth_vertices.end()),
+      triangles_(cloth_triangles.begin(), cloth_triangles.end()) {
+  if (!(config_.drive_time >= 0 && config_.max_body_step > 0 && config_.max_settle_frames >= 0 &&
+        config_.min_settle_frames >= 0 && config_.settle_motion >= 0 && config_.settle_share >= 0 &&
+        config_.collision.triangles > 0)) {
+    fail(ErrorKind::kInput, "ground-truth settings out of range");
+  }
+  prototype_ = std::make_unique<ClothSim>(rest_, triangles_, config_.sim);
+  edges_ = mesh_edges(triangles_);
+  // The collision body: the body decimated (collision_body.h).
+  const CollisionBody made = proxy ? CollisionBody{} : make_collision_body(body, config_.collision);
+  if (!proxy) proxy = &made;
+  for (uint32_t v : proxy->vertices) {
+    if (v >= body_rest_.size() / 3) fail(ErrorKind::kInput, "the collision body names a vertex the body lacks");
+  }
+  body_vertex_ = proxy->vertices;
+  body_triangles_ = proxy->triangles;
+  if (body_triangles_.empty()) fail(ErrorKind::kInput, "the body has no triangles");
+}
+
+GroundTruthRig::~GroundTruthRig() = default;
+
+void GroundTruthRig::check_pose(const body::Pose& pose) const {
+  if (pose.local_rotations.size() != skeleton_.size()) {
+    fail(ErrorKind::kInput, "a pose with " + std::to_string(pose.local_rotations.size()) + " joint rotations for a " +
+                                std::to_string(skeleton_.size()) + "-joint skeleton");
+  }
+  for (const Eigen::Quaterniond& q : pose.local_rotations) {
+    if (!q.coeffs().allFinite()) fail(ErrorKind::kInput, "a pose has a non-finite rotation");
+  }
+  if (!pose.root_translation.allFinite()) fail(ErrorKind::kInput, "a pose has a non-finite root translation");
+}
+
+std::vector<float> GroundTruthRig::skin_body(const body::Pose& pose) const {
+  const kernels::LbsRig rig{body_rest_, body_joints_, body_weights_, body::kBodyInfluences, uint32_t(skeleton_.size())};
+  std::vector<float> transforms;
+  body::append_skinning_transforms(skeleton_, pose, transforms);
+  std::vector<float> out(body_vertex_.size() * 3);
+  kernels::lbs_cpu(rig, transforms, body_vertex_, out);
+  return out;
+}
+
+body::Pose GroundTruthRig::blend(const body::Pose& from, const body::Pose& to, double s) {
+  body::Pose p;
+  p.local_rotations.resize(to.local_rotations.size());
+  for (size_t j = 0; j < to.local_rotations.size(); ++j) {
+    p.local_rotations[j] = from.local_rotations[j].slerp(s, to.local_rotations[j]).normalized();
+  }
+  p.root_translation = (1 - s) * from.root_translation + s * to.root_translation;
+  return p;
+}
+
+int GroundTruthRig::drive_frames(const body::Pose& from, const body::Pose& to, double seconds) const {
+  const SimConfig& sc = config_.sim;
+  int frames = std::max(1, int(std::ceil(seconds * sc.frame_rate - 1e-9)));
+  // The body's largest move in a frame of the eased drive, measured at frame ends; the
+  // drive is stretched until a substep's share of it is within max_body_step.
+  for (int attempt = 0; attempt < 8; ++attempt) {
+    std::vector<float> last = skin_body(from);
+    double worst = 0;
+    for (int f = 1; f <= frames; ++f) {
+      const std::vector<float> now = skin_body(blend(from, to, ease(double(f) / frames)));
+      for (size_t v = 0; v < now.size(); v += 3) {
+        const double d = std::hypot(now[v] - last[v], now[v + 1] - last[v + 1], now[v + 2] - last[v + 2]);
+        worst = std::max(worst, d);
+      }
+      last = now;
+    }
+    const double per_substep = worst / sc.substeps;
+    if (per_substep <= config_.max_body_step) return frames;
+    frames = int(std::ceil(frames * per_substep / config_.max_body_step * 1.05));
+  }
+  return frames;
+}
+
+// One frame of substeps: the body at pose_at(t) at the end of every substep while it moves.
+struct GroundTruthRig::Drive {
+  const GroundTruthRig& rig;
+  ClothSim& cloth;
+  MeshCollider& body;
+  std::vector<float> body_x;
+  bool body_still = false;
+
+  template <class PoseAt>
+  void frame(double t0, bool moving, PoseAt&& pose_at) {
+    const double h = cloth.config().substep();
+    for (int k = 0; k < cloth.config().substeps; ++k) {
+      if (moving) {
+        body_x = rig.skin_body(pose_at(t0 + (k + 1) * h));
+        body.move_to(body_x, h);
+        body_still = false;
+      } else if (!body_still) {
+        body.move_to(body_x, h);  // at rest: its surface velocity is zero from here
+        body_still = true;
+      }
+      cloth.substep();
+    }
+    for (double x : cloth.positions()) {
+      if (!std::isfinite(x)) fail(ErrorKind::kInternal, "the cloth's positions are no longer finite");
+    }
+  }
+};
+
+GroundTruthResult GroundTruthRig::simulate(const body::Pose& pose, const FrameObserver& observe) const {
+  const auto t0 = std::chrono::steady_clock::now();
+  check_pose(pose);
+  const body::Pose rest = body::Pose::rest(skeleton_);
+  const double fps = config_.sim.frame_rate;
+  const int drive = config_.drive_time > 0 ? drive_frames(rest, pose, config_.drive_time) : 0;
+  const double seconds = drive / fps;
+  ClothSim cloth(*prototype_);
+  MeshCollider body(skin_body(rest), body_triangles_);
+  cloth.add_collider(&body);
+  Drive d{*this, cloth, body, skin_body(rest)};
+  auto pose_at = [&](double t) { return blend(rest, pose, ease(seconds > 0 ? t / seconds : 1.0)); };
+  const size_t nv = num_vertices();
+  GroundTruthResult r;
+  GroundTruthStats& s = r.stats;
+  s.drive_frames = drive;
+  std::vector<double> before(cloth.positions().begin(), cloth.positions().end());
+  if (drive == 0) body.move_to(d.body_x = skin_body(pose), 0);
+  for (int f = 0; f < drive + config_.max_settle_frames; ++f) {
+    const bool moving = f < drive;
+    before.assign(cloth.positions().begin(), cloth.positions().end());
+    d.frame(f / fps, moving, pose_at);
+    ++s.frames;
+    if (observe) observe({f, moving, cloth.positions(), d.body_x});
+    if (moving) continue;
+    size_t fast = 0;
+    const std::span<const double> x = cloth.positions();
+    for (size_t v = 0; v < nv; ++v) {
+      const double m = std::hypot(x[3 * v] - before[3 * v], x[3 * v + 1] - before[3 * v + 1], x[3 * v + 2] - before[3 * v + 2]);
+      fast += m > config_.settle_motion ? 1 : 0;
+    }
+    s.moving_share = double(fast) / double(nv);
+    s.settled = s.moving_share <= config_.settle_share;
+    if (s.settled && f + 1 - drive >= config_.min_settle_frames) break;
+  }
+  const GroundTruthStats judged = judge(cloth.positions(), pose);
+  s.body_piercing = judged.body_piercing;
+  s.self_piercing = judged.self_piercing;
+  s.max_penetration = judged.max_penetration;
+  s.strain = judged.strain;
+  r.positions.assign(cloth.positions().begin(), cloth.positions().end());
+  r.rejected = implausible(s, config_.limits);
+  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return r;
+}
+
+std::vector<float> GroundTruthRig::simulate_motion(std::span<const body::Pose> poses, std::span<const double> times,
+                                                   const FrameObserver& observe) const {
+  if (poses.empty() || poses.size() != times.size()) fail(ErrorKind::kInput, "a motion needs one time per pose");
+  for (const body::Pose& p : poses) check_pose(p);
+  for (size_t k = 1; k < times.size(); ++k) {
+    if (!(times[k] > times[k - 1])) fail(ErrorKind::kInput, "the motion's times must increase (frame " + std::to_string(k) + ")");
+  }
+  const body::Pose rest = body::Pose::rest(skeleton_);
+  const double fps = config_.sim.frame_rate;
+  const int drive = config_.drive_time > 0 ? drive_frames(rest, poses[0], config_.drive_time) : 0;
+  const double seconds = drive / fps;
+  ClothSim cloth(*prototype_);
+  MeshCollider body(skin_body(rest), body_triangles_);
+  cloth.add_collider(&body);
+  Drive d{*this, cloth, body, skin_body(rest)};
+  // Time t ≥ 0 of the simulation: the drive, then the clip from times[0].
+  auto pose_at = [&](double t) {
+    if (t < seconds) return blend(rest, poses[0], ease(t / seconds));
+    const double u = times[0] + (t - seconds);
+    const size_t k = size_t(std::upper_bound(times.begin(), times.end(), u) - times.begin());
+    if (k == 0) return poses[0];
+    if (k >= times.size()) return poses.back();
+    return blend(poses[k - 1], poses[k], (u - times[k - 1]) / (times[k] - times[k - 1]));
+  };
+  const int clip_frames = int(std::floor((times.back() - times[0]) * fps + 1e-9)) + 1;
+  std::vector<float> out;
+  out.reserve(size_t(clip_frames) * rest_.size());
+  if (drive == 0) body.move_to(d.body_x = skin_body(poses[0]), 0);
+  for (int f = 0; f < drive + clip_frames - 1; ++f) {
+    d.frame(f / fps, true, pose_at);
+    if (observe) observe({f, f < drive, cloth.positions(), d.body_x});
+    if (f + 1 >= drive) {
+      for (double x : cloth.positions()) out.push_back(float(x));
+    }
+  }
+  if (drive == 0 && clip_frames >= 1) {  // the clip's first frame is the rest cloth on poses[0]
+    out.insert(out.begin(), rest_.begin(), rest_.end());
+  }
+  return out;
+}
+
+GroundTruthStats GroundTruthRig::judge(std::span<const double> cloth, const body::Pose& pose) const {
+  GroundTruthStats s;
+  const std::vector<float> bf = skin_body(pose);
+  const std::vector<double> bd(bf.begin(), bf.end());
+  s.body_piercing = count_piercing_edges(cloth, edges_, bd, body_triangles_, false);
+  s.self_piercing = count_piercing_edges(cloth, edges_, cloth, triangles_, true);
+  const MeshCollider body(bf, body_triangles_);
+  for (size_t v = 0; v < cloth.size() / 3; ++v) {
+    const SurfaceContact c = body.query({cloth[3 * v], cloth[3 * v + 1], cloth[3 * v + 2]}, 0.05);
+    s.max_penetration = std::max(s.max_penetration, -c.distance);
+  }
+  ClothSim at(*prototype_);
+  at.set_positions(cloth);
+  s.strain = at.strain();
+  return s;
+}
+
+void run_ground_truth(const GroundTruthRig& rig, std::span<const body::Pose> poses, int threads,
+                      const std::function<void(size_t, GroundTruthResult&&)>& done,
+                      const std::function<FrameObserver(size_t)>& observe) {
+  std::mutex lock;
+  std::exception_ptr failure;
+  const int n = threads > 0 ? threads : omp_get_max_threads();
+  auto one = [&](size_t i) {
+    try {
+      {
+        std::lock_guard<std::mutex> guard(lock);
+        if (failure) return;
+      }
+      GroundTruthResult r;
+      try {
+        r = rig.simulate(poses[i], observe ? observe(i) : FrameObserver{});
+      } catch (const Error& e) {  // this pose failed: reported, the batch goes on
+        r.positions.clear();
+        r.error = e.what();
+      }
+      std::lock_guard<std::mutex> guard(lock);
+      if (!failure && done) done(i, std::move(r));
+    } catch (...) {  // the callback failed (e.g. a full disk): the batch stops
+      std::lock_guard<std::mutex> guard(lock);
+      if (!failure) failure = std::current_exception();
+    }
+  };
+  if (poses.size() < size_t(n)) {
+    // Fewer poses than threads: one at a time, each with the whole team inside.
+    const int saved = omp_get_max_threads();
+    omp_set_num_threads(n);
+    for (size_t i = 0; i < poses.size(); ++i) one(i);
+    omp_set_num_threads(saved);
+  } else {
+#pragma omp parallel for schedule(dynamic, 1) num_threads(n)
+    for (size_t i = 0; i < poses.size(); ++i) one(i);
+  }
+  if (failure) std::rethrow_exception(failure);
+}
+
+}  // namespace kdsm::sim

@@ -1,0 +1,168 @@
+#pragma once
+// Ground truth by simulation (issue 18; DESIGN.md §7): the cloth, at rest on the body in its
+// rest pose, is carried to a target pose by the body's motion and left to settle — the
+// dynamics the paper's PhysBAM data came from, with no part of the KDSM in it (the rig is
+// built from the body and the cloth alone).
+//
+// Per pose θ:
+//   drive   the body moves from the rest pose to θ over `drive_time` seconds: every joint's
+//           local rotation slerped from identity, the root translation lerped, by the eased
+//           parameter s(t) = 3τ² − 2τ³ (τ = t / drive_time: the body starts and stops at
+//           rest). The body mesh is skinned with its own weights at every substep and
+//           given to the cloth as a moving collider (sim::MeshCollider: exact closest
+//           point, Coulomb friction against its surface velocity).
+//   bound   no body vertex may move more than `max_body_step` in one substep (so a
+//           contact is never overtaken: the collider pushes out anything within the
+//           contact distance, and anything inside a limb to the side it came from): a pose
+//           whose drive would move one faster gets a longer drive (the frames needed,
+//           measured on the skinned body before the simulation starts).
+//   hold    the body stays at θ; the cloth settles. Settled: at most `settle_share` of the
+//           vertices moved more than `settle_motion` over the last frame. The simulation
+//           stops when settled or after `max_settle_frames` frames of holding.
+//   judge   the plausibility figures (sim/piercing.h; strain, depth): cloth edges piercing
+//           the body, cloth edges piercing other cloth triangles, settled or not, the
+//           triangles' principal strains; a pose beyond `limits` is rejected with its
+//           reason (implausible()).
+//
+// Determinism: one pose is simulated in a fixed order; run_ground_truth threads over poses,
+// so any thread count gives the same bytes.
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "body/body.h"
+#include "sim/cloth_sim.h"
+#include "sim/collision_body.h"
+
+namespace kdsm::sim {
+
+// Rejection thresholds (GarmentCodeData's limits by default: 35 body-piercing and 300
+// self-piercing edges; the aim is 0).
+struct PlausibilityLimits {
+  uint32_t max_body_piercing = 35;
+  uint32_t max_self_piercing = 300;
+  double max_strain = 1.0;         // the largest principal strain of any triangle
+  bool require_settled = false;    // an unsettled pose is recorded; rejected only if true
+};
+
+struct GroundTruthConfig {
+  SimConfig sim;
+  double drive_time = 0.4;          // seconds from the rest pose to the target (at least)
+  double max_body_step = 0.01;      // metres a body vertex may move in one substep
+  int max_settle_frames = 45;       // frames of holding at most
+  int min_settle_frames = 3;        // frames of holding at least
+  double settle_motion = 3e-4;      // metres a vertex may move in a frame and count as still
+  double settle_share = 0.015;      // share of vertices allowed to move more and be settled
+  CollisionBodyConfig collision;    // the decimated body the cloth collides with
+  PlausibilityLimits limits;
+
+  static GroundTruthConfig defaults() { return {}; }
+};
+
+struct GroundTruthStats {
+  int frames = 0;                  // simulated frames in all (drive + hold)
+  int drive_frames = 0;            // of which the drive (stretched by max_body_step)
+  bool settled = false;
+  double moving_share = 0;         // share of vertices that moved > settle_motion in the last frame
+  uint32_t body_piercing = 0;      // cloth edges crossing a body triangle
+  uint32_t self_piercing = 0;      // cloth edges crossing a cloth triangle (not of their fan)
+  double max_penetration = 0;      // metres, deepest cloth vertex inside the body
+  StrainStats strain;              // principal strains of the cloth's triangles
+  double seconds = 0;              // wall time of this pose
+};
+
+// Why `stats` is beyond `limits` ("" when it is not): every exceeded limit, "; "-separated.
+std::string implausible(const GroundTruthStats& stats, const PlausibilityLimits& limits);
+
+// The plausibility figures as CSV: the header's columns, and one pose's values.
+extern const char* const kGroundTruthCsvColumns;  // "gt_frames,gt_settled,…" (no newline)
+std::string ground_truth_csv(const GroundTruthStats& stats);
+
+struct GroundTruthResult {
+  std::vector<float> positions;    // #V×3, metres, model frame; empty when the pose failed
+  GroundTruthStats stats;
+  std::string error;               // why the pose failed (run_ground_truth), else empty
+  std::string rejected;            // implausible(stats, limits), else empty
+};
+
+// A frame of a simulation as it runs: the cloth (#V×3) and the collision body (#B×3 over
+// GroundTruthRig::body_triangles()), its index and whether the body is still driving.
+struct SimFrame {
+  int frame = 0;
+  bool driving = true;
+  std::span<const double> cloth;
+  std::span<const float> body;
+};
+using FrameObserver = std::function<void(const SimFrame&)>;
+
+// Built once per body and cloth, shared by every pose (read-only, thread-safe).
+class GroundTruthRig {
+ public:
+  // body: its rest mesh, weights and skeleton (copied); cloth_vertices #V×3 and
+  // cloth_triangles #F×3: the rest cloth on the rest body (metres). Throws kdsm::Error
+  // (stage "sim", kInput) for a cloth the simulator rejects (cloth_sim.h) or no body
+  // triangle near the cloth. proxy: the collision body already made from this body (rigs
+  // of one body at other settings share it; decimating the sample mannequin costs ~3 s);
+  // none: make_collision_body(body, config.collision).
+  GroundTruthRig(const body::Body& body, std::span<const float> cloth_vertices,
+                 std::span<const uint32_t> cloth_triangles, const GroundTruthConfig& config = {},
+                 const CollisionBody* proxy = nullptr);
+  ~GroundTruthRig();
+
+  const GroundTruthConfig& config() const { return config_; }
+  size_t num_vertices() const { return rest_.size() / 3; }
+  std::span<const float> rest_cloth() const { return rest_; }
+  std::span<const uint32_t> cloth_triangles() const { return triangles_; }
+  std::span<const uint32_t> cloth_edges() const { return edges_; }
+  // The collision body: #T×3 over the skinned vertices skin_body() returns.
+  std::span<const uint32_t> body_triangles() const { return body_triangles_; }
+  std::vector<float> skin_body(const body::Pose& pose) const;
+  // The pose a fraction s ∈ [0, 1] of the way from `from` to `to` (slerp, lerp).
+  static body::Pose blend(const body::Pose& from, const body::Pose& to, double s);
+  const body::Skeleton& skeleton() const { return skeleton_; }
+
+  // The simulation of one pose from rest (thread-safe for distinct calls); observe, when
+  // set, sees every frame. Throws kdsm::Error (stage "sim", kInput) for a pose with the
+  // wrong joint count or non-finite values, (kInternal) when the cloth's positions stop
+  // being finite.
+  GroundTruthResult simulate(const body::Pose& pose, const FrameObserver& observe = {}) const;
+
+  // A continuous simulation along poses[k] at times[k] (seconds, increasing; the body
+  // first driven from rest to poses[0] as simulate() drives to a pose), the cloth kept
+  // at every time: #times × #V×3 floats. observe sees every frame at frame_rate.
+  std::vector<float> simulate_motion(std::span<const body::Pose> poses, std::span<const double> times,
+                                     const FrameObserver& observe = {}) const;
+
+  // The plausibility figures of the cloth at `cloth` (#V×3) on the body in `pose`.
+  GroundTruthStats judge(std::span<const double> cloth, const body::Pose& pose) const;
+
+ private:
+  struct Drive;
+  int drive_frames(const body::Pose& from, const body::Pose& to, double seconds) const;
+  void check_pose(const body::Pose& pose) const;
+
+  GroundTruthConfig config_;
+  body::Skeleton skeleton_;
+  std::vector<float> body_rest_;            // the body mesh's rest vertices (all)
+  std::vector<uint32_t> body_joints_;
+  std::vector<float> body_weights_;
+  std::vector<uint32_t> body_vertex_;       // collision vertex → body mesh vertex
+  std::vector<uint32_t> body_triangles_;    // #T×3 over collision vertices
+  std::vector<float> rest_;                 // #V×3 the rest cloth
+  std::vector<uint32_t> triangles_, edges_;
+  std::unique_ptr<ClothSim> prototype_;     // the cloth at rest, its matrix built once
+};
+
+// Every pose, threads over poses (threads 0: all cores). done(i, result) is called once per
+// pose as it finishes, in no fixed order, serialised (keep it short). A pose whose
+// simulation throws kdsm::Error comes back with `error` set and no positions, and the batch
+// goes on; an exception from the callback stops the batch and is rethrown.
+// observe(i), when set, gives pose i's frame observer (or none).
+void run_ground_truth(const GroundTruthRig& rig, std::span<const body::Pose> poses, int threads,
+                      const std::function<void(size_t, GroundTruthResult&&)>& done,
+                      const std::function<FrameObserver(size_t)>& observe = {});
+
+}  // namespace kdsm::sim

@@ -1,0 +1,332 @@
+// The simulated ground truth (src/sim/ground_truth.h, issue 18): the piercing counts against
+// cases worked by hand and against brute force, the decimated collision body against the
+// body it stands for, and the rig on a coarse sample shirt — the rest pose settles with
+// nothing piercing, a fast arm swing leaves no vertex inside the body, the bytes do not
+// depend on the thread count, and the limits reject what they name.
+#include <gtest/gtest.h>
+#include <omp.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <cstring>
+#include <map>
+#include <random>
+
+#include "body/mannequin.h"
+#include "cloth/tshirt.h"
+#include "error.h"
+#include "sim/collision_body.h"
+#include "sim/colliders.h"
+#include "sim/ground_truth.h"
+#include "sim/piercing.h"
+
+namespace kdsm {
+namespace {
+
+TEST(Piercing, SegmentsAgainstATriangleByHand) {
+  const double a[3] = {0, 0, 0}, b[3] = {1, 0, 0}, c[3] = {0, 1, 0};
+  auto pierces = [&](std::array<double, 3> p, std::array<double, 3> q) {
+    return sim::segment_pierces_triangle(p.data(), q.data(), a, b, c);
+  };
+  EXPECT_TRUE(pierces({0.2, 0.2, -1}, {0.2, 0.2, 1}));       // straight through the interior
+  EXPECT_TRUE(pierces({0.9, -0.5, 1}, {-0.5, 0.9, -1}));     // slanted, crossing at (0.2, 0.2)
+  EXPECT_FALSE(pierces({0.6, 0.6, -1}, {0.6, 0.6, 1}));      // beside it: x + y > 1
+  EXPECT_FALSE(pierces({0.2, 0.2, 0.5}, {0.2, 0.2, 1}));     // both ends above the plane
+  EXPECT_FALSE(pierces({0.2, 0.2, -1}, {0.2, 0.2, 0}));      // ends on the plane: touching
+  EXPECT_FALSE(pierces({0.1, 0.1, 0}, {0.3, 0.2, 0}));       // in the plane: coplanar
+  EXPECT_FALSE(pierces({0.5, 0, -1}, {0.5, 0, 1}));          // through an edge: not strictly inside
+}
+
+// A flat square sheet in z = 0 (n×n cells over [0, 1]²) and a vertical strip in the plane
+// x = x0 crossing it: every vertical and diagonal edge of the strip crosses the sheet inside
+// one of its triangles (the strip's y values avoid the sheet's grid lines and diagonals).
+struct TwoSheets {
+  std::vector<double> sheet, strip;
+  std::vector<uint32_t> sheet_tris, strip_tris;
+};
+
+TwoSheets crossing_sheets(int n, int m) {
+  TwoSheets s;
+  for (int j = 0; j <= n; ++j) {
+    for (int i = 0; i <= n; ++i) s.sheet.insert(s.sheet.end(), {double(i) / n, double(j) / n, 0});
+  }
+  for (int j = 0; j < n; ++j) {
+    for (int i = 0; i < n; ++i) {
+      const uint32_t v = uint32_t(j * (n + 1) + i);
+      s.sheet_tris.insert(s.sheet_tris.end(), {v, v + 1, v + uint32_t(n) + 2, v, v + uint32_t(n) + 2, v + uint32_t(n) + 1});
+    }
+  }
+  const double x0 = 0.53 / n + 0.5;  // not on a grid line
+  for (int i = 0; i <= m; ++i) {
+    const double y = 0.1 + 0.8 * (i + 0.37) / (m + 1);
+    s.strip.insert(s.strip.end(), {x0, y, -0.5});
+    s.strip.insert(s.strip.end(), {x0, y, 0.5});
+  }
+  for (uint32_t i = 0; i < uint32_t(m); ++i) {
+    const uint32_t lo = 2 * i, hi = 2 * i + 1;
+    s.strip_tris.insert(s.strip_tris.end(), {lo, lo + 2, hi, hi, lo + 2, hi + 2});
+  }
+  return s;
+}
+
+TEST(Piercing, CountsTheStripEdgesThatCrossASheet) {
+  for (auto [n, m] : {std::pair{4, 3}, std::pair{16, 11}, std::pair{40, 25}}) {
+    const TwoSheets s = crossing_sheets(n, m);
+    const std::vector<uint32_t> strip_edges = sim::mesh_edges(s.strip_tris);
+    // m + 1 vertical edges and m diagonals cross z = 0; the 2m edges along z = ±0.5 do not.
+    ASSERT_EQ(strip_edges.size() / 2, size_t(4 * m + 1));
+    EXPECT_EQ(sim::count_piercing_edges(s.strip, strip_edges, s.sheet, s.sheet_tris, false), uint32_t(2 * m + 1))
+        << n << "×" << m;
+    // A flat sheet does not pierce itself, nor does the strip.
+    const std::vector<uint32_t> sheet_edges = sim::mesh_edges(s.sheet_tris);
+    EXPECT_EQ(sim::count_piercing_edges(s.sheet, sheet_edges, s.sheet, s.sheet_tris, true), 0u);
+    EXPECT_EQ(sim::count_piercing_edges(s.strip, strip_edges, s.strip, s.strip_tris, true), 0u);
+  }
+}
+
+TEST(Piercing, TheGridCountsWhatBruteForceCounts) {
+  std::mt19937 rng(1801);
+  std::uniform_real_distribution<double> u(0, 1), small(-0.08, 0.08);
+  for (int trial = 0; trial < 6; ++trial) {
+    // A soup of small random triangles; its edges counted against a second soup.
+    std::vector<double> a, b;
+    std::vector<uint32_t> ta, tb;
+    for (auto* soup : {&a, &b}) {
+      std::vector<uint32_t>& t = soup == &a ? ta : tb;
+      for (int f = 0; f < 400; ++f) {
+        const double cx = u(rng), cy = u(rng), cz = u(rng);
+        for (int k = 0; k < 3; ++k) soup->insert(soup->end(), {cx + small(rng), cy + small(rng), cz + small(rng)});
+        t.insert(t.end(), {uint32_t(3 * f), uint32_t(3 * f + 1), uint32_t(3 * f + 2)});
+      }
+    }
+    const std::vector<uint32_t> edges = sim::mesh_edges(ta);
+    uint32_t brute = 0, brute_self = 0;
+    for (size_t e = 0; e < edges.size(); e += 2) {
+      const double* p = &a[3 * edges[e]];
+      const double* q = &a[3 * edges[e + 1]];
+      bool hit = false, hit_self = false;
+      for (size_t f = 0; f < tb.size(); f += 3) {
+        hit = hit || sim::segment_pierces_triangle(p, q, &b[3 * tb[f]], &b[3 * tb[f + 1]], &b[3 * tb[f + 2]]);
+      }
+      for (size_t f = 0; f < ta.size(); f += 3) {
+        const bool shares = ta[f] == edges[e] || ta[f + 1] == edges[e] || ta[f + 2] == edges[e] ||
+                            ta[f] == edges[e + 1] || ta[f + 1] == edges[e + 1] || ta[f + 2] == edges[e + 1];
+        hit_self = hit_self || (!shares && sim::segment_pierces_triangle(p, q, &a[3 * ta[f]], &a[3 * ta[f + 1]], &a[3 * ta[f + 2]]));
+      }
+      brute += hit;
+      brute_self += hit_self;
+    }
+    ASSERT_GT(brute, 0u) << "the soups must cross somewhere for the test to mean anything";
+    EXPECT_EQ(sim::count_piercing_edges(a, edges, b, tb, false), brute) << "trial " << trial;
+    EXPECT_EQ(sim::count_piercing_edges(a, edges, a, ta, true), brute_self) << "trial " << trial;
+  }
+}
+
+const body::Body& mannequin() {
+  static const body::Body b = body::make_mannequin();
+  return b;
+}
+
+// The sample shirt at a coarse spacing (~1.3k vertices) on a coarser collision body, with
+// a shorter drive and settle cap than the defaults, so a pose costs a few seconds.
+struct Coarse {
+  cloth::Tshirt shirt;
+  sim::CollisionBody proxy;
+  sim::GroundTruthConfig config;
+  std::unique_ptr<sim::GroundTruthRig> rig;
+};
+
+const Coarse& coarse_rig() {
+  static const Coarse c = [] {
+    Coarse x;
+    cloth::TshirtConfig tc;
+    tc.spacing = 0.035;
+    x.shirt = cloth::make_tshirt(tc, mannequin());
+    x.config.collision.triangles = 8000;
+    x.config.drive_time = 0.2;
+    x.config.max_settle_frames = 30;
+    x.proxy = sim::make_collision_body(mannequin(), x.config.collision);
+    x.rig = std::make_unique<sim::GroundTruthRig>(mannequin(), x.shirt.vertices, x.shirt.triangles, x.config, &x.proxy);
+    return x;
+  }();
+  return c;
+}
+
+TEST(CollisionBody, KeepsBodyVerticesAndStaysWithinItsErrorOfTheBody) {
+  const body::Body& body = mannequin();
+  const sim::CollisionBodyConfig& config = coarse_rig().config.collision;
+  const sim::CollisionBody& cb = coarse_rig().proxy;
+  const size_t nb = body.mesh.vertices.size() / 3;
+  EXPECT_LE(cb.triangles.size() / 3, size_t(config.triangles * 1.05));
+  EXPECT_LT(cb.triangles.size() / 3, body.mesh.triangles.size() / 3 / 4) << "hardly decimated";
+  std::vector<float> x;
+  for (uint32_t v : cb.vertices) {
+    ASSERT_LT(v, nb);
+    x.insert(x.end(), {body.mesh.vertices[3 * v], body.mesh.vertices[3 * v + 1], body.mesh.vertices[3 * v + 2]});
+  }
+  for (uint32_t t : cb.triangles) ASSERT_LT(t, cb.vertices.size());
+  // Every edge of the decimated surface is in two triangles where the body's is.
+  auto open_edges = [](std::span<const uint32_t> tris, std::span<const uint32_t> map) {
+    std::map<std::pair<uint32_t, uint32_t>, int> count;
+    for (size_t f = 0; f < tris.size(); f += 3) {
+      for (int e = 0; e < 3; ++e) {
+        uint32_t p = tris[f + size_t(e)], q = tris[f + size_t(e + 1) % 3];
+        if (!map.empty()) p = map[p], q = map[q];
+        ++count[std::minmax(p, q)];
+      }
+    }
+    size_t open = 0;
+    for (const auto& [e, c] : count) open += c != 2;
+    return open;
+  };
+  EXPECT_EQ(open_edges(cb.triangles, {}), open_edges(body.mesh.triangles, {}));
+  // Every 20th body vertex lies within 2 × max_error of the decimated surface (the quadric
+  // bounds the distance to the planes of the original faces, a little less than this).
+  const sim::MeshCollider proxy(x, cb.triangles);
+  double worst = 0;
+  for (size_t v = 0; v < nb; v += 20) {
+    const Eigen::Vector3d p(body.mesh.vertices[3 * v], body.mesh.vertices[3 * v + 1], body.mesh.vertices[3 * v + 2]);
+    worst = std::max(worst, std::abs(proxy.query(p, 0.05).distance));
+  }
+  EXPECT_LT(worst, 2 * config.max_error);
+}
+
+body::Pose arm_pose(double left_degrees, double right_degrees) {
+  const body::Skeleton& s = mannequin().skeleton;
+  body::Pose p = body::Pose::rest(s);
+  for (size_t j = 0; j < s.size(); ++j) {
+    const double deg = s.names[j] == "LeftArm" ? left_degrees : s.names[j] == "RightArm" ? right_degrees : 0;
+    p.local_rotations[j] = Eigen::Quaterniond(Eigen::AngleAxisd(deg * M_PI / 180, Eigen::Vector3d::UnitZ()));
+  }
+  return p;
+}
+
+TEST(GroundTruth, TheRestPoseSettlesAtOnceWithNothingPiercing) {
+  const sim::GroundTruthRig& rig = *coarse_rig().rig;
+  const sim::GroundTruthResult r = rig.simulate(body::Pose::rest(mannequin().skeleton));
+  EXPECT_TRUE(r.stats.settled);
+  const Coarse& c = coarse_rig();
+  EXPECT_EQ(r.stats.drive_frames, int(std::ceil(c.config.drive_time * c.config.sim.frame_rate)))
+      << "the body does not move: the drive is not stretched";
+  EXPECT_LT(r.stats.frames, r.stats.drive_frames + c.config.max_settle_frames);
+  EXPECT_EQ(r.stats.body_piercing, 0u);
+  EXPECT_EQ(r.stats.self_piercing, 0u);
+  EXPECT_LT(r.stats.max_penetration, 1e-3);
+  EXPECT_EQ(r.rejected, "");
+  ASSERT_EQ(r.positions.size(), rig.rest_cloth().size());
+  // It falls onto the shoulders: down, by less than the 2 cm it hung off the body.
+  double sag = 0;
+  for (size_t v = 1; v < r.positions.size(); v += 3) sag = std::max(sag, double(rig.rest_cloth()[v] - r.positions[v]));
+  EXPECT_GT(sag, 1e-3);
+  EXPECT_LT(sag, 0.05);
+}
+
+TEST(GroundTruth, AFastArmSwingLeavesNoVertexInsideTheBody) {
+  // Both arms from the T-pose down by 70° in 0.05 s: the wrists would cover ~70 cm in 3
+  // frames, 15 cm a substep at the eased drive's fastest. The drive is stretched until no body vertex moves more than max_body_step in a
+  // substep, so the contact pushes the sleeves along instead of being overtaken.
+  const Coarse& c = coarse_rig();
+  sim::GroundTruthConfig config = c.config;
+  config.drive_time = 0.05;
+  const sim::GroundTruthRig rig(mannequin(), c.shirt.vertices, c.shirt.triangles, config, &c.proxy);
+  const body::Pose pose = arm_pose(-70, 70);
+  const sim::GroundTruthResult r = rig.simulate(pose);
+  const int unstretched = int(std::ceil(config.drive_time * config.sim.frame_rate));
+  EXPECT_GT(r.stats.drive_frames, 2 * unstretched);
+  // Bound check: the body's largest move per substep over the drive actually taken.
+  const std::vector<float> rest = rig.skin_body(body::Pose::rest(mannequin().skeleton));
+  const std::vector<float> end = rig.skin_body(pose);
+  double travel = 0;
+  for (size_t v = 0; v < rest.size(); v += 3) {
+    travel = std::max(travel, double(std::hypot(end[v] - rest[v], end[v + 1] - rest[v + 1], end[v + 2] - rest[v + 2])));
+  }
+  // The eased drive's fastest frame moves 1.5× the mean; at least that must fit the bound.
+  EXPECT_LE(travel / (r.stats.drive_frames * config.sim.substeps), config.max_body_step);
+  EXPECT_LT(r.stats.max_penetration, 2e-3) << "a vertex was left inside the body";
+  // It ends as plausible as the same pose reached at the default pace (0.2 s here): a
+  // sleeve overtaken by its arm would leave many more edges through the body.
+  const sim::GroundTruthResult slow = c.rig->simulate(pose);
+  EXPECT_GT(slow.stats.drive_frames, 0);
+  std::printf("fast swing: %d drive frames, %u edges through the body, %.2f mm deep; slow: %d, %u, %.2f mm\n",
+              r.stats.drive_frames, r.stats.body_piercing, 1e3 * r.stats.max_penetration, slow.stats.drive_frames,
+              slow.stats.body_piercing, 1e3 * slow.stats.max_penetration);
+  EXPECT_LE(r.stats.body_piercing, slow.stats.body_piercing + slow.stats.body_piercing / 4 + 2);
+  EXPECT_LT(r.stats.strain.max, 1.0);
+}
+
+TEST(GroundTruth, SameBytesForAnyThreadCount) {
+  const sim::GroundTruthRig& rig = *coarse_rig().rig;
+  const std::vector<body::Pose> poses = {arm_pose(-40, 30), arm_pose(20, -50)};
+  std::vector<std::vector<float>> result[2];
+  for (int threads : {1, 2}) {
+    result[threads - 1].resize(poses.size());
+    sim::run_ground_truth(rig, poses, threads, [&](size_t i, sim::GroundTruthResult&& r) {
+      ASSERT_EQ(r.error, "");
+      result[threads - 1][i] = std::move(r.positions);
+    });
+  }
+  // Fewer poses than threads: one pose at a time, the team inside it.
+  std::vector<float> inner;
+  sim::run_ground_truth(rig, std::span(poses).first(1), 2,
+                        [&](size_t, sim::GroundTruthResult&& r) { inner = std::move(r.positions); });
+  for (size_t i = 0; i < poses.size(); ++i) {
+    ASSERT_EQ(result[0][i].size(), rig.rest_cloth().size());
+    ASSERT_EQ(result[1][i].size(), result[0][i].size());
+    EXPECT_EQ(std::memcmp(result[0][i].data(), result[1][i].data(), result[0][i].size() * sizeof(float)), 0) << i;
+  }
+  ASSERT_EQ(inner.size(), result[0][0].size());
+  EXPECT_EQ(std::memcmp(inner.data(), result[0][0].data(), inner.size() * sizeof(float)), 0);
+}
+
+TEST(GroundTruth, TheLimitsRejectWhatTheyName) {
+  sim::GroundTruthStats s;
+  s.settled = true;
+  s.frames = 40;
+  s.strain.max = 0.2;
+  const sim::PlausibilityLimits l;
+  EXPECT_EQ(sim::implausible(s, l), "");
+  s.body_piercing = 35;
+  s.self_piercing = 300;
+  EXPECT_EQ(sim::implausible(s, l), "") << "the limits are inclusive";
+  s.body_piercing = 36;
+  EXPECT_NE(sim::implausible(s, l).find("36 cloth edges pierce the body (limit 35)"), std::string::npos);
+  s.self_piercing = 301;
+  s.strain.max = 1.5;
+  const std::string why = sim::implausible(s, l);
+  EXPECT_NE(why.find("301 cloth edges pierce the cloth (limit 300)"), std::string::npos) << why;
+  EXPECT_NE(why.find("stretched by 1.5"), std::string::npos) << why;
+  s = {};
+  s.strain.max = NAN;
+  EXPECT_NE(sim::implausible(s, l), "") << "a NaN strain is not plausible";
+  s.strain.max = 0;
+  EXPECT_EQ(sim::implausible(s, l), "");
+  sim::PlausibilityLimits settle = l;
+  settle.require_settled = true;
+  EXPECT_NE(sim::implausible(s, settle).find("not settled"), std::string::npos);
+}
+
+TEST(GroundTruth, RejectsBadPosesAndSettings) {
+  const sim::GroundTruthRig& rig = *coarse_rig().rig;
+  body::Pose short_pose = body::Pose::rest(mannequin().skeleton);
+  short_pose.local_rotations.pop_back();
+  EXPECT_THROW(rig.simulate(short_pose), Error);
+  body::Pose nan_pose = body::Pose::rest(mannequin().skeleton);
+  nan_pose.root_translation.x() = NAN;
+  EXPECT_THROW(rig.simulate(nan_pose), Error);
+  // In a batch, the bad pose is reported and the others go on.
+  std::vector<std::string> errors(2);
+  const std::vector<body::Pose> poses = {nan_pose, body::Pose::rest(mannequin().skeleton)};
+  sim::run_ground_truth(rig, poses, 2, [&](size_t i, sim::GroundTruthResult&& r) { errors[i] = r.error; });
+  EXPECT_NE(errors[0].find("non-finite root translation"), std::string::npos) << errors[0];
+  EXPECT_EQ(errors[1], "");
+  sim::GroundTruthConfig bad;
+  bad.max_body_step = 0;
+  const Coarse& c = coarse_rig();
+  EXPECT_THROW(sim::GroundTruthRig(mannequin(), c.shirt.vertices, c.shirt.triangles, bad, &c.proxy), Error);
+  sim::CollisionBody wrong = c.proxy;
+  wrong.vertices[0] = uint32_t(mannequin().mesh.vertices.size() / 3);
+  EXPECT_THROW(sim::GroundTruthRig(mannequin(), c.shirt.vertices, c.shirt.triangles, c.config, &wrong), Error);
+}
+
+}  // namespace
+}  // namespace kdsm
