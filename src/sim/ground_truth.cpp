@@ -215,47 +215,6 @@ GroundTruthResult GroundTruthRig::simulate(const body::Pose& pose, const FrameOb
   return r;
 }
 
-std::vector<float> GroundTruthRig::simulate_motion(std::span<const body::Pose> poses, std::span<const double> times,
-                                                   const FrameObserver& observe) const {
-  if (poses.empty() || poses.size() != times.size()) fail(ErrorKind::kInput, "a motion needs one time per pose");
-  for (const body::Pose& p : poses) check_pose(p);
-  for (size_t k = 1; k < times.size(); ++k) {
-    if (!(times[k] > times[k - 1])) fail(ErrorKind::kInput, "the motion's times must increase (frame " + std::to_string(k) + ")");
-  }
-  const body::Pose rest = body::Pose::rest(skeleton_);
-  const double fps = config_.sim.frame_rate;
-  const int drive = config_.drive_time > 0 ? drive_frames(rest, poses[0], config_.drive_time) : 0;
-  const double seconds = drive / fps;
-  ClothSim cloth(*prototype_);
-  MeshCollider body(skin_body(rest), body_triangles_);
-  cloth.add_collider(&body);
-  Drive d{*this, cloth, body, skin_body(rest)};
-  // Time t ≥ 0 of the simulation: the drive, then the clip from times[0].
-  auto pose_at = [&](double t) {
-    if (t < seconds) return blend(rest, poses[0], ease(t / seconds));
-    const double u = times[0] + (t - seconds);
-    const size_t k = size_t(std::upper_bound(times.begin(), times.end(), u) - times.begin());
-    if (k == 0) return poses[0];
-    if (k >= times.size()) return poses.back();
-    return blend(poses[k - 1], poses[k], (u - times[k - 1]) / (times[k] - times[k - 1]));
-  };
-  const int clip_frames = int(std::floor((times.back() - times[0]) * fps + 1e-9)) + 1;
-  std::vector<float> out;
-  out.reserve(size_t(clip_frames) * rest_.size());
-  if (drive == 0) body.move_to(d.body_x = skin_body(poses[0]), 0);
-  for (int f = 0; f < drive + clip_frames - 1; ++f) {
-    d.frame(f / fps, true, pose_at);
-    if (observe) observe({f, f < drive, cloth.positions(), d.body_x});
-    if (f + 1 >= drive) {
-      for (double x : cloth.positions()) out.push_back(float(x));
-    }
-  }
-  if (drive == 0 && clip_frames >= 1) {  // the clip's first frame is the rest cloth on poses[0]
-    out.insert(out.begin(), rest_.begin(), rest_.end());
-  }
-  return out;
-}
-
 GroundTruthStats GroundTruthRig::judge(std::span<const double> cloth, const body::Pose& pose) const {
   GroundTruthStats s;
   const std::vector<float> bf = skin_body(pose);

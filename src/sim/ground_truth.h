@@ -130,12 +130,6 @@ class GroundTruthRig {
   // being finite.
   GroundTruthResult simulate(const body::Pose& pose, const FrameObserver& observe = {}) const;
 
-  // A continuous simulation along poses[k] at times[k] (seconds, increasing; the body
-  // first driven from rest to poses[0] as simulate() drives to a pose), the cloth kept
-  // at every time: #times × #V×3 floats. observe sees every frame at frame_rate.
-  std::vector<float> simulate_motion(std::span<const body::Pose> poses, std::span<const double> times,
-                                     const FrameObserver& observe = {}) const;
-
   // The plausibility figures of the cloth at `cloth` (#V×3) on the body in `pose`.
   GroundTruthStats judge(std::span<const double> cloth, const body::Pose& pose) const;
 
