@@ -3,8 +3,9 @@
 # build/, and runs the most complete pipeline that exists today — the Vulkan device list,
 # a batched LBS of a generated 100k-vertex KDSM stand-in in 64 poses on the CPU and on
 # Vulkan (checked against the CPU), the KDSM build of the built-in mannequin with a pose
-# report, its T-shirt, and the sample world with ground-truth drapes of 8 poses (PNG
-# previews), writing what it made to out/demo/.
+# report, its T-shirt, the sample world with simulated ground truth for 8 poses (PNG
+# previews), and a 64-pose dataset simulated, trained on and evaluated, writing what it
+# made to out/demo/. The simulation is most of the time: ~7 s a pose on each core here.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -31,12 +32,12 @@ echo
 echo "== the sample T-shirt on the mannequin"
 $kdsm shirt --sample --out out/demo/shirt
 echo
-echo "== the sample world: body, KDSM, shirt, 8 random poses and their ground-truth drapes"
+echo "== the sample world: body, KDSM, shirt, 8 random poses and their simulated ground truth"
 $kdsm sample --gt --poses 8 --previews 4 --out out/demo/sample
 echo
-echo "== a small sample dataset: 256 poses, their ground truth, d(θ) and pixel images"
+echo "== a small sample dataset: 64 poses, their simulated ground truth, d(θ) and pixel images"
 rm -rf out/demo/dataset
-$kdsm generate --poses 256 --methods hybrid,method1,method2,uvn --out out/demo/dataset
+$kdsm generate --poses 64 --methods hybrid,method1,method2,uvn --out out/demo/dataset
 echo
 echo "== the network: the hybrid and the body-surface baseline, 5 epochs each (small preset),"
 echo "   an inference of 4 random poses, and Tables 2 and 3 on the test split"
@@ -52,7 +53,7 @@ echo "Outputs in out/demo/: rest.ply and pose0.ply (open in ParaView), positions
 echo "out/demo/kdsm/: model.kdsm, kdsm.vtu (ParaView), body.ply, kdsm.node/.ele, build.json;"
 echo "out/demo/shirt/tshirt.obj (with front|back pixel coordinates as texture coordinates);"
 echo "out/demo/sample/: body.glb, tshirt.obj, rotations.npy, inputs.npy, gt.npy (numpy) and"
-echo "the ground-truth previews gt_0000.png … gt_0003.png (skinned through the KDSM | draped);"
+echo "the ground-truth previews gt_0000.png … gt_0003.png (front | left) and gt_0000_settle.png;"
 echo "out/demo/dataset/: the dataset (inputs.npy, d_*.npy, images_*.npy, gt.npy, split.json,"
 echo "manifest.json, previews/*.png); out/demo/net/: the models (safetensors), their loss"
 echo "curves (*.loss.png), infer/cloth.npy and infer/frames/*.ply (ParaView), eval/eval.md,"
