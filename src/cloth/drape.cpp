@@ -7,13 +7,11 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <exception>
-#include <mutex>
-#include <omp.h>
 #include <string>
 #include <tuple>
 
 #include "body/closest_point.h"
+#include "body/pose_batch.h"
 #include "error.h"
 #include "lbs.h"
 #include "tetmesh/tet_locator.h"
@@ -479,31 +477,11 @@ DrapeResult drape_pose(const DrapeRig& rig, const DrapeConfig& config, const bod
 
 void run_drape(const DrapeRig& rig, const DrapeConfig& config, std::span<const body::Pose> poses,
                int threads, const std::function<void(size_t, DrapeResult&&)>& done) {
-  std::mutex lock;
-  std::exception_ptr failure;
-  const int n = threads > 0 ? threads : omp_get_max_threads();
-#pragma omp parallel for schedule(dynamic, 1) num_threads(n)
-  for (size_t i = 0; i < poses.size(); ++i) {
-    try {
-      {
-        std::lock_guard<std::mutex> guard(lock);
-        if (failure) continue;
-      }
-      DrapeResult r;
-      try {
-        r = drape_pose(rig, config, poses[i]);
-      } catch (const Error& e) {  // this pose failed: reported, the batch goes on
-        r.positions.clear();
-        r.error = e.what();
-      }
-      std::lock_guard<std::mutex> guard(lock);
-      if (!failure && done) done(i, std::move(r));
-    } catch (...) {  // the callback failed (e.g. a full disk): the batch stops
-      std::lock_guard<std::mutex> guard(lock);
-      if (!failure) failure = std::current_exception();
-    }
-  }
-  if (failure) std::rethrow_exception(failure);
+  body::run_pose_batch<DrapeResult>(
+      poses.size(), threads, false, [&](size_t i) { return drape_pose(rig, config, poses[i]); },
+      [&](size_t i, DrapeResult&& r) {
+        if (done) done(i, std::move(r));
+      });
 }
 
 }  // namespace kdsm::cloth

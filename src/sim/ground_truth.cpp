@@ -2,16 +2,14 @@
 // plausibility figures.
 #include "sim/ground_truth.h"
 
-#include <omp.h>
 
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cmath>
-#include <exception>
-#include <mutex>
 
+#include "body/pose_batch.h"
 #include "body/skeleton.h"
 #include "error.h"
 #include "lbs.h"
@@ -235,40 +233,11 @@ GroundTruthStats GroundTruthRig::judge(std::span<const double> cloth, const body
 void run_ground_truth(const GroundTruthRig& rig, std::span<const body::Pose> poses, int threads,
                       const std::function<void(size_t, GroundTruthResult&&)>& done,
                       const std::function<FrameObserver(size_t)>& observe) {
-  std::mutex lock;
-  std::exception_ptr failure;
-  const int n = threads > 0 ? threads : omp_get_max_threads();
-  auto one = [&](size_t i) {
-    try {
-      {
-        std::lock_guard<std::mutex> guard(lock);
-        if (failure) return;
-      }
-      GroundTruthResult r;
-      try {
-        r = rig.simulate(poses[i], observe ? observe(i) : FrameObserver{});
-      } catch (const Error& e) {  // this pose failed: reported, the batch goes on
-        r.positions.clear();
-        r.error = e.what();
-      }
-      std::lock_guard<std::mutex> guard(lock);
-      if (!failure && done) done(i, std::move(r));
-    } catch (...) {  // the callback failed (e.g. a full disk): the batch stops
-      std::lock_guard<std::mutex> guard(lock);
-      if (!failure) failure = std::current_exception();
-    }
-  };
-  if (poses.size() < size_t(n)) {
-    // Fewer poses than threads: one at a time, each with the whole team inside.
-    const int saved = omp_get_max_threads();
-    omp_set_num_threads(n);
-    for (size_t i = 0; i < poses.size(); ++i) one(i);
-    omp_set_num_threads(saved);
-  } else {
-#pragma omp parallel for schedule(dynamic, 1) num_threads(n)
-    for (size_t i = 0; i < poses.size(); ++i) one(i);
-  }
-  if (failure) std::rethrow_exception(failure);
+  body::run_pose_batch<GroundTruthResult>(
+      poses.size(), threads, true, [&](size_t i) { return rig.simulate(poses[i], observe ? observe(i) : FrameObserver{}); },
+      [&](size_t i, GroundTruthResult&& r) {
+        if (done) done(i, std::move(r));
+      });
 }
 
 }  // namespace kdsm::sim
