@@ -2,7 +2,6 @@
 // plausibility figures.
 #include "sim/ground_truth.h"
 
-
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <chrono>
