@@ -39,6 +39,7 @@ add_library(kdsm_core STATIC
   cloth/drape.cpp
   sim/cloth_sim.cpp
   sim/mesh_collider.cpp
+  sim/self_collision.cpp
   sim/piercing.cpp
   sim/collision_body.cpp
   sim/ground_truth.cpp

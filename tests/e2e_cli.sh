@@ -180,22 +180,25 @@ fi
 
 # The sample world with ground truth simulated for two poses (src/sim/ground_truth.h);
 # numpy reads what it wrote, and the plausibility figures are where the docs say.
+# Under the sanitizers (~10× slower) one pose.
 s="$work/sample"
-check sample-gt 0 'ground truth: .* poses/s' -- "$kdsm" sample --poses 2 --gt \
+gt_n=2
+[ -n "${KDSM_SANITIZE:-}" ] && gt_n=1
+check sample-gt 0 'ground truth: .* poses/s' -- "$kdsm" sample --poses $gt_n --gt \
   --previews 1 --seed 5 --out "$s"
 check sample-no-out 2 'kdsm sample needs --out DIR' -- "$kdsm" sample --poses 3
 check sample-bad-poses 2 '--poses 0' -- "$kdsm" sample --poses 0 --out "$s"
-check sample-loads 0 'sample ok' -- "$py" - "$s" <<'PY'
+check sample-loads 0 'sample ok' -- "$py" - "$s" $gt_n <<'PY'
 import sys, json, numpy as np
-s = sys.argv[1]
+s, n = sys.argv[1], int(sys.argv[2])
 names = open(f"{s}/joints.txt").read().split()
 rot = np.load(f"{s}/rotations.npy"); inp = np.load(f"{s}/inputs.npy"); gt = np.load(f"{s}/gt.npy")
 meta = json.load(open(f"{s}/sample.json"))
 v = meta["shirt_vertices"]
-assert rot.shape == (2, len(names), 4) and rot.dtype == np.float32, rot.shape
+assert rot.shape == (n, len(names), 4) and rot.dtype == np.float32, rot.shape
 assert np.allclose(np.linalg.norm(rot, axis=2), 1, atol=1e-5)
-assert inp.shape == (2, 90) and gt.shape == (2, v, 3) and gt.dtype == np.float32, (inp.shape, gt.shape)
-R = inp.reshape(2, 10, 3, 3)  # rotations: orthonormal, det 1
+assert inp.shape == (n, 90) and gt.shape == (n, v, 3) and gt.dtype == np.float32, (inp.shape, gt.shape)
+R = inp.reshape(n, 10, 3, 3)  # rotations: orthonormal, det 1
 assert np.allclose(R @ R.transpose(0, 1, 3, 2), np.eye(3), atol=1e-5)
 assert np.isfinite(gt).all() and 0.5 < gt[:, :, 1].mean() < 2.0  # metres, about chest height
 obj = [l for l in open(f"{s}/gt_0000.obj") if l.startswith("v ")]
@@ -204,13 +207,13 @@ for f in ["body.glb", "model.kdsm", "tshirt.obj", "gt_0000.png", "gt_0000_settle
     assert open(f"{s}/{f}", "rb").read(4), f
 assert open(f"{s}/body.glb", "rb").read(4) == b"glTF"
 rows = [l.split(",") for l in open(f"{s}/drape.csv").read().splitlines()]
-assert len(rows) == 3 and rows[0][0] == "pose" and "gt_body_piercing" in rows[0] and rows[0][-1] == "rejected", rows[0]
+assert len(rows) == n + 1 and rows[0][0] == "pose" and "gt_body_piercing" in rows[0] and rows[0][-1] == "rejected", rows[0]
 col = {c: i for i, c in enumerate(rows[0])}
 for r in rows[1:]:
     assert len(r) == len(rows[0]) and int(r[col["gt_frames"]]) > 0, r
     assert (r[-1] != "") == (int(r[col["gt_body_piercing"]]) > 35 or int(r[col["gt_self_piercing"]]) > 300
                              or float(r[col["gt_strain_max"]]) > 1.0), r
-assert meta["gt_settled"] <= 2 and len(meta["gt_rejected"]) == sum(r[-1] != "" for r in rows[1:]), meta
+assert meta["gt_settled"] <= n and len(meta["gt_rejected"]) == sum(r[-1] != "" for r in rows[1:]), meta
 print("sample ok")
 PY
 

@@ -253,8 +253,12 @@ assert np.array_equal(a[keep], b[keep]) and np.isnan(a[5]).all()
 # KDSM is built, its T-shirt made, four poses simulated and generated.
 ybot="$(cd "$(dirname "$0")" && pwd)/../../shared/assets/ybot.glb"
 if [ -f "$ybot" ]; then
+  # Under the sanitizers the drape: simulating ybot there costs ~8 min, and the simulator's
+  # code is the mannequin's above (the normal suite simulates ybot).
+  ybot_gt=""
+  [ -n "${KDSM_SANITIZE:-}" ] && ybot_gt="--ground-truth drape"
   check ybot 0 'kdsm generate: 4 poses' -- "$kdsm" generate --out "$work/ybot" --body "$ybot" --poses 4 \
-    --table-poses all --backend cpu --quiet
+    --table-poses all --backend cpu --quiet $ybot_gt
   pycheck ybot-dataset '
 import json, sys, numpy as np
 d = sys.argv[1]; m = json.load(open(d + "/manifest.json"))
@@ -278,9 +282,11 @@ fi
 # the limits (0 here, so that most are) rejected and out of the split, the others kept, the
 # cloth of every pose in gt.npy; and
 # the simulator does not read the KDSM: a thicker, coarser KDSM gives byte-identical gt.npy.
+# Under the sanitizers (~10× slower) one pose: the same code, half the simulations.
 sim_n=2
-"$py" -c 'import sys, numpy as np; np.save(sys.argv[2], np.load(sys.argv[1])[[3, 9]])' \
-  "$work/full/rotations.npy" "$work/r_sim.npy"
+[ -n "${KDSM_SANITIZE:-}" ] && sim_n=1
+"$py" -c 'import sys, numpy as np; np.save(sys.argv[2], np.load(sys.argv[1])[[3, 9][:int(sys.argv[3])]])' \
+  "$work/full/rotations.npy" "$work/r_sim.npy" $sim_n
 check simulated 0 "kdsm generate: $sim_n poses" -- "$kdsm" generate --out "$work/sim" --kdsm "$work/full/model.kdsm" \
   --poses "$work/r_sim.npy" --max-body-piercing 0 --max-self-piercing 0 --table-poses all --backend cpu --quiet
 check build-thicker 0 'tets' -- "$kdsm" build --sample --thickness 9 --tet-size 3 --out "$work/thick"

@@ -380,21 +380,72 @@ TEST(MeshCollider, AMovingMeshCarriesTheClothAndNothingEntersIt) {
 }
 
 // One thread or two: the same bytes (a sheet big enough for the loops to run in parallel).
+// Self-collision: a sheet dropped 2.6 cm onto another lying on the floor stays a layer's
+// thickness above it (Fabric::thickness, 1 mm; the check allows half of it, the correction
+// being made once a substep while gravity pulls). Without self-collision it falls through
+// to the floor, which the same check sees.
+TEST(ClothSim, ASheetDroppedOnASheetStaysOnTop) {
+  const sim::PlaneCollider floor({0, 0, 0}, {0, 1, 0});
+  const Sheet lower = make_sheet(21, 21, 0.3, 0.3, {-0.15, 0.003, 0.15}, Eigen::Vector3d::UnitX(), -Eigen::Vector3d::UnitZ());
+  const Sheet upper = make_sheet(21, 21, 0.3, 0.3, {-0.143, 0.03, 0.155}, Eigen::Vector3d::UnitX(), -Eigen::Vector3d::UnitZ());
+  std::vector<float> vertices = lower.vertices;
+  vertices.insert(vertices.end(), upper.vertices.begin(), upper.vertices.end());
+  std::vector<uint32_t> triangles = lower.triangles;
+  const uint32_t nl = uint32_t(lower.vertices.size() / 3);
+  for (uint32_t t : upper.triangles) triangles.push_back(t + nl);
+  for (bool self : {true, false}) {
+    sim::SimConfig config;
+    config.self_collision = self;
+    sim::ClothSim cloth(vertices, triangles, config);
+    cloth.add_collider(&floor);
+    uint32_t most = 0;
+    for (int f = 0; f < 30; ++f) {
+      for (int k = 0; k < config.substeps; ++k) {
+        cloth.substep();
+        most = std::max(most, cloth.self_contacts());
+      }
+    }
+    // The lower sheet lies flat at the floor's contact distance; every upper vertex over its
+    // interior is compared with the lower sheet's highest point.
+    double lower_top = 0, upper_low = 1;
+    for (uint32_t v = 0; v < nl; ++v) lower_top = std::max(lower_top, position(cloth, v).y());
+    for (uint32_t v = nl; v < cloth.num_vertices(); ++v) {
+      const Eigen::Vector3d p = position(cloth, v);
+      if (std::abs(p.x()) < 0.13 && std::abs(p.z()) < 0.13) upper_low = std::min(upper_low, p.y());
+    }
+    std::printf("self-collision %s: lower sheet's top %.4f m, upper sheet's lowest %.4f m, at most %u contacts a substep\n",
+                self ? "on" : "off", lower_top, upper_low, most);
+    EXPECT_NEAR(lower_top, config.contact_thickness, 1e-3);
+    if (self) {
+      EXPECT_GT(upper_low - lower_top, 0.5 * config.fabric.thickness);
+      EXPECT_LT(upper_low - lower_top, 4 * config.fabric.thickness) << "it should rest on the lower sheet";
+      EXPECT_GT(most, 100u);
+    } else {
+      EXPECT_LT(upper_low - lower_top, 0.5 * config.fabric.thickness) << "the check must see a sheet fall through";
+      EXPECT_EQ(most, 0u);
+    }
+  }
+}
+
 TEST(ClothSim, SameBytesForAnyThreadCount) {
   const sim::SphereCollider sphere({0, 0, 0}, 0.1);
   const Sheet sheet = make_sheet(65, 65, 0.4, 0.4, {-0.2, 0.12, 0.2}, Eigen::Vector3d::UnitX(), -Eigen::Vector3d::UnitZ());
   ASSERT_GE(sheet.vertices.size() / 3, kernels::kPdParallelVertices);
-  std::vector<double> result[2];
-  for (int threads : {1, 2}) {
-    omp_set_num_threads(threads);
-    sim::ClothSim cloth(sheet.vertices, sheet.triangles);
-    cloth.add_collider(&sphere);
-    for (int f = 0; f < 3; ++f) cloth.frame();
-    result[threads - 1].assign(cloth.positions().begin(), cloth.positions().end());
+  for (bool self : {false, true}) {  // self-collision's passes run on every thread too
+    sim::SimConfig config;
+    config.self_collision = self;
+    std::vector<double> result[2];
+    for (int threads : {1, 2}) {
+      omp_set_num_threads(threads);
+      sim::ClothSim cloth(sheet.vertices, sheet.triangles, config);
+      cloth.add_collider(&sphere);
+      for (int f = 0; f < 3; ++f) cloth.frame();
+      result[threads - 1].assign(cloth.positions().begin(), cloth.positions().end());
+    }
+    omp_set_num_threads(omp_get_num_procs());
+    ASSERT_EQ(result[0].size(), result[1].size());
+    EXPECT_EQ(std::memcmp(result[0].data(), result[1].data(), result[0].size() * sizeof(double)), 0) << self;
   }
-  omp_set_num_threads(omp_get_num_procs());
-  ASSERT_EQ(result[0].size(), result[1].size());
-  EXPECT_EQ(std::memcmp(result[0].data(), result[1].data(), result[0].size() * sizeof(double)), 0);
 }
 
 TEST(ClothSim, RejectsBadInput) {

@@ -375,7 +375,7 @@ int run_generate(Args& args) {
     }
   }
   job.inputs_key = hex(crc) + " poses=" + std::to_string(total) + " vertices=" + std::to_string(nv) +
-                   " gt=" + (job.gt_generated ? std::string(rig->simulated() ? "simulated" : "draped") : *gt_arg);
+                   " gt=" + (job.gt_generated ? rig->describe() : *gt_arg);
   job.inputs_json = inputs + ", \"digest\": \"" + hex(crc) + "\"";
 
   job.begin = 0;

@@ -15,6 +15,7 @@ GroundTruthOptions read_ground_truth_options(Args& args) {
   l.max_body_piercing = uint32_t(args.integer("--max-body-piercing", l.max_body_piercing, 0, UINT32_MAX));
   l.max_self_piercing = uint32_t(args.integer("--max-self-piercing", l.max_self_piercing, 0, UINT32_MAX));
   l.require_settled = args.flag("--require-settled");
+  o.config.sim.self_collision = args.flag("--self-collision");
   return o;
 }
 
@@ -34,7 +35,8 @@ std::string GroundTruthSource::describe() const {
   const sim::PlausibilityLimits& l = sim_->config().limits;
   return "simulated here (src/sim/ground_truth.h; rejected beyond " + std::to_string(l.max_body_piercing) +
          " body-piercing or " + std::to_string(l.max_self_piercing) + " self-piercing edges" +
-         (l.require_settled ? ", or unsettled)" : ")");
+         (l.require_settled ? ", or unsettled)" : ")") +
+         (sim_->config().sim.self_collision ? ", with self-collision" : "");
 }
 
 void GroundTruthSource::run(std::span<const body::Pose> poses, int threads,

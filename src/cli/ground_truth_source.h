@@ -27,12 +27,14 @@ namespace kdsm::cli {
   "                    shirt skinned through the KDSM (fast, not independent of the KDSM)\n"      \
   "  --max-body-piercing N, --max-self-piercing N   reject a simulated pose with more cloth\n"    \
   "                    edges through the body / the cloth (defaults 35, 300); --require-settled\n" \
-  "                    also rejects a pose that did not settle within the frame cap\n"
+  "                    also rejects a pose that did not settle within the frame cap\n"      \
+  "  --self-collision  cloth–cloth vertex–triangle contact in the simulation (off: +45–65 %\n" \
+  "                    time a pose, and not yet better figures; src/sim/self_collision.h)\n"
 
 struct GroundTruthOptions {
   bool drape = false;               // --ground-truth drape (default sim)
   sim::GroundTruthConfig config;    // the simulator's, with --max-body-piercing N,
-                                    // --max-self-piercing N, --require-settled
+                                    // --max-self-piercing N, --require-settled, --self-collision
 };
 GroundTruthOptions read_ground_truth_options(Args& args);
 

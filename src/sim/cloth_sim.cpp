@@ -108,7 +108,7 @@ ClothSim::ClothSim(std::span<const float> rest, std::span<const uint32_t> triang
   if (!(f.density > 0 && f.stretch > 0 && f.strain_limit > 0 && f.bending >= 0 && f.friction >= 0) ||
       !(config_.frame_rate > 0 && config_.substeps > 0 && config_.iterations > 0 && config_.chebyshev > 0 &&
         config_.damping >= 0 && config_.contact_thickness >= 0 && config_.contact_reach >= 0 && config_.limit_weight >= 0 &&
-        config_.contact_weight > 0)) {
+        config_.contact_weight > 0 && config_.self_reach >= 0 && config_.self_passes >= 0 && f.thickness >= 0)) {
     fail("simulation settings out of range");
   }
   x_ = rest_;
@@ -116,6 +116,7 @@ ClothSim::ClothSim(std::span<const float> rest, std::span<const uint32_t> triang
   pinned_.assign(nv, 0);
   pin_target_.assign(rest_.size(), 0.0);
   build_system();
+  if (config_.self_collision && config_.self_passes > 0) self_.emplace(rest_, triangles_);
 }
 
 void ClothSim::build_system() {
@@ -429,6 +430,15 @@ void ClothSim::substep() {
       p -= len <= budget ? slip : Vec3(slip * (budget / len));
       for (int c = 0; c < 3; ++c) x_[3 * v + size_t(c)] = p[c];
       clear = 0;  // it moved by the push: queried again next substep
+    }
+  }
+  if (self_) {
+    std::vector<double> inv_mass(nv), moved(nv, 0.0);
+    for (size_t v = 0; v < nv; ++v) inv_mass[v] = pinned_[v] ? 0.0 : 1.0 / mass_[v];
+    const SelfContactConfig sc{fab.thickness, config_.self_reach, config_.self_passes};
+    self_contacts_ = self_->resolve(x_, x_prev, inv_mass, sc, moved);
+    if (clearance_.size() == nv) {
+      for (size_t v = 0; v < nv; ++v) clearance_[v] -= moved[v];  // moved since its query
     }
   }
   for (size_t v = 0; v < nv; ++v) {

@@ -30,21 +30,23 @@
 //             pull. Outside the solve: a stiff contact spring inside it would need the
 //             Chebyshev steps to converge on its rows, which a wide interval does not give.
 //             Pinned vertices are set to their targets.
+//   self      cloth–cloth vertex–triangle contact, Fabric::thickness apart (self_collision.h).
 //   velocity  v = (x − x_prev)/h · exp(−damping·h).
 //
 // Colliders (colliders.h): analytic shapes and a moving closed mesh (the skinned body, set
-// every substep with its velocity). Not yet: self-collision (issue 18, item 4), and the
-// drive from the rest pose to a target pose. Deterministic: the same bytes for any thread
-// count.
+// every substep with its velocity); the drive from the rest pose to a target pose is
+// sim/ground_truth.h. Deterministic: the same bytes for any thread count.
 #include <Eigen/Core>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <span>
 #include <vector>
 
 #include "pd_chebyshev.h"
 #include "sim/colliders.h"
 #include "sim/fabric.h"
+#include "sim/self_collision.h"
 
 namespace kdsm::sim {
 
@@ -70,6 +72,12 @@ struct SimConfig {
   double limit_weight = 2;           // the strain limit's stiffness over the membrane's
   double contact_weight = 100;       // a contact's or pin's spring over its vertex's diagonal
   bool bending = true;
+  // Cloth–cloth contact (self_collision.h) after the body contacts, Fabric::thickness apart.
+  // Off by default: it costs +45–65 % a pose (the sample, ybot) and the ground truth's figures do not
+  // yet improve with it (bench/RESULTS.md, issue 18); `--self-collision` turns it on.
+  bool self_collision = false;
+  double self_reach = 0.004;         // m, how far across a triangle a vertex is taken back
+  int self_passes = 2;
 
   double substep() const { return 1.0 / (frame_rate * substeps); }
 };
@@ -114,6 +122,8 @@ class ClothSim {
   StrainStats strain() const;
   // The deepest vertex inside a collider (0 when none is), metres.
   double deepest_penetration() const;
+  // Cloth–cloth contacts corrected in the last substep.
+  uint32_t self_contacts() const { return self_contacts_; }
   // The global step's matrix (kernels/pd_chebyshev.h), for tests and benchmarks.
   const kernels::PdSystem& system() const { return system_; }
 
@@ -140,6 +150,8 @@ class ClothSim {
   std::vector<uint8_t> pinned_;
   std::vector<const Collider*> colliders_;
   std::vector<double> clearance_;  // per vertex: a lower bound on its gap beyond the contact distance
+  std::optional<SelfCollision> self_;
+  uint32_t self_contacts_ = 0;
   kernels::PdSystem system_;
   struct Factor;                              // LDLᵀ of the matrix with a pin diagonal
   mutable std::shared_ptr<const Factor> factor_;  // shared by copies; remade when pins change

@@ -1,0 +1,70 @@
+#pragma once
+// Cloth–cloth contact (issue 18 item 4): vertex–triangle proximity with a thickness, as a
+// position correction after the solve and the body contacts of each substep (cloth_sim.h).
+//
+// Broad phase: a spatial hash of the triangles' boxes (current and previous positions,
+// grown by `reach`), cells one mean rest edge wide (at least 2·reach), filled by counting
+// (no sort) in triangle order, so its lists, and so the result, do not depend on threads.
+// Narrow phase, per vertex v and candidate triangle t (no corner of t within `rings` edges
+// of v on the mesh: a flat or gently curved sheet is not its own contact, while layers that
+// start near each other, sleeve and torso, still are):
+// the projection of v onto t's plane lies in t and |d| ≤ reach, d the signed distance to
+// the plane; the side v was on at the start of the substep (the sign of d then) is the side
+// it belongs on; if it is nearer than `thickness` on that side, or across, v and t's corners
+// are moved apart along t's normal by the shortfall, shared by inverse mass as in
+// position-based dynamics (a pinned vertex, inverse mass 0, does not move).
+// Corrections of one pass are accumulated per vertex and averaged (Jacobi), so a pass is
+// data-parallel; `passes` passes resolve stacks of contacts.
+//
+// Not yet: edge–edge proximity (two edges crossing with no vertex near a triangle) and
+// friction between layers.
+#include <cstdint>
+#include <span>
+#include <vector>
+
+namespace kdsm::sim {
+
+struct SelfContactConfig {
+  double thickness = 0.001;  // m, the distance kept between layers (Fabric::thickness)
+  double reach = 0.004;      // m, how far across a triangle a vertex is still taken back
+  int passes = 2;
+};
+
+class SelfCollision {
+ public:
+  // rest: #V×3 (metres), triangles #F×3; rings ≥ 1.
+  SelfCollision(std::span<const double> rest, std::span<const uint32_t> triangles, int rings = 2);
+
+  // Corrects x (#V×3) against the start-of-substep positions x_prev; inv_mass per vertex.
+  // Returns the vertex–triangle contacts found in the first pass. moved (#V, or empty):
+  // each vertex's total correction, in metres, added.
+  uint32_t resolve(std::span<double> x, std::span<const double> x_prev, std::span<const double> inv_mass,
+                   const SelfContactConfig& config, std::span<double> moved = {});
+
+  double cell() const { return cell_; }
+
+ private:
+  struct Contact {
+    uint32_t triangle;
+    float normal[3];  // the side v belongs on
+    float depth;      // the shortfall, metres
+    float bary[3];
+  };
+  static constexpr int kSlots = 8;  // contacts kept per vertex per pass
+
+  void build_grid(std::span<const double> x, std::span<const double> x_prev, double grow);
+  uint32_t bucket(int64_t i, int64_t j, int64_t k) const;
+
+  std::vector<double> rest_;
+  std::vector<uint32_t> triangles_;
+  double cell_ = 0;
+  std::vector<uint32_t> near_start_, near_;  // per vertex, sorted: the vertices within `rings`
+  uint32_t mask_ = 0;
+  std::vector<uint32_t> start_, items_;   // the hash: bucket → triangles
+  std::vector<Contact> slots_;            // #V × kSlots
+  std::vector<uint8_t> count_;
+  std::vector<double> delta_;
+  std::vector<uint32_t> hits_;
+};
+
+}  // namespace kdsm::sim
