@@ -336,6 +336,7 @@ int run_generate(Args& args) {
                       (kdsm_arg ? *kdsm_arg : body_arg ? *body_arg : std::string("the sample KDSM")) + ": " + e.message());
     }
     job.gt_generated = true;
+    rig->note_backend(settings.kernels.backend);
     if (rig->simulated()) job.gt_columns = sim::kGroundTruthCsvColumns;
     const int threads = settings.threads;
     loader = [&rig, &job, threads](size_t first, size_t count, std::vector<std::vector<float>>& gt,

@@ -1,6 +1,8 @@
 // The ground-truth source of `generate` and `methods` (ground_truth_source.h).
 #include "cli/ground_truth_source.h"
 
+#include <cstdio>
+
 #include "cloth/drape.h"
 #include "error.h"
 
@@ -31,12 +33,18 @@ GroundTruthSource::GroundTruthSource(const GroundTruthOptions& options, const bu
 GroundTruthSource::~GroundTruthSource() = default;
 
 std::string GroundTruthSource::describe() const {
-  if (!sim_) return "the quasi-static drape (src/cloth/drape.h, started from the KDSM; --ground-truth drape)";
+  if (!sim_) return "the quasi-static drape on the CPU (src/cloth/drape.h, started from the KDSM; --ground-truth drape)";
   const sim::PlausibilityLimits& l = sim_->config().limits;
-  return "simulated here (src/sim/ground_truth.h; rejected beyond " + std::to_string(l.max_body_piercing) +
+  return "simulated here on the CPU (src/sim/ground_truth.h; rejected beyond " + std::to_string(l.max_body_piercing) +
          " body-piercing or " + std::to_string(l.max_self_piercing) + " self-piercing edges" +
          (l.require_settled ? ", or unsettled)" : ")") +
          (sim_->config().sim.self_collision ? ", with self-collision" : "");
+}
+
+void GroundTruthSource::note_backend(kernels::Backend backend) const {
+  if (backend == kernels::Backend::kCpu) return;
+  std::fprintf(stderr, "kdsm: the ground truth is %s on the CPU (it has no Vulkan path yet); the other stages use the %s backend\n",
+               sim_ ? "simulated" : "draped", kernels::to_string(backend));
 }
 
 void GroundTruthSource::run(std::span<const body::Pose> poses, int threads,

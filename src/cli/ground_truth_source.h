@@ -10,6 +10,7 @@
 #include <string>
 
 #include "cli/args.h"
+#include "kernels.h"
 #include "kdsm/kdsm.h"
 #include "sim/ground_truth.h"
 
@@ -50,6 +51,9 @@ class GroundTruthSource {
   const sim::GroundTruthRig* simulator() const { return sim_.get(); }
   // For the manifest's inputs: which source, at which settings.
   std::string describe() const;
+  // Says on stderr, unless `backend` is the CPU, that the ground truth runs on the CPU (it
+  // has no Vulkan path yet).
+  void note_backend(kernels::Backend backend) const;
   void run(std::span<const body::Pose> poses, int threads,
            const std::function<void(size_t, sim::GroundTruthResult&&)>& done) const;
 

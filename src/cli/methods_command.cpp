@@ -141,6 +141,7 @@ int run_methods(Args& args) {
     // Simulated (src/sim/ground_truth.h); an implausible pose is used all the same here
     // (`kdsm generate` rejects it).
     const GroundTruthSource source(gt_options, kdsm, shirt.vertices, shirt.triangles);
+    source.note_backend(options.backend);
     Progress progress("ground truth", num_poses, quiet);
     size_t done = 0;
     source.run(poses, 0, [&](size_t i, sim::GroundTruthResult&& r) {
