@@ -38,6 +38,7 @@ add_library(kdsm_core STATIC
   cloth/pixel_image.cpp
   cloth/drape.cpp
   sim/cloth_sim.cpp
+  sim/sparse_ldlt.cpp
   sim/mesh_collider.cpp
   sim/self_collision.cpp
   sim/piercing.cpp

@@ -14,6 +14,7 @@
 #include "error.h"
 #include "pd_chebyshev.h"
 #include "sim/cloth_sim.h"
+#include "sim/sparse_ldlt.h"
 
 namespace kdsm {
 namespace {
@@ -126,6 +127,53 @@ TEST(PdChebyshev, MeetsChebyshevsBoundAndConvergesToTheDirectSolve) {
       }
     }
   }
+}
+
+// The direct solve's interleaved sweeps give Eigen's own solve, column by column, on a
+// sheet's matrix with random contact diagonals.
+TEST(SparseLdlt3, SolvesAsEigensLdltDoes) {
+  const Sheet sheet = make_sheet(24, 17, 0.5, 0.35, Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY());
+  const sim::ClothSim cloth(sheet.vertices, sheet.triangles);
+  const kernels::PdSystem& s = cloth.system();
+  const size_t n = s.num_vertices();
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1, 1), pick(0, 1);
+  std::vector<Eigen::Triplet<double>> t;
+  for (size_t i = 0; i < n; ++i) {
+    const double extra = pick(rng) < 0.2 ? 100 * double(s.diagonal[i]) : 0.0;
+    t.emplace_back(int(i), int(i), double(s.diagonal[i]) + extra);
+    for (uint32_t k = s.offsets[i]; k < s.offsets[i + 1]; ++k) t.emplace_back(int(i), int(s.neighbours[k]), double(s.values[k]));
+  }
+  Eigen::SparseMatrix<double> a{Eigen::Index(n), Eigen::Index(n)};
+  a.setFromTriplets(t.begin(), t.end());
+  const sim::SparseLdlt3 mine(a);
+  EXPECT_EQ(mine.size(), n);
+  EXPECT_GT(mine.nonzeros(), s.neighbours.size() / 2);  // at least A's lower half
+  const Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> eigen(a);
+  ASSERT_EQ(eigen.info(), Eigen::Success);
+  std::vector<double> x(3 * n, std::nan("")), work;
+  Eigen::MatrixXd rhs(Eigen::Index(n), 3);
+  for (size_t i = 0; i < n; ++i) {
+    for (int c = 0; c < 3; ++c) x[3 * i + size_t(c)] = rhs(Eigen::Index(i), c) = u(rng);
+  }
+  mine.solve(x, work);
+  double worst = 0, scale = 0;
+  for (int c = 0; c < 3; ++c) {
+    const Eigen::VectorXd want = eigen.solve(Eigen::VectorXd(rhs.col(c)));
+    for (size_t i = 0; i < n; ++i) {
+      worst = std::max(worst, std::abs(x[3 * i + size_t(c)] - want[Eigen::Index(i)]));
+      scale = std::max(scale, std::abs(want[Eigen::Index(i)]));
+    }
+  }
+  EXPECT_LT(worst, 1e-12 * scale);
+  // And it solves the system: the residual of A x = b.
+  Eigen::MatrixXd sol(Eigen::Index(n), 3);
+  for (size_t i = 0; i < n; ++i) {
+    for (int c = 0; c < 3; ++c) sol(Eigen::Index(i), c) = x[3 * i + size_t(c)];
+  }
+  EXPECT_LT((a * sol - rhs).cwiseAbs().maxCoeff(), 1e-9 * rhs.cwiseAbs().maxCoeff() * double(s.upper));
+  std::vector<double> wrong(3 * n - 3);
+  EXPECT_THROW(mine.solve(wrong, work), Error);
 }
 
 TEST(PdChebyshev, RejectsABrokenSystem) {

@@ -77,6 +77,13 @@ ClosestPointQuery::ClosestPointQuery(std::span<const float> vertices,
       for (int y = i0.y(); y <= i1.y(); ++y)
         for (int x = i0.x(); x <= i1.x(); ++x) f((size_t(z) * size_t(dims_.y()) + size_t(y)) * size_t(dims_.x()) + size_t(x));
   };
+  sphere_.resize(nt);
+  for (uint32_t t = 0; t < nt; ++t) {
+    const Eigen::Vector3d c = (corner(t, 0) + corner(t, 1) + corner(t, 2)) / 3;
+    double r = 0;
+    for (int k = 0; k < 3; ++k) r = std::max(r, (corner(t, k) - c).norm());
+    sphere_[t] << c, r;
+  }
   std::vector<uint32_t> count(cells + 1, 0);
   for (uint32_t t = 0; t < nt; ++t) for_cells(t, [&](size_t c) { ++count[c + 1]; });
   for (size_t c = 0; c < cells; ++c) count[c + 1] += count[c];
@@ -122,6 +129,9 @@ ClosestPoint ClosestPointQuery::closest(const Eigen::Vector3d& p, double bound) 
           const size_t c = (size_t(z) * size_t(dims_.y()) + size_t(y)) * size_t(dims_.x()) + size_t(x);
           for (uint32_t k = start_[c]; k < start_[c + 1]; ++k) {
             const uint32_t t = items_[k];
+            // Farther than the best even at its sphere's near side (with a margin far
+            // above rounding, so a tie is still tested).
+            if ((p - sphere_[t].head<3>()).norm() - sphere_[t][3] > best.distance + 1e-9) continue;
             ClosestPoint cp = closest_on_triangle(p, corner(t, 0), corner(t, 1), corner(t, 2));
             if (cp.distance < best.distance ||
                 (cp.distance == best.distance && best.triangle != kNoTriangle && t < best.triangle)) {

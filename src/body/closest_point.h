@@ -40,6 +40,9 @@ class ClosestPointQuery {
   double cell_;
   Eigen::Vector3i dims_;
   std::vector<uint32_t> start_, items_;
+  // Per triangle: a bounding sphere (centroid, radius), a cheap lower bound on its distance
+  // that skips most exact tests.
+  std::vector<Eigen::Vector4d> sphere_;
 };
 
 }  // namespace kdsm::body

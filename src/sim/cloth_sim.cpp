@@ -6,13 +6,13 @@
 
 #include <Eigen/Dense>
 #include <Eigen/Sparse>
-#include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <cmath>
 #include <map>
 #include <string>
 
 #include "error.h"
+#include "sim/sparse_ldlt.h"
 
 namespace kdsm::sim {
 namespace {
@@ -73,7 +73,7 @@ void invert_incidence(std::span<const uint32_t> of, size_t num_vertices, std::ve
 
 struct ClothSim::Factor {
   std::vector<float> extra;  // the pin diagonal it was made with
-  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt;
+  SparseLdlt3 ldlt;
 };
 
 SurfaceContact BoxCollider::query(const Eigen::Vector3d& p, double) const {
@@ -300,6 +300,7 @@ void ClothSim::substep() {
   const size_t nf = triangles_.size() / 3;
   std::vector<double> proj(6 * nf), bend_target(3 * bend_vertex_.size()), rhs(3 * nv), residual(3 * nv);
   std::vector<float> extra(nv), b(3 * nv), dx(3 * nv);
+  std::vector<double> solution, work;  // the direct solve's
   // The first guess is the last position, not the prediction: at a static equilibrium the
   // guess is then the solution, so an inexact solve leaves equilibria where they are.
   for (int iteration = 0; iteration < config_.iterations; ++iteration) {
@@ -373,8 +374,6 @@ void ClothSim::substep() {
       kernels::pd_chebyshev_cpu(system_, extra, b, dx, uint32_t(config_.chebyshev));
     } else {
       if (!factor_ || factor_->extra != extra) {
-        auto f = std::make_shared<Factor>();
-        f->extra = extra;
         std::vector<Eigen::Triplet<double>> t;
         t.reserve(system_.neighbours.size() + nv);
         for (size_t v = 0; v < nv; ++v) {
@@ -385,18 +384,11 @@ void ClothSim::substep() {
         }
         Eigen::SparseMatrix<double> a{Eigen::Index(nv), Eigen::Index(nv)};
         a.setFromTriplets(t.begin(), t.end());
-        f->ldlt.compute(a);
-        if (f->ldlt.info() != Eigen::Success) throw Error("sim", ErrorKind::kInternal, "the global step's matrix has no LDLT factor");
-        factor_ = std::move(f);
+        factor_ = std::make_shared<const Factor>(Factor{extra, SparseLdlt3(a)});
       }
-      Eigen::MatrixXd rhs3(Eigen::Index(nv), 3);
-      for (size_t v = 0; v < nv; ++v) {
-        for (int c = 0; c < 3; ++c) rhs3(Eigen::Index(v), c) = double(b[3 * v + size_t(c)]);
-      }
-      const Eigen::MatrixXd sol = factor_->ldlt.solve(rhs3);
-      for (size_t v = 0; v < nv; ++v) {
-        for (int c = 0; c < 3; ++c) dx[3 * v + size_t(c)] = float(sol(Eigen::Index(v), c));
-      }
+      solution.assign(b.begin(), b.end());
+      factor_->ldlt.solve(solution, work);
+      for (size_t i = 0; i < 3 * nv; ++i) dx[i] = float(solution[i]);
     }
     for (size_t i = 0; i < 3 * nv; ++i) x_[i] = s[i] + double(dx[i]);
   }
