@@ -82,6 +82,8 @@ add_executable(kdsm
   cli/build_command.cpp
   cli/shirt_command.cpp
   cli/sample_command.cpp
+  cli/sim_pictures.cpp
+  cli/simulate_command.cpp
   cli/ground_truth_source.cpp
   cli/methods_command.cpp
   cli/progress.cpp

@@ -234,4 +234,39 @@ check methods-same-table 0 '' -- cmp "$work/methods/table1.json" "$work/methods_
 check methods-bad-threshold 2 '--threshold 0: expected a number in \(0, 100\)' -- "$kdsm" methods \
   --threshold 0 --out "$work/x"
 
+# kdsm simulate: three frames of the CMU walk on a coarse shirt (the lead-in, then the clip
+# frame by frame); numpy reads cloth.npy, the CSV has a row a frame, the PLYs are there.
+
+m="$work/simulate"
+if [ -f "$walk" ]; then
+"$kdsm" shirt --sample --spacing 3.5 --out "$work/coarse" >/dev/null 2>&1
+check simulate 0 'kdsm simulate: 3 frames of .* lead-in' -- "$kdsm" simulate --motion "$walk" --start 100 \
+  --frames 3 --cloth "$work/coarse/tshirt.obj" --out "$m"
+check simulate-loads 0 'simulate ok' -- "$py" - "$m" "$work/coarse/tshirt.obj" <<'PY'
+import sys, json, numpy as np
+m, obj = sys.argv[1], sys.argv[2]
+v = sum(1 for l in open(obj) if l.startswith("v "))
+c = np.load(f"{m}/cloth.npy")
+assert c.shape == (3, v, 3) and c.dtype == np.float32 and np.isfinite(c).all(), c.shape
+assert 0.5 < c[:, :, 1].mean() < 2.0  # metres, about chest height
+rows = [l.split(",") for l in open(f"{m}/frames.csv").read().splitlines()]
+assert len(rows) == 4 and rows[0][:3] == ["frame", "clip_frame", "time_s"], rows
+assert [int(r[1]) for r in rows[1:]] == [100, 101, 102], rows
+assert int(rows[1][3]) == 0 and all(int(r[3]) >= 8 for r in rows[2:]), rows  # 120 Hz: 8 substeps of 1/960 s
+j = json.load(open(f"{m}/simulate.json"))
+assert j["frames"] == 3 and j["start"] == 100 and j["lead_in"]["frames"] > 0, j
+for k in range(100, 103):
+    for part in ("cloth", "body"):
+        assert open(f"{m}/frames/{part}_{k:04d}.ply", "rb").read(3) == b"ply", (part, k)
+ply = open(f"{m}/frames/cloth_0102.ply", "rb").read()
+assert f"element vertex {v}".encode() in ply, "the cloth PLY has the cloth's vertices"
+assert open(f"{m}/preview.png", "rb").read(4) == b"\x89PNG"
+print("simulate ok")
+PY
+check simulate-both 2 'needs one of --motion' -- "$kdsm" simulate --motion "$walk" --poses "$s/rotations.npy" --out "$m"
+check simulate-start 2 '--start 5000: .* has 343 frames' -- "$kdsm" simulate --motion "$walk" --start 5000 --out "$m"
+fi
+check simulate-no-motion 2 'needs one of --motion FILE.bvh, --poses FILE.npy' -- "$kdsm" simulate --out "$m"
+check simulate-missing 5 'nothing.bvh' -- "$kdsm" simulate --motion "$work/nothing.bvh" --out "$m"
+
 finish

@@ -278,6 +278,62 @@ TEST(GroundTruth, SameBytesForAnyThreadCount) {
   EXPECT_EQ(std::memcmp(inner.data(), result[0][0].data(), inner.size() * sizeof(float)), 0);
 }
 
+// A clip played continuously (kdsm simulate): its first frame is the pose simulate() gives
+// (the same lead-in, bit for bit), a still frame takes the clip's time in substeps, and a
+// frame in which the arms swing 70° is slowed until the body keeps the substep bound, with
+// no vertex left inside the body.
+TEST(GroundTruth, AMotionStartsAsThePoseDoesAndIsSlowedWhereTheBodyIsFast) {
+  const Coarse& c = coarse_rig();
+  const sim::GroundTruthRig& rig = *c.rig;
+  const body::Pose p = arm_pose(-40, 30), q = arm_pose(30, -40);
+  body::Animation clip;
+  clip.frames = {p, p, q};
+  clip.times = {0, 1.0 / 120, 2.0 / 120};
+  std::vector<sim::MotionFrame> frames;
+  std::vector<std::vector<double>> cloth;
+  rig.simulate_motion(clip, [&](const sim::MotionFrame& f) {
+    frames.push_back(f);
+    cloth.emplace_back(f.cloth.begin(), f.cloth.end());
+  });
+  ASSERT_EQ(frames.size(), 3u);
+  const sim::GroundTruthResult alone = rig.simulate(p);
+  ASSERT_EQ(cloth[0].size(), alone.positions.size());
+  size_t differ = 0;
+  for (size_t i = 0; i < cloth[0].size(); ++i) differ += float(cloth[0][i]) != alone.positions[i];
+  EXPECT_EQ(differ, 0u) << "the lead-in is simulate()'s";
+  EXPECT_EQ(frames[0].substeps, 0);
+  EXPECT_EQ(frames[0].stats.body_piercing, alone.stats.body_piercing);
+  const double h = c.config.sim.substep();
+  EXPECT_EQ(frames[1].substeps, int(std::lround(1.0 / 120 / h)));
+  EXPECT_FALSE(frames[1].slowed);
+  // The swing: at least its largest chord over the bound in substeps.
+  const std::vector<float> a = rig.skin_body(p), b = rig.skin_body(q);
+  double chord = 0;
+  for (size_t v = 0; v < a.size(); v += 3) chord = std::max(chord, double(std::hypot(b[v] - a[v], b[v + 1] - a[v + 1], b[v + 2] - a[v + 2])));
+  EXPECT_GT(chord, 0.3);
+  EXPECT_TRUE(frames[2].slowed);
+  EXPECT_GE(frames[2].substeps * c.config.max_body_step, chord);
+  // No vertex is carried deeper into the body than where the pose alone leaves the cloth
+  // (the sleeve's underside pinched at the armpit), by more than a millimetre: an arm that
+  // overtook its sleeve would leave it centimetres inside.
+  for (const sim::MotionFrame& f : frames) {
+    EXPECT_TRUE(f.judged);
+    std::printf("motion frame %zu: %d substeps%s, %u edges through the body, %.2f mm deep\n", f.index, f.substeps,
+                f.slowed ? " (slowed)" : "", f.stats.body_piercing, 1e3 * f.stats.max_penetration);
+    EXPECT_LT(f.stats.max_penetration, alone.stats.max_penetration + 1e-3) << "frame " << f.index;
+  }
+  // The body handed out is the body in the frame's pose.
+  ASSERT_EQ(frames[2].body.size(), b.size());
+  // Bad clips.
+  EXPECT_THROW(rig.simulate_motion({}, {}), Error);
+  body::Animation backwards = clip;
+  backwards.times = {0, 0.1, 0.05};
+  EXPECT_THROW(rig.simulate_motion(backwards, {}), Error);
+  body::Animation mismatched = clip;
+  mismatched.times.pop_back();
+  EXPECT_THROW(rig.simulate_motion(mismatched, {}), Error);
+}
+
 TEST(GroundTruth, TheLimitsRejectWhatTheyName) {
   sim::GroundTruthStats s;
   s.settled = true;

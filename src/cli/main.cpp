@@ -36,6 +36,8 @@ const Command kCommands[] = {
     {"shirt", "make the sample T-shirt of a body, with its pixel coordinates", kShirtHelp, run_shirt},
     {"sample", "write the sample world: body, KDSM, shirt, poses and simulated ground truth",
      kSampleHelp, run_sample},
+    {"simulate", "simulate the cloth through a motion clip: PLY frames, cloth.npy, per-frame checks",
+     kSimulateHelp, run_simulate},
     {"methods", "Method 1, Method 2 and the Hybrid on the sample: the paper's Table 1",
      kMethodsHelp, run_methods},
     {"lbs", "batched LBS of a generated KDSM stand-in: throughput and CPU check", kLbsHelp,

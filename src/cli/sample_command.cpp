@@ -10,6 +10,7 @@
 #include "body/mannequin.h"
 #include "cli/commands.h"
 #include "cli/progress.h"
+#include "cli/sim_pictures.h"
 #include "cloth/pixel_image.h"
 #include "cloth/pixel_map.h"
 #include "cloth/tshirt.h"
@@ -77,27 +78,6 @@ void write_preview(const std::filesystem::path& out, size_t i, const sim::Ground
   const io::RenderMesh meshes[] = {{body, rig.body_triangles(), {205, 205, 205}}, {cloth, triangles, {80, 135, 220}}};
   const io::View views[] = {io::View::kFront, io::View::kLeft};
   io::write_render_png(out / (std::string(stem) + ".png"), meshes, views, {});
-}
-
-// gt_0000_settle.png: frames of one pose's simulation side by side, body and cloth, 0.8 m
-// apart — the drive from the rest pose, then the hold.
-void write_settle_strip(const std::filesystem::path& path, const sim::GroundTruthRig& rig,
-                        const std::vector<std::pair<std::vector<float>, std::vector<float>>>& frames) {
-  std::vector<std::vector<float>> shifted;
-  std::vector<io::RenderMesh> meshes;
-  shifted.reserve(2 * frames.size());
-  for (size_t k = 0; k < frames.size(); ++k) {
-    for (const std::vector<float>* x : {&frames[k].first, &frames[k].second}) {
-      shifted.push_back(*x);
-      for (size_t v = 0; v < shifted.back().size(); v += 3) shifted.back()[v] += 0.8f * float(k);
-    }
-  }
-  for (size_t k = 0; k < frames.size(); ++k) {
-    meshes.push_back({shifted[2 * k], rig.body_triangles(), {205, 205, 205}});
-    meshes.push_back({shifted[2 * k + 1], rig.cloth_triangles(), {80, 135, 220}});
-  }
-  const io::View views[] = {io::View::kFront};
-  io::write_render_png(path, meshes, views, {});
 }
 
 // Ground-truth files of an earlier run in `out`: removed first, so that a run without
@@ -222,7 +202,8 @@ int run_sample(Args& args) {
     progress.finish();
     gt_seconds = progress.elapsed_s();
     for (size_t i = 0; i < preview.size(); ++i) write_preview(out, i, rig, poses[i], preview[i], map);
-    if (!strip.empty()) write_settle_strip(out / "gt_0000_settle.png", rig, strip);
+    // gt_0000_settle.png: pose 0's frames side by side — the drive, then the hold.
+    if (!strip.empty()) write_frame_strip(out / "gt_0000_settle.png", rig.body_triangles(), rig.cloth_triangles(), strip);
     std::ostringstream csv;
     csv << "pose," << sim::kGroundTruthCsvColumns << ",rejected\n";
     for (size_t i = 0; i < num_poses; ++i) {

@@ -166,33 +166,25 @@ struct GroundTruthRig::Drive {
   }
 };
 
-GroundTruthResult GroundTruthRig::simulate(const body::Pose& pose, const FrameObserver& observe) const {
-  const auto t0 = std::chrono::steady_clock::now();
-  check_pose(pose);
+void GroundTruthRig::lead_in(Drive& d, const body::Pose& pose, GroundTruthStats& s, const FrameObserver& observe) const {
   const body::Pose rest = body::Pose::rest(skeleton_);
   const double fps = config_.sim.frame_rate;
   const int drive = config_.drive_time > 0 ? drive_frames(rest, pose, config_.drive_time) : 0;
   const double seconds = drive / fps;
-  ClothSim cloth(*prototype_);
-  MeshCollider body(skin_body(rest), body_triangles_);
-  cloth.add_collider(&body);
-  Drive d{*this, cloth, body, skin_body(rest)};
   auto pose_at = [&](double t) { return blend(rest, pose, ease(seconds > 0 ? t / seconds : 1.0)); };
   const size_t nv = num_vertices();
-  GroundTruthResult r;
-  GroundTruthStats& s = r.stats;
   s.drive_frames = drive;
-  std::vector<double> before(cloth.positions().begin(), cloth.positions().end());
-  if (drive == 0) body.move_to(d.body_x = skin_body(pose), 0);
+  std::vector<double> before(d.cloth.positions().begin(), d.cloth.positions().end());
+  if (drive == 0) d.body.move_to(d.body_x = skin_body(pose), 0);
   for (int f = 0; f < drive + config_.max_settle_frames; ++f) {
     const bool moving = f < drive;
-    before.assign(cloth.positions().begin(), cloth.positions().end());
+    before.assign(d.cloth.positions().begin(), d.cloth.positions().end());
     d.frame(f / fps, moving, pose_at);
     ++s.frames;
-    if (observe) observe({f, moving, cloth.positions(), d.body_x});
+    if (observe) observe({f, moving, d.cloth.positions(), d.body_x});
     if (moving) continue;
     size_t fast = 0;
-    const std::span<const double> x = cloth.positions();
+    const std::span<const double> x = d.cloth.positions();
     for (size_t v = 0; v < nv; ++v) {
       const double m = std::hypot(x[3 * v] - before[3 * v], x[3 * v + 1] - before[3 * v + 1], x[3 * v + 2] - before[3 * v + 2]);
       fast += m > config_.settle_motion ? 1 : 0;
@@ -201,15 +193,92 @@ GroundTruthResult GroundTruthRig::simulate(const body::Pose& pose, const FrameOb
     s.settled = s.moving_share <= config_.settle_share;
     if (s.settled && f + 1 - drive >= config_.min_settle_frames) break;
   }
-  const GroundTruthStats judged = judge(cloth.positions(), pose);
+}
+
+void GroundTruthRig::judge_into(std::span<const double> cloth, const body::Pose& pose, GroundTruthStats& s) const {
+  const GroundTruthStats judged = judge(cloth, pose);
   s.body_piercing = judged.body_piercing;
   s.self_piercing = judged.self_piercing;
   s.max_penetration = judged.max_penetration;
   s.strain = judged.strain;
+}
+
+GroundTruthResult GroundTruthRig::simulate(const body::Pose& pose, const FrameObserver& observe) const {
+  const auto t0 = std::chrono::steady_clock::now();
+  check_pose(pose);
+  const std::vector<float> rest_body = skin_body(body::Pose::rest(skeleton_));
+  ClothSim cloth(*prototype_);
+  MeshCollider body(rest_body, body_triangles_);
+  cloth.add_collider(&body);
+  Drive d{*this, cloth, body, rest_body};
+  GroundTruthResult r;
+  lead_in(d, pose, r.stats, observe);
+  judge_into(cloth.positions(), pose, r.stats);
   r.positions.assign(cloth.positions().begin(), cloth.positions().end());
-  r.rejected = implausible(s, config_.limits);
-  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  r.rejected = implausible(r.stats, config_.limits);
+  r.stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;
+}
+
+GroundTruthStats GroundTruthRig::simulate_motion(const body::Animation& clip, const MotionObserver& each, int judge_every) const {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (clip.frames.empty()) fail(ErrorKind::kInput, "a motion with no frames");
+  if (clip.times.size() != clip.frames.size()) fail(ErrorKind::kInput, "a motion whose times and frames differ in number");
+  for (const body::Pose& p : clip.frames) check_pose(p);
+  for (size_t i = 0; i < clip.times.size(); ++i) {
+    if (!std::isfinite(clip.times[i]) || (i > 0 && !(clip.times[i] >= clip.times[i - 1]))) {
+      fail(ErrorKind::kInput, "motion frame " + std::to_string(i) + "'s time is not finite and non-decreasing");
+    }
+  }
+  const std::vector<float> rest_body = skin_body(body::Pose::rest(skeleton_));
+  ClothSim cloth(*prototype_);
+  MeshCollider body(rest_body, body_triangles_);
+  cloth.add_collider(&body);
+  Drive d{*this, cloth, body, rest_body};
+  GroundTruthStats lead;
+  lead_in(d, clip.frames[0], lead, {});
+  const double h = config_.sim.substep();
+  const int every = std::max(judge_every, 0);
+  for (size_t i = 0; i < clip.frames.size(); ++i) {
+    MotionFrame m;
+    m.index = i;
+    if (i > 0) {
+      // The substeps the clip's time gives, more while a body vertex would move more than
+      // max_body_step in one: the motion is slowed there, never let through the cloth.
+      const double dt = clip.times[i] - clip.times[i - 1];
+      int n = std::max(1, int(std::lround(dt / h)));
+      // The body's largest move over an eighth of the blend, sampled: n substeps move a
+      // vertex at most 8/n of it each.
+      const std::vector<float> next = skin_body(clip.frames[i]);
+      double worst = 0;
+      std::vector<float> last = d.body_x;
+      for (int q = 1; q <= 8; ++q) {
+        const std::vector<float> now = q == 8 ? next : skin_body(blend(clip.frames[i - 1], clip.frames[i], q / 8.0));
+        for (size_t v = 0; v < now.size(); v += 3) {
+          worst = std::max(worst, double(std::hypot(now[v] - last[v], now[v + 1] - last[v + 1], now[v + 2] - last[v + 2])));
+        }
+        last = now;
+      }
+      n = std::max(n, int(std::ceil(8 * worst / config_.max_body_step)));
+      m.substeps = n;
+      m.slowed = n > std::max(1, int(std::lround(dt / h)));
+      for (int k = 1; k <= n; ++k) {
+        d.body_x = k == n ? next : skin_body(blend(clip.frames[i - 1], clip.frames[i], double(k) / n));
+        body.move_to(d.body_x, h);
+        cloth.substep();
+      }
+      for (double x : cloth.positions()) {
+        if (!std::isfinite(x)) fail(ErrorKind::kInternal, "the cloth's positions are no longer finite at motion frame " + std::to_string(i));
+      }
+    }
+    m.judged = every > 0 && i % size_t(every) == 0;
+    if (m.judged) judge_into(cloth.positions(), clip.frames[i], m.stats);
+    m.cloth = cloth.positions();
+    m.body = d.body_x;
+    if (each) each(m);
+  }
+  lead.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return lead;
 }
 
 GroundTruthStats GroundTruthRig::judge(std::span<const double> cloth, const body::Pose& pose) const {

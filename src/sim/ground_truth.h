@@ -98,6 +98,18 @@ struct SimFrame {
 };
 using FrameObserver = std::function<void(const SimFrame&)>;
 
+// A frame of a motion clip simulated continuously (GroundTruthRig::simulate_motion).
+struct MotionFrame {
+  size_t index = 0;                // the clip's frame
+  int substeps = 0;                // simulated since the last clip frame (0 for the first)
+  bool slowed = false;             // more substeps than the clip's time gives: the body was too fast
+  bool judged = false;             // stats hold the plausibility figures (else zeros)
+  GroundTruthStats stats;          // body/self piercing, depth, strain when judged
+  std::span<const double> cloth;   // #V×3
+  std::span<const float> body;     // the collision body, #B×3 over body_triangles()
+};
+using MotionObserver = std::function<void(const MotionFrame&)>;
+
 // Built once per body and cloth, shared by every pose (read-only, thread-safe).
 class GroundTruthRig {
  public:
@@ -130,11 +142,25 @@ class GroundTruthRig {
   // being finite.
   GroundTruthResult simulate(const body::Pose& pose, const FrameObserver& observe = {}) const;
 
+  // A motion clip simulated continuously (`kdsm simulate`; the paper's sequences): the
+  // lead-in — the drive from the rest pose to clip.frames[0] and the hold, as simulate()
+  // does for a pose — then clip frame after clip frame, the body's pose slerped from one to
+  // the next over the time between their `times` in substeps of the rig's length; where a
+  // body vertex would move more than max_body_step in one, more substeps (the clip slowed
+  // there, flagged in the frame). each(frame) sees every clip frame in order; every
+  // judge_every-th (0: none) is judged. Returns the lead-in's figures (frames, settled) and
+  // the wall time. Throws kdsm::Error (stage "sim", kInput) for an empty clip, poses
+  // simulate() refuses or times that are not finite and non-decreasing; (kInternal) when
+  // the cloth's positions stop being finite.
+  GroundTruthStats simulate_motion(const body::Animation& clip, const MotionObserver& each, int judge_every = 1) const;
+
   // The plausibility figures of the cloth at `cloth` (#V×3) on the body in `pose`.
   GroundTruthStats judge(std::span<const double> cloth, const body::Pose& pose) const;
 
  private:
   struct Drive;
+  void lead_in(Drive& d, const body::Pose& pose, GroundTruthStats& s, const FrameObserver& observe) const;
+  void judge_into(std::span<const double> cloth, const body::Pose& pose, GroundTruthStats& s) const;
   int drive_frames(const body::Pose& from, const body::Pose& to, double seconds) const;
   void check_pose(const body::Pose& pose) const;
 
