@@ -87,6 +87,43 @@ TEST(Bvh, CmuWalkParsesAndRetargetsOntoTheMannequin) {
   EXPECT_GT(thigh_swing, 15.0);
   // The walk travels: over 2.9 s the root moves more than a metre.
   EXPECT_GT(a.frames.back().root_translation.norm(), 1.0);
+  // The legs never cross: CMU's rest thighs splay ~20° outward where the mannequin's hang
+  // straight, and without the rest-bone alignment the walk's thighs came inward by that
+  // much, the feet crossing. The left foot stays on the left of the right one, across the
+  // hips' own left–right axis, in every frame.
+  const auto rest = body::global_transforms(s, body::Pose::rest(s));
+  const size_t hips = size_t(s.find("Hips")), lf = size_t(s.find("LeftFoot")), rf = size_t(s.find("RightFoot"));
+  const Eigen::Vector3d rest_side = (rest[lf].translation() - rest[rf].translation()).normalized();
+  double narrowest = 1e9;
+  for (const body::Pose& p : a.frames) {
+    const auto g = body::global_transforms(s, p);
+    const Eigen::Matrix3d turn = g[hips].linear() * rest[hips].linear().inverse();
+    narrowest = std::min(narrowest, (g[lf].translation() - g[rf].translation()).dot(turn * rest_side));
+  }
+  EXPECT_GT(narrowest, 0.0) << "the feet cross";
+}
+
+// A thigh whose BVH rest bone splays 20.6° outward: the body's thigh (straight down at rest)
+// takes the BVH bone's direction, splayed in the rest frame and straight down when the BVH
+// turns its thigh in by that angle.
+TEST(Bvh, BonesFollowTheBvhBonesDirectionWhereTheRestPosesDiffer) {
+  const std::string text =
+      "HIERARCHY\nROOT Hips\n{\n OFFSET 0 90 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation\n"
+      " JOINT LeftUpLeg\n {\n  OFFSET 10 0 0\n  CHANNELS 3 Zrotation Yrotation Xrotation\n"
+      "  JOINT LeftLeg\n  {\n   OFFSET 15 -40 0\n   CHANNELS 3 Zrotation Yrotation Xrotation\n"
+      "   End Site\n   {\n    OFFSET 0 -40 0\n   }\n  }\n }\n}\nMOTION\nFrames: 2\nFrame Time: 0.5\n"
+      "0 0 0 0 0 0 0 0 0 0 0 0\n0 0 0 0 0 0 -20.556 0 0 0 0 0\n";
+  const body::Skeleton s = body::mannequin_skeleton();
+  const body::Animation a = body::retarget(body::load_bvh(write("splay.bvh", text)), s);
+  ASSERT_EQ(a.frames.size(), 2u);
+  const size_t hip = size_t(s.find("LeftUpLeg")), knee = size_t(s.find("LeftLeg"));
+  const Eigen::Vector3d splayed = Eigen::Vector3d(15, -40, 0).normalized();
+  for (size_t f = 0; f < 2; ++f) {
+    const auto g = body::global_transforms(s, a.frames[f]);
+    const Eigen::Vector3d thigh = (g[knee].translation() - g[hip].translation()).normalized();
+    const Eigen::Vector3d want = f == 0 ? splayed : Eigen::Vector3d(-Eigen::Vector3d::UnitY());
+    EXPECT_LT((thigh - want).norm(), 1e-4) << "frame " << f << ": " << thigh.transpose();
+  }
 }
 
 void expect_bad(const std::string& name, const std::string& text, const std::string& needle) {

@@ -220,6 +220,44 @@ Animation retarget(const BvhMotion& m, const Skeleton& skeleton, const RetargetC
     gr[j].computeRotationScaling(&r, &s);
     body_rest[j] = r;
   }
+  // Rest bones that point differently (CMU's thighs splay ~20° outward where a body's hang
+  // straight): joint j's bone runs to its one child c, mapped too, and A_j turns the body's
+  // rest bone onto the BVH's, so that the BVH's world change, applied after A_j, gives the
+  // body's bone the BVH bone's direction in every frame. A joint without such a bone takes
+  // its parent's A (it stays rigid with that bone), the root none.
+  std::vector<Eigen::Vector3d> bvh_rest_position(m.joints.size());
+  for (size_t b = 0; b < m.joints.size(); ++b) {
+    const int p = m.joints[b].parent;
+    bvh_rest_position[b] = (p < 0 ? Eigen::Vector3d::Zero() : bvh_rest_position[size_t(p)]) + m.joints[b].offset;
+  }
+  auto bvh_ancestor = [&](int a, int b) {
+    for (int x = m.joints[size_t(b)].parent; x >= 0; x = m.joints[size_t(x)].parent) {
+      if (x == a) return true;
+    }
+    return false;
+  };
+  std::vector<Eigen::Matrix3d> align(skeleton.size(), Eigen::Matrix3d::Identity());
+  for (size_t j = 0; j < skeleton.size(); ++j) {
+    const int p = skeleton.parents[j];
+    int child = -1, children = 0;
+    for (size_t c = 0; c < skeleton.size(); ++c) {
+      if (skeleton.parents[c] == int(j)) {
+        ++children;
+        child = int(c);
+      }
+    }
+    const bool bone = children == 1 && source[j] >= 0 && source[size_t(child)] >= 0 &&
+                      bvh_ancestor(source[j], source[size_t(child)]);
+    if (!bone) {
+      if (p >= 0) align[j] = align[size_t(p)];
+      continue;
+    }
+    const Eigen::Vector3d body_bone = gr[size_t(child)].translation() - gr[j].translation();
+    const Eigen::Vector3d bvh_bone = bvh_rest_position[size_t(source[size_t(child)])] - bvh_rest_position[size_t(source[j])];
+    if (body_bone.norm() > 0 && bvh_bone.norm() > 0) {
+      align[j] = Eigen::Quaterniond::FromTwoVectors(body_bone, bvh_bone).toRotationMatrix();
+    }
+  }
   Animation out;
   out.name = std::filesystem::path(m.source).stem().string();
   const Eigen::Vector3d root0 = m.local(0, 0).translation();
@@ -232,7 +270,7 @@ Animation retarget(const BvhMotion& m, const Skeleton& skeleton, const RetargetC
       // World-space change of the mapped BVH joint; unmapped joints keep their parent's.
       Eigen::Matrix3d delta;
       if (source[j] >= 0) {
-        delta = bvh[size_t(source[j])] * bvh_rest[size_t(source[j])].transpose();
+        delta = bvh[size_t(source[j])] * bvh_rest[size_t(source[j])].transpose() * align[j];
       } else {
         delta = p < 0 ? Eigen::Matrix3d(Eigen::Matrix3d::Identity()) : Eigen::Matrix3d(posed[size_t(p)] * body_rest[size_t(p)].transpose());
       }

@@ -8,7 +8,11 @@
 // Retargeting assumes both rest poses are T-poses in the same model axes (Y up, facing +Z):
 // each mapped body joint gets the world-space rotation change of its BVH joint (relative to
 // the BVH rest pose), converted to the body's local frames; unmapped body joints follow
-// their parent. The root's translation is its change from the first frame, in metres.
+// their parent. Where the rest bones still point differently (CMU's thighs and shins splay
+// ~20° outward where a body's hang straight), a joint whose one child is mapped first turns
+// its rest bone onto the BVH's, so the body's bone points where the BVH's does in every
+// frame (without it a CMU walk crosses the legs); a joint with no such bone keeps the turn
+// of its parent's. The root's translation is its change from the first frame, in metres.
 #include <filesystem>
 #include <map>
 #include <string>
