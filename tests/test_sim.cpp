@@ -14,6 +14,7 @@
 #include "error.h"
 #include "pd_chebyshev.h"
 #include "sim/cloth_sim.h"
+#include "sim/piercing.h"
 #include "sim/sparse_ldlt.h"
 
 namespace kdsm {
@@ -471,6 +472,70 @@ TEST(ClothSim, ASheetDroppedOnASheetStaysOnTop) {
     } else {
       EXPECT_LT(upper_low - lower_top, 0.5 * config.fabric.thickness) << "the check must see a sheet fall through";
       EXPECT_EQ(most, 0u);
+    }
+  }
+}
+
+// Two ribbons crossing at right angles on a floor, the upper one dropped across the lower:
+// no vertex of either lies over the other's triangles, so only edge–edge contact keeps
+// them apart. With it the crossing edges end at least half the cloth thickness apart and no
+// edge pierces a triangle at any frame; with vertex–triangle contact alone the upper ribbon
+// settles into the lower one (the check can fail).
+TEST(ClothSim, ARibbonDroppedAcrossARibbonLiesOnItByEdgeContact) {
+  const sim::PlaneCollider floor({0, 0, 0}, {0, 1, 0});
+  // Lower along x (z within ±1 cm) at the floor's contact distance, upper along z (x within
+  // ±1 cm) 1 cm above; vertices 5 cm apart, offset by 2.5 cm so none is over the crossing.
+  const Sheet lower = make_sheet(12, 2, 0.55, 0.02, {-0.275, 0.003, -0.01}, Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ());
+  const Sheet upper = make_sheet(12, 2, 0.55, 0.02, {-0.01, 0.013, -0.275}, Eigen::Vector3d::UnitZ(), Eigen::Vector3d::UnitX());
+  std::vector<float> vertices = lower.vertices;
+  vertices.insert(vertices.end(), upper.vertices.begin(), upper.vertices.end());
+  std::vector<uint32_t> triangles = lower.triangles;
+  const uint32_t nl = uint32_t(lower.vertices.size() / 3);
+  for (uint32_t t : upper.triangles) triangles.push_back(t + nl);
+  for (size_t v = 0; v < vertices.size() / 3; ++v) {
+    const double x = vertices[3 * v], z = vertices[3 * v + 2];
+    ASSERT_FALSE(std::abs(x) <= 0.0101 && std::abs(z) <= 0.0101) << "a vertex over the crossing";
+  }
+  const std::vector<uint32_t> edges = sim::mesh_edges(triangles);
+  // The least distance between an edge of the lower ribbon and one of the upper.
+  auto closest = [&](const sim::ClothSim& cloth) {
+    double best = 1e9;
+    for (size_t i = 0; i < edges.size(); i += 2) {
+      if (edges[i] >= nl) continue;
+      for (size_t j = 0; j < edges.size(); j += 2) {
+        if (edges[j] < nl) continue;
+        const Eigen::Vector3d a = position(cloth, edges[i]), b = position(cloth, edges[i + 1]);
+        const Eigen::Vector3d c = position(cloth, edges[j]), d = position(cloth, edges[j + 1]);
+        for (int k = 0; k <= 200; ++k) {  // sampled: fine enough for a millimetre's check
+          const Eigen::Vector3d p = a + (b - a) * (k / 200.0);
+          const Eigen::Vector3d cd = d - c;
+          const double t = std::clamp((p - c).dot(cd) / cd.squaredNorm(), 0.0, 1.0);
+          best = std::min(best, (p - (c + t * cd)).norm());
+        }
+      }
+    }
+    return best;
+  };
+  for (const bool edge_contact : {true, false}) {
+    sim::SimConfig config;
+    config.self_collision = true;
+    config.self_edges = edge_contact;
+    sim::ClothSim cloth(vertices, triangles, config);
+    cloth.add_collider(&floor);
+    uint32_t most_piercing = 0;
+    for (int f = 0; f < 30; ++f) {
+      cloth.frame();
+      const std::vector<double> x(cloth.positions().begin(), cloth.positions().end());
+      most_piercing = std::max(most_piercing, sim::count_piercing_edges(x, edges, x, triangles, true));
+    }
+    const double gap = closest(cloth);
+    std::printf("edge contact %s: at most %u piercing edges in a frame, the ribbons' edges %.2f mm apart at the end\n",
+                edge_contact ? "on" : "off", most_piercing, 1e3 * gap);
+    if (edge_contact) {
+      EXPECT_EQ(most_piercing, 0u);
+      EXPECT_GT(gap, 0.5 * config.fabric.thickness);
+    } else {
+      EXPECT_LT(gap, 0.2 * config.fabric.thickness) << "the check must see the ribbons meet";
     }
   }
 }

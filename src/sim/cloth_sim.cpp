@@ -427,7 +427,7 @@ void ClothSim::substep() {
   if (self_) {
     std::vector<double> inv_mass(nv), moved(nv, 0.0);
     for (size_t v = 0; v < nv; ++v) inv_mass[v] = pinned_[v] ? 0.0 : 1.0 / mass_[v];
-    const SelfContactConfig sc{fab.thickness, config_.self_reach, config_.self_passes};
+    const SelfContactConfig sc{fab.thickness, config_.self_reach, config_.self_passes, config_.self_edges};
     self_contacts_ = self_->resolve(x_, x_prev, inv_mass, sc, moved);
     if (clearance_.size() == nv) {
       for (size_t v = 0; v < nv; ++v) clearance_[v] -= moved[v];  // moved since its query

@@ -78,6 +78,7 @@ struct SimConfig {
   bool self_collision = false;
   double self_reach = 0.004;         // m, how far across a triangle a vertex is taken back
   int self_passes = 2;
+  bool self_edges = true;            // edge–edge proximity too (self_collision.h)
 
   double substep() const { return 1.0 / (frame_rate * substeps); }
 };

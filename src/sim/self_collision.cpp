@@ -68,6 +68,28 @@ SelfCollision::SelfCollision(std::span<const double> rest, std::span<const uint3
     std::sort(near_.begin() + std::ptrdiff_t(first), near_.end());
     near_start_.push_back(uint32_t(near_.size()));
   }
+  // The edges, each once, and every triangle corner's.
+  {
+    std::vector<std::pair<uint64_t, uint32_t>> keyed;  // (edge key, corner)
+    keyed.reserve(3 * nf);
+    for (size_t f = 0; f < nf; ++f) {
+      for (int e = 0; e < 3; ++e) {
+        const auto [a, b] = std::minmax(triangles_[3 * f + size_t(e)], triangles_[3 * f + size_t(e + 1) % 3]);
+        keyed.emplace_back(uint64_t(a) << 32 | b, uint32_t(3 * f + size_t(e)));
+      }
+    }
+    std::sort(keyed.begin(), keyed.end());
+    triangle_edge_.resize(3 * nf);
+    for (size_t i = 0; i < keyed.size(); ++i) {
+      if (i == 0 || keyed[i].first != keyed[i - 1].first) {
+        edges_.push_back(uint32_t(keyed[i].first >> 32));
+        edges_.push_back(uint32_t(keyed[i].first & 0xffffffffu));
+      }
+      triangle_edge_[keyed[i].second] = uint32_t(edges_.size() / 2 - 1);
+    }
+    edge_slots_.resize(edges_.size() / 2 * kSlots);
+    edge_count_.resize(edges_.size() / 2);
+  }
   uint32_t size = 1024;
   while (size < 8 * nf) size *= 2;
   mask_ = size - 1;
@@ -123,6 +145,78 @@ void SelfCollision::build_grid(std::span<const double> x, std::span<const double
   }
 }
 
+void SelfCollision::find_edge_contacts(std::span<const double> x, std::span<const double> x_prev, double thickness,
+                                       double reach) {
+  const size_t ne = edges_.size() / 2;
+  const bool parallel = rest_.size() / 3 >= kParallelVertices;
+#pragma omp parallel for schedule(static) if (parallel)
+  for (ptrdiff_t ie = 0; ie < ptrdiff_t(ne); ++ie) {
+    const size_t e = size_t(ie);
+    const uint32_t a = edges_[2 * e], b = edges_[2 * e + 1];
+    const auto na0 = near_.begin() + near_start_[a], na1 = near_.begin() + near_start_[a + 1];
+    const auto nb0 = near_.begin() + near_start_[b], nb1 = near_.begin() + near_start_[b + 1];
+    auto near = [&](uint32_t u) { return std::binary_search(na0, na1, u) || std::binary_search(nb0, nb1, u); };
+    const Vec3 pa = at(x, a), pb = at(x, b), pa0 = at(x_prev, a), pb0 = at(x_prev, b);
+    const Eigen::Array3d lo = (pa.cwiseMin(pb).array() / cell_).floor(), hi = (pa.cwiseMax(pb).array() / cell_).floor();
+    int found = 0;
+    if (((hi - lo) > 8).any()) {  // a blown-up edge: no contacts from it
+      edge_count_[e] = 0;
+      continue;
+    }
+    for (int64_t i = int64_t(lo.x()); i <= int64_t(hi.x()); ++i) {
+      for (int64_t j = int64_t(lo.y()); j <= int64_t(hi.y()); ++j) {
+        for (int64_t k = int64_t(lo.z()); k <= int64_t(hi.z()); ++k) {
+          const uint32_t key = bucket(i, j, k);
+          for (uint32_t it = start_[key]; it < start_[key + 1] && found < kSlots; ++it) {
+            const size_t f = items_[it];
+            for (int c = 0; c < 3 && found < kSlots; ++c) {
+              const uint32_t o = triangle_edge_[3 * f + size_t(c)];
+              if (o <= e) continue;
+              const uint32_t cv = edges_[2 * size_t(o)], dv = edges_[2 * size_t(o) + 1];
+              if (near(cv) || near(dv)) continue;
+              bool seen = false;
+              for (int q = 0; q < found; ++q) seen = seen || edge_slots_[e * kSlots + size_t(q)].other == o;
+              if (seen) continue;
+              // Closest points of the segments a + s(b − a) and c + t(d − c) (Ericson §5.1.9).
+              const Vec3 pc = at(x, cv), pd = at(x, dv);
+              const Vec3 d1 = pb - pa, d2 = pd - pc, r = pa - pc;
+              const double aa = d1.dot(d1), ee = d2.dot(d2), ff = d2.dot(r), cc = d1.dot(r), bb = d1.dot(d2);
+              const double den = aa * ee - bb * bb;
+              if (!(aa > 1e-20 && ee > 1e-20)) continue;
+              double sp = den > 1e-12 * aa * ee ? std::clamp((bb * ff - cc * ee) / den, 0.0, 1.0) : 0.0;
+              double tp = (bb * sp + ff) / ee;
+              if (tp < 0) {
+                tp = 0;
+                sp = std::clamp(-cc / aa, 0.0, 1.0);
+              } else if (tp > 1) {
+                tp = 1;
+                sp = std::clamp((bb - cc) / aa, 0.0, 1.0);
+              }
+              // Interior points only: an end near the other edge is a vertex–triangle case.
+              if (sp <= 0 || sp >= 1 || tp <= 0 || tp >= 1) continue;
+              const Vec3 gap = (pa + sp * d1) - (pc + tp * d2);
+              if (gap.squaredNorm() > reach * reach) continue;
+              Vec3 side = (pa0 + sp * (pb0 - pa0)) - (at(x_prev, cv) + tp * (at(x_prev, dv) - at(x_prev, cv)));
+              if (side.squaredNorm() < 1e-24) side = gap;
+              if (side.squaredNorm() < 1e-24) continue;
+              side.normalize();
+              const double depth = thickness - gap.dot(side);
+              if (depth <= 0) continue;
+              EdgeContact& ct = edge_slots_[e * kSlots + size_t(found++)];
+              ct.other = o;
+              for (int q = 0; q < 3; ++q) ct.normal[q] = float(side[q]);
+              ct.depth = float(depth);
+              ct.s = float(sp);
+              ct.t = float(tp);
+            }
+          }
+        }
+      }
+    }
+    edge_count_[e] = uint8_t(found);
+  }
+}
+
 uint32_t SelfCollision::resolve(std::span<double> x, std::span<const double> x_prev, std::span<const double> inv_mass,
                                 const SelfContactConfig& config, std::span<double> moved) {
   const size_t nv = rest_.size() / 3;
@@ -175,6 +269,7 @@ uint32_t SelfCollision::resolve(std::span<double> x, std::span<const double> x_p
       }
       count_[v] = uint8_t(found);
     }
+    if (config.edges) find_edge_contacts(x, x_prev, thickness, reach);
     // Apply: in vertex order (the same sums for any thread count), averaged per vertex.
     std::fill(delta_.begin(), delta_.end(), 0.0);
     std::fill(hits_.begin(), hits_.end(), 0u);
@@ -196,6 +291,26 @@ uint32_t SelfCollision::resolve(std::span<double> x, std::span<const double> x_p
         ++hits_[v];
         for (int c = 0; c < 3; ++c) ++hits_[t[c]];
         ++contacts;
+      }
+    }
+    if (config.edges) {
+      for (size_t e = 0; e < edge_count_.size(); ++e) {
+        const uint32_t* p = &edges_[2 * e];
+        for (int k = 0; k < edge_count_[e]; ++k) {
+          const EdgeContact& ct = edge_slots_[e * kSlots + size_t(k)];
+          const uint32_t* q = &edges_[2 * size_t(ct.other)];
+          const uint32_t ends[4] = {p[0], p[1], q[0], q[1]};
+          const double w[4] = {1 - double(ct.s), double(ct.s), -(1 - double(ct.t)), -double(ct.t)};
+          double denom = 0;
+          for (int i = 0; i < 4; ++i) denom += w[i] * w[i] * inv_mass[ends[i]];
+          if (!(denom > 0)) continue;
+          const double lambda = double(ct.depth) / denom;
+          for (int i = 0; i < 4; ++i) {
+            for (int c = 0; c < 3; ++c) delta_[3 * ends[i] + size_t(c)] += lambda * w[i] * inv_mass[ends[i]] * ct.normal[c];
+            ++hits_[ends[i]];
+          }
+          ++contacts;
+        }
       }
     }
     if (pass == 0) first_pass = contacts;

@@ -13,11 +13,17 @@
 // it belongs on; if it is nearer than `thickness` on that side, or across, v and t's corners
 // are moved apart along t's normal by the shortfall, shared by inverse mass as in
 // position-based dynamics (a pinned vertex, inverse mass 0, does not move).
+// Edge–edge (two edges crossing with no vertex near the other's triangles, as where a
+// sleeve's rim lies across a fold): every cloth edge e and, from the hash cells its box
+// covers, the edges of the triangles there with a larger index (each pair once) and no end
+// within `rings` of e's ends; the closest points p(s) on e and q(t) on the other; the side
+// is the direction from q to p at the substep's start (same s, t); nearer than `thickness`
+// on that side, or across, both edges are moved apart along it by the shortfall, shared by
+// the four ends by their weights (1 − s, s, 1 − t, t) and inverse masses.
 // Corrections of one pass are accumulated per vertex and averaged (Jacobi), so a pass is
 // data-parallel; `passes` passes resolve stacks of contacts.
 //
-// Not yet: edge–edge proximity (two edges crossing with no vertex near a triangle) and
-// friction between layers.
+// Not yet: friction between layers.
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -28,6 +34,7 @@ struct SelfContactConfig {
   double thickness = 0.001;  // m, the distance kept between layers (Fabric::thickness)
   double reach = 0.004;      // m, how far across a triangle a vertex is still taken back
   int passes = 2;
+  bool edges = true;         // edge–edge proximity as well as vertex–triangle
 };
 
 class SelfCollision {
@@ -36,7 +43,7 @@ class SelfCollision {
   SelfCollision(std::span<const double> rest, std::span<const uint32_t> triangles, int rings = 2);
 
   // Corrects x (#V×3) against the start-of-substep positions x_prev; inv_mass per vertex.
-  // Returns the vertex–triangle contacts found in the first pass. moved (#V, or empty):
+  // Returns the contacts (vertex–triangle and edge–edge) found in the first pass. moved (#V, or empty):
   // each vertex's total correction, in metres, added.
   uint32_t resolve(std::span<double> x, std::span<const double> x_prev, std::span<const double> inv_mass,
                    const SelfContactConfig& config, std::span<double> moved = {});
@@ -50,9 +57,16 @@ class SelfCollision {
     float depth;      // the shortfall, metres
     float bary[3];
   };
-  static constexpr int kSlots = 8;  // contacts kept per vertex per pass
+  struct EdgeContact {
+    uint32_t other;   // the other edge
+    float normal[3];  // the side this edge belongs on
+    float depth;      // the shortfall, metres
+    float s, t;       // the closest points' parameters on this edge and the other
+  };
+  static constexpr int kSlots = 8;  // contacts kept per vertex (or edge) per pass
 
   void build_grid(std::span<const double> x, std::span<const double> x_prev, double grow);
+  void find_edge_contacts(std::span<const double> x, std::span<const double> x_prev, double thickness, double reach);
   uint32_t bucket(int64_t i, int64_t j, int64_t k) const;
 
   std::vector<double> rest_;
@@ -62,6 +76,10 @@ class SelfCollision {
   uint32_t mask_ = 0;
   std::vector<uint32_t> start_, items_;   // the hash: bucket → triangles
   std::vector<Contact> slots_;            // #V × kSlots
+  std::vector<uint32_t> edges_;           // #E×2, each edge once (smaller vertex first)
+  std::vector<uint32_t> triangle_edge_;   // #F×3: corner k's edge, k → k+1
+  std::vector<EdgeContact> edge_slots_;   // #E × kSlots
+  std::vector<uint8_t> edge_count_;
   std::vector<uint8_t> count_;
   std::vector<double> delta_;
   std::vector<uint32_t> hits_;
