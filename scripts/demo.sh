@@ -34,6 +34,12 @@ $kdsm shirt --sample --out out/demo/shirt
 echo
 echo "== the sample world: body, KDSM, shirt, 8 random poses and their simulated ground truth"
 $kdsm sample --gt --poses 8 --previews 4 --out out/demo/sample
+walk="$(dirname "$0")/../../shared/assets/cmu_02_01_walk.bvh"
+if [ -f "$walk" ]; then
+  echo
+  echo "== the shirt simulated through 60 frames (0.5 s) of a CMU walk"
+  $kdsm simulate --motion "$walk" --frames 60 --every 5 --out out/demo/simulate
+fi
 echo
 echo "== a small sample dataset: 64 poses, their simulated ground truth, d(θ) and pixel images"
 rm -rf out/demo/dataset
@@ -54,6 +60,8 @@ echo "out/demo/kdsm/: model.kdsm, kdsm.vtu (ParaView), body.ply, kdsm.node/.ele,
 echo "out/demo/shirt/tshirt.obj (with front|back pixel coordinates as texture coordinates);"
 echo "out/demo/sample/: body.glb, tshirt.obj, rotations.npy, inputs.npy, gt.npy (numpy) and"
 echo "the ground-truth previews gt_0000.png … gt_0003.png (front | left) and gt_0000_settle.png;"
+echo "out/demo/simulate/ (with the CMU clip): frames/*.ply (ParaView), cloth.npy, frames.csv,"
+echo "preview.png;"
 echo "out/demo/dataset/: the dataset (inputs.npy, d_*.npy, images_*.npy, gt.npy, split.json,"
 echo "manifest.json, previews/*.png); out/demo/net/: the models (safetensors), their loss"
 echo "curves (*.loss.png), infer/cloth.npy and infer/frames/*.ply (ParaView), eval/eval.md,"

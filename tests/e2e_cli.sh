@@ -82,6 +82,8 @@ check shirt-sample 0 'kdsm shirt: mannequin → [0-9]+ vertices .* 4 openings' -
   --sample --out "$work/shirt"
 check shirt-bad-offset 2 '--offset 20: expected centimetres' -- "$kdsm" shirt --sample \
   --out "$work/x" --offset 20
+check shirt-bad-ease 2 '--hem-ease -1: expected centimetres in \[0, 10\]' -- "$kdsm" shirt --sample \
+  --out "$work/x" --hem-ease -1
 
 # What a user loads: numpy sees the shapes, both backends agree, the PLYs are complete.
 py=/usr/bin/python3
@@ -103,7 +105,7 @@ for name in ("rest.ply", "pose0.ply"):
     assert len(body) == 5000 * 12, (name, len(body))
 import json, xml.etree.ElementTree as ET
 report = json.load(open(f"{w}/kdsm1/build.json"))
-assert 50000 <= report["counts"]["tets"] <= 300000, report["counts"]
+assert 50000 <= report["counts"]["tets"] <= 600000, report["counts"]  # δ = 12 cm: ~458k
 assert report["quality"]["inverted"] == 0 and report["quality"]["dihedral_deg"][0] > 29
 vtu = ET.parse(f"{w}/kdsm1/kdsm.vtu").getroot()
 piece = vtu.find("UnstructuredGrid/Piece")

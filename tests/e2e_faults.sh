@@ -22,19 +22,22 @@ same_arrays() {  # same_arrays A B: the finished datasets' arrays byte for byte
 }
 
 # --- a full disk mid-run, then --resume ---
-small="--poses 12 --batch 2 --image-size 256 --backend cpu"
+# The disk (or the file-size limit) holds the model the run copies in (~20 MB) and fills
+# on the arrays: the images (12 × 6 × 384² floats, 42 MB) do not fit.
+small="--poses 12 --batch 2 --image-size 384 --backend cpu"
 check reference 0 '12 poses' -- gen "$work/ref" $small
 full=$work/full
 mkdir -p "$full"
-if mount -t tmpfs -o size=18m tmpfs "$full" 2>/dev/null; then
+kb=$(( $(stat -c %s "$m") / 1024 ))
+if mount -t tmpfs -o size=$((kb + 12000))k tmpfs "$full" 2>/dev/null; then
   trap 'umount "$full" 2>/dev/null; rm -rf "$work"' EXIT
   check disk-full 5 'io error: .*full/d/[a-z_]+\.npy\.part: No space left on device' -- gen "$full/d" $small
-  mount -o remount,size=64m "$full"
-  how="tmpfs of 18 MB, remounted at 64 MB"
+  mount -o remount,size=$((kb + 96000))k "$full"
+  how="tmpfs of the model + 12 MB, remounted at the model + 96 MB"
 else  # no mount here: a file-size limit, which the run reports like a full disk
   check disk-full 5 'io error: .*full/d/[a-z_]+\.npy\.part: File too large' -- \
-    bash -c 'ulimit -f 15000; exec "$@"' _ "$kdsm" generate --kdsm "$m" --ground-truth drape --previews 0 --quiet --out "$full/d" $small
-  how="ulimit -f 15000"
+    bash -c 'ulimit -f '$((kb + 2000))'; exec "$@"' _ "$kdsm" generate --kdsm "$m" --ground-truth drape --previews 0 --quiet --out "$full/d" $small
+  how="ulimit -f of the model + 2 MB"
 fi
 echo "     (disk full by $how)"
 [ ! -e "$full/d/manifest.json" ] && [ ! -e "$full/d/d_hybrid.npy" ] && { echo "ok   disk-full-left-no-dataset"; pass=$((pass + 1)); } ||

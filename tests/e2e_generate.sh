@@ -35,8 +35,8 @@ import json, sys, numpy as np
 d, n = sys.argv[1], int(sys.argv[2])
 m = json.load(open(d + "/manifest.json"))
 want = {"inputs.npy": ((n, 90), "float32"), "rotations.npy": ((n, 20, 4), "float32"),
-        "d_hybrid.npy": ((n, 7293, 3), "float32"), "d_method1.npy": ((n, 7293, 3), "float32"),
-        "images_hybrid.npy": ((n, 6, 128, 128), "float32"), "gt.npy": ((n, 7293, 3), "float32")}
+        "d_hybrid.npy": ((n, 7696, 3), "float32"), "d_method1.npy": ((n, 7696, 3), "float32"),
+        "images_hybrid.npy": ((n, 6, 128, 128), "float32"), "gt.npy": ((n, 7696, 3), "float32")}
 for f, (shape, dtype) in want.items():
     a = np.load(d + "/" + f, mmap_mode="r")
     assert a.shape == shape and a.dtype == dtype, (f, a.shape, a.dtype)
@@ -133,7 +133,7 @@ assert os.path.exists(d + "/d_hybrid.npy.part") and len(glob.glob(d + "/chunks/c
 f = d + "/d_hybrid.npy.part"
 with open(f, "r+b") as h:
     head = h.read(10); n = head[8] | head[9] << 8
-    h.seek(10 + n + (kb * 7293 * 3 + 100) * 4); x = h.read(4); h.seek(-4, 1); h.write(bytes(b ^ 0xff for b in x))
+    h.seek(10 + n + (kb * 7696 * 3 + 100) * 4); x = h.read(4); h.seek(-4, 1); h.write(bytes(b ^ 0xff for b in x))
 print(len(glob.glob(d + "/chunks/chunk_*.txt")), "chunks done when killed")
 ' "$work/killed" $kb
 check unfinished-needs-resume 2 'holds an unfinished run: pass --resume' -- "$kdsm" generate \
@@ -200,7 +200,7 @@ assert 3 not in s["train"] + s["val"] + s["test"]
 check nan-pose-stop 3 'input error: generate: pose 3: .*not finite' -- "$kdsm" generate --out "$work/nanstop" \
   --kdsm "$work/full/model.kdsm" --gt "$work/g8.npy" --poses "$work/r8nan.npy" --backend cpu \
   --on-error stop --quiet
-check gt-vertex-count 3 'g8short.npy: ground truth of shape 8×7292×3; the cloth has 7293 vertices' -- \
+check gt-vertex-count 3 'g8short.npy: ground truth of shape 8×7695×3; the cloth has 7696 vertices' -- \
   "$kdsm" generate --out "$work/short" --kdsm "$work/full/model.kdsm" --gt "$work/g8short.npy" \
   --poses "$work/r8.npy" --quiet
 check gt-pose-count 3 'g7.npy: 7 poses of ground truth for 8 poses' -- "$kdsm" generate \
@@ -219,7 +219,7 @@ check motion 0 'kdsm generate: 3 poses' -- "$kdsm" generate --out "$work/motion"
 pycheck motion-poses '
 import sys, numpy as np
 r = np.load(sys.argv[1] + "/rotations.npy"); g = np.load(sys.argv[1] + "/gt.npy")
-assert r.shape == (3, 20, 4) and g.shape == (3, 7293, 3) and np.isfinite(g).all()
+assert r.shape == (3, 20, 4) and g.shape == (3, 7696, 3) and np.isfinite(g).all()
 moved = np.abs(r[2] - r[0]).max(axis=1)
 assert (moved > 0.1).sum() >= 1 and np.abs(r[0] - [1, 0, 0, 0]).max() < 1e-6, moved
 ' "$work/motion"
@@ -313,7 +313,7 @@ for r in rows:
 assert m["rejected"] == len(rejected) and len(m["failures"]) == len(rejected), m
 gt = np.load(d + "/gt.npy"); dh = np.load(d + "/d_hybrid.npy")
 # Every pose has its cloth in gt.npy, rejected or not (to look at); a rejected pose has no d.
-assert gt.shape == (n, 7293, 3) and np.isfinite(gt).all() and 0.5 < gt[:, :, 1].mean() < 2
+assert gt.shape == (n, 7696, 3) and np.isfinite(gt).all() and 0.5 < gt[:, :, 1].mean() < 2
 assert np.isnan(dh[rejected]).all() and np.isfinite(dh[kept]).all()
 print("%d of %d poses rejected: %s" % (len(rejected), n, [r["error"][-60:] for r in rows if r["error"]]))
 ' "$work/sim" $sim_n

@@ -55,7 +55,7 @@ check infer-vulkan 0 'kdsm infer: 5 poses' -- "$kdsm" infer --model "$work/hybri
 pycheck infer-outputs '
 import glob, sys, numpy as np
 a = np.load(sys.argv[1] + "/cloth.npy"); b = np.load(sys.argv[2] + "/cloth.npy")
-assert a.shape == (5, 7293, 3) and np.isfinite(a).all()
+assert a.shape == (5, 7696, 3) and np.isfinite(a).all()
 assert np.abs(a - b).max() < 1e-4, np.abs(a - b).max()  # CPU and Vulkan forward, same cloth
 assert len(glob.glob(sys.argv[1] + "/frames/cloth_*.ply")) == 5 and len(glob.glob(sys.argv[1] + "/frames/body_*.ply")) == 5
 # the cloth sits around the body: inside its bounding box grown by 10 cm
@@ -129,7 +129,7 @@ check train-bad-preset 2 '--preset huge' -- "$kdsm" train --data "$work/data" --
 # A model used with another cloth (a one-triangle cloth.ply beside the same KDSM) is refused.
 mkdir -p "$work/other" && cp "$work/data/model.kdsm" "$work/other/"
 printf 'ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 1 0\n1 1 0\n0 1 1\n3 0 1 2\n' > "$work/other/cloth.ply"
-check infer-other-cloth 3 'trained on a cloth of 7293 vertices; this dataset.s cloth has 3' -- "$kdsm" infer \
+check infer-other-cloth 3 'trained on a cloth of 7696 vertices; this dataset.s cloth has 3' -- "$kdsm" infer \
   --model "$work/hybrid.safetensors" --data "$work/other" --sample 1 --out "$work/x2" --quiet
 check eval-bad-split 2 '--split x' -- "$kdsm" eval --model "$work/hybrid.safetensors" --data "$work/data" --split x --quiet
 

@@ -32,7 +32,12 @@ const Sample& sample() {
   static const Sample s = [] {
     Sample x;
     const build::Kdsm& k = test::mannequin_kdsm_model();
-    x.shirt = cloth::make_tshirt({}, k.body);
+    // The plain offset shirt the old drape was made for: on the eased sample shirt its 12
+    // quasi-static steps from the KDSM-skinned cloth leave the loose hem up to 2 cm inside
+    // the body in some poses — one more reason it is no longer the ground truth.
+    cloth::TshirtConfig plain;
+    plain.hem_ease = plain.sleeve_ease = 0;
+    x.shirt = cloth::make_tshirt(plain, k.body);
     x.rig = std::make_unique<cloth::DrapeRig>(k, x.shirt.vertices, x.shirt.triangles);
     dataset::PoseSampler sampler(k.body.skeleton, 2026);
     for (int i = 0; i < 20; ++i) x.poses.push_back(sampler.next().pose);

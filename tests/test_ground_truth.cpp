@@ -13,6 +13,7 @@
 #include <random>
 
 #include "body/mannequin.h"
+#include "body/skeleton.h"
 #include "cloth/tshirt.h"
 #include "error.h"
 #include "sim/collision_body.h"
@@ -134,6 +135,7 @@ struct Coarse {
   sim::CollisionBody proxy;
   sim::GroundTruthConfig config;
   std::unique_ptr<sim::GroundTruthRig> rig;
+  double shirt_offset = 0;
 };
 
 const Coarse& coarse_rig() {
@@ -141,10 +143,11 @@ const Coarse& coarse_rig() {
     Coarse x;
     cloth::TshirtConfig tc;
     tc.spacing = 0.035;
+    x.shirt_offset = tc.offset;
     x.shirt = cloth::make_tshirt(tc, mannequin());
     x.config.collision.triangles = 8000;
     x.config.drive_time = 0.2;
-    x.config.max_settle_frames = 30;
+    x.config.max_settle_frames = 60;  // the eased shirt at rest settles in ~46
     x.proxy = sim::make_collision_body(mannequin(), x.config.collision);
     x.rig = std::make_unique<sim::GroundTruthRig>(mannequin(), x.shirt.vertices, x.shirt.triangles, x.config, &x.proxy);
     return x;
@@ -214,11 +217,32 @@ TEST(GroundTruth, TheRestPoseSettlesAtOnceWithNothingPiercing) {
   EXPECT_LT(r.stats.max_penetration, 1e-3);
   EXPECT_EQ(r.rejected, "");
   ASSERT_EQ(r.positions.size(), rig.rest_cloth().size());
-  // It falls onto the shoulders: down, by less than the 2 cm it hung off the body.
-  double sag = 0;
-  for (size_t v = 1; v < r.positions.size(); v += 3) sag = std::max(sag, double(rig.rest_cloth()[v] - r.positions[v]));
-  EXPECT_GT(sag, 1e-3);
-  EXPECT_LT(sag, 0.05);
+  // It falls onto the shoulders: the cloth over them (its top 5 cm inside the shoulder
+  // joints), 2 cm off the body at rest, ends resting on them — its nearest vertex at the
+  // contact distance — having come down by at least a centimetre.
+  const body::Skeleton& sk = mannequin().skeleton;
+  const double shoulder_x = std::abs(body::global_transforms(sk, body::Pose::rest(sk))[size_t(sk.find("LeftArm"))].translation().x());
+  double top = -1e9;
+  for (size_t v = 0; v < r.positions.size(); v += 3) {
+    if (std::abs(rig.rest_cloth()[v]) < shoulder_x) top = std::max(top, double(rig.rest_cloth()[v + 1]));
+  }
+  const sim::MeshCollider body(rig.skin_body(body::Pose::rest(sk)), rig.body_triangles());
+  double nearest = 1e9, rest_nearest = 1e9, drop = 0;
+  for (size_t v = 0; v < r.positions.size(); v += 3) {
+    if (!(std::abs(rig.rest_cloth()[v]) < shoulder_x && rig.rest_cloth()[v + 1] > top - 0.05)) continue;
+    const Eigen::Vector3d p(r.positions[v], r.positions[v + 1], r.positions[v + 2]);
+    const Eigen::Vector3d p0(rig.rest_cloth()[v], rig.rest_cloth()[v + 1], rig.rest_cloth()[v + 2]);
+    nearest = std::min(nearest, body.query(p, 0.1).distance);
+    rest_nearest = std::min(rest_nearest, body.query(p0, 0.1).distance);
+    drop = std::max(drop, p0.y() - p.y());
+  }
+  const Coarse& cr = coarse_rig();
+  std::printf("rest pose: the shoulders' cloth %.1f mm off the body at rest, %.1f mm settled, down %.1f mm\n",
+              1e3 * rest_nearest, 1e3 * nearest, 1e3 * drop);
+  EXPECT_GT(rest_nearest, 0.5 * cr.shirt_offset);
+  EXPECT_LT(nearest, cr.config.sim.contact_thickness + 1e-3);
+  EXPECT_GT(nearest, 0.5 * cr.config.sim.contact_thickness);
+  EXPECT_GT(drop, 0.01);
 }
 
 TEST(GroundTruth, AFastArmSwingLeavesNoVertexInsideTheBody) {

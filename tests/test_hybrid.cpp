@@ -21,10 +21,17 @@
 namespace kdsm {
 namespace {
 
-// The sample KDSM and shirt, `count` sampled poses and their drapes.
+// The sample KDSM and the plain offset shirt (no ease: the one the old drape was made for;
+// tests/test_drape.cpp), `count` sampled poses and their drapes.
+cloth::TshirtConfig plain_shirt() {
+  cloth::TshirtConfig c;
+  c.hem_ease = c.sleeve_ease = 0;
+  return c;
+}
+
 struct SamplePoses {
   const build::Kdsm& k = test::mannequin_kdsm_model();
-  const cloth::Tshirt shirt = cloth::make_tshirt({}, k.body);
+  const cloth::Tshirt shirt = cloth::make_tshirt(plain_shirt(), k.body);
   std::vector<body::Pose> poses;
   std::vector<std::vector<float>> gt;
   SamplePoses(uint64_t seed, size_t count) {

@@ -25,7 +25,10 @@ const World& world() {
   static const World w = [] {
     World x;
     x.body = body::make_mannequin();
-    x.shirt = cloth::make_tshirt({}, x.body);
+    // The plain offset shirt (no ease): every vertex 2 cm out, an expectation worked by hand.
+    cloth::TshirtConfig plain;
+    plain.hem_ease = plain.sleeve_ease = 0;
+    x.shirt = cloth::make_tshirt(plain, x.body);
     x.anchors = embed::make_anchors(x.body.mesh, x.shirt.vertices);
     x.rest_offsets = embed::uvn_offsets(x.body.mesh, x.body.mesh.vertices, x.anchors, x.shirt.vertices);
     return x;
@@ -35,7 +38,7 @@ const World& world() {
 
 TEST(Method2, RestOffsetsPointOutOfTheBodyByTheShirtsOffset) {
   const World& w = world();
-  // The shirt is the {φ = 2 cm} surface: each vertex lies along its anchor's normal, 2 cm out.
+  // The plain shirt is the {φ = 2 cm} surface: each vertex lies along its anchor's normal, 2 cm out.
   // (φ is sampled on a grid and the shirt's vertices are relaxed along it: not exact.)
   double worst_n = 0, worst_t = 0, mean_n = 0;
   const size_t np = w.rest_offsets.size() / 3;

@@ -25,7 +25,7 @@ TEST(RedGreen, SizeIsInTheDefaultRange) {
     std::printf("  level %zu: %zu tets\n", l, b.stats.tets_per_level[l]);
   }
   EXPECT_GE(b.mesh.num_tets(), 50000u);
-  EXPECT_LE(b.mesh.num_tets(), 300000u);
+  EXPECT_LE(b.mesh.num_tets(), 600000u);  // δ = 12 cm: ~458k (README)
   // Refinement reached the finest level in the band and left coarser tets inside.
   EXPECT_GT(b.stats.tets_per_level.back(), b.mesh.num_tets() / 2);
   size_t coarser = 0;

@@ -10,6 +10,8 @@
 #include <map>
 
 #include "body/gltf_import.h"
+#include "body/skeleton.h"
+#include "error.h"
 #include "cloth/tshirt.h"
 #include "kdsm_fixture.h"
 #include "tetmesh/tet_locator.h"
@@ -78,6 +80,50 @@ TEST(Tshirt, MannequinShirtIsAManifoldTubeWithFourOpenings) {
   }
   EXPECT_EQ(inside_body, 0u);
   EXPECT_EQ(outside_kdsm, 0u);
+}
+
+// The ease: the body's own distance field (not the shirt's) puts the shirt `offset` off the
+// body at the chest, offset + hem_ease at the waist cut and offset + sleeve_ease at the
+// sleeve cuts — within half a grid cell (the surface is extracted at 2 cm and relaxed);
+// with no ease it is `offset` everywhere.
+TEST(Tshirt, EaseLoosensTheHemAndTheSleeves) {
+  const test::MannequinKdsm& k = test::mannequin_kdsm();
+  const body::Skeleton& sk = k.body.skeleton;
+  const auto g = body::global_transforms(sk, body::Pose::rest(sk));
+  auto joint = [&](const char* n) { return g[size_t(sk.find(n))].translation(); };
+  const Eigen::Vector3d up = (joint("Neck") - joint("Hips")).normalized();
+  const double shoulder = 0.5 * (joint("LeftArm") + joint("RightArm")).dot(up), waist = joint("Hips").dot(up);
+  for (const bool eased : {true, false}) {
+    cloth::TshirtConfig c;
+    if (!eased) c.hem_ease = c.sleeve_ease = 0;
+    const cloth::Tshirt s = cloth::make_tshirt(c, k.body);
+    double chest = 0, hem = 0, sleeve = 0;
+    int n_chest = 0, n_hem = 0, n_sleeve = 0;
+    for (size_t v = 0; v < s.vertices.size() / 3; ++v) {
+      const Eigen::Vector3d p = Eigen::Map<const Eigen::Vector3f>(&s.vertices[3 * v]).cast<double>();
+      const double phi = k.ls.phi.sample(p), h = p.dot(up);
+      const double lateral = std::abs(p.x()) - std::abs(joint("LeftArm").x());
+      if (lateral < -0.05 && h > shoulder - 0.12 && h < shoulder - 0.06) chest += phi, ++n_chest;
+      if (lateral < -0.05 && h < waist + 0.02) hem += phi, ++n_hem;
+      if (lateral > 0.9 * 0.5 * (joint("LeftForeArm") - joint("LeftArm")).norm()) sleeve += phi, ++n_sleeve;
+    }
+    ASSERT_GT(n_chest, 20);
+    ASSERT_GT(n_hem, 20);
+    ASSERT_GT(n_sleeve, 20);
+    chest /= n_chest, hem /= n_hem, sleeve /= n_sleeve;
+    std::printf("%s: mean distance from the body at the chest %.1f mm, hem %.1f mm, sleeve ends %.1f mm\n",
+                eased ? "eased" : "no ease", 1e3 * chest, 1e3 * hem, 1e3 * sleeve);
+    const double tol = 0.004;  // metres: the relaxed surface against its field, sampled trilinearly
+    // Near the chest band the hem's ramp has begun: smoothstep of at most 12 cm over the
+    // shoulder–waist drop.
+    const double ramp = (shoulder - (shoulder - 0.12)) / (shoulder - waist), at_chest = ramp * ramp * (3 - 2 * ramp);
+    EXPECT_NEAR(chest, c.offset + 0.5 * at_chest * c.hem_ease, tol);
+    EXPECT_NEAR(hem, c.offset + c.hem_ease, tol);
+    EXPECT_NEAR(sleeve, c.offset + c.sleeve_ease, tol);
+  }
+  cloth::TshirtConfig bad;
+  bad.hem_ease = -0.01;
+  EXPECT_THROW(cloth::make_tshirt(bad, k.body), Error);
 }
 
 TEST(Tshirt, YbotShirtHasFourOpeningsToo) {

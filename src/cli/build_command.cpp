@@ -31,7 +31,7 @@ const char* const kBuildHelp =
     "  --region A,B,...     joints whose vertices make the region (default: the upper body,\n"
     "                       Hips,Spine,Spine1,Spine2,Neck,Left/RightShoulder,Arm,ForeArm)\n"
     "  --spacing CM         level-set grid spacing (default 1)\n"
-    "  --thickness CM       δ, how far the KDSM reaches outside the body (default 6)\n"
+    "  --thickness CM       δ, how far the KDSM reaches outside the body (default 12)\n"
     "  --tet-size CM        finest BCC cube size, the tets' long edge (default 2)\n"
     "  --levels N           red refinement levels below the coarse cubes (default 3)\n"
     "  --influences K       skinning weights kept per tet vertex, 1..8 (default 4)\n"
@@ -51,9 +51,10 @@ const char* const kBuildHelp =
 
 namespace {
 
-double cm(Args& args, const char* name, double fallback_cm, double lo, double hi) {
+// An option in centimetres, in metres; absent: `fallback` (metres), untouched.
+double cm(Args& args, const char* name, double fallback, double lo, double hi) {
   const std::optional<std::string> v = args.value(name);
-  if (!v) return fallback_cm / 100.0;
+  if (!v) return fallback;
   char* end = nullptr;
   const double x = std::strtod(v->c_str(), &end);
   if (end == v->c_str() || *end != '\0' || !(x >= lo && x <= hi)) {
@@ -113,11 +114,12 @@ int run_build(Args& args) {
   const std::optional<std::string> out_dir = args.value("--out");
   build::BuildConfig config = build::BuildConfig::defaults();
   if (const auto region = args.value("--region")) config.level_set.region_joints = split(*region);
-  config.level_set.spacing = cm(args, "--spacing", 1.0, 0.2, 10.0);
-  config.level_set.thickness = cm(args, "--thickness", 6.0, 0.0, 30.0);
-  config.red_green.fine_cube = cm(args, "--tet-size", 2.0, 0.2, 20.0);
-  config.red_green.levels = int(args.integer("--levels", 3, 0, 6));
-  config.weights.influences = uint32_t(args.integer("--influences", 4, 1, 8));
+  // The library's defaults are the CLI's (a build with no options is the sample's model).
+  config.level_set.spacing = cm(args, "--spacing", config.level_set.spacing, 0.2, 10.0);
+  config.level_set.thickness = cm(args, "--thickness", config.level_set.thickness, 0.0, 30.0);
+  config.red_green.fine_cube = cm(args, "--tet-size", config.red_green.fine_cube, 0.2, 20.0);
+  config.red_green.levels = int(args.integer("--levels", uint64_t(config.red_green.levels), 0, 6));
+  config.weights.influences = uint32_t(args.integer("--influences", config.weights.influences, 1, 8));
   config.mesher = args.text("--mesher", "bcc");
   const uint64_t report_n = args.integer("--report-poses", 0, 0, 10000);
   const std::optional<std::string> report_animation = args.value("--report-animation");

@@ -14,9 +14,12 @@ namespace kdsm::cli {
 
 const char* const kShirtHelp =
     "usage: kdsm shirt (--sample | --body FILE.glb) --out DIR [--offset CM] [--spacing CM]\n"
-    "                  [--resolution N]\n"
+    "                  [--hem-ease CM] [--sleeve-ease CM] [--resolution N]\n"
     "\n"
     "Makes the sample T-shirt: the surface 2 cm (--offset) off the torso and upper arms,\n"
+    "with ease — 2 cm more at the waist (--hem-ease, growing from nothing at shoulder\n"
+    "height) and 1.5 cm more at the sleeve ends (--sleeve-ease, from nothing at the\n"
+    "shoulder joint), so it hangs and folds; 0 for both gives the plain offset surface —\n"
     "cut at the neck, waist and mid upper arms (four openings), relaxed to well-shaped\n"
     "triangles. --spacing (default 2 cm) sets the resolution (~7k vertices on the\n"
     "mannequin). Writes DIR/tshirt.obj with texture coordinates in a front|back atlas of\n"
@@ -40,6 +43,18 @@ int run_shirt(Args& args) {
   };
   config.offset = centimetres("--offset", config.offset);
   config.spacing = centimetres("--spacing", config.spacing);
+  auto ease = [&](const char* name, double fallback) {
+    const std::optional<std::string> v = args.value(name);
+    if (!v) return fallback;
+    char* end = nullptr;
+    const double x = std::strtod(v->c_str(), &end);
+    if (end == v->c_str() || *end || !(x >= 0 && x <= 10)) {
+      throw Error("cli", ErrorKind::kUsage, std::string(name) + " " + *v + ": expected centimetres in [0, 10]");
+    }
+    return x / 100.0;
+  };
+  config.hem_ease = ease("--hem-ease", config.hem_ease);
+  config.sleeve_ease = ease("--sleeve-ease", config.sleeve_ease);
   const auto resolution = uint32_t(args.integer("--resolution", 128, 16, 4096));
   args.finish();
   if (sample == bool(body_file)) throw Error("cli", ErrorKind::kUsage, "kdsm shirt needs exactly one of --sample and --body FILE");

@@ -171,15 +171,40 @@ Tshirt make_tshirt(const TshirtConfig& config, const body::Body& body) {
   if (!(config.offset > 0 && config.offset < 0.1) || !(config.spacing >= 0.004 && config.spacing <= 0.05)) {
     throw Error("cloth", ErrorKind::kUsage, "T-shirt offset must be in (0, 10) cm and spacing 0.4–5 cm");
   }
+  if (!(config.hem_ease >= 0 && config.hem_ease <= 0.1) || !(config.sleeve_ease >= 0 && config.sleeve_ease <= 0.1)) {
+    throw Error("cloth", ErrorKind::kUsage, "T-shirt ease must be in [0, 10] cm");
+  }
   const std::vector<Eigen::Affine3d> g = body::global_transforms(body.skeleton, body::Pose::rest(body.skeleton));
   const Eigen::Vector3d hips = joint_position(body, g, "Hips"), neck = joint_position(body, g, "Neck"),
                         head = joint_position(body, g, "Head");
   const Eigen::Vector3d arm[2] = {joint_position(body, g, "LeftArm"), joint_position(body, g, "RightArm")};
   const Eigen::Vector3d fore[2] = {joint_position(body, g, "LeftForeArm"), joint_position(body, g, "RightForeArm")};
 
+  // The distance o(x) with its ease (tshirt.h).
+  const Eigen::Vector3d up = (neck - hips).normalized();
+  const double shoulder_height = 0.5 * (arm[0] + arm[1]).dot(up), waist = (hips - config.waist_drop * up).dot(up);
+  Eigen::Vector3d sleeve_point[2], sleeve_dir[2];
+  double sleeve_length[2];
+  for (int side = 0; side < 2; ++side) {
+    sleeve_dir[side] = (fore[side] - arm[side]).normalized();
+    sleeve_point[side] = arm[side] + config.sleeve_fraction * (fore[side] - arm[side]);
+    sleeve_length[side] = std::max(1e-6, config.sleeve_fraction * (fore[side] - arm[side]).norm());
+  }
+  auto smooth = [](double t) {
+    t = std::clamp(t, 0.0, 1.0);
+    return t * t * (3 - 2 * t);
+  };
+  auto distance_at = [&](const Eigen::Vector3d& p) {
+    double ease = config.hem_ease * smooth((shoulder_height - p.dot(up)) / std::max(1e-6, shoulder_height - waist));
+    for (int side = 0; side < 2; ++side) {
+      ease = std::max(ease, config.sleeve_ease * smooth(sleeve_dir[side].dot(p - arm[side]) / sleeve_length[side]));
+    }
+    return config.offset + ease;
+  };
+
   levelset::LevelSetConfig lc;
   lc.spacing = config.spacing;
-  lc.thickness = config.offset;
+  lc.thickness = config.offset + std::max(config.hem_ease, config.sleeve_ease);
   lc.margin = 2 * config.spacing;
   const levelset::LevelSet ls = levelset::run_level_set(lc, body);
   levelset::Grid3 grid = ls.phi;
@@ -189,7 +214,7 @@ Tshirt make_tshirt(const TshirtConfig& config, const body::Body& body) {
         float& v = grid.values[grid.index(i, j, k)];
         const bool face = i == 0 || j == 0 || k == 0 || i + 1 == grid.dims.x() ||
                           j + 1 == grid.dims.y() || k + 1 == grid.dims.z();
-        v = face ? std::max(1e-3f, std::abs(v)) : float(v - config.offset);
+        v = face ? std::max(1e-3f, std::abs(v)) : float(v - distance_at(grid.node(i, j, k)));
       }
     }
   }
@@ -197,15 +222,8 @@ Tshirt make_tshirt(const TshirtConfig& config, const body::Body& body) {
 
   // Cuts: the waist plane, a sphere around the head through the neck cut point (it opens
   // the neck without touching the shoulders), and the two sleeve planes.
-  const Eigen::Vector3d up = (neck - hips).normalized();
   const Eigen::Vector3d neck_cut = neck - config.neck_drop * up;
   const double neck_radius = (head - neck_cut).norm();
-  const double waist = (hips - config.waist_drop * up).dot(up);
-  Eigen::Vector3d sleeve_point[2], sleeve_dir[2];
-  for (int side = 0; side < 2; ++side) {
-    sleeve_dir[side] = (fore[side] - arm[side]).normalized();
-    sleeve_point[side] = arm[side] + config.sleeve_fraction * (fore[side] - arm[side]);
-  }
   std::vector<double> keep(s.vertices.size() / 3);
   const double snap = 0.25 * config.spacing;
   for (size_t v = 0; v < keep.size(); ++v) {
@@ -234,7 +252,7 @@ Tshirt make_tshirt(const TshirtConfig& config, const body::Body& body) {
     if (n == 1) on_boundary[e.first] = on_boundary[e.second] = 1;
   }
 
-  // Relax interior vertices tangentially and pull them back onto {φ = offset}, with
+  // Relax interior vertices tangentially and pull them back onto {φ = o(x)}, with
   // Delaunay edge flips between rounds.
   auto project = [&](Eigen::Vector3d p) {
     for (int step = 0; step < 3; ++step) {
@@ -243,10 +261,10 @@ Tshirt make_tshirt(const TshirtConfig& config, const body::Body& body) {
       for (int c = 0; c < 3; ++c) {
         Eigen::Vector3d d = Eigen::Vector3d::Zero();
         d[c] = h;
-        grad[c] = (ls.phi.sample(p + d) - ls.phi.sample(p - d)) / (2 * h);
+        grad[c] = (ls.phi.sample(p + d) - distance_at(p + d) - ls.phi.sample(p - d) + distance_at(p - d)) / (2 * h);
       }
       if (grad.squaredNorm() < 1e-12) break;
-      p -= (ls.phi.sample(p) - config.offset) * grad / grad.squaredNorm();
+      p -= (ls.phi.sample(p) - distance_at(p)) * grad / grad.squaredNorm();
     }
     return p;
   };
@@ -327,7 +345,7 @@ void write_obj(const std::string& path, std::span<const float> vertices,
 namespace {
 
 // Bumped whenever make_tshirt's output changes for the same inputs.
-constexpr uint32_t kShirtCacheVersion = 1;
+constexpr uint32_t kShirtCacheVersion = 2;  // 2: ease
 
 struct Fnv {
   uint64_t h = 1469598103934665603ull;
@@ -353,7 +371,7 @@ struct Fnv {
 uint64_t shirt_key(const TshirtConfig& c, const body::Body& body) {
   Fnv f;
   f.value(kShirtCacheVersion);
-  for (double v : {c.offset, c.spacing, c.neck_drop, c.waist_drop, c.sleeve_fraction}) f.value(v);
+  for (double v : {c.offset, c.spacing, c.neck_drop, c.waist_drop, c.sleeve_fraction, c.hem_ease, c.sleeve_ease}) f.value(v);
   f.value(c.relax_iterations);
   f.array(body.mesh.vertices);
   f.array(body.mesh.triangles);

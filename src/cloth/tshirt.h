@@ -3,10 +3,17 @@
 // body with the standard upper-body joints (names matched without "namespace:" prefixes),
 // cut by planes at the neck, waist and mid upper arms into a tube with four boundary loops.
 //
-//   surface {φ = offset} of the body's level set (marching tetrahedra, crossings kept off
+//   surface {φ = o(x)} of the body's level set (marching tetrahedra, crossings kept off
 //   grid nodes) → clipped exactly by the four planes (new vertices on the planes, near-
 //   vertex cuts snapped to avoid slivers) → largest connected piece → tangential
-//   relaxation of interior vertices, re-projected onto {φ = offset}.
+//   relaxation of interior vertices, re-projected onto {φ = o(x)}.
+//
+// Ease (issue 18: a shirt that hangs and folds rather than hugging the body): the distance
+// o(x) = offset + max(hem, sleeve) grows from `offset` at shoulder height to offset +
+// hem_ease at the waist cut (smoothstep in height along Hips → Neck), and along each upper
+// arm from `offset` at the shoulder joint to offset + sleeve_ease at the sleeve cut
+// (smoothstep along Arm → ForeArm): looser toward the hem, sleeves wider than the arm.
+// Zero eases give the plain offset surface.
 //
 // The grid spacing sets the resolution: ~1.2 cm gives ~5–8k vertices on the mannequin.
 #include <array>
@@ -25,6 +32,8 @@ struct TshirtConfig {
   double neck_drop = 0.02;     // neck cut this far below the Neck joint, metres
   double waist_drop = 0.0;     // waist cut this far below the Hips joint, metres
   double sleeve_fraction = 0.5;  // sleeve cut this far from Arm to ForeArm (0..1)
+  double hem_ease = 0.02;      // extra distance at the waist cut, metres (0 at shoulder height)
+  double sleeve_ease = 0.015;  // extra distance at the sleeve cuts, metres (0 at the shoulder joint)
   int relax_iterations = 20;
 };
 

@@ -32,7 +32,7 @@ enum class SignMethod { kWinding, kOpenVdb };
 struct LevelSetConfig {
   std::vector<std::string> region_joints = upper_body_joints();
   double spacing = 0.01;    // grid spacing h, metres
-  double thickness = 0.06;  // δ, metres: holds the sample drape (test_embed measures it)
+  double thickness = 0.12;  // δ, metres: holds the eased sample shirt's simulated cloth (README, issue 18)
   double margin = 0.03;     // region padding beyond the thickened band, metres
   // Exact distance is computed out to this far outside the body (and inside everywhere
   // the body is thinner than `interior_band`); beyond, |φ| is a lower bound with the right

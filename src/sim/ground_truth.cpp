@@ -166,6 +166,22 @@ struct GroundTruthRig::Drive {
   }
 };
 
+// A simulation from rest: the cloth at rest on the body in its rest pose, the body its
+// collider, the drive over both.
+struct GroundTruthRig::FromRest {
+  std::vector<float> rest_body;
+  ClothSim cloth;
+  MeshCollider body;
+  Drive drive;
+  explicit FromRest(const GroundTruthRig& rig)
+      : rest_body(rig.skin_body(body::Pose::rest(rig.skeleton_))),
+        cloth(*rig.prototype_),
+        body(rest_body, rig.body_triangles_),
+        drive{rig, cloth, body, rest_body} {
+    cloth.add_collider(&body);
+  }
+};
+
 void GroundTruthRig::lead_in(Drive& d, const body::Pose& pose, GroundTruthStats& s, const FrameObserver& observe) const {
   const body::Pose rest = body::Pose::rest(skeleton_);
   const double fps = config_.sim.frame_rate;
@@ -206,11 +222,9 @@ void GroundTruthRig::judge_into(std::span<const double> cloth, const body::Pose&
 GroundTruthResult GroundTruthRig::simulate(const body::Pose& pose, const FrameObserver& observe) const {
   const auto t0 = std::chrono::steady_clock::now();
   check_pose(pose);
-  const std::vector<float> rest_body = skin_body(body::Pose::rest(skeleton_));
-  ClothSim cloth(*prototype_);
-  MeshCollider body(rest_body, body_triangles_);
-  cloth.add_collider(&body);
-  Drive d{*this, cloth, body, rest_body};
+  FromRest run(*this);
+  ClothSim& cloth = run.cloth;
+  Drive& d = run.drive;
   GroundTruthResult r;
   lead_in(d, pose, r.stats, observe);
   judge_into(cloth.positions(), pose, r.stats);
@@ -230,11 +244,9 @@ GroundTruthStats GroundTruthRig::simulate_motion(const body::Animation& clip, co
       fail(ErrorKind::kInput, "motion frame " + std::to_string(i) + "'s time is not finite and non-decreasing");
     }
   }
-  const std::vector<float> rest_body = skin_body(body::Pose::rest(skeleton_));
-  ClothSim cloth(*prototype_);
-  MeshCollider body(rest_body, body_triangles_);
-  cloth.add_collider(&body);
-  Drive d{*this, cloth, body, rest_body};
+  FromRest run(*this);
+  ClothSim& cloth = run.cloth;
+  Drive& d = run.drive;
   GroundTruthStats lead;
   lead_in(d, clip.frames[0], lead, {});
   const double h = config_.sim.substep();
@@ -264,7 +276,7 @@ GroundTruthStats GroundTruthRig::simulate_motion(const body::Animation& clip, co
       m.slowed = n > std::max(1, int(std::lround(dt / h)));
       for (int k = 1; k <= n; ++k) {
         d.body_x = k == n ? next : skin_body(blend(clip.frames[i - 1], clip.frames[i], double(k) / n));
-        body.move_to(d.body_x, h);
+        run.body.move_to(d.body_x, h);
         cloth.substep();
       }
       for (double x : cloth.positions()) {

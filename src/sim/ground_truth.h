@@ -52,7 +52,7 @@ struct GroundTruthConfig {
   SimConfig sim;
   double drive_time = 0.4;          // seconds from the rest pose to the target (at least)
   double max_body_step = 0.01;      // metres a body vertex may move in one substep
-  int max_settle_frames = 45;       // frames of holding at most
+  int max_settle_frames = 60;       // frames of holding at most (the eased shirt at rest needs ~46)
   int min_settle_frames = 3;        // frames of holding at least
   double settle_motion = 3e-4;      // metres a vertex may move in a frame and count as still
   double settle_share = 0.015;      // share of vertices allowed to move more and be settled
@@ -159,6 +159,7 @@ class GroundTruthRig {
 
  private:
   struct Drive;
+  struct FromRest;
   void lead_in(Drive& d, const body::Pose& pose, GroundTruthStats& s, const FrameObserver& observe) const;
   void judge_into(std::span<const double> cloth, const body::Pose& pose, GroundTruthStats& s) const;
   int drive_frames(const body::Pose& from, const body::Pose& to, double seconds) const;
