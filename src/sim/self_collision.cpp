@@ -157,7 +157,8 @@ void SelfCollision::find_edge_contacts(std::span<const double> x, std::span<cons
     const auto nb0 = near_.begin() + near_start_[b], nb1 = near_.begin() + near_start_[b + 1];
     auto near = [&](uint32_t u) { return std::binary_search(na0, na1, u) || std::binary_search(nb0, nb1, u); };
     const Vec3 pa = at(x, a), pb = at(x, b), pa0 = at(x_prev, a), pb0 = at(x_prev, b);
-    const Eigen::Array3d lo = (pa.cwiseMin(pb).array() / cell_).floor(), hi = (pa.cwiseMax(pb).array() / cell_).floor();
+    const Vec3 elo = pa.cwiseMin(pb), ehi = pa.cwiseMax(pb);
+    const Eigen::Array3d lo = (elo.array() / cell_).floor(), hi = (ehi.array() / cell_).floor();
     int found = 0;
     if (((hi - lo) > 8).any()) {  // a blown-up edge: no contacts from it
       edge_count_[e] = 0;
@@ -169,16 +170,27 @@ void SelfCollision::find_edge_contacts(std::span<const double> x, std::span<cons
           const uint32_t key = bucket(i, j, k);
           for (uint32_t it = start_[key]; it < start_[key + 1] && found < kSlots; ++it) {
             const size_t f = items_[it];
+            // A triangle whose box is beyond reach of the edge's has no edge near it.
+            Vec3 tlo = at(x, triangles_[3 * f]), thi = tlo;
+            for (int c = 1; c < 3; ++c) {
+              tlo = tlo.cwiseMin(at(x, triangles_[3 * f + size_t(c)]));
+              thi = thi.cwiseMax(at(x, triangles_[3 * f + size_t(c)]));
+            }
+            if (((tlo.array() - reach) > ehi.array()).any() || ((thi.array() + reach) < elo.array()).any()) continue;
             for (int c = 0; c < 3 && found < kSlots; ++c) {
               const uint32_t o = triangle_edge_[3 * f + size_t(c)];
               if (o <= e) continue;
               const uint32_t cv = edges_[2 * size_t(o)], dv = edges_[2 * size_t(o) + 1];
+              const Vec3 pc = at(x, cv), pd = at(x, dv);
+              if (((pc.cwiseMin(pd).array() - reach) > ehi.array()).any() ||
+                  ((pc.cwiseMax(pd).array() + reach) < elo.array()).any()) {
+                continue;  // boxes apart by more than the reach
+              }
               if (near(cv) || near(dv)) continue;
               bool seen = false;
               for (int q = 0; q < found; ++q) seen = seen || edge_slots_[e * kSlots + size_t(q)].other == o;
               if (seen) continue;
               // Closest points of the segments a + s(b − a) and c + t(d − c) (Ericson §5.1.9).
-              const Vec3 pc = at(x, cv), pd = at(x, dv);
               const Vec3 d1 = pb - pa, d2 = pd - pc, r = pa - pc;
               const double aa = d1.dot(d1), ee = d2.dot(d2), ff = d2.dot(r), cc = d1.dot(r), bb = d1.dot(d2);
               const double den = aa * ee - bb * bb;
