@@ -119,7 +119,7 @@ int run_simulate(Args& args) {
     std::vector<std::string> errors;
     clip.frames = dataset::read_pose_rotations(*poses_arg, body.skeleton, errors);
     for (size_t i = 0; i < errors.size(); ++i) {
-      if (!errors[i].empty()) throw Error("simulate", ErrorKind::kInput, *poses_arg + ": " + errors[i]);
+      if (!errors[i].empty()) throw Error("simulate", ErrorKind::kInput, errors[i]);  // it names the file
     }
     for (size_t i = 0; i < clip.frames.size(); ++i) clip.times.push_back(double(i) / fps);
     motion_name = *poses_arg;
