@@ -138,7 +138,10 @@ int GroundTruthRig::drive_frames(const body::Pose& from, const body::Pose& to, d
   return frames;
 }
 
-// One frame of substeps: the body at pose_at(t) at the end of every substep while it moves.
+// One frame of substeps. A moving body is skinned at the frame's end and goes there in a
+// straight line, vertex by vertex, over the substeps (its surface velocity the chord's):
+// one skinning a frame instead of one a substep, and a substep's move exactly 1/substeps of
+// the frame's, the figure drive_frames bounds.
 struct GroundTruthRig::Drive {
   const GroundTruthRig& rig;
   ClothSim& cloth;
@@ -146,12 +149,15 @@ struct GroundTruthRig::Drive {
   std::vector<float> body_x;
   bool body_still = false;
 
-  template <class PoseAt>
-  void frame(double t0, bool moving, PoseAt&& pose_at) {
+  // body_end: the body at the frame's end (empty: it stays where it is).
+  void frame(std::span<const float> body_end) {
     const double h = cloth.config().substep();
-    for (int k = 0; k < cloth.config().substeps; ++k) {
-      if (moving) {
-        body_x = rig.skin_body(pose_at(t0 + (k + 1) * h));
+    const int n = cloth.config().substeps;
+    const std::vector<float> start = body_x;
+    for (int k = 0; k < n; ++k) {
+      if (!body_end.empty()) {
+        const float w = float(k + 1) / float(n);
+        for (size_t i = 0; i < body_x.size(); ++i) body_x[i] = k + 1 == n ? body_end[i] : start[i] + w * (body_end[i] - start[i]);
         body.move_to(body_x, h);
         body_still = false;
       } else if (!body_still) {
@@ -184,21 +190,25 @@ struct GroundTruthRig::FromRest {
 
 void GroundTruthRig::lead_in(Drive& d, const body::Pose& pose, GroundTruthStats& s, const FrameObserver& observe) const {
   const body::Pose rest = body::Pose::rest(skeleton_);
-  const double fps = config_.sim.frame_rate;
   const int drive = config_.drive_time > 0 ? drive_frames(rest, pose, config_.drive_time) : 0;
-  const double seconds = drive / fps;
-  auto pose_at = [&](double t) { return blend(rest, pose, ease(seconds > 0 ? t / seconds : 1.0)); };
-  const size_t nv = num_vertices();
   s.drive_frames = drive;
-  std::vector<double> before(d.cloth.positions().begin(), d.cloth.positions().end());
-  if (drive == 0) d.body.move_to(d.body_x = skin_body(pose), 0);
-  for (int f = 0; f < drive + config_.max_settle_frames; ++f) {
-    const bool moving = f < drive;
-    before.assign(d.cloth.positions().begin(), d.cloth.positions().end());
-    d.frame(f / fps, moving, pose_at);
+  for (int f = 0; f < drive; ++f) {
+    d.frame(skin_body(blend(rest, pose, ease(double(f + 1) / drive))));
     ++s.frames;
-    if (observe) observe({f, moving, d.cloth.positions(), d.body_x});
-    if (moving) continue;
+    if (observe) observe({f, true, d.cloth.positions(), d.body_x});
+  }
+  if (drive == 0) d.body.move_to(d.body_x = skin_body(pose), 0);
+  hold(d, config_.max_settle_frames, s, observe);
+}
+
+void GroundTruthRig::hold(Drive& d, int cap, GroundTruthStats& s, const FrameObserver& observe) const {
+  const size_t nv = num_vertices();
+  std::vector<double> before;
+  for (int f = 0; f < cap; ++f) {
+    before.assign(d.cloth.positions().begin(), d.cloth.positions().end());
+    d.frame({});
+    if (observe) observe({s.frames, false, d.cloth.positions(), d.body_x});
+    ++s.frames;
     size_t fast = 0;
     const std::span<const double> x = d.cloth.positions();
     for (size_t v = 0; v < nv; ++v) {
@@ -207,7 +217,7 @@ void GroundTruthRig::lead_in(Drive& d, const body::Pose& pose, GroundTruthStats&
     }
     s.moving_share = double(fast) / double(nv);
     s.settled = s.moving_share <= config_.settle_share;
-    if (s.settled && f + 1 - drive >= config_.min_settle_frames) break;
+    if (s.settled && f + 1 >= config_.min_settle_frames) break;
   }
 }
 
@@ -256,26 +266,23 @@ GroundTruthStats GroundTruthRig::simulate_motion(const body::Animation& clip, co
     m.index = i;
     if (i > 0) {
       // The substeps the clip's time gives, more while a body vertex would move more than
-      // max_body_step in one: the motion is slowed there, never let through the cloth.
+      // max_body_step in one: the motion is slowed there, never let through the cloth. The
+      // body goes from frame to frame in a straight line, vertex by vertex (as a frame of
+      // the drive does), so a substep moves a vertex 1/n of its chord.
       const double dt = clip.times[i] - clip.times[i - 1];
       int n = std::max(1, int(std::lround(dt / h)));
-      // The body's largest move over an eighth of the blend, sampled: n substeps move a
-      // vertex at most 8/n of it each.
       const std::vector<float> next = skin_body(clip.frames[i]);
+      const std::vector<float> start = d.body_x;
       double worst = 0;
-      std::vector<float> last = d.body_x;
-      for (int q = 1; q <= 8; ++q) {
-        const std::vector<float> now = q == 8 ? next : skin_body(blend(clip.frames[i - 1], clip.frames[i], q / 8.0));
-        for (size_t v = 0; v < now.size(); v += 3) {
-          worst = std::max(worst, double(std::hypot(now[v] - last[v], now[v + 1] - last[v + 1], now[v + 2] - last[v + 2])));
-        }
-        last = now;
+      for (size_t v = 0; v < next.size(); v += 3) {
+        worst = std::max(worst, double(std::hypot(next[v] - start[v], next[v + 1] - start[v + 1], next[v + 2] - start[v + 2])));
       }
-      n = std::max(n, int(std::ceil(8 * worst / config_.max_body_step)));
+      n = std::max(n, int(std::ceil(worst / config_.max_body_step)));
       m.substeps = n;
       m.slowed = n > std::max(1, int(std::lround(dt / h)));
       for (int k = 1; k <= n; ++k) {
-        d.body_x = k == n ? next : skin_body(blend(clip.frames[i - 1], clip.frames[i], double(k) / n));
+        const float w = float(k) / float(n);
+        for (size_t c = 0; c < next.size(); ++c) d.body_x[c] = k == n ? next[c] : start[c] + w * (next[c] - start[c]);
         run.body.move_to(d.body_x, h);
         cloth.substep();
       }

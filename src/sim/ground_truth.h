@@ -8,9 +8,10 @@
 //   drive   the body moves from the rest pose to θ over `drive_time` seconds: every joint's
 //           local rotation slerped from identity, the root translation lerped, by the eased
 //           parameter s(t) = 3τ² − 2τ³ (τ = t / drive_time: the body starts and stops at
-//           rest). The body mesh is skinned with its own weights at every substep and
-//           given to the cloth as a moving collider (sim::MeshCollider: exact closest
-//           point, Coulomb friction against its surface velocity).
+//           rest). The body mesh is skinned with its own weights at every frame's end and
+//           goes there in a straight line over the frame's substeps: a moving collider
+//           (sim::MeshCollider: exact closest point, Coulomb friction against its surface
+//           velocity).
 //   bound   no body vertex may move more than `max_body_step` in one substep (so a
 //           contact is never overtaken: the collider pushes out anything within the
 //           contact distance, and anything inside a limb to the side it came from): a pose
@@ -161,6 +162,7 @@ class GroundTruthRig {
   struct Drive;
   struct FromRest;
   void lead_in(Drive& d, const body::Pose& pose, GroundTruthStats& s, const FrameObserver& observe) const;
+  void hold(Drive& d, int cap, GroundTruthStats& s, const FrameObserver& observe) const;
   void judge_into(std::span<const double> cloth, const body::Pose& pose, GroundTruthStats& s) const;
   int drive_frames(const body::Pose& from, const body::Pose& to, double seconds) const;
   void check_pose(const body::Pose& pose) const;
