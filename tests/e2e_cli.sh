@@ -182,12 +182,13 @@ fi
 
 # The sample world with ground truth simulated for two poses (src/sim/ground_truth.h);
 # numpy reads what it wrote, and the plausibility figures are where the docs say.
-# Under the sanitizers (~10× slower) one pose.
+# Under the sanitizers (~10× slower) one pose of a coarser shirt: the same code, ~3× fewer
+# vertices.
 s="$work/sample"
-gt_n=2
-[ -n "${KDSM_SANITIZE:-}" ] && gt_n=1
+gt_n=2 spacing=2
+[ -n "${KDSM_SANITIZE:-}" ] && gt_n=1 spacing=3.5
 check sample-gt 0 'ground truth: .* poses/s' -- "$kdsm" sample --poses $gt_n --gt \
-  --previews 1 --seed 5 --out "$s"
+  --previews 1 --seed 5 --shirt-spacing $spacing --out "$s"
 check sample-no-out 2 'kdsm sample needs --out DIR' -- "$kdsm" sample --poses 3
 check sample-bad-poses 2 '--poses 0' -- "$kdsm" sample --poses 0 --out "$s"
 check sample-loads 0 'sample ok' -- "$py" - "$s" $gt_n <<'PY'

@@ -282,22 +282,28 @@ fi
 # the limits (0 here, so that most are) rejected and out of the split, the others kept, the
 # cloth of every pose in gt.npy; and
 # the simulator does not read the KDSM: a thicker, coarser KDSM gives byte-identical gt.npy.
-# Under the sanitizers (~10× slower) one pose: the same code, half the simulations.
-sim_n=2
-[ -n "${KDSM_SANITIZE:-}" ] && sim_n=1
+# Under the sanitizers (~10× slower) one pose of a coarser shirt: the same code, half the
+# simulations, ~3× fewer vertices.
+sim_n=2 sim_cloth=() sim_v=7696
+if [ -n "${KDSM_SANITIZE:-}" ]; then
+  sim_n=1
+  "$kdsm" shirt --sample --spacing 3.5 --out "$work/coarse" >/dev/null 2>&1
+  sim_cloth=(--cloth "$work/coarse/tshirt.obj")
+  sim_v=$(grep -c '^v ' "$work/coarse/tshirt.obj")
+fi
 "$py" -c 'import sys, numpy as np; np.save(sys.argv[2], np.load(sys.argv[1])[[3, 9][:int(sys.argv[3])]])' \
   "$work/full/rotations.npy" "$work/r_sim.npy" $sim_n
 check simulated 0 "kdsm generate: $sim_n poses" -- "$kdsm" generate --out "$work/sim" --kdsm "$work/full/model.kdsm" \
-  --poses "$work/r_sim.npy" --max-body-piercing 0 --max-self-piercing 0 --table-poses all --backend cpu --quiet
+  "${sim_cloth[@]}" --poses "$work/r_sim.npy" --max-body-piercing 0 --max-self-piercing 0 --table-poses all --backend cpu --quiet
 check build-thicker 0 'tets' -- "$kdsm" build --sample --thickness 9 --tet-size 3 --out "$work/thick"
 check simulated-other-kdsm 0 "kdsm generate: $sim_n poses" -- "$kdsm" generate --out "$work/sim2" \
-  --kdsm "$work/thick/model.kdsm" --poses "$work/r_sim.npy" --max-body-piercing 0 --max-self-piercing 0 \
+  --kdsm "$work/thick/model.kdsm" "${sim_cloth[@]}" --poses "$work/r_sim.npy" --max-body-piercing 0 --max-self-piercing 0 \
   --table-poses all --backend cpu --quiet
 check gt-independent-of-kdsm 0 '' -- cmp "$work/sim/gt.npy" "$work/sim2/gt.npy"
 check kdsms-differ 1 '' -- cmp -s "$work/full/model.kdsm" "$work/thick/model.kdsm"
 pycheck simulated-dataset '
 import csv, json, sys, numpy as np
-d, n = sys.argv[1], int(sys.argv[2])
+d, n, nv = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 m = json.load(open(d + "/manifest.json")); split = json.load(open(d + "/split.json"))
 rows = list(csv.DictReader(open(d + "/stats.csv")))
 assert len(rows) == n and "simulated here" in m["inputs"]["gt"], m["inputs"]
@@ -313,10 +319,10 @@ for r in rows:
 assert m["rejected"] == len(rejected) and len(m["failures"]) == len(rejected), m
 gt = np.load(d + "/gt.npy"); dh = np.load(d + "/d_hybrid.npy")
 # Every pose has its cloth in gt.npy, rejected or not (to look at); a rejected pose has no d.
-assert gt.shape == (n, 7696, 3) and np.isfinite(gt).all() and 0.5 < gt[:, :, 1].mean() < 2
+assert gt.shape == (n, nv, 3) and np.isfinite(gt).all() and 0.5 < gt[:, :, 1].mean() < 2
 assert np.isnan(dh[rejected]).all() and np.isfinite(dh[kept]).all()
 print("%d of %d poses rejected: %s" % (len(rejected), n, [r["error"][-60:] for r in rows if r["error"]]))
-' "$work/sim" $sim_n
+' "$work/sim" $sim_n $sim_v
 
 for f in "$work"/{short,seven,absent,nanstop}; do
   [ -e "$f/manifest.json" ] && { echo "FAIL $f has a manifest after a failed run"; failures=$((failures + 1)); }

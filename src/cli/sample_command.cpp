@@ -27,12 +27,14 @@ namespace kdsm::cli {
 
 const char* const kSampleHelp =
     "usage: kdsm sample --out DIR [--poses N] [--seed S] [--gt] [--threads T] [--previews K]\n"
-    "                   [--wrists] [--quiet]\n"
+    "                   [--wrists] [--shirt-spacing CM] [--quiet]\n"
     "\n"
     "Writes the built-in sample world to DIR:\n"
     "  body.glb           the mannequin: skeleton, skinned T-pose mesh (glTF 2.0, metres, Y up)\n"
     "  model.kdsm         its KDSM at default build settings (and build.json)\n"
     "  tshirt.obj         the T-shirt rest mesh, texture coordinates = front|back pixel atlas\n"
+    "                     (its vertices --shirt-spacing apart, default 2 cm: ~7.7k vertices;\n"
+    "                     3.5 cm, ~2.7k, simulates a pose ~2× faster)\n"
     "  tshirt_pixels.png  the rest positions as front|back pixel images\n"
     "  joints.txt         the skeleton's joint names, one per line, in index order\n"
     "  rotations.npy      N×J×4 float32: each pose's local joint rotations, quaternions w,x,y,z\n"
@@ -102,6 +104,8 @@ int run_sample(Args& args) {
   const int threads = int(args.integer("--threads", 0, 0, 1024));
   const size_t previews = size_t(args.integer("--previews", 4, 0, 1000));
   const bool wrists = args.flag("--wrists");
+  cloth::TshirtConfig shirt_config;
+  shirt_config.spacing = args.real("--shirt-spacing", 100 * shirt_config.spacing, 0.5, 10) / 100;
   const bool quiet = args.flag("--quiet");
   args.finish();
   if (!out_arg) throw Error("cli", ErrorKind::kUsage, "kdsm sample needs --out DIR");
@@ -122,7 +126,7 @@ int run_sample(Args& args) {
   write_text(out / "build.json", build::report_json(build_config, kdsm, build_report));
 
   // T-shirt and its pixel map.
-  const cloth::Tshirt shirt = cloth::make_tshirt_cached({}, body, cloth::shirt_cache_dir());
+  const cloth::Tshirt shirt = cloth::make_tshirt_cached(shirt_config, body, cloth::shirt_cache_dir());
   const cloth::PixelMap map = cloth::make_pixel_map(shirt.vertices, shirt.triangles, 128);
   cloth::write_obj((out / "tshirt.obj").string(), shirt.vertices, shirt.triangles, cloth::atlas_uv(map));
   {
