@@ -43,6 +43,7 @@ add_library(kdsm_core STATIC
   sim/self_collision.cpp
   sim/piercing.cpp
   sim/collision_body.cpp
+  sim/delta_mush.cpp
   sim/ground_truth.cpp
   embed/embed.cpp
   embed/method2.cpp

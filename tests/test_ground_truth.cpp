@@ -18,6 +18,7 @@
 #include "error.h"
 #include "sim/collision_body.h"
 #include "sim/colliders.h"
+#include "sim/delta_mush.h"
 #include "sim/ground_truth.h"
 #include "sim/piercing.h"
 
@@ -192,6 +193,83 @@ TEST(CollisionBody, KeepsBodyVerticesAndStaysWithinItsErrorOfTheBody) {
     worst = std::max(worst, std::abs(proxy.query(p, 0.05).distance));
   }
   EXPECT_LT(worst, 2 * config.max_error);
+}
+
+// The coarse rig's collision body at rest (#B×3), as linear blend skinning gives it.
+std::vector<float> rest_collision_body() {
+  const Coarse& c = coarse_rig();
+  std::vector<float> x;
+  for (uint32_t v : c.proxy.vertices) {
+    for (int k = 0; k < 3; ++k) x.push_back(mannequin().mesh.vertices[3 * v + size_t(k)]);
+  }
+  return x;
+}
+
+double largest_gap(std::span<const float> a, std::span<const float> b) {
+  double worst = 0;
+  for (size_t i = 0; i < a.size(); i += 3) {
+    worst = std::max(worst, double(std::hypot(a[i] - b[i], a[i + 1] - b[i + 1], a[i + 2] - b[i + 2])));
+  }
+  return worst;
+}
+
+TEST(DeltaMush, KeepsTheRestAndARigidMotionExactly) {
+  const std::vector<float> rest = rest_collision_body();
+  const sim::DeltaMush mush(rest, coarse_rig().proxy.triangles, 8);
+  std::vector<float> x = rest;
+  mush.apply(x);
+  EXPECT_LT(largest_gap(x, rest), 1e-6);
+  // Turned 70° about a tilted axis and moved: smoothing commutes with a rigid motion and
+  // every ring's best rotation is the motion's, so the detail comes back turned with it.
+  const Eigen::Affine3d m = Eigen::Translation3d(0.3, -0.2, 0.5) * Eigen::AngleAxisd(1.22, Eigen::Vector3d(1, 2, 0.5).normalized());
+  std::vector<float> moved(rest.size());
+  for (size_t i = 0; i < rest.size(); i += 3) {
+    const Eigen::Vector3d p = m * Eigen::Vector3d(rest[i], rest[i + 1], rest[i + 2]);
+    for (int k = 0; k < 3; ++k) moved[i + size_t(k)] = float(p[k]);
+  }
+  x = moved;
+  mush.apply(x);
+  EXPECT_LT(largest_gap(x, moved), 1e-5);
+  const sim::DeltaMush none(rest, coarse_rig().proxy.triangles, 0);
+  x = moved;
+  none.apply(x);
+  EXPECT_EQ(largest_gap(x, moved), 0.0);
+}
+
+TEST(DeltaMush, SmoothsAPleatAndLeavesTheBodyFarFromItAlone) {
+  // A pleat: the body's vertices within 4 cm of a point on the chest pushed ±3 mm, vertex
+  // by vertex (a fold finer than the mesh). The mush must take most of it out and leave
+  // every vertex 20 cm away where it was, to 1 % of the pleat (smoothing reaches a ring of
+  // neighbours a pass: 8 rings of this coarse body's ~2 cm edges).
+  const std::vector<float> rest = rest_collision_body();
+  const sim::DeltaMush mush(rest, coarse_rig().proxy.triangles, 8);
+  const sim::MeshCollider body(rest, coarse_rig().proxy.triangles);
+  Eigen::Vector3d centre(0, 1.25, 0.5);
+  centre = centre - body.query(centre, 1.0).distance * body.query(centre, 1.0).normal;  // onto the chest
+  std::vector<float> pleated = rest;
+  double before = 0, after = 0;
+  int inside = 0;
+  for (size_t i = 0; i < rest.size(); i += 3) {
+    const Eigen::Vector3d p(rest[i], rest[i + 1], rest[i + 2]);
+    if ((p - centre).norm() < 0.04) pleated[i + 2] += (i / 3) % 2 ? 0.003f : -0.003f;
+  }
+  std::vector<float> x = pleated;
+  mush.apply(x);
+  double far = 0;
+  for (size_t i = 0; i < rest.size(); i += 3) {
+    const Eigen::Vector3d p(rest[i], rest[i + 1], rest[i + 2]);
+    const double e_in = std::abs(pleated[i + 2] - rest[i + 2]);
+    const double e_out = std::hypot(x[i] - rest[i], x[i + 1] - rest[i + 1], x[i + 2] - rest[i + 2]);
+    if ((p - centre).norm() < 0.04) {
+      before += e_in * e_in, after += e_out * e_out;
+      ++inside;
+    }
+    if ((p - centre).norm() > 0.2) far = std::max(far, e_out);
+  }
+  ASSERT_GT(inside, 5) << "the pleat must cover several vertices";
+  std::printf("pleat over %d vertices: rms %.2f mm → %.2f mm\n", inside, 1e3 * std::sqrt(before / inside), 1e3 * std::sqrt(after / inside));
+  EXPECT_LT(after, 0.25 * before) << "the pleat's rms must fall by half at least";
+  EXPECT_LT(far, 0.01 * 0.003);
 }
 
 body::Pose arm_pose(double left_degrees, double right_degrees) {

@@ -18,6 +18,7 @@ GroundTruthOptions read_ground_truth_options(Args& args) {
   l.max_self_piercing = uint32_t(args.integer("--max-self-piercing", l.max_self_piercing, 0, UINT32_MAX));
   l.require_settled = args.flag("--require-settled");
   o.config.sim.self_collision = args.flag("--self-collision");
+  o.config.body_smoothing = int(args.integer("--body-smoothing", uint64_t(o.config.body_smoothing), 0, 1000));
   return o;
 }
 

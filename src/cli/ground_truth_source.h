@@ -30,12 +30,16 @@ namespace kdsm::cli {
   "                    edges through the body / the cloth (defaults 35, 300); --require-settled\n" \
   "                    also rejects a pose that did not settle within the frame cap\n"      \
   "  --self-collision  cloth–cloth vertex–triangle contact in the simulation (off: +45–65 %\n" \
-  "                    time a pose, and not yet better figures; src/sim/self_collision.h)\n"
+  "                    time a pose, and not yet better figures; src/sim/self_collision.h)\n"  \
+  "  --body-smoothing N  delta-mush passes over the skinned collision body (default 8: the\n"   \
+  "                    pleats skinning folds into the skin smoothed; 0: skinning as it is;\n"    \
+  "                    src/sim/delta_mush.h)\n"
 
 struct GroundTruthOptions {
   bool drape = false;               // --ground-truth drape (default sim)
   sim::GroundTruthConfig config;    // the simulator's, with --max-body-piercing N,
-                                    // --max-self-piercing N, --require-settled, --self-collision
+                                    // --max-self-piercing N, --require-settled, --self-collision,
+                                    // --body-smoothing N
 };
 GroundTruthOptions read_ground_truth_options(Args& args);
 

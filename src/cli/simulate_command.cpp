@@ -32,7 +32,7 @@ const char* const kSimulateHelp =
     "usage: kdsm simulate (--motion FILE.bvh [--name-map FILE] | --poses FILE.npy [--fps F])\n"
     "                     --out DIR [--body FILE.glb | --kdsm FILE] [--cloth REST.obj|.ply]\n"
     "                     [--start F] [--frames N] [--every K] [--judge-every K]\n"
-    "                     [--self-collision] [--quiet]\n"
+    "                     [--self-collision] [--body-smoothing N] [--quiet]\n"
     "\n"
     "Simulates the cloth through a motion, continuously (src/sim/ground_truth.h): the cloth\n"
     "starts at rest on the body in its rest pose, the body is driven to the clip's first\n"
@@ -51,6 +51,8 @@ const char* const kSimulateHelp =
     "  --every K           write every K-th frame's PLYs (default 1; 0: none)\n"
     "  --judge-every K     the plausibility figures of every K-th frame (default 1)\n"
     "  --self-collision    cloth–cloth contact (src/sim/self_collision.h)\n"
+    "  --body-smoothing N  delta-mush passes over the skinned collision body (default 8;\n"
+    "                      0: skinning as it is; src/sim/delta_mush.h)\n"
     "\n"
     "Writes to DIR, as the frames come (an interrupted run keeps what it wrote):\n"
     "  frames/cloth_NNNN.ply, frames/body_NNNN.ply   the cloth and the collision body\n"
@@ -81,6 +83,7 @@ int run_simulate(Args& args) {
   const size_t every = size_t(args.integer("--every", 1, 0, 100'000'000));
   const int judge_every = int(args.integer("--judge-every", 1, 0, 100'000'000));
   const bool self_collision = args.flag("--self-collision"), quiet = args.flag("--quiet");
+  const int body_smoothing = int(args.integer("--body-smoothing", uint64_t(sim::GroundTruthConfig{}.body_smoothing), 0, 1000));
   args.finish();
   if (!out_arg) throw Error("cli", ErrorKind::kUsage, "kdsm simulate needs --out DIR");
   if (bool(motion_arg) == bool(poses_arg)) throw Error("cli", ErrorKind::kUsage, "kdsm simulate needs one of --motion FILE.bvh, --poses FILE.npy");
@@ -139,6 +142,7 @@ int run_simulate(Args& args) {
   make_dir(every > 0 ? out / "frames" : out);
   sim::GroundTruthConfig config;
   config.sim.self_collision = self_collision;
+  config.body_smoothing = body_smoothing;
   say("building the simulation: " + body_name + ", " + cloth_name + " (" + std::to_string(rest.size() / 3) + " vertices)");
   const sim::GroundTruthRig rig(body, rest, triangles, config);
   say(motion_name + ": " + std::to_string(n) + " frames from " + std::to_string(start) + ", " +

@@ -86,6 +86,11 @@ class MeshCollider final : public Collider {
   void move_to(std::span<const float> vertices, double dt);
   SurfaceContact query(const Eigen::Vector3d& p, double reach) const override;
   double last_step() const override { return last_step_; }
+  // The generalized winding number of the mesh at p (van Oosterom & Strackee's solid
+  // angles over every triangle, / 4π): ~1 inside a closed mesh, ~0 outside, and still
+  // meaningful where the mesh folds over itself, where the pseudo-normal's sign is not.
+  // O(#F): for confirming a few points.
+  double winding_number(const Eigen::Vector3d& p) const;
 
  private:
   void rebuild();

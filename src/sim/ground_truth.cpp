@@ -13,6 +13,7 @@
 #include "error.h"
 #include "lbs.h"
 #include "sim/collision_body.h"
+#include "sim/delta_mush.h"
 #include "sim/piercing.h"
 
 namespace kdsm::sim {
@@ -66,7 +67,7 @@ GroundTruthRig::GroundTruthRig(const body::Body& body, std::span<const float> cl
       rest_(cloth_vertices.begin(), cloth_vertices.end()),
       triangles_(cloth_triangles.begin(), cloth_triangles.end()) {
   if (!(config_.drive_time >= 0 && config_.max_body_step > 0 && config_.max_settle_frames >= 0 &&
-        config_.min_settle_frames >= 0 && config_.settle_motion >= 0 && config_.settle_share >= 0 &&
+        config_.min_settle_frames >= 0 && config_.body_smoothing >= 0 && config_.settle_motion >= 0 && config_.settle_share >= 0 &&
         config_.collision.triangles > 0)) {
     fail(ErrorKind::kInput, "ground-truth settings out of range");
   }
@@ -81,6 +82,9 @@ GroundTruthRig::GroundTruthRig(const body::Body& body, std::span<const float> cl
   body_vertex_ = proxy->vertices;
   body_triangles_ = proxy->triangles;
   if (body_triangles_.empty()) fail(ErrorKind::kInput, "the body has no triangles");
+  if (config_.body_smoothing > 0) {
+    mush_ = std::make_unique<DeltaMush>(skin_body(body::Pose::rest(skeleton_)), body_triangles_, config_.body_smoothing);
+  }
 }
 
 GroundTruthRig::~GroundTruthRig() = default;
@@ -102,6 +106,7 @@ std::vector<float> GroundTruthRig::skin_body(const body::Pose& pose) const {
   body::append_skinning_transforms(skeleton_, pose, transforms);
   std::vector<float> out(body_vertex_.size() * 3);
   kernels::lbs_cpu(rig, transforms, body_vertex_, out);
+  if (mush_) mush_->apply(out);
   return out;
 }
 
@@ -307,9 +312,12 @@ GroundTruthStats GroundTruthRig::judge(std::span<const double> cloth, const body
   s.body_piercing = count_piercing_edges(cloth, edges_, bd, body_triangles_, false);
   s.self_piercing = count_piercing_edges(cloth, edges_, cloth, triangles_, true);
   const MeshCollider body(bf, body_triangles_);
+  // Depth inside the body: where the pseudo-normal says inside, confirmed by the winding
+  // number (a body folded by skinning can point a pseudo-normal the wrong way).
   for (size_t v = 0; v < cloth.size() / 3; ++v) {
-    const SurfaceContact c = body.query({cloth[3 * v], cloth[3 * v + 1], cloth[3 * v + 2]}, 0.05);
-    s.max_penetration = std::max(s.max_penetration, -c.distance);
+    const Eigen::Vector3d p(cloth[3 * v], cloth[3 * v + 1], cloth[3 * v + 2]);
+    const SurfaceContact c = body.query(p, 0.05);
+    if (-c.distance > s.max_penetration && body.winding_number(p) > 0.5) s.max_penetration = -c.distance;
   }
   ClothSim at(*prototype_);
   at.set_positions(cloth);

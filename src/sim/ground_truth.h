@@ -37,6 +37,7 @@
 #include "body/body.h"
 #include "sim/cloth_sim.h"
 #include "sim/collision_body.h"
+#include "sim/delta_mush.h"
 
 namespace kdsm::sim {
 
@@ -58,6 +59,9 @@ struct GroundTruthConfig {
   double settle_motion = 3e-4;      // metres a vertex may move in a frame and count as still
   double settle_share = 0.015;      // share of vertices allowed to move more and be settled
   CollisionBodyConfig collision;    // the decimated body the cloth collides with
+  // Delta mush passes over the skinned collision body (sim/delta_mush.h: skinning's pleats
+  // smoothed, the rest detail kept); 0: the body exactly as linear blend skinning gives it.
+  int body_smoothing = 8;
   PlausibilityLimits limits;
 
   static GroundTruthConfig defaults() { return {}; }
@@ -177,6 +181,7 @@ class GroundTruthRig {
   std::vector<float> rest_;                 // #V×3 the rest cloth
   std::vector<uint32_t> triangles_, edges_;
   std::unique_ptr<ClothSim> prototype_;     // the cloth at rest, its matrix built once
+  std::unique_ptr<DeltaMush> mush_;         // none when body_smoothing is 0
 };
 
 // Every pose, threads over poses (threads 0: all cores). done(i, result) is called once per

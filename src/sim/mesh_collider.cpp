@@ -114,4 +114,15 @@ SurfaceContact MeshCollider::query(const Eigen::Vector3d& p, double reach) const
   return c;
 }
 
+double MeshCollider::winding_number(const Eigen::Vector3d& p) const {
+  double sum = 0;
+  for (size_t f = 0; f < triangles_.size(); f += 3) {
+    const Eigen::Vector3d a = corner(x_, triangles_[f]) - p, b = corner(x_, triangles_[f + 1]) - p,
+                          c = corner(x_, triangles_[f + 2]) - p;
+    const double la = a.norm(), lb = b.norm(), lc = c.norm();
+    sum += 2 * std::atan2(a.dot(b.cross(c)), la * lb * lc + a.dot(b) * lc + b.dot(c) * la + c.dot(a) * lb);
+  }
+  return sum / (4 * M_PI);
+}
+
 }  // namespace kdsm::sim
