@@ -203,19 +203,24 @@ assert np.allclose(np.linalg.norm(rot, axis=2), 1, atol=1e-5)
 assert inp.shape == (n, 90) and gt.shape == (n, v, 3) and gt.dtype == np.float32, (inp.shape, gt.shape)
 R = inp.reshape(n, 10, 3, 3)  # rotations: orthonormal, det 1
 assert np.allclose(R @ R.transpose(0, 1, 3, 2), np.eye(3), atol=1e-5)
-assert np.isfinite(gt).all() and 0.5 < gt[:, :, 1].mean() < 2.0  # metres, about chest height
+rows = [l.split(",") for l in open(f"{s}/drape.csv").read().splitlines()]
+assert len(rows) == n + 1 and rows[0][0] == "pose" and "gt_body_piercing" in rows[0] and rows[0][-1] == "rejected", rows[0]
+col = {c: i for i, c in enumerate(rows[0])}
+# A pose whose body crosses itself under the cloth is rejected unsimulated: a NaN row.
+sim = np.array([int(r[col["gt_simulated"]]) == 1 for r in rows[1:]])
+assert sim[0], "the seed's pose 0 is simulated (its settling strip is below)"
+assert np.isfinite(gt[sim]).all() and np.isnan(gt[~sim]).all() and 0.5 < gt[sim][:, :, 1].mean() < 2.0  # metres, chest height
 obj = [l for l in open(f"{s}/gt_0000.obj") if l.startswith("v ")]
 assert len(obj) == v and np.allclose([float(x) for x in obj[0].split()[1:]], gt[0, 0], atol=1e-5)
 for f in ["body.glb", "model.kdsm", "tshirt.obj", "gt_0000.png", "gt_0000_settle.png", "drape.csv"]:
     assert open(f"{s}/{f}", "rb").read(4), f
 assert open(f"{s}/body.glb", "rb").read(4) == b"glTF"
-rows = [l.split(",") for l in open(f"{s}/drape.csv").read().splitlines()]
-assert len(rows) == n + 1 and rows[0][0] == "pose" and "gt_body_piercing" in rows[0] and rows[0][-1] == "rejected", rows[0]
-col = {c: i for i, c in enumerate(rows[0])}
 for r in rows[1:]:
-    assert len(r) == len(rows[0]) and int(r[col["gt_frames"]]) > 0, r
+    simulated = int(r[col["gt_simulated"]]) == 1
+    assert len(r) == len(rows[0]) and (int(r[col["gt_frames"]]) > 0) == simulated, r
+    assert simulated == (int(r[col["gt_body_self_piercing"]]) <= 20), r
     assert (r[-1] != "") == (int(r[col["gt_body_piercing"]]) > 35 or int(r[col["gt_self_piercing"]]) > 300
-                             or float(r[col["gt_strain_max"]]) > 1.0), r
+                             or float(r[col["gt_strain_max"]]) > 1.0 or not simulated), r
 assert meta["gt_settled"] <= n and len(meta["gt_rejected"]) == sum(r[-1] != "" for r in rows[1:]), meta
 print("sample ok")
 PY

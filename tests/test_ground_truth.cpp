@@ -356,6 +356,44 @@ TEST(GroundTruth, AFastArmSwingLeavesNoVertexInsideTheBody) {
   EXPECT_LT(r.stats.strain.max, 1.0);
 }
 
+TEST(GroundTruth, APoseWithTheArmsInTheTorsoIsRejectedUnsimulated) {
+  const sim::GroundTruthRig& rig = *coarse_rig().rig;
+  const body::Skeleton& sk = mannequin().skeleton;
+  const uint32_t limit = coarse_rig().config.limits.max_body_self_piercing;
+  // The body under the cloth: some of the body's edges, not all (not the legs, the head).
+  const size_t all_edges = sim::mesh_edges(rig.body_triangles()).size() / 2;
+  EXPECT_GT(rig.under_cloth_edges().size() / 2, all_edges / 10);
+  EXPECT_LT(rig.under_cloth_edges().size() / 2, all_edges * 3 / 4);
+  EXPECT_EQ(rig.body_self_piercing(body::Pose::rest(sk)), 0u);
+  // Arms 20° off the sides: apart from the torso. Arms 10° past the sides: inside it.
+  const uint32_t apart = rig.body_self_piercing(arm_pose(-70, 70)), inside = rig.body_self_piercing(arm_pose(-100, 100));
+  // The elbow bent shut folds the forearm into the upper arm, beyond the sleeve: edges
+  // through the body, few of them under the cloth.
+  body::Pose elbows = body::Pose::rest(sk);
+  for (const char* j : {"LeftForeArm", "RightForeArm"}) {
+    elbows.local_rotations[size_t(sk.find(j))] = Eigen::Quaterniond(Eigen::AngleAxisd(150 * M_PI / 180, Eigen::Vector3d::UnitY()));
+  }
+  const std::vector<float> bent = rig.skin_body(elbows);
+  const std::vector<double> bd(bent.begin(), bent.end());
+  const uint32_t elbow_all = sim::count_piercing_edges(bd, sim::mesh_edges(rig.body_triangles()), bd, rig.body_triangles(), true);
+  const uint32_t elbow_under = rig.body_self_piercing(elbows);
+  std::printf("body edges through the body under the cloth: arms apart %u, in the torso %u; elbows shut %u (%u in all)\n",
+              apart, inside, elbow_under, elbow_all);
+  EXPECT_LE(apart, limit);
+  EXPECT_GT(inside, 2 * limit);
+  EXPECT_GT(elbow_all, 2 * limit);
+  EXPECT_LT(elbow_under, elbow_all / 2);
+
+  const sim::GroundTruthResult r = rig.simulate(arm_pose(-100, 100));
+  EXPECT_FALSE(r.stats.simulated);
+  EXPECT_EQ(r.stats.frames, 0);
+  EXPECT_TRUE(r.positions.empty());
+  EXPECT_EQ(r.stats.body_self_piercing, inside);
+  EXPECT_NE(r.rejected.find("the body intersects itself under the cloth: " + std::to_string(inside)), std::string::npos) << r.rejected;
+  EXPECT_NE(r.rejected.find("not simulated"), std::string::npos) << r.rejected;
+  EXPECT_LT(r.stats.seconds, 1.0) << "rejected on the body alone, it costs a skinning and a count";
+}
+
 TEST(GroundTruth, SameBytesForAnyThreadCount) {
   const sim::GroundTruthRig& rig = *coarse_rig().rig;
   const std::vector<body::Pose> poses = {arm_pose(-40, 30), arm_pose(20, -50)};
@@ -446,6 +484,20 @@ TEST(GroundTruth, TheLimitsRejectWhatTheyName) {
   s.body_piercing = 35;
   s.self_piercing = 300;
   EXPECT_EQ(sim::implausible(s, l), "") << "the limits are inclusive";
+  s.body_self_piercing = 20;
+  EXPECT_EQ(sim::implausible(s, l), "") << "the limits are inclusive";
+  s.body_self_piercing = 21;
+  EXPECT_NE(sim::implausible(s, l).find("the body intersects itself under the cloth: 21 body edges (limit 20)"), std::string::npos);
+  EXPECT_EQ(sim::implausible(s, l).find("not simulated"), std::string::npos) << "it was simulated";
+  s.simulated = false;
+  s.settled = false;
+  sim::PlausibilityLimits settled_only = l;
+  settled_only.require_settled = true;
+  EXPECT_NE(sim::implausible(s, settled_only).find("; not simulated"), std::string::npos);
+  EXPECT_EQ(sim::implausible(s, settled_only).find("not settled"), std::string::npos) << "not simulated, not unsettled";
+  s.simulated = true;
+  s.settled = true;
+  s.body_self_piercing = 0;
   s.body_piercing = 36;
   EXPECT_NE(sim::implausible(s, l).find("36 cloth edges pierce the body (limit 35)"), std::string::npos);
   s.self_piercing = 301;

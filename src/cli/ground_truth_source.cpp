@@ -16,6 +16,7 @@ GroundTruthOptions read_ground_truth_options(Args& args) {
   sim::PlausibilityLimits& l = o.config.limits;
   l.max_body_piercing = uint32_t(args.integer("--max-body-piercing", l.max_body_piercing, 0, UINT32_MAX));
   l.max_self_piercing = uint32_t(args.integer("--max-self-piercing", l.max_self_piercing, 0, UINT32_MAX));
+  l.max_body_self_piercing = uint32_t(args.integer("--max-body-self-piercing", l.max_body_self_piercing, 0, UINT32_MAX));
   l.require_settled = args.flag("--require-settled");
   o.config.sim.self_collision = args.flag("--self-collision");
   o.config.body_smoothing = int(args.integer("--body-smoothing", uint64_t(o.config.body_smoothing), 0, 1000));
@@ -37,7 +38,8 @@ std::string GroundTruthSource::describe() const {
   if (!sim_) return "the quasi-static drape on the CPU (src/cloth/drape.h, started from the KDSM; --ground-truth drape)";
   const sim::PlausibilityLimits& l = sim_->config().limits;
   return "simulated here on the CPU (src/sim/ground_truth.h; rejected beyond " + std::to_string(l.max_body_piercing) +
-         " body-piercing or " + std::to_string(l.max_self_piercing) + " self-piercing edges" +
+         " body-piercing or " + std::to_string(l.max_self_piercing) + " self-piercing edges, or unsimulated beyond " +
+         std::to_string(l.max_body_self_piercing) + " body edges through the body under the cloth" +
          (l.require_settled ? ", or unsettled)" : ")") +
          (sim_->config().sim.self_collision ? ", with self-collision" : "");
 }

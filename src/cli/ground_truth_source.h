@@ -29,6 +29,9 @@ namespace kdsm::cli {
   "  --max-body-piercing N, --max-self-piercing N   reject a simulated pose with more cloth\n"    \
   "                    edges through the body / the cloth (defaults 35, 300); --require-settled\n" \
   "                    also rejects a pose that did not settle within the frame cap\n"      \
+  "  --max-body-self-piercing N   reject a pose, before simulating it, whose body crosses\n"  \
+  "                    itself under the cloth in more than N edges (an arm in the torso;\n"    \
+  "                    default 20)\n"                                                           \
   "  --self-collision  cloth–cloth vertex–triangle contact in the simulation (off: +45–65 %\n" \
   "                    time a pose, and not yet better figures; src/sim/self_collision.h)\n"  \
   "  --body-smoothing N  delta-mush passes over the skinned collision body (default 8: the\n"   \
@@ -38,7 +41,8 @@ namespace kdsm::cli {
 struct GroundTruthOptions {
   bool drape = false;               // --ground-truth drape (default sim)
   sim::GroundTruthConfig config;    // the simulator's, with --max-body-piercing N,
-                                    // --max-self-piercing N, --require-settled, --self-collision,
+                                    // --max-self-piercing N, --max-body-self-piercing N,
+                                    // --require-settled, --self-collision,
                                     // --body-smoothing N
 };
 GroundTruthOptions read_ground_truth_options(Args& args);

@@ -146,24 +146,36 @@ int run_methods(Args& args) {
     size_t done = 0;
     source.run(poses, 0, [&](size_t i, sim::GroundTruthResult&& r) {
       if (!r.error.empty()) throw Error("methods", ErrorKind::kInternal, "pose " + std::to_string(i) + ": " + r.error);
-      gt[i] = std::move(r.positions);
+      gt[i] = std::move(r.positions);  // empty: rejected on its body alone, not simulated
       progress.update(++done);
     });
     progress.finish();
   }
+  size_t unsimulated = 0;
+  for (const std::vector<float>& g : gt) unsimulated += g.empty() ? 1 : 0;
+  if (unsimulated && !quiet) {
+    std::fprintf(stderr, "kdsm methods: %zu of %zu poses left out: the body intersects itself under the cloth (not simulated)\n",
+                 unsimulated, num_poses);
+  }
+  bool first = true;
   embed::MethodsRunner runner(kdsm, shirt.vertices, shirt.triangles, *kernels.point_in_tet, seed,
                               hybrid, kernels.jacobi.get());
   Progress progress("methods", num_poses, quiet);
   for (size_t i = 0; i < num_poses; ++i) {
+    if (gt[i].empty()) {
+      progress.update(i + 1);
+      continue;
+    }
     const embed::PoseMethods m = runner.run(poses[i], gt[i], i);
-    if (i == 0) {
+    if (first) {
+      first = false;
       write_d_views(out / "d_pose0.png", map, shirt, m);
       std::vector<float> colours(shirt.vertices.size());
       const float palette[4][3] = {{0.75f, 0.75f, 0.75f}, {0.2f, 0.4f, 0.9f}, {0.1f, 0.7f, 0.2f}, {0.9f, 0.15f, 0.1f}};
       for (size_t p = 0; p < m.hybrid.state.size(); ++p) {
         std::copy_n(palette[int(m.hybrid.state[p])], 3, &colours[3 * p]);
       }
-      write_state_views(out / "hybrid_pose0.png", gt[0], shirt, colours, palette);
+      write_state_views(out / "hybrid_pose0.png", gt[i], shirt, colours, palette);
     }
     progress.update(i + 1);
   }

@@ -196,6 +196,7 @@ int run_sample(Args& args) {
       } else if (!r.rejected.empty()) {  // kept in gt.npy, named here: the user decides
         rejected.push_back("pose " + std::to_string(i) + ": " + r.rejected);
         why[i] = r.rejected;
+        if (r.positions.empty()) r.positions.assign(3 * nv, NAN);  // not simulated (its body alone)
       }
       gt_npy.write_row(i, r.positions);
       stats[i] = r.stats;

@@ -152,7 +152,7 @@ int run_simulate(Args& args) {
   io::NpyRowWriter cloth_npy(out / "cloth.npy", n, {nv, 3});
   std::ofstream csv(out / "frames.csv");
   if (!csv) throw Error("simulate", ErrorKind::kIo, "cannot write " + (out / "frames.csv").string());
-  csv << "frame,clip_frame,time_s,substeps,slowed,judged,body_piercing,self_piercing,depth_mm,strain_p99,strain_max\n";
+  csv << "frame,clip_frame,time_s,substeps,slowed,judged,body_piercing,self_piercing,depth_mm,strain_p99,strain_max,body_self_piercing\n";
   std::vector<std::pair<std::vector<float>, std::vector<float>>> strip;
   std::vector<float> row(3 * nv);
   size_t slowed = 0, judged = 0;
@@ -170,9 +170,9 @@ int run_simulate(Args& args) {
     }
     const sim::GroundTruthStats& s = f.stats;
     char line[256];
-    std::snprintf(line, sizeof line, "%zu,%zu,%.5f,%d,%d,%d,%u,%u,%.3f,%.4f,%.4f\n", f.index, start + f.index,
+    std::snprintf(line, sizeof line, "%zu,%zu,%.5f,%d,%d,%d,%u,%u,%.3f,%.4f,%.4f,%u\n", f.index, start + f.index,
                   clip.times[f.index], f.substeps, f.slowed ? 1 : 0, f.judged ? 1 : 0, s.body_piercing, s.self_piercing,
-                  1e3 * s.max_penetration, s.strain.p99_abs, s.strain.max);
+                  1e3 * s.max_penetration, s.strain.p99_abs, s.strain.max, s.body_self_piercing);
     csv << line << std::flush;
     slowed += f.slowed ? 1 : 0;
     if (f.judged) {

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <cmath>
 
+#include "body/closest_point.h"
 #include "body/pose_batch.h"
 #include "body/skeleton.h"
 #include "error.h"
@@ -40,19 +41,23 @@ std::string implausible(const GroundTruthStats& s, const PlausibilityLimits& l) 
   if (!(s.strain.max <= l.max_strain)) {
     add("a triangle is stretched by " + std::to_string(s.strain.max) + " (limit " + std::to_string(l.max_strain) + ")");
   }
-  if (l.require_settled && !s.settled) add("not settled after " + std::to_string(s.frames) + " frames");
+  if (l.require_settled && s.simulated && !s.settled) add("not settled after " + std::to_string(s.frames) + " frames");
+  if (s.body_self_piercing > l.max_body_self_piercing) {
+    add("the body intersects itself under the cloth: " + std::to_string(s.body_self_piercing) + " body edges (limit " +
+        std::to_string(l.max_body_self_piercing) + ")" + (s.simulated ? "" : "; not simulated"));
+  }
   return why;
 }
 
 const char* const kGroundTruthCsvColumns =
     "gt_frames,gt_drive_frames,gt_settled,gt_moving_share,gt_body_piercing,gt_self_piercing,gt_depth_mm,"
-    "gt_strain_max,gt_strain_min,gt_strain_p99,gt_seconds";
+    "gt_strain_max,gt_strain_min,gt_strain_p99,gt_seconds,gt_body_self_piercing,gt_simulated";
 
 std::string ground_truth_csv(const GroundTruthStats& s) {
   char line[256];
-  std::snprintf(line, sizeof line, "%d,%d,%d,%.4f,%u,%u,%.3f,%.4f,%.4f,%.4f,%.3f", s.frames, s.drive_frames,
+  std::snprintf(line, sizeof line, "%d,%d,%d,%.4f,%u,%u,%.3f,%.4f,%.4f,%.4f,%.3f,%u,%d", s.frames, s.drive_frames,
                 s.settled ? 1 : 0, s.moving_share, s.body_piercing, s.self_piercing, 1e3 * s.max_penetration,
-                s.strain.max, s.strain.min, s.strain.p99_abs, s.seconds);
+                s.strain.max, s.strain.min, s.strain.p99_abs, s.seconds, s.body_self_piercing, s.simulated ? 1 : 0);
   return line;
 }
 
@@ -68,7 +73,7 @@ GroundTruthRig::GroundTruthRig(const body::Body& body, std::span<const float> cl
       triangles_(cloth_triangles.begin(), cloth_triangles.end()) {
   if (!(config_.drive_time >= 0 && config_.max_body_step > 0 && config_.max_settle_frames >= 0 &&
         config_.min_settle_frames >= 0 && config_.body_smoothing >= 0 && config_.settle_motion >= 0 && config_.settle_share >= 0 &&
-        config_.collision.triangles > 0)) {
+        config_.collision.triangles > 0 && config_.under_cloth >= 0)) {
     fail(ErrorKind::kInput, "ground-truth settings out of range");
   }
   prototype_ = std::make_unique<ClothSim>(rest_, triangles_, config_.sim);
@@ -85,6 +90,24 @@ GroundTruthRig::GroundTruthRig(const body::Body& body, std::span<const float> cl
   if (config_.body_smoothing > 0) {
     mush_ = std::make_unique<DeltaMush>(skin_body(body::Pose::rest(skeleton_)), body_triangles_, config_.body_smoothing);
   }
+  // The body under the cloth: collision vertices within under_cloth of the rest cloth.
+  const std::vector<float> rest_body = skin_body(body::Pose::rest(skeleton_));
+  const body::ClosestPointQuery near_cloth(rest_, triangles_);
+  std::vector<uint8_t> under(rest_body.size() / 3);
+  for (size_t v = 0; v < under.size(); ++v) {
+    const Eigen::Vector3d p(rest_body[3 * v], rest_body[3 * v + 1], rest_body[3 * v + 2]);
+    under[v] = near_cloth.closest(p, config_.under_cloth).triangle != body::ClosestPointQuery::kNoTriangle;
+  }
+  const std::vector<uint32_t> edges = mesh_edges(body_triangles_);
+  for (size_t e = 0; e < edges.size(); e += 2) {
+    if (under[edges[e]] && under[edges[e + 1]]) under_cloth_edges_.insert(under_cloth_edges_.end(), {edges[e], edges[e + 1]});
+  }
+}
+
+uint32_t GroundTruthRig::body_self_piercing(const body::Pose& pose) const {
+  const std::vector<float> bf = skin_body(pose);
+  const std::vector<double> bd(bf.begin(), bf.end());
+  return count_piercing_edges(bd, under_cloth_edges_, bd, body_triangles_, true);
 }
 
 GroundTruthRig::~GroundTruthRig() = default;
@@ -229,6 +252,7 @@ void GroundTruthRig::hold(Drive& d, int cap, GroundTruthStats& s, const FrameObs
 void GroundTruthRig::judge_into(std::span<const double> cloth, const body::Pose& pose, GroundTruthStats& s) const {
   const GroundTruthStats judged = judge(cloth, pose);
   s.body_piercing = judged.body_piercing;
+  s.body_self_piercing = judged.body_self_piercing;
   s.self_piercing = judged.self_piercing;
   s.max_penetration = judged.max_penetration;
   s.strain = judged.strain;
@@ -237,10 +261,17 @@ void GroundTruthRig::judge_into(std::span<const double> cloth, const body::Pose&
 GroundTruthResult GroundTruthRig::simulate(const body::Pose& pose, const FrameObserver& observe) const {
   const auto t0 = std::chrono::steady_clock::now();
   check_pose(pose);
+  GroundTruthResult r;
+  r.stats.body_self_piercing = body_self_piercing(pose);
+  if (r.stats.body_self_piercing > config_.limits.max_body_self_piercing) {  // no cloth can lie there
+    r.stats.simulated = false;
+    r.rejected = implausible(r.stats, config_.limits);
+    r.stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return r;
+  }
   FromRest run(*this);
   ClothSim& cloth = run.cloth;
   Drive& d = run.drive;
-  GroundTruthResult r;
   lead_in(d, pose, r.stats, observe);
   judge_into(cloth.positions(), pose, r.stats);
   r.positions.assign(cloth.positions().begin(), cloth.positions().end());
@@ -311,6 +342,7 @@ GroundTruthStats GroundTruthRig::judge(std::span<const double> cloth, const body
   const std::vector<double> bd(bf.begin(), bf.end());
   s.body_piercing = count_piercing_edges(cloth, edges_, bd, body_triangles_, false);
   s.self_piercing = count_piercing_edges(cloth, edges_, cloth, triangles_, true);
+  s.body_self_piercing = count_piercing_edges(bd, under_cloth_edges_, bd, body_triangles_, true);
   const MeshCollider body(bf, body_triangles_);
   // Depth inside the body: where the pseudo-normal says inside, confirmed by the winding
   // number (a body folded by skinning can point a pseudo-normal the wrong way).

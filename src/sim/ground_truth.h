@@ -20,6 +20,12 @@
 //   hold    the body stays at θ; the cloth settles. Settled: at most `settle_share` of the
 //           vertices moved more than `settle_motion` over the last frame. The simulation
 //           stops when settled or after `max_settle_frames` frames of holding.
+//   body    before any of it, the body in θ is judged on its own: body edges under the cloth
+//           (both ends within `under_cloth` of the rest cloth, in the rest pose) that cross
+//           another body triangle — an arm pushed into the torso, where the sleeve would
+//           have to be. Beyond limits.max_body_self_piercing the pose is rejected without
+//           being simulated: no cloth can lie there (bench/RESULTS.md, issue 18: seed 5's
+//           pose 8, 88 such edges, tore its sleeve off in every setting tried).
 //   judge   the plausibility figures (sim/piercing.h; strain, depth): cloth edges piercing
 //           the body, cloth edges piercing other cloth triangles, settled or not, the
 //           triangles' principal strains; a pose beyond `limits` is rejected with its
@@ -46,6 +52,10 @@ namespace kdsm::sim {
 struct PlausibilityLimits {
   uint32_t max_body_piercing = 35;
   uint32_t max_self_piercing = 300;
+  // Body edges under the cloth crossing the body (the pose's own self-intersection, judged
+  // before simulating). 20: the rest pose has 0, and of 16 sampled poses the 4 over 20
+  // had 16–729 cloth edges through the body (RESULTS.md, issue 18, fifth part).
+  uint32_t max_body_self_piercing = 20;
   double max_strain = 1.0;         // the largest principal strain of any triangle
   bool require_settled = false;    // an unsettled pose is recorded; rejected only if true
 };
@@ -59,6 +69,7 @@ struct GroundTruthConfig {
   double settle_motion = 3e-4;      // metres a vertex may move in a frame and count as still
   double settle_share = 0.015;      // share of vertices allowed to move more and be settled
   CollisionBodyConfig collision;    // the decimated body the cloth collides with
+  double under_cloth = 0.05;        // metres: the body this near the rest cloth is "under" it
   // Delta mush passes over the skinned collision body (sim/delta_mush.h: skinning's pleats
   // smoothed, the rest detail kept); 0: the body exactly as linear blend skinning gives it.
   int body_smoothing = 8;
@@ -74,6 +85,8 @@ struct GroundTruthStats {
   double moving_share = 0;         // share of vertices that moved > settle_motion in the last frame
   uint32_t body_piercing = 0;      // cloth edges crossing a body triangle
   uint32_t self_piercing = 0;      // cloth edges crossing a cloth triangle (not of their fan)
+  uint32_t body_self_piercing = 0; // body edges under the cloth crossing the body, in the target pose
+  bool simulated = true;           // false: rejected on the body alone, before simulating
   double max_penetration = 0;      // metres, deepest cloth vertex inside the body
   StrainStats strain;              // principal strains of the cloth's triangles
   double seconds = 0;              // wall time of this pose
@@ -87,7 +100,7 @@ extern const char* const kGroundTruthCsvColumns;  // "gt_frames,gt_settled,…" 
 std::string ground_truth_csv(const GroundTruthStats& stats);
 
 struct GroundTruthResult {
-  std::vector<float> positions;    // #V×3, metres, model frame; empty when the pose failed
+  std::vector<float> positions;    // #V×3, metres, model frame; empty when the pose failed or was not simulated
   GroundTruthStats stats;
   std::string error;               // why the pose failed (run_ground_truth), else empty
   std::string rejected;            // implausible(stats, limits), else empty
@@ -161,6 +174,10 @@ class GroundTruthRig {
 
   // The plausibility figures of the cloth at `cloth` (#V×3) on the body in `pose`.
   GroundTruthStats judge(std::span<const double> cloth, const body::Pose& pose) const;
+  // Body edges under the cloth that cross the body in `pose` (its self-intersection there).
+  uint32_t body_self_piercing(const body::Pose& pose) const;
+  // The body edges under the cloth (#E×2 over the collision body's vertices).
+  std::span<const uint32_t> under_cloth_edges() const { return under_cloth_edges_; }
 
  private:
   struct Drive;
@@ -178,6 +195,7 @@ class GroundTruthRig {
   std::vector<float> body_weights_;
   std::vector<uint32_t> body_vertex_;       // collision vertex → body mesh vertex
   std::vector<uint32_t> body_triangles_;    // #T×3 over collision vertices
+  std::vector<uint32_t> under_cloth_edges_; // #E×2 collision-body edges under the rest cloth
   std::vector<float> rest_;                 // #V×3 the rest cloth
   std::vector<uint32_t> triangles_, edges_;
   std::unique_ptr<ClothSim> prototype_;     // the cloth at rest, its matrix built once
