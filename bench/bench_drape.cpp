@@ -2,8 +2,13 @@
 // mannequin's KDSM at default settings.
 //   BM_drape/pose        one pose on one thread: the latency a core spends per pose
 //   BM_drape/batch/T     a batch of 16 poses threaded over T workers: throughput
-// Counters: ms/pose (per pose of the batch), poses/s. CPU only: the solve has no Vulkan twin.
+//   BM_ground_truth/pose the simulated ground truth (src/sim/ground_truth.h) of one pose on one
+//                        thread, split by phase (local, solve, contact, self, body, judge: ms a pose)
+//   BM_ground_truth/batch/T  4 poses threaded over T workers: throughput
+// Counters: ms/pose (per pose of the batch), poses/s. CPU only: neither has a Vulkan twin yet.
 #include <benchmark/benchmark.h>
+
+#include <omp.h>
 
 #include <chrono>
 
@@ -12,6 +17,7 @@
 #include "cloth/tshirt.h"
 #include "dataset/pose_sampler.h"
 #include "kdsm/build.h"
+#include "sim/ground_truth.h"
 
 namespace kdsm::bench {
 namespace {
@@ -66,8 +72,77 @@ void bm_batch(benchmark::State& state) {
   state.counters["poses/s"] = n / s;
 }
 
+// The simulator that replaced it as the ground truth (src/sim/ground_truth.h), on poses
+// of seed 7 (none rejected on its body alone): the drive from rest and the hold, one
+// thread; the split by phase per pose (ms), and per substep.
+const sim::GroundTruthRig& sim_rig() {
+  static const sim::GroundTruthRig r(world().kdsm.body, world().shirt.vertices, world().shirt.triangles);
+  return r;
+}
+
+std::vector<body::Pose> sim_poses() {
+  dataset::PoseSampler sampler(world().kdsm.body.skeleton, 7);
+  std::vector<body::Pose> p;
+  for (int i = 0; i < 4; ++i) p.push_back(sampler.next().pose);
+  return p;
+}
+
+void bm_sim_pose(benchmark::State& state) {
+  omp_set_num_threads(1);
+  const sim::GroundTruthRig& rig = sim_rig();
+  const std::vector<body::Pose> poses = sim_poses();
+  size_t i = 0;
+  sim::GroundTruthStats sum;
+  double frames = 0;
+  for (auto _ : state) {
+    const sim::GroundTruthResult r = rig.simulate(poses[i++ % poses.size()]);
+    const sim::GroundTruthStats& s = r.stats;
+    frames += s.frames;
+    sum.seconds += s.seconds;
+    sum.body_seconds += s.body_seconds;
+    sum.judge_seconds += s.judge_seconds;
+    sum.substep_times.local += s.substep_times.local;
+    sum.substep_times.solve += s.substep_times.solve;
+    sum.substep_times.contact += s.substep_times.contact;
+    sum.substep_times.self += s.substep_times.self;
+    sum.substep_times.total += s.substep_times.total;
+    sum.substep_times.substeps += s.substep_times.substeps;
+  }
+  const double n = double(state.iterations());
+  const sim::SubstepTimes& t = sum.substep_times;
+  state.counters["vertices"] = double(rig.num_vertices());
+  state.counters["body_tris"] = double(rig.body_triangles().size() / 3);
+  state.counters["frames"] = frames / n;
+  state.counters["ms/pose"] = 1e3 * sum.seconds / n;
+  state.counters["poses/s"] = n / sum.seconds;
+  state.counters["ms/substep"] = 1e3 * t.total / double(t.substeps);
+  state.counters["local_ms"] = 1e3 * t.local / n;
+  state.counters["solve_ms"] = 1e3 * t.solve / n;
+  state.counters["contact_ms"] = 1e3 * t.contact / n;
+  state.counters["self_ms"] = 1e3 * t.self / n;
+  state.counters["body_ms"] = 1e3 * sum.body_seconds / n;
+  state.counters["judge_ms"] = 1e3 * sum.judge_seconds / n;
+}
+
+void bm_sim_batch(benchmark::State& state) {
+  omp_set_num_threads(1);
+  const sim::GroundTruthRig& rig = sim_rig();
+  const std::vector<body::Pose> poses = sim_poses();
+  const int threads = int(state.range(0));
+  const auto t0 = std::chrono::steady_clock::now();
+  for (auto _ : state) {
+    sim::run_ground_truth(rig, poses, threads, [](size_t, sim::GroundTruthResult&& r) { benchmark::DoNotOptimize(r); });
+  }
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double n = double(poses.size()) * double(state.iterations());
+  state.counters["ms/pose"] = 1e3 * s / n;
+  state.counters["poses/s"] = n / s;
+}
+
 BENCHMARK(bm_pose)->Name("BM_drape/pose")->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(3.0);
 BENCHMARK(bm_batch)->Name("BM_drape/batch")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(2);
+BENCHMARK(bm_sim_pose)->Name("BM_ground_truth/pose")->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(4);
+BENCHMARK(bm_sim_batch)->Name("BM_ground_truth/batch")->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1);
 
 }  // namespace
 }  // namespace kdsm::bench

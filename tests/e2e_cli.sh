@@ -218,7 +218,8 @@ assert open(f"{s}/body.glb", "rb").read(4) == b"glTF"
 for r in rows[1:]:
     simulated = int(r[col["gt_simulated"]]) == 1
     assert len(r) == len(rows[0]) and (int(r[col["gt_frames"]]) > 0) == simulated, r
-    assert simulated == (int(r[col["gt_body_self_piercing"]]) <= 20), r
+    assert simulated, "no limit on the body's own crossings by default: every pose is simulated"
+    assert int(r[col["gt_body_self_piercing"]]) >= 0, r
     assert (r[-1] != "") == (int(r[col["gt_body_piercing"]]) > 35 or int(r[col["gt_self_piercing"]]) > 300
                              or float(r[col["gt_strain_max"]]) > 1.0 or not simulated), r
 assert meta["gt_settled"] <= n and len(meta["gt_rejected"]) == sum(r[-1] != "" for r in rows[1:]), meta

@@ -311,22 +311,18 @@ for c in ("gt_frames", "gt_settled", "gt_body_piercing", "gt_self_piercing", "gt
     assert c in rows[0], c
 kept = sorted(split["train"] + split["val"] + split["test"])
 rejected = [int(r["pose"]) for r in rows if "implausible ground truth: " in r["error"]]
+# No limit on the body's own crossings by default (--max-body-self-piercing): all simulated.
 unsimulated = [int(r["pose"]) for r in rows if r["gt_simulated"] == "0"]
+assert unsimulated == [], unsimulated
 for r in rows:
     p, over = int(r["pose"]), int(r["gt_body_piercing"]) > 0 or int(r["gt_self_piercing"]) > 0
-    if p in unsimulated:  # its body crosses itself under the cloth: rejected before simulating
-        assert int(r["gt_body_self_piercing"]) > 20 and int(r["gt_frames"]) == 0 and p in rejected, r
-        assert "the body intersects itself under the cloth" in r["error"] and "not simulated" in r["error"], r["error"]
-        continue
-    assert int(r["gt_frames"]) > int(r["gt_drive_frames"]) > 0 and int(r["gt_body_self_piercing"]) <= 20, r
+    assert int(r["gt_frames"]) > int(r["gt_drive_frames"]) > 0 and int(r["gt_body_self_piercing"]) >= 0, r
     assert over == (p in rejected) and over != (p in kept), r
     if over: assert "pierce the" in r["error"] and "(limit 0)" in r["error"], r["error"]
 assert m["rejected"] == len(rejected) and len(m["failures"]) == len(rejected), m
 gt = np.load(d + "/gt.npy"); dh = np.load(d + "/d_hybrid.npy")
-# Every simulated pose has its cloth in gt.npy, rejected or not (to look at); a rejected pose has no d.
-sim = [p for p in range(n) if p not in unsimulated]
-assert len(sim) > 0, "no pose simulated: the test would see nothing"
-assert gt.shape == (n, nv, 3) and np.isfinite(gt[sim]).all() and np.isnan(gt[unsimulated]).all() and 0.5 < gt[sim][:, :, 1].mean() < 2
+# Every pose has its cloth in gt.npy, rejected or not (to look at); a rejected pose has no d.
+assert gt.shape == (n, nv, 3) and np.isfinite(gt).all() and 0.5 < gt[:, :, 1].mean() < 2
 assert np.isnan(dh[rejected]).all() and np.isfinite(dh[kept]).all()
 print("%d of %d poses rejected: %s" % (len(rejected), n, [r["error"][-60:] for r in rows if r["error"]]))
 ' "$work/sim" $sim_n $sim_v

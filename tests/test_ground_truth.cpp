@@ -357,9 +357,12 @@ TEST(GroundTruth, AFastArmSwingLeavesNoVertexInsideTheBody) {
 }
 
 TEST(GroundTruth, APoseWithTheArmsInTheTorsoIsRejectedUnsimulated) {
-  const sim::GroundTruthRig& rig = *coarse_rig().rig;
+  const Coarse& c = coarse_rig();
+  sim::GroundTruthConfig config = c.config;
+  EXPECT_EQ(config.limits.max_body_self_piercing, UINT32_MAX) << "no limit by default";
+  const uint32_t limit = config.limits.max_body_self_piercing = 20;
+  const sim::GroundTruthRig rig(mannequin(), c.shirt.vertices, c.shirt.triangles, config, &c.proxy);
   const body::Skeleton& sk = mannequin().skeleton;
-  const uint32_t limit = coarse_rig().config.limits.max_body_self_piercing;
   // The body under the cloth: some of the body's edges, not all (not the legs, the head).
   const size_t all_edges = sim::mesh_edges(rig.body_triangles()).size() / 2;
   EXPECT_GT(rig.under_cloth_edges().size() / 2, all_edges / 10);
@@ -484,14 +487,18 @@ TEST(GroundTruth, TheLimitsRejectWhatTheyName) {
   s.body_piercing = 35;
   s.self_piercing = 300;
   EXPECT_EQ(sim::implausible(s, l), "") << "the limits are inclusive";
+  s.body_self_piercing = 1000;
+  EXPECT_EQ(sim::implausible(s, l), "") << "no limit on the body's own crossings by default";
+  sim::PlausibilityLimits body_limit = l;
+  body_limit.max_body_self_piercing = 20;
   s.body_self_piercing = 20;
-  EXPECT_EQ(sim::implausible(s, l), "") << "the limits are inclusive";
+  EXPECT_EQ(sim::implausible(s, body_limit), "") << "the limits are inclusive";
   s.body_self_piercing = 21;
-  EXPECT_NE(sim::implausible(s, l).find("the body intersects itself under the cloth: 21 body edges (limit 20)"), std::string::npos);
-  EXPECT_EQ(sim::implausible(s, l).find("not simulated"), std::string::npos) << "it was simulated";
+  EXPECT_NE(sim::implausible(s, body_limit).find("the body intersects itself under the cloth: 21 body edges (limit 20)"), std::string::npos);
+  EXPECT_EQ(sim::implausible(s, body_limit).find("not simulated"), std::string::npos) << "it was simulated";
   s.simulated = false;
   s.settled = false;
-  sim::PlausibilityLimits settled_only = l;
+  sim::PlausibilityLimits settled_only = body_limit;
   settled_only.require_settled = true;
   EXPECT_NE(sim::implausible(s, settled_only).find("; not simulated"), std::string::npos);
   EXPECT_EQ(sim::implausible(s, settled_only).find("not settled"), std::string::npos) << "not simulated, not unsettled";

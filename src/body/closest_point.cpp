@@ -53,13 +53,20 @@ Eigen::Vector3d ClosestPointQuery::corner(uint32_t t, int k) const {
 
 ClosestPointQuery::ClosestPointQuery(std::span<const float> vertices,
                                      std::span<const uint32_t> triangles, double cell)
+    : ClosestPointQuery(vertices, triangles, cell, vertices) {}
+
+ClosestPointQuery::ClosestPointQuery(std::span<const float> vertices, std::span<const uint32_t> triangles, double cell,
+                                     std::span<const float> swept_to)
     : vertices_(vertices), triangles_(triangles), cell_(cell) {
   if (triangles.empty()) throw Error("body", ErrorKind::kInput, "closest point query on an empty mesh");
+  if (swept_to.size() != vertices.size()) throw Error("body", ErrorKind::kInput, "closest point query: a sweep to another vertex count");
   Eigen::Vector3d lo = Eigen::Vector3d::Constant(INFINITY), hi = -lo;
-  for (size_t v = 0; v < vertices.size() / 3; ++v) {
-    const Eigen::Vector3d p = Eigen::Map<const Eigen::Vector3f>(&vertices[3 * v]).cast<double>();
-    lo = lo.cwiseMin(p);
-    hi = hi.cwiseMax(p);
+  for (std::span<const float> x : {vertices, swept_to}) {
+    for (size_t v = 0; v < x.size() / 3; ++v) {
+      const Eigen::Vector3d p = Eigen::Map<const Eigen::Vector3f>(&x[3 * v]).cast<double>();
+      lo = lo.cwiseMin(p);
+      hi = hi.cwiseMax(p);
+    }
   }
   origin_ = lo;
   dims_ = ((hi - lo) / cell_).array().floor().cast<int>() + 1;
@@ -67,23 +74,21 @@ ClosestPointQuery::ClosestPointQuery(std::span<const float> vertices,
   const size_t nt = triangles.size() / 3;
   auto for_cells = [&](uint32_t t, auto&& f) {
     Eigen::Vector3d a = corner(t, 0), b = a;
-    for (int k = 1; k < 3; ++k) {
-      a = a.cwiseMin(corner(t, k));
-      b = b.cwiseMax(corner(t, k));
+    for (int k = 0; k < 3; ++k) {
+      const Eigen::Vector3d at_end = Eigen::Map<const Eigen::Vector3f>(&swept_to[3 * triangles_[3 * t + uint32_t(k)]]).cast<double>();
+      a = a.cwiseMin(corner(t, k)).cwiseMin(at_end);
+      b = b.cwiseMax(corner(t, k)).cwiseMax(at_end);
     }
+    // A margin over float rounding of the positions in between (kSweepMargin).
+    a.array() -= kSweepMargin;
+    b.array() += kSweepMargin;
     const Eigen::Vector3i i0 = ((a - origin_) / cell_).array().floor().cast<int>().max(0);
     const Eigen::Vector3i i1 = ((b - origin_) / cell_).array().floor().cast<int>().min(dims_.array() - 1);
     for (int z = i0.z(); z <= i1.z(); ++z)
       for (int y = i0.y(); y <= i1.y(); ++y)
         for (int x = i0.x(); x <= i1.x(); ++x) f((size_t(z) * size_t(dims_.y()) + size_t(y)) * size_t(dims_.x()) + size_t(x));
   };
-  sphere_.resize(nt);
-  for (uint32_t t = 0; t < nt; ++t) {
-    const Eigen::Vector3d c = (corner(t, 0) + corner(t, 1) + corner(t, 2)) / 3;
-    double r = 0;
-    for (int k = 0; k < 3; ++k) r = std::max(r, (corner(t, k) - c).norm());
-    sphere_[t] << c, r;
-  }
+  refit();
   std::vector<uint32_t> count(cells + 1, 0);
   for (uint32_t t = 0; t < nt; ++t) for_cells(t, [&](size_t c) { ++count[c + 1]; });
   for (size_t c = 0; c < cells; ++c) count[c + 1] += count[c];
@@ -91,6 +96,17 @@ ClosestPointQuery::ClosestPointQuery(std::span<const float> vertices,
   items_.resize(start_.back());
   std::vector<uint32_t> fill(start_.begin(), start_.end() - 1);
   for (uint32_t t = 0; t < nt; ++t) for_cells(t, [&](size_t c) { items_[fill[c]++] = t; });
+}
+
+void ClosestPointQuery::refit() {
+  const size_t nt = triangles_.size() / 3;
+  sphere_.resize(nt);
+  for (uint32_t t = 0; t < nt; ++t) {
+    const Eigen::Vector3d c = (corner(t, 0) + corner(t, 1) + corner(t, 2)) / 3;
+    double r = 0;
+    for (int k = 0; k < 3; ++k) r = std::max(r, (corner(t, k) - c).norm());
+    sphere_[t] << c, r;
+  }
 }
 
 ClosestPoint ClosestPointQuery::closest(const Eigen::Vector3d& p) const {
@@ -112,6 +128,31 @@ ClosestPoint ClosestPointQuery::closest(const Eigen::Vector3d& p, double bound) 
     const Eigen::Vector3d lo = origin_ + cell_ * Eigen::Vector3d(x, y, z);
     return (p - p.cwiseMax(lo).cwiseMin(lo + Eigen::Vector3d::Constant(cell_))).norm();
   };
+  auto search_cell = [&](int x, int y, int z) {
+    if (box_distance(x, y, z) >= best.distance) return;
+    const size_t c = (size_t(z) * size_t(dims_.y()) + size_t(y)) * size_t(dims_.x()) + size_t(x);
+    for (uint32_t k = start_[c]; k < start_[c + 1]; ++k) {
+      const uint32_t t = items_[k];
+      // Farther than the best even at its sphere's near side (with a margin far above
+      // rounding, so a tie is still tested).
+      if ((p - sphere_[t].head<3>()).norm() - sphere_[t][3] > best.distance + 1e-9) continue;
+      ClosestPoint cp = closest_on_triangle(p, corner(t, 0), corner(t, 1), corner(t, 2));
+      if (cp.distance < best.distance || (cp.distance == best.distance && best.triangle != kNoTriangle && t < best.triangle)) {
+        cp.triangle = t;
+        best = cp;
+      }
+    }
+  };
+  // A bound under a cell: only the cells the bound's box around p overlaps can hold a
+  // nearer triangle (each is binned in every cell its box touches).
+  if (bound < cell_) {
+    const Eigen::Vector3i i0 = ((p.array() - bound - origin_.array()) / cell_).floor().cast<int>().max(0).min(dims_.array() - 1);
+    const Eigen::Vector3i i1 = ((p.array() + bound - origin_.array()) / cell_).floor().cast<int>().max(0).min(dims_.array() - 1);
+    for (int z = i0.z(); z <= i1.z(); ++z)
+      for (int y = i0.y(); y <= i1.y(); ++y)
+        for (int x = i0.x(); x <= i1.x(); ++x) search_cell(x, y, z);
+    return best;
+  }
   const int max_ring = dims_.maxCoeff();
   for (int ring = 0; ring <= max_ring; ++ring) {
     for (int z = home.z() - ring; z <= home.z() + ring; ++z) {
@@ -125,20 +166,7 @@ ClosestPoint ClosestPointQuery::closest(const Eigen::Vector3d& p, double bound) 
             x = home.x() + ring - 1;
             continue;
           }
-          if (box_distance(x, y, z) >= best.distance) continue;
-          const size_t c = (size_t(z) * size_t(dims_.y()) + size_t(y)) * size_t(dims_.x()) + size_t(x);
-          for (uint32_t k = start_[c]; k < start_[c + 1]; ++k) {
-            const uint32_t t = items_[k];
-            // Farther than the best even at its sphere's near side (with a margin far
-            // above rounding, so a tie is still tested).
-            if ((p - sphere_[t].head<3>()).norm() - sphere_[t][3] > best.distance + 1e-9) continue;
-            ClosestPoint cp = closest_on_triangle(p, corner(t, 0), corner(t, 1), corner(t, 2));
-            if (cp.distance < best.distance ||
-                (cp.distance == best.distance && best.triangle != kNoTriangle && t < best.triangle)) {
-              cp.triangle = t;
-              best = cp;
-            }
-          }
+          search_cell(x, y, z);
         }
       }
     }

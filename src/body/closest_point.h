@@ -24,6 +24,18 @@ class ClosestPointQuery {
   // vertices #V×3, triangles #F×3; both must outlive the query object.
   ClosestPointQuery(std::span<const float> vertices, std::span<const uint32_t> triangles,
                     double cell = 0.02);
+  // A grid for a mesh that moves from `vertices` to `swept_to` (#V×3, the same mesh) in a
+  // straight line, vertex by vertex: each triangle is binned over the box of its corners at
+  // both ends, which holds it anywhere between (boxes are convex). After `vertices` is
+  // overwritten with such an in-between position, refit() makes the queries exact for it.
+  ClosestPointQuery(std::span<const float> vertices, std::span<const uint32_t> triangles, double cell,
+                    std::span<const float> swept_to);
+  // Re-reads the vertices (the triangles' bounding spheres); they must lie within what the
+  // grid was binned for (the constructor's sweep).
+  void refit();
+  // Metres every triangle's box is widened by when binned: positions in between the sweep's
+  // ends, computed in float, may pass them by rounding (refit's caller checks within half).
+  static constexpr double kSweepMargin = 1e-5;
   // Ties between equally near triangles go to one of them, always the same one. Throws
   // kdsm::Error (kInput) for a non-finite p.
   ClosestPoint closest(const Eigen::Vector3d& p) const;

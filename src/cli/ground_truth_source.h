@@ -31,7 +31,7 @@ namespace kdsm::cli {
   "                    also rejects a pose that did not settle within the frame cap\n"      \
   "  --max-body-self-piercing N   reject a pose, before simulating it, whose body crosses\n"  \
   "                    itself under the cloth in more than N edges (an arm in the torso;\n"    \
-  "                    default 20)\n"                                                           \
+  "                    default: no limit, the count is recorded as gt_body_self_piercing)\n"  \
   "  --self-collision  cloth–cloth vertex–triangle contact in the simulation (off: +45–65 %\n" \
   "                    time a pose, and not yet better figures; src/sim/self_collision.h)\n"  \
   "  --body-smoothing N  delta-mush passes over the skinned collision body (default 8: the\n"   \

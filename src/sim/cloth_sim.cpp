@@ -7,6 +7,7 @@
 #include <Eigen/Dense>
 #include <Eigen/Sparse>
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <map>
 #include <string>
@@ -275,6 +276,19 @@ void ClothSim::set_positions(std::span<const double> x) {
   clearance_.clear();
 }
 
+SurfaceContact ClothSim::nearest(const Eigen::Vector3d& p, size_t v) {
+  SurfaceContact best;
+  const double reach = config_.contact_thickness + config_.contact_reach;
+  const size_t nv = num_vertices();
+  for (size_t k = 0; k < colliders_.size(); ++k) {
+    uint32_t& hint = hint_[k * nv + v];
+    const SurfaceContact q = colliders_[k]->query(p, reach, hint);
+    hint = q.feature;
+    if (q.distance < best.distance) best = q;
+  }
+  return best;
+}
+
 SurfaceContact ClothSim::nearest(const Eigen::Vector3d& p) const {
   SurfaceContact best;
   const double reach = config_.contact_thickness + config_.contact_reach;
@@ -286,6 +300,13 @@ SurfaceContact ClothSim::nearest(const Eigen::Vector3d& p) const {
 }
 
 void ClothSim::substep() {
+  using Clock = std::chrono::steady_clock;
+  const Clock::time_point t_start = Clock::now();
+  auto lap = [last = t_start](double& into) mutable {
+    const Clock::time_point now = Clock::now();
+    into += std::chrono::duration<double>(now - last).count();
+    last = now;
+  };
   const size_t nv = num_vertices();
   const double h = config_.substep(), inv_h2 = 1.0 / (h * h);
   const double thickness = config_.contact_thickness, mu = config_.fabric.friction;
@@ -370,6 +391,7 @@ void ClothSim::substep() {
         dx[3 * v + size_t(c)] = float(x_[3 * v + size_t(c)] - s[3 * v + size_t(c)]);
       }
     }
+    lap(times_.local);
     if (config_.solver == GlobalSolver::kChebyshev) {
       kernels::pd_chebyshev_cpu(system_, extra, b, dx, uint32_t(config_.chebyshev));
     } else {
@@ -391,6 +413,7 @@ void ClothSim::substep() {
       for (size_t i = 0; i < 3 * nv; ++i) dx[i] = float(solution[i]);
     }
     for (size_t i = 0; i < 3 * nv; ++i) x_[i] = s[i] + double(dx[i]);
+    lap(times_.solve);
   }
   // Contacts, after the solve: a vertex nearer a collider than the contact distance is
   // pushed out along the normal by d, and its substep's tangential motion relative to the
@@ -403,15 +426,18 @@ void ClothSim::substep() {
     double collider_step = 0;
     for (const Collider* c : colliders_) collider_step = std::max(collider_step, c->last_step());
     if (clearance_.size() != nv) clearance_.assign(nv, -1.0);
+    if (hint_.size() != nv * colliders_.size()) hint_.assign(nv * colliders_.size(), SurfaceContact::kNoFeature);
     const double reach = thickness + config_.contact_reach;
 #pragma omp parallel for schedule(static) if (parallel)
     for (ptrdiff_t i = 0; i < n; ++i) {
       const size_t v = size_t(i);
       Vec3 p = at(x_, v);
       double& clear = clearance_[v];
-      clear -= (p - at(x_prev, v)).norm() + collider_step;
+      double near_step = 0;
+      for (const Collider* c : colliders_) near_step = std::max(near_step, c->last_step_near(p));
+      clear -= (p - at(x_prev, v)).norm() + std::min(near_step, collider_step);
       if (clear > 0) continue;
-      const SurfaceContact q = nearest(p);
+      const SurfaceContact q = nearest(p, v);
       clear = std::min(q.distance, reach) - thickness;
       if (q.distance >= thickness) continue;
       const double depth = thickness - q.distance;
@@ -424,6 +450,7 @@ void ClothSim::substep() {
       clear = 0;  // it moved by the push: queried again next substep
     }
   }
+  lap(times_.contact);
   if (self_) {
     std::vector<double> inv_mass(nv), moved(nv, 0.0);
     for (size_t v = 0; v < nv; ++v) inv_mass[v] = pinned_[v] ? 0.0 : 1.0 / mass_[v];
@@ -437,8 +464,11 @@ void ClothSim::substep() {
     if (!pinned_[v]) continue;
     for (int c = 0; c < 3; ++c) x_[3 * v + size_t(c)] = pin_target_[3 * v + size_t(c)];
   }
+  lap(times_.self);
   const double keep = std::exp(-config_.damping * h);
   for (size_t i = 0; i < 3 * nv; ++i) v_[i] = (x_[i] - x_prev[i]) / h * keep;
+  times_.total += std::chrono::duration<double>(Clock::now() - t_start).count();
+  ++times_.substeps;
 }
 
 void ClothSim::frame() {

@@ -83,6 +83,16 @@ struct SimConfig {
   double substep() const { return 1.0 / (frame_rate * substeps); }
 };
 
+// Where a simulation's time went, summed over its substeps (seconds of wall time).
+struct SubstepTimes {
+  double local = 0;     // the triangles' projections, the bending targets, the right-hand side
+  double solve = 0;     // the global solves
+  double contact = 0;   // the collider contacts (closest points, push, friction)
+  double self = 0;      // cloth–cloth contacts
+  double total = 0;     // whole substeps
+  uint64_t substeps = 0;
+};
+
 // Principal stretches of the triangles, as strains σ − 1.
 struct StrainStats {
   double max = 0;       // the largest stretch strain
@@ -107,8 +117,12 @@ class ClothSim {
   void add_collider(const Collider* c) {
     colliders_.push_back(c);
     clearance_.clear();
+    hint_.clear();
   }
-  void clear_colliders() { colliders_.clear(); }
+  void clear_colliders() {
+    colliders_.clear();
+    hint_.clear();
+  }
   // Replaces the positions (#V×3) and zeroes the velocities.
   void set_positions(std::span<const double> x);
 
@@ -125,6 +139,8 @@ class ClothSim {
   double deepest_penetration() const;
   // Cloth–cloth contacts corrected in the last substep.
   uint32_t self_contacts() const { return self_contacts_; }
+  // Where the substeps' time went since construction (a copy starts from the original's).
+  const SubstepTimes& times() const { return times_; }
   // The global step's matrix (kernels/pd_chebyshev.h), for tests and benchmarks.
   const kernels::PdSystem& system() const { return system_; }
 
@@ -133,6 +149,8 @@ class ClothSim {
   void local_step(std::span<const double> x, std::span<const double> x_prev, std::vector<double>& rhs,
                   std::vector<float>& extra) const;
   SurfaceContact nearest(const Eigen::Vector3d& p) const;
+  // The same for vertex v, hinted by (and updating) the features its last query found.
+  SurfaceContact nearest(const Eigen::Vector3d& p, size_t v);
 
   SimConfig config_;
   std::vector<uint32_t> triangles_;
@@ -151,8 +169,10 @@ class ClothSim {
   std::vector<uint8_t> pinned_;
   std::vector<const Collider*> colliders_;
   std::vector<double> clearance_;  // per vertex: a lower bound on its gap beyond the contact distance
+  std::vector<uint32_t> hint_;     // per collider and vertex: the feature its last query found
   std::optional<SelfCollision> self_;
   uint32_t self_contacts_ = 0;
+  SubstepTimes times_;
   kernels::PdSystem system_;
   struct Factor;                              // LDLᵀ of the matrix with a pin diagonal
   mutable std::shared_ptr<const Factor> factor_;  // shared by copies; remade when pins change

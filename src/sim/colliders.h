@@ -10,6 +10,7 @@
 
 namespace kdsm::body {
 class ClosestPointQuery;
+struct ClosestPoint;
 }
 
 namespace kdsm::sim {
@@ -18,6 +19,8 @@ struct SurfaceContact {
   double distance = 1e30;                               // signed, metres, positive outside
   Eigen::Vector3d normal = Eigen::Vector3d::UnitY();    // outward, unit
   Eigen::Vector3d velocity = Eigen::Vector3d::Zero();   // of the surface there, m/s
+  uint32_t feature = kNoFeature;                        // which part of the surface (a mesh's triangle)
+  static constexpr uint32_t kNoFeature = UINT32_MAX;
 };
 
 class Collider {
@@ -26,9 +29,21 @@ class Collider {
   // The surface nearest p. Only distances below `reach` matter: an implementation may
   // return any distance ≥ reach without its normal when the surface is farther.
   virtual SurfaceContact query(const Eigen::Vector3d& p, double reach) const = 0;
+  // The same, given the feature an earlier query of a point nearby returned (or kNoFeature):
+  // the same answer, found faster where the hint is still near.
+  virtual SurfaceContact query(const Eigen::Vector3d& p, double reach, uint32_t hint) const {
+    (void)hint;
+    return query(p, reach);
+  }
   // The farthest any point of the surface moved in its last move (metres; 0 for a fixed
   // shape): lets the cloth skip queries for vertices that were farther than that.
   virtual double last_step() const { return 0.0; }
+  // The same bound for the surface within kStepReach of p (at most last_step()).
+  virtual double last_step_near(const Eigen::Vector3d& p) const {
+    (void)p;
+    return last_step();
+  }
+  static constexpr double kStepReach = 0.08;  // metres
 };
 
 // The half-space below the plane through `point` with unit normal `normal` (solid below).
@@ -84,8 +99,17 @@ class MeshCollider final : public Collider {
   // The mesh reached `vertices` (#V×3) `dt` seconds after its last positions (dt 0: it
   // jumped there, with no velocity).
   void move_to(std::span<const float> vertices, double dt);
+  // The moves until the next sweep_to go in a straight line, vertex by vertex, from where
+  // the mesh is to `end` (#V×3): the grid is binned once for all of them, and each move_to
+  // recomputes only the normals (a move outside the sweep rebuilds the grid).
+  void sweep_to(std::span<const float> end);
   SurfaceContact query(const Eigen::Vector3d& p, double reach) const override;
+  SurfaceContact query(const Eigen::Vector3d& p, double reach, uint32_t hint) const override;
   double last_step() const override { return last_step_; }
+  // From a grid of kStepReach cells holding the largest move of the vertices in them,
+  // each cell raised to its neighbours' largest (the surface within kStepReach of a point
+  // has its corners there, triangles being smaller than a cell; bigger ones: last_step()).
+  double last_step_near(const Eigen::Vector3d& p) const override;
   // The generalized winding number of the mesh at p (van Oosterom & Strackee's solid
   // angles over every triangle, / 4π): ~1 inside a closed mesh, ~0 outside, and still
   // meaningful where the mesh folds over itself, where the pseudo-normal's sign is not.
@@ -93,8 +117,18 @@ class MeshCollider final : public Collider {
   double winding_number(const Eigen::Vector3d& p) const;
 
  private:
-  void rebuild();
+  void rebuild(bool grid = true);
+  bool within_sweep(std::span<const float> vertices) const;
+  void step_grid(std::span<const float> now);
+  std::vector<double> step2_;                    // per vertex, its last move squared
+  SurfaceContact contact(const Eigen::Vector3d& p, double reach, const body::ClosestPoint& q) const;
   double last_step_ = 0;
+  std::vector<float> sweep_lo_, sweep_hi_;       // per coordinate, the sweep's box (empty: none)
+  std::vector<Eigen::Vector3d> edge_sum_;
+  Eigen::Vector3d step_origin_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3i step_dims_ = Eigen::Vector3i::Zero();
+  std::vector<float> step_cell_;                 // the dilated largest move per cell (empty: use last_step_)
+  double longest_edge_ = 0;
   std::vector<uint32_t> triangles_;
   std::vector<float> x_;
   std::vector<double> velocity_;                 // #V×3, m/s

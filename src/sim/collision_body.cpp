@@ -3,6 +3,7 @@
 
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 #include <OpenMesh/Tools/Decimater/DecimaterT.hh>
+#include <OpenMesh/Tools/Decimater/ModAspectRatioT.hh>
 #include <OpenMesh/Tools/Decimater/ModNormalFlippingT.hh>
 #include <OpenMesh/Tools/Decimater/ModQuadricT.hh>
 #include <algorithm>
@@ -109,8 +110,14 @@ CollisionBody make_collision_body(const body::Body& body, const CollisionBodyCon
     OpenMesh::Decimater::DecimaterT<Mesh> decimater(mesh);
     OpenMesh::Decimater::ModQuadricT<Mesh>::Handle quadric;
     OpenMesh::Decimater::ModNormalFlippingT<Mesh>::Handle flips;
+    OpenMesh::Decimater::ModAspectRatioT<Mesh>::Handle aspect;
     decimater.add(quadric);
     decimater.add(flips);
+    if (config.max_aspect > 0) {
+      decimater.add(aspect);
+      decimater.module(aspect).set_aspect_ratio(float(config.max_aspect));
+      decimater.module(aspect).set_binary(true);
+    }
     decimater.module(quadric).set_max_err(config.max_error * config.max_error);
     decimater.initialize();
     decimater.decimate_to_faces(0, budget);

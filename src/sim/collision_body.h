@@ -22,6 +22,7 @@ namespace kdsm::sim {
 struct CollisionBodyConfig {
   uint32_t triangles = 24000;  // the whole body's budget (shared by area)
   double max_error = 0.0015;   // metres: no collapse moves the surface farther
+  double max_aspect = 5;       // no collapse makes a triangle longer than this × its height (0: any)
 };
 
 struct CollisionBody {

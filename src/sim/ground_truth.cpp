@@ -176,13 +176,20 @@ struct GroundTruthRig::Drive {
   MeshCollider& body;
   std::vector<float> body_x;
   bool body_still = false;
+  double body_seconds = 0;  // moving the collider
 
   // body_end: the body at the frame's end (empty: it stays where it is).
   void frame(std::span<const float> body_end) {
     const double h = cloth.config().substep();
     const int n = cloth.config().substeps;
     const std::vector<float> start = body_x;
+    if (!body_end.empty()) {
+      const auto t0 = std::chrono::steady_clock::now();
+      body.sweep_to(body_end);  // the frame's substeps go there in a straight line
+      body_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    }
     for (int k = 0; k < n; ++k) {
+      const auto t0 = std::chrono::steady_clock::now();
       if (!body_end.empty()) {
         const float w = float(k + 1) / float(n);
         for (size_t i = 0; i < body_x.size(); ++i) body_x[i] = k + 1 == n ? body_end[i] : start[i] + w * (body_end[i] - start[i]);
@@ -192,6 +199,7 @@ struct GroundTruthRig::Drive {
         body.move_to(body_x, h);  // at rest: its surface velocity is zero from here
         body_still = true;
       }
+      body_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       cloth.substep();
     }
     for (double x : cloth.positions()) {
@@ -217,16 +225,24 @@ struct GroundTruthRig::FromRest {
 };
 
 void GroundTruthRig::lead_in(Drive& d, const body::Pose& pose, GroundTruthStats& s, const FrameObserver& observe) const {
+  using Clock = std::chrono::steady_clock;
   const body::Pose rest = body::Pose::rest(skeleton_);
+  Clock::time_point t0 = Clock::now();
   const int drive = config_.drive_time > 0 ? drive_frames(rest, pose, config_.drive_time) : 0;
   s.drive_frames = drive;
   for (int f = 0; f < drive; ++f) {
-    d.frame(skin_body(blend(rest, pose, ease(double(f + 1) / drive))));
+    const std::vector<float> end = skin_body(blend(rest, pose, ease(double(f + 1) / drive)));
+    s.body_seconds += std::chrono::duration<double>(Clock::now() - t0).count();
+    d.frame(end);
+    t0 = Clock::now();
     ++s.frames;
     if (observe) observe({f, true, d.cloth.positions(), d.body_x});
   }
   if (drive == 0) d.body.move_to(d.body_x = skin_body(pose), 0);
+  s.body_seconds += std::chrono::duration<double>(Clock::now() - t0).count();
   hold(d, config_.max_settle_frames, s, observe);
+  s.body_seconds += d.body_seconds;
+  s.substep_times = d.cloth.times();
 }
 
 void GroundTruthRig::hold(Drive& d, int cap, GroundTruthStats& s, const FrameObserver& observe) const {
@@ -273,7 +289,9 @@ GroundTruthResult GroundTruthRig::simulate(const body::Pose& pose, const FrameOb
   ClothSim& cloth = run.cloth;
   Drive& d = run.drive;
   lead_in(d, pose, r.stats, observe);
+  const auto t_judge = std::chrono::steady_clock::now();
   judge_into(cloth.positions(), pose, r.stats);
+  r.stats.judge_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_judge).count();
   r.positions.assign(cloth.positions().begin(), cloth.positions().end());
   r.rejected = implausible(r.stats, config_.limits);
   r.stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -316,6 +334,7 @@ GroundTruthStats GroundTruthRig::simulate_motion(const body::Animation& clip, co
       n = std::max(n, int(std::ceil(worst / config_.max_body_step)));
       m.substeps = n;
       m.slowed = n > std::max(1, int(std::lround(dt / h)));
+      run.body.sweep_to(next);
       for (int k = 1; k <= n; ++k) {
         const float w = float(k) / float(n);
         for (size_t c = 0; c < next.size(); ++c) d.body_x[c] = k == n ? next[c] : start[c] + w * (next[c] - start[c]);

@@ -23,9 +23,8 @@
 //   body    before any of it, the body in θ is judged on its own: body edges under the cloth
 //           (both ends within `under_cloth` of the rest cloth, in the rest pose) that cross
 //           another body triangle — an arm pushed into the torso, where the sleeve would
-//           have to be. Beyond limits.max_body_self_piercing the pose is rejected without
-//           being simulated: no cloth can lie there (bench/RESULTS.md, issue 18: seed 5's
-//           pose 8, 88 such edges, tore its sleeve off in every setting tried).
+//           have to be. Beyond limits.max_body_self_piercing (none by default) the pose is
+//           rejected without being simulated: no cloth can lie there.
 //   judge   the plausibility figures (sim/piercing.h; strain, depth): cloth edges piercing
 //           the body, cloth edges piercing other cloth triangles, settled or not, the
 //           triangles' principal strains; a pose beyond `limits` is rejected with its
@@ -34,6 +33,7 @@
 // Determinism: one pose is simulated in a fixed order; run_ground_truth threads over poses,
 // so any thread count gives the same bytes.
 #include <cstdint>
+#include <climits>
 #include <functional>
 #include <memory>
 #include <span>
@@ -53,9 +53,11 @@ struct PlausibilityLimits {
   uint32_t max_body_piercing = 35;
   uint32_t max_self_piercing = 300;
   // Body edges under the cloth crossing the body (the pose's own self-intersection, judged
-  // before simulating). 20: the rest pose has 0, and of 16 sampled poses the 4 over 20
-  // had 16–729 cloth edges through the body (RESULTS.md, issue 18, fifth part).
-  uint32_t max_body_self_piercing = 20;
+  // before simulating): none by default. The count follows the collision body's
+  // triangulation more than the pose — one pose went 0 → 34 and another 88 → 28 when the
+  // decimation changed (RESULTS.md, issue 18, fifth part) — so it is recorded, and rejects
+  // (unsimulated) only when a limit is set.
+  uint32_t max_body_self_piercing = UINT32_MAX;
   double max_strain = 1.0;         // the largest principal strain of any triangle
   bool require_settled = false;    // an unsettled pose is recorded; rejected only if true
 };
@@ -90,6 +92,11 @@ struct GroundTruthStats {
   double max_penetration = 0;      // metres, deepest cloth vertex inside the body
   StrainStats strain;              // principal strains of the cloth's triangles
   double seconds = 0;              // wall time of this pose
+  // Where it went: the cloth's substeps by phase; the body (skinning, delta mush, the
+  // collider's normals and grid, the drive's bound); the judge.
+  SubstepTimes substep_times;
+  double body_seconds = 0;
+  double judge_seconds = 0;
 };
 
 // Why `stats` is beyond `limits` ("" when it is not): every exceeded limit, "; "-separated.

@@ -12,6 +12,7 @@
 namespace kdsm::sim {
 
 namespace {
+constexpr double kCell = 0.02;  // metres, the closest-point grid's cell
 Eigen::Vector3d corner(std::span<const float> x, uint32_t v) { return Eigen::Vector3f(x[3 * v], x[3 * v + 1], x[3 * v + 2]).cast<double>(); }
 }  // namespace
 
@@ -32,6 +33,7 @@ MeshCollider::~MeshCollider() = default;
 void MeshCollider::move_to(std::span<const float> vertices, double dt) {
   if (vertices.size() != x_.size()) throw Error("sim", ErrorKind::kInput, "mesh collider: moved with another vertex count");
   double step2 = 0;
+  step2_.resize(x_.size() / 3);
   for (size_t i = 0; i < x_.size(); i += 3) {
     double d2 = 0;
     for (size_t c = i; c < i + 3; ++c) {
@@ -40,14 +42,92 @@ void MeshCollider::move_to(std::span<const float> vertices, double dt) {
       velocity_[c] = dt > 0 ? d / dt : 0.0;
       x_[c] = vertices[c];
     }
+    step2_[i / 3] = d2;
     step2 = std::max(step2, d2);
   }
   // A point inside a triangle moves by a convex combination of its corners' moves.
   last_step_ = std::sqrt(step2);
-  rebuild();
+  step_grid(vertices);
+  const bool swept = !sweep_lo_.empty() && within_sweep(x_);
+  if (!swept) {
+    sweep_lo_.clear();
+    sweep_hi_.clear();
+  }
+  rebuild(!swept);
 }
 
-void MeshCollider::rebuild() {
+// The largest vertex move per kStepReach cell, dilated by a cell. `now` are the new
+// positions; x_ already holds them and the velocities give the moves (velocity · dt).
+void MeshCollider::step_grid(std::span<const float> now) {
+  step_cell_.clear();
+  if (last_step_ == 0 || longest_edge_ >= kStepReach) return;
+  const size_t nv = now.size() / 3;
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(INFINITY), hi = -lo;
+  for (size_t v = 0; v < nv; ++v) {
+    const Eigen::Vector3d p = corner(now, uint32_t(v));
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  step_origin_ = lo;
+  step_dims_ = ((hi - lo) / kStepReach).array().floor().cast<int>() + 1;
+  const auto cell_of = [&](const Eigen::Vector3d& p) {
+    return ((p - step_origin_) / kStepReach).array().floor().cast<int>().max(0).min(step_dims_.array() - 1).matrix().eval();
+  };
+  const auto index = [&](const Eigen::Vector3i& c) {
+    return (size_t(c.z()) * size_t(step_dims_.y()) + size_t(c.y())) * size_t(step_dims_.x()) + size_t(c.x());
+  };
+  std::vector<float> cell(size_t(step_dims_.prod()), 0.0f);
+  for (size_t v = 0; v < nv; ++v) {
+    const double d = std::sqrt(step2_[v]);
+    float& c = cell[index(cell_of(corner(now, uint32_t(v))))];
+    c = std::max(c, float(d * (1 + 1e-6)));  // rounded up: a bound
+  }
+  step_cell_.assign(cell.size(), 0.0f);
+  for (int z = 0; z < step_dims_.z(); ++z)
+    for (int y = 0; y < step_dims_.y(); ++y)
+      for (int x = 0; x < step_dims_.x(); ++x) {
+        float m = 0;
+        for (int dz = -1; dz <= 1; ++dz)
+          for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+              const Eigen::Vector3i c(x + dx, y + dy, z + dz);
+              if ((c.array() < 0).any() || (c.array() >= step_dims_.array()).any()) continue;
+              m = std::max(m, cell[index(c)]);
+            }
+        step_cell_[index({x, y, z})] = m;
+      }
+}
+
+double MeshCollider::last_step_near(const Eigen::Vector3d& p) const {
+  if (step_cell_.empty()) return last_step_;
+  const Eigen::Vector3d g = (p - step_origin_) / kStepReach;
+  // Beyond the grid by more than a cell, nothing within kStepReach: the grid's edge cells
+  // (dilated) hold whatever is near a point just outside.
+  if ((g.array() < -1).any() || (g.array() >= step_dims_.cast<double>().array() + 1).any()) return last_step_;
+  const Eigen::Vector3i c = g.array().floor().cast<int>().max(0).min(step_dims_.array() - 1);
+  return double(step_cell_[(size_t(c.z()) * size_t(step_dims_.y()) + size_t(c.y())) * size_t(step_dims_.x()) + size_t(c.x())]);
+}
+
+void MeshCollider::sweep_to(std::span<const float> end) {
+  if (end.size() != x_.size()) throw Error("sim", ErrorKind::kInput, "mesh collider: swept to another vertex count");
+  sweep_lo_.resize(x_.size());
+  sweep_hi_.resize(x_.size());
+  for (size_t i = 0; i < x_.size(); ++i) {
+    sweep_lo_[i] = std::min(x_[i], end[i]);
+    sweep_hi_[i] = std::max(x_[i], end[i]);
+  }
+  grid_ = std::make_unique<body::ClosestPointQuery>(x_, triangles_, kCell, end);
+}
+
+bool MeshCollider::within_sweep(std::span<const float> vertices) const {
+  const double slack = 0.5 * body::ClosestPointQuery::kSweepMargin;
+  for (size_t i = 0; i < vertices.size(); ++i) {
+    if (!(vertices[i] >= sweep_lo_[i] - slack && vertices[i] <= sweep_hi_[i] + slack)) return false;
+  }
+  return true;
+}
+
+void MeshCollider::rebuild(bool grid) {
   const size_t nf = triangles_.size() / 3, nv = x_.size() / 3;
   if (edge_of_.empty()) {  // the topology, once: every face corner's edge (k → k+1)
     std::map<std::pair<uint32_t, uint32_t>, uint32_t> id;
@@ -60,10 +140,19 @@ void MeshCollider::rebuild() {
     }
     num_edges_ = id.size();
   }
+  if (longest_edge_ == 0) {  // in the first pose; a body's triangles barely stretch
+    for (size_t f = 0; f < nf; ++f) {
+      for (int k = 0; k < 3; ++k) {
+        const double l = (corner(x_, triangles_[3 * f + size_t(k)]) - corner(x_, triangles_[3 * f + size_t((k + 1) % 3)])).norm();
+        longest_edge_ = std::max(longest_edge_, l);
+      }
+    }
+  }
   face_normal_.assign(nf, Eigen::Vector3d::Zero());
   vertex_normal_.assign(nv, Eigen::Vector3d::Zero());
   // Eigen's vectors start uninitialised: zeroed here.
-  std::vector<Eigen::Vector3d> edge_sum(num_edges_, Eigen::Vector3d::Zero());
+  edge_sum_.assign(num_edges_, Eigen::Vector3d::Zero());
+  std::vector<Eigen::Vector3d>& edge_sum = edge_sum_;
   for (size_t f = 0; f < nf; ++f) {
     const uint32_t* t = &triangles_[3 * f];
     const Eigen::Vector3d p[3] = {corner(x_, t[0]), corner(x_, t[1]), corner(x_, t[2])};
@@ -78,12 +167,31 @@ void MeshCollider::rebuild() {
   }
   edge_normal_.resize(3 * nf);
   for (size_t i = 0; i < 3 * nf; ++i) edge_normal_[i] = edge_sum[edge_of_[i]];
-  grid_ = std::make_unique<body::ClosestPointQuery>(x_, triangles_);
+  if (grid) {
+    grid_ = std::make_unique<body::ClosestPointQuery>(x_, triangles_, kCell);
+  } else {
+    grid_->refit();  // within the sweep it was binned for
+  }
 }
 
 SurfaceContact MeshCollider::query(const Eigen::Vector3d& p, double reach) const {
+  return contact(p, reach, grid_->closest(p, reach));
+}
+
+SurfaceContact MeshCollider::query(const Eigen::Vector3d& p, double reach, uint32_t hint) const {
+  if (hint >= triangles_.size() / 3) return query(p, reach);
+  // The hinted triangle's distance bounds the search: the same closest point, from the
+  // few cells within that distance instead of all within reach.
+  const uint32_t* t = &triangles_[3 * hint];
+  body::ClosestPoint near = body::closest_on_triangle(p, corner(x_, t[0]), corner(x_, t[1]), corner(x_, t[2]));
+  near.triangle = hint;
+  if (!(near.distance < reach)) return query(p, reach);
+  const body::ClosestPoint q = grid_->closest(p, near.distance * (1 + 1e-12) + 1e-12);
+  return contact(p, reach, q.triangle == body::ClosestPointQuery::kNoTriangle ? near : q);
+}
+
+SurfaceContact MeshCollider::contact(const Eigen::Vector3d& p, double reach, const body::ClosestPoint& q) const {
   SurfaceContact c;
-  const body::ClosestPoint q = grid_->closest(p, reach);
   if (q.triangle == body::ClosestPointQuery::kNoTriangle) {
     c.distance = reach;
     return c;
@@ -107,6 +215,7 @@ SurfaceContact MeshCollider::query(const Eigen::Vector3d& p, double reach) const
   const double side = d.dot(pseudo) >= 0 ? 1.0 : -1.0;
   c.distance = side * q.distance;
   c.normal = q.distance > 1e-12 ? Eigen::Vector3d(side * d / q.distance) : Eigen::Vector3d(pseudo.normalized());
+  c.feature = q.triangle;
   c.velocity = Eigen::Vector3d::Zero();
   for (int k = 0; k < 3; ++k) {
     c.velocity += w[k] * Eigen::Vector3d(velocity_[3 * t[k]], velocity_[3 * t[k] + 1], velocity_[3 * t[k] + 2]);
