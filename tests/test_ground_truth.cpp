@@ -147,6 +147,9 @@ const Coarse& coarse_rig() {
     x.shirt_offset = tc.offset;
     x.shirt = cloth::make_tshirt(tc, mannequin());
     x.config.collision.triangles = 8000;
+    // At a third of the default budget an aspect limit of 5 costs accuracy (body vertices up
+    // to 4.5 mm off the decimated surface); 8 keeps it within 2 mm.
+    x.config.collision.max_aspect = 8;
     x.config.drive_time = 0.2;
     x.config.max_settle_frames = 60;  // the eased shirt at rest settles in ~46
     x.proxy = sim::make_collision_body(mannequin(), x.config.collision);
@@ -189,6 +192,44 @@ TEST(CollisionBody, KeepsBodyVerticesAndStaysWithinItsErrorOfTheBody) {
   const sim::MeshCollider proxy(x, cb.triangles);
   double worst = 0;
   for (size_t v = 0; v < nb; v += 20) {
+    const Eigen::Vector3d p(body.mesh.vertices[3 * v], body.mesh.vertices[3 * v + 1], body.mesh.vertices[3 * v + 2]);
+    worst = std::max(worst, std::abs(proxy.query(p, 0.05).distance));
+  }
+  EXPECT_LT(worst, 2 * config.max_error);
+}
+
+TEST(CollisionBody, TheDefaultBodyHasNoSlivers) {
+  // Without the aspect limit the quadric decimater leaves slivers along the limbs and
+  // across the shoulders and hips (edges up to 28 cm on the mannequin); they fold flat at
+  // the joints under skinning. With it, no edge is longer than 8 cm, and the surface stays
+  // within its error of the body.
+  const body::Body& body = mannequin();
+  const sim::CollisionBodyConfig config;
+  EXPECT_GT(config.max_aspect, 0);
+  auto longest = [&](const sim::CollisionBody& cb) {
+    double l = 0;
+    for (size_t f = 0; f < cb.triangles.size(); f += 3) {
+      for (int k = 0; k < 3; ++k) {
+        const uint32_t a = cb.vertices[cb.triangles[f + size_t(k)]], b = cb.vertices[cb.triangles[f + size_t(k + 1) % 3]];
+        const float* p = &body.mesh.vertices[3 * a];
+        const float* q = &body.mesh.vertices[3 * b];
+        l = std::max(l, double(std::hypot(p[0] - q[0], p[1] - q[1], p[2] - q[2])));
+      }
+    }
+    return l;
+  };
+  const sim::CollisionBody cb = sim::make_collision_body(body, config);
+  sim::CollisionBodyConfig any = config;
+  any.max_aspect = 0;
+  const double with = longest(cb), without = longest(sim::make_collision_body(body, any));
+  std::printf("the longest collision-body edge: %.0f mm, %.0f mm without the aspect limit\n", 1e3 * with, 1e3 * without);
+  EXPECT_LT(with, 0.08);
+  EXPECT_GT(without, 2 * with) << "the limit must be what removes the slivers";
+  std::vector<float> x;
+  for (uint32_t v : cb.vertices) x.insert(x.end(), {body.mesh.vertices[3 * v], body.mesh.vertices[3 * v + 1], body.mesh.vertices[3 * v + 2]});
+  const sim::MeshCollider proxy(x, cb.triangles);
+  double worst = 0;
+  for (size_t v = 0; v < body.mesh.vertices.size() / 3; v += 20) {
     const Eigen::Vector3d p(body.mesh.vertices[3 * v], body.mesh.vertices[3 * v + 1], body.mesh.vertices[3 * v + 2]);
     worst = std::max(worst, std::abs(proxy.query(p, 0.05).distance));
   }

@@ -400,6 +400,72 @@ TEST(MeshCollider, AgreesWithTheSphereItApproximates) {
   EXPECT_GE(mesh.query({1.5, 0.2, -0.1}, 0.05).distance, 0.05);
 }
 
+// The shortcuts a moving body takes give the answers a collider built afresh gives: the
+// grid binned once for a sweep (and refitted at each position along it), the query hinted
+// by the triangle an earlier one found (right, stale or absent), and the step bound per
+// region. A sphere's mesh swept along a bent path in 5 straight moves, 2000 random points.
+TEST(MeshCollider, SweptGridAndHintsAnswerAsAFreshGrid) {
+  const Mesh m = icosphere({0, 0, 0}, 0.2, 3);
+  sim::MeshCollider swept(m.vertices, m.triangles);
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-0.35, 0.35);
+  std::uniform_int_distribution<uint32_t> any_tri(0, uint32_t(m.triangles.size() / 3 - 1));
+  std::vector<float> start = m.vertices, end = m.vertices;
+  size_t hinted = 0;
+  for (int leg = 0; leg < 2; ++leg) {
+    // Each vertex moves its own way (a squash and a shift), so the sweep's boxes differ.
+    for (size_t i = 0; i < end.size(); i += 3) {
+      end[i] = start[i] * (leg ? 0.7f : 1.2f) + 0.05f;
+      end[i + 1] = start[i + 1] + (leg ? -0.03f : 0.04f) * float(i % 7);
+      end[i + 2] = start[i + 2];
+    }
+    swept.sweep_to(end);
+    for (int k = 1; k <= 5; ++k) {
+      std::vector<float> x(start.size());
+      for (size_t i = 0; i < x.size(); ++i) x[i] = start[i] + float(k) / 5 * (end[i] - start[i]);
+      swept.move_to(x, 0.01);
+      const sim::MeshCollider fresh(x, m.triangles);
+      double fastest = 0;
+      for (int q = 0; q < 400; ++q) {
+        const Eigen::Vector3d p(u(rng), u(rng), u(rng));
+        const sim::SurfaceContact a = fresh.query(p, 0.05), b = swept.query(p, 0.05);
+        ASSERT_EQ(a.distance, b.distance) << p.transpose();
+        if (a.distance < 0.05) {
+          ASSERT_EQ(a.feature, b.feature);
+          ASSERT_EQ(a.normal, b.normal);
+          ASSERT_EQ(a.velocity, b.velocity);
+          // Hinted by the right triangle, a wrong one, none: the same answer.
+          for (uint32_t hint : {a.feature, any_tri(rng), sim::SurfaceContact::kNoFeature}) {
+            const sim::SurfaceContact c = swept.query(p, 0.05, hint);
+            ASSERT_EQ(c.distance, a.distance);
+            ASSERT_EQ(c.normal, a.normal);
+            ++hinted;
+          }
+        }
+        // The step bound near p covers every vertex within kStepReach of it.
+        fastest = 0;
+        for (size_t i = 0; i < x.size(); i += 3) {
+          const Eigen::Vector3d v(x[i], x[i + 1], x[i + 2]);
+          if ((v - p).norm() > sim::Collider::kStepReach) continue;
+          const Eigen::Vector3d before = v - Eigen::Vector3d((end[i] - start[i]) / 5, (end[i + 1] - start[i + 1]) / 5, (end[i + 2] - start[i + 2]) / 5);
+          fastest = std::max(fastest, (v - before).norm());
+        }
+        ASSERT_GE(swept.last_step_near(p), fastest * (1 - 1e-5)) << p.transpose();
+        ASSERT_LE(swept.last_step_near(p), swept.last_step());
+      }
+    }
+    start = end;
+  }
+  EXPECT_GT(hinted, 300u);
+  // A move outside the sweep (back to the start) rebuilds: still the fresh answers.
+  swept.move_to(m.vertices, 0.01);
+  const sim::MeshCollider fresh(m.vertices, m.triangles);
+  for (int q = 0; q < 200; ++q) {
+    const Eigen::Vector3d p(u(rng), u(rng), u(rng));
+    ASSERT_EQ(fresh.query(p, 0.05).distance, swept.query(p, 0.05).distance);
+  }
+}
+
 // A sheet resting on a mesh box that rises at 0.5 m/s rides up with it (static friction,
 // the surface's velocity), never inside.
 TEST(MeshCollider, AMovingMeshCarriesTheClothAndNothingEntersIt) {

@@ -433,9 +433,9 @@ void ClothSim::substep() {
       const size_t v = size_t(i);
       Vec3 p = at(x_, v);
       double& clear = clearance_[v];
-      double near_step = 0;
+      double near_step = 0;  // the colliders' largest move near p (at most collider_step)
       for (const Collider* c : colliders_) near_step = std::max(near_step, c->last_step_near(p));
-      clear -= (p - at(x_prev, v)).norm() + std::min(near_step, collider_step);
+      clear -= (p - at(x_prev, v)).norm() + near_step;
       if (clear > 0) continue;
       const SurfaceContact q = nearest(p, v);
       clear = std::min(q.distance, reach) - thickness;

@@ -105,7 +105,7 @@ double MeshCollider::last_step_near(const Eigen::Vector3d& p) const {
   // (dilated) hold whatever is near a point just outside.
   if ((g.array() < -1).any() || (g.array() >= step_dims_.cast<double>().array() + 1).any()) return last_step_;
   const Eigen::Vector3i c = g.array().floor().cast<int>().max(0).min(step_dims_.array() - 1);
-  return double(step_cell_[(size_t(c.z()) * size_t(step_dims_.y()) + size_t(c.y())) * size_t(step_dims_.x()) + size_t(c.x())]);
+  return std::min(last_step_, double(step_cell_[(size_t(c.z()) * size_t(step_dims_.y()) + size_t(c.y())) * size_t(step_dims_.x()) + size_t(c.x())]));
 }
 
 void MeshCollider::sweep_to(std::span<const float> end) {
