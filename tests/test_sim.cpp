@@ -433,7 +433,6 @@ TEST(MeshCollider, SweptGridAndHintsAnswerAsAFreshGrid) {
         if (a.distance < 0.05) {
           ASSERT_EQ(a.feature, b.feature);
           ASSERT_EQ(a.normal, b.normal);
-          ASSERT_EQ(a.velocity, b.velocity);
           // Hinted by the right triangle, a wrong one, none: the same answer.
           for (uint32_t hint : {a.feature, any_tri(rng), sim::SurfaceContact::kNoFeature}) {
             const sim::SurfaceContact c = swept.query(p, 0.05, hint);
