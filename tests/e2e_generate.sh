@@ -311,7 +311,7 @@ for c in ("gt_frames", "gt_settled", "gt_body_piercing", "gt_self_piercing", "gt
     assert c in rows[0], c
 kept = sorted(split["train"] + split["val"] + split["test"])
 rejected = [int(r["pose"]) for r in rows if "implausible ground truth: " in r["error"]]
-# No limit on the body's own crossings by default (--max-body-self-piercing): all simulated.
+# No limit on the body crossing itself by default (--max-body-self-piercing): all simulated.
 unsimulated = [int(r["pose"]) for r in rows if r["gt_simulated"] == "0"]
 assert unsimulated == [], unsimulated
 for r in rows:
