@@ -107,8 +107,8 @@ class MeshCollider final : public Collider {
   SurfaceContact query(const Eigen::Vector3d& p, double reach, uint32_t hint) const override;
   double last_step() const override { return last_step_; }
   // From a grid of kStepReach cells holding the largest move of the vertices in them,
-  // each cell raised to its neighbours' largest (the surface within kStepReach of a point
-  // has its corners there, triangles being smaller than a cell; bigger ones: last_step()).
+  // each cell raised to the largest within two cells (the surface within kStepReach of a
+  // point has its corners there, edges being shorter than a cell; longer: last_step()).
   double last_step_near(const Eigen::Vector3d& p) const override;
   // The generalized winding number of the mesh at p (van Oosterom & Strackee's solid
   // angles over every triangle, / 4π): ~1 inside a closed mesh, ~0 outside, and still

@@ -56,8 +56,10 @@ void MeshCollider::move_to(std::span<const float> vertices, double dt) {
   rebuild(!swept);
 }
 
-// The largest vertex move per kStepReach cell, dilated by a cell. `now` are the new
-// positions; x_ already holds them and the velocities give the moves (velocity · dt).
+// The largest vertex move per kStepReach cell, dilated by two cells: a point's cell then
+// covers at least 2·kStepReach around it, enough for the surface within kStepReach of it
+// and the far corners of its triangles (edges under kStepReach). `now`: the new positions;
+// step2_ holds the moves.
 void MeshCollider::step_grid(std::span<const float> now) {
   step_cell_.clear();
   if (last_step_ == 0 || longest_edge_ >= kStepReach) return;
@@ -87,9 +89,9 @@ void MeshCollider::step_grid(std::span<const float> now) {
     for (int y = 0; y < step_dims_.y(); ++y)
       for (int x = 0; x < step_dims_.x(); ++x) {
         float m = 0;
-        for (int dz = -1; dz <= 1; ++dz)
-          for (int dy = -1; dy <= 1; ++dy)
-            for (int dx = -1; dx <= 1; ++dx) {
+        for (int dz = -2; dz <= 2; ++dz)
+          for (int dy = -2; dy <= 2; ++dy)
+            for (int dx = -2; dx <= 2; ++dx) {
               const Eigen::Vector3i c(x + dx, y + dy, z + dz);
               if ((c.array() < 0).any() || (c.array() >= step_dims_.array()).any()) continue;
               m = std::max(m, cell[index(c)]);
@@ -101,8 +103,8 @@ void MeshCollider::step_grid(std::span<const float> now) {
 double MeshCollider::last_step_near(const Eigen::Vector3d& p) const {
   if (step_cell_.empty()) return last_step_;
   const Eigen::Vector3d g = (p - step_origin_) / kStepReach;
-  // Beyond the grid by more than a cell, nothing within kStepReach: the grid's edge cells
-  // (dilated) hold whatever is near a point just outside.
+  // Beyond the grid by more than a cell: the whole body's bound. Within it, the grid's edge
+  // cells (dilated) hold whatever is near a point just outside.
   if ((g.array() < -1).any() || (g.array() >= step_dims_.cast<double>().array() + 1).any()) return last_step_;
   const Eigen::Vector3i c = g.array().floor().cast<int>().max(0).min(step_dims_.array() - 1);
   return std::min(last_step_, double(step_cell_[(size_t(c.z()) * size_t(step_dims_.y()) + size_t(c.y())) * size_t(step_dims_.x()) + size_t(c.x())]));
