@@ -74,6 +74,11 @@ endif()
 target_link_libraries(kdsm_core PUBLIC kdsm_io kdsm_kernels Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE TinyGLTF::TinyGLTF OpenVDB::openvdb ZLIB::ZLIB OpenMeshCore OpenMeshTools)
 target_compile_definitions(kdsm_core PRIVATE KDSM_VERSION="${PROJECT_VERSION}")
+# The one file that includes OpenMesh's headers compiles without assert(), as Debian's
+# OpenMesh library itself is built: its property accessors assert a type-name string
+# comparison on every access, and in the test builds (assertions on) that made the
+# decimation of the collision body ~4× slower. The file has no asserts of its own.
+set_source_files_properties(sim/collision_body.cpp PROPERTIES COMPILE_DEFINITIONS NDEBUG)
 
 add_executable(kdsm
   cli/main.cpp

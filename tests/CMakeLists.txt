@@ -11,7 +11,10 @@ function(kdsm_e2e name seconds)
   math(EXPR limit "${seconds} * ${KDSM_TEST_TIMEOUT_SCALE}")
   # No COST to start these first: tried, with no gain (ctest 538 s with it, 499 and 535 s
   # without; this VM drifts ~20 %), and the two longest scripts then share the two cores.
-  set_tests_properties(e2e.${name} PROPERTIES LABELS e2e TIMEOUT ${limit} ENVIRONMENT KDSM_E2E_LIMIT=${limit})
+  # The scripts load the sample KDSM built once per run (fixture.sample_kdsm, below) where
+  # they only need a model, instead of each building its own (~35 s each, 5× sanitized).
+  set_tests_properties(e2e.${name} PROPERTIES LABELS e2e TIMEOUT ${limit} FIXTURES_REQUIRED sample_kdsm
+    ENVIRONMENT "KDSM_E2E_LIMIT=${limit};KDSM_E2E_SAMPLE_KDSM=${sample_kdsm_dir}/model.kdsm")
 endfunction()
 
 if(NOT KDSM_VULKAN)
@@ -159,7 +162,7 @@ if(KDSM_WITH_TETGEN)
   kdsm_gtests(test_tetgen PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 endif()
 kdsm_test(test_tshirt)
-kdsm_gtests(test_tshirt PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+kdsm_gtests(test_tshirt PROPERTIES ${uses_sample_kdsm} LABELS unit DISCOVERY_TIMEOUT 60)
 kdsm_test(test_pose_sampler)
 kdsm_gtests(test_pose_sampler PROPERTIES LABELS unit)
 kdsm_test(test_pixel_image)

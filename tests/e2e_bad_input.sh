@@ -12,11 +12,10 @@ kdsm=$1
 b=$work/bad
 
 # A real KDSM (the sample's) and a finished 3-pose dataset, then the bad files.
-check setup-sample 0 'sample' -- "$kdsm" sample --poses 1 --out "$work/s"
-m=$work/s/model.kdsm
-joints=$(wc -l < "$work/s/joints.txt")
-check setup-files 0 '' -- "$py" "$here/bad_inputs.py" "$b" "$joints"
+m=$(sample_kdsm)
 check setup-dataset 0 '3 poses' -- "$kdsm" generate --kdsm "$m" --poses 3 --ground-truth drape --previews 0 --quiet --out "$work/ds"
+joints=$("$py" -c 'import sys, numpy as np; print(np.load(sys.argv[1]).shape[1])' "$work/ds/rotations.npy")
+check setup-files 0 '' -- "$py" "$here/bad_inputs.py" "$b" "$joints"
 head -c 100000 "$m" > "$b/truncated.kdsm"
 cp "$m" "$b/flipped.kdsm"
 printf '\x55' | dd of="$b/flipped.kdsm" bs=1 seek=5000 conv=notrunc status=none

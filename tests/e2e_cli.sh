@@ -49,12 +49,13 @@ else
   echo "skip body-ybot: $ybot not found"
 fi
 
-# KDSM builds: the sample twice (byte-identical), the files a user opens, bad options.
+# KDSM builds: the sample (byte-identical to another build), the files a user opens, bad options.
 check build-help 0 'usage: kdsm build' -- "$kdsm" build --help
 check build-sample 0 'kdsm build: mannequin → [0-9]+ tets' -- "$kdsm" build --sample \
   --out "$work/kdsm1" --report-poses 3 --backend cpu
-check build-sample-again 0 'kdsm build: mannequin' -- "$kdsm" build --sample --out "$work/kdsm2"
-check build-deterministic 0 '' -- cmp "$work/kdsm1/model.kdsm" "$work/kdsm2/model.kdsm"
+# Byte-identical to another process's build at the same settings: the run's sample KDSM
+# (e2e_lib.sh, sample_kdsm), built without the report options.
+check build-deterministic 0 '' -- cmp "$work/kdsm1/model.kdsm" "$(sample_kdsm)"
 if "$kdsm" --version | grep -q tetgen; then
   check build-tetgen 0 'kdsm build: mannequin → [0-9]+ tets' -- "$kdsm" build --sample \
     --out "$work/tetgen" --mesher tetgen --tet-size 4
@@ -227,7 +228,8 @@ print("sample ok")
 PY
 
 # The three methods and Table 1 on two poses of the sample.
-check methods 0 '^\| Hybrid \|' -- "$kdsm" methods --poses 2 --ground-truth drape --quiet --out "$work/methods"
+check methods 0 '^\| Hybrid \|' -- "$kdsm" methods --kdsm "$(sample_kdsm)" --poses 2 --ground-truth drape --quiet \
+  --out "$work/methods"
 check methods-table 0 'table ok' -- "$py" -c "
 import json, sys
 t = json.load(open('$work/methods/table1.json'))
@@ -237,7 +239,7 @@ assert t['hybrid']['mean_error_cm'] < t['method2']['mean_error_cm'], t
 assert open('$work/methods/d_pose0.png', 'rb').read(4) == b'\\x89PNG'
 print('table ok')"
 # Point-in-tet and Jacobi are bit-equal across backends: the same table on Vulkan.
-check methods-vulkan 0 '^\| Hybrid \|' -- "$kdsm" methods --backend vulkan --poses 2 --ground-truth drape --quiet \
+check methods-vulkan 0 '^\| Hybrid \|' -- "$kdsm" methods --kdsm "$(sample_kdsm)" --backend vulkan --poses 2 --ground-truth drape --quiet \
   --out "$work/methods_vk"
 check methods-same-table 0 '' -- cmp "$work/methods/table1.json" "$work/methods_vk/table1.json"
 check methods-bad-threshold 2 '--threshold 0: expected a number in \(0, 100\)' -- "$kdsm" methods \

@@ -12,8 +12,7 @@ here="$(cd "$(dirname "$0")" && pwd)"
 source "$here/e2e_lib.sh"
 kdsm=$1
 
-check setup-sample 0 'sample' -- "$kdsm" sample --poses 1 --out "$work/s"
-m=$work/s/model.kdsm
+m=$(sample_kdsm)
 gen() { local out=$1; shift; "$kdsm" generate --kdsm "$m" --ground-truth drape --previews 0 --quiet --out "$out" "$@"; }
 same_arrays() {  # same_arrays A B: the finished datasets' arrays byte for byte
   for f in d_hybrid.npy gt.npy images_hybrid.npy inputs.npy rotations.npy; do

@@ -28,7 +28,8 @@ arrays="inputs.npy rotations.npy d_hybrid.npy d_method1.npy images_hybrid.npy im
 
 # The sample, n poses, draped here; Table 1's vertex errors on every pose.
 check help 0 'usage: kdsm generate' -- "$kdsm" generate --help
-check generate-$n 0 "kdsm generate: $n poses" -- "$kdsm" generate --out "$work/full" --poses $n --ground-truth drape \
+check generate-$n 0 "kdsm generate: $n poses" -- "$kdsm" generate --out "$work/full" --kdsm "$(sample_kdsm)" --poses $n \
+  --ground-truth drape \
   --methods hybrid,method1 --table-poses all --batch 16 --previews 2 --backend cpu --quiet
 pycheck numpy-shapes '
 import json, sys, numpy as np
@@ -252,13 +253,13 @@ assert np.array_equal(a[keep], b[keep]) and np.isnan(a[5]).all()
 # Another body: ybot (glTF, 65 joints) when ../shared/assets is beside the checkout: its
 # KDSM is built, its T-shirt made, four poses simulated and generated.
 ybot="$(cd "$(dirname "$0")" && pwd)/../../shared/assets/ybot.glb"
-if [ -f "$ybot" ]; then
-  # Under the sanitizers the drape: simulating ybot there costs ~8 min, and the simulator's
-  # code is the mannequin's above (the normal suite simulates ybot).
-  ybot_gt=""
-  [ -n "${KDSM_SANITIZE:-}" ] && ybot_gt="--ground-truth drape"
+if [ -n "${KDSM_SANITIZE:-}" ]; then
+  # Not under the sanitizers: the code is the mannequin's above, ybot's KDSM is built there
+  # by e2e_cli.sh (build-ybot) and its shirt made by test_tshirt; the normal suite runs this.
+  echo "skip ybot under the sanitizers (the normal suite runs it)"
+elif [ -f "$ybot" ]; then
   check ybot 0 'kdsm generate: 4 poses' -- "$kdsm" generate --out "$work/ybot" --body "$ybot" --poses 4 \
-    --table-poses all --backend cpu --quiet $ybot_gt
+    --table-poses all --backend cpu --quiet
   pycheck ybot-dataset '
 import json, sys, numpy as np
 d = sys.argv[1]; m = json.load(open(d + "/manifest.json"))
@@ -282,8 +283,8 @@ fi
 # the limits (0 here, so that most are) rejected and out of the split, the others kept, the
 # cloth of every pose in gt.npy; and
 # the simulator does not read the KDSM: a thicker, coarser KDSM gives byte-identical gt.npy.
-# Under the sanitizers (~10× slower) one pose of a coarser shirt: the same code, half the
-# simulations, ~3× fewer vertices.
+# Under the sanitizers (~10× slower) one pose of a coarser shirt, simulated once: the same
+# code, a quarter of the simulations, ~3× fewer vertices.
 sim_n=2 sim_cloth=() sim_v=7696
 if [ -n "${KDSM_SANITIZE:-}" ]; then
   sim_n=1
@@ -295,12 +296,16 @@ fi
   "$work/full/rotations.npy" "$work/r_sim.npy" $sim_n
 check simulated 0 "kdsm generate: $sim_n poses" -- "$kdsm" generate --out "$work/sim" --kdsm "$work/full/model.kdsm" \
   "${sim_cloth[@]}" --poses "$work/r_sim.npy" --max-body-piercing 0 --max-self-piercing 0 --table-poses all --backend cpu --quiet
-check build-thicker 0 'tets' -- "$kdsm" build --sample --thickness 9 --tet-size 3 --out "$work/thick"
-check simulated-other-kdsm 0 "kdsm generate: $sim_n poses" -- "$kdsm" generate --out "$work/sim2" \
-  --kdsm "$work/thick/model.kdsm" "${sim_cloth[@]}" --poses "$work/r_sim.npy" --max-body-piercing 0 --max-self-piercing 0 \
-  --table-poses all --backend cpu --quiet
-check gt-independent-of-kdsm 0 '' -- cmp "$work/sim/gt.npy" "$work/sim2/gt.npy"
-check kdsms-differ 1 '' -- cmp -s "$work/full/model.kdsm" "$work/thick/model.kdsm"
+# The same bytes from another KDSM: a property of the bytes, not of memory, so only in the
+# normal suite (under the sanitizers it would simulate the same pose again, ~70 s).
+if [ -z "${KDSM_SANITIZE:-}" ]; then
+  check build-thicker 0 'tets' -- "$kdsm" build --sample --thickness 9 --tet-size 3 --out "$work/thick"
+  check simulated-other-kdsm 0 "kdsm generate: $sim_n poses" -- "$kdsm" generate --out "$work/sim2" \
+    --kdsm "$work/thick/model.kdsm" "${sim_cloth[@]}" --poses "$work/r_sim.npy" --max-body-piercing 0 \
+    --max-self-piercing 0 --table-poses all --backend cpu --quiet
+  check gt-independent-of-kdsm 0 '' -- cmp "$work/sim/gt.npy" "$work/sim2/gt.npy"
+  check kdsms-differ 1 '' -- cmp -s "$work/full/model.kdsm" "$work/thick/model.kdsm"
+fi
 pycheck simulated-dataset '
 import csv, json, sys, numpy as np
 d, n, nv = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])

@@ -8,6 +8,15 @@ script_start=$EPOCHREALTIME
 export KDSM_CACHE_DIR="$work/cache"
 failures=0
 pass=0
+
+# sample_kdsm: the path of the sample's KDSM at default build settings (`kdsm build
+# --sample`). Under CTest the one fixture.sample_kdsm built for the run
+# (KDSM_E2E_SAMPLE_KDSM); a script run alone builds its own, once. Never written to.
+sample_kdsm() {
+  if [ -n "${KDSM_E2E_SAMPLE_KDSM:-}" ]; then echo "$KDSM_E2E_SAMPLE_KDSM"; return; fi
+  [ -f "$work/sample_kdsm/model.kdsm" ] || "$kdsm" build --sample --out "$work/sample_kdsm" >/dev/null 2>&1
+  echo "$work/sample_kdsm/model.kdsm"
+}
 py=/usr/bin/python3  # Debian's, with numpy
 
 elapsed() {  # elapsed START : seconds since START (an $EPOCHREALTIME), e.g. 3.2 s

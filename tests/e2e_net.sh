@@ -9,7 +9,7 @@ set -u
 kdsm=$1
 . "$(dirname "$0")/e2e_lib.sh"
 
-check generate 0 'kdsm generate: 80 poses' -- "$kdsm" generate --out "$work/data" --poses 80 --ground-truth drape \
+check generate 0 'kdsm generate: 80 poses' -- "$kdsm" generate --out "$work/data" --kdsm "$(sample_kdsm)" --poses 80 --ground-truth drape \
   --methods hybrid,uvn --image-size 32 --table-poses 4 --backend cpu --quiet
 check train-help 0 'usage: kdsm train' -- "$kdsm" train --help
 check train-hybrid 0 'after 6 epochs' -- "$kdsm" train --data "$work/data" --out "$work/hybrid.safetensors" \

@@ -14,20 +14,34 @@
 
 namespace kdsm::test {
 
-struct MannequinKdsm {
+// The stages up to the tet mesh: what the mesher's tests need, without the skinning
+// weights' solve (most of the build's time, ~5× more under the sanitizers).
+struct MannequinMesh {
   body::Body body;
   levelset::LevelSet ls;
   tetmesh::TetMesh mesh;
   tetmesh::RedGreenStats stats;
+};
+
+struct MannequinKdsm : MannequinMesh {
   skinning::TetWeights weights;
 };
+
+inline const MannequinMesh& mannequin_mesh() {
+  static const MannequinMesh b = [] {
+    MannequinMesh x;
+    x.body = body::make_mannequin();
+    x.ls = levelset::run_level_set({}, x.body);
+    x.mesh = tetmesh::run_red_green({}, x.ls, &x.stats);
+    return x;
+  }();
+  return b;
+}
 
 inline const MannequinKdsm& mannequin_kdsm() {
   static const MannequinKdsm b = [] {
     MannequinKdsm x;
-    x.body = body::make_mannequin();
-    x.ls = levelset::run_level_set({}, x.body);
-    x.mesh = tetmesh::run_red_green({}, x.ls, &x.stats);
+    static_cast<MannequinMesh&>(x) = mannequin_mesh();
     x.weights = skinning::run_tet_weights({}, x.mesh, x.body, x.ls);
     return x;
   }();

@@ -53,7 +53,7 @@ std::vector<char> clear_of_silhouette(const Shirt& s) {
 const Shirt& shirt() {
   static const Shirt s = [] {
     Shirt x;
-    x.shirt = cloth::make_tshirt({}, test::mannequin_kdsm().body);
+    x.shirt = cloth::make_tshirt({}, body::make_mannequin());
     x.map = cloth::make_pixel_map(x.shirt.vertices, x.shirt.triangles, 128);
     return x;
   }();

@@ -13,8 +13,8 @@
 namespace kdsm {
 namespace {
 
-using Built = test::MannequinKdsm;
-const Built& built() { return test::mannequin_kdsm(); }
+using Built = test::MannequinMesh;
+const Built& built() { return test::mannequin_mesh(); }
 
 TEST(RedGreen, SizeIsInTheDefaultRange) {
   const Built& b = built();

@@ -54,9 +54,28 @@ Shape shape(const cloth::Tshirt& s) {
   return out;
 }
 
+// The mannequin and its shirt at default settings, made once per test process. The body
+// alone: the KDSM's tets, where a test needs them, are the run's sample KDSM
+// (test::mannequin_kdsm_model), not built again here.
+const body::Body& mannequin() {
+  static const body::Body b = body::make_mannequin();
+  return b;
+}
+
+// The body's level set (the distance field the shirt is offset in).
+const levelset::LevelSet& mannequin_level_set() {
+  static const levelset::LevelSet ls = levelset::run_level_set({}, mannequin());
+  return ls;
+}
+
+const cloth::Tshirt& default_shirt() {
+  static const cloth::Tshirt s = cloth::make_tshirt({}, mannequin());
+  return s;
+}
+
 TEST(Tshirt, MannequinShirtIsAManifoldTubeWithFourOpenings) {
-  const test::MannequinKdsm& k = test::mannequin_kdsm();
-  const cloth::Tshirt s = cloth::make_tshirt({}, k.body);
+  const cloth::Tshirt& s = default_shirt();
+  const levelset::LevelSet& ls = mannequin_level_set();
   const Shape sh = shape(s);
   std::printf("mannequin shirt: %zu vertices, %zu triangles, %zu loops, min angle %.1f°, %.2f%% "
               "of triangles under 20°\n", s.vertices.size() / 3, s.triangles.size() / 3,
@@ -71,11 +90,11 @@ TEST(Tshirt, MannequinShirtIsAManifoldTubeWithFourOpenings) {
   EXPECT_GE(s.vertices.size() / 3, 3000u);
   EXPECT_LE(s.vertices.size() / 3, 10000u);
   // Every rest vertex is outside the body and inside the sample KDSM.
-  const tetmesh::TetLocator locator(k.mesh);
+  const tetmesh::TetLocator locator(test::mannequin_kdsm_model().tets);
   size_t inside_body = 0, outside_kdsm = 0;
   for (size_t v = 0; v < s.vertices.size() / 3; ++v) {
     const Eigen::Vector3d p = Eigen::Map<const Eigen::Vector3f>(&s.vertices[3 * v]).cast<double>();
-    inside_body += k.ls.phi.sample(p) <= 0.0;
+    inside_body += ls.phi.sample(p) <= 0.0;
     outside_kdsm += locator.locate(p, 1e-6) < 0;
   }
   EXPECT_EQ(inside_body, 0u);
@@ -87,8 +106,7 @@ TEST(Tshirt, MannequinShirtIsAManifoldTubeWithFourOpenings) {
 // sleeve cuts — within half a grid cell (the surface is extracted at 2 cm and relaxed);
 // with no ease it is `offset` everywhere.
 TEST(Tshirt, EaseLoosensTheHemAndTheSleeves) {
-  const test::MannequinKdsm& k = test::mannequin_kdsm();
-  const body::Skeleton& sk = k.body.skeleton;
+  const body::Skeleton& sk = mannequin().skeleton;
   const auto g = body::global_transforms(sk, body::Pose::rest(sk));
   auto joint = [&](const char* n) { return g[size_t(sk.find(n))].translation(); };
   const Eigen::Vector3d up = (joint("Neck") - joint("Hips")).normalized();
@@ -96,12 +114,12 @@ TEST(Tshirt, EaseLoosensTheHemAndTheSleeves) {
   for (const bool eased : {true, false}) {
     cloth::TshirtConfig c;
     if (!eased) c.hem_ease = c.sleeve_ease = 0;
-    const cloth::Tshirt s = cloth::make_tshirt(c, k.body);
+    const cloth::Tshirt s = eased ? default_shirt() : cloth::make_tshirt(c, mannequin());
     double chest = 0, hem = 0, sleeve = 0;
     int n_chest = 0, n_hem = 0, n_sleeve = 0;
     for (size_t v = 0; v < s.vertices.size() / 3; ++v) {
       const Eigen::Vector3d p = Eigen::Map<const Eigen::Vector3f>(&s.vertices[3 * v]).cast<double>();
-      const double phi = k.ls.phi.sample(p), h = p.dot(up);
+      const double phi = mannequin_level_set().phi.sample(p), h = p.dot(up);
       const double lateral = std::abs(p.x()) - std::abs(joint("LeftArm").x());
       if (lateral < -0.05 && h > shoulder - 0.12 && h < shoulder - 0.06) chest += phi, ++n_chest;
       if (lateral < -0.05 && h < waist + 0.02) hem += phi, ++n_hem;
@@ -123,7 +141,7 @@ TEST(Tshirt, EaseLoosensTheHemAndTheSleeves) {
   }
   cloth::TshirtConfig bad;
   bad.hem_ease = -0.01;
-  EXPECT_THROW(cloth::make_tshirt(bad, k.body), Error);
+  EXPECT_THROW(cloth::make_tshirt(bad, mannequin()), Error);
 }
 
 TEST(Tshirt, YbotShirtHasFourOpeningsToo) {
@@ -156,7 +174,7 @@ TEST(Tshirt, CacheGivesTheSameShirtAndRemakesWhatChanged) {
   namespace fs = std::filesystem;
   const fs::path dir = fs::temp_directory_path() / ("kdsm_shirt_cache_" + std::to_string(::getpid()));
   fs::remove_all(dir);
-  const body::Body& body = test::mannequin_kdsm().body;
+  const body::Body& body = mannequin();
   cloth::TshirtConfig config;
   config.spacing = 0.03;  // coarse: this test is about the cache
   const cloth::Tshirt fresh = cloth::make_tshirt(config, body);
@@ -202,7 +220,7 @@ TEST(Tshirt, CacheGivesTheSameShirtAndRemakesWhatChanged) {
 }
 
 TEST(PixelMap, SidesFollowTheNormalAndPixelsStayInTheImage) {
-  const cloth::Tshirt s = cloth::make_tshirt({}, test::mannequin_kdsm().body);
+  const cloth::Tshirt& s = default_shirt();
   const cloth::PixelMap map = cloth::make_pixel_map(s.vertices, s.triangles, 128, 2.0f);
   size_t front = 0;
   for (size_t v = 0; v < map.side.size(); ++v) {
