@@ -294,8 +294,10 @@ if [ -n "${KDSM_SANITIZE:-}" ]; then
 fi
 "$py" -c 'import sys, numpy as np; np.save(sys.argv[2], np.load(sys.argv[1])[[3, 9][:int(sys.argv[3])]])' \
   "$work/full/rotations.npy" "$work/r_sim.npy" $sim_n
-check simulated 0 "kdsm generate: $sim_n poses" -- "$kdsm" generate --out "$work/sim" --kdsm "$work/full/model.kdsm" \
-  "${sim_cloth[@]}" --poses "$work/r_sim.npy" --max-body-piercing 0 --max-self-piercing 0 --table-poses all --backend cpu --quiet
+# Not quiet: the progress counts each pose the simulator finishes, not only each chunk (one
+# chunk here), so a long chunk is not silent.
+check simulated 0 "^generate: 1/$sim_n \\(" -- "$kdsm" generate --out "$work/sim" --kdsm "$work/full/model.kdsm" \
+  "${sim_cloth[@]}" --poses "$work/r_sim.npy" --max-body-piercing 0 --max-self-piercing 0 --table-poses all --backend cpu
 # The same bytes from another KDSM: a property of the bytes, not of memory, so only in the
 # normal suite (under the sanitizers it would simulate the same pose again, ~70 s).
 if [ -z "${KDSM_SANITIZE:-}" ]; then

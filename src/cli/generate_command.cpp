@@ -1,6 +1,7 @@
 // `kdsm generate` and `kdsm merge`: the dataset in bulk (src/dataset/generate.h).
 #include <zlib.h>
 
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -301,6 +302,11 @@ int run_generate(Args& args) {
   // The ground truth.
   std::unique_ptr<GroundTruthSource> rig;
   std::shared_ptr<io::NpyRowReader> gt_npy;
+  // The run's progress (made below, once its range is known): poses done, counted after
+  // each chunk and, while the simulator works through a chunk (a chunk of 256 poses takes
+  // half an hour on two cores), after each pose it finishes.
+  std::unique_ptr<Progress> progress;
+  std::atomic<size_t> progress_done{0};
   dataset::GtLoader loader;
   if (gt_arg && fs::is_directory(*gt_arg)) {
     loader = folder_gt(*gt_arg, total, nv);
@@ -339,9 +345,12 @@ int run_generate(Args& args) {
     rig->note_backend(settings.kernels.backend);
     if (rig->simulated()) job.gt_columns = sim::kGroundTruthCsvColumns;
     const int threads = settings.threads;
-    loader = [&rig, &job, threads](size_t first, size_t count, std::vector<std::vector<float>>& gt,
-                                   std::vector<std::string>& error, std::vector<std::string>& csv) {
+    loader = [&rig, &job, threads, &progress, &progress_done](size_t first, size_t count,
+                                                              std::vector<std::vector<float>>& gt,
+                                                              std::vector<std::string>& error,
+                                                              std::vector<std::string>& csv) {
       rig->run(std::span(job.poses).subspan(first, count), threads, [&](size_t i, sim::GroundTruthResult&& r) {
+                              if (progress) progress->update(progress_done.fetch_add(1) + 1);
                               if (!r.error.empty()) {
                                 error[i] = "simulation: " + r.error;
                                 return;
@@ -402,11 +411,12 @@ int run_generate(Args& args) {
       build::write_kdsm((out / "model.kdsm").string(), kdsm);
     }
   }
-  Progress progress("generate", job.end - job.begin, quiet);
+  progress = std::make_unique<Progress>("generate", job.end - job.begin, quiet);
   const dataset::GenerateReport r = dataset::run_generate(job, settings, out, resume, [&](size_t done, size_t) {
-    progress.update(done);
+    progress_done = done;
+    progress->update(done);
   });
-  progress.finish();
+  progress->finish();
   if (r.interrupted) {
     std::fprintf(stderr, "kdsm generate: interrupted after %zu of %zu poses; run again with --resume to continue\n",
                  r.poses, job.end - job.begin);

@@ -42,6 +42,8 @@ std::string Progress::line(size_t done) const {
 void Progress::update(size_t done) {
   if (quiet_) return;
   std::lock_guard<std::mutex> guard(lock_);
+  // Counts from threads may arrive out of order: never step back.
+  if (printed_ != SIZE_MAX && done < printed_) return;
   const auto now = std::chrono::steady_clock::now();
   if (terminal_) {
     if (now - last_print_ < std::chrono::milliseconds(200) && done < total_) return;
