@@ -9,8 +9,11 @@ set -u
 kdsm=$1
 . "$(dirname "$0")/e2e_lib.sh"
 
-check generate 0 'kdsm generate: 80 poses' -- "$kdsm" generate --out "$work/data" --kdsm "$(sample_kdsm)" --poses 80 --ground-truth drape \
+check generate 0 'kdsm generate: 80 poses' -- "$kdsm" generate --out "$work/data" --poses 80 --ground-truth drape \
   --methods hybrid,uvn --image-size 32 --table-poses 4 --backend cpu --quiet
+# Without --kdsm, generate builds the sample's KDSM itself and keeps it: the same bytes as
+# `kdsm build --sample` (the run's fixture; the other e2e scripts load that one).
+check generate-own-kdsm 0 '' -- cmp "$work/data/model.kdsm" "$(sample_kdsm)"
 check train-help 0 'usage: kdsm train' -- "$kdsm" train --help
 check train-hybrid 0 'after 6 epochs' -- "$kdsm" train --data "$work/data" --out "$work/hybrid.safetensors" \
   --epochs 6 --batch 16 --threads 2
