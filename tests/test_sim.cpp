@@ -605,6 +605,204 @@ TEST(ClothSim, ARibbonDroppedAcrossARibbonLiesOnItByEdgeContact) {
   }
 }
 
+// A sheet folded onto itself on a floor: the lower half flat at the floor's contact
+// distance, a half-turn of radius 1 cm, the upper half 2 cm above going back. Gravity lays
+// the upper half down on the lower. With self-collision no cloth edge pierces a cloth
+// triangle at any frame and the upper half ends on top (at least half the cloth thickness
+// above the lower); without it the upper half falls through to the floor, which the same
+// height check sees.
+TEST(ClothSim, ASheetFoldedOntoItselfNeverPiercesItself) {
+  const sim::PlaneCollider floor({0, 0, 0}, {0, 1, 0});
+  const int nx = 21, ny = 41;
+  const double width = 0.2, length = 0.4, h = length / (ny - 1), r = 0.01;
+  const Sheet sheet = make_sheet(nx, ny, width, length, {0, 0, 0}, Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ());
+  sim::SimConfig base;
+  // Folded along the sheet's length s: flat for s < s0, a half-turn, flat back above.
+  const double s0 = 0.5 * (length - kPi * r);
+  std::vector<double> folded(sheet.vertices.size());
+  std::vector<int> layer(sheet.vertices.size() / 3);  // 0 lower, 1 upper, 2 the turn
+  for (int j = 0; j < ny; ++j) {
+    const double s = j * h;
+    double y, z;
+    int which;
+    if (s <= s0) {
+      y = 0, z = s, which = 0;
+    } else if (s <= s0 + kPi * r) {
+      const double a = (s - s0) / r;
+      y = r - r * std::cos(a), z = s0 + r * std::sin(a), which = 2;
+    } else {
+      y = 2 * r, z = s0 - (s - s0 - kPi * r), which = 1;
+    }
+    for (int i = 0; i < nx; ++i) {
+      const uint32_t v = sheet.id(i, j);
+      folded[3 * v] = sheet.vertices[3 * v];
+      folded[3 * v + 1] = base.contact_thickness + y;
+      folded[3 * v + 2] = z;
+      layer[v] = which;
+    }
+  }
+  const std::vector<uint32_t> edges = sim::mesh_edges(sheet.triangles);
+  for (const bool self : {true, false}) {
+    sim::SimConfig config;
+    config.self_collision = self;
+    sim::ClothSim cloth(sheet.vertices, sheet.triangles, config);
+    cloth.set_positions(folded);
+    cloth.add_collider(&floor);
+    uint32_t most_piercing = 0;
+    for (int f = 0; f < 45; ++f) {
+      cloth.frame();
+      const std::vector<double> x(cloth.positions().begin(), cloth.positions().end());
+      most_piercing = std::max(most_piercing, sim::count_piercing_edges(x, edges, x, sheet.triangles, true));
+    }
+    // Over the layers' common interior, away from the turn and the sides.
+    double lower_top = 0, upper_low = 1;
+    for (uint32_t v = 0; v < cloth.num_vertices(); ++v) {
+      const Eigen::Vector3d p = position(cloth, v);
+      if (layer[v] == 2 || std::abs(p.x() - 0.5 * width) > 0.08 || p.z() < 0.03 || p.z() > s0 - 0.03) continue;
+      if (layer[v] == 0) lower_top = std::max(lower_top, p.y());
+      if (layer[v] == 1) upper_low = std::min(upper_low, p.y());
+    }
+    std::printf("folded sheet, self-collision %s: at most %u self-piercing edges in a frame; lower layer's top %.4f m, "
+                "upper layer's lowest %.4f m\n", self ? "on" : "off", most_piercing, lower_top, upper_low);
+    if (self) {
+      EXPECT_EQ(most_piercing, 0u);
+      EXPECT_GT(upper_low - lower_top, 0.5 * config.fabric.thickness);
+      EXPECT_LT(upper_low - lower_top, 4 * config.fabric.thickness) << "it should lie on the lower layer";
+    } else {
+      EXPECT_LT(upper_low - lower_top, 0.5 * config.fabric.thickness) << "the check must see the layers pass";
+    }
+  }
+}
+
+// A tube (radius 4 cm, 30 cm long, open ends) lying on a floor, squeezed flat by a plate
+// that comes down at 0.2 m/s to 7.5 mm above the floor and stays: two body contact
+// distances and 1.5 cloth thicknesses, so the tube's top and bottom must lie on each other,
+// pressed, and its sides fold sharply. With self-collision no cloth edge pierces a cloth
+// triangle at any frame, and along the middle the top stays above the bottom; without it
+// the top sags through (the same checks fail).
+TEST(ClothSim, ATubeSqueezedFlatNeverPiercesItself) {
+  const int around = 32, along = 31;
+  const double radius = 0.04, length = 0.3;
+  sim::SimConfig base;
+  std::vector<float> vertices;
+  std::vector<uint32_t> triangles;
+  auto id = [&](int i, int j) { return uint32_t(j * around + (i % around)); };
+  for (int j = 0; j < along; ++j) {
+    for (int i = 0; i < around; ++i) {
+      const double a = 2 * kPi * i / around;
+      vertices.insert(vertices.end(), {float(length * j / (along - 1) - 0.5 * length),
+                                       float(base.contact_thickness + radius - radius * std::cos(a)),
+                                       float(radius * std::sin(a))});
+    }
+  }
+  for (int j = 0; j + 1 < along; ++j) {
+    for (int i = 0; i < around; ++i) {
+      const uint32_t a = id(i, j), b = id(i + 1, j), c = id(i + 1, j + 1), d = id(i, j + 1);
+      triangles.insert(triangles.end(), {a, c, b, a, d, c});
+    }
+  }
+  const std::vector<uint32_t> edges = sim::mesh_edges(triangles);
+  const sim::PlaneCollider floor({0, 0, 0}, {0, 1, 0});
+  const double gap = 2 * base.contact_thickness + 1.5 * base.fabric.thickness, speed = 0.2;
+  Mesh plate = box_mesh({-0.3, 0, -0.3}, {0.3, 0.1, 0.3});
+  for (const bool self : {true, false}) {
+    sim::SimConfig config;
+    config.self_collision = self;
+    sim::ClothSim cloth(vertices, triangles, config);
+    const double hstep = config.substep();
+    double height = 2 * radius + 2 * base.contact_thickness + 0.005;  // the plate's underside
+    std::vector<float> at = plate.vertices;
+    for (size_t k = 1; k < at.size(); k += 3) at[k] += float(height);
+    sim::MeshCollider press(at, plate.triangles);
+    cloth.add_collider(&floor);
+    cloth.add_collider(&press);
+    uint32_t most_piercing = 0;
+    for (int f = 0; f < 60; ++f) {
+      for (int k = 0; k < config.substeps; ++k) {
+        const double next = std::max(gap, height - speed * hstep);
+        at = plate.vertices;
+        for (size_t q = 1; q < at.size(); q += 3) at[q] += float(next);
+        press.move_to(at, hstep);
+        height = next;
+        cloth.substep();
+      }
+      const std::vector<double> x(cloth.positions().begin(), cloth.positions().end());
+      most_piercing = std::max(most_piercing, sim::count_piercing_edges(x, edges, x, triangles, true));
+    }
+    ASSERT_EQ(height, gap);
+    // The middle third of the length, across the middle: the top ring's vertices (around
+    // the half-turn, cos a < −0.7) against the bottom's (cos a > 0.7).
+    double bottom_top = 0, top_low = 1, highest = 0;
+    for (int j = along / 3; j < 2 * along / 3; ++j) {
+      for (int i = 0; i < around; ++i) {
+        const double c = std::cos(2 * kPi * i / around);
+        const Eigen::Vector3d p = position(cloth, id(i, j));
+        highest = std::max(highest, p.y());
+        if (c > 0.7) bottom_top = std::max(bottom_top, p.y());
+        if (c < -0.7) top_low = std::min(top_low, p.y());
+      }
+    }
+    std::printf("squeezed tube, self-collision %s: at most %u self-piercing edges in a frame; bottom's top %.4f m, "
+                "top's lowest %.4f m, highest vertex %.4f m (plate at %.4f m)\n",
+                self ? "on" : "off", most_piercing, bottom_top, top_low, highest, height);
+    EXPECT_LE(highest, gap) << "the plate must have flattened it";
+    if (self) {
+      EXPECT_EQ(most_piercing, 0u);
+      EXPECT_GT(top_low - bottom_top, 0.5 * config.fabric.thickness);
+    } else {
+      EXPECT_TRUE(most_piercing > 0 || top_low - bottom_top < 0.5 * config.fabric.thickness) << "the checks must see the layers meet";
+    }
+  }
+}
+
+// The self-collision's candidate lists (self_collision.h) change when the broad phase
+// runs, never what it finds: with no slack (the lists made afresh whenever a vertex has
+// moved), the default 4 mm and 3 cm, the folded sheet falls through the same contacts to
+// the same bytes. A list that missed a pair within reach would change them.
+TEST(ClothSim, SelfCollisionCandidatesFindWhatAFreshSearchFinds) {
+  const sim::PlaneCollider floor({0, 0, 0}, {0, 1, 0});
+  const Sheet sheet = make_sheet(15, 31, 0.14, 0.3, {0, 0, 0}, Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ());
+  // The upper half over the lower, 1 cm up, the two joined by a steep ramp.
+  std::vector<double> folded(sheet.vertices.begin(), sheet.vertices.end());
+  for (int j = 0; j < sheet.ny; ++j) {
+    for (int i = 0; i < sheet.nx; ++i) {
+      const uint32_t v = sheet.id(i, j);
+      const int back = j - sheet.ny / 2;
+      folded[3 * v + 1] = 0.003 + (back > 0 ? 0.01 : 0.0);
+      folded[3 * v + 2] = back > 0 ? 0.15 - 0.01 * back + 0.005 : 0.01 * j;
+    }
+  }
+  std::vector<double> result[3];
+  uint64_t rebuilds[3] = {};
+  const double margins[3] = {0.0, 0.004, 0.03};
+  for (int m = 0; m < 3; ++m) {
+    sim::SimConfig config;
+    config.self_collision = true;
+    config.self_margin = margins[m];
+    sim::ClothSim cloth(sheet.vertices, sheet.triangles, config);
+    cloth.set_positions(folded);
+    cloth.add_collider(&floor);
+    uint32_t contacts = 0;
+    for (int f = 0; f < 20; ++f) {
+      for (int k = 0; k < config.substeps; ++k) {
+        cloth.substep();
+        contacts = std::max(contacts, cloth.self_contacts());
+      }
+    }
+    result[m].assign(cloth.positions().begin(), cloth.positions().end());
+    rebuilds[m] = cloth.self_rebuilds();
+    std::printf("margin %.3f m: candidate lists made %llu times in %d substeps; at most %u contacts a substep\n", margins[m],
+                static_cast<unsigned long long>(rebuilds[m]), 20 * config.substeps, contacts);
+    EXPECT_GT(contacts, 50u);
+  }
+  EXPECT_GT(rebuilds[0], rebuilds[1]);
+  EXPECT_GT(rebuilds[1], rebuilds[2]);
+  for (int m = 1; m < 3; ++m) {
+    ASSERT_EQ(result[m].size(), result[0].size());
+    EXPECT_EQ(std::memcmp(result[m].data(), result[0].data(), result[0].size() * sizeof(double)), 0) << margins[m];
+  }
+}
+
 TEST(ClothSim, SameBytesForAnyThreadCount) {
   const sim::SphereCollider sphere({0, 0, 0}, 0.1);
   const Sheet sheet = make_sheet(65, 65, 0.4, 0.4, {-0.2, 0.12, 0.2}, Eigen::Vector3d::UnitX(), -Eigen::Vector3d::UnitZ());

@@ -18,7 +18,8 @@ GroundTruthOptions read_ground_truth_options(Args& args) {
   l.max_self_piercing = uint32_t(args.integer("--max-self-piercing", l.max_self_piercing, 0, UINT32_MAX));
   l.max_body_self_piercing = uint32_t(args.integer("--max-body-self-piercing", l.max_body_self_piercing, 0, UINT32_MAX));
   l.require_settled = args.flag("--require-settled");
-  o.config.sim.self_collision = args.flag("--self-collision");
+  o.config.sim.self_collision = !args.flag("--no-self-collision");
+  (void)args.flag("--self-collision");  // the default since issue 18's seventh part; still accepted
   o.config.body_smoothing = int(args.integer("--body-smoothing", uint64_t(o.config.body_smoothing), 0, 1000));
   return o;
 }
@@ -43,7 +44,7 @@ std::string GroundTruthSource::describe() const {
                                                  : ", or unsimulated beyond " + std::to_string(l.max_body_self_piercing) +
                                                        " body edges through the body under the cloth") +
          (l.require_settled ? ", or unsettled)" : ")") +
-         (sim_->config().sim.self_collision ? ", with self-collision" : "");
+         (sim_->config().sim.self_collision ? ", with self-collision" : ", without self-collision");
 }
 
 void GroundTruthSource::note_backend(kernels::Backend backend) const {

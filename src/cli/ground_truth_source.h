@@ -32,8 +32,8 @@ namespace kdsm::cli {
   "  --max-body-self-piercing N   reject a pose, before simulating it, whose body crosses\n"  \
   "                    itself under the cloth in more than N edges (an arm in the torso;\n"    \
   "                    default: no limit, the count is recorded as gt_body_self_piercing)\n"  \
-  "  --self-collision  cloth–cloth vertex–triangle contact in the simulation (off: +45–65 %\n" \
-  "                    time a pose, and not yet better figures; src/sim/self_collision.h)\n"  \
+  "  --no-self-collision  no cloth–cloth contact in the simulation (it is on by default:\n"  \
+  "                    ~13 % of a pose's time; src/sim/self_collision.h)\n"                    \
   "  --body-smoothing N  delta-mush passes over the skinned collision body (default 8: the\n"   \
   "                    pleats skinning folds into the skin smoothed; 0: skinning as it is;\n"    \
   "                    src/sim/delta_mush.h)\n"
@@ -42,7 +42,7 @@ struct GroundTruthOptions {
   bool drape = false;               // --ground-truth drape (default sim)
   sim::GroundTruthConfig config;    // the simulator's, with --max-body-piercing N,
                                     // --max-self-piercing N, --max-body-self-piercing N,
-                                    // --require-settled, --self-collision,
+                                    // --require-settled, --no-self-collision,
                                     // --body-smoothing N
 };
 GroundTruthOptions read_ground_truth_options(Args& args);

@@ -32,7 +32,7 @@ const char* const kSimulateHelp =
     "usage: kdsm simulate (--motion FILE.bvh [--name-map FILE] | --poses FILE.npy [--fps F])\n"
     "                     --out DIR [--body FILE.glb | --kdsm FILE] [--cloth REST.obj|.ply]\n"
     "                     [--start F] [--frames N] [--every K] [--judge-every K]\n"
-    "                     [--self-collision] [--body-smoothing N] [--quiet]\n"
+    "                     [--no-self-collision] [--body-smoothing N] [--quiet]\n"
     "\n"
     "Simulates the cloth through a motion, continuously (src/sim/ground_truth.h): the cloth\n"
     "starts at rest on the body in its rest pose, the body is driven to the clip's first\n"
@@ -50,7 +50,7 @@ const char* const kSimulateHelp =
     "  --start F, --frames N   simulate clip frames F … F+N−1 (default all)\n"
     "  --every K           write every K-th frame's PLYs (default 1; 0: none)\n"
     "  --judge-every K     the plausibility figures of every K-th frame (default 1)\n"
-    "  --self-collision    cloth–cloth contact (src/sim/self_collision.h)\n"
+    "  --no-self-collision  no cloth–cloth contact (on by default; src/sim/self_collision.h)\n"
     "  --body-smoothing N  delta-mush passes over the skinned collision body (default 8;\n"
     "                      0: skinning as it is; src/sim/delta_mush.h)\n"
     "\n"
@@ -82,7 +82,8 @@ int run_simulate(Args& args) {
   const std::optional<uint64_t> count = args.optional_integer("--frames", 1, 100'000'000);
   const size_t every = size_t(args.integer("--every", 1, 0, 100'000'000));
   const int judge_every = int(args.integer("--judge-every", 1, 0, 100'000'000));
-  const bool self_collision = args.flag("--self-collision"), quiet = args.flag("--quiet");
+  const bool self_collision = !args.flag("--no-self-collision"), quiet = args.flag("--quiet");
+  (void)args.flag("--self-collision");  // the default now; still accepted
   const int body_smoothing = int(args.integer("--body-smoothing", uint64_t(sim::GroundTruthConfig{}.body_smoothing), 0, 1000));
   args.finish();
   if (!out_arg) throw Error("cli", ErrorKind::kUsage, "kdsm simulate needs --out DIR");

@@ -109,7 +109,7 @@ ClothSim::ClothSim(std::span<const float> rest, std::span<const uint32_t> triang
   if (!(f.density > 0 && f.stretch > 0 && f.strain_limit > 0 && f.bending >= 0 && f.friction >= 0) ||
       !(config_.frame_rate > 0 && config_.substeps > 0 && config_.iterations > 0 && config_.chebyshev > 0 &&
         config_.damping >= 0 && config_.contact_thickness >= 0 && config_.contact_reach >= 0 && config_.limit_weight >= 0 &&
-        config_.contact_weight > 0 && config_.self_reach >= 0 && config_.self_passes >= 0 && f.thickness >= 0)) {
+        config_.contact_weight > 0 && config_.self_reach >= 0 && config_.self_passes >= 0 && config_.self_margin >= 0 && f.thickness >= 0)) {
     fail("simulation settings out of range");
   }
   x_ = rest_;
@@ -454,7 +454,8 @@ void ClothSim::substep() {
   if (self_) {
     std::vector<double> inv_mass(nv), moved(nv, 0.0);
     for (size_t v = 0; v < nv; ++v) inv_mass[v] = pinned_[v] ? 0.0 : 1.0 / mass_[v];
-    const SelfContactConfig sc{fab.thickness, config_.self_reach, config_.self_passes, config_.self_edges};
+    const SelfContactConfig sc{fab.thickness, config_.self_reach, config_.self_passes, config_.self_edges,
+                               config_.self_margin};
     self_contacts_ = self_->resolve(x_, x_prev, inv_mass, sc, moved);
     if (clearance_.size() == nv) {
       for (size_t v = 0; v < nv; ++v) clearance_[v] -= moved[v];  // moved since its query

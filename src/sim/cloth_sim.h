@@ -73,12 +73,14 @@ struct SimConfig {
   double contact_weight = 100;       // a contact's or pin's spring over its vertex's diagonal
   bool bending = true;
   // Cloth–cloth contact (self_collision.h) after the body contacts, Fabric::thickness apart.
-  // Off by default: it costs +45–65 % a pose (the sample, ybot) and the ground truth's figures do not
-  // yet improve with it (bench/RESULTS.md, issue 18); `--self-collision` turns it on.
-  bool self_collision = false;
+  // On by default: with its candidate lists it costs ~13 % a pose of the sample and takes
+  // the self-piercing edges of twelve sampled poses from 180 to 66 in all (bench/RESULTS.md,
+  // issue 18, seventh part); `--no-self-collision` turns it off.
+  bool self_collision = true;
   double self_reach = 0.004;         // m, how far across a triangle a vertex is taken back
   int self_passes = 2;
   bool self_edges = true;            // edge–edge proximity too (self_collision.h)
+  double self_margin = 0.004;        // m, the candidate lists' slack (self_collision.h)
 
   double substep() const { return 1.0 / (frame_rate * substeps); }
 };
@@ -139,6 +141,8 @@ class ClothSim {
   double deepest_penetration() const;
   // Cloth–cloth contacts corrected in the last substep.
   uint32_t self_contacts() const { return self_contacts_; }
+  // How often the self-collision's candidate lists were made (0 without it).
+  uint64_t self_rebuilds() const { return self_ ? self_->rebuilds() : 0; }
   // Where the substeps' time went since construction (a copy starts from the original's).
   const SubstepTimes& times() const { return times_; }
   // The global step's matrix (kernels/pd_chebyshev.h), for tests and benchmarks.

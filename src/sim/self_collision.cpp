@@ -7,6 +7,8 @@
 #include <cmath>
 #include <string>
 
+#include <omp.h>
+
 #include "error.h"
 
 namespace kdsm::sim {
@@ -104,26 +106,26 @@ uint32_t SelfCollision::bucket(int64_t i, int64_t j, int64_t k) const {
   return uint32_t(h) & mask_;
 }
 
-void SelfCollision::build_grid(std::span<const double> x, std::span<const double> x_prev, double grow) {
-  const size_t nf = triangles_.size() / 3;
+void SelfCollision::build_grid(std::span<const uint32_t> prims, int corners, std::span<const double> x, double grow) {
+  const size_t np = prims.size() / size_t(corners);
   start_.assign(size_t(mask_) + 2, 0);
-  // Two sweeps over the same boxes: count, then fill (in triangle order).
+  // Two sweeps over the same boxes: count, then fill (in primitive order).
+  std::vector<uint32_t> fill;
   for (int sweep = 0; sweep < 2; ++sweep) {
     if (sweep == 1) {
       for (size_t b = 0; b + 1 < start_.size(); ++b) start_[b + 1] += start_[b];
       items_.resize(start_.back());
+      fill.assign(start_.begin(), start_.end() - 1);
     }
-    std::vector<uint32_t> fill;
-    if (sweep == 1) fill.assign(start_.begin(), start_.end() - 1);
-    for (size_t f = 0; f < nf; ++f) {
+    for (size_t f = 0; f < np; ++f) {
       Vec3 lo = Vec3::Constant(1e300), hi = Vec3::Constant(-1e300);
-      for (int c = 0; c < 3; ++c) {
-        const uint32_t v = triangles_[3 * f + size_t(c)];
-        lo = lo.cwiseMin(at(x, v)).cwiseMin(at(x_prev, v));
-        hi = hi.cwiseMax(at(x, v)).cwiseMax(at(x_prev, v));
+      for (int c = 0; c < corners; ++c) {
+        const uint32_t v = prims[size_t(corners) * f + size_t(c)];
+        lo = lo.cwiseMin(at(x, v));
+        hi = hi.cwiseMax(at(x, v));
       }
       const Eigen::Array3d a = ((lo.array() - grow) / cell_).floor(), b = ((hi.array() + grow) / cell_).floor();
-      // A box wider than 8 cells a side is a blown-up triangle: binned by its corners only.
+      // A box wider than 8 cells a side is a blown-up primitive: binned by its corners only.
       const bool huge = ((b - a) > 8).any();
       for (int64_t i = int64_t(a.x()); i <= int64_t(b.x()); ++i) {
         for (int64_t j = int64_t(a.y()); j <= int64_t(b.y()); ++j) {
@@ -145,6 +147,123 @@ void SelfCollision::build_grid(std::span<const double> x, std::span<const double
   }
 }
 
+namespace {
+
+// Lists, for items 0..n−1, what `list(i, out, stamp)` appends, as CSR (start: n + 1). Each
+// thread takes one contiguous range and its own stamp array (stamp_size entries, for
+// deduplication); the ranges are joined in order, so the lists do not depend on threads.
+template <class List>
+void collect(size_t n, bool parallel, size_t stamp_size, std::vector<uint32_t>& start, std::vector<uint32_t>& out,
+             const List& list) {
+  const int most = parallel ? omp_get_max_threads() : 1;
+  auto part = std::vector<std::vector<uint32_t>>(size_t(most));
+  std::vector<size_t> bound(size_t(most) + 1, n);
+  start.assign(n + 1, 0);
+#pragma omp parallel num_threads(most) if (parallel)
+  {
+    const size_t nt = size_t(omp_get_num_threads()), t = size_t(omp_get_thread_num());
+    const size_t lo = n * t / nt, hi = n * (t + 1) / nt;
+    bound[t] = lo;
+    std::vector<uint32_t> stamp(stamp_size, UINT32_MAX);
+    std::vector<uint32_t>& mine = part[t];
+    for (size_t i = lo; i < hi; ++i) {
+      list(i, mine, stamp);
+      start[i + 1] = uint32_t(mine.size());  // within the thread's range, for now
+    }
+  }
+  size_t offset = 0;
+  out.clear();
+  for (size_t t = 0; t < part.size(); ++t) {
+    const size_t lo = bound[t], hi = t + 1 < part.size() ? std::max(bound[t + 1], lo) : n;
+    for (size_t i = lo; i < hi; ++i) start[i + 1] += uint32_t(offset);
+    out.insert(out.end(), part[t].begin(), part[t].end());
+    offset += part[t].size();
+  }
+}
+
+// Whether the boxes [alo, ahi] and [blo, bhi] are more than r apart along some axis.
+bool apart(const Vec3& alo, const Vec3& ahi, const Vec3& blo, const Vec3& bhi, double r) {
+  return ((blo.array() - r) > ahi.array()).any() || ((bhi.array() + r) < alo.array()).any();
+}
+
+}  // namespace
+
+bool SelfCollision::stale(std::span<const double> x, double margin) const {
+  const double limit = 0.25 * margin * margin;
+  for (size_t v = 0; v < base_.size() / 3; ++v) {
+    if ((at(x, v) - at(base_, v)).squaredNorm() > limit) return true;
+  }
+  return false;
+}
+
+void SelfCollision::build_candidates(std::span<const double> x, double radius) {
+  const size_t nv = rest_.size() / 3, nf = triangles_.size() / 3, ne = edges_.size() / 2;
+  const bool parallel = nv >= kParallelVertices;
+  base_.assign(x.begin(), x.end());
+  radius_ = radius;
+  ++rebuilds_;
+  // Vertex–triangle: the triangles binned by their boxes grown by the radius; each vertex
+  // takes those of its cell whose box lies within the radius, none near it on the mesh.
+  build_grid(triangles_, 3, x, radius);
+  collect(nv, parallel, nf, vt_start_, vt_tri_, [&](size_t v, std::vector<uint32_t>& out, std::vector<uint32_t>& stamp) {
+    const Vec3 p = at(x, v);
+    const auto near_begin = near_.begin() + near_start_[v], near_end = near_.begin() + near_start_[v + 1];
+    const Eigen::Array3d c = (p.array() / cell_).floor();
+    const uint32_t key = bucket(int64_t(c.x()), int64_t(c.y()), int64_t(c.z()));
+    for (uint32_t it = start_[key]; it < start_[key + 1]; ++it) {  // in triangle order
+      const uint32_t f = items_[it];
+      if (stamp[f] == v) continue;  // in the bucket twice (two of its cells hash alike)
+      stamp[f] = uint32_t(v);
+      const uint32_t* t = &triangles_[3 * size_t(f)];
+      Vec3 lo = at(x, t[0]), hi = lo;
+      for (int k = 1; k < 3; ++k) {
+        lo = lo.cwiseMin(at(x, t[k]));
+        hi = hi.cwiseMax(at(x, t[k]));
+      }
+      if (apart(p, p, lo, hi, radius)) continue;
+      if (std::binary_search(near_begin, near_end, t[0]) || std::binary_search(near_begin, near_end, t[1]) ||
+          std::binary_search(near_begin, near_end, t[2])) {
+        continue;
+      }
+      out.push_back(f);
+    }
+  });
+  // Edge–edge: the edges binned by their grown boxes; each edge takes, from the cells its
+  // own box covers, the edges of larger index within the radius with no end near its ends.
+  build_grid(edges_, 2, x, radius);
+  collect(ne, parallel, ne, ee_start_, ee_other_, [&](size_t e, std::vector<uint32_t>& out, std::vector<uint32_t>& stamp) {
+    const uint32_t a = edges_[2 * e], b = edges_[2 * e + 1];
+    const auto na0 = near_.begin() + near_start_[a], na1 = near_.begin() + near_start_[a + 1];
+    const auto nb0 = near_.begin() + near_start_[b], nb1 = near_.begin() + near_start_[b + 1];
+    auto near = [&](uint32_t u) { return std::binary_search(na0, na1, u) || std::binary_search(nb0, nb1, u); };
+    const Vec3 pa = at(x, a), pb = at(x, b);
+    const Vec3 elo = pa.cwiseMin(pb), ehi = pa.cwiseMax(pb);
+    const Eigen::Array3d lo = (elo.array() / cell_).floor(), hi = (ehi.array() / cell_).floor();
+    if (((hi - lo) > 8).any()) return;  // a blown-up edge: no contacts from it
+    const size_t first = out.size();
+    for (int64_t i = int64_t(lo.x()); i <= int64_t(hi.x()); ++i) {
+      for (int64_t j = int64_t(lo.y()); j <= int64_t(hi.y()); ++j) {
+        for (int64_t k = int64_t(lo.z()); k <= int64_t(hi.z()); ++k) {
+          const uint32_t key = bucket(i, j, k);
+          for (uint32_t it = start_[key]; it < start_[key + 1]; ++it) {
+            const uint32_t o = items_[it];
+            if (o <= e || stamp[o] == e) continue;
+            stamp[o] = uint32_t(e);
+            const uint32_t cv = edges_[2 * size_t(o)], dv = edges_[2 * size_t(o) + 1];
+            const Vec3 pc = at(x, cv), pd = at(x, dv);
+            if (apart(elo, ehi, pc.cwiseMin(pd), pc.cwiseMax(pd), radius)) continue;
+            if (near(cv) || near(dv)) continue;
+            out.push_back(o);
+          }
+        }
+      }
+    }
+    // In index order, as the vertices' lists are: the contacts, and so the sums, then do
+    // not depend on the cells the edge covered when the list was made.
+    std::sort(out.begin() + std::ptrdiff_t(first), out.end());
+  });
+}
+
 void SelfCollision::find_edge_contacts(std::span<const double> x, std::span<const double> x_prev, double thickness,
                                        double reach) {
   const size_t ne = edges_.size() / 2;
@@ -153,77 +272,42 @@ void SelfCollision::find_edge_contacts(std::span<const double> x, std::span<cons
   for (ptrdiff_t ie = 0; ie < ptrdiff_t(ne); ++ie) {
     const size_t e = size_t(ie);
     const uint32_t a = edges_[2 * e], b = edges_[2 * e + 1];
-    const auto na0 = near_.begin() + near_start_[a], na1 = near_.begin() + near_start_[a + 1];
-    const auto nb0 = near_.begin() + near_start_[b], nb1 = near_.begin() + near_start_[b + 1];
-    auto near = [&](uint32_t u) { return std::binary_search(na0, na1, u) || std::binary_search(nb0, nb1, u); };
     const Vec3 pa = at(x, a), pb = at(x, b), pa0 = at(x_prev, a), pb0 = at(x_prev, b);
-    const Vec3 elo = pa.cwiseMin(pb), ehi = pa.cwiseMax(pb);
-    const Eigen::Array3d lo = (elo.array() / cell_).floor(), hi = (ehi.array() / cell_).floor();
     int found = 0;
-    if (((hi - lo) > 8).any()) {  // a blown-up edge: no contacts from it
-      edge_count_[e] = 0;
-      continue;
-    }
-    for (int64_t i = int64_t(lo.x()); i <= int64_t(hi.x()); ++i) {
-      for (int64_t j = int64_t(lo.y()); j <= int64_t(hi.y()); ++j) {
-        for (int64_t k = int64_t(lo.z()); k <= int64_t(hi.z()); ++k) {
-          const uint32_t key = bucket(i, j, k);
-          for (uint32_t it = start_[key]; it < start_[key + 1] && found < kSlots; ++it) {
-            const size_t f = items_[it];
-            // A triangle whose box is beyond reach of the edge's has no edge near it.
-            Vec3 tlo = at(x, triangles_[3 * f]), thi = tlo;
-            for (int c = 1; c < 3; ++c) {
-              tlo = tlo.cwiseMin(at(x, triangles_[3 * f + size_t(c)]));
-              thi = thi.cwiseMax(at(x, triangles_[3 * f + size_t(c)]));
-            }
-            if (((tlo.array() - reach) > ehi.array()).any() || ((thi.array() + reach) < elo.array()).any()) continue;
-            for (int c = 0; c < 3 && found < kSlots; ++c) {
-              const uint32_t o = triangle_edge_[3 * f + size_t(c)];
-              if (o <= e) continue;
-              const uint32_t cv = edges_[2 * size_t(o)], dv = edges_[2 * size_t(o) + 1];
-              const Vec3 pc = at(x, cv), pd = at(x, dv);
-              if (((pc.cwiseMin(pd).array() - reach) > ehi.array()).any() ||
-                  ((pc.cwiseMax(pd).array() + reach) < elo.array()).any()) {
-                continue;  // boxes apart by more than the reach
-              }
-              if (near(cv) || near(dv)) continue;
-              bool seen = false;
-              for (int q = 0; q < found; ++q) seen = seen || edge_slots_[e * kSlots + size_t(q)].other == o;
-              if (seen) continue;
-              // Closest points of the segments a + s(b − a) and c + t(d − c) (Ericson §5.1.9).
-              const Vec3 d1 = pb - pa, d2 = pd - pc, r = pa - pc;
-              const double aa = d1.dot(d1), ee = d2.dot(d2), ff = d2.dot(r), cc = d1.dot(r), bb = d1.dot(d2);
-              const double den = aa * ee - bb * bb;
-              if (!(aa > 1e-20 && ee > 1e-20)) continue;
-              double sp = den > 1e-12 * aa * ee ? std::clamp((bb * ff - cc * ee) / den, 0.0, 1.0) : 0.0;
-              double tp = (bb * sp + ff) / ee;
-              if (tp < 0) {
-                tp = 0;
-                sp = std::clamp(-cc / aa, 0.0, 1.0);
-              } else if (tp > 1) {
-                tp = 1;
-                sp = std::clamp((bb - cc) / aa, 0.0, 1.0);
-              }
-              // Interior points only: an end near the other edge is a vertex–triangle case.
-              if (sp <= 0 || sp >= 1 || tp <= 0 || tp >= 1) continue;
-              const Vec3 gap = (pa + sp * d1) - (pc + tp * d2);
-              if (gap.squaredNorm() > reach * reach) continue;
-              Vec3 side = (pa0 + sp * (pb0 - pa0)) - (at(x_prev, cv) + tp * (at(x_prev, dv) - at(x_prev, cv)));
-              if (side.squaredNorm() < 1e-24) side = gap;
-              if (side.squaredNorm() < 1e-24) continue;
-              side.normalize();
-              const double depth = thickness - gap.dot(side);
-              if (depth <= 0) continue;
-              EdgeContact& ct = edge_slots_[e * kSlots + size_t(found++)];
-              ct.other = o;
-              for (int q = 0; q < 3; ++q) ct.normal[q] = float(side[q]);
-              ct.depth = float(depth);
-              ct.s = float(sp);
-              ct.t = float(tp);
-            }
-          }
-        }
+    for (uint32_t it = ee_start_[e]; it < ee_start_[e + 1] && found < kSlots; ++it) {
+      const uint32_t o = ee_other_[it];
+      const uint32_t cv = edges_[2 * size_t(o)], dv = edges_[2 * size_t(o) + 1];
+      const Vec3 pc = at(x, cv), pd = at(x, dv);
+      // Closest points of the segments a + s(b − a) and c + t(d − c) (Ericson §5.1.9).
+      const Vec3 d1 = pb - pa, d2 = pd - pc, r = pa - pc;
+      const double aa = d1.dot(d1), ee = d2.dot(d2), ff = d2.dot(r), cc = d1.dot(r), bb = d1.dot(d2);
+      const double den = aa * ee - bb * bb;
+      if (!(aa > 1e-20 && ee > 1e-20)) continue;
+      double sp = den > 1e-12 * aa * ee ? std::clamp((bb * ff - cc * ee) / den, 0.0, 1.0) : 0.0;
+      double tp = (bb * sp + ff) / ee;
+      if (tp < 0) {
+        tp = 0;
+        sp = std::clamp(-cc / aa, 0.0, 1.0);
+      } else if (tp > 1) {
+        tp = 1;
+        sp = std::clamp((bb - cc) / aa, 0.0, 1.0);
       }
+      // Interior points only: an end near the other edge is a vertex–triangle case.
+      if (sp <= 0 || sp >= 1 || tp <= 0 || tp >= 1) continue;
+      const Vec3 gap = (pa + sp * d1) - (pc + tp * d2);
+      if (gap.squaredNorm() > reach * reach) continue;
+      Vec3 side = (pa0 + sp * (pb0 - pa0)) - (at(x_prev, cv) + tp * (at(x_prev, dv) - at(x_prev, cv)));
+      if (side.squaredNorm() < 1e-24) side = gap;
+      if (side.squaredNorm() < 1e-24) continue;
+      side.normalize();
+      const double depth = thickness - gap.dot(side);
+      if (depth <= 0) continue;
+      EdgeContact& ct = edge_slots_[e * kSlots + size_t(found++)];
+      ct.other = o;
+      for (int q = 0; q < 3; ++q) ct.normal[q] = float(side[q]);
+      ct.depth = float(depth);
+      ct.s = float(sp);
+      ct.t = float(tp);
     }
     edge_count_[e] = uint8_t(found);
   }
@@ -236,24 +320,20 @@ uint32_t SelfCollision::resolve(std::span<double> x, std::span<const double> x_p
     throw Error("sim", ErrorKind::kInternal, "self-collision: array sizes do not match the cloth");
   }
   const double thickness = config.thickness, reach = std::max(config.reach, thickness);
-  build_grid(x, x_prev, reach + thickness);
   const bool parallel = nv >= kParallelVertices;
   uint32_t first_pass = 0;
+  const double margin = std::max(config.margin, 0.0);
   for (int pass = 0; pass < config.passes; ++pass) {
+    if (radius_ != reach + margin || stale(x, margin)) build_candidates(x, reach + margin);
     // Find: every vertex its contacts, into its own slots.
 #pragma omp parallel for schedule(static) if (parallel)
     for (ptrdiff_t iv = 0; iv < ptrdiff_t(nv); ++iv) {
       const size_t v = size_t(iv);
       const Vec3 p = at(x, v), p0 = at(x_prev, v);
-      const auto near_begin = near_.begin() + near_start_[v], near_end = near_.begin() + near_start_[v + 1];
-      auto near = [&](uint32_t u) { return std::binary_search(near_begin, near_end, u); };
       int found = 0;
-      const Eigen::Array3d c = (p.array() / cell_).floor();
-      const uint32_t key = bucket(int64_t(c.x()), int64_t(c.y()), int64_t(c.z()));
-      for (uint32_t e = start_[key]; e < start_[key + 1] && found < kSlots; ++e) {
-        const uint32_t f = items_[e];
+      for (uint32_t it = vt_start_[v]; it < vt_start_[v + 1] && found < kSlots; ++it) {
+        const uint32_t f = vt_tri_[it];
         const uint32_t* t = &triangles_[3 * size_t(f)];
-        if (near(t[0]) || near(t[1]) || near(t[2])) continue;
         const Vec3 a = at(x, t[0]), e1 = at(x, t[1]) - a, e2 = at(x, t[2]) - a;
         Vec3 n = e1.cross(e2);
         const double n2 = n.squaredNorm();

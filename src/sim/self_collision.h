@@ -22,6 +22,13 @@
 // the four ends by their weights (1 − s, s, 1 − t, t) and inverse masses.
 // Corrections of one pass are accumulated per vertex and averaged (Jacobi), so a pass is
 // data-parallel; `passes` passes resolve stacks of contacts.
+// Candidates (a Verlet list): the broad phase runs only when some vertex has moved more
+// than margin/2 since it last ran. It lists, per vertex, the triangles whose box (at the
+// positions then) lies within reach + margin of it, and per edge the edges whose boxes lie
+// within reach + margin of its own; every pass tests those alone. Until a vertex moves
+// margin/2, no pair comes nearer by more than margin, so each pair within reach is listed:
+// the contacts found are those a full search would find. A settling shirt moves well under
+// a millimetre a substep, so the lists last many substeps (bench/RESULTS.md, issue 18).
 //
 // Not yet: friction between layers.
 #include <cstdint>
@@ -35,6 +42,7 @@ struct SelfContactConfig {
   double reach = 0.004;      // m, how far across a triangle a vertex is still taken back
   int passes = 2;
   bool edges = true;         // edge–edge proximity as well as vertex–triangle
+  double margin = 0.004;     // m, the candidate lists' slack beyond `reach`
 };
 
 class SelfCollision {
@@ -49,6 +57,10 @@ class SelfCollision {
                    const SelfContactConfig& config, std::span<double> moved = {});
 
   double cell() const { return cell_; }
+  // How many times the candidate lists were built, and their sizes at the last build.
+  uint64_t rebuilds() const { return rebuilds_; }
+  size_t vertex_candidates() const { return vt_tri_.size(); }
+  size_t edge_candidates() const { return ee_other_.size(); }
 
  private:
   struct Contact {
@@ -65,7 +77,12 @@ class SelfCollision {
   };
   static constexpr int kSlots = 8;  // contacts kept per vertex (or edge) per pass
 
-  void build_grid(std::span<const double> x, std::span<const double> x_prev, double grow);
+  // Bins primitives of `corners` vertices each (prims: #P×corners) by their boxes at x,
+  // grown by `grow`, into start_/items_.
+  void build_grid(std::span<const uint32_t> prims, int corners, std::span<const double> x, double grow);
+  // The candidate lists at x, for pairs within `radius`; x becomes the base.
+  void build_candidates(std::span<const double> x, double radius);
+  bool stale(std::span<const double> x, double margin) const;
   void find_edge_contacts(std::span<const double> x, std::span<const double> x_prev, double thickness, double reach);
   uint32_t bucket(int64_t i, int64_t j, int64_t k) const;
 
@@ -74,7 +91,12 @@ class SelfCollision {
   double cell_ = 0;
   std::vector<uint32_t> near_start_, near_;  // per vertex, sorted: the vertices within `rings`
   uint32_t mask_ = 0;
-  std::vector<uint32_t> start_, items_;   // the hash: bucket → triangles
+  std::vector<uint32_t> start_, items_;   // the hash: bucket → primitives
+  std::vector<double> base_;              // #V×3, the positions the candidates were listed at
+  double radius_ = -1;                    // reach + margin they were listed for
+  std::vector<uint32_t> vt_start_, vt_tri_;    // per vertex (CSR): candidate triangles
+  std::vector<uint32_t> ee_start_, ee_other_;  // per edge (CSR): candidate edges of larger index
+  uint64_t rebuilds_ = 0;
   std::vector<Contact> slots_;            // #V × kSlots
   std::vector<uint32_t> edges_;           // #E×2, each edge once (smaller vertex first)
   std::vector<uint32_t> triangle_edge_;   // #F×3: corner k's edge, k → k+1
