@@ -2,8 +2,9 @@
 // mannequin's KDSM at default settings.
 //   BM_drape/pose        one pose on one thread: the latency a core spends per pose
 //   BM_drape/batch/T     a batch of 16 poses threaded over T workers: throughput
-//   BM_ground_truth/pose the simulated ground truth (src/sim/ground_truth.h) of one pose on one
-//                        thread, split by phase (local, solve, contact, self, body, judge: ms a pose)
+//   BM_ground_truth/pose/self:1|0 the simulated ground truth (src/sim/ground_truth.h) of one
+//                        pose on one thread, with self-collision (the default) and without,
+//                        split by phase (local, solve, contact, self, body, judge: ms a pose)
 //   BM_ground_truth/batch/T  4 poses threaded over T workers: throughput
 // Counters: ms/pose (per pose of the batch), poses/s. CPU only: neither has a Vulkan twin yet.
 #include <benchmark/benchmark.h>
@@ -11,6 +12,7 @@
 #include <omp.h>
 
 #include <chrono>
+#include <memory>
 
 #include "body/mannequin.h"
 #include "cloth/drape.h"
@@ -75,9 +77,15 @@ void bm_batch(benchmark::State& state) {
 // The simulator that replaced it as the ground truth (src/sim/ground_truth.h), on poses
 // of seed 7 (none rejected on its body alone): the drive from rest and the hold, one
 // thread; the split by phase per pose (ms), and per substep.
-const sim::GroundTruthRig& sim_rig() {
-  static const sim::GroundTruthRig r(world().kdsm.body, world().shirt.vertices, world().shirt.triangles);
-  return r;
+// self: with self-collision (the default) or without, side by side.
+const sim::GroundTruthRig& sim_rig(bool self = true) {
+  auto make = [](bool on) {
+    sim::GroundTruthConfig c;
+    c.sim.self_collision = on;
+    return std::make_unique<sim::GroundTruthRig>(world().kdsm.body, world().shirt.vertices, world().shirt.triangles, c);
+  };
+  static const std::unique_ptr<sim::GroundTruthRig> with = make(true), without = make(false);
+  return self ? *with : *without;
 }
 
 std::vector<body::Pose> sim_poses() {
@@ -89,7 +97,7 @@ std::vector<body::Pose> sim_poses() {
 
 void bm_sim_pose(benchmark::State& state) {
   omp_set_num_threads(1);
-  const sim::GroundTruthRig& rig = sim_rig();
+  const sim::GroundTruthRig& rig = sim_rig(state.range(0) != 0);
   const std::vector<body::Pose> poses = sim_poses();
   size_t i = 0;
   sim::GroundTruthStats sum;
@@ -141,7 +149,7 @@ void bm_sim_batch(benchmark::State& state) {
 
 BENCHMARK(bm_pose)->Name("BM_drape/pose")->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(3.0);
 BENCHMARK(bm_batch)->Name("BM_drape/batch")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(2);
-BENCHMARK(bm_sim_pose)->Name("BM_ground_truth/pose")->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(4);
+BENCHMARK(bm_sim_pose)->Name("BM_ground_truth/pose")->ArgName("self")->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(4);
 BENCHMARK(bm_sim_batch)->Name("BM_ground_truth/batch")->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1);
 
 }  // namespace

@@ -189,9 +189,20 @@ bool apart(const Vec3& alo, const Vec3& ahi, const Vec3& blo, const Vec3& bhi, d
 }  // namespace
 
 bool SelfCollision::stale(std::span<const double> x, double margin) const {
+  // A pair's distance changes by at most the two vertices' relative move, |dᵥ − d_w| ≤
+  // |dᵥ − c| + |d_w − c| for any c: the centre of the moves' box, so that the cloth carried
+  // along as a whole (the torso turning) does not count.
+  const size_t nv = base_.size() / 3;
+  Vec3 lo = Vec3::Constant(1e300), hi = Vec3::Constant(-1e300);
+  for (size_t v = 0; v < nv; ++v) {
+    const Vec3 d = at(x, v) - at(base_, v);
+    lo = lo.cwiseMin(d);
+    hi = hi.cwiseMax(d);
+  }
+  const Vec3 c = 0.5 * (lo + hi);
   const double limit = 0.25 * margin * margin;
-  for (size_t v = 0; v < base_.size() / 3; ++v) {
-    if ((at(x, v) - at(base_, v)).squaredNorm() > limit) return true;
+  for (size_t v = 0; v < nv; ++v) {
+    if ((at(x, v) - at(base_, v) - c).squaredNorm() > limit) return true;
   }
   return false;
 }

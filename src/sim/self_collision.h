@@ -26,9 +26,11 @@
 // than margin/2 since it last ran. It lists, per vertex, the triangles whose box (at the
 // positions then) lies within reach + margin of it, and per edge the edges whose boxes lie
 // within reach + margin of its own; every pass tests those alone. Until a vertex moves
-// margin/2, no pair comes nearer by more than margin, so each pair within reach is listed:
-// the contacts found are those a full search would find. A settling shirt moves well under
-// a millimetre a substep, so the lists last many substeps (bench/RESULTS.md, issue 18).
+// margin/2 (measured from the centre of all the vertices' moves' box, so that the cloth
+// carried along as a whole does not count), no pair comes nearer by more than margin, so
+// each pair within reach is listed: the contacts found are those a full search would
+// find. A settling shirt moves well under a millimetre a substep, so the lists last many
+// substeps; in the drive, ~3 (bench/RESULTS.md, issue 18, seventh part).
 //
 // Not yet: friction between layers.
 #include <cstdint>
