@@ -2,9 +2,10 @@
 // Cloth–cloth contact (issue 18 item 4): vertex–triangle proximity with a thickness, as a
 // position correction after the solve and the body contacts of each substep (cloth_sim.h).
 //
-// Broad phase: a spatial hash of the triangles' boxes (current and previous positions,
-// grown by `reach`), cells one mean rest edge wide (at least 2·reach), filled by counting
-// (no sort) in triangle order, so its lists, and so the result, do not depend on threads.
+// Broad phase: spatial hashes of the triangles' and the edges' boxes, at the positions the
+// candidate lists are made at (below), grown by reach + margin; cells one mean rest edge
+// wide, filled by counting (no sort) in index order, so the lists, and so the result, do
+// not depend on threads.
 // Narrow phase, per vertex v and candidate triangle t (no corner of t within `rings` edges
 // of v on the mesh: a flat or gently curved sheet is not its own contact, while layers that
 // start near each other, sleeve and torso, still are):
