@@ -15,6 +15,7 @@
 #include "pd_chebyshev.h"
 #include "sim/cloth_sim.h"
 #include "sim/piercing.h"
+#include "sim/self_collision.h"
 #include "sim/sparse_ldlt.h"
 
 namespace kdsm {
@@ -759,6 +760,58 @@ TEST(ClothSim, ATubeSqueezedFlatNeverPiercesItself) {
 // runs, never what it finds: with no slack (the lists made afresh whenever a vertex has
 // moved), the default 4 mm and 3 cm, the folded sheet falls through the same contacts to
 // the same bytes. A list that missed a pair within reach would change them.
+// Two edges one ring apart on the mesh (opposite sides of a quad, a–b and c–d, b next to
+// c), crossed over in a substep as where a collar buckles at the scale of its edges: ab
+// starts 0.6 mm above cd and ends 0.6 mm below it. Edge–edge contact with no rings left out
+// (the default) puts ab back above cd, the thickness apart; with two rings left out (the
+// vertex–triangle rule's) the pair is not a contact and the crossing stays.
+TEST(SelfCollision, EdgesOneRingApartAreTakenBackAcross) {
+  const std::vector<double> rest = {0, 0, 0, 0.01, 0, 0, 0, 0, 0.01, 0.01, 0, 0.01};  // a, b, c, d: a flat quad
+  const std::vector<uint32_t> triangles = {0, 1, 2, 1, 3, 2};
+  // ab along x, cd along z, crossing over the origin seen from above.
+  auto crossed = [](double y_ab, double y_cd) {
+    return std::vector<double>{-0.005, y_ab, 0, 0.005, y_ab, 0, 0, y_cd, -0.005, 0, y_cd, 0.005};
+  };
+  const std::vector<double> before = crossed(0.0003, -0.0003), after = crossed(-0.0003, 0.0003);
+  const std::vector<double> inv_mass(4, 1.0);
+  const sim::SelfContactConfig config;
+  for (const int edge_rings : {0, 2}) {
+    sim::SelfCollision self(rest, triangles, 2, edge_rings);
+    std::vector<double> x = after;
+    const uint32_t contacts = self.resolve(x, before, inv_mass, config);
+    const double gap = 0.5 * (x[1] + x[4]) - 0.5 * (x[7] + x[10]);  // ab's height over cd's
+    std::printf("edge rings left out %d: %u contacts, ab %.2f mm over cd\n", edge_rings, contacts, 1e3 * gap);
+    if (edge_rings == 0) {
+      EXPECT_EQ(contacts, 1u);
+      EXPECT_NEAR(gap, config.thickness, 1e-6) << "back on its side, the thickness apart";
+    } else {
+      EXPECT_EQ(contacts, 0u);
+      EXPECT_EQ(x, after);
+    }
+  }
+}
+
+// The same quad made with ab and cd 0.5 mm apart (a seam's sliver): the rest shape holds
+// them nearer than the thickness, so at rest they are no contact; moved 0.5 mm nearer
+// still they are no contact either, while the quad made flat pushes them apart.
+TEST(SelfCollision, EdgesTheRestShapeHoldsNearAreNoContact) {
+  auto crossed = [](double y_ab, double y_cd) {
+    return std::vector<double>{-0.005, y_ab, 0, 0.005, y_ab, 0, 0, y_cd, -0.005, 0, y_cd, 0.005};
+  };
+  const std::vector<uint32_t> triangles = {0, 1, 2, 1, 3, 2};
+  const std::vector<double> sliver = crossed(0.00025, -0.00025), nearer = crossed(0.0001, -0.0001);
+  const std::vector<double> flat = {0, 0, 0, 0.01, 0, 0, 0, 0, 0.01, 0.01, 0, 0.01};
+  const std::vector<double> inv_mass(4, 1.0);
+  const sim::SelfContactConfig config;
+  for (const bool made_as_sliver : {true, false}) {
+    sim::SelfCollision self(made_as_sliver ? sliver : flat, triangles);
+    std::vector<double> x = nearer;
+    const uint32_t contacts = self.resolve(x, sliver, inv_mass, config);
+    EXPECT_EQ(contacts, made_as_sliver ? 0u : 1u) << (made_as_sliver ? "made as a sliver" : "made flat");
+    if (made_as_sliver) EXPECT_EQ(x, nearer);
+  }
+}
+
 TEST(ClothSim, SelfCollisionCandidatesFindWhatAFreshSearchFinds) {
   const sim::PlaneCollider floor({0, 0, 0}, {0, 1, 0});
   const Sheet sheet = make_sheet(15, 31, 0.14, 0.3, {0, 0, 0}, Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ());

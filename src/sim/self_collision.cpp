@@ -23,7 +23,7 @@ constexpr size_t kParallelVertices = 2048;
 
 }  // namespace
 
-SelfCollision::SelfCollision(std::span<const double> rest, std::span<const uint32_t> triangles, int rings)
+SelfCollision::SelfCollision(std::span<const double> rest, std::span<const uint32_t> triangles, int rings, int edge_rings)
     : rest_(rest.begin(), rest.end()), triangles_(triangles.begin(), triangles.end()) {
   const size_t nv = rest.size() / 3, nf = triangles.size() / 3;
   if (rest.size() % 3 || triangles.size() % 3 || nf == 0) {
@@ -38,8 +38,8 @@ SelfCollision::SelfCollision(std::span<const double> rest, std::span<const uint3
     }
   }
   cell_ = edges / double(3 * nf);
-  // The vertices within `rings` edges of each vertex (itself included), by breadth-first
-  // rings over the edge graph.
+  // The vertices within `rings` (and `edge_rings`) edges of each vertex, itself included,
+  // by breadth-first rings over the edge graph.
   std::vector<std::vector<uint32_t>> adjacent(nv);
   for (size_t f = 0; f < nf; ++f) {
     for (int e = 0; e < 3; ++e) {
@@ -48,28 +48,33 @@ SelfCollision::SelfCollision(std::span<const double> rest, std::span<const uint3
       adjacent[b].push_back(a);
     }
   }
-  near_start_.assign(1, 0);
-  std::vector<uint32_t> seen(nv, UINT32_MAX), ring, next;
-  for (uint32_t v = 0; v < nv; ++v) {
-    const size_t first = near_.size();
-    ring.assign(1, v);
-    seen[v] = v;
-    near_.push_back(v);
-    for (int r = 0; r < std::max(rings, 1); ++r) {
-      next.clear();
-      for (uint32_t u : ring) {
-        for (uint32_t w : adjacent[u]) {
-          if (seen[w] == v) continue;
-          seen[w] = v;
-          next.push_back(w);
-          near_.push_back(w);
+  auto near_lists = [&](int r_max, std::vector<uint32_t>& start, std::vector<uint32_t>& list) {
+    start.assign(1, 0);
+    list.clear();
+    std::vector<uint32_t> seen(nv, UINT32_MAX), ring, next;
+    for (uint32_t v = 0; v < nv; ++v) {
+      const size_t first = list.size();
+      ring.assign(1, v);
+      seen[v] = v;
+      list.push_back(v);
+      for (int r = 0; r < r_max; ++r) {
+        next.clear();
+        for (uint32_t u : ring) {
+          for (uint32_t w : adjacent[u]) {
+            if (seen[w] == v) continue;
+            seen[w] = v;
+            next.push_back(w);
+            list.push_back(w);
+          }
         }
+        ring.swap(next);
       }
-      ring.swap(next);
+      std::sort(list.begin() + std::ptrdiff_t(first), list.end());
+      start.push_back(uint32_t(list.size()));
     }
-    std::sort(near_.begin() + std::ptrdiff_t(first), near_.end());
-    near_start_.push_back(uint32_t(near_.size()));
-  }
+  };
+  near_lists(std::max(rings, 1), near_start_, near_);
+  near_lists(std::max(edge_rings, 0), edge_near_start_, edge_near_);
   // The edges, each once, and every triangle corner's.
   {
     std::vector<std::pair<uint64_t, uint32_t>> keyed;  // (edge key, corner)
@@ -186,6 +191,32 @@ bool apart(const Vec3& alo, const Vec3& ahi, const Vec3& blo, const Vec3& bhi, d
   return ((blo.array() - r) > ahi.array()).any() || ((bhi.array() + r) < alo.array()).any();
 }
 
+// The closest points a + s(b − a) and c + t(d − c) of two segments (Ericson §5.1.9), as
+// (s, t); false when one is degenerate.
+bool closest_on_segments(const Vec3& pa, const Vec3& pb, const Vec3& pc, const Vec3& pd, double& s, double& t) {
+  const Vec3 d1 = pb - pa, d2 = pd - pc, r = pa - pc;
+  const double aa = d1.dot(d1), ee = d2.dot(d2), ff = d2.dot(r), cc = d1.dot(r), bb = d1.dot(d2);
+  if (!(aa > 1e-20 && ee > 1e-20)) return false;
+  const double den = aa * ee - bb * bb;
+  s = den > 1e-12 * aa * ee ? std::clamp((bb * ff - cc * ee) / den, 0.0, 1.0) : 0.0;
+  t = (bb * s + ff) / ee;
+  if (t < 0) {
+    t = 0;
+    s = std::clamp(-cc / aa, 0.0, 1.0);
+  } else if (t > 1) {
+    t = 1;
+    s = std::clamp((bb - cc) / aa, 0.0, 1.0);
+  }
+  return true;
+}
+
+// The distance between segments ab and cd (infinite when one is degenerate).
+double distance(const Vec3& pa, const Vec3& pb, const Vec3& pc, const Vec3& pd) {
+  double s, t;
+  if (!closest_on_segments(pa, pb, pc, pd, s, t)) return INFINITY;
+  return ((pa + s * (pb - pa)) - (pc + t * (pd - pc))).norm();
+}
+
 }  // namespace
 
 bool SelfCollision::stale(std::span<const double> x, double margin) const {
@@ -207,11 +238,12 @@ bool SelfCollision::stale(std::span<const double> x, double margin) const {
   return false;
 }
 
-void SelfCollision::build_candidates(std::span<const double> x, double radius) {
+void SelfCollision::build_candidates(std::span<const double> x, double radius, double rest_gap) {
   const size_t nv = rest_.size() / 3, nf = triangles_.size() / 3, ne = edges_.size() / 2;
   const bool parallel = nv >= kParallelVertices;
   base_.assign(x.begin(), x.end());
   radius_ = radius;
+  rest_gap_ = rest_gap;
   ++rebuilds_;
   // Vertex–triangle: the triangles binned by their boxes grown by the radius; each vertex
   // takes those of its cell whose box lies within the radius, none near it on the mesh.
@@ -244,8 +276,8 @@ void SelfCollision::build_candidates(std::span<const double> x, double radius) {
   build_grid(edges_, 2, x, radius);
   collect(ne, parallel, ne, ee_start_, ee_other_, [&](size_t e, std::vector<uint32_t>& out, std::vector<uint32_t>& stamp) {
     const uint32_t a = edges_[2 * e], b = edges_[2 * e + 1];
-    const auto na0 = near_.begin() + near_start_[a], na1 = near_.begin() + near_start_[a + 1];
-    const auto nb0 = near_.begin() + near_start_[b], nb1 = near_.begin() + near_start_[b + 1];
+    const auto na0 = edge_near_.begin() + edge_near_start_[a], na1 = edge_near_.begin() + edge_near_start_[a + 1];
+    const auto nb0 = edge_near_.begin() + edge_near_start_[b], nb1 = edge_near_.begin() + edge_near_start_[b + 1];
     auto near = [&](uint32_t u) { return std::binary_search(na0, na1, u) || std::binary_search(nb0, nb1, u); };
     const Vec3 pa = at(x, a), pb = at(x, b);
     const Vec3 elo = pa.cwiseMin(pb), ehi = pa.cwiseMax(pb);
@@ -264,6 +296,8 @@ void SelfCollision::build_candidates(std::span<const double> x, double radius) {
             const Vec3 pc = at(x, cv), pd = at(x, dv);
             if (apart(elo, ehi, pc.cwiseMin(pd), pc.cwiseMax(pd), radius)) continue;
             if (near(cv) || near(dv)) continue;
+            if (distance(pa, pb, pc, pd) > radius) continue;  // the segments themselves
+            if (distance(at(rest_, a), at(rest_, b), at(rest_, cv), at(rest_, dv)) < rest_gap) continue;
             out.push_back(o);
           }
         }
@@ -289,23 +323,11 @@ void SelfCollision::find_edge_contacts(std::span<const double> x, std::span<cons
       const uint32_t o = ee_other_[it];
       const uint32_t cv = edges_[2 * size_t(o)], dv = edges_[2 * size_t(o) + 1];
       const Vec3 pc = at(x, cv), pd = at(x, dv);
-      // Closest points of the segments a + s(b − a) and c + t(d − c) (Ericson §5.1.9).
-      const Vec3 d1 = pb - pa, d2 = pd - pc, r = pa - pc;
-      const double aa = d1.dot(d1), ee = d2.dot(d2), ff = d2.dot(r), cc = d1.dot(r), bb = d1.dot(d2);
-      const double den = aa * ee - bb * bb;
-      if (!(aa > 1e-20 && ee > 1e-20)) continue;
-      double sp = den > 1e-12 * aa * ee ? std::clamp((bb * ff - cc * ee) / den, 0.0, 1.0) : 0.0;
-      double tp = (bb * sp + ff) / ee;
-      if (tp < 0) {
-        tp = 0;
-        sp = std::clamp(-cc / aa, 0.0, 1.0);
-      } else if (tp > 1) {
-        tp = 1;
-        sp = std::clamp((bb - cc) / aa, 0.0, 1.0);
-      }
+      double sp, tp;
+      if (!closest_on_segments(pa, pb, pc, pd, sp, tp)) continue;
       // Interior points only: an end near the other edge is a vertex–triangle case.
       if (sp <= 0 || sp >= 1 || tp <= 0 || tp >= 1) continue;
-      const Vec3 gap = (pa + sp * d1) - (pc + tp * d2);
+      const Vec3 gap = (pa + sp * (pb - pa)) - (pc + tp * (pd - pc));
       if (gap.squaredNorm() > reach * reach) continue;
       Vec3 side = (pa0 + sp * (pb0 - pa0)) - (at(x_prev, cv) + tp * (at(x_prev, dv) - at(x_prev, cv)));
       if (side.squaredNorm() < 1e-24) side = gap;
@@ -335,7 +357,9 @@ uint32_t SelfCollision::resolve(std::span<double> x, std::span<const double> x_p
   uint32_t first_pass = 0;
   const double margin = std::max(config.margin, 0.0);
   for (int pass = 0; pass < config.passes; ++pass) {
-    if (radius_ != reach + margin || stale(x, margin)) build_candidates(x, reach + margin);
+    if (radius_ != reach + margin || rest_gap_ != thickness || stale(x, margin)) {
+      build_candidates(x, reach + margin, thickness);
+    }
     // Find: every vertex its contacts, into its own slots.
 #pragma omp parallel for schedule(static) if (parallel)
     for (ptrdiff_t iv = 0; iv < ptrdiff_t(nv); ++iv) {
