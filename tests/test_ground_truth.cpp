@@ -15,6 +15,7 @@
 #include "body/mannequin.h"
 #include "body/skeleton.h"
 #include "cloth/tshirt.h"
+#include "dataset/pose_sampler.h"
 #include "error.h"
 #include "sim/collision_body.h"
 #include "sim/colliders.h"
@@ -460,6 +461,41 @@ TEST(GroundTruth, SameBytesForAnyThreadCount) {
   }
   ASSERT_EQ(inner.size(), result[0][0].size());
   EXPECT_EQ(std::memcmp(inner.data(), result[0][0].data(), inner.size() * sizeof(float)), 0);
+}
+
+// The issue's bar on the sample: the first 20 poses `kdsm generate` samples (seed 1) on the
+// mannequin in the default eased shirt, every ground-truth setting at its default. In at
+// least 19, no cloth edge pierces the cloth and at most 5 pierce the body; every pose
+// settles. The issue's third clause, the triangles' |strain| p99 within the fabric's strain
+// limit (10 %), is not met yet: four of these poses reach 0.104–0.115, most of it
+// compression where the cloth is squeezed (RESULTS.md, issue 18, eighth part). It is
+// printed, not asserted, until it is. Label slow (~4 min on two cores): the coarse rig's
+// tests above take the same code under the sanitizers.
+TEST(SampleGroundTruth, TwentySampledPosesHangCleanly) {
+  const body::Body& body = mannequin();
+  const cloth::Tshirt shirt = cloth::make_tshirt_cached({}, body, cloth::shirt_cache_dir());
+  const sim::GroundTruthConfig config;
+  const sim::GroundTruthRig rig(body, shirt.vertices, shirt.triangles, config);
+  dataset::PoseSampler sampler(body.skeleton, 1);
+  std::vector<body::Pose> poses;
+  for (int i = 0; i < 20; ++i) poses.push_back(sampler.next().pose);
+  std::vector<sim::GroundTruthResult> results(poses.size());
+  sim::run_ground_truth(rig, poses, 2, [&](size_t i, sim::GroundTruthResult&& r) { results[i] = std::move(r); });
+  int clean = 0, over_limit = 0;
+  const double limit = config.sim.fabric.strain_limit;
+  for (size_t i = 0; i < results.size(); ++i) {
+    const sim::GroundTruthResult& r = results[i];
+    ASSERT_EQ(r.error, "") << "pose " << i;
+    const sim::GroundTruthStats& s = r.stats;
+    std::printf("pose %2zu: self-piercing %u, body-piercing %u, %s after %d frames, strain p99 %.3f (max %.3f, min %.3f)%s%s\n", i,
+                s.self_piercing, s.body_piercing, s.settled ? "settled" : "NOT settled", s.frames, s.strain.p99_abs, s.strain.max,
+                s.strain.min, r.rejected.empty() ? "" : ", rejected: ", r.rejected.c_str());
+    clean += s.self_piercing == 0 && s.body_piercing <= 5;
+    EXPECT_TRUE(s.settled) << "pose " << i;
+    over_limit += s.strain.p99_abs > limit;
+  }
+  std::printf("strain p99 over the fabric's limit (%.2f) in %d of %zu poses\n", limit, over_limit, results.size());
+  EXPECT_GE(clean, 19) << "poses with no self-piercing edge and at most 5 body-piercing edges";
 }
 
 // A clip played continuously (kdsm simulate): its first frame is the pose simulate() gives

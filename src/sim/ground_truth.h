@@ -66,7 +66,9 @@ struct GroundTruthConfig {
   SimConfig sim;
   double drive_time = 0.4;          // seconds from the rest pose to the target (at least)
   double max_body_step = 0.01;      // metres a body vertex may move in one substep
-  int max_settle_frames = 60;       // frames of holding at most (the eased shirt at rest needs ~46)
+  // Frames of holding at most (2 s at 60 fps). The eased shirt at rest needs ~46; three of
+  // seed 5's twelve poses were still creeping after 60 and settled in 64–70.
+  int max_settle_frames = 120;
   int min_settle_frames = 3;        // frames of holding at least
   double settle_motion = 3e-4;      // metres a vertex may move in a frame and count as still
   double settle_share = 0.015;      // share of vertices allowed to move more and be settled
