@@ -38,7 +38,8 @@ GroundTruthSource::~GroundTruthSource() = default;
 std::string GroundTruthSource::describe() const {
   if (!sim_) return "the quasi-static drape on the CPU (src/cloth/drape.h, started from the KDSM; --ground-truth drape)";
   const sim::PlausibilityLimits& l = sim_->config().limits;
-  return "simulated here on the CPU (src/sim/ground_truth.h; rejected beyond " + std::to_string(l.max_body_piercing) +
+  return "simulated here on the CPU (src/sim/ground_truth.h, revision " + std::to_string(sim::kSimulatorRevision) +
+         "; rejected beyond " + std::to_string(l.max_body_piercing) +
          " body-piercing or " + std::to_string(l.max_self_piercing) + " self-piercing edges" +
          (l.max_body_self_piercing == UINT32_MAX ? std::string()
                                                  : ", or unsimulated beyond " + std::to_string(l.max_body_self_piercing) +

@@ -47,6 +47,13 @@
 
 namespace kdsm::sim {
 
+// The simulator's revision: raised whenever a change gives other bytes for the same inputs
+// and settings. It is part of `kdsm generate`'s run key (GroundTruthSource::describe), so a
+// resumed run cannot mix ground truth from two revisions.
+//   1  up to 2026-12-21 (stop 28)
+//   2  edge–edge self-contact across one ring (self_collision.h), a 120-frame hold
+inline constexpr int kSimulatorRevision = 2;
+
 // Rejection thresholds (GarmentCodeData's limits by default: 35 body-piercing and 300
 // self-piercing edges; the aim is 0).
 struct PlausibilityLimits {
