@@ -73,9 +73,10 @@ struct SimConfig {
   double contact_weight = 100;       // a contact's or pin's spring over its vertex's diagonal
   bool bending = true;
   // Cloth–cloth contact (self_collision.h) after the body contacts, Fabric::thickness apart.
-  // On by default: with its candidate lists it costs ~13 % a pose of the sample and takes
-  // the self-piercing edges of twelve sampled poses from 180 to 66 in all (bench/RESULTS.md,
-  // issue 18, seventh part); `--no-self-collision` turns it off.
+  // On by default: with its candidate lists it costs ~50 % a pose of the sample (one
+  // thread) and takes the self-piercing edges of twelve sampled poses from 180 to 0 in all
+  // (bench/RESULTS.md, issue 18, seventh and eighth parts); `--no-self-collision` turns it
+  // off.
   bool self_collision = true;
   double self_reach = 0.004;         // m, how far across a triangle a vertex is taken back
   int self_passes = 2;

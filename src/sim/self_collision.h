@@ -27,7 +27,7 @@
 // an armpit, a sleeve between the arm and the chest) it buckles at the scale of the mesh,
 // and an edge then crosses a triangle two edges away. With the vertex–triangle rule's two
 // rings for the edges as well, twelve sampled poses kept 66 such crossings; with none, 0,
-// for 18 % more time a pose (bench/RESULTS.md, issue 18, eighth part).
+// for 16 % more time a pose (14.6 → 17.0 s; bench/RESULTS.md, issue 18, eighth part).
 // Corrections of one pass are accumulated per vertex and averaged (Jacobi), so a pass is
 // data-parallel; `passes` passes resolve stacks of contacts.
 // Candidates (a Verlet list): the broad phase runs only when some vertex has moved more
