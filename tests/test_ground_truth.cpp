@@ -467,9 +467,9 @@ TEST(GroundTruth, SameBytesForAnyThreadCount) {
 // mannequin in the default eased shirt, every ground-truth setting at its default. In at
 // least 19, no cloth edge pierces the cloth and at most 5 pierce the body; every pose
 // settles. The issue's third clause, the triangles' |strain| p99 within the fabric's strain
-// limit (10 %), is not met yet: four of these poses reach 0.104–0.115, most of it
-// compression where the cloth is squeezed (RESULTS.md, issue 18, eighth part). It is
-// printed, not asserted, until it is. Label slow (~4 min on two cores): the coarse rig's
+// limit (10 %), is not met yet: four of these poses reach 0.104–0.115, stretched and
+// compressed triangles alike, nearly all on the shoulders and the collar (RESULTS.md,
+// issue 18, eighth part). It is printed, not asserted, until it is. Label slow (~4 min on two cores): the coarse rig's
 // tests above take the same code under the sanitizers.
 TEST(SampleGroundTruth, TwentySampledPosesHangCleanly) {
   const body::Body& body = mannequin();
