@@ -111,6 +111,7 @@ void bm_sim_pose(benchmark::State& state) {
     sum.judge_seconds += s.judge_seconds;
     sum.substep_times.local += s.substep_times.local;
     sum.substep_times.solve += s.substep_times.solve;
+    sum.substep_times.limit += s.substep_times.limit;
     sum.substep_times.contact += s.substep_times.contact;
     sum.substep_times.self += s.substep_times.self;
     sum.substep_times.total += s.substep_times.total;
@@ -126,6 +127,7 @@ void bm_sim_pose(benchmark::State& state) {
   state.counters["ms/substep"] = 1e3 * t.total / double(t.substeps);
   state.counters["local_ms"] = 1e3 * t.local / n;
   state.counters["solve_ms"] = 1e3 * t.solve / n;
+  state.counters["limit_ms"] = 1e3 * t.limit / n;
   state.counters["contact_ms"] = 1e3 * t.contact / n;
   state.counters["self_ms"] = 1e3 * t.self / n;
   state.counters["body_ms"] = 1e3 * sum.body_seconds / n;

@@ -465,12 +465,10 @@ TEST(GroundTruth, SameBytesForAnyThreadCount) {
 
 // The issue's bar on the sample: the first 20 poses `kdsm generate` samples (seed 1) on the
 // mannequin in the default eased shirt, every ground-truth setting at its default. In at
-// least 19, no cloth edge pierces the cloth and at most 5 pierce the body; every pose
-// settles. The issue's third clause, the triangles' |strain| p99 within the fabric's strain
-// limit (10 %), is not met yet: four of these poses reach 0.104–0.115, stretched and
-// compressed triangles alike, nearly all on the shoulders and the collar (RESULTS.md,
-// issue 18, eighth part). It is printed, not asserted, until it is. Label slow (~4 min on two cores): the coarse rig's
-// tests above take the same code under the sanitizers.
+// least 19, no cloth edge pierces the cloth and at most 5 pierce the body; in every one the
+// triangles' |strain| p99 is within the fabric's strain limit (10 %) and the cloth settles.
+// Label slow (~3 min on two cores): the coarse rig's tests above take the same code under
+// the sanitizers.
 TEST(SampleGroundTruth, TwentySampledPosesHangCleanly) {
   const body::Body& body = mannequin();
   const cloth::Tshirt shirt = cloth::make_tshirt_cached({}, body, cloth::shirt_cache_dir());
@@ -492,6 +490,7 @@ TEST(SampleGroundTruth, TwentySampledPosesHangCleanly) {
                 s.strain.min, r.rejected.empty() ? "" : ", rejected: ", r.rejected.c_str());
     clean += s.self_piercing == 0 && s.body_piercing <= 5;
     EXPECT_TRUE(s.settled) << "pose " << i;
+    EXPECT_LE(s.strain.p99_abs, limit) << "pose " << i;
     over_limit += s.strain.p99_abs > limit;
   }
   std::printf("strain p99 over the fabric's limit (%.2f) in %d of %zu poses\n", limit, over_limit, results.size());

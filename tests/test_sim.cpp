@@ -233,6 +233,46 @@ TEST(ClothSim, HangingSheetStretchesAsThePresetPredicts) {
   }
 }
 
+// The strain limit: a sheet so soft (k = 1 N/m) that its weight would stretch its top by
+// ρgL/k = 71 % hangs with every principal stretch within the fabric's limit ℓ. Where the
+// weight below asks for more than ℓ' = ℓ − strain_margin, the limit holds the strain at ℓ',
+// so ε(s) = min(ρ g s / k, ℓ') and the bottom lowers by ∫ ε = ℓ'L − ℓ'² k / (2ρg) (35.4 mm
+// here, against 141 mm without the limit); 3 % for the triangulation, as above. Without the
+// limit's passes the same sheet is over it (the test can fail).
+TEST(ClothSim, HangingSheetIsHeldAtTheStrainLimit) {
+  const double width = 0.3, length = 0.4;
+  const Sheet sheet = make_sheet(13, 17, width, length, {0, -length, 0}, Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY());
+  auto hang = [&](int passes) {
+    sim::SimConfig config;
+    config.fabric.stretch = 1;
+    config.damping = 2.0;
+    config.strain_passes = passes;
+    sim::ClothSim cloth(sheet.vertices, sheet.triangles, config);
+    for (int i = 0; i < sheet.nx; ++i) {
+      const uint32_t v = sheet.id(i, sheet.ny - 1);
+      cloth.pin(v, position(cloth, v));
+    }
+    for (int f = 0; f < 240; ++f) cloth.frame();
+    double extension = 0;
+    for (int i = 0; i < sheet.nx; ++i) extension += -length - position(cloth, sheet.id(i, 0)).y();
+    return std::pair(extension / sheet.nx, cloth.strain());
+  };
+  const sim::SimConfig defaults;
+  const double limit = defaults.fabric.strain_limit, aim = limit - defaults.strain_margin;
+  const double rho = defaults.fabric.density, g = 9.81, k = 1;
+  const double want = aim * length - aim * aim * k / (2 * rho * g);
+  const auto [extension, strain] = hang(defaults.strain_passes);
+  const auto [free_extension, free_strain] = hang(0);
+  std::printf("strain-limited sheet: bottom lowered %.2f mm, predicted %.2f mm; strain %.4f … %.4f (p99 |ε| %.4f); "
+              "without the passes %.2f mm, strain max %.3f\n",
+              1e3 * extension, 1e3 * want, strain.min, strain.max, strain.p99_abs, 1e3 * free_extension, free_strain.max);
+  EXPECT_GT(defaults.strain_passes, 0) << "on by default";
+  EXPECT_LE(strain.max, limit);
+  EXPECT_GE(strain.min, -limit);
+  EXPECT_NEAR(extension, want, 0.03 * want);
+  EXPECT_GT(free_strain.max, limit + 0.05);
+}
+
 // A sheet dropped on a sphere and on a box drapes over it: nothing inside, the middle rests
 // on top at the contact distance, the corners hang below the top, and it settles.
 TEST(ClothSim, SheetDrapesOverASphereAndABox) {
@@ -269,11 +309,10 @@ TEST(ClothSim, SheetDrapesOverASphereAndABox) {
     EXPECT_NEAR(middle.y(), top + config.contact_thickness, 2e-3);
     EXPECT_NEAR(middle.x(), 0.0, 5e-3);
     EXPECT_LT(corner.y(), top - 0.1);  // hangs down
-    // On the sphere the strain stays within the limit; over the box's edges it does not
-    // (measured p99 ~10 %, max ~15 %: the limit is a soft constraint of weight 2k, issue 18).
-    if (is_sphere) {
-      EXPECT_LT(strain.p99_abs, config.fabric.strain_limit);
-    }
+    // Over the sphere and over the box's edges alike, the strain stays within the limit
+    // (without the strain limit's passes the box's edges took p99 to ~10 %, max ~15 %).
+    EXPECT_LT(strain.p99_abs, config.fabric.strain_limit);
+    EXPECT_LE(strain.max, config.fabric.strain_limit);
   }
 }
 

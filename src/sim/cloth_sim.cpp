@@ -109,7 +109,9 @@ ClothSim::ClothSim(std::span<const float> rest, std::span<const uint32_t> triang
   if (!(f.density > 0 && f.stretch > 0 && f.strain_limit > 0 && f.bending >= 0 && f.friction >= 0) ||
       !(config_.frame_rate > 0 && config_.substeps > 0 && config_.iterations > 0 && config_.chebyshev > 0 &&
         config_.damping >= 0 && config_.contact_thickness >= 0 && config_.contact_reach >= 0 && config_.limit_weight >= 0 &&
-        config_.contact_weight > 0 && config_.self_reach >= 0 && config_.self_passes >= 0 && config_.self_margin >= 0 && f.thickness >= 0)) {
+        config_.contact_weight > 0 && config_.self_reach >= 0 && config_.self_passes >= 0 && config_.self_margin >= 0 && f.thickness >= 0 &&
+        config_.strain_passes >= 0 && config_.strain_passes <= 64 && config_.strain_relaxation > 0 && config_.strain_relaxation < 2 &&
+        config_.strain_margin >= 0 && config_.strain_margin < f.strain_limit)) {
     fail("simulation settings out of range");
   }
   x_ = rest_;
@@ -158,6 +160,15 @@ void ClothSim::build_system() {
     for (int a = 0; a < 3; ++a) {
       for (int b = 0; b < 3; ++b) add(c[a], c[b], w_membrane * area * g[a].dot(g[b]));
     }
+  }
+  // The rest corners in each triangle's 2D frame (the strain limit's).
+  rest2d_.resize(6 * nf);
+  for (size_t t = 0; t < nf; ++t) {
+    const uint32_t* c = &triangles_[3 * t];
+    const Vec3 x0 = at(rest_, c[0]), e1 = at(rest_, c[1]) - x0, e2 = at(rest_, c[2]) - x0;
+    const Vec3 t1 = e1.normalized(), t2 = e1.cross(e2).normalized().cross(t1);
+    const double corner[6] = {0, 0, e1.dot(t1), 0, e2.dot(t1), e2.dot(t2)};
+    std::copy(corner, corner + 6, &rest2d_[6 * t]);
   }
   // Vertex → (triangle, corner).
   invert_incidence(triangles_, nv, corner_start_, corner_of_);
@@ -274,6 +285,99 @@ void ClothSim::set_positions(std::span<const double> x) {
   x_.assign(x.begin(), x.end());
   std::fill(v_.begin(), v_.end(), 0.0);
   clearance_.clear();
+}
+
+void ClothSim::limit_strain() {
+  const size_t nv = num_vertices(), nf = triangles_.size() / 3;
+  const double limit = config_.fabric.strain_limit - config_.strain_margin;
+  const double lo = 1 - limit, hi = 1 + limit;
+  const bool parallel = nv >= kernels::kPdParallelVertices;
+  limit_delta_.resize(9 * nf);
+  limit_on_.assign(nf, 0);
+  limit_seen_.assign(std::max(nf, nv), 0);
+  // The triangles to look at: all of them first, then those with a corner the last pass moved.
+  std::vector<uint32_t>& active = limit_active_;
+  active.resize(nf);
+  for (size_t t = 0; t < nf; ++t) active[t] = uint32_t(t);
+  std::vector<uint32_t>& moved = limit_moved_;
+  for (int pass = 0; pass < config_.strain_passes && !active.empty(); ++pass) {
+    const uint8_t mark = uint8_t(pass + 1);  // limit_on_[t] == mark: corrected in this pass
+#pragma omp parallel for schedule(static) if (parallel && active.size() >= kernels::kPdParallelVertices)
+    for (ptrdiff_t i = 0; i < ptrdiff_t(active.size()); ++i) {
+      const size_t t = active[size_t(i)];
+      const uint32_t* c = &triangles_[3 * t];
+      Eigen::Matrix<double, 3, 2> f = Eigen::Matrix<double, 3, 2>::Zero();
+      for (int a = 0; a < 3; ++a) f += at(x_, c[a]) * Vec2(grad_[6 * t + 2 * size_t(a)], grad_[6 * t + 2 * size_t(a) + 1]).transpose();
+      // The principal stretches from FᵀF's eigenvalues first: most triangles are within the limit.
+      const double p = f.col(0).squaredNorm(), q = f.col(0).dot(f.col(1)), r = f.col(1).squaredNorm();
+      const double mean = 0.5 * (p + r), half = std::sqrt(0.25 * (p - r) * (p - r) + q * q);
+      if (mean + half <= hi * hi && mean - half >= lo * lo) continue;
+      const Svd32 d = svd32(f);
+      const Eigen::Matrix<double, 3, 2> want = std::clamp(d.s1, lo, hi) * d.u1 * d.v1.transpose() +
+                                               std::clamp(d.s2, lo, hi) * d.u2 * d.v2.transpose();
+      // About the mass centre (momentum kept), or the pinned corners' centre when it has
+      // any (a pin's mass is infinite: the shape is placed where the pins hold it).
+      const bool pins = pinned_[c[0]] || pinned_[c[1]] || pinned_[c[2]];
+      Vec3 centre = Vec3::Zero();
+      Vec2 rest_centre = Vec2::Zero();
+      double m = 0;
+      for (int a = 0; a < 3; ++a) {
+        const double w = pins ? double(pinned_[c[a]] != 0) : mass_[c[a]];
+        centre += w * at(x_, c[a]);
+        rest_centre += w * Vec2(rest2d_[6 * t + 2 * size_t(a)], rest2d_[6 * t + 2 * size_t(a) + 1]);
+        m += w;
+      }
+      centre /= m;
+      rest_centre /= m;
+      for (int a = 0; a < 3; ++a) {
+        const Vec2 corner = Vec2(rest2d_[6 * t + 2 * size_t(a)], rest2d_[6 * t + 2 * size_t(a) + 1]) - rest_centre;
+        const Vec3 delta = centre + want * corner - at(x_, c[a]);
+        for (int k = 0; k < 3; ++k) limit_delta_[9 * t + 3 * size_t(a) + size_t(k)] = delta[k];
+      }
+      limit_on_[t] = mark;
+    }
+    // The corners of the corrected triangles, each once, in order.
+    moved.clear();
+    for (uint32_t t : active) {
+      if (limit_on_[t] != mark) continue;
+      for (int a = 0; a < 3; ++a) {
+        const uint32_t v = triangles_[3 * size_t(t) + size_t(a)];
+        if (limit_seen_[v] != mark) {
+          limit_seen_[v] = mark;
+          moved.push_back(v);
+        }
+      }
+    }
+    if (moved.empty()) break;
+    std::sort(moved.begin(), moved.end());
+    // Each moves by the mean of its corrected triangles' corrections (Jacobi), over-relaxed.
+    std::vector<double>& step = limit_step_;
+    step.resize(3 * moved.size());
+    for (size_t i = 0; i < moved.size(); ++i) {
+      const uint32_t v = moved[i];
+      Vec3 sum = Vec3::Zero();
+      int count = 0;
+      for (uint32_t e = corner_start_[v]; e < corner_start_[v + 1]; ++e) {
+        const size_t t = corner_of_[e] / 3, corner = corner_of_[e] % 3;
+        if (limit_on_[t] != mark) continue;
+        sum += Eigen::Map<const Vec3>(&limit_delta_[9 * t + 3 * corner]);
+        ++count;
+      }
+      const Vec3 d = config_.strain_relaxation / count * sum;
+      for (int k = 0; k < 3; ++k) step[3 * i + size_t(k)] = d[k];
+    }
+    for (size_t i = 0; i < moved.size(); ++i) {
+      if (pinned_[moved[i]]) continue;
+      for (int k = 0; k < 3; ++k) x_[3 * size_t(moved[i]) + size_t(k)] += step[3 * i + size_t(k)];
+    }
+    // Next: the triangles around the moved vertices.
+    active.clear();
+    for (uint32_t v : moved) {
+      for (uint32_t e = corner_start_[v]; e < corner_start_[v + 1]; ++e) active.push_back(corner_of_[e] / 3);
+    }
+    std::sort(active.begin(), active.end());
+    active.erase(std::unique(active.begin(), active.end()), active.end());
+  }
 }
 
 SurfaceContact ClothSim::nearest(const Eigen::Vector3d& p, size_t v) {
@@ -451,6 +555,11 @@ void ClothSim::substep() {
     }
   }
   lap(times_.contact);
+  // The strain limit after the body contacts, whose friction would otherwise take its
+  // tangential corrections back, and before the cloth–cloth contacts, which it would
+  // otherwise push through (measured: RESULTS.md, issue 18, ninth part).
+  limit_strain();
+  lap(times_.limit);
   if (self_) {
     std::vector<double> inv_mass(nv), moved(nv, 0.0);
     for (size_t v = 0; v < nv; ++v) inv_mass[v] = pinned_[v] ? 0.0 : 1.0 / mass_[v];
@@ -461,11 +570,12 @@ void ClothSim::substep() {
       for (size_t v = 0; v < nv; ++v) clearance_[v] -= moved[v];  // moved since its query
     }
   }
+  lap(times_.self);
   for (size_t v = 0; v < nv; ++v) {
     if (!pinned_[v]) continue;
     for (int c = 0; c < 3; ++c) x_[3 * v + size_t(c)] = pin_target_[3 * v + size_t(c)];
   }
-  lap(times_.self);
+  lap(times_.limit);
   const double keep = std::exp(-config_.damping * h);
   for (size_t i = 0; i < 3 * nv; ++i) v_[i] = (x_[i] - x_prev[i]) / h * keep;
   times_.total += std::chrono::duration<double>(Clock::now() - t_start).count();

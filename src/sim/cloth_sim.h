@@ -30,6 +30,16 @@
 //             pull. Outside the solve: a stiff contact spring inside it would need the
 //             Chebyshev steps to converge on its rows, which a wide interval does not give.
 //             Pinned vertices are set to their targets.
+//   limit     strain limiting (Provot 1995; Wang, O'Brien & Ramamoorthi 2010's limits as
+//             position corrections): the solve's few rounds leave the limit's energy soft,
+//             so up to `strain_passes` Jacobi passes move the corners of every triangle with
+//             a principal stretch outside 1 ± ℓ' (ℓ' = ℓ − strain_margin) to the nearest
+//             shape within it, F_t → U clamp(Σ, 1 ± ℓ') Vᵀ about the triangle's mass centre
+//             (momentum kept; its pinned corners' centre if it has any); a vertex takes the mean of its triangles' corrections, times
+//             `strain_relaxation`; a pass after the first looks only at the triangles
+//             around what the last one moved. After the body contacts (their static friction
+//             would take the corrections back) and before the cloth–cloth ones (it would
+//             push them through). The velocity follows the positions: an inelastic limit.
 //   self      cloth–cloth vertex–triangle contact, Fabric::thickness apart (self_collision.h).
 //   velocity  v = (x − x_prev)/h · exp(−damping·h).
 //
@@ -70,6 +80,15 @@ struct SimConfig {
   double contact_thickness = 0.003;  // m, distance kept from colliders
   double contact_reach = 0.02;       // m, how deep inside a collider a vertex is still pushed out
   double limit_weight = 2;           // the strain limit's stiffness over the membrane's
+  // Strain limiting: at most `strain_passes` passes a substep (0: none), each vertex moved by
+  // `strain_relaxation` × the mean of its triangles' corrections, towards principal
+  // stretches within 1 ± (ℓ − strain_margin). A pass moves only what exceeds that, so the
+  // passes end on its boundary, and the cloth–cloth contacts after them stretch a little
+  // more: aimed at ℓ itself, the sample's |strain| p99 came to 0.1000–0.1017; 0.5 % inside
+  // it, up to 0.1001; 1 % inside, 0.068–0.096 (bench/RESULTS.md, issue 18, ninth part).
+  int strain_passes = 8;
+  double strain_relaxation = 1.6;
+  double strain_margin = 0.01;
   double contact_weight = 100;       // a contact's or pin's spring over its vertex's diagonal
   bool bending = true;
   // Cloth–cloth contact (self_collision.h) after the body contacts, Fabric::thickness apart.
@@ -79,7 +98,9 @@ struct SimConfig {
   // off.
   bool self_collision = true;
   double self_reach = 0.004;         // m, how far across a triangle a vertex is taken back
-  int self_passes = 2;
+  // Three, not two: after the strain limit's passes two left 1–2 edges through the cloth in
+  // 2 of the sample's 20 poses (bench/RESULTS.md, issue 18, ninth part).
+  int self_passes = 3;
   bool self_edges = true;            // edge–edge proximity too (self_collision.h)
   double self_margin = 0.004;        // m, the candidate lists' slack (self_collision.h)
 
@@ -90,6 +111,7 @@ struct SimConfig {
 struct SubstepTimes {
   double local = 0;     // the triangles' projections, the bending targets, the right-hand side
   double solve = 0;     // the global solves
+  double limit = 0;     // the strain-limiting passes
   double contact = 0;   // the collider contacts (closest points, push, friction)
   double self = 0;      // cloth–cloth contacts
   double total = 0;     // whole substeps
@@ -151,6 +173,8 @@ class ClothSim {
 
  private:
   void build_system();
+  // The strain-limiting passes over x_ (the `limit` phase).
+  void limit_strain();
   void local_step(std::span<const double> x, std::span<const double> x_prev, std::vector<double>& rhs,
                   std::vector<float>& extra) const;
   SurfaceContact nearest(const Eigen::Vector3d& p) const;
@@ -162,6 +186,13 @@ class ClothSim {
   std::vector<double> rest_, x_, v_, mass_;
   // Per triangle: area and the gradients g₀, g₁, g₂ (2-vectors) of F in its corners.
   std::vector<double> area_, grad_;
+  // Per triangle: its corners in the rest triangle's 2D frame (2×3).
+  std::vector<double> rest2d_;
+  std::vector<double> limit_delta_;  // limit_strain()'s scratch: per triangle its corners' corrections
+  std::vector<uint8_t> limit_on_;    // and the pass that corrected it
+  std::vector<uint8_t> limit_seen_;  // per vertex: the pass that last listed it as moved
+  std::vector<uint32_t> limit_active_, limit_moved_;  // the triangles a pass looks at; the vertices it moves
+  std::vector<double> limit_step_;
   // Per interior vertex: its Laplacian stencil (CSR: vertex, coefficient), area, rest H⁰.
   std::vector<uint32_t> bend_vertex_, bend_start_, bend_index_;
   std::vector<double> bend_coeff_, bend_area_, bend_rest_;

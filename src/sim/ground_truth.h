@@ -52,7 +52,8 @@ namespace kdsm::sim {
 // resumed run cannot mix ground truth from two revisions.
 //   1  up to 2026-12-21 (stop 28)
 //   2  edge–edge self-contact across one ring (self_collision.h), a 120-frame hold
-inline constexpr int kSimulatorRevision = 2;
+//   3  strain limiting by position passes after the body contacts (cloth_sim.h)
+inline constexpr int kSimulatorRevision = 3;
 
 // Rejection thresholds (GarmentCodeData's limits by default: 35 body-piercing and 300
 // self-piercing edges; the aim is 0).

@@ -50,7 +50,7 @@ namespace kdsm::sim {
 struct SelfContactConfig {
   double thickness = 0.001;  // m, the distance kept between layers (Fabric::thickness)
   double reach = 0.004;      // m, how far across a triangle a vertex is still taken back
-  int passes = 2;
+  int passes = 3;
   bool edges = true;         // edge–edge proximity as well as vertex–triangle
   double margin = 0.004;     // m, the candidate lists' slack beyond `reach`
 };
