@@ -141,7 +141,9 @@ set_tests_properties(staging.lbs_conformance staging.vk_runtime PROPERTIES
   ENVIRONMENT "KDSM_VK_FORCE_STAGING=1" LABELS conformance SKIP_RETURN_CODE 77)
 
 kdsm_e2e(cli 500)
-kdsm_e2e(generate 600)
+# generate: ~200 s alone, 480 s beside e2e.cli in the fresh-clone CI of 2026-12-22 (its
+# limit was 600): 900 keeps a slow VM day from failing it.
+kdsm_e2e(generate 900)
 kdsm_e2e(bad_input 300)
 kdsm_e2e(faults 300)
 
