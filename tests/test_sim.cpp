@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <map>
 #include <random>
 
@@ -927,9 +928,25 @@ TEST(ClothSim, RejectsBadInput) {
   std::vector<float> flat = sheet.vertices;
   for (size_t i = 0; i < flat.size(); i += 3) flat[i] = 0;  // every triangle degenerate
   EXPECT_THROW(sim::ClothSim(flat, sheet.triangles), Error);
-  sim::SimConfig config;
-  config.substeps = 0;
-  EXPECT_THROW(sim::ClothSim(sheet.vertices, sheet.triangles, config), Error);
+  // Settings out of range, one at a time, each named by what it sets.
+  const std::vector<std::pair<const char*, std::function<void(sim::SimConfig&)>>> wrong = {
+      {"substeps 0", [](sim::SimConfig& c) { c.substeps = 0; }},
+      {"self_margin < 0", [](sim::SimConfig& c) { c.self_margin = -1e-3; }},
+      {"strain_passes < 0", [](sim::SimConfig& c) { c.strain_passes = -1; }},
+      {"strain_passes > 64", [](sim::SimConfig& c) { c.strain_passes = 65; }},
+      {"strain_relaxation 0", [](sim::SimConfig& c) { c.strain_relaxation = 0; }},
+      {"strain_relaxation 2", [](sim::SimConfig& c) { c.strain_relaxation = 2; }},
+      {"strain_margin < 0", [](sim::SimConfig& c) { c.strain_margin = -0.01; }},
+      {"strain_margin at the limit", [](sim::SimConfig& c) { c.strain_margin = c.fabric.strain_limit; }},
+  };
+  for (const auto& [what, set] : wrong) {
+    sim::SimConfig config;
+    set(config);
+    EXPECT_THROW(sim::ClothSim(sheet.vertices, sheet.triangles, config), Error) << what;
+  }
+  sim::SimConfig none;
+  none.strain_passes = 0;  // no strain limiting: allowed
+  EXPECT_NO_THROW(sim::ClothSim(sheet.vertices, sheet.triangles, none));
 }
 
 }  // namespace
