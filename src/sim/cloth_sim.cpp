@@ -294,7 +294,7 @@ void ClothSim::limit_strain() {
   const bool parallel = nv >= kernels::kPdParallelVertices;
   limit_delta_.resize(9 * nf);
   limit_on_.assign(nf, 0);
-  limit_seen_.assign(std::max(nf, nv), 0);
+  limit_seen_.assign(nv, 0);
   // The triangles to look at: all of them first, then those with a corner the last pass moved.
   std::vector<uint32_t>& active = limit_active_;
   active.resize(nf);
@@ -570,12 +570,11 @@ void ClothSim::substep() {
       for (size_t v = 0; v < nv; ++v) clearance_[v] -= moved[v];  // moved since its query
     }
   }
-  lap(times_.self);
   for (size_t v = 0; v < nv; ++v) {
     if (!pinned_[v]) continue;
     for (int c = 0; c < 3; ++c) x_[3 * v + size_t(c)] = pin_target_[3 * v + size_t(c)];
   }
-  lap(times_.limit);
+  lap(times_.self);
   const double keep = std::exp(-config_.damping * h);
   for (size_t i = 0; i < 3 * nv; ++i) v_[i] = (x_[i] - x_prev[i]) / h * keep;
   times_.total += std::chrono::duration<double>(Clock::now() - t_start).count();

@@ -35,9 +35,9 @@
 //             so up to `strain_passes` Jacobi passes move the corners of every triangle with
 //             a principal stretch outside 1 ± ℓ' (ℓ' = ℓ − strain_margin) to the nearest
 //             shape within it, F_t → U clamp(Σ, 1 ± ℓ') Vᵀ about the triangle's mass centre
-//             (momentum kept; its pinned corners' centre if it has any); a vertex takes the mean of its triangles' corrections, times
-//             `strain_relaxation`; a pass after the first looks only at the triangles
-//             around what the last one moved. After the body contacts (their static friction
+//             (momentum kept; its pinned corners' centre if it has any); a vertex takes the
+//             mean of its triangles' corrections, times `strain_relaxation`; a pass after
+//             the first looks only at the triangles around what the last one moved. After the body contacts (their static friction
 //             would take the corrections back) and before the cloth–cloth ones (it would
 //             push them through). The velocity follows the positions: an inelastic limit.
 //   self      cloth–cloth vertex–triangle contact, Fabric::thickness apart (self_collision.h).
