@@ -10,6 +10,7 @@
 
 #include "error.h"
 #include "io/atomic_file.h"
+#include "io/json_number.h"
 
 namespace kdsm::net {
 namespace {
@@ -114,11 +115,16 @@ Network read_model(const fs::path& path) {
          kFormat + "\"");
   }
   if (!meta.contains("spec") || !meta["spec"].is_string()) fail("no architecture (\"spec\") in the metadata");
-  Network net = make_network(NetSpec::parse(meta["spec"].get<std::string>(), where));
+  const NetSpec spec = NetSpec::parse(meta["spec"].get<std::string>(), where);
+  const uint64_t data_bytes = file_size - 8 - n;
+  if (spec.parameter_count() > data_bytes / 4) {
+    fail("the architecture in the header needs " + std::to_string(spec.parameter_count()) +
+         " floats, the file holds " + std::to_string(data_bytes) + " data bytes");
+  }
+  Network net = make_network(spec);
   for (const auto& [k, v] : meta.items()) {
     if (k != "format" && k != "spec" && v.is_string()) net.info[k] = v.get<std::string>();
   }
-  const uint64_t data_bytes = file_size - 8 - n;
   std::vector<Entry> list = entries(net);
   std::set<std::string> expected;
   std::vector<std::pair<uint64_t, uint64_t>> ranges;
@@ -128,11 +134,14 @@ Network read_model(const fs::path& path) {
     const nlohmann::json& t = header[e.name];
     try {
       if (t.at("dtype") != "F32") fail(e.name + " has dtype " + t.at("dtype").dump() + ", expected F32");
-      const std::vector<size_t> shape = t.at("shape").get<std::vector<size_t>>();
+      const std::optional<std::vector<uint64_t>> dims_read = io::json_unsigned_array(t.at("shape"), UINT32_MAX);
+      if (!dims_read) fail(e.name + " has shape " + t.at("shape").dump() + ", not a list of sizes");
+      const std::vector<size_t> shape(dims_read->begin(), dims_read->end());
       if (shape != e.shape) {
         fail(e.name + " has shape " + dims(shape) + ", the architecture in the header needs " + dims(e.shape));
       }
-      const auto off = t.at("data_offsets").get<std::vector<uint64_t>>();
+      const std::vector<uint64_t> off =
+          io::json_unsigned_array(t.at("data_offsets"), UINT64_MAX).value_or(std::vector<uint64_t>{});
       size_t count = 1;
       for (size_t d : shape) count *= d;
       if (off.size() != 2 || off[0] > off[1] || off[1] > data_bytes || off[1] - off[0] != count * 4) {

@@ -7,6 +7,7 @@
 #include <random>
 
 #include "error.h"
+#include "io/json_number.h"
 
 namespace kdsm::net {
 namespace {
@@ -49,6 +50,18 @@ NetSpec NetSpec::preset(std::string_view name, uint32_t resolution) {
 
 size_t NetSpec::num_layers() const { return widths.size() + 1; }
 
+uint64_t NetSpec::parameter_count() const {
+  validate();  // widths ≤ 65 536, so each term below stays under 2^53
+  uint64_t count = 2 * uint64_t(out_channels), cin = inputs;
+  for (size_t i = 0; i < num_layers(); ++i) {
+    const bool last = i + 1 == num_layers();
+    const uint64_t cout = last ? out_channels : widths[i];
+    count += cin * cout * 16 + cout + (last ? 0 : 4 * cout);
+    cin = cout;
+  }
+  return count;
+}
+
 void NetSpec::validate() const {
   const uint32_t n = doublings(resolution);
   if (inputs == 0 || out_channels == 0) fail("the network has no inputs or outputs");
@@ -77,12 +90,22 @@ NetSpec NetSpec::parse(const std::string& text, const std::string& where) {
   NetSpec spec;
   try {
     const nlohmann::json j = nlohmann::json::parse(text);
-    spec.inputs = j.at("inputs").get<uint32_t>();
-    spec.resolution = j.at("resolution").get<uint32_t>();
-    spec.out_channels = j.at("out_channels").get<uint32_t>();
-    spec.widths = j.at("widths").get<std::vector<uint32_t>>();
-    spec.bn_eps = j.at("bn_eps").get<float>();
-    if (j.at("kernel").get<uint32_t>() != 4) fail(where + ": kernel " + j.at("kernel").dump() + " (kdsm builds 4)");
+    constexpr uint64_t kMax = UINT32_MAX;
+    auto count = [&](const char* name) {
+      const std::optional<uint64_t> v = io::json_unsigned(j.at(name), kMax);
+      if (!v) fail(where + ": the architecture's \"" + name + "\" is " + j.at(name).dump() + ", not a count");
+      return uint32_t(*v);
+    };
+    spec.inputs = count("inputs");
+    spec.resolution = count("resolution");
+    spec.out_channels = count("out_channels");
+    const std::optional<std::vector<uint64_t>> widths = io::json_unsigned_array(j.at("widths"), kMax);
+    if (!widths) fail(where + ": the architecture's \"widths\" are " + j.at("widths").dump() + ", not counts");
+    spec.widths.assign(widths->begin(), widths->end());
+    const std::optional<float> eps = io::json_float(j.at("bn_eps"));
+    if (!eps) fail(where + ": the architecture's \"bn_eps\" is " + j.at("bn_eps").dump() + ", not a float");
+    spec.bn_eps = *eps;
+    if (count("kernel") != 4) fail(where + ": kernel " + j.at("kernel").dump() + " (kdsm builds 4)");
   } catch (const nlohmann::json::exception& e) {
     fail(where + ": the architecture is not valid: " + e.what());
   }

@@ -6,6 +6,7 @@
 
 #include "cloth/tshirt.h"
 #include "error.h"
+#include "io/json_number.h"
 #include "io/mesh_io.h"
 
 namespace kdsm::net {
@@ -55,9 +56,11 @@ TrainingData::TrainingData(const fs::path& dir, const std::string& target) : dir
   if (!in) fail(ErrorKind::kIo, (dir / "split.json").string() + ": cannot open");
   try {
     const nlohmann::json j = nlohmann::json::parse(in);
-    train_ = j.at("train").get<std::vector<size_t>>();
-    val_ = j.at("val").get<std::vector<size_t>>();
-    test_ = j.at("test").get<std::vector<size_t>>();
+    for (auto [name, part] : {std::pair{"train", &train_}, {"val", &val_}, {"test", &test_}}) {
+      const std::optional<std::vector<uint64_t>> rows = io::json_unsigned_array(j.at(name), UINT64_MAX);
+      if (!rows) fail(ErrorKind::kInput, (dir / "split.json").string() + ": \"" + name + "\" is not a list of row numbers");
+      part->assign(rows->begin(), rows->end());
+    }
   } catch (const nlohmann::json::exception& e) {
     fail(ErrorKind::kInput, (dir / "split.json").string() + ": " + e.what());
   }
