@@ -256,6 +256,35 @@ TEST(Training, ACheckpointResumesToTheSameLoss) {
   fs::remove_all(d);
 }
 
+// A damaged checkpoint (its epoch written as a float too large for a count) is refused as
+// input, naming the file and the field, before anything is converted.
+TEST(Training, ADamagedCheckpointIsRefused) {
+  const fs::path d = tiny_dataset("damaged", 96, 16);
+  net::run_train(tiny_config(1), d, d / "m.safetensors", false, kQuiet, kNoProgress);
+  const fs::path state = d / "m.safetensors.ckpt" / "state.json";
+  ASSERT_TRUE(fs::exists(state));
+  std::string text;
+  {
+    std::ifstream in(state);
+    text.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  const size_t at = text.find("\"epoch\":");
+  ASSERT_NE(at, std::string::npos) << text;
+  const size_t end = text.find_first_of(",}", at);
+  text.replace(at, end - at, "\"epoch\":1e+105");
+  std::ofstream(state) << text;
+  std::string message;
+  try {
+    net::run_train(tiny_config(2), d, d / "m.safetensors", true, kQuiet, kNoProgress);
+  } catch (const Error& e) {
+    message = e.what();
+    EXPECT_EQ(e.kind(), ErrorKind::kInput) << message;
+  }
+  EXPECT_NE(message.find("state.json"), std::string::npos) << message;
+  EXPECT_NE(message.find("\"epoch\" is out of range"), std::string::npos) << message;
+  fs::remove_all(d);
+}
+
 #endif
 
 }  // namespace

@@ -14,6 +14,7 @@
 
 #include "error.h"
 #include "io/atomic_file.h"
+#include "io/json_number.h"
 #include "io/mesh_io.h"
 #include "io/plot.h"
 #include "net/model_file.h"
@@ -163,17 +164,40 @@ nlohmann::json to_json(const Checkpoint& c) {
   return j;
 }
 
-Checkpoint checkpoint_of(const nlohmann::json& j) {
+// The checkpoint's state.json back (where: its path, for messages). Numbers are checked
+// before they are converted (io/json_number.h): a damaged file is an input error.
+Checkpoint checkpoint_of(const nlohmann::json& j, const std::string& where) {
+  auto bad = [&](const char* name) { fail(ErrorKind::kInput, where + ": \"" + std::string(name) + "\" is out of range"); };
+  auto count = [&](const nlohmann::json& o, const char* name, uint64_t max) {
+    const std::optional<uint64_t> v = io::json_unsigned(o.at(name), max);
+    if (!v) bad(name);
+    return *v;
+  };
+  auto number = [&](const nlohmann::json& o, const char* name) {
+    const std::optional<float> v = io::json_float(o.at(name));
+    if (!v) bad(name);
+    return o.at(name).get<double>();
+  };
+  auto floats = [&](const char* name) {
+    std::vector<float> out;
+    if (!j.at(name).is_array()) bad(name);
+    for (const nlohmann::json& x : j.at(name)) {
+      const std::optional<float> v = io::json_float(x);
+      if (!v) bad(name);
+      out.push_back(*v);
+    }
+    return out;
+  };
   Checkpoint c;
   c.key = j.at("key").get<std::string>();
-  c.epoch = j.at("epoch").get<uint32_t>();
-  c.next_batch = j.at("next_batch").get<size_t>();
-  c.partial_loss = j.at("partial_loss").get<double>();
-  c.mean = j.at("norm_mean").get<std::vector<float>>();
-  c.stdev = j.at("norm_std").get<std::vector<float>>();
+  c.epoch = uint32_t(count(j, "epoch", UINT32_MAX));
+  c.next_batch = size_t(count(j, "next_batch", SIZE_MAX));
+  c.partial_loss = number(j, "partial_loss");
+  c.mean = floats("norm_mean");
+  c.stdev = floats("norm_std");
   for (const nlohmann::json& e : j.at("history")) {
-    c.history.push_back({e.at("epoch").get<uint32_t>(), e.at("train_loss").get<double>(), e.at("val_loss").get<double>(),
-                         e.at("val_rms_cm").get<double>(), e.at("seconds").get<double>()});
+    c.history.push_back({uint32_t(count(e, "epoch", UINT32_MAX)), number(e, "train_loss"), number(e, "val_loss"),
+                         number(e, "val_rms_cm"), number(e, "seconds")});
   }
   return c;
 }
@@ -313,7 +337,7 @@ TrainReport run_train(const TrainConfig& config, const fs::path& data_dir, const
   if (resume && fs::exists(ckpt / "state.json")) {
     std::ifstream in(ckpt / "state.json");
     try {
-      Checkpoint saved = checkpoint_of(nlohmann::json::parse(in));
+      Checkpoint saved = checkpoint_of(nlohmann::json::parse(in), (ckpt / "state.json").string());
       if (saved.key != state.key) {
         fail(ErrorKind::kUsage, ckpt.string() + " was trained with " + saved.key + "; this run asks " + state.key);
       }
