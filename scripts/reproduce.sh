@@ -7,7 +7,9 @@
 #
 # usage: scripts/reproduce.sh [OUT]        (default out/reproduce)
 # Settings by environment: POSES (default 1000), EPOCHS (15), PRESET (small), BATCH (32),
-# IMAGE_SIZE (128), BACKEND (auto). Re-running resumes: a finished dataset or model is kept.
+# IMAGE_SIZE (128), BACKEND (auto), CHUNK (32: poses per chunk of the dataset, the unit a
+# resumed run keeps; at ~0.1 simulated poses/s a chunk is ~5 minutes of work). Re-running
+# resumes: a finished dataset or model is kept, and an unfinished dataset's finished chunks.
 # Needs the Release build (scripts/demo.sh makes it) or KDSM=path/to/kdsm.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -18,6 +20,7 @@ preset=${PRESET:-small}
 batch=${BATCH:-32}
 size=${IMAGE_SIZE:-128}
 backend=${BACKEND:-auto}
+chunk=${CHUNK:-32}
 kdsm=${KDSM:-build/src/kdsm}
 [ -x "$kdsm" ] || { echo "reproduce: $kdsm not built (run scripts/demo.sh, or set KDSM)" >&2; exit 1; }
 mkdir -p "$out"
@@ -27,7 +30,7 @@ if [ ! -f "$out/data/manifest.json" ]; then
   resume=""
   [ -d "$out/data" ] && resume="--resume"
   "$kdsm" generate --out "$out/data" --poses "$poses" --methods hybrid,method1,method2,uvn \
-    --image-size "$size" --table-poses 200 --backend "$backend" $resume
+    --image-size "$size" --table-poses 200 --backend "$backend" --batch "$chunk" $resume
 fi
 
 models=""
