@@ -94,8 +94,8 @@ TEST(ModelFile, BadFilesNameTheFileAndTheProblem) {
   EXPECT_NE(e.find("the architecture in the header needs"), std::string::npos) << e;
   // Not a model at all.
   EXPECT_NE(error_of(write("text.safetensors", "hello")).find("text.safetensors"), std::string::npos);
-  // An architecture far larger than the file (the fuzzer found one whose
-  // weights came to a terabyte): refused by its size, before anything is allocated.
+  // An architecture far larger than the file (the fuzzer found one whose weights came to a
+  // terabyte): refused by its tensors' shapes, before anything is allocated.
   uint64_t n = 0;
   for (int i = 0; i < 8; ++i) n |= uint64_t(uint8_t(bytes[size_t(i)])) << (8 * i);
   std::string header = bytes.substr(8, n);
@@ -110,7 +110,7 @@ TEST(ModelFile, BadFilesNameTheFileAndTheProblem) {
   };
   const std::string g = error_of(write("giant.safetensors", with_inputs("4000000000")));
   EXPECT_NE(g.find("giant.safetensors"), std::string::npos) << g;
-  EXPECT_NE(g.find("needs 512000000974 floats"), std::string::npos) << g;
+  EXPECT_NE(g.find("the architecture in the header needs [4000000000, 8, 4, 4]"), std::string::npos) << g;
   // A count written as a float too large for it (the fuzzer again: converting it was
   // undefined behaviour), and a negative one.
   for (const std::string v : {"1e+105", "-3", "2.5"}) {
@@ -118,18 +118,6 @@ TEST(ModelFile, BadFilesNameTheFileAndTheProblem) {
     EXPECT_NE(f.find("\"inputs\" is " + v + ", not a count"), std::string::npos) << f;
   }
   fs::remove_all(d);
-}
-
-TEST(ModelFile, ParameterCountIsWhatTheNetworkHolds) {
-  for (const net::NetSpec& spec : {spec_of(16, {8, 4}), spec_of(64, {33, 17, 9, 5}), net::NetSpec::preset("paper")}) {
-    const net::Network n = net::make_network(spec);
-    uint64_t held = n.norm_mean.size() + n.norm_std.size();
-    for (const net::LayerWeights& l : n.layers) {
-      held += l.weight.size() + l.bias.size() + l.bn_weight.size() + l.bn_bias.size() + l.bn_mean.size() +
-              l.bn_var.size();
-    }
-    EXPECT_EQ(spec.parameter_count(), held) << spec.json();
-  }
 }
 
 #ifdef KDSM_HAVE_TORCH

@@ -19,29 +19,42 @@ namespace fs = std::filesystem;
 constexpr char kFormat[] = "kdsm-net-1";
 constexpr uint64_t kMaxHeader = 100u << 20;  // safetensors' own limit
 
-struct Entry {
+struct Tensor {
   std::string name;
   std::vector<size_t> shape;
-  std::vector<float>* data;  // the network's array (read: resized to the shape)
 };
 
-// The tensors of a network in file order, with the shapes its architecture gives.
-std::vector<Entry> entries(Network& net) {
-  std::vector<Entry> out;
-  for (size_t i = 0; i < net.layers.size(); ++i) {
-    LayerWeights& l = net.layers[i];
+// The tensors a spec's network holds, in file order, with their shapes: known before
+// anything is allocated, so a header is checked against them first.
+std::vector<Tensor> tensors_of(const NetSpec& spec) {
+  std::vector<Tensor> out;
+  size_t cin = spec.inputs;
+  for (size_t i = 0; i < spec.num_layers(); ++i) {
+    const bool last = i + 1 == spec.num_layers();
+    const size_t cout = last ? spec.out_channels : spec.widths[i];
     const std::string p = "layers." + std::to_string(i) + ".";
-    out.push_back({p + "conv.weight", {l.in_channels, l.out_channels, 4, 4}, &l.weight});
-    out.push_back({p + "conv.bias", {l.out_channels}, &l.bias});
-    if (l.has_batch_norm()) {
-      out.push_back({p + "bn.weight", {l.out_channels}, &l.bn_weight});
-      out.push_back({p + "bn.bias", {l.out_channels}, &l.bn_bias});
-      out.push_back({p + "bn.running_mean", {l.out_channels}, &l.bn_mean});
-      out.push_back({p + "bn.running_var", {l.out_channels}, &l.bn_var});
+    out.push_back({p + "conv.weight", {cin, cout, 4, 4}});
+    out.push_back({p + "conv.bias", {cout}});
+    if (!last) {
+      for (const char* b : {"bn.weight", "bn.bias", "bn.running_mean", "bn.running_var"}) out.push_back({p + b, {cout}});
     }
+    cin = cout;
   }
-  out.push_back({"norm.mean", {net.spec.out_channels}, &net.norm_mean});
-  out.push_back({"norm.std", {net.spec.out_channels}, &net.norm_std});
+  out.push_back({"norm.mean", {spec.out_channels}});
+  out.push_back({"norm.std", {spec.out_channels}});
+  return out;
+}
+
+// The network's arrays in the order of tensors_of(net.spec).
+std::vector<std::vector<float>*> arrays_of(Network& net) {
+  std::vector<std::vector<float>*> out;
+  for (LayerWeights& l : net.layers) {
+    out.push_back(&l.weight);
+    out.push_back(&l.bias);
+    if (l.has_batch_norm()) out.insert(out.end(), {&l.bn_weight, &l.bn_bias, &l.bn_mean, &l.bn_var});
+  }
+  out.push_back(&net.norm_mean);
+  out.push_back(&net.norm_std);
   return out;
 }
 
@@ -54,8 +67,9 @@ std::string dims(const std::vector<size_t>& shape) {
 }  // namespace
 
 void write_model(const fs::path& path, const Network& network) {
-  Network net = network;  // entries() takes pointers into it
-  const std::vector<Entry> list = entries(net);
+  Network net = network;  // arrays_of() takes pointers into it
+  const std::vector<Tensor> list = tensors_of(net.spec);
+  const std::vector<std::vector<float>*> data = arrays_of(net);
   nlohmann::json header;
   nlohmann::json meta = nlohmann::json::object();
   meta["format"] = kFormat;
@@ -65,8 +79,9 @@ void write_model(const fs::path& path, const Network& network) {
   }
   header["__metadata__"] = meta;
   uint64_t offset = 0;
-  for (const Entry& e : list) {
-    const uint64_t bytes = e.data->size() * 4;
+  for (size_t i = 0; i < list.size(); ++i) {
+    const Tensor& e = list[i];
+    const uint64_t bytes = data[i]->size() * 4;
     header[e.name] = {{"dtype", "F32"}, {"shape", e.shape}, {"data_offsets", {offset, offset + bytes}}};
     offset += bytes;
   }
@@ -78,7 +93,7 @@ void write_model(const fs::path& path, const Network& network) {
     for (int i = 0; i < 8; ++i) le[i] = uint8_t(n >> (8 * i));
     o.write(reinterpret_cast<const char*>(le), 8);
     o.write(text.data(), std::streamsize(text.size()));
-    for (const Entry& e : list) o.write(reinterpret_cast<const char*>(e.data->data()), std::streamsize(e.data->size() * 4));
+    for (const std::vector<float>* v : data) o.write(reinterpret_cast<const char*>(v->data()), std::streamsize(v->size() * 4));
   });
 }
 
@@ -117,18 +132,12 @@ Network read_model(const fs::path& path) {
   if (!meta.contains("spec") || !meta["spec"].is_string()) fail("no architecture (\"spec\") in the metadata");
   const NetSpec spec = NetSpec::parse(meta["spec"].get<std::string>(), where);
   const uint64_t data_bytes = file_size - 8 - n;
-  if (spec.parameter_count() > data_bytes / 4) {
-    fail("the architecture in the header needs " + std::to_string(spec.parameter_count()) +
-         " floats, the file holds " + std::to_string(data_bytes) + " data bytes");
-  }
-  Network net = make_network(spec);
-  for (const auto& [k, v] : meta.items()) {
-    if (k != "format" && k != "spec" && v.is_string()) net.info[k] = v.get<std::string>();
-  }
-  std::vector<Entry> list = entries(net);
+  // Every tensor's shape and place are checked before the network is allocated: the
+  // tensors then fit the file without overlapping, so the allocation is at most its size.
+  const std::vector<Tensor> list = tensors_of(spec);
   std::set<std::string> expected;
   std::vector<std::pair<uint64_t, uint64_t>> ranges;
-  for (const Entry& e : list) {
+  for (const Tensor& e : list) {
     expected.insert(e.name);
     if (!header.contains(e.name)) fail("tensor " + e.name + " is missing (the architecture needs it)");
     const nlohmann::json& t = header[e.name];
@@ -161,8 +170,13 @@ Network read_model(const fs::path& path) {
   for (size_t i = 1; i < sorted.size(); ++i) {
     if (sorted[i].first < sorted[i - 1].second) fail("two tensors overlap in the data");
   }
+  Network net = make_network(spec);
+  for (const auto& [k, v] : meta.items()) {
+    if (k != "format" && k != "spec" && v.is_string()) net.info[k] = v.get<std::string>();
+  }
+  const std::vector<std::vector<float>*> arrays = arrays_of(net);
   for (size_t i = 0; i < list.size(); ++i) {
-    std::vector<float>& v = *list[i].data;
+    std::vector<float>& v = *arrays[i];
     in.seekg(std::streamoff(8 + n + ranges[i].first));
     if (!in.read(reinterpret_cast<char*>(v.data()), std::streamsize(v.size() * 4))) fail("truncated data in " + list[i].name);
     for (float x : v) {

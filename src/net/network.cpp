@@ -50,18 +50,6 @@ NetSpec NetSpec::preset(std::string_view name, uint32_t resolution) {
 
 size_t NetSpec::num_layers() const { return widths.size() + 1; }
 
-uint64_t NetSpec::parameter_count() const {
-  validate();  // widths ≤ 65 536, so each term below stays under 2^53
-  uint64_t count = 2 * uint64_t(out_channels), cin = inputs;
-  for (size_t i = 0; i < num_layers(); ++i) {
-    const bool last = i + 1 == num_layers();
-    const uint64_t cout = last ? out_channels : widths[i];
-    count += cin * cout * 16 + cout + (last ? 0 : 4 * cout);
-    cin = cout;
-  }
-  return count;
-}
-
 void NetSpec::validate() const {
   const uint32_t n = doublings(resolution);
   if (inputs == 0 || out_channels == 0) fail("the network has no inputs or outputs");

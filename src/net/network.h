@@ -38,9 +38,6 @@ struct NetSpec {
   // Layers: widths.size() + 1. Throws kdsm::Error (stage "net", kInput) when the widths do
   // not fit the resolution.
   size_t num_layers() const;
-  // The floats a network of this spec holds (weights, biases, batch norm, normalisation),
-  // counted without allocating: a reader checks a file can hold them before make_network.
-  uint64_t parameter_count() const;
   void validate() const;
   // One line of JSON: {"inputs": 90, "resolution": 128, "out_channels": 6, "widths": [...],
   // "kernel": 4, "bn_eps": 1e-05}; parse_spec reads it back (throws kdsm::Error kInput).
