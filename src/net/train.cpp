@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include <atomic>
+#include <cmath>
 #include <chrono>
 #include <csignal>
 #include <fstream>
@@ -174,9 +175,9 @@ Checkpoint checkpoint_of(const nlohmann::json& j, const std::string& where) {
     return *v;
   };
   auto number = [&](const nlohmann::json& o, const char* name) {
-    const std::optional<float> v = io::json_float(o.at(name));
-    if (!v) bad(name);
-    return o.at(name).get<double>();
+    const nlohmann::json& x = o.at(name);
+    if (!x.is_number() || !std::isfinite(x.get<double>())) bad(name);  // a number's get<double>() is defined
+    return x.get<double>();
   };
   auto floats = [&](const char* name) {
     std::vector<float> out;
