@@ -79,10 +79,12 @@ void bm_batch(benchmark::State& state) {
 // thread; the split by phase per pose (ms), and per substep.
 // self: with self-collision (the default) or without, side by side.
 const sim::GroundTruthRig& sim_rig(bool self = true) {
+  // Both rigs collide with one decimated body (made once: ~3 s).
+  static const sim::CollisionBody proxy = sim::make_collision_body(world().kdsm.body, sim::GroundTruthConfig{}.collision);
   auto make = [](bool on) {
     sim::GroundTruthConfig c;
     c.sim.self_collision = on;
-    return std::make_unique<sim::GroundTruthRig>(world().kdsm.body, world().shirt.vertices, world().shirt.triangles, c);
+    return std::make_unique<sim::GroundTruthRig>(world().kdsm.body, world().shirt.vertices, world().shirt.triangles, c, &proxy);
   };
   static const std::unique_ptr<sim::GroundTruthRig> with = make(true), without = make(false);
   return self ? *with : *without;

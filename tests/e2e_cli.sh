@@ -188,8 +188,9 @@ fi
 s="$work/sample"
 gt_n=2 spacing=2
 [ -n "${KDSM_SANITIZE:-}" ] && gt_n=1 spacing=3.5
+# The limits one below the defaults: the simulation's options are read (and recorded).
 check sample-gt 0 'ground truth: .* poses/s' -- "$kdsm" sample --poses $gt_n --gt \
-  --previews 1 --seed 5 --shirt-spacing $spacing --out "$s"
+  --previews 1 --seed 5 --shirt-spacing $spacing --max-body-piercing 34 --max-self-piercing 299 --out "$s"
 check sample-no-out 2 'kdsm sample needs --out DIR' -- "$kdsm" sample --poses 3
 check sample-bad-poses 2 '--poses 0' -- "$kdsm" sample --poses 0 --out "$s"
 check sample-loads 0 'sample ok' -- "$py" - "$s" $gt_n <<'PY'
@@ -221,8 +222,10 @@ for r in rows[1:]:
     assert len(r) == len(rows[0]) and (int(r[col["gt_frames"]]) > 0) == simulated, r
     assert simulated, "no limit on the body's own crossings by default: every pose is simulated"
     assert int(r[col["gt_body_self_piercing"]]) >= 0, r
-    assert (r[-1] != "") == (int(r[col["gt_body_piercing"]]) > 35 or int(r[col["gt_self_piercing"]]) > 300
+    assert (r[-1] != "") == (int(r[col["gt_body_piercing"]]) > 34 or int(r[col["gt_self_piercing"]]) > 299
                              or float(r[col["gt_strain_max"]]) > 1.0 or not simulated), r
+assert meta["gt_max_body_piercing"] == 34 and meta["gt_max_self_piercing"] == 299 and meta["gt_self_collision"], meta
+assert meta["gt_revision"] >= 3 and meta["gt_body_smoothing"] == 8 and not meta["gt_require_settled"], meta
 assert meta["gt_settled"] <= n and len(meta["gt_rejected"]) == sum(r[-1] != "" for r in rows[1:]), meta
 print("sample ok")
 PY

@@ -22,10 +22,7 @@ namespace kdsm::cli {
 
 // The options' help lines, for the commands' --help texts (a literal, so they can be
 // concatenated into them).
-#define KDSM_GROUND_TRUTH_OPTIONS_HELP                                                              \
-  "  --ground-truth sim|drape   without --gt: simulate each pose from the rest pose (default;\n"  \
-  "                    src/sim/ground_truth.h), or the old quasi-static drape started from the\n"  \
-  "                    shirt skinned through the KDSM (fast, not independent of the KDSM)\n"      \
+#define KDSM_SIMULATION_OPTIONS_HELP                                                                \
   "  --max-body-piercing N, --max-self-piercing N   reject a simulated pose with more cloth\n"    \
   "                    edges through the body / the cloth (defaults 35, 300); --require-settled\n" \
   "                    also rejects a pose that did not settle within the frame cap\n"      \
@@ -33,17 +30,24 @@ namespace kdsm::cli {
   "                    itself under the cloth in more than N edges (an arm in the torso;\n"    \
   "                    default: no limit, the count is recorded as gt_body_self_piercing)\n"  \
   "  --no-self-collision  no cloth–cloth contact in the simulation (it is on by default:\n"  \
-  "                    ~13 % of a pose's time; src/sim/self_collision.h)\n"                    \
+  "                    about a third of a pose's time; src/sim/self_collision.h)\n"            \
   "  --body-smoothing N  delta-mush passes over the skinned collision body (default 8: the\n"   \
   "                    pleats skinning folds into the skin smoothed; 0: skinning as it is;\n"    \
   "                    src/sim/delta_mush.h)\n"
+#define KDSM_GROUND_TRUTH_OPTIONS_HELP                                                              \
+  "  --ground-truth sim|drape   without --gt: simulate each pose from the rest pose (default;\n"  \
+  "                    src/sim/ground_truth.h), or the old quasi-static drape started from the\n"  \
+  "                    shirt skinned through the KDSM (fast, not independent of the KDSM)\n"      \
+  KDSM_SIMULATION_OPTIONS_HELP
+
+// The simulator's settings from the command line (KDSM_SIMULATION_OPTIONS_HELP): its
+// defaults with --max-body-piercing N, --max-self-piercing N, --max-body-self-piercing N,
+// --require-settled, --no-self-collision, --body-smoothing N.
+sim::GroundTruthConfig read_simulation_options(Args& args);
 
 struct GroundTruthOptions {
   bool drape = false;               // --ground-truth drape (default sim)
-  sim::GroundTruthConfig config;    // the simulator's, with --max-body-piercing N,
-                                    // --max-self-piercing N, --max-body-self-piercing N,
-                                    // --require-settled, --no-self-collision,
-                                    // --body-smoothing N
+  sim::GroundTruthConfig config;    // read_simulation_options
 };
 GroundTruthOptions read_ground_truth_options(Args& args);
 

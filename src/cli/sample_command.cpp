@@ -19,6 +19,7 @@
 #include "io/atomic_file.h"
 #include "io/mesh_render.h"
 #include "io/npy.h"
+#include "cli/ground_truth_source.h"
 #include "dataset/manifest.h"
 #include "kdsm/build.h"
 #include "sim/ground_truth.h"
@@ -27,7 +28,7 @@ namespace kdsm::cli {
 
 const char* const kSampleHelp =
     "usage: kdsm sample --out DIR [--poses N] [--seed S] [--gt] [--threads T] [--previews K]\n"
-    "                   [--wrists] [--shirt-spacing CM] [--quiet]\n"
+    "                   [--wrists] [--shirt-spacing CM] [simulation options] [--quiet]\n"
     "\n"
     "Writes the built-in sample world to DIR:\n"
     "  body.glb           the mannequin: skeleton, skinned T-pose mesh (glTF 2.0, metres, Y up)\n"
@@ -53,7 +54,10 @@ const char* const kSampleHelp =
     "                     it is implausible (the pose is kept in gt.npy; generate rejects it)\n"
     "and sample.json, the settings and counts. Poses: random upper-body poses within joint\n"
     "limits (src/dataset/pose_sampler.h), seeded (--seed, default 1; --wrists adds wrist\n"
-    "bends); default 200. Threads: every core (--threads). Every file is written atomically.\n";
+    "bends); default 200. Threads: every core (--threads). Every file is written atomically.\n"
+    "\n"
+    "The simulation's options (with --gt):\n"
+    KDSM_SIMULATION_OPTIONS_HELP;
 
 namespace {
 
@@ -107,6 +111,7 @@ int run_sample(Args& args) {
   cloth::TshirtConfig shirt_config;
   shirt_config.spacing = args.real("--shirt-spacing", 100 * shirt_config.spacing, 0.5, 10) / 100;
   const bool quiet = args.flag("--quiet");
+  const sim::GroundTruthConfig gt_config = read_simulation_options(args);
   args.finish();
   if (!out_arg) throw Error("cli", ErrorKind::kUsage, "kdsm sample needs --out DIR");
   const std::filesystem::path out = make_dir(*out_arg);
@@ -173,7 +178,7 @@ int run_sample(Args& args) {
   size_t settled = 0;
   sim::GroundTruthStats worst;
   if (gt) {
-    const sim::GroundTruthRig rig(body, shirt.vertices, shirt.triangles);
+    const sim::GroundTruthRig rig(body, shirt.vertices, shirt.triangles, gt_config);
     io::NpyRowWriter gt_npy(out / "gt.npy", num_poses, {nv, 3});
     std::vector<sim::GroundTruthStats> stats(num_poses);
     std::vector<std::string> why(num_poses);
@@ -231,7 +236,14 @@ int run_sample(Args& args) {
        << ", \"shirt_vertices\": " << nv << ", \"shirt_triangles\": " << shirt.triangles.size() / 3
        << ", \"kdsm_tets\": " << kdsm.tets.num_tets() << ",\n  \"gt\": " << (gt ? "true" : "false");
   if (gt) {
-    json << ", \"gt_seconds\": " << gt_seconds << ", \"gt_settled\": " << settled
+    const sim::PlausibilityLimits& l = gt_config.limits;
+    json << ", \"gt_revision\": " << sim::kSimulatorRevision
+         << ", \"gt_self_collision\": " << (gt_config.sim.self_collision ? "true" : "false")
+         << ", \"gt_body_smoothing\": " << gt_config.body_smoothing
+         << ", \"gt_max_body_piercing\": " << l.max_body_piercing << ", \"gt_max_self_piercing\": " << l.max_self_piercing
+         << ", \"gt_require_settled\": " << (l.require_settled ? "true" : "false");
+    if (l.max_body_self_piercing != UINT32_MAX) json << ", \"gt_max_body_self_piercing\": " << l.max_body_self_piercing;
+    json << ",\n  \"gt_seconds\": " << gt_seconds << ", \"gt_settled\": " << settled
          << ", \"gt_most_frames\": " << worst.frames << ", \"gt_most_body_piercing\": " << worst.body_piercing
          << ", \"gt_most_self_piercing\": " << worst.self_piercing << ", \"gt_deepest_mm\": "
          << 1e3 * worst.max_penetration << ", \"gt_worst_strain_p99\": " << worst.strain.p99_abs

@@ -287,10 +287,13 @@ void SelfCollision::build_candidates(std::span<const double> x, double radius, d
     for (int64_t i = int64_t(lo.x()); i <= int64_t(hi.x()); ++i) {
       for (int64_t j = int64_t(lo.y()); j <= int64_t(hi.y()); ++j) {
         for (int64_t k = int64_t(lo.z()); k <= int64_t(hi.z()); ++k) {
+          // A bucket lists its edges in increasing order: those of larger index than e
+          // are its tail.
           const uint32_t key = bucket(i, j, k);
-          for (uint32_t it = start_[key]; it < start_[key + 1]; ++it) {
-            const uint32_t o = items_[it];
-            if (o <= e || stamp[o] == e) continue;
+          const auto tail = std::upper_bound(items_.begin() + start_[key], items_.begin() + start_[key + 1], uint32_t(e));
+          for (auto it = tail; it != items_.begin() + start_[key + 1]; ++it) {
+            const uint32_t o = *it;
+            if (stamp[o] == e) continue;
             stamp[o] = uint32_t(e);
             const uint32_t cv = edges_[2 * size_t(o)], dv = edges_[2 * size_t(o) + 1];
             const Vec3 pc = at(x, cv), pd = at(x, dv);
@@ -318,11 +321,16 @@ void SelfCollision::find_edge_contacts(std::span<const double> x, std::span<cons
     const size_t e = size_t(ie);
     const uint32_t a = edges_[2 * e], b = edges_[2 * e + 1];
     const Vec3 pa = at(x, a), pb = at(x, b), pa0 = at(x_prev, a), pb0 = at(x_prev, b);
+    const Vec3 elo = pa.cwiseMin(pb), ehi = pa.cwiseMax(pb);
     int found = 0;
     for (uint32_t it = ee_start_[e]; it < ee_start_[e + 1] && found < kSlots; ++it) {
       const uint32_t o = ee_other_[it];
       const uint32_t cv = edges_[2 * size_t(o)], dv = edges_[2 * size_t(o) + 1];
       const Vec3 pc = at(x, cv), pd = at(x, dv);
+      // Boxes farther apart than the reach hold no points within it: the pair would fail
+      // the gap test below, so it is skipped before the closest points' divisions. (The
+      // bound is widened by a millionth so that rounding cannot make the two tests differ.)
+      if (apart(elo, ehi, pc.cwiseMin(pd), pc.cwiseMax(pd), reach * (1 + 1e-6))) continue;
       double sp, tp;
       if (!closest_on_segments(pa, pb, pc, pd, sp, tp)) continue;
       // Interior points only: an end near the other edge is a vertex–triangle case.
