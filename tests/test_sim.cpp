@@ -179,6 +179,51 @@ TEST(SparseLdlt3, SolvesAsEigensLdltDoes) {
   EXPECT_THROW(mine.solve(wrong, work), Error);
 }
 
+// Past 65 536 unknowns the factor keeps its rows as 32-bit indices (below, as 16-bit ones,
+// as in the test above): the same solve. A chain with random long links, diagonally
+// dominant, of 70 001 unknowns.
+TEST(SparseLdlt3, SolvesAsEigensLdltDoesPastSixteenBitRows) {
+  const int n = 70001;
+  std::mt19937 rng(12);
+  std::uniform_real_distribution<double> u(-1, 1);
+  std::uniform_int_distribution<int> any(0, n - 1);
+  std::vector<Eigen::Triplet<double>> t;
+  std::vector<double> diagonal(size_t(n), 1.0);
+  auto link = [&](int i, int j, double w) {
+    t.emplace_back(i, j, -w);
+    t.emplace_back(j, i, -w);
+    diagonal[size_t(i)] += w;
+    diagonal[size_t(j)] += w;
+  };
+  for (int i = 0; i + 1 < n; ++i) link(i, i + 1, 1 + 0.5 * u(rng));
+  for (int k = 0; k < 200; ++k) {
+    const int i = any(rng), j = any(rng);
+    if (std::abs(i - j) > 1) link(i, j, 0.3);
+  }
+  for (int i = 0; i < n; ++i) t.emplace_back(i, i, diagonal[size_t(i)]);
+  Eigen::SparseMatrix<double> a{n, n};
+  a.setFromTriplets(t.begin(), t.end());
+  const sim::SparseLdlt3 mine(a);
+  const Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> eigen(a);
+  ASSERT_EQ(eigen.info(), Eigen::Success);
+  std::vector<double> x(3 * size_t(n)), work;
+  Eigen::MatrixXd rhs(n, 3);
+  for (int i = 0; i < n; ++i) {
+    for (int c = 0; c < 3; ++c) x[3 * size_t(i) + size_t(c)] = rhs(i, c) = u(rng);
+  }
+  mine.solve(x, work);
+  double worst = 0, scale = 0;
+  for (int c = 0; c < 3; ++c) {
+    const Eigen::VectorXd want = eigen.solve(Eigen::VectorXd(rhs.col(c)));
+    for (int i = 0; i < n; ++i) {
+      worst = std::max(worst, std::abs(x[3 * size_t(i) + size_t(c)] - want[i]));
+      scale = std::max(scale, std::abs(want[i]));
+    }
+  }
+  EXPECT_GT(scale, 0.1);
+  EXPECT_LT(worst, 1e-12 * scale);
+}
+
 TEST(PdChebyshev, RejectsABrokenSystem) {
   const Sheet sheet = make_sheet(4, 4, 0.1, 0.1, {0, 0, 0}, Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY());
   const sim::ClothSim cloth(sheet.vertices, sheet.triangles);

@@ -132,7 +132,11 @@ class MeshCollider final : public Collider {
   std::vector<uint32_t> triangles_;
   std::vector<float> x_;
   std::vector<double> velocity_;                 // #V×3, m/s
-  std::vector<Eigen::Vector3d> face_normal_, vertex_normal_, edge_normal_;  // edge: 3 per face
+  std::vector<Eigen::Vector3d> face_normal_, edge_normal_;  // edge: 3 per face
+  // Vertex → its faces' corners (f, k) in increasing f: the angle-weighted vertex normal is
+  // summed on demand, for the few points whose closest feature is a vertex (vertex_normal).
+  std::vector<uint32_t> corner_start_, corner_of_;
+  Eigen::Vector3d vertex_normal(uint32_t v) const;
   std::vector<uint32_t> edge_of_;                // per face corner k: its edge k → k+1
   size_t num_edges_ = 0;
   std::unique_ptr<body::ClosestPointQuery> grid_;

@@ -141,6 +141,12 @@ void MeshCollider::rebuild(bool grid) {
       }
     }
     num_edges_ = id.size();
+    corner_start_.assign(nv + 1, 0);
+    for (uint32_t v : triangles_) ++corner_start_[v + 1];
+    for (size_t v = 0; v < nv; ++v) corner_start_[v + 1] += corner_start_[v];
+    corner_of_.resize(3 * nf);
+    std::vector<uint32_t> fill(corner_start_.begin(), corner_start_.end() - 1);
+    for (size_t i = 0; i < 3 * nf; ++i) corner_of_[fill[triangles_[i]]++] = uint32_t(i);
   }
   if (longest_edge_ == 0) {  // in the first pose; a body's triangles barely stretch
     for (size_t f = 0; f < nf; ++f) {
@@ -151,7 +157,6 @@ void MeshCollider::rebuild(bool grid) {
     }
   }
   face_normal_.assign(nf, Eigen::Vector3d::Zero());
-  vertex_normal_.assign(nv, Eigen::Vector3d::Zero());
   // Eigen's vectors start uninitialised: zeroed here.
   edge_sum_.assign(num_edges_, Eigen::Vector3d::Zero());
   std::vector<Eigen::Vector3d>& edge_sum = edge_sum_;
@@ -160,12 +165,7 @@ void MeshCollider::rebuild(bool grid) {
     const Eigen::Vector3d p[3] = {corner(x_, t[0]), corner(x_, t[1]), corner(x_, t[2])};
     const Eigen::Vector3d n = (p[1] - p[0]).cross(p[2] - p[0]);
     face_normal_[f] = n.norm() > 0 ? Eigen::Vector3d(n.normalized()) : Eigen::Vector3d::Zero();
-    for (int k = 0; k < 3; ++k) {
-      const Eigen::Vector3d a = p[(k + 1) % 3] - p[k], b = p[(k + 2) % 3] - p[k];
-      const double angle = std::atan2(a.cross(b).norm(), a.dot(b));
-      vertex_normal_[t[k]] += angle * face_normal_[f];
-      edge_sum[edge_of_[3 * f + size_t(k)]] += face_normal_[f];
-    }
+    for (int k = 0; k < 3; ++k) edge_sum[edge_of_[3 * f + size_t(k)]] += face_normal_[f];
   }
   edge_normal_.resize(3 * nf);
   for (size_t i = 0; i < 3 * nf; ++i) edge_normal_[i] = edge_sum[edge_of_[i]];
@@ -174,6 +174,19 @@ void MeshCollider::rebuild(bool grid) {
   } else {
     grid_->refit();  // within the sweep it was binned for
   }
+}
+
+Eigen::Vector3d MeshCollider::vertex_normal(uint32_t v) const {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  for (uint32_t i = corner_start_[v]; i < corner_start_[v + 1]; ++i) {
+    const size_t f = corner_of_[i] / 3;
+    const int k = int(corner_of_[i] % 3);
+    const uint32_t* t = &triangles_[3 * f];
+    const Eigen::Vector3d p[3] = {corner(x_, t[0]), corner(x_, t[1]), corner(x_, t[2])};
+    const Eigen::Vector3d a = p[(k + 1) % 3] - p[k], b = p[(k + 2) % 3] - p[k];
+    sum += std::atan2(a.cross(b).norm(), a.dot(b)) * face_normal_[f];
+  }
+  return sum;
 }
 
 SurfaceContact MeshCollider::query(const Eigen::Vector3d& p, double reach) const {
@@ -205,7 +218,7 @@ SurfaceContact MeshCollider::contact(const Eigen::Vector3d& p, double reach, con
   constexpr double kEps = 1e-9;
   Eigen::Vector3d pseudo = face_normal_[q.triangle];
   for (int k = 0; k < 3; ++k) {
-    if (w[k] > 1 - kEps) pseudo = vertex_normal_[t[k]];
+    if (w[k] > 1 - kEps) pseudo = vertex_normal(t[k]);
   }
   if (pseudo == face_normal_[q.triangle]) {
     for (int k = 0; k < 3; ++k) {

@@ -321,16 +321,11 @@ void SelfCollision::find_edge_contacts(std::span<const double> x, std::span<cons
     const size_t e = size_t(ie);
     const uint32_t a = edges_[2 * e], b = edges_[2 * e + 1];
     const Vec3 pa = at(x, a), pb = at(x, b), pa0 = at(x_prev, a), pb0 = at(x_prev, b);
-    const Vec3 elo = pa.cwiseMin(pb), ehi = pa.cwiseMax(pb);
     int found = 0;
     for (uint32_t it = ee_start_[e]; it < ee_start_[e + 1] && found < kSlots; ++it) {
       const uint32_t o = ee_other_[it];
       const uint32_t cv = edges_[2 * size_t(o)], dv = edges_[2 * size_t(o) + 1];
       const Vec3 pc = at(x, cv), pd = at(x, dv);
-      // Boxes farther apart than the reach hold no points within it: the pair would fail
-      // the gap test below, so it is skipped before the closest points' divisions. (The
-      // bound is widened by a millionth so that rounding cannot make the two tests differ.)
-      if (apart(elo, ehi, pc.cwiseMin(pd), pc.cwiseMax(pd), reach * (1 + 1e-6))) continue;
       double sp, tp;
       if (!closest_on_segments(pa, pb, pc, pd, sp, tp)) continue;
       // Interior points only: an end near the other edge is a vertex–triangle case.

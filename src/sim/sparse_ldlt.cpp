@@ -28,8 +28,46 @@ SparseLdlt3::SparseLdlt3(const Eigen::SparseMatrix<double>& a) {
     }
     start_.push_back(int(row_.size()));
   }
+  if (n <= 65536) {
+    row16_.assign(row_.begin(), row_.end());
+    row_.clear();
+    row_.shrink_to_fit();
+  }
   inv_diag_.resize(size_t(n));
   for (Eigen::Index i = 0; i < n; ++i) inv_diag_[size_t(i)] = 1.0 / f.vectorD()[i];
+}
+
+template <class Row>
+void SparseLdlt3::sweep(double* y, const Row* row) const {
+  const size_t n = size();
+  // Forward by columns: column j's entries scatter into the rows below (independent
+  // updates, where a row-by-row dot product would wait on one sum).
+  for (size_t j = 0; j < n; ++j) {  // L y = P b
+    const double a = y[3 * j], b = y[3 * j + 1], c = y[3 * j + 2];
+    for (int k = start_[j]; k < start_[j + 1]; ++k) {
+      double* r = y + 3 * size_t(row[k]);
+      const double l = value_[size_t(k)];
+      r[0] -= l * a;
+      r[1] -= l * b;
+      r[2] -= l * c;
+    }
+  }
+  for (size_t j = 0; j < n; ++j) {  // D⁻¹
+    for (size_t c = 0; c < 3; ++c) y[3 * j + c] *= inv_diag_[j];
+  }
+  for (size_t j = n; j-- > 0;) {  // Lᵀ z = y
+    double a = y[3 * j], b = y[3 * j + 1], c = y[3 * j + 2];
+    for (int k = start_[j]; k < start_[j + 1]; ++k) {
+      const double* r = y + 3 * size_t(row[k]);
+      const double l = value_[size_t(k)];
+      a -= l * r[0];
+      b -= l * r[1];
+      c -= l * r[2];
+    }
+    y[3 * j] = a;
+    y[3 * j + 1] = b;
+    y[3 * j + 2] = c;
+  }
 }
 
 void SparseLdlt3::solve(std::span<double> x, std::vector<double>& work) const {
@@ -43,33 +81,10 @@ void SparseLdlt3::solve(std::span<double> x, std::vector<double>& work) const {
     y[to + 1] = x[3 * i + 1];
     y[to + 2] = x[3 * i + 2];
   }
-  // Forward by columns: column j's entries scatter into the rows below (independent
-  // updates, where a row-by-row dot product would wait on one sum).
-  for (size_t j = 0; j < n; ++j) {  // L y = P b
-    const double a = y[3 * j], b = y[3 * j + 1], c = y[3 * j + 2];
-    for (int k = start_[j]; k < start_[j + 1]; ++k) {
-      double* r = y + 3 * size_t(row_[size_t(k)]);
-      const double l = value_[size_t(k)];
-      r[0] -= l * a;
-      r[1] -= l * b;
-      r[2] -= l * c;
-    }
-  }
-  for (size_t j = 0; j < n; ++j) {  // D⁻¹
-    for (size_t c = 0; c < 3; ++c) y[3 * j + c] *= inv_diag_[j];
-  }
-  for (size_t j = n; j-- > 0;) {  // Lᵀ z = y
-    double a = y[3 * j], b = y[3 * j + 1], c = y[3 * j + 2];
-    for (int k = start_[j]; k < start_[j + 1]; ++k) {
-      const double* r = y + 3 * size_t(row_[size_t(k)]);
-      const double l = value_[size_t(k)];
-      a -= l * r[0];
-      b -= l * r[1];
-      c -= l * r[2];
-    }
-    y[3 * j] = a;
-    y[3 * j + 1] = b;
-    y[3 * j + 2] = c;
+  if (row16_.empty()) {
+    sweep(y, row_.data());
+  } else {
+    sweep(y, row16_.data());
   }
   for (size_t i = 0; i < n; ++i) {  // Pᵀ
     const size_t from = 3 * size_t(perm_[i]);

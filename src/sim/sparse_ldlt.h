@@ -10,6 +10,7 @@
 // Eigen's solve).
 #include <Eigen/Sparse>
 #include <cstddef>
+#include <cstdint>
 #include <span>
 #include <vector>
 
@@ -28,8 +29,16 @@ class SparseLdlt3 {
   void solve(std::span<double> x, std::vector<double>& work) const;
 
  private:
+  // L, D⁻¹ and Lᵀ applied to y (#n×3, permuted) in place, over the rows' index type.
+  template <class Row>
+  void sweep(double* y, const Row* row) const;
+
   std::vector<int> perm_;            // row i of P·b is b[perm_⁻¹ …]: (P·b)[perm_[i]] = b[i]
-  std::vector<int> start_, row_;     // L strictly below its diagonal, column by column
+  // L strictly below its diagonal, column by column; the rows as 16-bit indices when they
+  // fit (a cloth of under 65 536 vertices): the solve streams the factor, and 10 bytes an
+  // entry instead of 12 is a sixth less to read.
+  std::vector<int> start_, row_;
+  std::vector<uint16_t> row16_;
   std::vector<double> value_, inv_diag_;
 };
 
