@@ -111,8 +111,25 @@ uint32_t SelfCollision::bucket(int64_t i, int64_t j, int64_t k) const {
   return uint32_t(h) & mask_;
 }
 
-void SelfCollision::build_grid(std::span<const uint32_t> prims, int corners, std::span<const double> x, double grow) {
+void SelfCollision::make_boxes(std::span<const uint32_t> prims, int corners, std::span<const double> x) {
   const size_t np = prims.size() / size_t(corners);
+  box_.resize(6 * np);
+  for (size_t f = 0; f < np; ++f) {
+    Vec3 lo = Vec3::Constant(1e300), hi = Vec3::Constant(-1e300);
+    for (int c = 0; c < corners; ++c) {
+      const uint32_t v = prims[size_t(corners) * f + size_t(c)];
+      lo = lo.cwiseMin(at(x, v));
+      hi = hi.cwiseMax(at(x, v));
+    }
+    for (int k = 0; k < 3; ++k) {
+      box_[6 * f + size_t(k)] = lo[k];
+      box_[6 * f + 3 + size_t(k)] = hi[k];
+    }
+  }
+}
+
+void SelfCollision::build_grid(double grow) {
+  const size_t np = box_.size() / 6;
   start_.assign(size_t(mask_) + 2, 0);
   // Two sweeps over the same boxes: count, then fill (in primitive order).
   std::vector<uint32_t> fill;
@@ -123,12 +140,7 @@ void SelfCollision::build_grid(std::span<const uint32_t> prims, int corners, std
       fill.assign(start_.begin(), start_.end() - 1);
     }
     for (size_t f = 0; f < np; ++f) {
-      Vec3 lo = Vec3::Constant(1e300), hi = Vec3::Constant(-1e300);
-      for (int c = 0; c < corners; ++c) {
-        const uint32_t v = prims[size_t(corners) * f + size_t(c)];
-        lo = lo.cwiseMin(at(x, v));
-        hi = hi.cwiseMax(at(x, v));
-      }
+      const Vec3 lo = at(box_, 2 * f), hi = at(box_, 2 * f + 1);
       const Eigen::Array3d a = ((lo.array() - grow) / cell_).floor(), b = ((hi.array() + grow) / cell_).floor();
       // A box wider than 8 cells a side is a blown-up primitive: binned by its corners only.
       const bool huge = ((b - a) > 8).any();
@@ -247,7 +259,8 @@ void SelfCollision::build_candidates(std::span<const double> x, double radius, d
   ++rebuilds_;
   // Vertex–triangle: the triangles binned by their boxes grown by the radius; each vertex
   // takes those of its cell whose box lies within the radius, none near it on the mesh.
-  build_grid(triangles_, 3, x, radius);
+  make_boxes(triangles_, 3, x);
+  build_grid(radius);
   collect(nv, parallel, nf, vt_start_, vt_tri_, [&](size_t v, std::vector<uint32_t>& out, std::vector<uint32_t>& stamp) {
     const Vec3 p = at(x, v);
     const auto near_begin = near_.begin() + near_start_[v], near_end = near_.begin() + near_start_[v + 1];
@@ -257,13 +270,8 @@ void SelfCollision::build_candidates(std::span<const double> x, double radius, d
       const uint32_t f = items_[it];
       if (stamp[f] == v) continue;  // in the bucket twice (two of its cells hash alike)
       stamp[f] = uint32_t(v);
+      if (apart(p, p, at(box_, 2 * size_t(f)), at(box_, 2 * size_t(f) + 1), radius)) continue;
       const uint32_t* t = &triangles_[3 * size_t(f)];
-      Vec3 lo = at(x, t[0]), hi = lo;
-      for (int k = 1; k < 3; ++k) {
-        lo = lo.cwiseMin(at(x, t[k]));
-        hi = hi.cwiseMax(at(x, t[k]));
-      }
-      if (apart(p, p, lo, hi, radius)) continue;
       if (std::binary_search(near_begin, near_end, t[0]) || std::binary_search(near_begin, near_end, t[1]) ||
           std::binary_search(near_begin, near_end, t[2])) {
         continue;
@@ -273,7 +281,8 @@ void SelfCollision::build_candidates(std::span<const double> x, double radius, d
   });
   // Edge–edge: the edges binned by their grown boxes; each edge takes, from the cells its
   // own box covers, the edges of larger index within the radius with no end near its ends.
-  build_grid(edges_, 2, x, radius);
+  make_boxes(edges_, 2, x);
+  build_grid(radius);
   collect(ne, parallel, ne, ee_start_, ee_other_, [&](size_t e, std::vector<uint32_t>& out, std::vector<uint32_t>& stamp) {
     const uint32_t a = edges_[2 * e], b = edges_[2 * e + 1];
     const auto na0 = edge_near_.begin() + edge_near_start_[a], na1 = edge_near_.begin() + edge_near_start_[a + 1];
@@ -295,10 +304,10 @@ void SelfCollision::build_candidates(std::span<const double> x, double radius, d
             const uint32_t o = *it;
             if (stamp[o] == e) continue;
             stamp[o] = uint32_t(e);
+            if (apart(elo, ehi, at(box_, 2 * size_t(o)), at(box_, 2 * size_t(o) + 1), radius)) continue;
             const uint32_t cv = edges_[2 * size_t(o)], dv = edges_[2 * size_t(o) + 1];
-            const Vec3 pc = at(x, cv), pd = at(x, dv);
-            if (apart(elo, ehi, pc.cwiseMin(pd), pc.cwiseMax(pd), radius)) continue;
             if (near(cv) || near(dv)) continue;
+            const Vec3 pc = at(x, cv), pd = at(x, dv);
             if (distance(pa, pb, pc, pd) > radius) continue;  // the segments themselves
             if (distance(at(rest_, a), at(rest_, b), at(rest_, cv), at(rest_, dv)) < rest_gap) continue;
             out.push_back(o);

@@ -88,9 +88,10 @@ class SelfCollision {
   };
   static constexpr int kSlots = 8;  // contacts kept per vertex (or edge) per pass
 
-  // Bins primitives of `corners` vertices each (prims: #P×corners) by their boxes at x,
-  // grown by `grow`, into start_/items_.
-  void build_grid(std::span<const uint32_t> prims, int corners, std::span<const double> x, double grow);
+  // The boxes of primitives of `corners` vertices each (prims: #P×corners) at x, into box_.
+  void make_boxes(std::span<const uint32_t> prims, int corners, std::span<const double> x);
+  // Bins the primitives by their boxes (box_), grown by `grow`, into start_/items_.
+  void build_grid(double grow);
   // The candidate lists at x, for pairs within `radius`, none of the edge pairs the rest
   // shape holds within `rest_gap`; x becomes the base.
   void build_candidates(std::span<const double> x, double radius, double rest_gap);
@@ -105,6 +106,7 @@ class SelfCollision {
   std::vector<uint32_t> edge_near_start_, edge_near_;  // the same within `edge_rings`
   uint32_t mask_ = 0;
   std::vector<uint32_t> start_, items_;   // the hash: bucket → primitives
+  std::vector<double> box_;               // #P×6: the binned primitives' boxes (lo, hi)
   std::vector<double> base_;              // #V×3, the positions the candidates were listed at
   double radius_ = -1;                    // reach + margin they were listed for
   double rest_gap_ = -1;                  // the thickness they were listed for
