@@ -139,8 +139,10 @@ print(len(glob.glob(d + "/chunks/chunk_*.txt")), "chunks done when killed")
 ' "$work/killed" $kb
 check unfinished-needs-resume 2 'holds an unfinished run: pass --resume' -- "$kdsm" generate \
   --out "$work/killed" $data --methods hybrid,method1 --table-poses all --batch $kb --backend cpu --quiet
-check resume 0 'resumed' -- "$kdsm" generate --out "$work/killed" $data --methods hybrid,method1 \
-  --table-poses all --batch $kb --backend cpu --resume --quiet
+# Its progress counts the chunk kept from the killed run as done, and leaves it out of the
+# rate: the first line, at chunk 0, shows no rate yet.
+check resume 0 "^generate: $kb/$n \([0-9]+%\), 0\.00/s" -- "$kdsm" generate --out "$work/killed" $data \
+  --methods hybrid,method1 --table-poses all --batch $kb --backend cpu --resume
 same_arrays resumed-byte-identical "$work/again" "$work/killed" $arrays
 pycheck corrupted-chunk-redone '
 import json, sys

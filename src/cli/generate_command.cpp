@@ -412,9 +412,15 @@ int run_generate(Args& args) {
     }
   }
   progress = std::make_unique<Progress>("generate", job.end - job.begin, quiet);
-  const dataset::GenerateReport r = dataset::run_generate(job, settings, out, resume, [&](size_t done, size_t) {
+  size_t chunk_end = 0;  // the poses done after the last chunk
+  const dataset::GenerateReport r = dataset::run_generate(job, settings, out, resume, [&](size_t done, size_t, bool kept) {
     progress_done = done;
-    progress->update(done);
+    if (kept) {
+      progress->resumed(done - chunk_end, done);
+    } else {
+      progress->update(done);
+    }
+    chunk_end = done;
   });
   progress->finish();
   if (r.interrupted) {

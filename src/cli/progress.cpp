@@ -29,7 +29,7 @@ double Progress::elapsed_s() const {
 
 std::string Progress::line(size_t done) const {
   const double t = elapsed_s();
-  const double rate = t > 0 ? double(done) / t : 0.0;
+  const double rate = t > 0 && done > resumed_ ? double(done - resumed_) / t : 0.0;
   char text[160];
   std::snprintf(text, sizeof(text), "%s: %zu/%zu (%.0f%%), %.2f/s, %s elapsed", what_.c_str(), done,
                 total_, total_ ? 100.0 * double(done) / double(total_) : 100.0, rate,
@@ -37,6 +37,14 @@ std::string Progress::line(size_t done) const {
   std::string out = text;
   if (done < total_ && rate > 0) out += ", ETA " + clock_text(double(total_ - done) / rate);
   return out;
+}
+
+void Progress::resumed(size_t count, size_t done) {
+  {
+    std::lock_guard<std::mutex> guard(lock_);
+    resumed_ += count;
+  }
+  update(done);
 }
 
 void Progress::update(size_t done) {

@@ -208,7 +208,7 @@ void check_output_folder(const fs::path& out, bool resume) {
 }
 
 GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& settings, const fs::path& out,
-                            bool resume, const std::function<void(size_t, size_t)>& done) {
+                            bool resume, const std::function<void(size_t, size_t, bool)>& done) {
   const auto t_start = Clock::now();
   // Checks of the job as a whole: these stop at once.
   if (!job.kdsm || job.kdsm->tets.num_tets() == 0) fail(ErrorKind::kInput, "the KDSM has no tets");
@@ -374,7 +374,7 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
         report.failures.insert(report.failures.end(), fails.begin(), fails.end());
         report.done_before += count;
         poses_done += count;
-        if (done) done(poses_done, report.failures.size());
+        if (done) done(poses_done, report.failures.size(), true);
         continue;
       }
       ++report.redone_chunks;
@@ -548,7 +548,7 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
     report.table.add(table);
     report.failures.insert(report.failures.end(), fails.begin(), fails.end());
     poses_done += count;
-    if (done) done(poses_done, report.failures.size());
+    if (done) done(poses_done, report.failures.size(), false);
     if (g_stop && c + 1 < nchunks) {
       report.interrupted = true;
       break;

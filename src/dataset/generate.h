@@ -99,12 +99,13 @@ struct GenerateReport {
   std::string backend;
 };
 
-// done(poses_done, failures) after each chunk. Throws kdsm::Error for bad settings or
+// done(poses_done, failures, kept) after each chunk (kept: a chunk an earlier run finished,
+// found whole on resume; none of this run's work). Throws kdsm::Error for bad settings or
 // inputs (kUsage/kInput), an existing dataset or unfinished run in `out` without resume
 // (kUsage), i/o failures (kIo).
 GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& settings,
                             const std::filesystem::path& out, bool resume,
-                            const std::function<void(size_t, size_t)>& done = {});
+                            const std::function<void(size_t, size_t, bool)>& done = {});
 
 // Throws kdsm::Error (kUsage) when `out` holds a finished dataset, or an unfinished run and
 // not resume: what run_generate checks first, for a caller to check before it loads inputs.
