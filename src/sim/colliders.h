@@ -122,6 +122,9 @@ class MeshCollider final : public Collider {
   void step_grid(std::span<const float> now);
   std::vector<double> step2_;                    // per vertex, its last move squared
   SurfaceContact contact(const Eigen::Vector3d& p, double reach, const body::ClosestPoint& q) const;
+  // The angle-weighted normal of vertex v, summed when read: only the few points whose
+  // closest feature is a vertex need one.
+  Eigen::Vector3d vertex_normal(uint32_t v) const;
   double last_step_ = 0;
   std::vector<float> sweep_lo_, sweep_hi_;       // per coordinate, the sweep's box (empty: none)
   std::vector<Eigen::Vector3d> edge_sum_;
@@ -133,10 +136,8 @@ class MeshCollider final : public Collider {
   std::vector<float> x_;
   std::vector<double> velocity_;                 // #V×3, m/s
   std::vector<Eigen::Vector3d> face_normal_, edge_normal_;  // edge: 3 per face
-  // Vertex → its faces' corners (f, k) in increasing f: the angle-weighted vertex normal is
-  // summed on demand, for the few points whose closest feature is a vertex (vertex_normal).
+  // Vertex → its faces' corners (f, k) in increasing f, for vertex_normal.
   std::vector<uint32_t> corner_start_, corner_of_;
-  Eigen::Vector3d vertex_normal(uint32_t v) const;
   std::vector<uint32_t> edge_of_;                // per face corner k: its edge k → k+1
   size_t num_edges_ = 0;
   std::unique_ptr<body::ClosestPointQuery> grid_;
