@@ -129,10 +129,11 @@ const MorphPoses& morph_poses() {
     r.laplacian = embed::morph_laplacian({}, w.shirt.vertices, w.shirt.triangles);
     auto kernel = kernels::make_point_in_tet_cpu();
     kernel->set_mesh(w.kdsm.tets.tets, uint32_t(w.kdsm.tets.num_vertices()), w.bvh);
+    embed::BodyPoser pose_body(w.kdsm.body, kernels::make_kernels({kernels::Backend::kCpu}));
     for (size_t i = 0; i < w.poses.size(); ++i) {
       r.parents.push_back(embed::run_method1(*kernel, w.kdsm.tets.tets, w.kdsm.tets.vertices, w.deformed[i],
                                              w.gt[i], w.shirt.vertices, 1, i).parents);
-      r.posed_body.push_back(embed::pose_body(w.kdsm.body, w.poses[i]));
+      r.posed_body.push_back(pose_body(w.poses[i]));
       r.um2.push_back(embed::run_method2(w.kdsm.body.mesh, r.posed_body.back(), r.anchors, w.gt[i],
                                          w.shirt.vertices).um);
     }
@@ -156,19 +157,20 @@ void bm_pose(benchmark::State& state, const std::string& backend, int what) {
       return;
     }
   }
+  embed::BodyPoser pose_body(w.kdsm.body, kernels::make_kernels({kernels::Backend::kCpu}));
   size_t i = 0, rounds = 0;
   for (auto _ : state) {
     const size_t pose = i++ % w.poses.size();
     std::vector<float> um2 = m.um2[pose];
     if (what & 1) {
       // The body is posed per pose here too: Method 2's whole cost.
-      um2 = embed::run_method2(w.kdsm.body.mesh, embed::pose_body(w.kdsm.body, w.poses[pose]), m.anchors,
+      um2 = embed::run_method2(w.kdsm.body.mesh, pose_body(w.poses[pose]), m.anchors,
                                w.gt[pose], w.shirt.vertices).um;
     }
     if (what & 2) {
       const embed::HybridResult h =
           embed::run_hybrid({}, m.parents[pose], w.kdsm.tets.tets, w.kdsm.tets.vertices, w.deformed[pose],
-                            w.gt[pose], um2, w.shirt.vertices, w.shirt.triangles, jacobi.get(), &m.laplacian);
+                            w.gt[pose], um2, w.shirt.vertices, w.shirt.triangles, *jacobi, &m.laplacian);
       rounds += size_t(h.rounds);
     }
     benchmark::DoNotOptimize(um2);

@@ -1,7 +1,8 @@
 #version 450
 // Batched linear blend skinning (DESIGN.md §4). Mirrors kdsm::kernels::LbsParams and the
 // CPU oracle kernels/lbs_cpu.cpp: per (pose, vertex) M = Σ_i w_i T_{j_i}, out = M · (v, 1),
-// accumulated in float in the same order.
+// accumulated in float in the same order, every expression `precise` so nothing is fused
+// into a multiply-add: the same bits as the CPU (compiled with -ffp-contract=off).
 //
 // binding 0  rest        float[#V·3]           rest positions, metres
 // binding 1  joints      uint [#V·K]           joint of each influence
@@ -59,7 +60,7 @@ void main() {
   const uint pose_end = min(pose_begin + p.poses_per_invocation, p.pose_count);
   for (uint b = pose_begin; b < pose_end; ++b) {
     const uint t_base = p.transform_offset + b * p.num_joints * 3;
-    vec4 m0 = vec4(0.0), m1 = vec4(0.0), m2 = vec4(0.0);
+    precise vec4 m0 = vec4(0.0), m1 = vec4(0.0), m2 = vec4(0.0);
     for (uint k = 0; k < kInfluences; ++k) {
       const uint t = t_base + joint[k] * 3;
       m0 += weight[k] * transforms[t];
@@ -67,8 +68,11 @@ void main() {
       m2 += weight[k] * transforms[t + 2];
     }
     const uint o = p.out_offset + (b * p.num_out_vertices + local_vertex) * 3;
-    out_positions[o] = m0.x * x.x + m0.y * x.y + m0.z * x.z + m0.w;
-    out_positions[o + 1] = m1.x * x.x + m1.y * x.y + m1.z * x.z + m1.w;
-    out_positions[o + 2] = m2.x * x.x + m2.y * x.y + m2.z * x.z + m2.w;
+    precise float p0 = m0.x * x.x + m0.y * x.y + m0.z * x.z + m0.w;
+    precise float p1 = m1.x * x.x + m1.y * x.y + m1.z * x.z + m1.w;
+    precise float p2 = m2.x * x.x + m2.y * x.y + m2.z * x.z + m2.w;
+    out_positions[o] = p0;
+    out_positions[o + 1] = p1;
+    out_positions[o + 2] = p2;
   }
 }

@@ -16,9 +16,9 @@ add_library(kdsm_kernels_cpu STATIC
   pd_chebyshev_cpu.cpp
   conv_transpose.cpp
   conv_transpose_cpu.cpp)
-# The barycentric formula and the Jacobi sweep round every operation as the shaders'
-# `precise` expressions do.
-set_source_files_properties(point_in_tet.cpp point_in_tet_cpu.cpp poisson_jacobi_cpu.cpp
+# The barycentric formula, the Jacobi sweep and the skinning round every operation as the
+# shaders' `precise` expressions do.
+set_source_files_properties(point_in_tet.cpp point_in_tet_cpu.cpp poisson_jacobi_cpu.cpp lbs_cpu.cpp
   PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 target_include_directories(kdsm_kernels_cpu PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(kdsm_kernels_cpu PUBLIC OpenMP::OpenMP_CXX Threads::Threads Eigen3::Eigen)

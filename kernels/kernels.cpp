@@ -48,6 +48,7 @@ Kernels cpu_kernels(std::string notice) {
   k.device_name = "cpu (" + std::to_string(omp_get_max_threads()) + " threads)";
   k.notice = std::move(notice);
   k.lbs = make_lbs_cpu();
+  k.make_lbs = [] { return make_lbs_cpu(); };
   k.point_in_tet = make_point_in_tet_cpu();
   k.jacobi = make_jacobi_cpu();
   k.conv = make_conv_transpose_cpu();
@@ -68,6 +69,7 @@ Kernels vulkan_kernels(vk::Context& context, const KernelOptions& options) {
   lbs.workgroup_size = options.workgroup_size;
   lbs.poses_per_invocation = options.lbs_poses_per_invocation;
   k.lbs = make_lbs_vk(lbs);
+  k.make_lbs = [lbs] { return make_lbs_vk(lbs); };
   PointInTetVkOptions point_in_tet;
   point_in_tet.workgroup_size = options.workgroup_size;
   k.point_in_tet = make_point_in_tet_vk(point_in_tet);

@@ -1,6 +1,7 @@
 #pragma once
 // The set of kernels a run uses, on the backend chosen at start-up (--backend). Stages
 // call these interfaces, never Vulkan. No Vulkan types here.
+#include <functional>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -31,7 +32,10 @@ struct Kernels {
   std::string device_name;          // "cpu (N threads)" or the Vulkan device's name
   // One line for the user when `auto` did not pick Vulkan, else empty.
   std::string notice;
-  std::unique_ptr<LbsKernel> lbs;
+  std::unique_ptr<LbsKernel> lbs;  // the KDSM's rig (the stage that skins the KDSM sets it)
+  // Another LBS kernel on the same backend and device, for a second rig beside `lbs`'s (the
+  // body mesh's own skinning: Method 2's frames, the baseline's decoding).
+  std::function<std::unique_ptr<LbsKernel>()> make_lbs;
   std::unique_ptr<PointInTetKernel> point_in_tet;
   std::unique_ptr<JacobiKernel> jacobi;
   std::unique_ptr<ConvTransposeKernel> conv;

@@ -119,6 +119,7 @@ struct LbsComparison {
   double max_rel_error = 0.0;
   size_t worst = 0;       // flat index into the output of the worst coordinate
   size_t non_finite = 0;  // coordinates where either side is NaN or ±inf
+  size_t differing = 0;   // finite coordinates whose bits differ (the backends round alike: 0)
 };
 LbsComparison compare_lbs(const LbsRig& rig, std::span<const float> transforms,
                           std::span<const uint32_t> indices, std::span<const float> a,

@@ -1,6 +1,7 @@
 // compare_lbs (lbs.h): the error measure the LBS conformance tests and `kdsm lbs --check`
 // report.
 #include <cmath>
+#include <cstring>
 
 #include "lbs.h"
 
@@ -34,6 +35,7 @@ LbsComparison compare_lbs(const LbsRig& rig, std::span<const float> transforms,
           result.max_rel_error = INFINITY;
           continue;
         }
+        result.differing += std::memcmp(&a[flat], &b[flat], sizeof(float)) != 0;
         const double err = std::abs(double(a[flat]) - double(b[flat])) /
                            std::max(scale, 1e-30);
         if (err > result.max_rel_error) {

@@ -1,7 +1,13 @@
 // CPU backend of the batched LBS (lbs.h): the oracle the Vulkan kernel is checked against.
 //
 // Per (pose, vertex) the blended matrix M = Σ_i w_i T_{j_i} (3×4) is formed and applied to
-// the rest position, as lbs.comp does, in float. To let the compiler use full SIMD
+// the rest position, as lbs.comp does, in float, with the same roundings: each term of M
+// added as M ← M + w_i·T (a product, then a sum), each coordinate
+// ((M_c0·x + M_c1·y) + M_c2·z) + M_c3. This file is compiled with -ffp-contract=off, so the
+// compiler fuses no multiply-add, and the shader's expressions are `precise`: both backends
+// give the same bits, and a dataset does not depend on which backend skinned the KDSM.
+// (Fused multiply-adds on both sides do not: lavapipe did not round a `precise` fma() as one
+// operation, and half the coordinates of a test batch differed in their last bits.) To let the compiler use full SIMD
 // registers without gathers, the pose loop is innermost: the transforms are copied once
 // per call into [J][12][B'] order (B' = B rounded up to kPoseLanes, zero padded), so M's
 // 12 entries for kPoseLanes poses are 12 unit-stride vector accumulations per influence.

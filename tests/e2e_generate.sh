@@ -85,16 +85,22 @@ check one-thread 0 "kdsm generate: $n poses" -- "$kdsm" generate --out "$work/ag
   --methods hybrid,method1 --table-poses all --batch 16 --threads 1 --backend cpu --quiet
 same_arrays threads-byte-identical "$work/full" "$work/again" $arrays
 
-# CPU against Vulkan (lavapipe here): the kernels agree bit for bit, so the arrays do.
+# CPU against Vulkan (lavapipe here): the kernels round alike (the KDSM's and the body's
+# skinning, the point-in-tet query, the morph's sweeps), so every array is byte-identical,
+# and so is every pose's count of tets, candidates, parents and hybrid states.
 check vulkan 0 "kdsm generate: $n poses" -- "$kdsm" generate --out "$work/vk" $data \
   --methods hybrid,method1 --table-poses 8 --batch 16 --backend vulkan --quiet
-pycheck vulkan-equals-cpu '
-import sys, numpy as np
-for f in ("d_hybrid", "d_method1", "images_hybrid"):
-    a = np.load(sys.argv[1] + "/" + f + ".npy"); b = np.load(sys.argv[2] + "/" + f + ".npy")
-    err = np.abs(a - b).max()
-    assert err <= 1e-6, (f, err)
-print("max |vk - cpu| %.3g m" % max(np.abs(np.load(sys.argv[1] + "/d_hybrid.npy") - np.load(sys.argv[2] + "/d_hybrid.npy")).max(), 0))
+same_arrays vulkan-byte-identical "$work/again" "$work/vk" $arrays split.json
+pycheck vulkan-same-counts '
+import csv, sys
+def counts(d):
+    rows = list(csv.DictReader(open(d + "/stats.csv")))
+    names = list(rows[0])
+    keep = names[names.index("inverted_tets"):names.index("hybrid_rounds") + 1]
+    return [[r[k] for k in keep] for r in rows], keep
+a, keep = counts(sys.argv[1]); b, _ = counts(sys.argv[2])
+assert len(a) == len(b) and a == b, next((x, y) for x, y in zip(a, b) if x != y)
+print(len(a), "poses,", len(keep), "columns equal")
 ' "$work/again" "$work/vk"
 
 # Four shards merged equal the unsharded run.

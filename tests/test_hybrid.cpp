@@ -16,6 +16,7 @@
 #include "embed/method2.h"
 #include "embed/methods.h"
 #include "kdsm_fixture.h"
+#include "kernels.h"
 #include "lbs.h"
 
 namespace kdsm {
@@ -28,6 +29,8 @@ cloth::TshirtConfig plain_shirt() {
   c.hem_ease = c.sleeve_ease = 0;
   return c;
 }
+
+kernels::Kernels cpu_kernels() { return kernels::make_kernels({kernels::Backend::kCpu}); }
 
 struct SamplePoses {
   const build::Kdsm& k = test::mannequin_kdsm_model();
@@ -49,8 +52,8 @@ TEST(Hybrid, TableOneShapeOnFiftySamplePoses) {
   const cloth::Tshirt& shirt = sample.shirt;
   const std::vector<body::Pose>& poses = sample.poses;
   const std::vector<std::vector<float>>& gt = sample.gt;
-  auto kernel = kernels::make_point_in_tet_cpu();
-  embed::MethodsRunner runner(k, shirt.vertices, shirt.triangles, *kernel, 9);
+  kernels::Kernels cpu = cpu_kernels(), cot_cpu = cpu_kernels();
+  embed::MethodsRunner runner(k, shirt.vertices, shirt.triangles, cpu, 9);
   for (size_t i = 0; i < poses.size(); ++i) {
     const embed::PoseMethods m = runner.run(poses[i], gt[i], i);
     // Every hybrid vertex is in exactly one state, and defined ones carry a parent's value.
@@ -82,7 +85,7 @@ TEST(Hybrid, TableOneShapeOnFiftySamplePoses) {
   // The cotangent-weighted morph on the same data (first 10 poses): the same shape.
   embed::HybridConfig cot;
   cot.cotangent = true;
-  embed::MethodsRunner cot_runner(k, shirt.vertices, shirt.triangles, *kernel, 9, cot);
+  embed::MethodsRunner cot_runner(k, shirt.vertices, shirt.triangles, cot_cpu, 9, cot);
   for (size_t i = 0; i < 10; ++i) cot_runner.run(poses[i], gt[i], i);
   const embed::Table1& c = cot_runner.table();
   std::printf("cotangent weights, 10 poses:\n%s", c.markdown().c_str());
@@ -96,10 +99,10 @@ TEST(Hybrid, TableOneShapeOnFiftySamplePoses) {
 // JSON (the manifest's "table1"). A cap of one check (8 sweeps) cannot reach 1e-6 m.
 TEST(Hybrid, MorphsStoppedAtTheSweepCapAreCountedAndReported) {
   const SamplePoses sample(6, 3);
-  auto kernel = kernels::make_point_in_tet_cpu();
+  kernels::Kernels cpu = cpu_kernels(), uncapped_cpu = cpu_kernels();
   embed::HybridConfig capped;
   capped.jacobi.max_sweeps = capped.jacobi.check_every;
-  embed::MethodsRunner runner(sample.k, sample.shirt.vertices, sample.shirt.triangles, *kernel, 9, capped);
+  embed::MethodsRunner runner(sample.k, sample.shirt.vertices, sample.shirt.triangles, cpu, 9, capped);
   size_t solves = 0, unconverged = 0;
   for (size_t i = 0; i < sample.poses.size(); ++i) {
     const embed::PoseMethods m = runner.run(sample.poses[i], sample.gt[i], i, false);
@@ -121,7 +124,7 @@ TEST(Hybrid, MorphsStoppedAtTheSweepCapAreCountedAndReported) {
       << t.markdown();
   EXPECT_NE(t.json().find("\"unconverged\": " + std::to_string(unconverged)), std::string::npos) << t.json();
   // The same poses with the default cap: every morph converges.
-  embed::MethodsRunner uncapped(sample.k, sample.shirt.vertices, sample.shirt.triangles, *kernel, 9);
+  embed::MethodsRunner uncapped(sample.k, sample.shirt.vertices, sample.shirt.triangles, uncapped_cpu, 9);
   for (size_t i = 0; i < sample.poses.size(); ++i) uncapped.run(sample.poses[i], sample.gt[i], i, false);
   EXPECT_EQ(uncapped.table().morph_unconverged, 0u);
 }
@@ -131,8 +134,8 @@ TEST(Hybrid, MorphsStoppedAtTheSweepCapAreCountedAndReported) {
 // at all the hybrid is Method 2's result.
 TEST(Hybrid, TerminatesWhenManyVerticesHaveNoCandidate) {
   const SamplePoses sample(11, 1);
-  auto kernel = kernels::make_point_in_tet_cpu();
-  embed::MethodsRunner runner(sample.k, sample.shirt.vertices, sample.shirt.triangles, *kernel, 3);
+  kernels::Kernels cpu = cpu_kernels();
+  embed::MethodsRunner runner(sample.k, sample.shirt.vertices, sample.shirt.triangles, cpu, 3);
   const body::Pose& pose = sample.poses[0];
   const std::vector<float>& gt = sample.gt[0];
   const size_t np = gt.size() / 3;

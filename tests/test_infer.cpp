@@ -48,11 +48,12 @@ const World& world() {
 TEST(Infer, GroundTruthImagesGiveTheGroundTruthBack) {
   const World& s = world();
   const size_t nv = s.w.rest_cloth.size() / 3;
-  auto methods_kernel = kernels::make_point_in_tet_cpu();
-  embed::MethodsRunner runner(s.w.kdsm, s.w.rest_cloth, s.w.triangles, *methods_kernel, 3);
-  auto kernel = kernels::make_point_in_tet_cpu();
-  net::ClothDecoder kdsm_path(s.w, 128, "hybrid", *kernel);
-  net::ClothDecoder body_path(s.w, 128, "uvn", *kernel);
+  kernels::Kernels methods_kernels = kernels::make_kernels({kernels::Backend::kCpu});
+  embed::MethodsRunner runner(s.w.kdsm, s.w.rest_cloth, s.w.triangles, methods_kernels, 3);
+  kernels::Kernels kdsm_kernels = kernels::make_kernels({kernels::Backend::kCpu});
+  kernels::Kernels body_kernels = kernels::make_kernels({kernels::Backend::kCpu});
+  net::ClothDecoder kdsm_path(s.w, 128, "hybrid", kdsm_kernels);
+  net::ClothDecoder body_path(s.w, 128, "uvn", body_kernels);
   for (size_t i = 0; i < s.poses.size(); ++i) {
     const embed::PoseMethods m = runner.run(s.poses[i], s.gt[i], i, false);
     // KDSM path. Exact d: the single-parent vertices (Method 1's value) land on the ground

@@ -212,10 +212,11 @@ TEST_P(LbsConformance, MatchesTheCpuOracle) {
   const std::vector<float> t = test::random_transforms(c.poses, joints, seed + 1);
   auto vk_kernel = kernels::make_lbs_vk();
   const kernels::LbsComparison cmp = compare_backends(r, t, {}, *vk_kernel);
-  // Every coordinate written (the NaN poison is gone) and within 1e-5 of the oracle,
-  // relative to the magnitude of the summed terms (float round-off is ~1e-7 of that).
+  // Every coordinate written (the NaN poison is gone) and the oracle's bits: both backends
+  // round every operation alike (lbs.comp's `precise` fused multiply-adds, lbs_cpu.cpp's
+  // written-out ones), so a dataset does not depend on which skinned the KDSM.
   EXPECT_EQ(cmp.non_finite, 0u) << "first unwritten or non-finite coordinate " << cmp.worst;
-  EXPECT_LE(cmp.max_rel_error, 1e-5) << "worst coordinate " << cmp.worst;
+  EXPECT_EQ(cmp.differing, 0u) << "worst coordinate " << cmp.worst << ", relative error " << cmp.max_rel_error;
   RecordProperty("max_rel_error", std::to_string(cmp.max_rel_error));
   std::printf("V=%u B=%u K=%u seed=%llu: max relative error %.3g\n", c.vertices, c.poses,
               c.influences, (unsigned long long)seed, cmp.max_rel_error);
@@ -251,7 +252,7 @@ TEST_F(LbsChunking, BatchLargerThanOneBindingIsSplitTransparently) {
   auto vk_kernel = kernels::make_lbs_vk();
   const kernels::LbsComparison cmp = compare_backends(r, t, {}, *vk_kernel);
   EXPECT_EQ(cmp.non_finite, 0u);
-  EXPECT_LE(cmp.max_rel_error, 1e-5);
+  EXPECT_EQ(cmp.differing, 0u);
   const auto range = vk::Context::shared().properties().max_storage_buffer_range;
   if (100000ull * 120 * 12 > range) {
     EXPECT_GT(kernels::lbs_vk_stats(*vk_kernel).dispatches, 1u);
@@ -273,7 +274,7 @@ TEST_F(LbsChunking, SmallBindingLimitsSplitPosesVerticesAndSubmits) {
     auto vk_kernel = kernels::make_lbs_vk(options);
     const kernels::LbsComparison cmp = compare_backends(r, t, {}, *vk_kernel);
     EXPECT_EQ(cmp.non_finite, 0u) << limits.binding;
-    EXPECT_LE(cmp.max_rel_error, 1e-5) << limits.binding;
+    EXPECT_EQ(cmp.differing, 0u) << limits.binding;
     const kernels::LbsVkStats stats = kernels::lbs_vk_stats(*vk_kernel);
     EXPECT_GT(stats.dispatches, 1u) << limits.binding;
     if (limits.slab) {
@@ -291,7 +292,7 @@ TEST_F(LbsChunking, IndexListMatchesTheCpuOracle) {
   auto vk_kernel = kernels::make_lbs_vk();
   const kernels::LbsComparison cmp = compare_backends(r, t, indices, *vk_kernel);
   EXPECT_EQ(cmp.non_finite, 0u);
-  EXPECT_LE(cmp.max_rel_error, 1e-5);
+  EXPECT_EQ(cmp.differing, 0u);
 }
 
 TEST_F(LbsChunking, KernelIsReusedAcrossRigsAndBatches) {
@@ -302,7 +303,7 @@ TEST_F(LbsChunking, KernelIsReusedAcrossRigsAndBatches) {
     const std::vector<float> t = test::random_transforms(5 + round, 15, base_seed() + 30 + round);
     const kernels::LbsComparison cmp = compare_backends(r, t, {}, *vk_kernel);
     EXPECT_EQ(cmp.non_finite, 0u);
-    EXPECT_LE(cmp.max_rel_error, 1e-5);
+    EXPECT_EQ(cmp.differing, 0u);
   }
 }
 
@@ -320,7 +321,9 @@ TEST(LbsBackend, CpuAndAutoAlwaysGiveAWorkingKernel) {
     k.lbs->set_rig(r.rig());
     k.lbs->run(t, {}, out);
     kernels::lbs_cpu(r.rig(), t, {}, ref);
-    EXPECT_LE(kernels::compare_lbs(r.rig(), t, {}, out, ref).max_rel_error, 1e-5);
+    const kernels::LbsComparison cmp = kernels::compare_lbs(r.rig(), t, {}, out, ref);
+    EXPECT_EQ(cmp.non_finite, 0u);
+    EXPECT_EQ(cmp.differing, 0u);
   }
 }
 

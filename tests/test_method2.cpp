@@ -14,6 +14,11 @@
 namespace kdsm {
 namespace {
 
+const kernels::Kernels& cpu() {
+  static const kernels::Kernels k = kernels::make_kernels({kernels::Backend::kCpu});
+  return k;
+}
+
 struct World {
   body::Body body;
   cloth::Tshirt shirt;
@@ -62,7 +67,7 @@ TEST(Method2, GtOfSkinnedRestOffsetsGivesBackZeroDisplacement) {
   dataset::PoseSampler sampler(w.body.skeleton, 31);
   double worst = 0;
   for (int i = 0; i < 5; ++i) {
-    const std::vector<float> posed = embed::pose_body(w.body, sampler.next().pose);
+    const std::vector<float> posed = embed::BodyPoser(w.body, cpu())(sampler.next().pose);
     const std::vector<float> gt = embed::apply_uvn(w.body.mesh, posed, w.anchors, w.rest_offsets);
     const embed::Method2Result r = embed::run_method2(w.body.mesh, posed, w.anchors, gt, w.shirt.vertices);
     for (size_t k = 0; k < r.d.size(); ++k) {
@@ -77,7 +82,7 @@ TEST(Method2, GtOfSkinnedRestOffsetsGivesBackZeroDisplacement) {
 TEST(Method2, AnyPointRoundTripsThroughItsOffsetsInAPose) {
   const World& w = world();
   dataset::PoseSampler sampler(w.body.skeleton, 32);
-  const std::vector<float> posed = embed::pose_body(w.body, sampler.next().pose);
+  const std::vector<float> posed = embed::BodyPoser(w.body, cpu())(sampler.next().pose);
   std::vector<float> x = embed::apply_uvn(w.body.mesh, posed, w.anchors, w.rest_offsets);
   for (size_t k = 0; k < x.size(); ++k) x[k] += 0.01f * float((k * 7919) % 13) / 13.0f;  // moved
   const std::vector<float> o = embed::uvn_offsets(w.body.mesh, posed, w.anchors, x);
@@ -144,7 +149,7 @@ TEST(Method2, SelfTestWithTextureFrames) {
   dataset::PoseSampler sampler(w.body.skeleton, 33);
   double worst = 0, changed = 0;
   for (int i = 0; i < 3; ++i) {
-    const std::vector<float> posed = embed::pose_body(textured, sampler.next().pose);
+    const std::vector<float> posed = embed::BodyPoser(textured, cpu())(sampler.next().pose);
     const std::vector<float> gt = embed::apply_uvn(textured.mesh, posed, anchors, rest);
     const embed::Method2Result r = embed::run_method2(textured.mesh, posed, anchors, gt, w.shirt.vertices);
     for (size_t k = 0; k < r.d.size(); ++k) worst = std::max(worst, double(std::abs(r.d[k])));

@@ -4,9 +4,10 @@
 
 #include "body/gltf_import.h"
 #include "cli/commands.h"
+#include "embed/method2.h"
 #include "error.h"
 #include "io/ply.h"
-#include "lbs.h"
+#include "kernels.h"
 
 namespace kdsm::cli {
 
@@ -66,12 +67,8 @@ int run_body(Args& args) {
     io::write_ply_mesh(dir / "rest.ply", b.mesh.vertices, b.mesh.triangles);
     std::printf("  wrote %s\n", (dir / "rest.ply").string().c_str());
     if (chosen) {
-      std::vector<float> t;
-      body::append_skinning_transforms(b.skeleton, chosen->frames[frame], t);
-      std::vector<float> posed(b.mesh.vertices.size());
-      kernels::lbs_cpu({b.mesh.vertices, b.mesh.joints, b.mesh.weights, body::kBodyInfluences,
-                        uint32_t(b.skeleton.size())},
-                       t, {}, posed);
+      const std::vector<float> posed =
+          embed::BodyPoser(b, kernels::make_kernels({kernels::Backend::kCpu}))(chosen->frames[frame]);
       io::write_ply_mesh(dir / "posed.ply", posed, b.mesh.triangles);
       std::printf("  wrote %s (%s frame %llu)\n", (dir / "posed.ply").string().c_str(),
                   chosen->name.c_str(), (unsigned long long)frame);

@@ -107,7 +107,7 @@ int run_infer(Args& args) {
         std::snprintf(name, sizeof name, "%04zu.ply", first + i);
         io::write_ply_mesh(out / "frames" / ("cloth_" + std::string(name)), cloth[i], world.triangles);
         io::write_ply_mesh(out / "frames" / ("body_" + std::string(name)),
-                           embed::pose_body(world.kdsm.body, poses[first + i]), world.kdsm.body.mesh.triangles);
+                           predictor.body(poses[first + i]), world.kdsm.body.mesh.triangles);
       }
     }
     progress.update(first + m);

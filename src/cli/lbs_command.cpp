@@ -115,10 +115,10 @@ int run_lbs(Args& args) {
     kernels::lbs_cpu(rig, s.transforms, indices, reference);
     const kernels::LbsComparison c =
         kernels::compare_lbs(rig, s.transforms, indices, out, reference);
-    const bool ok = c.non_finite == 0 && c.max_rel_error <= 1e-5;
-    std::printf("  check against the CPU oracle: max relative error %.2e over %zu coordinates "
-                "(tolerance 1e-5) %s\n",
-                c.max_rel_error, out.size(), ok ? "ok" : "FAILED");
+    const bool ok = c.non_finite == 0 && c.differing == 0;
+    std::printf("  check against the CPU oracle: %zu of %zu coordinates differ (max relative error "
+                "%.2e; the backends round alike, so none should) %s\n",
+                c.differing, out.size(), c.max_rel_error, ok ? "ok" : "FAILED");
     if (!ok) status = 1;
   }
   if (out_dir) {

@@ -158,8 +158,7 @@ int run_methods(Args& args) {
                  unsimulated, num_poses);
   }
   bool first = true;
-  embed::MethodsRunner runner(kdsm, shirt.vertices, shirt.triangles, *kernels.point_in_tet, seed,
-                              hybrid, kernels.jacobi.get());
+  embed::MethodsRunner runner(kdsm, shirt.vertices, shirt.triangles, kernels, seed, hybrid);
   Progress progress("methods", num_poses, quiet);
   for (size_t i = 0; i < num_poses; ++i) {
     if (gt[i].empty()) {

@@ -297,9 +297,8 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
         cpu.backend = kernels::Backend::kCpu;
         workers[w].kernels = kernels::make_kernels(cpu);
       }
-      workers[w].runner = std::make_unique<embed::MethodsRunner>(
-          *job.kdsm, job.rest_cloth, job.triangles, *workers[w].kernels.point_in_tet, settings.seed, settings.hybrid,
-          workers[w].kernels.jacobi.get());
+      workers[w].runner = std::make_unique<embed::MethodsRunner>(*job.kdsm, job.rest_cloth, job.triangles,
+                                                                 workers[w].kernels, settings.seed, settings.hybrid);
     }
   };
   make_workers(std::move(probe));

@@ -53,7 +53,7 @@ HybridResult run_hybrid(const HybridConfig& config, const kernels::TetCandidates
                         std::span<const uint32_t> tets, std::span<const float> rest_vertices,
                         std::span<const float> deformed_vertices, std::span<const float> gt,
                         std::span<const float> um2, std::span<const float> rest_cloth,
-                        std::span<const uint32_t> triangles, kernels::JacobiKernel* jacobi,
+                        std::span<const uint32_t> triangles, kernels::JacobiKernel& jacobi,
                         const kernels::JacobiSystem* laplacian) {
   const Mesh mesh{tets, rest_vertices, deformed_vertices, gt};
   const size_t np = um2.size() / 3;
@@ -91,13 +91,8 @@ HybridResult run_hybrid(const HybridConfig& config, const kernels::TetCandidates
         if (system.fixed[p]) field[i] = r.um[i] - um2[i];
       }
     }
-    kernels::JacobiReport solve;
-    if (jacobi) {
-      jacobi->set_system(system);
-      solve = jacobi->run(field, config.jacobi);
-    } else {
-      solve = kernels::jacobi_cpu(system, field, config.jacobi);
-    }
+    jacobi.set_system(system);
+    const kernels::JacobiReport solve = jacobi.run(field, config.jacobi);
     ++r.morph_solves;
     r.morph_unconverged += !solve.converged;
     r.morph_most_sweeps = std::max(r.morph_most_sweeps, solve.sweeps);

@@ -46,13 +46,13 @@ struct HybridResult {
 // parents: every vertex's surviving parents in the pose (Method1Result::parents); tets /
 // rest_vertices / deformed_vertices: the KDSM at rest and in the pose; gt: the GT cloth (a
 // parent's u^m is Σ λ v^m with λ of the GT vertex in it recomputed in double, as Method 1
-// does); um2: Method 2's u^m(θ); rest_cloth: u^{m_o}; triangles: the cloth mesh.
+// does); um2: Method 2's u^m(θ); rest_cloth: u^{m_o}; triangles: the cloth mesh; jacobi: the
+// morph's solver (any backend; its system is set here, per round).
 HybridResult run_hybrid(const HybridConfig& config, const kernels::TetCandidates& parents,
                         std::span<const uint32_t> tets, std::span<const float> rest_vertices,
                         std::span<const float> deformed_vertices, std::span<const float> gt,
                         std::span<const float> um2, std::span<const float> rest_cloth,
-                        std::span<const uint32_t> triangles,
-                        kernels::JacobiKernel* jacobi = nullptr,  // null: jacobi_cpu
+                        std::span<const uint32_t> triangles, kernels::JacobiKernel& jacobi,
                         const kernels::JacobiSystem* laplacian = nullptr);
 
 // The morph's Laplacian over the rest cloth as config asks (uniform or cotangent), every

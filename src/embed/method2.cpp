@@ -78,13 +78,17 @@ SurfaceAnchors make_anchors(const body::BodyMesh& mesh, std::span<const float> r
   return a;
 }
 
-std::vector<float> pose_body(const body::Body& body, const body::Pose& pose) {
+BodyPoser::BodyPoser(const body::Body& body, const kernels::Kernels& kernels)
+    : body_(body), lbs_(kernels.make_lbs()) {
+  lbs_->set_rig({body.mesh.vertices, body.mesh.joints, body.mesh.weights, body::kBodyInfluences,
+                 uint32_t(body.skeleton.size())});
+}
+
+std::vector<float> BodyPoser::operator()(const body::Pose& pose) {
   std::vector<float> transforms;
-  body::append_skinning_transforms(body.skeleton, pose, transforms);
-  const kernels::LbsRig rig{body.mesh.vertices, body.mesh.joints, body.mesh.weights,
-                            body::kBodyInfluences, uint32_t(body.skeleton.size())};
-  std::vector<float> out(body.mesh.vertices.size());
-  kernels::lbs_cpu(rig, transforms, {}, out);
+  body::append_skinning_transforms(body_.skeleton, pose, transforms);
+  std::vector<float> out(body_.mesh.vertices.size());
+  lbs_->run(transforms, {}, out);
   return out;
 }
 

@@ -16,10 +16,12 @@
 // Self-test (tests/test_method2.cpp): a GT made by applying each vertex's rest offset in the
 // skinned frame gives back d = 0 to round-off.
 #include <cstdint>
+#include <memory>
 #include <span>
 #include <vector>
 
 #include "body/body.h"
+#include "kernels.h"
 
 namespace kdsm::embed {
 
@@ -31,9 +33,19 @@ struct SurfaceAnchors {
 // rest_cloth #P×3 against the body's T-pose mesh (metres).
 SurfaceAnchors make_anchors(const body::BodyMesh& mesh, std::span<const float> rest_cloth);
 
-// The body's vertices posed: #B×3 (LBS with the body's own weights; the rest pose gives
-// the T-pose mesh back).
-std::vector<float> pose_body(const body::Body& body, const body::Pose& pose);
+// The body's vertices posed: #B×3, by LBS with the body's own weights on the kernels'
+// backend (the rest pose gives the T-pose mesh back). The rig is set once, here.
+class BodyPoser {
+ public:
+  // body must outlive the poser; the kernel is made by kernels.make_lbs.
+  BodyPoser(const body::Body& body, const kernels::Kernels& kernels);
+  std::vector<float> operator()(const body::Pose& pose);
+  const kernels::LbsKernel& kernel() const { return *lbs_; }
+
+ private:
+  const body::Body& body_;
+  std::unique_ptr<kernels::LbsKernel> lbs_;
+};
 
 // Offsets (#P×3: U, V, N components, metres) of points x (#P×3) from their anchors on the
 // body posed as body_vertices (#B×3, over mesh.triangles).
@@ -50,7 +62,7 @@ struct Method2Result {
   std::vector<float> d;        // #P×3 u^m(θ) − u^{m_o}
 };
 
-// posed_body: pose_body(body, θ); gt: the GT cloth in θ; rest_cloth: u^{m_o}.
+// posed_body: BodyPoser(body, …)(θ); gt: the GT cloth in θ; rest_cloth: u^{m_o}.
 Method2Result run_method2(const body::BodyMesh& mesh, std::span<const float> posed_body,
                           const SurfaceAnchors& anchors, std::span<const float> gt,
                           std::span<const float> rest_cloth);

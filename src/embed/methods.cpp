@@ -11,10 +11,13 @@
 namespace kdsm::embed {
 
 MethodsRunner::MethodsRunner(const build::Kdsm& kdsm, std::span<const float> rest_cloth,
-                             std::span<const uint32_t> triangles, kernels::PointInTetKernel& kernel,
-                             uint64_t seed, const HybridConfig& hybrid, kernels::JacobiKernel* jacobi)
-    : kdsm_(kdsm), rest_cloth_(rest_cloth), triangles_(triangles), kernel_(kernel), jacobi_(jacobi),
-      seed_(seed), hybrid_(hybrid) {
+                             std::span<const uint32_t> triangles, kernels::Kernels& kernels,
+                             uint64_t seed, const HybridConfig& hybrid)
+    : kdsm_(kdsm), rest_cloth_(rest_cloth), triangles_(triangles), lbs_(*kernels.lbs),
+      kernel_(*kernels.point_in_tet), jacobi_(*kernels.jacobi), body_(kdsm.body, kernels), seed_(seed),
+      hybrid_(hybrid) {
+  lbs_.set_rig({kdsm.tets.vertices, kdsm.joints, kdsm.weights, kdsm.influences,
+                uint32_t(kdsm.body.skeleton.size())});
   kernel_.set_mesh(kdsm.tets.tets, uint32_t(kdsm.tets.num_vertices()),
                    kernels::build_tet_bvh(kdsm.tets.vertices, kdsm.tets.tets));
   anchors_ = make_anchors(kdsm.body.mesh, rest_cloth);
@@ -70,15 +73,13 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
   const auto t0 = Clock::now();
   std::vector<float> transforms;
   body::append_skinning_transforms(kdsm_.body.skeleton, pose, transforms);
-  const kernels::LbsRig lbs{kdsm_.tets.vertices, kdsm_.joints, kdsm_.weights, kdsm_.influences,
-                            uint32_t(kdsm_.body.skeleton.size())};
   std::vector<float> deformed(kdsm_.tets.vertices.size());
-  kernels::lbs_cpu(lbs, transforms, {}, deformed);
+  lbs_.run(transforms, {}, deformed);
   PoseMethods m;
   m.method1 = run_method1(kernel_, kdsm_.tets.tets, kdsm_.tets.vertices, deformed, gt, rest_cloth_,
                           seed_, pose_index);
   const auto t1 = Clock::now();
-  m.method2 = run_method2(kdsm_.body.mesh, pose_body(kdsm_.body, pose), anchors_, gt, rest_cloth_);
+  m.method2 = run_method2(kdsm_.body.mesh, body_(pose), anchors_, gt, rest_cloth_);
   const auto t2 = Clock::now();
   m.hybrid = run_hybrid(hybrid_, m.method1.parents, kdsm_.tets.tets, kdsm_.tets.vertices,
                         deformed, gt, m.method2.um, rest_cloth_, triangles_, jacobi_, &laplacian_);

@@ -15,6 +15,7 @@
 #include "embed/hybrid.h"
 #include "embed/method2.h"
 #include "kdsm/kdsm.h"
+#include "kernels.h"
 
 namespace kdsm::embed {
 
@@ -62,12 +63,13 @@ struct PoseMethods {
 // Built once per KDSM and cloth; run() per pose, accumulating into table().
 class MethodsRunner {
  public:
-  // kernel: a point-in-tet kernel (any backend); its mesh is set here. jacobi: the morph's
-  // solver (null: the CPU oracle). kdsm and the cloth spans must outlive the runner.
+  // kernels: one backend's kernels, used for the KDSM's skinning (kernels.lbs: its rig
+  // set here), the body's (a kernel of kernels.make_lbs), the point-in-tet query (its mesh
+  // set here) and the morph's solve (kernels.jacobi). kdsm, the cloth spans and kernels
+  // must outlive the runner; kernels serves no other runner.
   MethodsRunner(const build::Kdsm& kdsm, std::span<const float> rest_cloth,
-                std::span<const uint32_t> triangles, kernels::PointInTetKernel& kernel,
-                uint64_t seed = 1, const HybridConfig& hybrid = {},
-                kernels::JacobiKernel* jacobi = nullptr);
+                std::span<const uint32_t> triangles, kernels::Kernels& kernels,
+                uint64_t seed = 1, const HybridConfig& hybrid = {});
 
   // gt: #P×3 the GT cloth in `pose`; pose_index seeds Method 1's choice and names the pose
   // in Table 1. errors: measure vertex errors too (three embeddings in the rest KDSM, the
@@ -83,8 +85,10 @@ class MethodsRunner {
   const build::Kdsm& kdsm_;
   std::span<const float> rest_cloth_;
   std::span<const uint32_t> triangles_;
+  kernels::LbsKernel& lbs_;
   kernels::PointInTetKernel& kernel_;
-  kernels::JacobiKernel* jacobi_;
+  kernels::JacobiKernel& jacobi_;
+  BodyPoser body_;
   uint64_t seed_;
   HybridConfig hybrid_;
   SurfaceAnchors anchors_;

@@ -11,14 +11,16 @@
 namespace kdsm::net {
 
 ClothDecoder::ClothDecoder(const DatasetWorld& world, uint32_t resolution, const std::string& target,
-                           kernels::PointInTetKernel& kernel)
-    : world_(world), body_surface_(target == "uvn"), kernel_(kernel) {
+                           kernels::Kernels& kernels)
+    : world_(world), body_surface_(target == "uvn"), kernel_(*kernels.point_in_tet), lbs_(*kernels.lbs) {
   map_ = cloth::make_pixel_map(world.rest_cloth, world.triangles, resolution);
+  const build::Kdsm& k = world.kdsm;
   if (body_surface_) {
-    anchors_ = embed::make_anchors(world.kdsm.body.mesh, world.rest_cloth);
+    anchors_ = embed::make_anchors(k.body.mesh, world.rest_cloth);
+    body_.emplace(k.body, kernels);
   } else {
-    kernel_.set_mesh(world.kdsm.tets.tets, uint32_t(world.kdsm.tets.num_vertices()),
-                     kernels::build_tet_bvh(world.kdsm.tets.vertices, world.kdsm.tets.tets));
+    kernel_.set_mesh(k.tets.tets, uint32_t(k.tets.num_vertices()), kernels::build_tet_bvh(k.tets.vertices, k.tets.tets));
+    lbs_.set_rig({k.tets.vertices, k.joints, k.weights, k.influences, uint32_t(k.body.skeleton.size())});
   }
 }
 
@@ -37,7 +39,7 @@ std::vector<float> ClothDecoder::decode(std::span<const float> image) const {
 
 std::vector<float> ClothDecoder::cloth(std::span<const float> values, const body::Pose& pose, InferStats* stats) {
   const build::Kdsm& k = world_.kdsm;
-  if (body_surface_) return embed::apply_uvn(k.body.mesh, embed::pose_body(k.body, pose), anchors_, values);
+  if (body_surface_) return embed::apply_uvn(k.body.mesh, (*body_)(pose), anchors_, values);
   const size_t nv = world_.rest_cloth.size() / 3;
   std::vector<float> um(3 * nv);
   for (size_t i = 0; i < um.size(); ++i) um[i] = world_.rest_cloth[i] + values[i];
@@ -50,9 +52,8 @@ std::vector<float> ClothDecoder::cloth(std::span<const float> values, const body
   used.erase(std::unique(used.begin(), used.end()), used.end());
   std::vector<float> transforms;
   body::append_skinning_transforms(k.body.skeleton, pose, transforms);
-  const kernels::LbsRig rig{k.tets.vertices, k.joints, k.weights, k.influences, uint32_t(k.body.skeleton.size())};
   std::vector<float> skinned(3 * used.size());
-  kernels::lbs_cpu(rig, transforms, used, skinned);
+  lbs_.run(transforms, used, skinned);
   std::vector<float> out(3 * nv, 0.0f);
   for (size_t p = 0; p < nv; ++p) {
     const uint32_t* tet = &k.tets.tets[4 * size_t(e.tet[p])];
@@ -82,7 +83,8 @@ ClothPredictor::ClothPredictor(const Network& network, const DatasetWorld& world
       kernels_(kernels),
       target_(target_of(network)),
       resolution_(network.spec.resolution),
-      decoder_(world, network.spec.resolution, target_, *kernels.point_in_tet) {
+      decoder_(world, network.spec.resolution, target_, kernels),
+      body_(world.kdsm.body, kernels) {
   const auto v = network.info.find("cloth_vertices");
   const size_t nv = world.rest_cloth.size() / 3;
   if (v != network.info.end() && v->second != std::to_string(nv)) {

@@ -8,6 +8,7 @@
 //   the body-surface baseline (uvn, Jin et al.): the offsets read at the vertices, applied
 //     at each vertex's anchor on the body skinned to the pose (embed/method2.h).
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -29,9 +30,11 @@ struct InferStats {
 class ClothDecoder {
  public:
   // world must outlive the decoder. target: hybrid, method1, method2 (KDSM) or uvn.
-  // kernel: any point-in-tet backend; its mesh is set here (the rest KDSM, once).
+  // kernels: one backend's; for KDSM targets its point-in-tet kernel takes the rest KDSM
+  // and its LBS kernel the KDSM's rig (both set here, once), for uvn a kernel of
+  // kernels.make_lbs the body's. kernels must outlive the decoder and serve no other.
   ClothDecoder(const DatasetWorld& world, uint32_t resolution, const std::string& target,
-               kernels::PointInTetKernel& kernel);
+               kernels::Kernels& kernels);
 
   bool body_surface() const { return body_surface_; }
   const cloth::PixelMap& pixel_map() const { return map_; }
@@ -45,6 +48,8 @@ class ClothDecoder {
   bool body_surface_ = false;
   cloth::PixelMap map_;
   kernels::PointInTetKernel& kernel_;
+  kernels::LbsKernel& lbs_;
+  std::optional<embed::BodyPoser> body_;  // uvn targets
   embed::SurfaceAnchors anchors_;
 };
 
@@ -61,6 +66,8 @@ class ClothPredictor {
   // The cloth (#V×3 each) in every pose; stats (optional) one per pose.
   std::vector<std::vector<float>> predict(std::span<const body::Pose> poses, std::vector<InferStats>* stats = nullptr);
   ClothDecoder& decoder() { return decoder_; }
+  // The body mesh in `pose` (#B×3), skinned on the predictor's backend.
+  std::vector<float> body(const body::Pose& pose) { return body_(pose); }
   double forward_ms() const { return forward_ms_; }  // summed over the calls so far
 
  private:
@@ -69,6 +76,7 @@ class ClothPredictor {
   std::string target_;
   uint32_t resolution_;
   ClothDecoder decoder_;
+  embed::BodyPoser body_;
   double forward_ms_ = 0;
 };
 

@@ -53,7 +53,9 @@ namespace kdsm::sim {
 //   1  up to 2026-12-21 (stop 28)
 //   2  edge–edge self-contact across one ring (self_collision.h), a 120-frame hold
 //   3  strain limiting by position passes after the body contacts (cloth_sim.h)
-inline constexpr int kSimulatorRevision = 3;
+//   4  the body skinned by unfused float products and sums (kernels/lbs_cpu.cpp: the same
+//      bits as the Vulkan kernel; the compiler had fused some into multiply-adds)
+inline constexpr int kSimulatorRevision = 4;
 
 // Rejection thresholds (GarmentCodeData's limits by default: 35 body-piercing and 300
 // self-piercing edges; the aim is 0).
