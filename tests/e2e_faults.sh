@@ -45,9 +45,10 @@ check disk-full-resume 0 '12 poses' -- gen "$full/d" $small --resume
 check disk-full-same-bytes 0 '' -- same_arrays "$work/ref" "$full/d"
 
 # --- Vulkan failures ---
-# --backend auto with --device 0: the device is used even when it is lavapipe.
+# --backend auto with --device 0: the device is used even when it is lavapipe. Setting up
+# takes 3 submits (the KDSM's rig, the tet mesh, the body's rig); the 8th is a pose's.
 check vk-fault-auto-continues 0 'Vulkan device failed at pose [0-9]+ .*injected by KDSM_VK_FAULT.*going on with the CPU backend' -- \
-  env KDSM_VK_FAULT=submit:3 "$kdsm" generate --kdsm "$m" --ground-truth drape --previews 0 --out "$work/vk_auto" \
+  env KDSM_VK_FAULT=submit:8 "$kdsm" generate --kdsm "$m" --ground-truth drape --previews 0 --out "$work/vk_auto" \
   --poses 6 --batch 2 --backend auto --device 0
 pycheck vk-fault-auto-manifest "
 import json, sys, numpy as np
@@ -57,6 +58,15 @@ assert m['failures'] == [], m['failures']
 d = np.load(sys.argv[1] + '/d_hybrid.npy')
 assert np.isfinite(d).all(), 'rows not finite'
 " "$work/vk_auto"
+check vk-fault-auto-setup 0 'Vulkan device failed while setting up .*injected by KDSM_VK_FAULT.*going on with the CPU backend' -- \
+  env KDSM_VK_FAULT=submit:2 "$kdsm" generate --kdsm "$m" --ground-truth drape --previews 0 --out "$work/vk_setup" \
+  --poses 6 --batch 2 --backend auto --device 0
+pycheck vk-fault-auto-setup-manifest "
+import json, sys
+m = json.load(open(sys.argv[1] + '/manifest.json'))
+assert m['timings']['device_fallbacks'] == 1 and m['backend'].startswith('cpu (after a Vulkan failure'), m['backend']
+assert m['failures'] == [], m['failures']
+" "$work/vk_setup"
 check vk-fault-alloc-vulkan-exits-6 6 'device error: vulkan: vkAllocateMemory of [0-9]+ bytes failed: VK_ERROR_OUT_OF_DEVICE_MEMORY \(injected by KDSM_VK_FAULT\)' -- \
   env KDSM_VK_FAULT=alloc:4 "$kdsm" generate --kdsm "$m" --ground-truth drape --previews 0 --quiet --out "$work/vk_only" \
   --poses 6 --batch 2 --backend vulkan

@@ -301,7 +301,24 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
                                                                  workers[w].kernels, settings.seed, settings.hybrid);
     }
   };
-  make_workers(std::move(probe));
+  // Under --backend auto a device that fails while the workers are set up (the rigs and the
+  // mesh uploaded) hands over to the CPU backend as one that fails mid-chunk does.
+  auto fall_back_to_cpu = [&] {
+    on_device = false;
+    kernels::KernelOptions cpu = settings.kernels;
+    cpu.backend = kernels::Backend::kCpu;
+    make_workers(kernels::make_kernels(cpu));
+    report.backend = "cpu (after a Vulkan failure on " + report.backend + ")";
+    ++report.device_fallbacks;
+  };
+  try {
+    make_workers(std::move(probe));
+  } catch (const Error& e) {
+    if (!(on_device && settings.kernels.backend == kernels::Backend::kAuto && e.kind() == ErrorKind::kDevice)) throw;
+    std::fprintf(stderr, "kdsm: the Vulkan device failed while setting up (%s); going on with the CPU backend\n",
+                 e.message().c_str());
+    fall_back_to_cpu();
+  }
   const cloth::PixelMap map = cloth::make_pixel_map(job.rest_cloth, job.triangles, R);
   {
     const cloth::PixelImage blank = cloth::encode_pixels(map, job.rest_cloth, job.triangles, std::vector<float>(3 * nv, 0.0f));
@@ -473,12 +490,7 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
       if (!(on_device && settings.kernels.backend == kernels::Backend::kAuto)) fail(ErrorKind::kDevice, device_error);
       std::fprintf(stderr, "kdsm: the Vulkan device failed at pose %zu (%s); redoing that chunk and going on with the CPU backend\n",
                    gfirst, device_error.c_str());
-      on_device = false;
-      kernels::KernelOptions cpu = settings.kernels;
-      cpu.backend = kernels::Backend::kCpu;
-      make_workers(kernels::make_kernels(cpu));
-      report.backend = "cpu (after a Vulkan failure on " + report.backend + ")";
-      ++report.device_fallbacks;
+      fall_back_to_cpu();
     }
 
     // Rows into the arrays (NaN for failed poses), synced, then the chunk's record.
