@@ -1,6 +1,7 @@
 // The forward pass's interface (conv_transpose.h): shape checks shared by both backends.
 #include "conv_transpose.h"
 
+#include <chrono>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -113,7 +114,10 @@ void ConvTransposeKernel::run(std::span<const float> inputs, size_t batch, std::
   }
   last_device_ms_ = 0;
   if (batch == 0) return;
+  const auto start = std::chrono::steady_clock::now();
   do_run(inputs, batch, out);
+  tally_.add_run(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count(),
+                 last_device_ms_);
 }
 
 }  // namespace kdsm::kernels

@@ -22,6 +22,8 @@
 #include <string_view>
 #include <vector>
 
+#include "kernel_tally.h"
+
 namespace kdsm::kernels {
 
 struct ConvLayer {
@@ -84,12 +86,14 @@ class ConvTransposeKernel {
   virtual std::string_view backend_name() const = 0;
   // Milliseconds of the last run: GPU time (timestamps) on Vulkan, wall time on the CPU.
   double last_device_ms() const { return last_device_ms_; }
+  const KernelTally& tally() const { return tally_; }  // kernel_tally.h: its runs so far
   const ConvNet& network() const { return net_; }
 
  protected:
   virtual void do_set_network(const ConvNet& net) = 0;
   virtual void do_run(std::span<const float> inputs, size_t batch, std::span<float> out) = 0;
   double last_device_ms_ = 0.0;
+  KernelTally tally_;
   ConvNet net_;
 };
 

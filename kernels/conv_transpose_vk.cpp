@@ -77,6 +77,7 @@ class VkConvKernel final : public ConvTransposeKernel {
   }
 
   void do_run(std::span<const float> inputs, size_t batch, std::span<float> out) override {
+    const vk::StreamTally tallied(stream_, tally_);
     stats_ = {};
     const std::vector<ConvLayer>& layers = net_.layers;
     // Examples per chunk: every activation of the chunk within the binding limit. Bytes of

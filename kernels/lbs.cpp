@@ -1,6 +1,7 @@
 // Checks shared by both LBS backends (lbs.h).
 #include "lbs.h"
 
+#include <chrono>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -125,7 +126,10 @@ void LbsKernel::run(std::span<const float> transforms, std::span<const uint32_t>
     bad("output has " + std::to_string(out.size()) + " floats; expected B×I×3 = " +
         std::to_string(b_count) + "×" + std::to_string(i_count) + "×3");
   }
+  const auto start = std::chrono::steady_clock::now();
   do_run(transforms, indices, uint32_t(b_count), out);
+  tally_.add_run(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count(),
+                 last_device_ms_);
 }
 
 }  // namespace kdsm::kernels

@@ -17,6 +17,8 @@
 #include <span>
 #include <string_view>
 
+#include "kernel_tally.h"
+
 namespace kdsm::kernels {
 
 inline constexpr uint32_t kLbsMaxInfluences = 8;
@@ -77,6 +79,7 @@ class LbsKernel {
   // Time the device spent on the last run() in milliseconds: timestamp queries on
   // Vulkan, the compute loop's wall time on the CPU.
   double last_device_ms() const { return last_device_ms_; }
+  const KernelTally& tally() const { return tally_; }  // kernel_tally.h: its runs so far
 
   uint32_t num_vertices() const { return num_vertices_; }
   uint32_t num_joints() const { return num_joints_; }
@@ -87,6 +90,7 @@ class LbsKernel {
   virtual void do_run(std::span<const float> transforms, std::span<const uint32_t> indices,
                       uint32_t num_poses, std::span<float> out) = 0;
   double last_device_ms_ = 0.0;
+  KernelTally tally_;
 
  private:
   uint32_t num_vertices_ = 0;

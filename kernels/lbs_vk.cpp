@@ -95,6 +95,7 @@ class VkLbsKernel final : public LbsKernel {
 
   void do_run(std::span<const float> transforms, std::span<const uint32_t> indices,
               uint32_t num_poses, std::span<float> out) override {
+    const vk::StreamTally tallied(stream_, tally_);
     const uint64_t i_count = indices.empty() ? num_vertices() : indices.size();
     const uint64_t pose_out_bytes = i_count * 12;
     const uint64_t pose_t_bytes = uint64_t(num_joints()) * 48;

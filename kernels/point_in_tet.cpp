@@ -2,6 +2,7 @@
 // formula, the pruning rule, and the checks of the kernel interface.
 #include "point_in_tet.h"
 
+#include <chrono>
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -234,7 +235,10 @@ void PointInTetKernel::run(std::span<const float> vertices, std::span<const floa
     throw Error("embed", ErrorKind::kInput,
                 "point-in-tet: sweep cell scale " + std::to_string(params.sweep_cell) + " is outside (0, 1000)");
   }
+  const auto start = std::chrono::steady_clock::now();
   do_run(vertices, points, params, candidates, parents);
+  tally_.add_run(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count(),
+                 last_device_ms_);
 }
 
 }  // namespace kdsm::kernels

@@ -30,6 +30,8 @@
 #include <string_view>
 #include <vector>
 
+#include "kernel_tally.h"
+
 namespace kdsm::kernels {
 
 struct TetBvh {
@@ -103,6 +105,7 @@ class PointInTetKernel {
 
   virtual std::string_view backend_name() const = 0;
   double last_device_ms() const { return last_device_ms_; }
+  const KernelTally& tally() const { return tally_; }  // kernel_tally.h: its runs so far
 
  protected:
   virtual void do_set_mesh(std::span<const uint32_t> tets, const TetBvh& bvh) = 0;
@@ -110,6 +113,7 @@ class PointInTetKernel {
                       const PointInTetParams& params, TetCandidates* candidates,
                       TetCandidates* parents) = 0;
   double last_device_ms_ = 0.0;
+  KernelTally tally_;
   uint32_t num_vertices_ = 0, num_tets_ = 0;
 };
 

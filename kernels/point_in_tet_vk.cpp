@@ -140,6 +140,7 @@ class VkPointInTetKernel final : public PointInTetKernel {
   void do_run(std::span<const float> vertices, std::span<const float> points,
               const PointInTetParams& params, TetCandidates* candidates,
               TetCandidates* parents) override {
+    const vk::StreamTally tallied(stream_, tally_);
     const uint64_t np = points.size() / 3;
     stats_ = {};
     last_device_ms_ = 0.0;

@@ -1,6 +1,7 @@
 // The checks of the Jacobi kernel interface (poisson_jacobi.h), shared by both backends.
 #include "poisson_jacobi.h"
 
+#include <chrono>
 #include <cmath>
 #include <string>
 
@@ -63,7 +64,11 @@ JacobiReport JacobiKernel::run(std::span<float> x, const JacobiParams& params) {
   }
   if (!(params.tolerance >= 0)) bad_input("negative or NaN tolerance");
   last_device_ms_ = 0.0;
-  return do_run(x, params);
+  const auto start = std::chrono::steady_clock::now();
+  const JacobiReport report = do_run(x, params);
+  tally_.add_run(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count(),
+                 last_device_ms_);
+  return report;
 }
 
 }  // namespace kdsm::kernels

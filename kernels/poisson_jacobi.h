@@ -20,6 +20,8 @@
 #include <string_view>
 #include <vector>
 
+#include "kernel_tally.h"
+
 namespace kdsm::kernels {
 
 struct JacobiSystem {
@@ -83,12 +85,14 @@ class JacobiKernel {
   // Milliseconds of the last run: GPU time (timestamps, summed over its submits) for the
   // Vulkan backend, wall time for the CPU.
   double last_device_ms() const { return last_device_ms_; }
+  const KernelTally& tally() const { return tally_; }  // kernel_tally.h: its runs so far
   size_t num_vertices() const { return num_vertices_; }
 
  protected:
   virtual void do_set_system(const JacobiSystem& system) = 0;
   virtual JacobiReport do_run(std::span<float> x, const JacobiParams& params) = 0;
   double last_device_ms_ = 0.0;
+  KernelTally tally_;
 
  private:
   size_t num_vertices_ = 0;

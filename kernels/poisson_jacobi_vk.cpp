@@ -108,6 +108,7 @@ class VkJacobiKernel final : public JacobiKernel {
   }
 
   JacobiReport do_run(std::span<float> x, const JacobiParams& params) override {
+    const vk::StreamTally tallied(stream_, tally_);
     stats_ = {};
     const uint64_t nv = num_vertices();
     if (nv == 0) return jacobi_cpu(JacobiSystem{}, x, params);  // no vertices, no device work

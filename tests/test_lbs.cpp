@@ -307,6 +307,34 @@ TEST_F(LbsChunking, KernelIsReusedAcrossRigsAndBatches) {
   }
 }
 
+// The tally (kernel_tally.h) counts each run and, on Vulkan, exactly what the runs moved:
+// the transforms up and the outputs down. The rig's upload is set-up and not counted.
+TEST_F(LbsChunking, TallyCountsRunsAndTheBytesTheyMove) {
+  const test::RandomRig r = test::random_rig(2000, 4, 10, base_seed() + 40);
+  const std::vector<float> t = test::random_transforms(3, 10, base_seed() + 41);
+  auto vk_kernel = kernels::make_lbs_vk();
+  vk_kernel->set_rig(r.rig());
+  EXPECT_EQ(vk_kernel->tally().runs, 0u);
+  EXPECT_EQ(vk_kernel->tally().bytes_up, 0u);
+  std::vector<float> out(3 * 2000 * 3, kNaN);
+  uint64_t submits = 0;
+  for (int i = 0; i < 2; ++i) {
+    vk_kernel->run(t, {}, out);
+    submits += kernels::lbs_vk_stats(*vk_kernel).submits;
+  }
+  const kernels::KernelTally& k = vk_kernel->tally();
+  EXPECT_EQ(k.runs, 2u);
+  EXPECT_EQ(k.bytes_up, 2 * t.size() * sizeof(float));
+  EXPECT_EQ(k.bytes_down, 2 * out.size() * sizeof(float));
+  EXPECT_EQ(k.submits, submits);
+  EXPECT_GT(k.host_ms, 0.0);
+  auto cpu_kernel = kernels::make_lbs_cpu();
+  cpu_kernel->set_rig(r.rig());
+  cpu_kernel->run(t, {}, out);
+  EXPECT_EQ(cpu_kernel->tally().runs, 1u);
+  EXPECT_EQ(cpu_kernel->tally().bytes_up + cpu_kernel->tally().bytes_down + cpu_kernel->tally().submits, 0u);
+}
+
 // ---- Backend choice ----------------------------------------------------------------
 
 TEST(LbsBackend, CpuAndAutoAlwaysGiveAWorkingKernel) {

@@ -92,6 +92,7 @@ void CommandStream::memory_barrier(VkPipelineStageFlags src_stage, VkAccessFlags
 void CommandStream::upload(StorageArray& dst, VkDeviceSize offset, const void* src,
                            VkDeviceSize bytes) {
   if (bytes == 0) return;
+  counters_.bytes_up += bytes;
   if (void* mapped = dst.mapped()) {
     // Unified memory: the host write is visible to the device at submit.
     std::memcpy(static_cast<char*>(mapped) + offset, src, bytes);
@@ -142,6 +143,7 @@ void CommandStream::barrier() {
 void CommandStream::download(StorageArray& src, VkDeviceSize offset, void* dst,
                              VkDeviceSize bytes) {
   if (bytes == 0) return;
+  counters_.bytes_down += bytes;
   if (const void* mapped = src.mapped()) {
     after_wait_.push_back([mapped, offset, dst, bytes] {
       std::memcpy(dst, static_cast<const char*>(mapped) + offset, bytes);
@@ -181,6 +183,7 @@ double CommandStream::submit_and_wait() {
   VkSubmitInfo submit{VK_STRUCTURE_TYPE_SUBMIT_INFO};
   submit.commandBufferCount = 1;
   submit.pCommandBuffers = &commands_;
+  ++counters_.submits;
   VkResult submitted = injected_fault("submit");
   if (submitted == VK_SUCCESS) submitted = vkQueueSubmit(context_.queue(), 1, &submit, fence_);
   check(submitted, "vkQueueSubmit");

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "buffer.h"
+#include "kernel_tally.h"
 
 namespace kdsm::vk {
 
@@ -47,6 +48,13 @@ class CommandStream {
 
   uint32_t dispatches() const { return dispatches_; }
 
+  // Everything this stream moved and submitted since it was made (kernels' tallies take the
+  // difference over a run).
+  struct Counters {
+    uint64_t bytes_up = 0, bytes_down = 0, submits = 0;
+  };
+  Counters counters() const { return counters_; }
+
  private:
   Buffer& staging(VkDeviceSize bytes, bool readback);
   void memory_barrier(VkPipelineStageFlags src_stage, VkAccessFlags src_access,
@@ -61,6 +69,7 @@ class CommandStream {
   bool pending_transfer_writes_ = false;
   bool pending_shader_writes_ = false;
   uint32_t dispatches_ = 0;
+  Counters counters_;
 
   struct Staging {
     Buffer buffer;
@@ -69,6 +78,27 @@ class CommandStream {
   };
   std::deque<Staging> staging_;  // deque: recorded copies keep pointers into it
   std::vector<std::function<void()>> after_wait_;
+};
+
+// Adds to a kernel's tally, when it goes out of scope, what `stream` moved and submitted
+// while it lived: the first line of a Vulkan kernel's do_run().
+class StreamTally {
+ public:
+  StreamTally(const CommandStream& stream, kernels::KernelTally& tally)
+      : stream_(stream), tally_(tally), before_(stream.counters()) {}
+  ~StreamTally() {
+    const CommandStream::Counters now = stream_.counters();
+    tally_.bytes_up += now.bytes_up - before_.bytes_up;
+    tally_.bytes_down += now.bytes_down - before_.bytes_down;
+    tally_.submits += now.submits - before_.submits;
+  }
+  StreamTally(const StreamTally&) = delete;
+  StreamTally& operator=(const StreamTally&) = delete;
+
+ private:
+  const CommandStream& stream_;
+  kernels::KernelTally& tally_;
+  CommandStream::Counters before_;
 };
 
 }  // namespace kdsm::vk
