@@ -6,6 +6,8 @@
 // stream moved during the run. What a set-up call (a rig, a mesh, a system, a network)
 // uploads is not counted: it is paid once, not per pose.
 #include <cstdint>
+#include <string>
+#include <vector>
 
 namespace kdsm::kernels {
 
@@ -31,6 +33,32 @@ struct KernelTally {
     submits += o.submits;
     return *this;
   }
+  // What happened between two snapshots of one tally (later − earlier).
+  KernelTally operator-(const KernelTally& o) const {
+    return {runs - o.runs, host_ms - o.host_ms, device_ms - o.device_ms,
+            bytes_up - o.bytes_up, bytes_down - o.bytes_down, submits - o.submits};
+  }
 };
+
+// One row of a per-stage table: a stage of the pipeline, the backend it ran on ("vulkan" or
+// "cpu") and what it did. A stage with no kernel (host code: Method 2's frames, the pixel
+// rasteriser, the simulator) has backend "cpu", runs = its poses and host_ms only.
+struct StageTally {
+  std::string stage;
+  std::string backend;
+  KernelTally tally;
+};
+
+// Adds `row` to `table`: to the row of the same stage and backend, else as a new row (the
+// table keeps the order rows first came in).
+inline void add_stage(std::vector<StageTally>& table, const StageTally& row) {
+  for (StageTally& r : table) {
+    if (r.stage == row.stage && r.backend == row.backend) {
+      r.tally += row.tally;
+      return;
+    }
+  }
+  table.push_back(row);
+}
 
 }  // namespace kdsm::kernels

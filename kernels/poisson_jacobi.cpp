@@ -47,7 +47,12 @@ void JacobiKernel::set_system(const JacobiSystem& s) {
     }
   }
   has_system_ = false;  // a failed upload leaves no system
+  // The hybrid sets its system before every solve (the fixed vertices change), so unlike the
+  // other kernels' set-up this is per-pose work: its time and bytes go in the tally (not as
+  // a run).
+  const auto start = std::chrono::steady_clock::now();
   do_set_system(s);
+  tally_.host_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   num_vertices_ = nv;
   has_system_ = true;
 }

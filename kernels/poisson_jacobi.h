@@ -85,7 +85,9 @@ class JacobiKernel {
   // Milliseconds of the last run: GPU time (timestamps, summed over its submits) for the
   // Vulkan backend, wall time for the CPU.
   double last_device_ms() const { return last_device_ms_; }
-  const KernelTally& tally() const { return tally_; }  // kernel_tally.h: its runs so far
+  // kernel_tally.h: its runs so far, and (unlike the other kernels) its set_system calls'
+  // time and bytes, which the hybrid pays per solve.
+  const KernelTally& tally() const { return tally_; }
   size_t num_vertices() const { return num_vertices_; }
 
  protected:

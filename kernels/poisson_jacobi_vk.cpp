@@ -72,6 +72,7 @@ class VkJacobiKernel final : public JacobiKernel {
 
  protected:
   void do_set_system(const JacobiSystem& s) override {
+    const vk::StreamTally tallied(stream_, tally_);
     const uint64_t nv = s.num_vertices();
     const uint64_t ne = s.neighbours.size();
     offsets_bytes_ = (nv + 1) * 4;

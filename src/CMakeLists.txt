@@ -18,6 +18,7 @@ add_library(kdsm_io STATIC
   net/network.cpp
   net/model_file.cpp
   dataset/manifest.cpp
+  dataset/stage_table.cpp
   embed/table1.cpp)
 target_include_directories(kdsm_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(kdsm_io PUBLIC kdsm_kernels_cpu Eigen3::Eigen nlohmann_json::nlohmann_json

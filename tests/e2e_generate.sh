@@ -102,6 +102,30 @@ a, keep = counts(sys.argv[1]); b, _ = counts(sys.argv[2])
 assert len(a) == len(b) and a == b, next((x, y) for x, y in zip(a, b) if x != y)
 print(len(a), "poses,", len(keep), "columns equal")
 ' "$work/again" "$work/vk"
+# Where each stage ran (manifest.json "stages"): under --backend vulkan the card's kernels
+# — the KDSM's and the body's LBS, the point-in-tet refit + query + pruning, the morph's
+# Jacobi — ran on Vulkan, moving bytes both ways; the host stages say cpu. The same run on
+# the CPU backend lists the same stages, all on the CPU, with the same kernel runs.
+pycheck vulkan-stages '
+import json, sys
+n = int(sys.argv[3])
+def stages(d):
+    return {r["stage"]: r for r in json.load(open(d + "/manifest.json"))["stages"]}
+cpu, vk = stages(sys.argv[1]), stages(sys.argv[2])
+card = ("KDSM skinning (LBS)", "body skinning (LBS)", "Method 1 point-in-tet (refit, query, pruning)",
+        "Hybrid morph (Jacobi)", "Table 1 embedding (point-in-tet)")
+for s in card:
+    r = vk[s]
+    assert r["backend"] == "vulkan" and r["submits"] > 0 and r["device_ms"] > 0, r
+    assert r["bytes_up_per_pose"] > 0 and r["bytes_down_per_pose"] > 0, r
+    assert cpu[s]["backend"] == "cpu" and cpu[s]["submits"] == 0 and cpu[s]["bytes_up_per_pose"] == 0, cpu[s]
+for s in ("KDSM skinning (LBS)", "body skinning (LBS)", "Method 1 point-in-tet (refit, query, pruning)"):
+    assert vk[s]["runs"] == n and cpu[s]["runs"] == n, (s, vk[s]["runs"], cpu[s]["runs"])
+assert vk["Hybrid morph (Jacobi)"]["runs"] == cpu["Hybrid morph (Jacobi)"]["runs"]
+for s in ("Method 1 choice", "Method 2 frames", "Hybrid validation", "pixel images (rasteriser)"):
+    assert vk[s]["backend"] == "cpu" and vk[s]["runs"] == n, vk[s]
+print("; ".join("%s %.1f submits/chunk %.0f B up/pose" % (s, vk[s]["submits_per_chunk"], vk[s]["bytes_up_per_pose"]) for s in card))
+' "$work/again" "$work/vk" $n
 
 # Four shards merged equal the unsharded run.
 for i in 0 1 2 3; do

@@ -64,6 +64,23 @@ assert len(glob.glob(sys.argv[1] + "/frames/cloth_*.ply")) == 5 and len(glob.glo
 # the cloth sits around the body: inside its bounding box grown by 10 cm
 print("cpu vs vulkan %.2g m" % np.abs(a - b).max())
 ' "$work/inf" "$work/infvk"
+# Where infer's stages ran (infer.json "stages"): the card's kernels — the forward pass,
+# the rest embedding (point-in-tet), the parent-tet skinning (LBS) — on Vulkan, with
+# runs, submits and bytes both ways; on the CPU backend, all on the CPU and nothing moved.
+pycheck infer-stages '
+import json, sys
+vk = {r["stage"]: r for r in json.load(open(sys.argv[2] + "/infer.json"))["stages"]}
+cpu = {r["stage"]: r for r in json.load(open(sys.argv[1] + "/infer.json"))["stages"]}
+card = ("network forward (transpose conv)", "rest embedding (point-in-tet)", "parent-tet skinning (LBS)")
+for s in card:
+    r = vk[s]
+    assert r["backend"] == "vulkan" and r["runs"] > 0 and r["submits"] > 0, r
+    assert r["bytes_up_per_pose"] > 0 and r["bytes_down_per_pose"] > 0, r
+    assert cpu[s]["backend"] == "cpu" and cpu[s]["runs"] == r["runs"], (cpu[s], r)
+assert all(r["bytes_up_per_pose"] == 0 and r["submits"] == 0 for r in cpu.values()), cpu
+assert vk["decode (pixel read)"]["backend"] == "cpu"
+print(", ".join("%s %.0f B up/pose" % (s, vk[s]["bytes_up_per_pose"]) for s in card))
+' "$work/inf" "$work/infvk"
 printf 'HIERARCHY\nROOT Hips\n{\n OFFSET 0 90 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation\n JOINT LeftArm\n {\n  OFFSET 20 50 0\n  CHANNELS 3 Zrotation Yrotation Xrotation\n  End Site\n  {\n   OFFSET 30 0 0\n  }\n }\n}\nMOTION\nFrames: 4\nFrame Time: 0.1\n0 0 0 0 0 0 0 0 0\n0 0 0 0 0 0 10 0 0\n0 0 0 0 0 0 20 0 0\n0 0 0 0 0 0 30 0 0\n' > "$work/arm.bvh"
 check infer-motion 0 'kdsm infer: 4 poses' -- "$kdsm" infer --model "$work/uvn.safetensors" --motion "$work/arm.bvh" \
   --out "$work/infm" --quiet

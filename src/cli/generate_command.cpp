@@ -19,6 +19,7 @@
 #include "cloth/tshirt.h"
 #include "dataset/generate.h"
 #include "dataset/pose_sampler.h"
+#include "dataset/stage_table.h"
 #include "error.h"
 #include "io/mesh_io.h"
 #include "io/npy.h"
@@ -437,6 +438,9 @@ int run_generate(Args& args) {
     std::printf("  %zu failed poses (manifest.json lists them), first: pose %zu: %s\n", r.failures.size(),
                 r.failures[0].first, r.failures[0].second.c_str());
   }
+  std::printf("\nstages (this run's %zu poses, %zu chunks; manifest.json \"stages\"):\n%s", r.computed_poses,
+              r.computed_chunks, dataset::stage_table_text(r.stages, r.computed_poses, r.computed_chunks).c_str());
+  std::printf("%s", dataset::cpu_stages_note(r.stages).c_str());
   std::printf("\n%s", r.table.markdown().c_str());
   return 0;
 }

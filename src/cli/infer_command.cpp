@@ -5,10 +5,13 @@
 #include <regex>
 #include <sstream>
 
+#include <nlohmann/json.hpp>
+
 #include "body/bvh_import.h"
 #include "cli/commands.h"
 #include "cli/progress.h"
 #include "dataset/pose_sampler.h"
+#include "dataset/stage_table.h"
 #include "embed/method2.h"
 #include "error.h"
 #include "io/atomic_file.h"
@@ -125,14 +128,24 @@ int run_infer(Args& args) {
     const size_t shape[] = {poses.size(), skeleton.size(), 4};
     io::write_npy(out / "rotations.npy", rot, shape);
   }
-  std::ostringstream j;
-  j << "{\"model\": \"" << *model_arg << "\", \"dataset\": \"" << data.string() << "\", \"target\": \""
-    << predictor.target() << "\", \"poses\": " << poses.size() << ", \"vertices\": " << nv << ", \"backend\": \""
-    << k.device_name << "\", \"seconds\": " << seconds << ", \"forward_ms\": " << predictor.forward_ms()
-    << ", \"clamped_vertices\": " << clamped << "}\n";
-  io::write_atomically(out / "infer.json", [&](std::ostream& o) { o << j.str(); });
+  const size_t batches = (poses.size() + 63) / 64;
+  const std::vector<kernels::StageTally> stages = predictor.stages();
+  nlohmann::json j = {{"model", *model_arg},
+                      {"dataset", data.string()},
+                      {"target", predictor.target()},
+                      {"poses", poses.size()},
+                      {"vertices", nv},
+                      {"backend", k.device_name},
+                      {"seconds", seconds},
+                      {"forward_ms", predictor.forward_ms()},
+                      {"clamped_vertices", clamped},
+                      {"batch", 64},
+                      {"stages", nlohmann::json::parse(dataset::stage_table_json(stages, poses.size(), batches))}};
+  io::write_atomically(out / "infer.json", [&](std::ostream& o) { o << j.dump(2) << "\n"; });
   std::printf("kdsm infer: %zu poses → %s in %.1f s (forward pass %.1f ms on %s; %zu vertex·poses clamped)\n",
               poses.size(), (out / "cloth.npy").c_str(), seconds, predictor.forward_ms(), k.device_name.c_str(), clamped);
+  std::printf("stages (%zu poses, %zu batches of up to 64; infer.json \"stages\"):\n%s%s", poses.size(), batches,
+              dataset::stage_table_text(stages, poses.size(), batches).c_str(), dataset::cpu_stages_note(stages).c_str());
   return 0;
 }
 

@@ -25,6 +25,7 @@
 #include "io/atomic_file.h"
 #include "io/npy.h"
 #include "dataset/manifest.h"
+#include "dataset/stage_table.h"
 
 #ifndef KDSM_VERSION
 #define KDSM_VERSION "unknown"
@@ -284,9 +285,17 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
     std::unique_ptr<embed::MethodsRunner> runner;
   };
   std::vector<Worker> workers;
+  // The stages' tallies of workers that are gone (replaced after a device failure).
+  auto retire_workers = [&] {
+    for (const Worker& w : workers) {
+      if (!w.runner) continue;
+      for (const kernels::StageTally& row : w.runner->stages()) kernels::add_stage(report.stages, row);
+    }
+  };
   // Worker 0 takes `first` (the chosen backend's kernels); the others are CPU workers.
   auto make_workers = [&](kernels::Kernels first) {
     threads = on_device ? 1 : (settings.threads > 0 ? settings.threads : omp_get_max_threads());
+    retire_workers();
     workers.clear();
     workers.resize(static_cast<size_t>(threads));
     for (size_t w = 0; w < workers.size(); ++w) {
@@ -403,6 +412,8 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
     std::vector<std::string> gt_error(count), gt_csv(count);
     job.gt(gfirst, count, gt, gt_error, gt_csv);
     report.gt_seconds += ms_since(t_gt) / 1e3;
+    report.computed_poses += count;
+    ++report.computed_chunks;
 
     // The poses, in parallel on the CPU. A device failure is not the pose's fault: under
     // --backend auto the chunk is redone on the CPU backend, which the rest of the run
@@ -567,6 +578,22 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
   }
   if (writer.valid()) writer.get();
   std::signal(SIGINT, old_handler);
+  {  // the stage table: the ground truth, the workers' stages, the images
+    std::vector<kernels::StageTally> stages;
+    kernels::KernelTally gt;
+    gt.runs = report.computed_poses;
+    gt.host_ms = 1e3 * report.gt_seconds;
+    stages.push_back({job.gt_generated ? "ground truth (simulator)" : "ground truth (read)", "cpu", gt});
+    for (const kernels::StageTally& row : report.stages) kernels::add_stage(stages, row);
+    report.stages.clear();
+    retire_workers();
+    for (const kernels::StageTally& row : report.stages) kernels::add_stage(stages, row);
+    kernels::KernelTally images;
+    images.runs = report.computed_poses;
+    images.host_ms = report.ms_images;
+    stages.push_back({"pixel images (rasteriser)", "cpu", images});
+    report.stages = std::move(stages);
+  }
   report.poses = rows;
   report.seconds = ms_since(t_start) / 1e3;
   if (report.interrupted) return report;
@@ -601,6 +628,7 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
   meta.failures = report.failures;
   report.seconds = ms_since(t_start) / 1e3;
   meta.timings_json = timings_json(report);
+  meta.stages_json = stage_table_json(report.stages, report.computed_poses, report.computed_chunks);
   write_dataset_meta(out, meta);
   fs::remove_all(chunks, ec);
   fs::remove(run_file, ec);

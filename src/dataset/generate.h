@@ -97,6 +97,10 @@ struct GenerateReport {
   double ms_method1 = 0, ms_method2 = 0, ms_hybrid = 0, ms_table = 0, ms_images = 0;  // summed
   bool interrupted = false;            // stopped by SIGINT after a finished chunk
   std::string backend;
+  // Where each stage ran and what it cost (kernel_tally.h; stage_table.h prints it), over
+  // this run's computed poses and chunks (not those --resume found finished).
+  std::vector<kernels::StageTally> stages;
+  size_t computed_poses = 0, computed_chunks = 0;
 };
 
 // done(poses_done, failures, kept) after each chunk (kept: a chunk an earlier run finished,

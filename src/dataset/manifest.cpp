@@ -85,7 +85,9 @@ void write_dataset_meta(const fs::path& out, const DatasetMeta& m) {
       << shape_text(f.shape, ", ") << "], \"crc32\": \"" << hex(f.crc) << "\"}" << (i + 1 < m.files.size() ? "," : "")
       << "\n";
   }
-  j << "  },\n  \"timings\": {" << m.timings_json << "},\n  \"failures\": [";
+  j << "  },\n  \"timings\": {" << m.timings_json << "},\n";
+  if (!m.stages_json.empty()) j << "  \"stages\": " << m.stages_json << ",\n";
+  j << "  \"failures\": [";
   for (size_t i = 0; i < m.failures.size(); ++i) {
     j << (i ? ", " : "") << "{\"pose\": " << m.failures[i].first << ", \"reason\": " << json_string(m.failures[i].second)
       << "}";

@@ -26,6 +26,9 @@ struct DatasetMeta {
   embed::Table1 table;
   std::vector<std::pair<size_t, std::string>> failures;
   std::string timings_json;  // a JSON object's body
+  // The run's per-stage table (stage_table.h: a JSON array), or empty (a merge). Not in
+  // dataset.txt: it describes the run that wrote the manifest, not the data.
+  std::string stages_json;
 };
 
 // A pose whose simulated ground truth failed the plausibility filters fails with a reason

@@ -15,7 +15,7 @@ MethodsRunner::MethodsRunner(const build::Kdsm& kdsm, std::span<const float> res
                              uint64_t seed, const HybridConfig& hybrid)
     : kdsm_(kdsm), rest_cloth_(rest_cloth), triangles_(triangles), lbs_(*kernels.lbs),
       kernel_(*kernels.point_in_tet), jacobi_(*kernels.jacobi), body_(kdsm.body, kernels), seed_(seed),
-      hybrid_(hybrid) {
+      hybrid_(hybrid), backend_(kernels.backend == kernels::Backend::kVulkan ? "vulkan" : "cpu") {
   lbs_.set_rig({kdsm.tets.vertices, kdsm.joints, kdsm.weights, kdsm.influences,
                 uint32_t(kdsm.body.skeleton.size())});
   kernel_.set_mesh(kdsm.tets.tets, uint32_t(kdsm.tets.num_vertices()),
@@ -70,24 +70,41 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
   auto ms = [](Clock::time_point a, Clock::time_point b) {
     return std::chrono::duration<double, std::milli>(b - a).count();
   };
+  // A host stage's share: its wall time less the kernel runs inside it.
+  auto host = [&](kernels::KernelTally& stage, Clock::time_point a, Clock::time_point b, double kernel_ms) {
+    stage.add_run(ms(a, b) - kernel_ms, 0.0);
+  };
   const auto t0 = Clock::now();
   std::vector<float> transforms;
   body::append_skinning_transforms(kdsm_.body.skeleton, pose, transforms);
   std::vector<float> deformed(kdsm_.tets.vertices.size());
+  const double lbs_ms = lbs_.tally().host_ms;
   lbs_.run(transforms, {}, deformed);
+  const kernels::KernelTally query0 = kernel_.tally();
   PoseMethods m;
   m.method1 = run_method1(kernel_, kdsm_.tets.tets, kdsm_.tets.vertices, deformed, gt, rest_cloth_,
                           seed_, pose_index);
+  const kernels::KernelTally query = kernel_.tally() - query0;
+  method1_query_ += query;
   const auto t1 = Clock::now();
+  host(method1_choice_, t0, t1, lbs_.tally().host_ms - lbs_ms + query.host_ms);
+  const double body_ms = body_.kernel().tally().host_ms;
   m.method2 = run_method2(kdsm_.body.mesh, body_(pose), anchors_, gt, rest_cloth_);
   const auto t2 = Clock::now();
+  host(method2_frames_, t1, t2, body_.kernel().tally().host_ms - body_ms);
+  const double jacobi_ms = jacobi_.tally().host_ms;
   m.hybrid = run_hybrid(hybrid_, m.method1.parents, kdsm_.tets.tets, kdsm_.tets.vertices,
                         deformed, gt, m.method2.um, rest_cloth_, triangles_, jacobi_, &laplacian_);
   const auto t3 = Clock::now();
+  host(hybrid_validation_, t2, t3, jacobi_.tally().host_ms - jacobi_ms);
   Table1& t = m.table;
+  const kernels::KernelTally embed0 = kernel_.tally();
   accumulate(m.method1.um, m.method1.d, deformed, gt, errors, pose_index, t.method1);
   accumulate(m.method2.um, m.method2.d, deformed, gt, errors, pose_index, t.method2);
   accumulate(m.hybrid.um, m.hybrid.d, deformed, gt, errors, pose_index, t.hybrid);
+  const kernels::KernelTally embedding = kernel_.tally() - embed0;
+  table_embedding_ += embedding;
+  host(table_errors_, t3, Clock::now(), embedding.host_ms);
   if (t.hybrid.edges > 0) {
     t.worst_state_a = m.hybrid.state[t.hybrid.worst_a];
     t.worst_state_b = m.hybrid.state[t.hybrid.worst_b];
@@ -109,6 +126,18 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
   m.ms_hybrid = ms(t2, t3);
   m.ms_table = ms(t3, Clock::now());
   return m;
+}
+
+std::vector<kernels::StageTally> MethodsRunner::stages() const {
+  return {{"KDSM skinning (LBS)", backend_, lbs_.tally()},
+          {"Method 1 point-in-tet (refit, query, pruning)", backend_, method1_query_},
+          {"Method 1 choice", "cpu", method1_choice_},
+          {"body skinning (LBS)", backend_, body_.kernel().tally()},
+          {"Method 2 frames", "cpu", method2_frames_},
+          {"Hybrid morph (Jacobi)", backend_, jacobi_.tally()},
+          {"Hybrid validation", "cpu", hybrid_validation_},
+          {"Table 1 embedding (point-in-tet)", backend_, table_embedding_},
+          {"Table 1 errors", "cpu", table_errors_}};
 }
 
 }  // namespace kdsm::embed

@@ -77,6 +77,13 @@ class MethodsRunner {
   PoseMethods run(const body::Pose& pose, std::span<const float> gt, uint64_t pose_index,
                   bool errors = true);
   const Table1& table() const { return table_; }
+  // Where each stage of run() ran and what it cost, over the runs so far (kernel_tally.h):
+  // the KDSM's and the body's skinning (LBS), Method 1's point-in-tet query (refit, query,
+  // pruning: one kernel run) and the Hybrid's morph (Jacobi) on the kernels' backend; Method
+  // 1's choice, Method 2's frames and the Hybrid's validation on the CPU (no Vulkan twin);
+  // Table 1's rest embeddings (point-in-tet) and its errors. A host stage's time leaves
+  // out the kernel runs inside it.
+  std::vector<kernels::StageTally> stages() const;
 
  private:
   void accumulate(std::span<const float> um, std::span<const float> d,
@@ -95,6 +102,9 @@ class MethodsRunner {
   kernels::JacobiSystem laplacian_;  // the morph's, built once
   std::vector<std::pair<uint32_t, uint32_t>> edges_;
   Table1 table_;
+  std::string backend_;  // "vulkan" or "cpu": the kernels'
+  kernels::KernelTally method1_query_, method1_choice_, method2_frames_, hybrid_validation_,
+      table_embedding_, table_errors_;
 };
 
 }  // namespace kdsm::embed

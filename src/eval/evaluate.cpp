@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "dataset/pose_sampler.h"
+#include "dataset/stage_table.h"
 #include "error.h"
 #include "eval/volume.h"
 #include "io/atomic_file.h"
@@ -180,7 +181,8 @@ std::string EvalReport::json() const {
     j["models"].push_back({{"name", m.name}, {"target", m.target}, {"path", m.path}, {"mean_cm", m.mean_cm},
                            {"std_cm", m.std_cm}, {"volume_mean_cm3", m.volume_mean}, {"volume_std_cm3", m.volume_std},
                            {"jitter_cm", m.jitter_cm}, {"seconds", m.seconds}, {"error_cm", m.error_cm},
-                           {"volume_error_cm3", m.volume_cm3}});
+                           {"volume_error_cm3", m.volume_cm3},
+                           {"stages", nlohmann::json::parse(dataset::stage_table_json(m.stages, m.poses, m.batches))}});
   }
   return j.dump(1) + "\n";
 }
@@ -266,6 +268,9 @@ EvalReport run_eval(const EvalConfig& config, const fs::path& data, const std::v
     std::tie(m.mean_cm, m.std_cm) = mean_std(m.error_cm);
     std::tie(m.volume_mean, m.volume_std) = mean_std(m.volume_cm3);
     if (!motion.empty()) m.jitter_cm = jitter_cm(predictor.predict(motion));
+    m.poses = rows.size() + motion.size();
+    m.batches = (rows.size() + 63) / 64 + (motion.size() + 63) / 64;
+    m.stages = predictor.stages();
     m.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     // Figure 8: the histogram of per-example errors.
     const double hi = std::max(1e-3, *std::max_element(m.error_cm.begin(), m.error_cm.end()));
@@ -282,6 +287,8 @@ EvalReport run_eval(const EvalConfig& config, const fs::path& data, const std::v
     std::snprintf(line, sizeof line, "%s: %.3f ± %.3f cm, volume error %.1f ± %.1f cm³ (%.1f s)", m.name.c_str(),
                   m.mean_cm, m.std_cm, m.volume_mean, m.volume_std, m.seconds);
     say(line);
+    say("stages of " + m.name + " (" + std::to_string(m.poses) + " poses; eval.json \"stages\"):\n" +
+        dataset::stage_table_text(m.stages, m.poses, m.batches) + dataset::cpu_stages_note(m.stages));
     report.models.push_back(std::move(m));
   }
   // Figure 9.

@@ -35,6 +35,10 @@ struct ModelResult {
   double mean_cm = 0, std_cm = 0, volume_mean = 0, volume_std = 0;
   double jitter_cm = -1;           // mean ‖second difference‖ over the motion (−1: none)
   double seconds = 0;
+  // Where its inference stages ran (net::ClothPredictor::stages) over its examples and
+  // motion frames: `poses` of them in `batches` forward batches.
+  std::vector<kernels::StageTally> stages;
+  size_t poses = 0, batches = 0;
 };
 
 struct EvalReport {

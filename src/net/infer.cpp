@@ -1,6 +1,7 @@
 #include "net/infer.h"
 
 #include <algorithm>
+#include <chrono>
 
 #include "cloth/pixel_image.h"
 #include "dataset/pose_sampler.h"
@@ -9,10 +10,18 @@
 #include "lbs.h"
 
 namespace kdsm::net {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
+std::string backend_of(const kernels::Kernels& k) { return k.backend == kernels::Backend::kVulkan ? "vulkan" : "cpu"; }
+
+}  // namespace
 
 ClothDecoder::ClothDecoder(const DatasetWorld& world, uint32_t resolution, const std::string& target,
                            kernels::Kernels& kernels)
-    : world_(world), body_surface_(target == "uvn"), kernel_(*kernels.point_in_tet), lbs_(*kernels.lbs) {
+    : world_(world), body_surface_(target == "uvn"), kernel_(*kernels.point_in_tet), lbs_(*kernels.lbs),
+      backend_(backend_of(kernels)) {
   map_ = cloth::make_pixel_map(world.rest_cloth, world.triangles, resolution);
   const build::Kdsm& k = world.kdsm;
   if (body_surface_) {
@@ -22,6 +31,8 @@ ClothDecoder::ClothDecoder(const DatasetWorld& world, uint32_t resolution, const
     kernel_.set_mesh(k.tets.tets, uint32_t(k.tets.num_vertices()), kernels::build_tet_bvh(k.tets.vertices, k.tets.tets));
     lbs_.set_rig({k.tets.vertices, k.joints, k.weights, k.influences, uint32_t(k.body.skeleton.size())});
   }
+  query0_ = kernel_.tally();
+  lbs0_ = lbs_.tally();
 }
 
 std::vector<float> ClothDecoder::decode(std::span<const float> image) const {
@@ -30,16 +41,38 @@ std::vector<float> ClothDecoder::decode(std::span<const float> image) const {
     throw Error("infer", ErrorKind::kInput,
                 "an image of " + std::to_string(image.size()) + " values for " + std::to_string(r) + "² pixel maps");
   }
+  const auto t0 = Clock::now();
   cloth::PixelImage img;
   img.resolution = map_.resolution;
   img.data.assign(image.begin(), image.end());
   img.mask.assign(2 * r * r, 1);  // the network predicts every pixel
-  return cloth::decode_pixels(map_, img);
+  std::vector<float> values = cloth::decode_pixels(map_, img);
+  decode_.add_run(ms_since(t0), 0.0);
+  return values;
+}
+
+std::vector<kernels::StageTally> ClothDecoder::stages() const {
+  std::vector<kernels::StageTally> rows{{"decode (pixel read)", "cpu", decode_}};
+  if (body_surface_) {
+    rows.push_back({"body skinning (LBS)", backend_, body_->kernel().tally()});
+  } else {
+    rows.push_back({"rest embedding (point-in-tet)", backend_, kernel_.tally() - query0_});
+    rows.push_back({"parent-tet skinning (LBS)", backend_, lbs_.tally() - lbs0_});
+  }
+  rows.push_back({"world positions", "cpu", assemble_});
+  return rows;
 }
 
 std::vector<float> ClothDecoder::cloth(std::span<const float> values, const body::Pose& pose, InferStats* stats) {
   const build::Kdsm& k = world_.kdsm;
-  if (body_surface_) return embed::apply_uvn(k.body.mesh, (*body_)(pose), anchors_, values);
+  const auto t0 = Clock::now();
+  if (body_surface_) {
+    const double body_ms = body_->kernel().tally().host_ms;
+    std::vector<float> out = embed::apply_uvn(k.body.mesh, (*body_)(pose), anchors_, values);
+    assemble_.add_run(ms_since(t0) - (body_->kernel().tally().host_ms - body_ms), 0.0);
+    return out;
+  }
+  const double kernel_ms = kernel_.tally().host_ms + lbs_.tally().host_ms;
   const size_t nv = world_.rest_cloth.size() / 3;
   std::vector<float> um(3 * nv);
   for (size_t i = 0; i < um.size(); ++i) um[i] = world_.rest_cloth[i] + values[i];
@@ -66,6 +99,7 @@ std::vector<float> ClothDecoder::cloth(std::span<const float> values, const body
     stats->clamped = e.clamped;
     stats->skinned_vertices = used.size();
   }
+  assemble_.add_run(ms_since(t0) - (kernel_.tally().host_ms + lbs_.tally().host_ms - kernel_ms), 0.0);
   return out;
 }
 
@@ -93,6 +127,7 @@ ClothPredictor::ClothPredictor(const Network& network, const DatasetWorld& world
                     std::to_string(nv));
   }
   kernels_.conv->set_network(fold_network(network));
+  conv0_ = kernels_.conv->tally();
 }
 
 std::vector<float> ClothPredictor::images(std::span<const body::Pose> poses) {
@@ -109,6 +144,14 @@ std::vector<float> ClothPredictor::images(std::span<const body::Pose> poses) {
     forward_ms_ += kernels_.conv->last_device_ms();
   }
   return out;
+}
+
+std::vector<kernels::StageTally> ClothPredictor::stages() const {
+  const std::string backend = backend_of(kernels_);
+  std::vector<kernels::StageTally> rows{{"network forward (transpose conv)", backend, kernels_.conv->tally() - conv0_}};
+  for (const kernels::StageTally& r : decoder_.stages()) kernels::add_stage(rows, r);
+  if (body_.kernel().tally().runs) kernels::add_stage(rows, {"body skinning (LBS)", backend, body_.kernel().tally()});
+  return rows;
 }
 
 std::vector<std::vector<float>> ClothPredictor::predict(std::span<const body::Pose> poses,

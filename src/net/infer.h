@@ -42,6 +42,10 @@ class ClothDecoder {
   std::vector<float> decode(std::span<const float> image) const;
   // The cloth in `pose`, #V×3 metres, from the values at the vertices (d̂ or offsets).
   std::vector<float> cloth(std::span<const float> values, const body::Pose& pose, InferStats* stats = nullptr);
+  // Where its stages ran, over its calls so far (kernel_tally.h): the pixel read (CPU), the
+  // rest embedding (point-in-tet) and parent-tet skinning (LBS) or, for uvn, the body's
+  // skinning (LBS) on the kernels' backend, and the host work that puts û(θ) together.
+  std::vector<kernels::StageTally> stages() const;
 
  private:
   const DatasetWorld& world_;
@@ -51,6 +55,11 @@ class ClothDecoder {
   kernels::LbsKernel& lbs_;
   std::optional<embed::BodyPoser> body_;  // uvn targets
   embed::SurfaceAnchors anchors_;
+  std::string backend_;  // "vulkan" or "cpu"
+  mutable kernels::KernelTally decode_;
+  kernels::KernelTally assemble_;
+  // The shared kernels' tallies when this decoder set them up: stages() counts from here.
+  kernels::KernelTally query0_, lbs0_;
 };
 
 // The whole path from poses: the network inputs (dataset::network_input), the forward pass
@@ -69,6 +78,9 @@ class ClothPredictor {
   // The body mesh in `pose` (#B×3), skinned on the predictor's backend.
   std::vector<float> body(const body::Pose& pose) { return body_(pose); }
   double forward_ms() const { return forward_ms_; }  // summed over the calls so far
+  // The forward pass (transpose convolutions) on the kernels' backend, the decoder's stages
+  // and the body's skinning for body(): over the calls so far (kernel_tally.h).
+  std::vector<kernels::StageTally> stages() const;
 
  private:
   const DatasetWorld& world_;
@@ -78,6 +90,7 @@ class ClothPredictor {
   ClothDecoder decoder_;
   embed::BodyPoser body_;
   double forward_ms_ = 0;
+  kernels::KernelTally conv0_;  // the conv kernel's tally when this predictor set it up
 };
 
 }  // namespace kdsm::net
