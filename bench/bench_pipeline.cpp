@@ -3,10 +3,15 @@
 // in 16 (as the default does at N = 10 000: 500 poses), writing and syncing the arrays —
 // with the ground truth precomputed (the 8 sample-world drapes, cycled over 64 poses), CPU
 // and Vulkan side by side.
-//   BM_pipeline/<backend>/sample   64 poses, --methods hybrid, chunks of 16
-// Counters: poses/s, and per-pose thread milliseconds of each stage.
+//   BM_pipeline/<backend>/sample/B:<b>   64 poses, --methods hybrid, chunks of b (1, 16, 64)
+// Counters: poses/s; per-pose thread milliseconds of each stage; from the run's stage table
+// (dataset/stage_table.h): the kernels' submits per chunk, host↔device bytes per pose (up,
+// down) and the device's busy share of the wall time (the kernels' timestamped GPU time over
+// the run's wall time; 0 on the CPU).
+// KDSM_BENCH_QUICK=1 (bench/gpu_suite.sh --quick): 16 poses, B = 16 only, one iteration.
 #include <benchmark/benchmark.h>
 
+#include <cstdlib>
 #include <filesystem>
 
 #include "dataset/generate.h"
@@ -16,13 +21,18 @@
 namespace kdsm::bench {
 namespace {
 
+bool quick() {
+  const char* q = std::getenv("KDSM_BENCH_QUICK");
+  return q && std::string(q) == "1";
+}
+
 void bm_pipeline(benchmark::State& state, const std::string& backend) {
   const SampleWorld& w = sample_world("sample");
   dataset::GenerateJob job;
   job.kdsm = &w.kdsm;
   job.rest_cloth = w.shirt.vertices;
   job.triangles = w.shirt.triangles;
-  const size_t n = 64;
+  const size_t n = quick() ? 16 : 64;
   for (size_t i = 0; i < n; ++i) job.poses.push_back(w.poses[i % w.poses.size()]);
   job.begin = 0;
   job.end = n;
@@ -32,13 +42,15 @@ void bm_pipeline(benchmark::State& state, const std::string& backend) {
   };
   job.inputs_key = "bench";
   dataset::GenerateSettings settings;
-  settings.chunk = 16;
-  settings.table_poses = 4;  // poses 0, 16, 32, 48
+  settings.chunk = size_t(state.range(0));
+  settings.table_poses = n / 16;  // 1 pose in 16: poses 0, 16, 32, 48
   settings.previews = 0;
   settings.kernels.backend = backend == "vk" ? kernels::Backend::kVulkan : kernels::Backend::kCpu;
   const std::filesystem::path out = std::filesystem::temp_directory_path() / ("kdsm_bench_pipeline_" + backend);
   dataset::GenerateReport sum;
-  size_t poses = 0;
+  size_t poses = 0, chunks = 0;
+  kernels::KernelTally kernel;  // the stages that ran on Vulkan, together
+  double wall_ms = 0;
   for (auto _ : state) {
     state.PauseTiming();
     std::filesystem::remove_all(out);
@@ -51,6 +63,11 @@ void bm_pipeline(benchmark::State& state, const std::string& backend) {
       return;
     }
     poses += r.poses;
+    chunks += r.computed_chunks;
+    wall_ms += 1e3 * r.seconds;
+    for (const kernels::StageTally& row : r.stages) {
+      if (row.backend == "vulkan") kernel += row.tally;
+    }
     sum.ms_method1 += r.ms_method1;
     sum.ms_method2 += r.ms_method2;
     sum.ms_hybrid += r.ms_hybrid;
@@ -65,13 +82,19 @@ void bm_pipeline(benchmark::State& state, const std::string& backend) {
   state.counters["hybrid_ms"] = sum.ms_hybrid / p;
   state.counters["table_ms"] = sum.ms_table / p;
   state.counters["images_ms"] = sum.ms_images / p;
+  state.counters["submits/chunk"] = double(kernel.submits) / double(chunks);
+  state.counters["up_B/pose"] = double(kernel.bytes_up) / p;
+  state.counters["down_B/pose"] = double(kernel.bytes_down) / p;
+  state.counters["device_busy"] = backend == "vk" ? kernel.device_ms / wall_ms : 0.0;
 }
 
 void register_all() {
   for (const char* backend : {"cpu", "vk"}) {
-    benchmark::RegisterBenchmark((std::string("BM_pipeline/") + backend + "/sample").c_str(), bm_pipeline,
-                                 std::string(backend))
-        ->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
+    auto* b = benchmark::RegisterBenchmark((std::string("BM_pipeline/") + backend + "/sample").c_str(), bm_pipeline,
+                                           std::string(backend));
+    b->ArgName("B")->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(quick() ? 1 : 3);
+    if (quick()) b->Arg(16);
+    else b->Arg(1)->Arg(16)->Arg(64);
   }
 }
 

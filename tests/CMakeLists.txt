@@ -140,6 +140,16 @@ add_test(NAME staging.vk_runtime COMMAND test_vk_runtime --gtest_filter=VkRuntim
 set_tests_properties(staging.lbs_conformance staging.vk_runtime PROPERTIES
   ENVIRONMENT "KDSM_VK_FORCE_STAGING=1" LABELS conformance SKIP_RETURN_CODE 77)
 
+# bench/gpu_suite.sh, the device machine's one script, at its --quick size on lavapipe, so
+# it cannot rot: every conformance test again (from CTest's own list), each benchmark's
+# smallest case on both backends, summary.md. ~2 min here.
+if(KDSM_BUILD_BENCH)
+  add_test(NAME gpu_suite.quick
+    COMMAND env KDSM_GPU_SUITE_KEEP_DRIVER=1 bash ${CMAKE_SOURCE_DIR}/bench/gpu_suite.sh --quick
+            --build ${CMAKE_BINARY_DIR} --out ${CMAKE_CURRENT_BINARY_DIR}/gpu_suite_quick)
+  set_tests_properties(gpu_suite.quick PROPERTIES LABELS e2e TIMEOUT 600 FIXTURES_REQUIRED sample_kdsm)
+endif()
+
 kdsm_e2e(cli 500)
 # generate: ~200 s alone, 480 s beside e2e.cli in the fresh-clone CI of 2026-12-22 (its
 # limit was 600): 900 keeps a slow VM day from failing it.
