@@ -53,6 +53,10 @@ add_library(kdsm_core STATIC
   io/png.cpp
   io/mesh_render.cpp
   dataset/pose_sampler.cpp
+  dataset/ground_truth_source.cpp
+  dataset/generate_inputs.cpp
+  dataset/chunk_store.cpp
+  dataset/pose_rows.cpp
   dataset/generate.cpp
   sample/lbs_sample.cpp
   io/bitmap_font.cpp

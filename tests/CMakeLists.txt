@@ -217,6 +217,8 @@ add_test(NAME staging.poisson_jacobi_conformance
 set_tests_properties(staging.poisson_jacobi_conformance PROPERTIES
   ENVIRONMENT "KDSM_VK_FORCE_STAGING=1" LABELS conformance SKIP_RETURN_CODE 77)
 kdsm_test(test_hybrid)
+kdsm_test(test_generate_parts)
+kdsm_gtests(test_generate_parts PROPERTIES ${uses_sample_kdsm} LABELS unit DISCOVERY_TIMEOUT 60)
 kdsm_gtests(test_hybrid PROPERTIES ${uses_sample_kdsm} LABELS unit DISCOVERY_TIMEOUT 60)
 kdsm_test(test_conv_transpose)
 kdsm_gtests(test_conv_transpose GROUP unit TEST_FILTER "ConvTranspose.*"

@@ -34,6 +34,7 @@
 #include <vector>
 
 #include "body/body.h"
+#include "dataset/chunk_store.h"  // check_output_folder
 #include "embed/hybrid.h"
 #include "dataset/manifest.h"
 #include "embed/methods.h"
@@ -110,10 +111,6 @@ struct GenerateReport {
 GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& settings,
                             const std::filesystem::path& out, bool resume,
                             const std::function<void(size_t, size_t, bool)>& done = {});
-
-// Throws kdsm::Error (kUsage) when `out` holds a finished dataset, or an unfinished run and
-// not resume: what run_generate checks first, for a caller to check before it loads inputs.
-void check_output_folder(const std::filesystem::path& out, bool resume);
 
 // The train/val/test split of poses 0..n−1 less `failed` (sorted), seeded: 80/10/10 of a
 // seeded permutation. Rows relative to `begin` for those in [begin, end).

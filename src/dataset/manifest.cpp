@@ -1,6 +1,8 @@
 // dataset.txt and manifest.json (manifest.h).
 #include "dataset/manifest.h"
 
+#include <nlohmann/json.hpp>
+
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -29,16 +31,9 @@ std::string one_line(std::string s) {
 }
 
 std::string json_string(const std::string& s) {
-  std::string o = "\"";
-  for (char c : s) {
-    if (c == '"' || c == '\\') o += '\\';
-    if (c == '\n') {
-      o += "\\n";
-      continue;
-    }
-    o += c;
-  }
-  return o + "\"";
+  // nlohmann_json escapes every control character; bytes that are not UTF-8 (a path on a
+  // filesystem that allows them) become U+FFFD rather than an invalid manifest.
+  return nlohmann::json(s).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
 }
 
 namespace {
