@@ -46,12 +46,21 @@ void JacobiKernel::set_system(const JacobiSystem& s) {
                 " (want finite and ≥ 0)");
     }
   }
+  const bool same = has_system_ && s.offsets == kept_.offsets && s.neighbours == kept_.neighbours &&
+                    s.weights == kept_.weights;
   has_system_ = false;  // a failed upload leaves no system
   // The hybrid sets its system before every solve (the fixed vertices change), so unlike the
   // other kernels' set-up this is per-pose work: its time and bytes go in the tally (not as
   // a run).
   const auto start = std::chrono::steady_clock::now();
-  do_set_system(s);
+  if (same) {
+    do_set_fixed(s.fixed);
+  } else {
+    do_set_system(s);
+    kept_.offsets = s.offsets;
+    kept_.neighbours = s.neighbours;
+    kept_.weights = s.weights;
+  }
   tally_.host_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   num_vertices_ = nv;
   has_system_ = true;

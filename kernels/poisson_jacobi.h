@@ -74,6 +74,8 @@ class JacobiKernel {
   // Checks and keeps the system. Throws kdsm::Error (stage "morph", kInput) unless
   // offsets has #V+1 non-decreasing entries from 0 to #neighbours, weights one per
   // neighbour entry, every neighbour index < #V, and every weight finite and ≥ 0.
+  // A system whose offsets, neighbours and weights equal the kept one's (the hybrid's:
+  // the same Laplacian every round, other fixed vertices) sends only its fixed mask.
   void set_system(const JacobiSystem& system);
 
   // Sweeps x (#V×3, metres, in place) as jacobi_cpu does. Throws kdsm::Error (stage
@@ -92,6 +94,8 @@ class JacobiKernel {
 
  protected:
   virtual void do_set_system(const JacobiSystem& system) = 0;
+  // The kept system with another fixed mask (#V entries).
+  virtual void do_set_fixed(std::span<const uint8_t> fixed) = 0;
   virtual JacobiReport do_run(std::span<float> x, const JacobiParams& params) = 0;
   double last_device_ms_ = 0.0;
   KernelTally tally_;
@@ -99,6 +103,7 @@ class JacobiKernel {
  private:
   size_t num_vertices_ = 0;
   bool has_system_ = false;
+  JacobiSystem kept_;  // the kept system's offsets, neighbours and weights (not its mask)
 };
 
 std::unique_ptr<JacobiKernel> make_jacobi_cpu();

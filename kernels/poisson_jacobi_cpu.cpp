@@ -123,6 +123,7 @@ class CpuJacobiKernel final : public JacobiKernel {
 
  protected:
   void do_set_system(const JacobiSystem& system) override { system_ = system; }
+  void do_set_fixed(std::span<const uint8_t> fixed) override { system_.fixed.assign(fixed.begin(), fixed.end()); }
 
   JacobiReport do_run(std::span<float> x, const JacobiParams& params) override {
     const auto t0 = std::chrono::steady_clock::now();

@@ -98,6 +98,7 @@ class VkJacobiKernel final : public JacobiKernel {
           whole(change_, 4)};
       sets_for_[p] = sets_.allocate(bindings);
     }
+    pending_fixed_.clear();
     std::vector<uint32_t> fixed(s.fixed.begin(), s.fixed.end());
     for (uint32_t& f : fixed) f = f != 0;
     stream_.begin();
@@ -106,6 +107,12 @@ class VkJacobiKernel final : public JacobiKernel {
     stream_.upload(weights_, 0, s.weights.data(), ne * 4);
     stream_.upload(fixed_, 0, fixed.data(), fixed.size() * 4);
     stream_.submit_and_wait();
+  }
+
+  // The mask goes up with the next run's first submit (one submit less per solve).
+  void do_set_fixed(std::span<const uint8_t> mask) override {
+    pending_fixed_.assign(mask.begin(), mask.end());
+    for (uint32_t& f : pending_fixed_) f = f != 0;
   }
 
   JacobiReport do_run(std::span<float> x, const JacobiParams& params) override {
@@ -122,6 +129,10 @@ class VkJacobiKernel final : public JacobiKernel {
     int current = 0;  // the iterate buffer holding the latest sweep
     bool downloaded = false;
     stream_.begin();
+    if (!pending_fixed_.empty()) {
+      stream_.upload(fixed_, 0, pending_fixed_.data(), pending_fixed_.size() * 4);
+      pending_fixed_.clear();
+    }
     stream_.upload(iterate_[0], 0, x.data(), x.size_bytes());
     while (report.sweeps < params.max_sweeps) {
       // Sweeps up to the next check sweep, or to max_sweeps if that comes first.
@@ -209,6 +220,7 @@ class VkJacobiKernel final : public JacobiKernel {
   vk::StorageArray change_;
   std::array<VkDescriptorSet, 2> sets_for_{};
   uint64_t offsets_bytes_ = 4, entry_bytes_ = 4, fixed_bytes_ = 4, iterate_bytes_ = 4;
+  std::vector<uint32_t> pending_fixed_;  // do_set_fixed's mask, uploaded by the next run
   JacobiVkStats stats_;
 };
 

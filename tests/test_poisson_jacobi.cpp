@@ -482,6 +482,48 @@ TEST_F(PoissonJacobiConformance, ConvergedRunsTakeTheCpuSweepsAndMatchTheDirectS
   }
 }
 
+// The hybrid sets the same Laplacian with other fixed vertices before every solve: only the
+// mask goes up, with the run's first submit, and the solve is the CPU's on the new mask. A
+// system with other weights goes up whole.
+TEST_F(PoissonJacobiConformance, ANewMaskOnTheSameLaplacianSendsOnlyTheMask) {
+  auto gpu = kernels::make_jacobi_vk();
+  auto cpu = kernels::make_jacobi_cpu();
+  Problem p = shirt_problem(31);
+  const size_t nv = p.system.num_vertices();
+  kernels::JacobiParams params;
+  params.tolerance = 0;
+  params.max_sweeps = 24;
+  std::mt19937 rng(31);
+  for (int round = 0; round < 3; ++round) {
+    if (round == 1) {  // other fixed vertices, the same Laplacian
+      for (uint8_t& f : p.system.fixed) f = uint8_t(rng() % 3 == 0);
+    } else if (round == 2) {  // other weights
+      for (float& w : p.system.weights) w *= 1.5f;
+    }
+    const kernels::KernelTally before = gpu->tally();
+    cpu->set_system(p.system);
+    gpu->set_system(p.system);
+    const uint64_t set_up = gpu->tally().bytes_up - before.bytes_up;
+    std::vector<float> want = p.x, got = p.x;
+    cpu->run(want, params);
+    kernels::jacobi_vk_fill_iterates(*gpu, std::numeric_limits<float>::quiet_NaN());
+    const kernels::KernelTally mid = gpu->tally();
+    gpu->run(got, params);
+    const uint64_t run_up = gpu->tally().bytes_up - mid.bytes_up;
+    const std::string what = "round " + std::to_string(round);
+    compare(p, p.x, want, got, kIterateRelative, what);
+    // A run sends x and, before each of its 24 / 8 check sweeps, the zeroed change word.
+    const uint64_t run_bytes = 3 * nv * 4 + 4 * (params.max_sweeps / params.check_every);
+    if (round == 1) {
+      EXPECT_EQ(set_up, 0u) << what;                     // deferred to the run
+      EXPECT_EQ(run_up, run_bytes + nv * 4) << what;     // and the mask
+    } else {
+      EXPECT_GT(set_up, (nv + 1) * 4 + nv * 4) << what;  // offsets, neighbours, weights, mask
+      EXPECT_EQ(run_up, run_bytes) << what;
+    }
+  }
+}
+
 TEST_F(PoissonJacobiConformance, EdgeCasesMatchTheCpu) {
   auto gpu = kernels::make_jacobi_vk();
   auto cpu = kernels::make_jacobi_cpu();

@@ -283,7 +283,10 @@ std::vector<kernels::StageTally> stage_table(const GenerateJob& job, const Gener
   gt.runs = images.runs = r.computed_poses;
   gt.host_ms = 1e3 * r.gt_seconds;
   images.host_ms = r.ms_images;
-  std::vector<kernels::StageTally> rows{{job.gt_generated ? "ground truth (simulator)" : "ground truth (read)", "cpu", gt}};
+  // Generated here: simulated (with its plausibility columns) or the old drape; else read.
+  const char* source = !job.gt_generated ? "ground truth (read)"
+                       : job.gt_columns.empty() ? "ground truth (drape)" : "ground truth (simulator)";
+  std::vector<kernels::StageTally> rows{{source, "cpu", gt}};
   for (const kernels::StageTally& row : workers.stages()) kernels::add_stage(rows, row);
   rows.push_back({"pixel images (rasteriser)", "cpu", images});
   return rows;
