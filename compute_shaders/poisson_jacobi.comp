@@ -11,8 +11,12 @@
 // On a check sweep (check ≠ 0) the sweep's largest |x_new − x_old| over free vertices and
 // components is reduced into change_bits[0]: a subgroup max, then one atomicMax per subgroup
 // on the float's bits as uint (changes are ≥ +0, where the bit order is the float order).
-// The host zeroes change_bits[0] before the sweep. A NaN change is skipped, as std::max
-// skips it on the CPU.
+// change_bits[0] is zero before the sweep (uploaded so, then zeroed by each decision,
+// compute_shaders/poisson_jacobi_decide.comp). A NaN change is skipped, as std::max skips it
+// on the CPU. Once a decision has stopped the run, a sweep does nothing, so the latest
+// iterate stays where the stopping sweep wrote it: dispatched indirectly it has no
+// workgroups (the decision zeroed the count), and dispatched directly (a sweep over more
+// vertices than one dispatch holds) every invocation returns at once (change_bits[1] ≠ 0).
 //
 // binding 0  offsets      uint [#V+1]   CSR: vertex i's entries [offsets[i], offsets[i+1])
 // binding 1  neighbours   uint [#E]     neighbour vertex of each entry
@@ -20,10 +24,11 @@
 // binding 3  fixed_mask   uint [#V]     1: Dirichlet vertex
 // binding 4  x_old        float[#V·3]   the iterate read
 // binding 5  x_new        float[#V·3]   the iterate written
-// binding 6  change_bits  uint [1]      check sweeps: atomicMax of the change's bits
+// binding 6  change_bits  uint [8]      [0] check sweeps: atomicMax of the change's bits;
+//                                       [1] stopped (the decide pass's state, 1–7)
 //
 // Dispatch: x covers vertex_count vertices from vertex_begin, one per invocation. Every
-// invocation reaches the subgroup max (none returns early).
+// invocation reaches the subgroup max (none returns early but all together, when stopped).
 
 #extension GL_KHR_shader_subgroup_basic : require
 #extension GL_KHR_shader_subgroup_arithmetic : require
@@ -51,6 +56,7 @@ layout(push_constant) uniform JacobiSweepParams {
 vec3 old_value(uint v) { return vec3(x_old[3 * v], x_old[3 * v + 1], x_old[3 * v + 2]); }
 
 void main() {
+  if (change_bits[1] != 0) return;  // the same for every invocation of the run
   float change = 0.0;
   if (gl_GlobalInvocationID.x < p.vertex_count) {
     const uint v = p.vertex_begin + gl_GlobalInvocationID.x;

@@ -47,6 +47,7 @@ if(KDSM_VULKAN)
     ${PROJECT_SOURCE_DIR}/compute_shaders/point_in_tet_scan.comp
     ${PROJECT_SOURCE_DIR}/compute_shaders/point_in_tet_prune.comp
     ${PROJECT_SOURCE_DIR}/compute_shaders/poisson_jacobi.comp
+    ${PROJECT_SOURCE_DIR}/compute_shaders/poisson_jacobi_decide.comp
     ${PROJECT_SOURCE_DIR}/compute_shaders/conv_transpose.comp)
   target_link_libraries(kdsm_kernels PUBLIC kdsm_kernels_vk)
   target_compile_definitions(kdsm_kernels PRIVATE KDSM_HAVE_VULKAN)

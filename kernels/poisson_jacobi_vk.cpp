@@ -2,11 +2,14 @@
 // dispatches, reads back. The arithmetic lives in compute_shaders/poisson_jacobi.comp and
 // mirrors jacobi_cpu (poisson_jacobi_cpu.cpp) operation for operation.
 //
-// Why one submit per check: the stop rule needs the change of each check sweep on the host,
-// and the sweeps between two checks need nothing from it, so they go in one command buffer
-// (check_every dispatches and barriers) and the host waits once per check — the CPU's
-// sweep count exactly, no sweeps run past the one that converged. The final iterate is read
-// back by one more, copy-only, submit unless the last batch already ended the run.
+// Several checks per submit: each check sweep reduces its largest change on the device and
+// a one-invocation decide pass (compute_shaders/poisson_jacobi_decide.comp) applies the
+// stop rule there, so a submit holds several checks (their sweeps, barriers and decisions:
+// 1, 2, 4, … up to checks_per_submit) and the host waits once per submit, not per check. Once a decision has
+// stopped the run, the sweeps recorded after it return at once: the CPU's sweep count
+// exactly, no sweep runs past the one that converged. The host reads the 16-byte state
+// after each submit; the final iterate — in the buffer the last real sweep wrote, known
+// only then — comes back in one more, copy-only, submit.
 #include "poisson_jacobi_vk.h"
 
 #include <algorithm>
@@ -15,6 +18,7 @@
 #include <string>
 
 #include "error.h"
+#include "poisson_jacobi_decide_spv.h"
 #include "poisson_jacobi_spv.h"
 #include "vk/buffer.h"
 #include "vk/command_stream.h"
@@ -48,9 +52,13 @@ class VkJacobiKernel final : public JacobiKernel {
   VkJacobiKernel(vk::Context& context, const JacobiVkOptions& options)
       : context_(context),
         workgroup_size_(checked_workgroup_size(context, options)),
+        checks_per_submit_(std::max<uint32_t>(1, options.checks_per_submit)),
         pipeline_(context, vk::PipelineSpec{"poisson_jacobi", kPoissonJacobiSpv, 7, 0,
                                             sizeof(JacobiSweepParams), workgroup_size_, {}}),
+        decide_(context, vk::PipelineSpec{"poisson_jacobi_decide", kPoissonJacobiDecideSpv, 1, 0,
+                                          sizeof(JacobiDecideParams), workgroup_size_, {}}),
         sets_(context, pipeline_),
+        decide_sets_(context, decide_),
         stream_(context),
         offsets_(context),
         neighbours_(context),
@@ -88,16 +96,19 @@ class VkJacobiKernel final : public JacobiKernel {
     weights_.reserve(entry_bytes_);
     fixed_.reserve(fixed_bytes_);
     for (vk::StorageArray& it : iterate_) it.reserve(iterate_bytes_);
-    change_.reserve(4);
+    change_.reserve(32);
     // Set p reads iterate p and writes the other.
     for (int p = 0; p < 2; ++p) {
       const std::array<vk::BufferRange, 7> bindings = {
           whole(offsets_, offsets_bytes_),       whole(neighbours_, entry_bytes_),
           whole(weights_, entry_bytes_),         whole(fixed_, fixed_bytes_),
           whole(iterate_[p], iterate_bytes_),    whole(iterate_[1 - p], iterate_bytes_),
-          whole(change_, 4)};
+          whole(change_, 32)};
       sets_for_[p] = sets_.allocate(bindings);
     }
+    decide_sets_.reset();
+    const std::array<vk::BufferRange, 1> state = {whole(change_, 32)};
+    decide_set_ = decide_sets_.allocate(state);
     pending_fixed_.clear();
     std::vector<uint32_t> fixed(s.fixed.begin(), s.fixed.end());
     for (uint32_t& f : fixed) f = f != 0;
@@ -120,55 +131,62 @@ class VkJacobiKernel final : public JacobiKernel {
     stats_ = {};
     const uint64_t nv = num_vertices();
     if (nv == 0) return jacobi_cpu(JacobiSystem{}, x, params);  // no vertices, no device work
-    JacobiReport report;
-    if (params.max_sweeps == 0) return report;
+    if (params.max_sweeps == 0) return {};
 
     const JacobiSweepParams sweep{0, 0, params.omega, 1 - params.omega, 0, 0};
-    const uint32_t zero = 0;
-    uint32_t change_bits = 0;
-    int current = 0;  // the iterate buffer holding the latest sweep
-    bool downloaded = false;
+    // The run's state on the device (poisson_jacobi_decide.comp): change bits, stopped,
+    // sweeps at the last check, its change bits, the sweeps' indirect workgroup counts.
+    const uint32_t groups = uint32_t(div_up(nv, workgroup_size_));
+    const std::array<uint32_t, 8> start = {0, 0, 0, 0, groups, 1, 1, 0};
+    std::array<uint32_t, 4> state = {0, 0, 0, 0};
+    int current = 0;        // the iterate buffer the next recorded sweep reads
+    uint32_t recorded = 0;  // sweeps recorded so far
     stream_.begin();
     if (!pending_fixed_.empty()) {
       stream_.upload(fixed_, 0, pending_fixed_.data(), pending_fixed_.size() * 4);
       pending_fixed_.clear();
     }
     stream_.upload(iterate_[0], 0, x.data(), x.size_bytes());
-    while (report.sweeps < params.max_sweeps) {
-      // Sweeps up to the next check sweep, or to max_sweeps if that comes first.
-      const uint64_t next_check =
-          (uint64_t(report.sweeps) / params.check_every + 1) * params.check_every;
-      const auto end = uint32_t(std::min<uint64_t>(next_check, params.max_sweeps));
-      const bool check = end == next_check;
-      if (report.sweeps > 0) stream_.begin();
-      if (check) stream_.upload(change_, 0, &zero, 4);
-      for (uint32_t s = report.sweeps; s < end; ++s) {
-        if (s > report.sweeps) stream_.barrier();  // this sweep reads the last one's output
-        JacobiSweepParams p = sweep;
-        p.check = check && s + 1 == end;
-        record_sweep(current, p);
-        current = 1 - current;
-      }
-      if (check) stream_.download(change_, 0, &change_bits, 4);
-      if (end == params.max_sweeps) {  // the last batch either way: read x back with it
-        stream_.download(iterate_[current], 0, x.data(), x.size_bytes());
-        downloaded = true;
-      }
-      submit();
-      report.sweeps = end;
-      if (check) {
-        report.last_change = std::bit_cast<float>(change_bits);
-        if (report.last_change < params.tolerance) {
-          report.converged = true;
-          break;
+    stream_.upload(change_, 0, start.data(), sizeof start);
+    // Checks per submit: 1, 2, 4, … up to checks_per_submit_, so a solve that converges at
+    // its first checks (the hybrid's later rounds start near their solution) records few
+    // sweeps past them, and a long one waits once per checks_per_submit_ checks.
+    for (uint32_t budget = 1; recorded < params.max_sweeps && state[1] == 0;
+         budget = std::min(2 * budget, checks_per_submit_)) {
+      if (recorded > 0) stream_.begin();
+      bool first = true;  // the submit's first sweep needs no barrier before it
+      for (uint32_t checks = 0; checks < budget && recorded < params.max_sweeps;) {
+        // Sweeps up to the next check sweep, or to max_sweeps if that comes first.
+        const uint64_t next_check = (uint64_t(recorded) / params.check_every + 1) * params.check_every;
+        const auto end = uint32_t(std::min<uint64_t>(next_check, params.max_sweeps));
+        const bool check = end == next_check;
+        for (uint32_t s = recorded; s < end; ++s) {
+          if (!first) stream_.barrier();  // this sweep reads the last one's output (and the stop flag)
+          first = false;
+          JacobiSweepParams p = sweep;
+          p.check = check && s + 1 == end;
+          record_sweep(current, p);
+          current = 1 - current;
+        }
+        recorded = end;
+        if (check) {
+          stream_.barrier();
+          const JacobiDecideParams decide{end, params.tolerance};
+          stream_.dispatch(decide_, decide_set_, &decide, 1);
+          ++checks;
         }
       }
-    }
-    if (!downloaded) {
-      stream_.begin();
-      stream_.download(iterate_[current], 0, x.data(), x.size_bytes());
+      stream_.download(change_, 0, state.data(), sizeof state);
       submit();
     }
+    JacobiReport report;
+    report.converged = state[1] != 0;
+    report.sweeps = report.converged ? state[2] : params.max_sweeps;
+    report.last_change = std::bit_cast<float>(state[3]);
+    // After n sweeps from iterate 0 the latest is iterate n mod 2 (stopped sweeps write nothing).
+    stream_.begin();
+    stream_.download(iterate_[report.sweeps % 2], 0, x.data(), x.size_bytes());
+    submit();
     return report;
   }
 
@@ -187,12 +205,19 @@ class VkJacobiKernel final : public JacobiKernel {
     return vk::BufferRange{a.handle(), 0, bytes};
   }
 
-  // One sweep reading iterate `from`: as many dispatches as the workgroup count limit needs
-  // (independent vertex ranges, no barrier between them).
+  // One sweep reading iterate `from`: one dispatch of the state's indirect count (none once
+  // stopped), or as many direct dispatches as the workgroup count limit needs (independent
+  // vertex ranges, no barrier between them; the shader's stop check skips them).
   void record_sweep(int from, JacobiSweepParams params) {
     const uint64_t nv = num_vertices();
     const uint64_t wg = workgroup_size_;
     const uint64_t per_dispatch = uint64_t(context_.properties().max_workgroup_count_x) * wg;
+    if (nv <= per_dispatch) {
+      params.vertex_begin = 0;
+      params.vertex_count = uint32_t(nv);
+      stream_.dispatch_indirect(pipeline_, sets_for_[from], &params, change_, 16);
+      return;
+    }
     for (uint64_t b = 0; b < nv; b += per_dispatch) {
       const uint64_t n = std::min(per_dispatch, nv - b);
       params.vertex_begin = uint32_t(b);
@@ -210,8 +235,10 @@ class VkJacobiKernel final : public JacobiKernel {
 
   vk::Context& context_;
   uint32_t workgroup_size_;
-  vk::ComputePipeline pipeline_;
-  vk::DescriptorSets sets_;
+  uint32_t checks_per_submit_;
+  vk::ComputePipeline pipeline_, decide_;
+  vk::DescriptorSets sets_, decide_sets_;
+  VkDescriptorSet decide_set_ = VK_NULL_HANDLE;
   vk::CommandStream stream_;
   // The system: set once.
   vk::StorageArray offsets_, neighbours_, weights_, fixed_;

@@ -28,8 +28,20 @@ struct JacobiSweepParams {
 };
 static_assert(sizeof(JacobiSweepParams) == 24, "must match poisson_jacobi.comp");
 
+// Push constants of compute_shaders/poisson_jacobi_decide.comp.
+struct JacobiDecideParams {
+  uint32_t sweeps;  // sweeps done at this check
+  float tolerance;
+};
+static_assert(sizeof(JacobiDecideParams) == 8, "must match poisson_jacobi_decide.comp");
+
 struct JacobiVkOptions {
   uint32_t workgroup_size = 0;  // 0: vk::default_workgroup_size
+  // The most convergence checks recorded into one submit (≥ 1); a run's submits hold 1, 2,
+  // 4, … of them up to this. The stop rule runs on the device, so sweeps past the converged
+  // check are skipped there, not run: the CPU's sweep count whatever this is. More checks
+  // per submit: fewer waits, more (empty) dispatches recorded after convergence.
+  uint32_t checks_per_submit = 8;
 };
 
 // Throws kdsm::Error (kDevice) when no Vulkan device is usable, kUnsupported when it lacks

@@ -352,6 +352,16 @@ Problem shirt_problem(uint32_t seed) {
   return p;
 }
 
+// Submits of a Vulkan run of `batches` sweep batches (each up to a check or max_sweeps):
+// 1, 2, 4, … batches up to `most` to a submit, then the copy-only read-back.
+uint32_t expected_submits(uint32_t batches, uint32_t most) {
+  uint32_t submits = 1;
+  for (uint32_t budget = 1; batches > 0; budget = std::min(2 * budget, most), ++submits) {
+    batches -= std::min(batches, budget);
+  }
+  return submits;
+}
+
 struct Agreement {
   size_t not_bit_equal = 0;
   double max_relative = 0;  // over free entries
@@ -427,8 +437,7 @@ TEST_F(PoissonJacobiConformance, IteratesAfterKSweepsMatchTheCpu) {
           EXPECT_NEAR(g.last_change, r.last_change, kIterateRelative * r.last_change) << what;
           const Agreement a = compare(p, p.x, want, got, kIterateRelative, what);
           const kernels::JacobiVkStats stats = kernels::jacobi_vk_stats(*gpu);
-          // One submit per batch up to a check sweep or max_sweeps, the download in the last.
-          EXPECT_EQ(stats.submits, (k + check_every - 1) / check_every) << what;
+          EXPECT_EQ(stats.submits, expected_submits((k + check_every - 1) / check_every, 8)) << what;
           entries += 3 * p.system.num_vertices();
           not_bit_equal += a.not_bit_equal;
           max_relative = std::max(max_relative, a.max_relative);
@@ -444,41 +453,49 @@ TEST_F(PoissonJacobiConformance, IteratesAfterKSweepsMatchTheCpu) {
 }
 
 TEST_F(PoissonJacobiConformance, ConvergedRunsTakeTheCpuSweepsAndMatchTheDirectSolve) {
-  auto gpu = kernels::make_jacobi_vk();
   auto cpu = kernels::make_jacobi_cpu();
-  EXPECT_EQ(gpu->backend_name(), "vulkan");
-  for (uint32_t seed : {1u, 2u}) {
-    const Problem p = make_problem(seed, 20, 0.04f);
-    kernels::JacobiParams params;
-    params.tolerance = 1e-8f;  // as the CPU test
-    cpu->set_system(p.system);
-    gpu->set_system(p.system);
-    std::vector<float> want = p.x, got = p.x;
-    const kernels::JacobiReport r = cpu->run(want, params);
-    kernels::jacobi_vk_fill_iterates(*gpu, std::numeric_limits<float>::quiet_NaN());
-    const auto t0 = std::chrono::steady_clock::now();
-    const kernels::JacobiReport g = gpu->run(got, params);
-    const double gpu_wall =
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    const std::string what = "seed " + std::to_string(seed);
-    EXPECT_TRUE(r.converged) << what;
-    EXPECT_TRUE(g.converged) << what;
-    EXPECT_EQ(g.sweeps, r.sweeps) << what;
-    EXPECT_NEAR(g.last_change, r.last_change, kIterateRelative * r.last_change) << what;
-    const Agreement a = compare(p, p.x, want, got, kIterateRelative, what);
-    const std::vector<double> exact = direct(p);
-    double worst = 0;
-    for (size_t i = 0; i < exact.size(); ++i) {
-      worst = std::max(worst, std::abs(double(got[i]) - exact[i]));
+  // The stop rule runs on the device, several checks to a submit: any number of them gives
+  // the CPU's sweeps and bits, in the submits expected_submits counts.
+  for (uint32_t per_submit : {1u, 3u, 8u}) {
+    kernels::JacobiVkOptions options;
+    options.checks_per_submit = per_submit;
+    auto gpu = kernels::make_jacobi_vk(options);
+    EXPECT_EQ(gpu->backend_name(), "vulkan");
+    for (uint32_t seed : {1u, 2u}) {
+      const Problem p = make_problem(seed, 20, 0.04f);
+      kernels::JacobiParams params;
+      params.tolerance = 1e-8f;  // as the CPU test
+      cpu->set_system(p.system);
+      gpu->set_system(p.system);
+      std::vector<float> want = p.x, got = p.x;
+      const kernels::JacobiReport r = cpu->run(want, params);
+      kernels::jacobi_vk_fill_iterates(*gpu, std::numeric_limits<float>::quiet_NaN());
+      const auto t0 = std::chrono::steady_clock::now();
+      const kernels::JacobiReport g = gpu->run(got, params);
+      const double gpu_wall =
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      const std::string what = "seed " + std::to_string(seed) + ", " + std::to_string(per_submit) + " checks a submit";
+      EXPECT_TRUE(r.converged) << what;
+      EXPECT_TRUE(g.converged) << what;
+      EXPECT_EQ(g.sweeps, r.sweeps) << what;
+      EXPECT_NEAR(g.last_change, r.last_change, kIterateRelative * r.last_change) << what;
+      const Agreement a = compare(p, p.x, want, got, kIterateRelative, what);
+      const std::vector<double> exact = direct(p);
+      double worst = 0;
+      for (size_t i = 0; i < exact.size(); ++i) {
+        worst = std::max(worst, std::abs(double(got[i]) - exact[i]));
+      }
+      EXPECT_LT(worst, 1e-6) << what;  // the CPU test's bound and reason
+      const kernels::JacobiVkStats stats = kernels::jacobi_vk_stats(*gpu);
+      const uint32_t checks = r.sweeps / params.check_every;
+      EXPECT_EQ(stats.submits, expected_submits(checks, per_submit)) << what;
+      std::cout << "[ report   ] " << what << ": " << p.system.num_vertices() << " vertices, "
+                << g.sweeps << " sweeps; cpu " << cpu->last_device_ms() << " ms, vulkan "
+                << gpu->last_device_ms() << " ms device / " << gpu_wall << " ms wall in "
+                << stats.submits << " submits; " << a.not_bit_equal
+                << " free entries not bit-equal, max relative " << a.max_relative
+                << ", max |vulkan − direct| " << worst << " m\n";
     }
-    EXPECT_LT(worst, 1e-6) << what;  // the CPU test's bound and reason
-    const kernels::JacobiVkStats stats = kernels::jacobi_vk_stats(*gpu);
-    std::cout << "[ report   ] " << what << ": " << p.system.num_vertices() << " vertices, "
-              << g.sweeps << " sweeps; cpu " << cpu->last_device_ms() << " ms, vulkan "
-              << gpu->last_device_ms() << " ms device / " << gpu_wall << " ms wall in "
-              << stats.submits << " submits; " << a.not_bit_equal
-              << " free entries not bit-equal, max relative " << a.max_relative
-              << ", max |vulkan − direct| " << worst << " m\n";
   }
 }
 
@@ -512,8 +529,8 @@ TEST_F(PoissonJacobiConformance, ANewMaskOnTheSameLaplacianSendsOnlyTheMask) {
     const uint64_t run_up = gpu->tally().bytes_up - mid.bytes_up;
     const std::string what = "round " + std::to_string(round);
     compare(p, p.x, want, got, kIterateRelative, what);
-    // A run sends x and, before each of its 24 / 8 check sweeps, the zeroed change word.
-    const uint64_t run_bytes = 3 * nv * 4 + 4 * (params.max_sweeps / params.check_every);
+    // A run sends x and its 32-byte state (zeroed, and the sweeps' workgroup counts).
+    const uint64_t run_bytes = 3 * nv * 4 + 32;
     if (round == 1) {
       EXPECT_EQ(set_up, 0u) << what;                     // deferred to the run
       EXPECT_EQ(run_up, run_bytes + nv * 4) << what;     // and the mask

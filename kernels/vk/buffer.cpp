@@ -80,6 +80,7 @@ void StorageArray::reserve(VkDeviceSize bytes) {
   if (buffer_.handle() != VK_NULL_HANDLE && buffer_.size() >= bytes) return;
   buffer_ = Buffer();  // free first: peak memory stays one buffer
   constexpr VkBufferUsageFlags kUsage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT |
+                                        VK_BUFFER_USAGE_INDIRECT_BUFFER_BIT |
                                         VK_BUFFER_USAGE_UNIFORM_BUFFER_BIT |
                                         VK_BUFFER_USAGE_TRANSFER_SRC_BIT |
                                         VK_BUFFER_USAGE_TRANSFER_DST_BIT;

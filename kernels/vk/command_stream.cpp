@@ -105,20 +105,12 @@ void CommandStream::upload(StorageArray& dst, VkDeviceSize offset, const void* s
   pending_transfer_writes_ = true;
 }
 
-void CommandStream::dispatch(const ComputePipeline& pipeline, VkDescriptorSet set,
-                             const void* push, uint32_t groups_x, uint32_t groups_y,
-                             uint32_t groups_z) {
+void CommandStream::bind(const ComputePipeline& pipeline, VkDescriptorSet set, const void* push) {
   if (pending_transfer_writes_) {
     memory_barrier(VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT,
-                   VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
-                   VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT);
+                   VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_DRAW_INDIRECT_BIT,
+                   VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_INDIRECT_COMMAND_READ_BIT);
     pending_transfer_writes_ = false;
-  }
-  const DeviceProperties& props = context_.properties();
-  if (groups_x > props.max_workgroup_count_x || groups_y > props.max_workgroup_count_y) {
-    throw Error("vulkan", ErrorKind::kInternal,
-                std::string(pipeline.name()) + ": dispatch of " + std::to_string(groups_x) +
-                    "×" + std::to_string(groups_y) + " workgroups exceeds the device limit");
   }
   vkCmdBindPipeline(commands_, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline.handle());
   vkCmdBindDescriptorSets(commands_, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline.layout(), 0, 1,
@@ -127,7 +119,27 @@ void CommandStream::dispatch(const ComputePipeline& pipeline, VkDescriptorSet se
     vkCmdPushConstants(commands_, pipeline.layout(), VK_SHADER_STAGE_COMPUTE_BIT, 0,
                        pipeline.push_constant_bytes(), push);
   }
+}
+
+void CommandStream::dispatch(const ComputePipeline& pipeline, VkDescriptorSet set,
+                             const void* push, uint32_t groups_x, uint32_t groups_y,
+                             uint32_t groups_z) {
+  const DeviceProperties& props = context_.properties();
+  if (groups_x > props.max_workgroup_count_x || groups_y > props.max_workgroup_count_y) {
+    throw Error("vulkan", ErrorKind::kInternal,
+                std::string(pipeline.name()) + ": dispatch of " + std::to_string(groups_x) +
+                    "×" + std::to_string(groups_y) + " workgroups exceeds the device limit");
+  }
+  bind(pipeline, set, push);
   vkCmdDispatch(commands_, groups_x, groups_y, groups_z);
+  pending_shader_writes_ = true;
+  ++dispatches_;
+}
+
+void CommandStream::dispatch_indirect(const ComputePipeline& pipeline, VkDescriptorSet set, const void* push,
+                                      const StorageArray& args, VkDeviceSize offset) {
+  bind(pipeline, set, push);
+  vkCmdDispatchIndirect(commands_, args.handle(), offset);
   pending_shader_writes_ = true;
   ++dispatches_;
 }
@@ -135,8 +147,8 @@ void CommandStream::dispatch(const ComputePipeline& pipeline, VkDescriptorSet se
 void CommandStream::barrier() {
   memory_barrier(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
                  VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT,
-                 VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
-                 VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT);
+                 VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_DRAW_INDIRECT_BIT,
+                 VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_INDIRECT_COMMAND_READ_BIT);
   pending_transfer_writes_ = false;
 }
 

@@ -38,7 +38,12 @@ class CommandStream {
   void upload(StorageArray& dst, VkDeviceSize offset, const void* src, VkDeviceSize bytes);
   void dispatch(const ComputePipeline& pipeline, VkDescriptorSet set, const void* push,
                 uint32_t groups_x, uint32_t groups_y = 1, uint32_t groups_z = 1);
-  // Orders everything recorded so far before everything recorded after (shader to shader).
+  // A dispatch whose workgroup counts (3 uints) are read from `args` at `offset` when it
+  // runs: a count a shader wrote before (after a barrier()), 0 for none.
+  void dispatch_indirect(const ComputePipeline& pipeline, VkDescriptorSet set, const void* push,
+                         const StorageArray& args, VkDeviceSize offset);
+  // Orders everything recorded so far before everything recorded after (shader to shader,
+  // and shader writes to the counts of a dispatch_indirect).
   void barrier();
   void download(StorageArray& src, VkDeviceSize offset, void* dst, VkDeviceSize bytes);
   // Submits, waits, performs the host side of downloads. Returns the GPU time of the
@@ -56,6 +61,7 @@ class CommandStream {
   Counters counters() const { return counters_; }
 
  private:
+  void bind(const ComputePipeline& pipeline, VkDescriptorSet set, const void* push);
   Buffer& staging(VkDeviceSize bytes, bool readback);
   void memory_barrier(VkPipelineStageFlags src_stage, VkAccessFlags src_access,
                       VkPipelineStageFlags dst_stage, VkAccessFlags dst_access);
