@@ -17,6 +17,7 @@
 #include <span>
 #include <string_view>
 
+#include "device_array.h"
 #include "kernel_tally.h"
 
 namespace kdsm::kernels {
@@ -80,6 +81,11 @@ class LbsKernel {
   // Vulkan, the compute loop's wall time on the CPU.
   double last_device_ms() const { return last_device_ms_; }
   const KernelTally& tally() const { return tally_; }  // kernel_tally.h: its runs so far
+  // The last run's output (B×I×3 floats) where it still lies on the device, for another
+  // kernel of this backend to read without a round trip through the host (point-in-tet's
+  // run_batch); valid until the next run. Null on the CPU, and when the run was too large
+  // to stay on the device whole.
+  virtual const DeviceArray* device_output() const { return nullptr; }
 
   uint32_t num_vertices() const { return num_vertices_; }
   uint32_t num_joints() const { return num_joints_; }

@@ -64,6 +64,7 @@ class VkLbsKernel final : public LbsKernel {
 
   std::string_view backend_name() const override { return "vulkan"; }
   LbsVkStats stats() const { return stats_; }
+  const DeviceArray* device_output() const override { return output_.bytes() ? &output_ : nullptr; }
 
  protected:
   void do_set_rig(const LbsRig& rig) override {
@@ -96,6 +97,7 @@ class VkLbsKernel final : public LbsKernel {
   void do_run(std::span<const float> transforms, std::span<const uint32_t> indices,
               uint32_t num_poses, std::span<float> out) override {
     const vk::StreamTally tallied(stream_, tally_);
+    output_ = {};
     const uint64_t i_count = indices.empty() ? num_vertices() : indices.size();
     const uint64_t pose_out_bytes = i_count * 12;
     const uint64_t pose_t_bytes = uint64_t(num_joints()) * 48;
@@ -150,6 +152,8 @@ class VkLbsKernel final : public LbsKernel {
       stats_.dispatches += stream_.dispatches();
       ++stats_.submits;
     }
+    // One slab holds the whole batch: it stays on the device for the next kernel.
+    if (slab_poses >= num_poses) output_ = vk::DeviceRange(context_, out_.handle(), 0, num_poses * pose_out_bytes);
   }
 
  private:
@@ -224,6 +228,7 @@ class VkLbsKernel final : public LbsKernel {
   uint64_t max_slab_ = 0;
   uint32_t poses_per_invocation_ = 1;
   LbsVkStats stats_;
+  vk::DeviceRange output_;  // the last run's output, when one slab held it
 };
 
 }  // namespace

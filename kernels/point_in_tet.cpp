@@ -219,6 +219,24 @@ void PointInTetKernel::set_mesh(std::span<const uint32_t> tets, uint32_t num_ver
   do_set_mesh(tets, bvh);
 }
 
+namespace {
+
+void check_params(const PointInTetParams& params) {
+  if (!(params.epsilon >= 0) || !(params.margin >= 0)) {
+    throw Error("embed", ErrorKind::kInput, "point-in-tet: negative epsilon or margin");
+  }
+  if (!(params.sweep_cell > 0 && params.sweep_cell < 1e3f)) {
+    throw Error("embed", ErrorKind::kInput,
+                "point-in-tet: sweep cell scale " + std::to_string(params.sweep_cell) + " is outside (0, 1000)");
+  }
+}
+
+double ms_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+}
+
+}  // namespace
+
 void PointInTetKernel::run(std::span<const float> vertices, std::span<const float> points,
                            const PointInTetParams& params, TetCandidates* candidates,
                            TetCandidates* parents) {
@@ -228,17 +246,63 @@ void PointInTetKernel::run(std::span<const float> vertices, std::span<const floa
                     std::to_string(num_vertices_) + " vertices, " + std::to_string(points.size()) +
                     " point floats");
   }
-  if (!(params.epsilon >= 0) || !(params.margin >= 0)) {
-    throw Error("embed", ErrorKind::kInput, "point-in-tet: negative epsilon or margin");
-  }
-  if (!(params.sweep_cell > 0 && params.sweep_cell < 1e3f)) {
-    throw Error("embed", ErrorKind::kInput,
-                "point-in-tet: sweep cell scale " + std::to_string(params.sweep_cell) + " is outside (0, 1000)");
-  }
+  check_params(params);
   const auto start = std::chrono::steady_clock::now();
   do_run(vertices, points, params, candidates, parents);
-  tally_.add_run(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count(),
-                 last_device_ms_);
+  tally_.add_run(ms_since(start), last_device_ms_);
+}
+
+void PointInTetKernel::run_batch(const BatchVertices& vertices, std::span<const std::span<const float>> points,
+                                 const PointInTetParams& params, const PointInTetWant& want,
+                                 std::span<PointInTetResult> results) {
+  const size_t b = points.size(), pose_floats = size_t(num_vertices_) * 3;
+  if (results.size() != b) {
+    throw Error("embed", ErrorKind::kInput,
+                "point-in-tet batch: " + std::to_string(results.size()) + " results for " + std::to_string(b) +
+                    " poses");
+  }
+  if (vertices.host.size() != pose_floats && vertices.host.size() != b * pose_floats) {
+    throw Error("embed", ErrorKind::kInput,
+                "point-in-tet batch: " + std::to_string(vertices.host.size()) + " vertex floats for " +
+                    std::to_string(b) + " poses of " + std::to_string(num_vertices_) + " vertices");
+  }
+  if (vertices.device && vertices.device->bytes() != vertices.host.size_bytes()) {
+    throw Error("embed", ErrorKind::kInput,
+                "point-in-tet batch: the device's vertices (" + std::to_string(vertices.device->bytes()) +
+                    " bytes) are not the host's (" + std::to_string(vertices.host.size_bytes()) + ")");
+  }
+  for (size_t p = 0; p < b; ++p) {
+    if (points[p].size() % 3) {
+      throw Error("embed", ErrorKind::kInput,
+                  "point-in-tet batch: pose " + std::to_string(p) + " has " + std::to_string(points[p].size()) +
+                      " point floats");
+    }
+  }
+  check_params(params);
+  if (b == 0) return;
+  const auto start = std::chrono::steady_clock::now();
+  do_run_batch(vertices, points, params, want, results);
+  tally_.add_run(ms_since(start), last_device_ms_);
+}
+
+void PointInTetKernel::do_run_batch(const BatchVertices& vertices, std::span<const std::span<const float>> points,
+                                    const PointInTetParams& params, const PointInTetWant& want,
+                                    std::span<PointInTetResult> results) {
+  const size_t pose_floats = size_t(num_vertices_) * 3;
+  const bool shared = vertices.host.size() == pose_floats;
+  double device_ms = 0.0;
+  for (size_t p = 0; p < points.size(); ++p) {
+    PointInTetResult& r = results[p];
+    do_run(vertices.host.subspan(shared ? 0 : p * pose_floats, pose_floats), points[p], params, &r.candidates,
+           want.parents ? &r.parents : nullptr);
+    if (!want.candidate_lists) {
+      r.candidates.tets.clear();
+      r.candidates.bary.clear();
+    }
+    if (!want.parents) r.parents = {};
+    device_ms += last_device_ms_;
+  }
+  last_device_ms_ = device_ms;
 }
 
 }  // namespace kdsm::kernels

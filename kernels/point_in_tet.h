@@ -30,6 +30,7 @@
 #include <string_view>
 #include <vector>
 
+#include "device_array.h"
 #include "kernel_tally.h"
 
 namespace kdsm::kernels {
@@ -90,6 +91,27 @@ struct PointInTetParams {
 void prune_candidates(std::span<const uint32_t> tets, const TetCandidates& in, size_t point,
                       std::vector<uint32_t>& out_tets, std::vector<float>& out_bary);
 
+// One pose's answer in a batch (PointInTetKernel::run_batch).
+struct PointInTetResult {
+  TetCandidates candidates;  // offsets always (the counts); tets and bary when asked
+  TetCandidates parents;     // when asked
+};
+
+// The vertices of a batch of B poses: `host` holds B×V×3 floats (pose-major), or V×3 that
+// every pose shares (a rest KDSM: uploaded once for the batch). `device`, when set, is the
+// same B×V×3 floats already in this backend's device memory (LbsKernel::device_output());
+// a Vulkan kernel copies them there on the device instead of uploading `host`.
+struct BatchVertices {
+  std::span<const float> host;
+  const DeviceArray* device = nullptr;
+};
+
+// What run_batch returns per pose.
+struct PointInTetWant {
+  bool candidate_lists = false;  // the candidates' tets and barycentrics, not only their counts
+  bool parents = true;
+};
+
 class PointInTetKernel {
  public:
   virtual ~PointInTetKernel() = default;
@@ -103,6 +125,14 @@ class PointInTetKernel {
   void run(std::span<const float> vertices, std::span<const float> points,
            const PointInTetParams& params, TetCandidates* candidates, TetCandidates* parents);
 
+  // B poses at once (B = points.size(); points[b]: pose b's #P_b×3), the same candidates and
+  // parents as B calls of run(). On Vulkan the whole batch is one submit (two when the
+  // candidate arrays must grow), its vertices taken from vertices.device when given. One
+  // tally run per batch. Throws kdsm::Error on bad shapes.
+  void run_batch(const BatchVertices& vertices, std::span<const std::span<const float>> points,
+                 const PointInTetParams& params, const PointInTetWant& want,
+                 std::span<PointInTetResult> results);
+
   virtual std::string_view backend_name() const = 0;
   double last_device_ms() const { return last_device_ms_; }
   const KernelTally& tally() const { return tally_; }  // kernel_tally.h: its runs so far
@@ -112,6 +142,11 @@ class PointInTetKernel {
   virtual void do_run(std::span<const float> vertices, std::span<const float> points,
                       const PointInTetParams& params, TetCandidates* candidates,
                       TetCandidates* parents) = 0;
+  // Default: do_run per pose (the CPU backend; its query is threaded within a pose).
+  // vertices.host has B×V×3 or V×3 floats (checked).
+  virtual void do_run_batch(const BatchVertices& vertices, std::span<const std::span<const float>> points,
+                            const PointInTetParams& params, const PointInTetWant& want,
+                            std::span<PointInTetResult> results);
   double last_device_ms_ = 0.0;
   KernelTally tally_;
   uint32_t num_vertices_ = 0, num_tets_ = 0;

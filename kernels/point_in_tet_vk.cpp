@@ -16,7 +16,9 @@
 
 #include <algorithm>
 #include <array>
+#include <memory>
 #include <string>
+#include <vector>
 
 #include "error.h"
 #include "point_in_tet_prune_spv.h"
@@ -50,6 +52,23 @@ struct Stage {
   vk::DescriptorSets sets;
 };
 
+// The per-pose arrays of a run: one slot per pose of a batch (run() uses slot 0).
+struct Slot {
+  explicit Slot(vk::Context& c)
+      : vertices(c), points(c), boxes(c), counts(c), block_sums(c), offsets(c), cand_tets(c), cand_bary(c),
+        parent_tets(c), parent_bary(c), parent_counts(c) {}
+  vk::StorageArray vertices, points, boxes, counts, block_sums, offsets;
+  vk::StorageArray cand_tets, cand_bary, parent_tets, parent_bary, parent_counts;
+  vk::BufferRange vertex_range;  // the vertices the refit and the query read (maybe another slot's)
+  uint64_t np = 0;
+  uint64_t point_bytes = 4, count_bytes = 4, offset_bytes = 4, block_bytes = 4;
+  uint32_t num_blocks = 0;
+  uint64_t capacity = 0;  // candidate entries the arrays hold (grows, never shrinks)
+  // Download targets (sized before recording: the copies land there after the wait).
+  std::vector<uint32_t> host_offsets, host_cand_tets, host_parent_tets, host_parent_counts;
+  std::vector<float> host_cand_bary, host_parent_bary;
+};
+
 class VkPointInTetKernel final : public PointInTetKernel {
  public:
   VkPointInTetKernel(vk::Context& context, const PointInTetVkOptions& options)
@@ -70,18 +89,7 @@ class VkPointInTetKernel final : public PointInTetKernel {
         stream_(context),
         tets_(context),
         leaf_tets_(context),
-        nodes_(context),
-        vertices_(context),
-        points_(context),
-        boxes_(context),
-        counts_(context),
-        block_sums_(context),
-        offsets_(context),
-        cand_tets_(context),
-        cand_bary_(context),
-        parent_tets_(context),
-        parent_bary_(context),
-        parent_counts_(context) {
+        nodes_(context) {
     const uint64_t device_range = context.properties().max_storage_buffer_range;
     max_binding_ = options.max_binding_bytes ? std::min(options.max_binding_bytes, device_range)
                                              : device_range;
@@ -96,12 +104,14 @@ class VkPointInTetKernel final : public PointInTetKernel {
     }
     std::vector<float> boxes(num_nodes_ * 6);
     if (num_tets_ == 0) return boxes;
-    reserve_pose(vertices.size_bytes(), 0);
+    Slot& s = slot(0);
+    reserve_pose(s, 0);
     stream_.begin();
     refit_.sets.reset();
-    stream_.upload(vertices_, 0, vertices.data(), vertices.size_bytes());
-    record_refit(margin);
-    stream_.download(boxes_, 0, boxes.data(), boxes.size() * sizeof(float));
+    upload_vertices(s, vertices.data());
+    const size_t active[1] = {0};
+    record_refit(active, margin);
+    stream_.download(s.boxes, 0, boxes.data(), boxes.size() * sizeof(float));
     stream_.submit_and_wait();
     return boxes;
   }
@@ -129,7 +139,6 @@ class VkPointInTetKernel final : public PointInTetKernel {
     tets_.reserve(tets_bytes_);
     leaf_tets_.reserve(leaf_bytes_);
     nodes_.reserve(nodes_bytes_);
-    boxes_.reserve(std::max<uint64_t>(4, num_nodes_ * 24));
     stream_.begin();
     stream_.upload(tets_, 0, tets.data(), tets.size_bytes());
     stream_.upload(leaf_tets_, 0, bvh.leaf_tets.data(), bvh.leaf_tets.size() * 4);
@@ -140,85 +149,159 @@ class VkPointInTetKernel final : public PointInTetKernel {
   void do_run(std::span<const float> vertices, std::span<const float> points,
               const PointInTetParams& params, TetCandidates* candidates,
               TetCandidates* parents) override {
+    const std::span<const float> one[1] = {points};
+    PointInTetResult r;
+    run_slots(BatchVertices{vertices}, one, params, PointInTetWant{candidates != nullptr, parents != nullptr},
+              {&r, 1});
+    if (candidates) *candidates = std::move(r.candidates);
+    if (parents) *parents = std::move(r.parents);
+  }
+
+  void do_run_batch(const BatchVertices& vertices, std::span<const std::span<const float>> points,
+                    const PointInTetParams& params, const PointInTetWant& want,
+                    std::span<PointInTetResult> results) override {
+    run_slots(vertices, points, params, want, results);
+  }
+
+ private:
+  // Every pose of the batch in slot b, all recorded in one command buffer phase by phase
+  // (each phase's dispatches for every slot, then one barrier), one submit; a second for
+  // the slots whose candidates overflowed their arrays.
+  void run_slots(const BatchVertices& vertices, std::span<const std::span<const float>> points,
+                 const PointInTetParams& params, const PointInTetWant& want, std::span<PointInTetResult> results) {
     const vk::StreamTally tallied(stream_, tally_);
-    const uint64_t np = points.size() / 3;
     stats_ = {};
     last_device_ms_ = 0.0;
-    if (np == 0 || num_tets_ == 0) {  // nothing to find: every list empty
-      for (TetCandidates* out : {candidates, parents}) {
-        if (out) *out = TetCandidates{std::vector<uint32_t>(np + 1, 0), {}, {}};
+    const uint64_t pose_bytes = uint64_t(num_vertices_) * 12;
+    const bool shared = vertices.host.size_bytes() == pose_bytes;
+    const vk::DeviceRange* resident = on_this_device(vertices.device);
+    std::vector<size_t> active;  // the slots with points to find
+    for (size_t b = 0; b < points.size(); ++b) {
+      const uint64_t np = points[b].size() / 3;
+      if (np == 0 || num_tets_ == 0) {  // nothing to find: every list empty
+        results[b] = PointInTetResult{TetCandidates{std::vector<uint32_t>(np + 1, 0), {}, {}}, {}};
+        if (want.parents) results[b].parents = results[b].candidates;
+        continue;
       }
-      return;
+      Slot& s = slot(b);
+      s.num_blocks = uint32_t(div_up(np, uint64_t(workgroup_size_) * kScanItems));
+      if (s.num_blocks > context_.properties().max_workgroup_count_x || np >= UINT32_MAX) {
+        throw Error("embed", ErrorKind::kUnsupported,
+                    "point-in-tet: " + std::to_string(np) +
+                        " points exceed the device scan's "
+                        "workgroup count limit");
+      }
+      check_binding("vertices", pose_bytes);
+      check_binding("points", points[b].size_bytes());
+      if (s.capacity == 0) {
+        const uint64_t max_entries = max_binding_ / kEntryBytes;
+        s.capacity = std::min<uint64_t>(max_entries,
+                                        std::max<uint64_t>(1, initial_capacity_ ? initial_capacity_ : 4 * np));
+      }
+      reserve_pose(s, np);
+      reserve_entries(s);
+      active.push_back(b);
     }
-    const uint64_t wg = workgroup_size_;
-    num_blocks_ = uint32_t(div_up(np, wg * kScanItems));
-    if (num_blocks_ > context_.properties().max_workgroup_count_x || np >= UINT32_MAX) {
-      throw Error("embed", ErrorKind::kUnsupported,
-                  "point-in-tet: " + std::to_string(np) +
-                      " points exceed the device scan's "
-                      "workgroup count limit");
-    }
-    check_binding("vertices", vertices.size_bytes());
-    check_binding("points", points.size_bytes());
-    if (capacity_ == 0) {
-      const uint64_t max_entries = max_binding_ / kEntryBytes;
-      capacity_ = std::min<uint64_t>(
-          max_entries, std::max<uint64_t>(1, initial_capacity_ ? initial_capacity_ : 4 * np));
-    }
-    reserve_pose(vertices.size_bytes(), np);
-    reserve_entries();
+    if (active.empty()) return;
 
     // Submit 1: everything; normally the only one.
-    host_offsets_.assign(np + 1, 0);
     stream_.begin();
-    for (Stage* s : {&refit_, &count_, &fill_, &scan_, &prune_}) s->sets.reset();
-    stream_.upload(vertices_, 0, vertices.data(), vertices.size_bytes());
-    stream_.upload(points_, 0, points.data(), points.size_bytes());
-    record_refit(params.margin);
-    record_query(count_, np, -params.epsilon);
+    for (Stage* st : {&refit_, &count_, &fill_, &scan_, &prune_}) st->sets.reset();
+    for (const size_t b : active) {
+      Slot& s = slot(b);
+      s.host_offsets.assign(s.np + 1, 0);
+      if (resident) {
+        s.vertices.reserve(pose_bytes);
+        stream_.copy(*resident, shared ? 0 : b * pose_bytes, s.vertices, 0, pose_bytes);
+        s.vertex_range = whole(s.vertices, pose_bytes);
+      } else if (shared && b != active[0]) {
+        s.vertex_range = slot(active[0]).vertex_range;  // uploaded once for the batch
+      } else {
+        upload_vertices(s, vertices.host.data() + (shared ? 0 : b * num_vertices_ * 3));
+      }
+      stream_.upload(s.points, 0, points[b].data(), points[b].size_bytes());
+    }
+    record_refit(active, params.margin);
+    record_query(count_, active, -params.epsilon);
     stream_.barrier();
-    record_scan(np);
+    record_scan(active);
     stream_.barrier();
-    stream_.download(offsets_, 0, host_offsets_.data(), (np + 1) * 4);
-    record_fill_prune(np, -params.epsilon, candidates != nullptr, parents != nullptr);
+    for (const size_t b : active) {
+      Slot& s = slot(b);
+      stream_.download(s.offsets, 0, s.host_offsets.data(), (s.np + 1) * 4);
+    }
+    record_fill_prune(active, -params.epsilon, want);
     submit();
 
-    const uint64_t total = host_offsets_[np];
-    if (total > capacity_) {
-      // Submit 2: room for every entry, fill and prune again (the boxes and offsets stand).
+    std::vector<size_t> overflowed;
+    for (const size_t b : active) {
+      Slot& s = slot(b);
+      const uint64_t total = s.host_offsets[s.np];
+      if (total <= s.capacity) continue;
       check_binding("candidates", total * kEntryBytes);
-      capacity_ = std::min<uint64_t>(max_binding_ / kEntryBytes, total + total / 4 + 64);
-      reserve_entries();
+      s.capacity = std::min<uint64_t>(max_binding_ / kEntryBytes, total + total / 4 + 64);
+      reserve_entries(s);
+      overflowed.push_back(b);
+    }
+    if (!overflowed.empty()) {
+      // Submit 2: room for every entry, fill and prune again (the boxes and offsets stand).
       stream_.begin();
-      for (Stage* s : {&fill_, &prune_}) s->sets.reset();
-      record_fill_prune(np, -params.epsilon, candidates != nullptr, parents != nullptr);
+      for (Stage* st : {&fill_, &prune_}) st->sets.reset();
+      record_fill_prune(overflowed, -params.epsilon, want);
       submit();
     }
+    for (const size_t b : active) collect(slot(b), want, results[b]);
+  }
 
-    if (parents) {
+  // The slot's downloads as the run's answer: compacted parents, the candidates.
+  static void collect(Slot& s, const PointInTetWant& want, PointInTetResult& r) {
+    const uint64_t np = s.np, total = s.host_offsets[np];
+    if (want.parents) {
       TetCandidates out;
       out.offsets.reserve(np + 1);
       out.offsets.push_back(0);
       for (uint64_t p = 0; p < np; ++p) {
-        const uint32_t begin = host_offsets_[p], kept = host_parent_counts_[p];
-        out.tets.insert(out.tets.end(), host_parent_tets_.begin() + begin,
-                        host_parent_tets_.begin() + begin + kept);
-        out.bary.insert(out.bary.end(), host_parent_bary_.begin() + 4 * begin,
-                        host_parent_bary_.begin() + 4 * (begin + kept));
+        const uint32_t begin = s.host_offsets[p], kept = s.host_parent_counts[p];
+        out.tets.insert(out.tets.end(), s.host_parent_tets.begin() + begin,
+                        s.host_parent_tets.begin() + begin + kept);
+        out.bary.insert(out.bary.end(), s.host_parent_bary.begin() + 4 * begin,
+                        s.host_parent_bary.begin() + 4 * (begin + kept));
         out.offsets.push_back(uint32_t(out.tets.size()));
       }
-      *parents = std::move(out);
+      r.parents = std::move(out);
+    } else {
+      r.parents = {};
     }
-    if (candidates) {
-      host_cand_tets_.resize(total);
-      host_cand_bary_.resize(4 * total);
-      candidates->offsets = host_offsets_;
-      candidates->tets = host_cand_tets_;
-      candidates->bary = host_cand_bary_;
+    r.candidates.offsets = s.host_offsets;
+    if (want.candidate_lists) {
+      s.host_cand_tets.resize(total);
+      s.host_cand_bary.resize(4 * total);
+      r.candidates.tets = s.host_cand_tets;
+      r.candidates.bary = s.host_cand_bary;
+    } else {
+      r.candidates.tets.clear();
+      r.candidates.bary.clear();
     }
   }
 
- private:
+  // `device` as this kernel's kind of device array on its device, else null (uploaded).
+  const vk::DeviceRange* on_this_device(const DeviceArray* device) const {
+    const auto* range = dynamic_cast<const vk::DeviceRange*>(device);
+    return range && range->context() == &context_ ? range : nullptr;
+  }
+
+  Slot& slot(size_t b) {
+    while (slots_.size() <= b) slots_.push_back(std::make_unique<Slot>(context_));
+    return *slots_[b];
+  }
+
+  void upload_vertices(Slot& s, const float* vertices) {
+    const uint64_t bytes = std::max<uint64_t>(4, uint64_t(num_vertices_) * 12);
+    s.vertices.reserve(bytes);
+    stream_.upload(s.vertices, 0, vertices, uint64_t(num_vertices_) * 12);
+    s.vertex_range = whole(s.vertices, bytes);
+  }
+
   void check_binding(const char* what, uint64_t bytes) const {
     if (bytes > max_binding_) {
       throw Error("embed", ErrorKind::kUnsupported,
@@ -229,28 +312,28 @@ class VkPointInTetKernel final : public PointInTetKernel {
     }
   }
 
-  void reserve_pose(uint64_t vertex_bytes, uint64_t np) {
-    vertex_bytes_ = std::max<uint64_t>(4, vertex_bytes);
-    point_bytes_ = std::max<uint64_t>(4, np * 12);
-    count_bytes_ = std::max<uint64_t>(4, np * 4);
-    offset_bytes_ = (np + 1) * 4;
-    block_bytes_ = std::max<uint64_t>(4, uint64_t(num_blocks_) * 4);
-    vertices_.reserve(vertex_bytes_);
-    points_.reserve(point_bytes_);
-    counts_.reserve(count_bytes_);
-    offsets_.reserve(offset_bytes_);
-    block_sums_.reserve(block_bytes_);
-    parent_counts_.reserve(count_bytes_);
+  void reserve_pose(Slot& s, uint64_t np) {
+    s.np = np;
+    s.point_bytes = std::max<uint64_t>(4, np * 12);
+    s.count_bytes = std::max<uint64_t>(4, np * 4);
+    s.offset_bytes = (np + 1) * 4;
+    s.block_bytes = std::max<uint64_t>(4, uint64_t(s.num_blocks) * 4);
+    s.points.reserve(s.point_bytes);
+    s.boxes.reserve(std::max<uint64_t>(4, num_nodes_ * 24));
+    s.counts.reserve(s.count_bytes);
+    s.offsets.reserve(s.offset_bytes);
+    s.block_sums.reserve(s.block_bytes);
+    s.parent_counts.reserve(s.count_bytes);
   }
 
-  void reserve_entries() {
-    cand_tets_.reserve(capacity_ * 4);
-    cand_bary_.reserve(capacity_ * 16);
-    parent_tets_.reserve(capacity_ * 4);
-    parent_bary_.reserve(capacity_ * 16);
+  static void reserve_entries(Slot& s) {
+    s.cand_tets.reserve(s.capacity * 4);
+    s.cand_bary.reserve(s.capacity * 16);
+    s.parent_tets.reserve(s.capacity * 4);
+    s.parent_bary.reserve(s.capacity * 16);
   }
 
-  vk::BufferRange whole(const vk::StorageArray& a, uint64_t bytes) const {
+  static vk::BufferRange whole(const vk::StorageArray& a, uint64_t bytes) {
     return vk::BufferRange{a.handle(), 0, bytes};
   }
 
@@ -268,78 +351,102 @@ class VkPointInTetKernel final : public PointInTetKernel {
     }
   }
 
-  void record_refit(float margin) {
-    const std::array<vk::BufferRange, 5> bindings = {
-        whole(tets_, tets_bytes_), whole(leaf_tets_, leaf_bytes_), whole(nodes_, nodes_bytes_),
-        whole(vertices_, vertex_bytes_), whole(boxes_, num_nodes_ * 24)};
-    const VkDescriptorSet set = refit_.sets.allocate(bindings);
+  void record_refit(std::span<const size_t> slots, float margin) {
+    std::vector<VkDescriptorSet> sets;
+    for (const size_t b : slots) {
+      const Slot& s = slot(b);
+      const std::array<vk::BufferRange, 5> bindings = {whole(tets_, tets_bytes_), whole(leaf_tets_, leaf_bytes_),
+                                                       whole(nodes_, nodes_bytes_), s.vertex_range,
+                                                       whole(s.boxes, num_nodes_ * 24)};
+      sets.push_back(refit_.sets.allocate(bindings));
+    }
     for (size_t d = level_start_.size() - 1; d-- > 0;) {
-      PointInTetRefitParams params{0, 0, margin, 0};
-      dispatch_range(refit_, set, params, level_start_[d], level_start_[d + 1] - level_start_[d],
-                     [](PointInTetRefitParams& p, uint32_t b, uint32_t n) {
-                       p.node_begin = b;
-                       p.node_count = n;
-                     });
+      for (const VkDescriptorSet set : sets) {
+        PointInTetRefitParams params{0, 0, margin, 0};
+        dispatch_range(refit_, set, params, level_start_[d], level_start_[d + 1] - level_start_[d],
+                       [](PointInTetRefitParams& p, uint32_t b, uint32_t n) {
+                         p.node_begin = b;
+                         p.node_count = n;
+                       });
+      }
       stream_.barrier();  // the next level up reads these boxes; the query reads the root's
     }
   }
 
-  void record_query(Stage& stage, uint64_t np, float lowest) {
-    const std::array<vk::BufferRange, 10> bindings = {
-        whole(tets_, tets_bytes_),        whole(leaf_tets_, leaf_bytes_),
-        whole(nodes_, nodes_bytes_),      whole(vertices_, vertex_bytes_),
-        whole(boxes_, num_nodes_ * 24),   whole(points_, point_bytes_),
-        whole(counts_, count_bytes_),     whole(offsets_, offset_bytes_),
-        whole(cand_tets_, capacity_ * 4), whole(cand_bary_, capacity_ * 16)};
-    const VkDescriptorSet set = stage.sets.allocate(bindings);
-    const PointInTetQueryParams params{0, 0, lowest, uint32_t(capacity_)};
-    dispatch_range(stage, set, params, 0, np, [](PointInTetQueryParams& p, uint32_t b, uint32_t n) {
-      p.point_begin = b;
-      p.point_count = n;
-    });
+  void record_query(Stage& stage, std::span<const size_t> slots, float lowest) {
+    for (const size_t b : slots) {
+      const Slot& s = slot(b);
+      const std::array<vk::BufferRange, 10> bindings = {
+          whole(tets_, tets_bytes_),          whole(leaf_tets_, leaf_bytes_),
+          whole(nodes_, nodes_bytes_),        s.vertex_range,
+          whole(s.boxes, num_nodes_ * 24),    whole(s.points, s.point_bytes),
+          whole(s.counts, s.count_bytes),     whole(s.offsets, s.offset_bytes),
+          whole(s.cand_tets, s.capacity * 4), whole(s.cand_bary, s.capacity * 16)};
+      const VkDescriptorSet set = stage.sets.allocate(bindings);
+      const PointInTetQueryParams params{0, 0, lowest, uint32_t(s.capacity)};
+      dispatch_range(stage, set, params, 0, s.np, [](PointInTetQueryParams& p, uint32_t b, uint32_t n) {
+        p.point_begin = b;
+        p.point_count = n;
+      });
+    }
   }
 
-  void record_scan(uint64_t np) {
-    const std::array<vk::BufferRange, 3> bindings = {whole(counts_, count_bytes_),
-                                                     whole(block_sums_, block_bytes_),
-                                                     whole(offsets_, offset_bytes_)};
-    const VkDescriptorSet set = scan_.sets.allocate(bindings);
+  void record_scan(std::span<const size_t> slots) {
+    std::vector<VkDescriptorSet> sets;
+    for (const size_t b : slots) {
+      const Slot& s = slot(b);
+      const std::array<vk::BufferRange, 3> bindings = {whole(s.counts, s.count_bytes),
+                                                       whole(s.block_sums, s.block_bytes),
+                                                       whole(s.offsets, s.offset_bytes)};
+      sets.push_back(scan_.sets.allocate(bindings));
+    }
     for (uint32_t phase = 0; phase < 3; ++phase) {
-      const PointInTetScanParams params{phase, uint32_t(np), num_blocks_, 0};
-      stream_.dispatch(scan_.pipeline, set, &params, phase == 1 ? 1 : num_blocks_);
+      for (size_t k = 0; k < slots.size(); ++k) {
+        const Slot& s = slot(slots[k]);
+        const PointInTetScanParams params{phase, uint32_t(s.np), s.num_blocks, 0};
+        stream_.dispatch(scan_.pipeline, sets[k], &params, phase == 1 ? 1 : s.num_blocks);
+      }
       if (phase < 2) stream_.barrier();
     }
   }
 
   // Fill (and prune) after the offsets are on the device, with the downloads they feed.
-  void record_fill_prune(uint64_t np, float lowest, bool want_candidates, bool want_parents) {
-    record_query(fill_, np, lowest);
-    if (want_candidates) {
-      host_cand_tets_.resize(capacity_);
-      host_cand_bary_.resize(4 * capacity_);
-      stream_.download(cand_tets_, 0, host_cand_tets_.data(), capacity_ * 4);
-      stream_.download(cand_bary_, 0, host_cand_bary_.data(), capacity_ * 16);
+  void record_fill_prune(std::span<const size_t> slots, float lowest, const PointInTetWant& want) {
+    record_query(fill_, slots, lowest);
+    if (want.candidate_lists) {
+      for (const size_t b : slots) {
+        Slot& s = slot(b);
+        s.host_cand_tets.resize(s.capacity);
+        s.host_cand_bary.resize(4 * s.capacity);
+        stream_.download(s.cand_tets, 0, s.host_cand_tets.data(), s.capacity * 4);
+        stream_.download(s.cand_bary, 0, s.host_cand_bary.data(), s.capacity * 16);
+      }
     }
-    if (!want_parents) return;
+    if (!want.parents) return;
     stream_.barrier();
-    const std::array<vk::BufferRange, 7> bindings = {
-        whole(tets_, tets_bytes_),          whole(offsets_, offset_bytes_),
-        whole(cand_tets_, capacity_ * 4),   whole(cand_bary_, capacity_ * 16),
-        whole(parent_tets_, capacity_ * 4), whole(parent_bary_, capacity_ * 16),
-        whole(parent_counts_, count_bytes_)};
-    const VkDescriptorSet set = prune_.sets.allocate(bindings);
-    const PointInTetPruneParams params{0, 0, uint32_t(capacity_), 0};
-    dispatch_range(prune_, set, params, 0, np,
-                   [](PointInTetPruneParams& p, uint32_t b, uint32_t n) {
-                     p.point_begin = b;
-                     p.point_count = n;
-                   });
-    host_parent_counts_.resize(np);
-    host_parent_tets_.resize(capacity_);
-    host_parent_bary_.resize(4 * capacity_);
-    stream_.download(parent_counts_, 0, host_parent_counts_.data(), np * 4);
-    stream_.download(parent_tets_, 0, host_parent_tets_.data(), capacity_ * 4);
-    stream_.download(parent_bary_, 0, host_parent_bary_.data(), capacity_ * 16);
+    for (const size_t b : slots) {
+      Slot& s = slot(b);
+      const std::array<vk::BufferRange, 7> bindings = {
+          whole(tets_, tets_bytes_),            whole(s.offsets, s.offset_bytes),
+          whole(s.cand_tets, s.capacity * 4),   whole(s.cand_bary, s.capacity * 16),
+          whole(s.parent_tets, s.capacity * 4), whole(s.parent_bary, s.capacity * 16),
+          whole(s.parent_counts, s.count_bytes)};
+      const VkDescriptorSet set = prune_.sets.allocate(bindings);
+      const PointInTetPruneParams params{0, 0, uint32_t(s.capacity), 0};
+      dispatch_range(prune_, set, params, 0, s.np, [](PointInTetPruneParams& p, uint32_t b, uint32_t n) {
+        p.point_begin = b;
+        p.point_count = n;
+      });
+    }
+    for (const size_t b : slots) {
+      Slot& s = slot(b);
+      s.host_parent_counts.resize(s.np);
+      s.host_parent_tets.resize(s.capacity);
+      s.host_parent_bary.resize(4 * s.capacity);
+      stream_.download(s.parent_counts, 0, s.host_parent_counts.data(), s.np * 4);
+      stream_.download(s.parent_tets, 0, s.host_parent_tets.data(), s.capacity * 4);
+      stream_.download(s.parent_bary, 0, s.host_parent_bary.data(), s.capacity * 16);
+    }
   }
 
   void submit() {
@@ -356,20 +463,11 @@ class VkPointInTetKernel final : public PointInTetKernel {
   vk::CommandStream stream_;
   // Mesh: set once.
   vk::StorageArray tets_, leaf_tets_, nodes_;
-  // Per run.
-  vk::StorageArray vertices_, points_, boxes_, counts_, block_sums_, offsets_;
-  vk::StorageArray cand_tets_, cand_bary_, parent_tets_, parent_bary_, parent_counts_;
+  std::vector<std::unique_ptr<Slot>> slots_;  // per pose of the largest batch so far
   std::vector<uint32_t> level_start_;
   uint64_t num_nodes_ = 0;
   uint64_t tets_bytes_ = 4, leaf_bytes_ = 4, nodes_bytes_ = 4;
-  uint64_t vertex_bytes_ = 4, point_bytes_ = 4, count_bytes_ = 4, offset_bytes_ = 4,
-           block_bytes_ = 4;
-  uint32_t num_blocks_ = 0;
-  uint64_t capacity_ = 0;  // candidate entries the arrays hold (grows, never shrinks)
   uint64_t max_binding_ = 0;
-  // Download targets (sized before recording: the copies land there after the wait).
-  std::vector<uint32_t> host_offsets_, host_cand_tets_, host_parent_tets_, host_parent_counts_;
-  std::vector<float> host_cand_bary_, host_parent_bary_;
   PointInTetVkStats stats_;
 };
 

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <bit>
 #include <chrono>
 #include <cstring>
@@ -21,6 +22,7 @@
 #include "dataset/pose_sampler.h"
 #include "error.h"
 #include "kdsm_fixture.h"
+#include "kernels.h"
 #include "lbs.h"
 #include "point_in_tet.h"
 #include "point_in_tet_vk.h"
@@ -579,6 +581,171 @@ TEST_F(PointInTetConformance, NoPointsAndOutsidePointsGiveEmptyLists) {
   Result out = run_kernel(*gpu, c.mesh.vertices, outside, {});
   EXPECT_EQ(out.candidates.offsets, (std::vector<uint32_t>{0, 0, 0}));
   EXPECT_EQ(out.parents.offsets, (std::vector<uint32_t>{0, 0, 0}));
+}
+
+// A batch's poses against the CPU oracle one by one: results[b] as run() would give.
+void expect_batch_matches(kernels::PointInTetKernel& cpu, std::span<const float> vertices, size_t pose_floats,
+                          const std::vector<std::vector<float>>& points,
+                          const std::vector<kernels::PointInTetResult>& got, const kernels::PointInTetParams& params,
+                          const std::string& what) {
+  ASSERT_EQ(got.size(), points.size());
+  const bool shared = vertices.size() == pose_floats;
+  for (size_t b = 0; b < points.size(); ++b) {
+    const Result want = run_kernel(cpu, vertices.subspan(shared ? 0 : b * pose_floats, pose_floats), points[b], params);
+    const Result have{got[b].candidates, got[b].parents, 0};
+    const Agreement a = compare_backends(want, have, params.epsilon);
+    expect_agreement(a, what + " pose " + std::to_string(b));
+    if (a.borderline == 0) {
+      EXPECT_EQ(have.candidates.offsets, want.candidates.offsets) << what << " pose " << b;
+    }
+  }
+}
+
+std::vector<kernels::PointInTetResult> poisoned_results(size_t n) {
+  return std::vector<kernels::PointInTetResult>(n, kernels::PointInTetResult{poisoned(), poisoned()});
+}
+
+std::vector<std::span<const float>> spans_of(const std::vector<std::vector<float>>& v) {
+  return {v.begin(), v.end()};
+}
+
+TEST_F(PointInTetConformance, ABatchOfPosesIsOneSubmitAndMatchesTheCpuOracle) {
+  const int n = 6;
+  const Case c = make_case(51, n, 0.0f);
+  const size_t pose_floats = c.mesh.vertices.size();
+  const auto nv = uint32_t(pose_floats / 3);
+  const kernels::TetBvh bvh = kernels::build_tet_bvh(c.mesh.vertices, c.mesh.tets);
+  auto cpu = kernels::make_point_in_tet_cpu();
+  cpu->set_mesh(c.mesh.tets, nv, bvh);
+  // Seven poses: the grid jittered afresh per pose, with 0 to 3000 points (not multiples
+  // of the workgroup size).
+  const size_t counts[] = {361, 0, 3000, 65, 1, 777, 2049};
+  std::vector<float> vertices;
+  std::vector<std::vector<float>> points;
+  std::mt19937 rng(52);
+  std::uniform_real_distribution<float> u(-1, 1);
+  for (size_t b = 0; b < std::size(counts); ++b) {
+    for (float x : c.mesh.vertices) vertices.push_back(x + 0.4f * 0.02f * u(rng));
+    points.push_back(more_points(c, n, counts[b], 53 + uint32_t(b)));
+  }
+  const kernels::PointInTetParams params;
+  for (const uint32_t initial : {0u, 1u}) {  // 1: the poses' arrays overflow: a second submit
+    kernels::PointInTetVkOptions options;
+    options.initial_capacity = initial;
+    auto gpu = kernels::make_point_in_tet_vk(options);
+    gpu->set_mesh(c.mesh.tets, nv, bvh);
+    std::vector<kernels::PointInTetResult> got = poisoned_results(points.size());
+    const kernels::KernelTally before = gpu->tally();
+    gpu->run_batch({vertices}, spans_of(points), params, {true, true}, got);
+    const kernels::KernelTally run = gpu->tally() - before;
+    size_t most = 0;  // the CPU's largest candidates-per-point ratio decides whether pose arrays overflow
+    for (size_t b = 0; b < points.size(); ++b) {
+      kernels::TetCandidates cand;
+      cpu->run(std::span<const float>(vertices).subspan(b * pose_floats, pose_floats), points[b], params, &cand,
+               nullptr);
+      most = std::max(most, cand.tets.size() > 4 * cand.num_points() ? size_t(2) : size_t(1));
+    }
+    EXPECT_EQ(kernels::point_in_tet_vk_stats(*gpu).submits, initial == 1 ? 2u : uint32_t(most));
+    EXPECT_EQ(run.runs, 1u);
+    EXPECT_EQ(run.submits, kernels::point_in_tet_vk_stats(*gpu).submits);
+    expect_batch_matches(*cpu, vertices, pose_floats, points, got, params,
+                         "batch, initial capacity " + std::to_string(initial));
+    // Only the counts of the candidates and no parents: the same counts, nothing else.
+    std::vector<kernels::PointInTetResult> counts_only = poisoned_results(points.size());
+    gpu->run_batch({vertices}, spans_of(points), params, {false, false}, counts_only);
+    for (size_t b = 0; b < points.size(); ++b) {
+      EXPECT_EQ(counts_only[b].candidates.offsets, got[b].candidates.offsets) << "pose " << b;
+      EXPECT_TRUE(counts_only[b].candidates.tets.empty() && counts_only[b].candidates.bary.empty());
+      EXPECT_TRUE(counts_only[b].parents.offsets.empty());
+    }
+  }
+}
+
+TEST_F(PointInTetConformance, SharedVerticesGoUpOnceForTheBatch) {
+  const int n = 5;
+  const Case c = make_case(54, n, 0.5f);
+  const auto nv = uint32_t(c.mesh.vertices.size() / 3);
+  const kernels::TetBvh bvh = kernels::build_tet_bvh(c.mesh.vertices, c.mesh.tets);
+  auto cpu = kernels::make_point_in_tet_cpu();
+  auto gpu = kernels::make_point_in_tet_vk();
+  cpu->set_mesh(c.mesh.tets, nv, bvh);
+  gpu->set_mesh(c.mesh.tets, nv, bvh);
+  const std::vector<std::vector<float>> points = {more_points(c, n, 500, 55), more_points(c, n, 129, 56),
+                                                  more_points(c, n, 1000, 57)};
+  std::vector<kernels::PointInTetResult> got = poisoned_results(points.size());
+  const kernels::KernelTally before = gpu->tally();
+  gpu->run_batch({c.mesh.vertices}, spans_of(points), {}, {true, true}, got);
+  const kernels::KernelTally run = gpu->tally() - before;
+  EXPECT_EQ(run.bytes_up, c.mesh.vertices.size() * 4 + (500 + 129 + 1000) * 12);
+  expect_batch_matches(*cpu, c.mesh.vertices, c.mesh.vertices.size(), points, got, {}, "shared vertices");
+}
+
+// The LBS kernel's output read where it lies on the device: the query's answers are those
+// of the skinned vertices, though the host span handed beside them is poison, and no
+// vertex byte goes up.
+TEST_F(PointInTetConformance, TheLbsOutputIsReadOnTheDevice) {
+  const int n = 6;
+  const Case c = make_case(58, n, 0.0f);
+  const size_t pose_floats = c.mesh.vertices.size();
+  const auto nv = uint32_t(pose_floats / 3);
+  // Two joints blended along x; per pose a small random rotation and shift of each.
+  std::vector<uint32_t> joints;
+  std::vector<float> weights;
+  for (uint32_t v = 0; v < nv; ++v) {
+    const float w = std::clamp(c.mesh.vertices[3 * v] / (0.02f * n), 0.0f, 1.0f);
+    joints.insert(joints.end(), {0u, 1u});
+    weights.insert(weights.end(), {1.0f - w, w});
+  }
+  const uint32_t poses = 5;
+  std::mt19937 rng(59);
+  std::uniform_real_distribution<double> angle(-0.15, 0.15), shift(-0.01, 0.01);
+  std::vector<float> transforms;
+  for (uint32_t b = 0; b < poses * 2; ++b) {
+    const Eigen::Matrix3d r = (Eigen::AngleAxisd(angle(rng), Eigen::Vector3d::UnitZ()) *
+                               Eigen::AngleAxisd(angle(rng), Eigen::Vector3d::UnitY()))
+                                  .toRotationMatrix();
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) transforms.push_back(float(r(i, j)));
+      transforms.push_back(float(shift(rng)));
+    }
+  }
+  auto lbs = kernels::make_lbs_vk();
+  lbs->set_rig({c.mesh.vertices, joints, weights, 2, 2});
+  std::vector<float> deformed(poses * pose_floats);
+  lbs->run(transforms, {}, deformed);
+  ASSERT_NE(lbs->device_output(), nullptr);
+  EXPECT_EQ(lbs->device_output()->bytes(), deformed.size() * 4);
+
+  const kernels::TetBvh bvh = kernels::build_tet_bvh(c.mesh.vertices, c.mesh.tets);
+  auto cpu = kernels::make_point_in_tet_cpu();
+  auto gpu = kernels::make_point_in_tet_vk();
+  cpu->set_mesh(c.mesh.tets, nv, bvh);
+  gpu->set_mesh(c.mesh.tets, nv, bvh);
+  std::vector<std::vector<float>> points;
+  size_t point_bytes = 0;
+  for (uint32_t b = 0; b < poses; ++b) {
+    points.push_back(more_points(c, n, 400 + 97 * b, 60 + b));
+    point_bytes += points.back().size() * 4;
+  }
+  const std::vector<float> poison(deformed.size(), std::numeric_limits<float>::quiet_NaN());
+  std::vector<kernels::PointInTetResult> got = poisoned_results(poses);
+  const kernels::KernelTally before = gpu->tally();
+  gpu->run_batch({poison, lbs->device_output()}, spans_of(points), {}, {true, true}, got);
+  EXPECT_EQ((gpu->tally() - before).bytes_up, point_bytes);
+  expect_batch_matches(*cpu, deformed, pose_floats, points, got, {}, "resident LBS output");
+  size_t found = 0;
+  for (const auto& r : got) found += r.parents.tets.size();
+  EXPECT_GT(found, size_t(poses) * 300);  // most points are inside the skinned grid
+
+  // A device array of the wrong size is refused, naming both sizes.
+  const std::vector<float> one_pose(deformed.begin(), deformed.begin() + std::ptrdiff_t(pose_floats));
+  try {
+    gpu->run_batch({one_pose, lbs->device_output()}, spans_of(points), {}, {}, got);
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::kInput);
+    EXPECT_NE(e.message().find("device"), std::string::npos) << e.message();
+  }
 }
 
 TEST_F(PointInTetConformance, ArraysPastTheBindingLimitAreRefused) {

@@ -7,6 +7,8 @@
 
 #include <cstddef>
 
+#include "device_array.h"
+
 namespace kdsm::vk {
 
 class Context;
@@ -56,6 +58,25 @@ class StorageArray {
   Context* context_;
   Buffer buffer_;
   bool unified_ = false;
+};
+
+// What a Vulkan kernel left on the device for another to read (kernels::DeviceArray):
+// [offset, offset + size) of `buffer`, valid until the kernel that wrote it runs again.
+class DeviceRange final : public kernels::DeviceArray {
+ public:
+  DeviceRange() = default;
+  DeviceRange(const Context& context, VkBuffer buffer, VkDeviceSize offset, VkDeviceSize size)
+      : context_(&context), buffer_(buffer), offset_(offset), size_(size) {}
+  std::string_view backend() const override { return "vulkan"; }
+  uint64_t bytes() const override { return size_; }
+  const Context* context() const { return context_; }
+  VkBuffer buffer() const { return buffer_; }
+  VkDeviceSize offset() const { return offset_; }
+
+ private:
+  const Context* context_ = nullptr;
+  VkBuffer buffer_ = VK_NULL_HANDLE;
+  VkDeviceSize offset_ = 0, size_ = 0;
 };
 
 }  // namespace kdsm::vk

@@ -105,6 +105,18 @@ void CommandStream::upload(StorageArray& dst, VkDeviceSize offset, const void* s
   pending_transfer_writes_ = true;
 }
 
+void CommandStream::copy(const DeviceRange& src, VkDeviceSize src_offset, StorageArray& dst,
+                         VkDeviceSize offset, VkDeviceSize bytes) {
+  if (bytes == 0) return;
+  // The writer's shader or transfer writes (earlier in submission order) before this read.
+  memory_barrier(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
+                 VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT,
+                 VK_ACCESS_TRANSFER_READ_BIT | VK_ACCESS_TRANSFER_WRITE_BIT);
+  VkBufferCopy region{src.offset() + src_offset, offset, bytes};
+  vkCmdCopyBuffer(commands_, src.buffer(), dst.handle(), 1, &region);
+  pending_transfer_writes_ = true;
+}
+
 void CommandStream::bind(const ComputePipeline& pipeline, VkDescriptorSet set, const void* push) {
   if (pending_transfer_writes_) {
     memory_barrier(VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT,

@@ -42,6 +42,11 @@ class CommandStream {
   // runs: a count a shader wrote before (after a barrier()), 0 for none.
   void dispatch_indirect(const ComputePipeline& pipeline, VkDescriptorSet set, const void* push,
                          const StorageArray& args, VkDeviceSize offset);
+  // A copy on the device from what another stream left there (an earlier submit on this
+  // queue) into `dst` at `offset`: no host memory on either side, so not counted as bytes
+  // up or down.
+  void copy(const DeviceRange& src, VkDeviceSize src_offset, StorageArray& dst, VkDeviceSize offset,
+            VkDeviceSize bytes);
   // Orders everything recorded so far before everything recorded after (shader to shader,
   // and shader writes to the counts of a dispatch_indirect).
   void barrier();

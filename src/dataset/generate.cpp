@@ -168,16 +168,18 @@ class PoseWorkers {
                                const std::vector<std::string>& gt_csv) {
     std::vector<PoseRow> rows(count);
     for (;;) {
-      std::string device_error;
+      std::string device_error = on_device_ ? prepare(global_first, count, gt, gt_error) : "";
+      if (device_error.empty()) {
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads_)
-      for (int64_t k = 0; k < int64_t(count); ++k) {
-        const size_t i = size_t(k);
-        try {
-          rows[i] = compute_row(*workers_[size_t(omp_get_thread_num())].runner, in, global_first + i, gt[i],
-                                gt_error[i], gt_csv[i]);
-        } catch (const std::exception& e) {  // compute_row lets only device failures out
+        for (int64_t k = 0; k < int64_t(count); ++k) {
+          const size_t i = size_t(k);
+          try {
+            rows[i] = compute_row(*workers_[size_t(omp_get_thread_num())].runner, in, global_first + i, gt[i],
+                                  gt_error[i], gt_csv[i]);
+          } catch (const std::exception& e) {  // compute_row lets only device failures out
 #pragma omp critical(kdsm_generate_device_error)
-          device_error = e.what();
+            device_error = e.what();
+          }
         }
       }
       if (device_error.empty()) return rows;
@@ -209,6 +211,30 @@ class PoseWorkers {
       if (!w.runner) continue;
       for (const kernels::StageTally& row : w.runner->stages()) kernels::add_stage(rows, row);
     }
+  }
+
+  // On the device, the chunk's KDSM skinning and Method 1 queries as one batch
+  // (MethodsRunner::prepare) for the poses whose ground truth is there and of the cloth's
+  // size (compute_row judges the others). Returns a device failure's message, else "".
+  // Any other failure leaves the poses to compute_row, which reports them one by one.
+  std::string prepare(size_t global_first, size_t count, const std::vector<std::vector<float>>& gt,
+                      const std::vector<std::string>& gt_error) {
+    std::vector<const body::Pose*> poses;
+    std::vector<std::span<const float>> gts;
+    std::vector<uint64_t> indices;
+    for (size_t i = 0; i < count; ++i) {
+      if (!gt_error[i].empty() || gt[i].size() != job_.rest_cloth.size()) continue;
+      poses.push_back(&job_.poses[global_first + i]);
+      gts.emplace_back(gt[i]);
+      indices.push_back(global_first + i);
+    }
+    try {
+      workers_[0].runner->prepare(poses, gts, indices);
+    } catch (const Error& e) {
+      if (e.kind() == ErrorKind::kDevice) return e.what();
+    } catch (const std::exception&) {
+    }
+    return "";
   }
 
   bool may_fall_back(const Error& e) const {

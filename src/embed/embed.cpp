@@ -56,73 +56,105 @@ size_t count_inverted(std::span<const uint32_t> tets, std::span<const float> v) 
   return n;
 }
 
+std::vector<Embedding> embed_points_batch(kernels::PointInTetKernel& kernel, std::span<const uint32_t> tets,
+                                          std::span<const float> vertices,
+                                          std::span<const std::span<const float>> point_sets,
+                                          const kernels::PointInTetParams& params) {
+  const size_t sets = point_sets.size();
+  std::vector<Embedding> out(sets);
+  std::vector<kernels::PointInTetResult> found(sets);
+  const kernels::PointInTetWant lists{true, false};
+  kernel.run_batch({vertices}, point_sets, params, lists, found);
+  std::vector<std::vector<uint32_t>> missing(sets);
+  for (size_t s = 0; s < sets; ++s) {
+    const std::span<const float> points = point_sets[s];
+    const kernels::TetCandidates& cand = found[s].candidates;
+    Embedding& e = out[s];
+    const size_t np = points.size() / 3;
+    e.tet.assign(np, std::numeric_limits<uint32_t>::max());
+    e.bary.assign(4 * np, 0.0f);
+    for (size_t p = 0; p < np; ++p) {
+      float best = -INFINITY;
+      for (uint32_t i = cand.offsets[p]; i < cand.offsets[p + 1]; ++i) {
+        const float m = min_of(&cand.bary[4 * size_t(i)]);
+        if (m > best) {  // ties: the first, i.e. the lower tet index
+          best = m;
+          e.tet[p] = cand.tets[i];
+          std::copy_n(&cand.bary[4 * size_t(i)], 4, &e.bary[4 * p]);
+        }
+      }
+      if (cand.count(p) == 0) missing[s].push_back(uint32_t(p));
+    }
+  }
+  // Outside every tet: the least-outside tet near it, clamped (every set's missing points
+  // in one batch per margin).
+  kernels::PointInTetParams wide = params;
+  wide.epsilon = std::numeric_limits<float>::max();
+  auto any_missing = [&] {
+    return std::any_of(missing.begin(), missing.end(), [](const auto& m) { return !m.empty(); });
+  };
+  for (float margin = 0.02f; any_missing() && margin <= 0.64f; margin *= 2) {
+    wide.margin = margin;
+    std::vector<std::vector<float>> queries(sets);
+    std::vector<std::span<const float>> spans(sets);
+    for (size_t s = 0; s < sets; ++s) {
+      for (uint32_t p : missing[s]) {
+        queries[s].insert(queries[s].end(), &point_sets[s][3 * size_t(p)], &point_sets[s][3 * size_t(p)] + 3);
+      }
+      spans[s] = queries[s];
+    }
+    kernel.run_batch({vertices}, spans, wide, lists, found);
+    for (size_t s = 0; s < sets; ++s) {
+      const std::span<const float> points = point_sets[s];
+      const kernels::TetCandidates& cand = found[s].candidates;
+      Embedding& e = out[s];
+      std::vector<uint32_t> still;
+      for (size_t k = 0; k < missing[s].size(); ++k) {
+        const uint32_t p = missing[s][k];
+        if (cand.count(k) == 0) {
+          still.push_back(p);
+          continue;
+        }
+        // The tet whose clamped, renormalised barycentric point is nearest to p.
+        double best = INFINITY;
+        for (uint32_t i = cand.offsets[k]; i < cand.offsets[k + 1]; ++i) {
+          float l[4], sum = 0;
+          for (int c = 0; c < 4; ++c) sum += (l[c] = std::max(cand.bary[4 * size_t(i) + size_t(c)], 0.0f));
+          double d2 = 0;
+          for (int a = 0; a < 3; ++a) {
+            double x = 0;
+            for (int c = 0; c < 4; ++c) {
+              x += double(l[c] / sum) * vertices[3 * size_t(tets[4 * size_t(cand.tets[i]) + size_t(c)]) + size_t(a)];
+            }
+            d2 += (x - points[3 * size_t(p) + size_t(a)]) * (x - points[3 * size_t(p) + size_t(a)]);
+          }
+          if (d2 < best) {
+            best = d2;
+            e.tet[p] = cand.tets[i];
+            for (int c = 0; c < 4; ++c) e.bary[4 * size_t(p) + size_t(c)] = l[c] / sum;
+          }
+        }
+        ++e.clamped;
+      }
+      missing[s] = std::move(still);
+    }
+  }
+  // Farther than 64 cm from every tet: the first tet, its centroid (still counted).
+  for (size_t s = 0; s < sets; ++s) {
+    for (uint32_t p : missing[s]) {
+      out[s].tet[p] = 0;
+      std::fill_n(&out[s].bary[4 * size_t(p)], 4, 0.25f);
+      ++out[s].clamped;
+    }
+  }
+  return out;
+}
+
 Embedding embed_points(kernels::PointInTetKernel& kernel, std::span<const uint32_t> tets,
                        std::span<const float> vertices, std::span<const float> points,
                        const kernels::PointInTetParams& params) {
-  const size_t np = points.size() / 3;
-  Embedding e;
-  e.tet.assign(np, std::numeric_limits<uint32_t>::max());
-  e.bary.assign(4 * np, 0.0f);
-  kernels::TetCandidates cand;
-  kernel.run(vertices, points, params, &cand, nullptr);
-  std::vector<uint32_t> missing;
-  for (size_t p = 0; p < np; ++p) {
-    float best = -INFINITY;
-    for (uint32_t i = cand.offsets[p]; i < cand.offsets[p + 1]; ++i) {
-      const float m = min_of(&cand.bary[4 * size_t(i)]);
-      if (m > best) {  // ties: the first, i.e. the lower tet index
-        best = m;
-        e.tet[p] = cand.tets[i];
-        std::copy_n(&cand.bary[4 * size_t(i)], 4, &e.bary[4 * p]);
-      }
-    }
-    if (cand.count(p) == 0) missing.push_back(uint32_t(p));
-  }
-  // Outside every tet: the least-outside tet near it, clamped.
-  kernels::PointInTetParams wide = params;
-  wide.epsilon = std::numeric_limits<float>::max();
-  for (float margin = 0.02f; !missing.empty() && margin <= 0.64f; margin *= 2) {
-    wide.margin = margin;
-    std::vector<float> q;
-    for (uint32_t p : missing) q.insert(q.end(), &points[3 * size_t(p)], &points[3 * size_t(p)] + 3);
-    kernel.run(vertices, q, wide, &cand, nullptr);
-    std::vector<uint32_t> still;
-    for (size_t k = 0; k < missing.size(); ++k) {
-      const uint32_t p = missing[k];
-      if (cand.count(k) == 0) {
-        still.push_back(p);
-        continue;
-      }
-      // The tet whose clamped, renormalised barycentric point is nearest to p.
-      double best = INFINITY;
-      for (uint32_t i = cand.offsets[k]; i < cand.offsets[k + 1]; ++i) {
-        float l[4], sum = 0;
-        for (int c = 0; c < 4; ++c) sum += (l[c] = std::max(cand.bary[4 * size_t(i) + size_t(c)], 0.0f));
-        double d2 = 0;
-        for (int a = 0; a < 3; ++a) {
-          double x = 0;
-          for (int c = 0; c < 4; ++c) {
-            x += double(l[c] / sum) * vertices[3 * size_t(tets[4 * size_t(cand.tets[i]) + size_t(c)]) + size_t(a)];
-          }
-          d2 += (x - points[3 * size_t(p) + size_t(a)]) * (x - points[3 * size_t(p) + size_t(a)]);
-        }
-        if (d2 < best) {
-          best = d2;
-          e.tet[p] = cand.tets[i];
-          for (int c = 0; c < 4; ++c) e.bary[4 * size_t(p) + size_t(c)] = l[c] / sum;
-        }
-      }
-      ++e.clamped;
-    }
-    missing = std::move(still);
-  }
-  // Farther than 64 cm from every tet: the first tet, its centroid (still counted).
-  for (uint32_t p : missing) {
-    e.tet[p] = 0;
-    std::fill_n(&e.bary[4 * size_t(p)], 4, 0.25f);
-    ++e.clamped;
-  }
-  return e;
+  const std::span<const float> one[1] = {points};
+  return std::move(embed_points_batch(kernel, tets, vertices, one, params)[0]);
 }
 
 std::vector<float> apply_embedding(const Embedding& e, std::span<const uint32_t> tets,
@@ -142,10 +174,20 @@ Method1Result run_method1(kernels::PointInTetKernel& kernel, std::span<const uin
                           std::span<const float> deformed_vertices, std::span<const float> gt,
                           std::span<const float> rest_cloth, uint64_t seed, uint64_t pose,
                           const kernels::PointInTetParams& params) {
+  const std::span<const float> points[1] = {gt};
+  kernels::PointInTetResult found[1];
+  kernel.run_batch({deformed_vertices}, points, params, {}, found);
+  return method1_from(std::move(found[0]), tets, rest_vertices, deformed_vertices, gt, rest_cloth, seed, pose);
+}
+
+Method1Result method1_from(kernels::PointInTetResult&& found, std::span<const uint32_t> tets,
+                           std::span<const float> rest_vertices, std::span<const float> deformed_vertices,
+                           std::span<const float> gt, std::span<const float> rest_cloth, uint64_t seed,
+                           uint64_t pose) {
   const size_t np = gt.size() / 3;
   Method1Result r;
-  kernels::TetCandidates cand;
-  kernel.run(deformed_vertices, gt, params, &cand, &r.parents);
+  const kernels::TetCandidates& cand = found.candidates;
+  r.parents = std::move(found.parents);
   r.um.assign(3 * np, NAN);
   r.d.assign(3 * np, NAN);
   r.parent.assign(np, std::numeric_limits<uint32_t>::max());

@@ -35,6 +35,13 @@ struct Embedding {
 Embedding embed_points(kernels::PointInTetKernel& kernel, std::span<const uint32_t> tets,
                        std::span<const float> vertices, std::span<const float> points,
                        const kernels::PointInTetParams& params = {});
+// Several point sets against the same vertices in one batched query per pass
+// (PointInTetKernel::run_batch: on Vulkan the vertices go up once), each embedded exactly
+// as embed_points would.
+std::vector<Embedding> embed_points_batch(kernels::PointInTetKernel& kernel, std::span<const uint32_t> tets,
+                                          std::span<const float> vertices,
+                                          std::span<const std::span<const float>> point_sets,
+                                          const kernels::PointInTetParams& params = {});
 
 // Σ λ_k v_k for each embedded point: #P×3.
 std::vector<float> apply_embedding(const Embedding& e, std::span<const uint32_t> tets,
@@ -63,6 +70,14 @@ Method1Result run_method1(kernels::PointInTetKernel& kernel, std::span<const uin
                           std::span<const float> deformed_vertices, std::span<const float> gt,
                           std::span<const float> rest_cloth, uint64_t seed, uint64_t pose,
                           const kernels::PointInTetParams& params = {});
+
+// The same from the pose's point-in-tet answer already found (`found`: the candidates'
+// counts and the pruned parents of gt in the deformed KDSM, e.g. one pose of a run_batch);
+// moves its parents into the result.
+Method1Result method1_from(kernels::PointInTetResult&& found, std::span<const uint32_t> tets,
+                           std::span<const float> rest_vertices, std::span<const float> deformed_vertices,
+                           std::span<const float> gt, std::span<const float> rest_cloth, uint64_t seed,
+                           uint64_t pose);
 
 // Barycentrics l[4] of p (3 floats) in tet `tet` (4 vertex indices into vertices #V×3), in
 // double by Cramer's rule on the edges from its first vertex.

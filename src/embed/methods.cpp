@@ -34,12 +34,10 @@ MethodsRunner::MethodsRunner(const build::Kdsm& kdsm, std::span<const float> res
 
 void MethodsRunner::accumulate(std::span<const float> um, std::span<const float> d,
                                std::span<const float> deformed, std::span<const float> gt,
-                               bool errors, uint64_t pose_index, MethodStats& s) {
+                               const Embedding* rest, uint64_t pose_index, MethodStats& s) {
   const size_t np = um.size() / 3;
-  if (errors) {
-    std::vector<float> defined(um.begin(), um.end());
-    for (float& x : defined) x = std::isnan(x) ? 0.0f : x;
-    const Embedding e = embed_points(kernel_, kdsm_.tets.tets, kdsm_.tets.vertices, defined);
+  if (rest) {
+    const Embedding& e = *rest;
     const std::vector<float> world = apply_embedding(e, kdsm_.tets.tets, deformed);
     for (size_t p = 0; p < np; ++p) {
       if (std::isnan(um[3 * p])) continue;
@@ -64,6 +62,37 @@ void MethodsRunner::accumulate(std::span<const float> um, std::span<const float>
   }
 }
 
+void MethodsRunner::prepare(std::span<const body::Pose* const> poses, std::span<const std::span<const float>> gts,
+                            std::span<const uint64_t> pose_indices) {
+  prepared_.clear();
+  const size_t b = poses.size();
+  if (gts.size() != b || pose_indices.size() != b) {
+    throw Error("methods", ErrorKind::kInternal, "prepare: poses, ground truths and indices disagree");
+  }
+  if (b == 0) return;
+  const auto t0 = std::chrono::steady_clock::now();
+  const double kernel_ms0 = lbs_.tally().host_ms + kernel_.tally().host_ms;
+  std::vector<float> transforms;
+  for (const body::Pose* pose : poses) body::append_skinning_transforms(kdsm_.body.skeleton, *pose, transforms);
+  const size_t pose_floats = kdsm_.tets.vertices.size();
+  std::vector<float> deformed(b * pose_floats);
+  lbs_.run(transforms, {}, deformed);
+  std::vector<kernels::PointInTetResult> found(b);
+  const kernels::KernelTally query0 = kernel_.tally();
+  kernel_.run_batch({deformed, lbs_.device_output()}, gts, {}, {}, found);
+  method1_query_ += kernel_.tally() - query0;
+  for (size_t k = 0; k < b; ++k) {
+    Prepared& p = prepared_[pose_indices[k]];
+    p.gt = gts[k].data();
+    p.gt_size = gts[k].size();
+    p.deformed.assign(deformed.begin() + std::ptrdiff_t(k * pose_floats),
+                      deformed.begin() + std::ptrdiff_t((k + 1) * pose_floats));
+    p.found = std::move(found[k]);
+  }
+  const double wall = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  method1_choice_.add_run(wall - (lbs_.tally().host_ms + kernel_.tally().host_ms - kernel_ms0), 0.0);
+}
+
 PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt, uint64_t pose_index,
                                bool errors) {
   using Clock = std::chrono::steady_clock;
@@ -75,15 +104,24 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
     stage.add_run(ms(a, b) - kernel_ms, 0.0);
   };
   const auto t0 = Clock::now();
-  std::vector<float> transforms;
-  body::append_skinning_transforms(kdsm_.body.skeleton, pose, transforms);
-  std::vector<float> deformed(kdsm_.tets.vertices.size());
+  std::vector<float> deformed;
   const double lbs_ms = lbs_.tally().host_ms;
-  lbs_.run(transforms, {}, deformed);
   const kernels::KernelTally query0 = kernel_.tally();
   PoseMethods m;
-  m.method1 = run_method1(kernel_, kdsm_.tets.tets, kdsm_.tets.vertices, deformed, gt, rest_cloth_,
-                          seed_, pose_index);
+  const auto ready = prepared_.find(pose_index);
+  if (ready != prepared_.end() && ready->second.gt == gt.data() && ready->second.gt_size == gt.size()) {
+    deformed = std::move(ready->second.deformed);
+    m.method1 = method1_from(std::move(ready->second.found), kdsm_.tets.tets, kdsm_.tets.vertices, deformed, gt,
+                             rest_cloth_, seed_, pose_index);
+    prepared_.erase(ready);
+  } else {
+    std::vector<float> transforms;
+    body::append_skinning_transforms(kdsm_.body.skeleton, pose, transforms);
+    deformed.resize(kdsm_.tets.vertices.size());
+    lbs_.run(transforms, {}, deformed);
+    m.method1 = run_method1(kernel_, kdsm_.tets.tets, kdsm_.tets.vertices, deformed, gt, rest_cloth_, seed_,
+                            pose_index);
+  }
   const kernels::KernelTally query = kernel_.tally() - query0;
   method1_query_ += query;
   const auto t1 = Clock::now();
@@ -99,9 +137,20 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
   host(hybrid_validation_, t2, t3, jacobi_.tally().host_ms - jacobi_ms);
   Table1& t = m.table;
   const kernels::KernelTally embed0 = kernel_.tally();
-  accumulate(m.method1.um, m.method1.d, deformed, gt, errors, pose_index, t.method1);
-  accumulate(m.method2.um, m.method2.d, deformed, gt, errors, pose_index, t.method2);
-  accumulate(m.hybrid.um, m.hybrid.d, deformed, gt, errors, pose_index, t.hybrid);
+  // The three u^m (undefined as 0) embedded in the rest KDSM in one batched query.
+  std::vector<Embedding> rest;
+  if (errors) {
+    std::vector<std::vector<float>> defined;
+    for (const std::vector<float>* um : {&m.method1.um, &m.method2.um, &m.hybrid.um}) {
+      defined.emplace_back(um->begin(), um->end());
+      for (float& x : defined.back()) x = std::isnan(x) ? 0.0f : x;
+    }
+    const std::span<const float> sets[3] = {defined[0], defined[1], defined[2]};
+    rest = embed_points_batch(kernel_, kdsm_.tets.tets, kdsm_.tets.vertices, sets);
+  }
+  accumulate(m.method1.um, m.method1.d, deformed, gt, errors ? &rest[0] : nullptr, pose_index, t.method1);
+  accumulate(m.method2.um, m.method2.d, deformed, gt, errors ? &rest[1] : nullptr, pose_index, t.method2);
+  accumulate(m.hybrid.um, m.hybrid.d, deformed, gt, errors ? &rest[2] : nullptr, pose_index, t.hybrid);
   const kernels::KernelTally embedding = kernel_.tally() - embed0;
   table_embedding_ += embedding;
   host(table_errors_, t3, Clock::now(), embedding.host_ms);

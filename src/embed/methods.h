@@ -7,6 +7,7 @@
 //                 against the GT vertex; Method 1 over its defined vertices only.
 //   ‖Δd‖          |d_a − d_b| over the cloth's edges (Method 1: edges with both defined).
 #include <cstdint>
+#include <map>
 #include <span>
 #include <string>
 #include <vector>
@@ -76,6 +77,14 @@ class MethodsRunner {
   // costly part of Table 1); ‖Δd‖ and the hybrid's states are always counted.
   PoseMethods run(const body::Pose& pose, std::span<const float> gt, uint64_t pose_index,
                   bool errors = true);
+  // The device path's batch pre-pass for poses[b] (pose index pose_indices[b], ground truth
+  // gts[b]): the KDSM's skinning of every pose in one LBS run, and Method 1's point-in-tet
+  // query of every pose's ground truth in one batched run that reads the skinned KDSM where
+  // the LBS left it on the device (kernels/device_array.h). A later run() of the same pose
+  // index and gt takes its skinning and query from here. Drops what an earlier prepare()
+  // left unused. The results are the same as run()'s own, bit for bit.
+  void prepare(std::span<const body::Pose* const> poses, std::span<const std::span<const float>> gts,
+               std::span<const uint64_t> pose_indices);
   const Table1& table() const { return table_; }
   // Where each stage of run() ran and what it cost, over the runs so far (kernel_tally.h):
   // the KDSM's and the body's skinning (LBS), Method 1's point-in-tet query (refit, query,
@@ -86,8 +95,15 @@ class MethodsRunner {
   std::vector<kernels::StageTally> stages() const;
 
  private:
+  // One prepared pose: the skinned KDSM and the query's answer for `gt`.
+  struct Prepared {
+    const float* gt = nullptr;
+    size_t gt_size = 0;
+    std::vector<float> deformed;
+    kernels::PointInTetResult found;
+  };
   void accumulate(std::span<const float> um, std::span<const float> d,
-                  std::span<const float> deformed, std::span<const float> gt, bool errors,
+                  std::span<const float> deformed, std::span<const float> gt, const Embedding* rest,
                   uint64_t pose_index, MethodStats& s);
   const build::Kdsm& kdsm_;
   std::span<const float> rest_cloth_;
@@ -102,6 +118,7 @@ class MethodsRunner {
   kernels::JacobiSystem laplacian_;  // the morph's, built once
   std::vector<std::pair<uint32_t, uint32_t>> edges_;
   Table1 table_;
+  std::map<uint64_t, Prepared> prepared_;  // by pose index
   std::string backend_;  // "vulkan" or "cpu": the kernels'
   kernels::KernelTally method1_query_, method1_choice_, method2_frames_, hybrid_validation_,
       table_embedding_, table_errors_;
