@@ -20,6 +20,7 @@
 #include "cloth/drape.h"
 #include "cloth/tshirt.h"
 #include "dataset/pose_sampler.h"
+#include "embed/methods.h"
 #include "error.h"
 #include "kdsm_fixture.h"
 #include "kernels.h"
@@ -880,6 +881,66 @@ TEST_F(PointInTetConformance, SampleGtClothIn20PosesMatchesTheCpuOracle) {
   std::cout << "[ report   ] 20 GT poses: " << pairs << " pairs, " << several
             << " vertices with several parents, " << borderline << " borderline, "
             << not_bit_equal << " not bit-equal\n";
+}
+
+// generate's device path (MethodsRunner::prepare): a chunk's KDSM skinning in one LBS run
+// and its Method 1 queries in one batch reading the skinned KDSM on the device. The methods
+// per pose are those of the runner that skins and queries pose by pose, bit for bit, and
+// the chunk took one LBS submit and one point-in-tet submit for Method 1.
+TEST_F(PointInTetConformance, ASampleChunkPreparedOnTheDeviceGivesTheSameMethods) {
+  const build::Kdsm& k = test::mannequin_kdsm_model();
+  const cloth::Tshirt shirt = cloth::make_tshirt({}, k.body);
+  const cloth::DrapeRig drape(k, shirt.vertices, shirt.triangles);
+  dataset::PoseSampler sampler(k.body.skeleton, 2021);
+  std::vector<body::Pose> poses;
+  for (int i = 0; i < 5; ++i) poses.push_back(sampler.next().pose);
+  std::vector<std::vector<float>> gt(poses.size());
+  cloth::run_drape(drape, {}, poses, 0, [&](size_t i, cloth::DrapeResult&& r) { gt[i] = r.positions; });
+  kernels::Kernels batched = kernels::make_kernels({kernels::Backend::kVulkan});
+  kernels::Kernels single = kernels::make_kernels({kernels::Backend::kVulkan});
+  embed::MethodsRunner a(k, shirt.vertices, shirt.triangles, batched);
+  embed::MethodsRunner b(k, shirt.vertices, shirt.triangles, single);
+  std::vector<const body::Pose*> chunk;
+  std::vector<std::span<const float>> gts;
+  std::vector<uint64_t> indices;
+  for (size_t i = 0; i < poses.size(); ++i) {
+    chunk.push_back(&poses[i]);
+    gts.emplace_back(gt[i]);
+    indices.push_back(100 + i);
+  }
+  a.prepare(chunk, gts, indices);
+  const kernels::KernelTally lbs = batched.lbs->tally(), query = batched.point_in_tet->tally();
+  EXPECT_EQ(lbs.runs, 1u);
+  EXPECT_EQ(lbs.submits, 1u);
+  EXPECT_EQ(query.runs, 1u);
+  EXPECT_LE(query.submits, 2u);
+  EXPECT_GT(query.bytes_up, 0u);
+  // The skinned KDSM did not go back up: only the ground truth's points did.
+  EXPECT_EQ(query.bytes_up, poses.size() * shirt.vertices.size() * 4);
+  for (size_t i = 0; i < poses.size(); ++i) {
+    const bool errors = i < 2;
+    const embed::PoseMethods x = a.run(poses[i], gt[i], 100 + i, errors);
+    const embed::PoseMethods y = b.run(poses[i], gt[i], 100 + i, errors);
+    const std::string what = "pose " + std::to_string(i);
+    EXPECT_EQ(x.method1.parent, y.method1.parent) << what;
+    EXPECT_TRUE(same_bits(x.method1.parent_bary.data(), y.method1.parent_bary.data(), y.method1.parent_bary.size()))
+        << what;
+    EXPECT_EQ(x.method1.parents.offsets, y.method1.parents.offsets) << what;
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_EQ(x.method1.stats.candidates[c], y.method1.stats.candidates[c]) << what;
+      EXPECT_EQ(x.method1.stats.parents[c], y.method1.stats.parents[c]) << what;
+    }
+    EXPECT_EQ(x.method1.stats.largest_list, y.method1.stats.largest_list) << what;
+    EXPECT_EQ(x.method1.stats.inverted_tets, y.method1.stats.inverted_tets) << what;
+    ASSERT_EQ(x.hybrid.d.size(), y.hybrid.d.size());
+    EXPECT_TRUE(same_bits(x.hybrid.d.data(), y.hybrid.d.data(), y.hybrid.d.size())) << what;
+    EXPECT_EQ(x.table.serialize(), y.table.serialize()) << what;
+  }
+  EXPECT_EQ(batched.lbs->tally().runs, 1u);  // run() took the prepared skinning
+  EXPECT_EQ(single.lbs->tally().runs, poses.size());
+  EXPECT_EQ(a.table().serialize(), b.table().serialize());
+  // Table 1's rest embeddings: three point sets per evaluated pose in one batch per pass.
+  EXPECT_LT(batched.point_in_tet->tally().submits, single.point_in_tet->tally().submits);
 }
 
 }  // namespace

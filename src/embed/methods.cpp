@@ -90,7 +90,10 @@ void MethodsRunner::prepare(std::span<const body::Pose* const> poses, std::span<
     p.found = std::move(found[k]);
   }
   const double wall = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-  method1_choice_.add_run(wall - (lbs_.tally().host_ms + kernel_.tally().host_ms - kernel_ms0), 0.0);
+  // The host's share (the transforms, the split per pose) joins the choice's time; its runs
+  // stay one per pose (run()).
+  method1_choice_.host_ms += wall - (lbs_.tally().host_ms + kernel_.tally().host_ms - kernel_ms0);
+  for (auto& [index, p] : prepared_) p.ms = wall / double(b);
 }
 
 PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt, uint64_t pose_index,
@@ -109,7 +112,9 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
   const kernels::KernelTally query0 = kernel_.tally();
   PoseMethods m;
   const auto ready = prepared_.find(pose_index);
+  double prepared_ms = 0;  // this pose's share of the batch's skinning and query
   if (ready != prepared_.end() && ready->second.gt == gt.data() && ready->second.gt_size == gt.size()) {
+    prepared_ms = ready->second.ms;
     deformed = std::move(ready->second.deformed);
     m.method1 = method1_from(std::move(ready->second.found), kdsm_.tets.tets, kdsm_.tets.vertices, deformed, gt,
                              rest_cloth_, seed_, pose_index);
@@ -170,7 +175,7 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
   t.morph_unconverged = m.hybrid.morph_unconverged;
   t.morph_most_sweeps = m.hybrid.morph_most_sweeps;
   table_.add(t);
-  m.ms_method1 = ms(t0, t1);
+  m.ms_method1 = prepared_ms + ms(t0, t1);
   m.ms_method2 = ms(t1, t2);
   m.ms_hybrid = ms(t2, t3);
   m.ms_table = ms(t3, Clock::now());

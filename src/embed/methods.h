@@ -101,6 +101,7 @@ class MethodsRunner {
     size_t gt_size = 0;
     std::vector<float> deformed;
     kernels::PointInTetResult found;
+    double ms = 0;  // its share of prepare()'s wall time
   };
   void accumulate(std::span<const float> um, std::span<const float> d,
                   std::span<const float> deformed, std::span<const float> gt, const Embedding* rest,

@@ -64,40 +64,60 @@ std::vector<kernels::StageTally> ClothDecoder::stages() const {
 }
 
 std::vector<float> ClothDecoder::cloth(std::span<const float> values, const body::Pose& pose, InferStats* stats) {
+  const std::vector<float> one[1] = {std::vector<float>(values.begin(), values.end())};
+  return std::move(cloth_batch(one, {&pose, 1}, stats)[0]);
+}
+
+std::vector<std::vector<float>> ClothDecoder::cloth_batch(std::span<const std::vector<float>> values,
+                                                          std::span<const body::Pose> poses, InferStats* stats) {
   const build::Kdsm& k = world_.kdsm;
+  const size_t frames = poses.size();
+  std::vector<std::vector<float>> out(frames);
   const auto t0 = Clock::now();
   if (body_surface_) {
     const double body_ms = body_->kernel().tally().host_ms;
-    std::vector<float> out = embed::apply_uvn(k.body.mesh, (*body_)(pose), anchors_, values);
+    for (size_t f = 0; f < frames; ++f) out[f] = embed::apply_uvn(k.body.mesh, (*body_)(poses[f]), anchors_, values[f]);
     assemble_.add_run(ms_since(t0) - (body_->kernel().tally().host_ms - body_ms), 0.0);
     return out;
   }
   const double kernel_ms = kernel_.tally().host_ms + lbs_.tally().host_ms;
   const size_t nv = world_.rest_cloth.size() / 3;
-  std::vector<float> um(3 * nv);
-  for (size_t i = 0; i < um.size(); ++i) um[i] = world_.rest_cloth[i] + values[i];
-  const embed::Embedding e = embed::embed_points(kernel_, k.tets.tets, k.tets.vertices, um);
-  // Skin only the parents' vertices.
+  std::vector<std::vector<float>> um(frames, std::vector<float>(3 * nv));
+  for (size_t f = 0; f < frames; ++f) {
+    for (size_t i = 0; i < um[f].size(); ++i) um[f][i] = world_.rest_cloth[i] + values[f][i];
+  }
+  // Every frame's û^m in the rest KDSM in one batched query per pass.
+  const std::vector<std::span<const float>> sets(um.begin(), um.end());
+  const std::vector<embed::Embedding> e = embed::embed_points_batch(kernel_, k.tets.tets, k.tets.vertices, sets);
+  // Skin only the parents' vertices: those of every frame, in one LBS run for the frames.
   std::vector<uint32_t> used;
   used.reserve(4 * nv);
-  for (uint32_t t : e.tet) used.insert(used.end(), &k.tets.tets[4 * size_t(t)], &k.tets.tets[4 * size_t(t)] + 4);
+  for (const embed::Embedding& fe : e) {
+    for (uint32_t t : fe.tet) used.insert(used.end(), &k.tets.tets[4 * size_t(t)], &k.tets.tets[4 * size_t(t)] + 4);
+  }
   std::sort(used.begin(), used.end());
   used.erase(std::unique(used.begin(), used.end()), used.end());
   std::vector<float> transforms;
-  body::append_skinning_transforms(k.body.skeleton, pose, transforms);
-  std::vector<float> skinned(3 * used.size());
+  for (const body::Pose& pose : poses) body::append_skinning_transforms(k.body.skeleton, pose, transforms);
+  std::vector<float> skinned(3 * used.size() * frames);
   lbs_.run(transforms, used, skinned);
-  std::vector<float> out(3 * nv, 0.0f);
-  for (size_t p = 0; p < nv; ++p) {
-    const uint32_t* tet = &k.tets.tets[4 * size_t(e.tet[p])];
-    for (int c = 0; c < 4; ++c) {
-      const size_t at = size_t(std::lower_bound(used.begin(), used.end(), tet[c]) - used.begin());
-      for (int a = 0; a < 3; ++a) out[3 * p + size_t(a)] += e.bary[4 * p + size_t(c)] * skinned[3 * at + size_t(a)];
+  for (size_t f = 0; f < frames; ++f) {
+    const float* frame = &skinned[3 * used.size() * f];
+    out[f].assign(3 * nv, 0.0f);
+    std::vector<uint32_t> mine;  // this frame's own parents' vertices (its stats)
+    for (size_t p = 0; p < nv; ++p) {
+      const uint32_t* tet = &k.tets.tets[4 * size_t(e[f].tet[p])];
+      for (int c = 0; c < 4; ++c) {
+        const size_t at = size_t(std::lower_bound(used.begin(), used.end(), tet[c]) - used.begin());
+        for (int a = 0; a < 3; ++a) out[f][3 * p + size_t(a)] += e[f].bary[4 * p + size_t(c)] * frame[3 * at + size_t(a)];
+        if (stats) mine.push_back(tet[c]);
+      }
     }
-  }
-  if (stats) {
-    stats->clamped = e.clamped;
-    stats->skinned_vertices = used.size();
+    if (stats) {
+      std::sort(mine.begin(), mine.end());
+      stats[f].clamped = e[f].clamped;
+      stats[f].skinned_vertices = size_t(std::unique(mine.begin(), mine.end()) - mine.begin());
+    }
   }
   assemble_.add_run(ms_since(t0) - (kernel_.tally().host_ms + lbs_.tally().host_ms - kernel_ms), 0.0);
   return out;
@@ -160,9 +180,15 @@ std::vector<std::vector<float>> ClothPredictor::predict(std::span<const body::Po
   const size_t image = 6 * size_t(resolution_) * resolution_;
   std::vector<std::vector<float>> out(poses.size());
   if (stats) stats->assign(poses.size(), {});
-  for (size_t i = 0; i < poses.size(); ++i) {
-    const std::vector<float> values = decoder_.decode(std::span(img).subspan(image * i, image));
-    out[i] = decoder_.cloth(values, poses[i], stats ? &(*stats)[i] : nullptr);
+  // Frames in batches: one batched rest embedding and one parent-tet skinning per batch.
+  constexpr size_t kFrames = 64;
+  for (size_t first = 0; first < poses.size(); first += kFrames) {
+    const size_t m = std::min(kFrames, poses.size() - first);
+    std::vector<std::vector<float>> values(m);
+    for (size_t i = 0; i < m; ++i) values[i] = decoder_.decode(std::span(img).subspan(image * (first + i), image));
+    std::vector<std::vector<float>> cloth =
+        decoder_.cloth_batch(values, poses.subspan(first, m), stats ? stats->data() + first : nullptr);
+    std::move(cloth.begin(), cloth.end(), out.begin() + std::ptrdiff_t(first));
   }
   return out;
 }

@@ -42,6 +42,11 @@ class ClothDecoder {
   std::vector<float> decode(std::span<const float> image) const;
   // The cloth in `pose`, #V×3 metres, from the values at the vertices (d̂ or offsets).
   std::vector<float> cloth(std::span<const float> values, const body::Pose& pose, InferStats* stats = nullptr);
+  // The same for B frames at once (values[b] for poses[b]; stats: B entries or null): one
+  // batched rest embedding and one LBS run of the union of the frames' parent-tet vertices,
+  // so a Vulkan backend submits per batch, not per frame. Each frame's cloth is cloth()'s.
+  std::vector<std::vector<float>> cloth_batch(std::span<const std::vector<float>> values,
+                                              std::span<const body::Pose> poses, InferStats* stats = nullptr);
   // Where its stages ran, over its calls so far (kernel_tally.h): the pixel read (CPU), the
   // rest embedding (point-in-tet) and parent-tet skinning (LBS) or, for uvn, the body's
   // skinning (LBS) on the kernels' backend, and the host work that puts û(θ) together.
