@@ -121,15 +121,16 @@ for s in card:
     assert cpu[s]["backend"] == "cpu" and cpu[s]["submits"] == 0 and cpu[s]["bytes_up_per_pose"] == 0, cpu[s]
 for s in ("KDSM skinning (LBS)", "body skinning (LBS)", "Method 1 point-in-tet (refit, query, pruning)"):
     assert cpu[s]["runs"] == n, (s, cpu[s]["runs"])
-# On the device a chunk (--batch 16) skins the KDSM in one LBS run and one submit, and
-# queries its poses in one point-in-tet batch (a second submit only when arrays grow) that
-# reads the skinned KDSM on the device: only the ground truth goes up for it.
+# On the device a chunk (--batch 16) skins the KDSM and the body in one LBS run and one
+# submit each, and queries its poses in one point-in-tet batch (a second submit only when
+# arrays grow) that reads the skinned KDSM on the device: only the ground truth goes up.
 chunks = n // 16
 m1, kdsm_lbs = vk["Method 1 point-in-tet (refit, query, pruning)"], vk["KDSM skinning (LBS)"]
 assert kdsm_lbs["runs"] == chunks and kdsm_lbs["submits_per_chunk"] == 1, kdsm_lbs
 assert m1["runs"] == chunks and m1["submits_per_chunk"] <= 2, m1
 assert m1["bytes_up_per_pose"] < kdsm_lbs["bytes_down_per_pose"] / 10, (m1, kdsm_lbs)
-assert vk["body skinning (LBS)"]["runs"] == n, vk["body skinning (LBS)"]
+body = vk["body skinning (LBS)"]  # the body for the Method 2 frames: one run a chunk too
+assert body["runs"] == chunks and body["submits_per_chunk"] == 1, body
 assert vk["Hybrid morph (Jacobi)"]["runs"] == cpu["Hybrid morph (Jacobi)"]["runs"]
 for s in ("Method 1 choice", "Method 2 frames", "Hybrid validation", "pixel images (rasteriser)"):
     assert vk[s]["backend"] == "cpu" and vk[s]["runs"] == n, vk[s]

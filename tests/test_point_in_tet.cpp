@@ -936,7 +936,13 @@ TEST_F(PointInTetConformance, ASampleChunkPreparedOnTheDeviceGivesTheSameMethods
     EXPECT_TRUE(same_bits(x.hybrid.d.data(), y.hybrid.d.data(), y.hybrid.d.size())) << what;
     EXPECT_EQ(x.table.serialize(), y.table.serialize()) << what;
   }
-  EXPECT_EQ(batched.lbs->tally().runs, 1u);  // run() took the prepared skinning
+  EXPECT_EQ(batched.lbs->tally().runs, 1u);  // run() took the prepared skinnings
+  for (const kernels::StageTally& row : a.stages()) {
+    if (row.stage == "body skinning (LBS)") {
+      EXPECT_EQ(row.tally.runs, 1u);
+      EXPECT_EQ(row.tally.submits, 1u);
+    }
+  }
   EXPECT_EQ(single.lbs->tally().runs, poses.size());
   EXPECT_EQ(a.table().serialize(), b.table().serialize());
   // Table 1's rest embeddings: three point sets per evaluated pose in one batch per pass.

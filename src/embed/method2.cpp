@@ -92,6 +92,19 @@ std::vector<float> BodyPoser::operator()(const body::Pose& pose) {
   return out;
 }
 
+std::vector<std::vector<float>> BodyPoser::batch(std::span<const body::Pose* const> poses) {
+  std::vector<float> transforms;
+  for (const body::Pose* pose : poses) body::append_skinning_transforms(body_.skeleton, *pose, transforms);
+  const size_t floats = body_.mesh.vertices.size();
+  std::vector<float> all(poses.size() * floats);
+  if (!poses.empty()) lbs_->run(transforms, {}, all);
+  std::vector<std::vector<float>> out(poses.size());
+  for (size_t b = 0; b < poses.size(); ++b) {
+    out[b].assign(all.begin() + std::ptrdiff_t(b * floats), all.begin() + std::ptrdiff_t((b + 1) * floats));
+  }
+  return out;
+}
+
 namespace {
 
 // f(p, a, [U V N]) → the 3-vector for anchor p, for every anchor on the body posed as v.

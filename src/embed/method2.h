@@ -40,6 +40,8 @@ class BodyPoser {
   // body must outlive the poser; the kernel is made by kernels.make_lbs.
   BodyPoser(const body::Body& body, const kernels::Kernels& kernels);
   std::vector<float> operator()(const body::Pose& pose);
+  // The body in each of `poses` (#B×3 each), skinned in one LBS run: one submit on Vulkan.
+  std::vector<std::vector<float>> batch(std::span<const body::Pose* const> poses);
   const kernels::LbsKernel& kernel() const { return *lbs_; }
 
  private:

@@ -81,19 +81,27 @@ void MethodsRunner::prepare(std::span<const body::Pose* const> poses, std::span<
   const kernels::KernelTally query0 = kernel_.tally();
   kernel_.run_batch({deformed, lbs_.device_output()}, gts, {}, {}, found);
   method1_query_ += kernel_.tally() - query0;
+  const auto t1 = std::chrono::steady_clock::now();
+  std::vector<std::vector<float>> bodies = body_.batch(poses);  // Method 2's frames' body, one run
+  const double body_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t1).count();
   for (size_t k = 0; k < b; ++k) {
     Prepared& p = prepared_[pose_indices[k]];
+    p.body = std::move(bodies[k]);
     p.gt = gts[k].data();
     p.gt_size = gts[k].size();
     p.deformed.assign(deformed.begin() + std::ptrdiff_t(k * pose_floats),
                       deformed.begin() + std::ptrdiff_t((k + 1) * pose_floats));
     p.found = std::move(found[k]);
   }
-  const double wall = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  const double wall =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() - body_ms;
   // The host's share (the transforms, the split per pose) joins the choice's time; its runs
-  // stay one per pose (run()).
+  // stay one per pose (run()). The body's skinning is Method 2's.
   method1_choice_.host_ms += wall - (lbs_.tally().host_ms + kernel_.tally().host_ms - kernel_ms0);
-  for (auto& [index, p] : prepared_) p.ms = wall / double(b);
+  for (auto& [index, p] : prepared_) {
+    p.ms = wall / double(b);
+    p.body_ms = body_ms / double(b);
+  }
 }
 
 PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt, uint64_t pose_index,
@@ -113,8 +121,12 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
   PoseMethods m;
   const auto ready = prepared_.find(pose_index);
   double prepared_ms = 0;  // this pose's share of the batch's skinning and query
+  std::vector<float> body;  // the body in the pose, when prepared
+  double prepared_body_ms = 0;
   if (ready != prepared_.end() && ready->second.gt == gt.data() && ready->second.gt_size == gt.size()) {
     prepared_ms = ready->second.ms;
+    prepared_body_ms = ready->second.body_ms;
+    body = std::move(ready->second.body);
     deformed = std::move(ready->second.deformed);
     m.method1 = method1_from(std::move(ready->second.found), kdsm_.tets.tets, kdsm_.tets.vertices, deformed, gt,
                              rest_cloth_, seed_, pose_index);
@@ -132,7 +144,8 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
   const auto t1 = Clock::now();
   host(method1_choice_, t0, t1, lbs_.tally().host_ms - lbs_ms + query.host_ms);
   const double body_ms = body_.kernel().tally().host_ms;
-  m.method2 = run_method2(kdsm_.body.mesh, body_(pose), anchors_, gt, rest_cloth_);
+  const std::vector<float> posed_body = body.empty() ? body_(pose) : std::move(body);
+  m.method2 = run_method2(kdsm_.body.mesh, posed_body, anchors_, gt, rest_cloth_);
   const auto t2 = Clock::now();
   host(method2_frames_, t1, t2, body_.kernel().tally().host_ms - body_ms);
   const double jacobi_ms = jacobi_.tally().host_ms;
@@ -176,7 +189,7 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
   t.morph_most_sweeps = m.hybrid.morph_most_sweeps;
   table_.add(t);
   m.ms_method1 = prepared_ms + ms(t0, t1);
-  m.ms_method2 = ms(t1, t2);
+  m.ms_method2 = prepared_body_ms + ms(t1, t2);
   m.ms_hybrid = ms(t2, t3);
   m.ms_table = ms(t3, Clock::now());
   return m;

@@ -80,8 +80,9 @@ class MethodsRunner {
   // The device path's batch pre-pass for poses[b] (pose index pose_indices[b], ground truth
   // gts[b]): the KDSM's skinning of every pose in one LBS run, and Method 1's point-in-tet
   // query of every pose's ground truth in one batched run that reads the skinned KDSM where
-  // the LBS left it on the device (kernels/device_array.h). A later run() of the same pose
-  // index and gt takes its skinning and query from here. Drops what an earlier prepare()
+  // the LBS left it on the device (kernels/device_array.h), and the body's skinning of every
+  // pose in one more LBS run. A later run() of the same pose index and gt takes its
+  // skinnings and query from here. Drops what an earlier prepare()
   // left unused. The results are the same as run()'s own, bit for bit.
   void prepare(std::span<const body::Pose* const> poses, std::span<const std::span<const float>> gts,
                std::span<const uint64_t> pose_indices);
@@ -101,7 +102,8 @@ class MethodsRunner {
     size_t gt_size = 0;
     std::vector<float> deformed;
     kernels::PointInTetResult found;
-    double ms = 0;  // its share of prepare()'s wall time
+    std::vector<float> body;  // the body mesh in the pose (Method 2's frames)
+    double ms = 0, body_ms = 0;  // its shares of prepare()'s wall time: Method 1's, the body's
   };
   void accumulate(std::span<const float> um, std::span<const float> d,
                   std::span<const float> deformed, std::span<const float> gt, const Embedding* rest,
