@@ -65,6 +65,7 @@ Kernels vulkan_kernels(vk::Context& context, const KernelOptions& options) {
   Kernels k;
   k.backend = Backend::kVulkan;
   k.device_name = context.properties().name;
+  k.device_memory_bytes = context.properties().device_local_bytes;
   LbsVkOptions lbs;
   lbs.workgroup_size = options.workgroup_size;
   lbs.poses_per_invocation = options.lbs_poses_per_invocation;

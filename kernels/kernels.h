@@ -30,6 +30,7 @@ struct KernelOptions {
 struct Kernels {
   Backend backend = Backend::kCpu;  // what `auto` resolved to
   std::string device_name;          // "cpu (N threads)" or the Vulkan device's name
+  uint64_t device_memory_bytes = 0;  // the device's largest device-local heap (0 on the CPU)
   // One line for the user when `auto` did not pick Vulkan, else empty.
   std::string notice;
   std::unique_ptr<LbsKernel> lbs;  // the KDSM's rig (the stage that skins the KDSM sets it)

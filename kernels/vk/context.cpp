@@ -1,5 +1,6 @@
 #include "context.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -286,6 +287,13 @@ DeviceProperties query_properties(VkPhysicalDevice physical) {
   props_m3.pNext = &m3;
   vkGetPhysicalDeviceProperties2(physical, &props_m3);
   out.max_memory_allocation_size = m3.maxMemoryAllocationSize;
+  VkPhysicalDeviceMemoryProperties memory{};
+  vkGetPhysicalDeviceMemoryProperties(physical, &memory);
+  for (uint32_t h = 0; h < memory.memoryHeapCount; ++h) {
+    if (memory.memoryHeaps[h].flags & VK_MEMORY_HEAP_DEVICE_LOCAL_BIT) {
+      out.device_local_bytes = std::max<uint64_t>(out.device_local_bytes, memory.memoryHeaps[h].size);
+    }
+  }
   return out;
 }
 

@@ -69,6 +69,7 @@ struct DeviceProperties {
   uint64_t max_storage_buffer_range = 0;
   uint64_t min_storage_buffer_offset_alignment = 1;
   uint64_t max_memory_allocation_size = 0;
+  uint64_t device_local_bytes = 0;  // the largest device-local memory heap
   uint32_t max_workgroup_size_x = 0;
   uint32_t max_workgroup_count_x = 0;
   uint32_t max_workgroup_count_y = 0;

@@ -31,7 +31,7 @@ namespace fs = std::filesystem;
 
 const char* const kGenerateHelp =
     "usage: kdsm generate --out DIR [data] [--methods LIST] [--poses N] [--seed S]\n"
-    "                     [--backend cpu|vulkan|auto] [--threads T] [--batch B]\n"
+    "                     [--backend cpu|vulkan|auto] [--threads T] [--batch B] [--device-batch B]\n"
     "                     [--image-size R] [--dtype float32|float16] [--table-poses K|all]\n"
     "                     [--shard I/N] [--resume] [--on-error skip|stop] [--previews K]\n"
     "                     [--threshold CM] [--quiet]\n"
@@ -56,8 +56,11 @@ const char* const kGenerateHelp =
     "  --methods LIST    of hybrid, method1, method2, uvn (Method 2's body-surface offsets,\n"
     "                    the Jin et al. baseline's target); default hybrid\n"
     "  --image-size R    pixel images R×R (default 128); --dtype their dtype (default float32)\n"
-    "  --batch B         poses per chunk, the unit of writing, resuming and device batches\n"
+    "  --batch B         poses per chunk, the unit of writing and resuming; on Vulkan also\n"
+    "                    the device batch, unless half the device's memory holds fewer\n"
     "                    (default 256)\n"
+    "  --device-batch B  on Vulkan, poses per device batch (≤ --batch; default: sized to\n"
+    "                    the device's memory)\n"
     "  --table-poses K   vertex errors of Table 1 on about K poses spread evenly (default 500;\n"
     "                    all: every pose); ‖Δd‖ and the hybrid's states count every pose\n"
     "  --shard I/N       only the I-th of N equal shares of the poses (0 ≤ I < N), into its own\n"
@@ -115,6 +118,7 @@ int run_generate(Args& args) {
   settings.seed = args.integer("--seed", 1, 0, UINT64_MAX);
   settings.threads = int(args.integer("--threads", 0, 0, 1024));
   settings.chunk = size_t(args.integer("--batch", 256, 1, 1'000'000));
+  settings.device_batch = size_t(args.integer("--device-batch", 0, 0, 1'000'000));
   settings.image_size = uint32_t(args.integer("--image-size", 128, 8, 2048));
   const std::string dtype = args.text("--dtype", "float32");
   if (dtype != "float32" && dtype != "float16") {
@@ -211,8 +215,10 @@ int run_generate(Args& args) {
     std::printf("  %zu failed poses (manifest.json lists them), first: pose %zu: %s\n", r.failures.size(),
                 r.failures[0].first, r.failures[0].second.c_str());
   }
-  std::printf("\nstages (this run's %zu poses, %zu chunks; manifest.json \"stages\"):\n%s", r.computed_poses,
-              r.computed_chunks, dataset::stage_table_text(r.stages, r.computed_poses, r.computed_chunks).c_str());
+  const std::string batches = r.device_batch ? ", device batches of " + std::to_string(r.device_batch) : "";
+  std::printf("\nstages (this run's %zu poses, %zu chunks%s; manifest.json \"stages\"):\n%s", r.computed_poses,
+              r.computed_chunks, batches.c_str(),
+              dataset::stage_table_text(r.stages, r.computed_poses, r.computed_chunks).c_str());
   std::printf("%s", dataset::cpu_stages_note(r.stages).c_str());
   std::printf("\n%s", r.table.markdown().c_str());
   return 0;

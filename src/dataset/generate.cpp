@@ -56,7 +56,7 @@ std::string timings_json(const GenerateReport& r) {
     << ", \"thread_ms\": {\"method1\": " << r.ms_method1 << ", \"method2\": " << r.ms_method2
     << ", \"hybrid\": " << r.ms_hybrid << ", \"table1\": " << r.ms_table << ", \"images\": " << r.ms_images
     << "}, \"resumed_poses\": " << r.done_before << ", \"redone_chunks\": " << r.redone_chunks
-    << ", \"device_fallbacks\": " << r.device_fallbacks;
+    << ", \"device_fallbacks\": " << r.device_fallbacks << ", \"device_batch\": " << r.device_batch;
   return o.str();
 }
 
@@ -160,6 +160,7 @@ class PoseWorkers {
                    e.message().c_str());
       fall_back_to_cpu();
     }
+    report.device_batch = on_device_ ? device_batch() : 0;
   }
 
   // The rows of poses [global_first, global_first + count) from their ground truth.
@@ -168,10 +169,15 @@ class PoseWorkers {
                                const std::vector<std::string>& gt_csv) {
     std::vector<PoseRow> rows(count);
     for (;;) {
-      std::string device_error = on_device_ ? prepare(global_first, count, gt, gt_error) : "";
-      if (device_error.empty()) {
+      std::string device_error;
+      // On the device, batches of device_batch() poses: each prepared, then its rows.
+      const size_t step = on_device_ ? device_batch() : std::max<size_t>(count, 1);
+      for (size_t b0 = 0; b0 < count && device_error.empty(); b0 += step) {
+        const size_t b1 = std::min(count, b0 + step);
+        if (on_device_) device_error = prepare(global_first, b0, b1, gt, gt_error);
+        if (!device_error.empty()) break;
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads_)
-        for (int64_t k = 0; k < int64_t(count); ++k) {
+        for (int64_t k = int64_t(b0); k < int64_t(b1); ++k) {
           const size_t i = size_t(k);
           try {
             rows[i] = compute_row(*workers_[size_t(omp_get_thread_num())].runner, in, global_first + i, gt[i],
@@ -217,12 +223,12 @@ class PoseWorkers {
   // (MethodsRunner::prepare) for the poses whose ground truth is there and of the cloth's
   // size (compute_row judges the others). Returns a device failure's message, else "".
   // Any other failure leaves the poses to compute_row, which reports them one by one.
-  std::string prepare(size_t global_first, size_t count, const std::vector<std::vector<float>>& gt,
+  std::string prepare(size_t global_first, size_t begin, size_t end, const std::vector<std::vector<float>>& gt,
                       const std::vector<std::string>& gt_error) {
     std::vector<const body::Pose*> poses;
     std::vector<std::span<const float>> gts;
     std::vector<uint64_t> indices;
-    for (size_t i = 0; i < count; ++i) {
+    for (size_t i = begin; i < end; ++i) {
       if (!gt_error[i].empty() || gt[i].size() != job_.rest_cloth.size()) continue;
       poses.push_back(&job_.poses[global_first + i]);
       gts.emplace_back(gt[i]);
@@ -235,6 +241,17 @@ class PoseWorkers {
     } catch (const std::exception&) {
     }
     return "";
+  }
+
+  // Poses per device batch: --device-batch, else the chunk or fewer when a batch's arrays
+  // would take more than half the device's memory (MethodsRunner::device_bytes_per_pose).
+  size_t device_batch() const {
+    const uint64_t memory = workers_[0].kernels.device_memory_bytes;
+    const uint64_t per_pose = std::max<uint64_t>(1, workers_[0].runner->device_bytes_per_pose());
+    const uint64_t fits = settings_.device_batch ? settings_.device_batch
+                          : memory             ? std::max<uint64_t>(1, memory / 2 / per_pose)
+                                               : settings_.chunk;
+    return size_t(std::min<uint64_t>(settings_.chunk, fits));
   }
 
   bool may_fall_back(const Error& e) const {
@@ -266,6 +283,7 @@ class PoseWorkers {
     cpu.backend = kernels::Backend::kCpu;
     make(kernels::make_kernels(cpu));
     report_.backend = "cpu (after a Vulkan failure on " + report_.backend + ")";
+    report_.device_batch = 0;
     ++report_.device_fallbacks;
   }
 

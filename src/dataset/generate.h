@@ -52,7 +52,8 @@ struct GenerateSettings {
   std::vector<GenMethod> methods{GenMethod::kHybrid};
   uint32_t image_size = 128;
   bool float16 = false;     // images_<m>.npy dtype
-  size_t chunk = 256;       // poses per chunk (and per device batch)
+  size_t chunk = 256;       // poses per chunk (and at most per device batch)
+  size_t device_batch = 0;  // on Vulkan, poses per device batch (≤ chunk); 0: sized to the device's memory
   int threads = 0;          // 0: every core
   uint64_t seed = 1;        // Method 1's choice, the split
   size_t table_poses = 500; // vertex errors of Table 1 on about this many poses, spread
@@ -102,6 +103,9 @@ struct GenerateReport {
   // this run's computed poses and chunks (not those --resume found finished).
   std::vector<kernels::StageTally> stages;
   size_t computed_poses = 0, computed_chunks = 0;
+  // Poses per device batch on Vulkan (the chunk, or fewer to fit half the device's memory;
+  // MethodsRunner::prepare); 0 on the CPU.
+  size_t device_batch = 0;
 };
 
 // done(poses_done, failures, kept) after each chunk (kept: a chunk an earlier run finished,

@@ -18,8 +18,9 @@ MethodsRunner::MethodsRunner(const build::Kdsm& kdsm, std::span<const float> res
       hybrid_(hybrid), backend_(kernels.backend == kernels::Backend::kVulkan ? "vulkan" : "cpu") {
   lbs_.set_rig({kdsm.tets.vertices, kdsm.joints, kdsm.weights, kdsm.influences,
                 uint32_t(kdsm.body.skeleton.size())});
-  kernel_.set_mesh(kdsm.tets.tets, uint32_t(kdsm.tets.num_vertices()),
-                   kernels::build_tet_bvh(kdsm.tets.vertices, kdsm.tets.tets));
+  const kernels::TetBvh bvh = kernels::build_tet_bvh(kdsm.tets.vertices, kdsm.tets.tets);
+  bvh_nodes_ = bvh.num_nodes();
+  kernel_.set_mesh(kdsm.tets.tets, uint32_t(kdsm.tets.num_vertices()), bvh);
   anchors_ = make_anchors(kdsm.body.mesh, rest_cloth);
   laplacian_ = morph_laplacian(hybrid, rest_cloth, triangles);
   for (size_t f = 0; f + 2 < triangles.size(); f += 3) {
@@ -60,6 +61,13 @@ void MethodsRunner::accumulate(std::span<const float> um, std::span<const float>
     s.sum_dd += dd;
     ++s.edges;
   }
+}
+
+uint64_t MethodsRunner::device_bytes_per_pose() const {
+  const uint64_t v = kdsm_.tets.num_vertices(), b = kdsm_.body.mesh.vertices.size() / 3, p = rest_cloth_.size() / 3;
+  const uint64_t skinned = 12 * v + 12 * b;
+  const uint64_t query = 12 * v + 24 * uint64_t(bvh_nodes_) + 12 * p + 3 * 4 * (p + 1) + 4 * p * (4 + 16 + 4 + 16);
+  return skinned + query;
 }
 
 void MethodsRunner::prepare(std::span<const body::Pose* const> poses, std::span<const std::span<const float>> gts,

@@ -86,6 +86,10 @@ class MethodsRunner {
   // left unused. The results are the same as run()'s own, bit for bit.
   void prepare(std::span<const body::Pose* const> poses, std::span<const std::span<const float>> gts,
                std::span<const uint64_t> pose_indices);
+  // The device memory one pose of a prepare() batch takes (bytes, an upper estimate): the
+  // skinned KDSM and body, and the point-in-tet query's arrays for the pose (its vertices,
+  // BVH boxes, points, counts and 4 candidate entries a point, the first run's room).
+  uint64_t device_bytes_per_pose() const;
   const Table1& table() const { return table_; }
   // Where each stage of run() ran and what it cost, over the runs so far (kernel_tally.h):
   // the KDSM's and the body's skinning (LBS), Method 1's point-in-tet query (refit, query,
@@ -122,6 +126,7 @@ class MethodsRunner {
   std::vector<std::pair<uint32_t, uint32_t>> edges_;
   Table1 table_;
   std::map<uint64_t, Prepared> prepared_;  // by pose index
+  size_t bvh_nodes_ = 0;
   std::string backend_;  // "vulkan" or "cpu": the kernels'
   kernels::KernelTally method1_query_, method1_choice_, method2_frames_, hybrid_validation_,
       table_embedding_, table_errors_;
