@@ -66,7 +66,7 @@ void JacobiKernel::set_system(const JacobiSystem& s) {
   has_system_ = true;
 }
 
-JacobiReport JacobiKernel::run(std::span<float> x, const JacobiParams& params) {
+void JacobiKernel::check_run(std::span<const float> x, const JacobiParams& params) const {
   if (!has_system_) bad_input("run before set_system");
   if (x.size() != 3 * num_vertices_) {
     bad_input(std::to_string(x.size()) + " floats for " + std::to_string(num_vertices_) +
@@ -77,6 +77,31 @@ JacobiReport JacobiKernel::run(std::span<float> x, const JacobiParams& params) {
     bad_input("omega " + std::to_string(params.omega) + " outside (0, 2)");
   }
   if (!(params.tolerance >= 0)) bad_input("negative or NaN tolerance");
+}
+
+std::vector<JacobiReport> JacobiKernel::run_batch(std::span<const std::span<const uint8_t>> masks,
+                                                  std::span<const std::span<float>> xs, const JacobiParams& params) {
+  if (masks.size() != xs.size()) {
+    bad_input(std::to_string(masks.size()) + " masks for " + std::to_string(xs.size()) + " fields");
+  }
+  for (size_t b = 0; b < xs.size(); ++b) {
+    check_run(xs[b], params);
+    if (masks[b].size() != num_vertices_) {
+      bad_input("field " + std::to_string(b) + "'s mask has " + std::to_string(masks[b].size()) + " entries for " +
+                std::to_string(num_vertices_) + " vertices");
+    }
+  }
+  if (xs.empty()) return {};
+  last_device_ms_ = 0.0;
+  const auto start = std::chrono::steady_clock::now();
+  std::vector<JacobiReport> reports = do_run_batch(masks, xs, params);
+  tally_.add_run(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count(),
+                 last_device_ms_);
+  return reports;
+}
+
+JacobiReport JacobiKernel::run(std::span<float> x, const JacobiParams& params) {
+  check_run(x, params);
   last_device_ms_ = 0.0;
   const auto start = std::chrono::steady_clock::now();
   const JacobiReport report = do_run(x, params);

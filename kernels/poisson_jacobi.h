@@ -83,6 +83,15 @@ class JacobiKernel {
   // (0, 2) or a negative or NaN tolerance.
   JacobiReport run(std::span<float> x, const JacobiParams& params);
 
+  // B fields at once on the kept system's offsets, neighbours and weights, field b with its
+  // own fixed mask masks[b] (#V entries): per field the iterates, stop and report that
+  // set_system with that mask and run() would give. On Vulkan the fields sweep side by side
+  // (every field's sweep, then one barrier), each stopping on the device by its own rule,
+  // with one wait per submit for the whole batch. The kept mask (what run() uses) is left
+  // as it was. Throws as run() does, and for a mask of the wrong size.
+  std::vector<JacobiReport> run_batch(std::span<const std::span<const uint8_t>> masks,
+                                      std::span<const std::span<float>> xs, const JacobiParams& params);
+
   virtual std::string_view backend_name() const = 0;
   // Milliseconds of the last run: GPU time (timestamps, summed over its submits) for the
   // Vulkan backend, wall time for the CPU.
@@ -97,10 +106,14 @@ class JacobiKernel {
   // The kept system with another fixed mask (#V entries).
   virtual void do_set_fixed(std::span<const uint8_t> fixed) = 0;
   virtual JacobiReport do_run(std::span<float> x, const JacobiParams& params) = 0;
+  virtual std::vector<JacobiReport> do_run_batch(std::span<const std::span<const uint8_t>> masks,
+                                                 std::span<const std::span<float>> xs,
+                                                 const JacobiParams& params) = 0;
   double last_device_ms_ = 0.0;
   KernelTally tally_;
 
  private:
+  void check_run(std::span<const float> x, const JacobiParams& params) const;
   size_t num_vertices_ = 0;
   bool has_system_ = false;
   JacobiSystem kept_;  // the kept system's offsets, neighbours and weights (not its mask)

@@ -133,6 +133,22 @@ class CpuJacobiKernel final : public JacobiKernel {
     return report;
   }
 
+  // The fields in turn, each on its own mask (the kept one put back after).
+  std::vector<JacobiReport> do_run_batch(std::span<const std::span<const uint8_t>> masks,
+                                         std::span<const std::span<float>> xs, const JacobiParams& params) override {
+    const auto t0 = std::chrono::steady_clock::now();
+    std::vector<uint8_t> kept = system_.fixed;
+    std::vector<JacobiReport> reports;
+    for (size_t b = 0; b < xs.size(); ++b) {
+      system_.fixed.assign(masks[b].begin(), masks[b].end());
+      reports.push_back(jacobi_cpu(system_, xs[b], params));
+    }
+    system_.fixed = std::move(kept);
+    last_device_ms_ =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    return reports;
+  }
+
  private:
   JacobiSystem system_;
 };

@@ -15,7 +15,9 @@
 #include <algorithm>
 #include <array>
 #include <bit>
+#include <memory>
 #include <string>
+#include <vector>
 
 #include "error.h"
 #include "poisson_jacobi_decide_spv.h"
@@ -65,7 +67,9 @@ class VkJacobiKernel final : public JacobiKernel {
         weights_(context),
         fixed_(context),
         iterate_{vk::StorageArray(context), vk::StorageArray(context)},
-        change_(context) {}
+        change_(context),
+        batch_sets_(context, pipeline_),
+        batch_decide_sets_(context, decide_) {}
 
   std::string_view backend_name() const override { return "vulkan"; }
   JacobiVkStats stats() const { return stats_; }
@@ -190,6 +194,99 @@ class VkJacobiKernel final : public JacobiKernel {
     return report;
   }
 
+  // The fields side by side, as do_run does one: each sweep recorded for every running
+  // field, then one barrier; each check followed by their decide passes; one wait a submit
+  // for the batch, until every field has stopped or the sweep cap. Within a submit a field
+  // that stops sweeps no further (empty indirect dispatches); after the submit it is no
+  // longer recorded. Each field's iterates and sweep count are do_run's.
+  std::vector<JacobiReport> do_run_batch(std::span<const std::span<const uint8_t>> masks,
+                                         std::span<const std::span<float>> xs, const JacobiParams& params) override {
+    const vk::StreamTally tallied(stream_, tally_);
+    stats_ = {};
+    const uint64_t nv = num_vertices();
+    const size_t count = xs.size();
+    std::vector<JacobiReport> reports(count);
+    if (nv == 0 || params.max_sweeps == 0) {
+      for (size_t b = 0; b < count; ++b) {
+        if (nv == 0) reports[b] = jacobi_cpu(JacobiSystem{}, xs[b], params);
+      }
+      return reports;
+    }
+    const JacobiSweepParams sweep{0, 0, params.omega, 1 - params.omega, 0, 0};
+    const uint32_t groups = uint32_t(div_up(nv, workgroup_size_));
+    const std::array<uint32_t, 8> start = {0, 0, 0, 0, groups, 1, 1, 0};
+    batch_sets_.reset();
+    batch_decide_sets_.reset();
+    stream_.begin();
+    for (size_t b = 0; b < count; ++b) {
+      Field& f = field(b);
+      f.fixed.reserve(fixed_bytes_);
+      for (vk::StorageArray& it : f.iterate) it.reserve(iterate_bytes_);
+      f.change.reserve(32);
+      for (int p = 0; p < 2; ++p) {
+        const std::array<vk::BufferRange, 7> bindings = {
+            whole(offsets_, offsets_bytes_),      whole(neighbours_, entry_bytes_),
+            whole(weights_, entry_bytes_),        whole(f.fixed, fixed_bytes_),
+            whole(f.iterate[p], iterate_bytes_),  whole(f.iterate[1 - p], iterate_bytes_),
+            whole(f.change, 32)};
+        f.sets_for[p] = batch_sets_.allocate(bindings);
+      }
+      const std::array<vk::BufferRange, 1> state = {whole(f.change, 32)};
+      f.decide_set = batch_decide_sets_.allocate(state);
+      f.mask.assign(masks[b].begin(), masks[b].end());
+      for (uint32_t& m : f.mask) m = m != 0;
+      f.state = {0, 0, 0, 0};
+      stream_.upload(f.fixed, 0, f.mask.data(), f.mask.size() * 4);
+      stream_.upload(f.iterate[0], 0, xs[b].data(), xs[b].size_bytes());
+      stream_.upload(f.change, 0, start.data(), sizeof start);
+    }
+    // The fields still running as of the last submit's read-back: a stopped field's sweeps
+    // would be empty dispatches, so they are no longer recorded.
+    std::vector<Field*> live;
+    for (size_t b = 0; b < count; ++b) live.push_back(fields_[b].get());
+    int current = 0;
+    uint32_t recorded = 0;
+    for (uint32_t budget = 1; recorded < params.max_sweeps && !live.empty();
+         budget = std::min(2 * budget, checks_per_submit_)) {
+      if (recorded > 0) stream_.begin();
+      bool first = true;
+      for (uint32_t checks = 0; checks < budget && recorded < params.max_sweeps;) {
+        const uint64_t next_check = (uint64_t(recorded) / params.check_every + 1) * params.check_every;
+        const auto end = uint32_t(std::min<uint64_t>(next_check, params.max_sweeps));
+        const bool check = end == next_check;
+        for (uint32_t s = recorded; s < end; ++s) {
+          if (!first) stream_.barrier();
+          first = false;
+          JacobiSweepParams p = sweep;
+          p.check = check && s + 1 == end;
+          for (Field* f : live) record_sweep(f->sets_for[current], f->change, p);
+          current = 1 - current;
+        }
+        recorded = end;
+        if (check) {
+          stream_.barrier();
+          const JacobiDecideParams decide{end, params.tolerance};
+          for (Field* f : live) stream_.dispatch(decide_, f->decide_set, &decide, 1);
+          ++checks;
+        }
+      }
+      for (Field* f : live) stream_.download(f->change, 0, f->state.data(), sizeof f->state);
+      submit();
+      std::erase_if(live, [](const Field* f) { return f->state[1] != 0; });
+    }
+    stream_.begin();
+    for (size_t b = 0; b < count; ++b) {
+      Field& f = *fields_[b];
+      JacobiReport& r = reports[b];
+      r.converged = f.state[1] != 0;
+      r.sweeps = r.converged ? f.state[2] : params.max_sweeps;
+      r.last_change = std::bit_cast<float>(f.state[3]);
+      stream_.download(f.iterate[r.sweeps % 2], 0, xs[b].data(), xs[b].size_bytes());
+    }
+    submit();
+    return reports;
+  }
+
  private:
   void check_binding(const char* what, uint64_t bytes) const {
     const uint64_t limit = context_.properties().max_storage_buffer_range;
@@ -208,22 +305,43 @@ class VkJacobiKernel final : public JacobiKernel {
   // One sweep reading iterate `from`: one dispatch of the state's indirect count (none once
   // stopped), or as many direct dispatches as the workgroup count limit needs (independent
   // vertex ranges, no barrier between them; the shader's stop check skips them).
-  void record_sweep(int from, JacobiSweepParams params) {
+  void record_sweep(int from, JacobiSweepParams params) { record_sweep(sets_for_[from], change_, params); }
+
+  // The same for any field: `set` reads its iterate `from`, `state` holds its stop flag and
+  // indirect counts.
+  void record_sweep(VkDescriptorSet set, const vk::StorageArray& state, JacobiSweepParams params) {
     const uint64_t nv = num_vertices();
     const uint64_t wg = workgroup_size_;
     const uint64_t per_dispatch = uint64_t(context_.properties().max_workgroup_count_x) * wg;
     if (nv <= per_dispatch) {
       params.vertex_begin = 0;
       params.vertex_count = uint32_t(nv);
-      stream_.dispatch_indirect(pipeline_, sets_for_[from], &params, change_, 16);
+      stream_.dispatch_indirect(pipeline_, set, &params, state, 16);
       return;
     }
     for (uint64_t b = 0; b < nv; b += per_dispatch) {
       const uint64_t n = std::min(per_dispatch, nv - b);
       params.vertex_begin = uint32_t(b);
       params.vertex_count = uint32_t(n);
-      stream_.dispatch(pipeline_, sets_for_[from], &params, uint32_t(div_up(n, wg)));
+      stream_.dispatch(pipeline_, set, &params, uint32_t(div_up(n, wg)));
     }
+  }
+
+  // One field of a batch: its mask, iterates and state, and their descriptor sets.
+  struct Field {
+    explicit Field(vk::Context& c) : fixed(c), iterate{vk::StorageArray(c), vk::StorageArray(c)}, change(c) {}
+    vk::StorageArray fixed;
+    std::array<vk::StorageArray, 2> iterate;
+    vk::StorageArray change;
+    std::array<VkDescriptorSet, 2> sets_for{};
+    VkDescriptorSet decide_set = VK_NULL_HANDLE;
+    std::array<uint32_t, 4> state = {0, 0, 0, 0};
+    std::vector<uint32_t> mask;  // the mask as the shader reads it
+  };
+
+  Field& field(size_t b) {
+    while (fields_.size() <= b) fields_.push_back(std::make_unique<Field>(context_));
+    return *fields_[b];
   }
 
   void submit() {
@@ -248,6 +366,9 @@ class VkJacobiKernel final : public JacobiKernel {
   std::array<VkDescriptorSet, 2> sets_for_{};
   uint64_t offsets_bytes_ = 4, entry_bytes_ = 4, fixed_bytes_ = 4, iterate_bytes_ = 4;
   std::vector<uint32_t> pending_fixed_;  // do_set_fixed's mask, uploaded by the next run
+  // run_batch's fields (per field of the largest batch so far) and their descriptor sets.
+  std::vector<std::unique_ptr<Field>> fields_;
+  vk::DescriptorSets batch_sets_, batch_decide_sets_;
   JacobiVkStats stats_;
 };
 

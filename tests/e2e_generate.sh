@@ -131,7 +131,12 @@ assert m1["runs"] == chunks and m1["submits_per_chunk"] <= 2, m1
 assert m1["bytes_up_per_pose"] < kdsm_lbs["bytes_down_per_pose"] / 10, (m1, kdsm_lbs)
 body = vk["body skinning (LBS)"]  # the body for the Method 2 frames: one run a chunk too
 assert body["runs"] == chunks and body["submits_per_chunk"] == 1, body
-assert vk["Hybrid morph (Jacobi)"]["runs"] == cpu["Hybrid morph (Jacobi)"]["runs"]
+# The morph: on the CPU one Jacobi run a pose and round; on the device one a device batch
+# and round, every pose still going in it: fewer runs, and fewer submits a chunk than the
+# per-pose solves would take on the device (at least two each: the sweeps, the read-back).
+jv, jc = vk["Hybrid morph (Jacobi)"], cpu["Hybrid morph (Jacobi)"]
+assert jv["runs"] < jc["runs"], (jv, jc)
+assert jv["submits_per_chunk"] < 2 * jc["runs"] / chunks, (jv, jc)
 for s in ("Method 1 choice", "Method 2 frames", "Hybrid validation", "pixel images (rasteriser)"):
     assert vk[s]["backend"] == "cpu" and vk[s]["runs"] == n, vk[s]
 print("; ".join("%s %.1f submits/chunk %.0f B up/pose" % (s, vk[s]["submits_per_chunk"], vk[s]["bytes_up_per_pose"]) for s in card))

@@ -166,5 +166,56 @@ TEST(Hybrid, TerminatesWhenManyVerticesHaveNoCandidate) {
   }
 }
 
+// A batch of poses (run_hybrid_batch, as generate's device path runs it) against
+// run_hybrid pose by pose on the CPU: every pose's states, u^m and counters equal, though
+// the poses take different numbers of rounds.
+TEST(Hybrid, ABatchOfPosesGivesEachPoseItsOwnResult) {
+  const SamplePoses sample(12, 4);
+  kernels::Kernels cpu = cpu_kernels();
+  const build::Kdsm& k = sample.k;
+  const embed::HybridConfig config;
+  const kernels::JacobiSystem laplacian = embed::morph_laplacian(config, sample.shirt.vertices, sample.shirt.triangles);
+  embed::BodyPoser body(k.body, cpu);
+  const embed::SurfaceAnchors anchors = embed::make_anchors(k.body.mesh, sample.shirt.vertices);
+  kernels::LbsKernel& lbs = *cpu.lbs;
+  lbs.set_rig({k.tets.vertices, k.joints, k.weights, k.influences, uint32_t(k.body.skeleton.size())});
+  cpu.point_in_tet->set_mesh(k.tets.tets, uint32_t(k.tets.num_vertices()),
+                             kernels::build_tet_bvh(k.tets.vertices, k.tets.tets));
+  std::vector<std::vector<float>> deformed;
+  std::vector<embed::Method1Result> m1;
+  std::vector<embed::Method2Result> m2;
+  for (size_t i = 0; i < sample.poses.size(); ++i) {
+    std::vector<float> transforms;
+    body::append_skinning_transforms(k.body.skeleton, sample.poses[i], transforms);
+    deformed.emplace_back(k.tets.vertices.size());
+    lbs.run(transforms, {}, deformed.back());
+    m1.push_back(embed::run_method1(*cpu.point_in_tet, k.tets.tets, k.tets.vertices, deformed.back(), sample.gt[i],
+                                    sample.shirt.vertices, 1, i));
+    m2.push_back(embed::run_method2(k.body.mesh, body(sample.poses[i]), anchors, sample.gt[i], sample.shirt.vertices));
+  }
+  std::vector<embed::HybridInputs> inputs;
+  for (size_t i = 0; i < sample.poses.size(); ++i) {
+    inputs.push_back({&m1[i].parents, deformed[i], sample.gt[i], m2[i].um});
+  }
+  const std::vector<embed::HybridResult> batch =
+      embed::run_hybrid_batch(config, inputs, k.tets.tets, k.tets.vertices, sample.shirt.vertices,
+                              sample.shirt.triangles, *cpu.jacobi, &laplacian);
+  ASSERT_EQ(batch.size(), sample.poses.size());
+  std::map<int, int> rounds;
+  for (size_t i = 0; i < sample.poses.size(); ++i) {
+    const embed::HybridResult one =
+        embed::run_hybrid(config, m1[i].parents, k.tets.tets, k.tets.vertices, deformed[i], sample.gt[i], m2[i].um,
+                          sample.shirt.vertices, sample.shirt.triangles, *cpu.jacobi, &laplacian);
+    EXPECT_EQ(batch[i].state, one.state) << "pose " << i;
+    EXPECT_EQ(batch[i].um, one.um) << "pose " << i;
+    EXPECT_EQ(batch[i].d, one.d) << "pose " << i;
+    EXPECT_EQ(batch[i].rounds, one.rounds) << "pose " << i;
+    EXPECT_EQ(batch[i].morph_solves, one.morph_solves) << "pose " << i;
+    EXPECT_EQ(batch[i].morph_most_sweeps, one.morph_most_sweeps) << "pose " << i;
+    ++rounds[one.rounds];
+  }
+  EXPECT_GE(rounds.size(), 2u);  // the poses stop after different rounds
+}
+
 }  // namespace
 }  // namespace kdsm

@@ -13,6 +13,7 @@
 #include <iostream>
 #include <limits>
 #include <map>
+#include <set>
 #include <random>
 
 #include "body/mannequin.h"
@@ -539,6 +540,72 @@ TEST_F(PoissonJacobiConformance, ANewMaskOnTheSameLaplacianSendsOnlyTheMask) {
       EXPECT_EQ(run_up, run_bytes) << what;
     }
   }
+}
+
+// Fields with their own masks solved side by side (run_batch): each field's iterate, sweep
+// count and report are those of set_system with its mask and run() on the CPU, though they
+// stop at different checks; the wait is per submit for the batch (fewer submits than the
+// fields' runs one by one); the kept mask is left as it was.
+TEST_F(PoissonJacobiConformance, ABatchOfFieldsStopsEachByItsOwnRule) {
+  auto gpu = kernels::make_jacobi_vk();
+  auto cpu = kernels::make_jacobi_cpu();
+  Problem p = shirt_problem(41);
+  const size_t nv = p.system.num_vertices();
+  kernels::JacobiParams params;
+  params.tolerance = 1e-6f;
+  params.max_sweeps = 400;  // some fields stop at the cap
+  std::mt19937 rng(41);
+  std::uniform_real_distribution<float> value(-0.03f, 0.03f);
+  const int fields = 6;
+  std::vector<std::vector<uint8_t>> masks;
+  std::vector<std::vector<float>> starts;
+  for (int b = 0; b < fields; ++b) {
+    Problem q = make_problem(100 + uint32_t(b), 5 + 7 * b, 0.02f + 0.01f * float(b));
+    for (size_t v = 0; v < nv; ++v) {
+      if (q.system.fixed[v]) continue;
+      for (int c = 0; c < 3; ++c) q.x[3 * v + size_t(c)] = value(rng);
+    }
+    masks.push_back(q.system.fixed);
+    starts.push_back(q.x);
+  }
+  gpu->set_system(p.system);  // the kept mask: p's
+  std::vector<std::vector<float>> got = starts;
+  kernels::jacobi_vk_fill_iterates(*gpu, std::numeric_limits<float>::quiet_NaN());
+  const std::vector<std::span<const uint8_t>> mask_spans(masks.begin(), masks.end());
+  std::vector<std::span<float>> field_spans(got.begin(), got.end());
+  const kernels::KernelTally before = gpu->tally();
+  const std::vector<kernels::JacobiReport> reports = gpu->run_batch(mask_spans, field_spans, params);
+  const kernels::KernelTally batch = gpu->tally() - before;
+  ASSERT_EQ(reports.size(), size_t(fields));
+  std::set<uint32_t> sweep_counts;
+  uint32_t one_by_one = 0;
+  for (int b = 0; b < fields; ++b) {
+    Problem q = p;
+    q.system.fixed = masks[size_t(b)];
+    cpu->set_system(q.system);
+    std::vector<float> want = starts[size_t(b)];
+    const kernels::JacobiReport r = cpu->run(want, params);
+    const std::string what = "field " + std::to_string(b);
+    EXPECT_EQ(reports[size_t(b)].sweeps, r.sweeps) << what;
+    EXPECT_EQ(reports[size_t(b)].converged, r.converged) << what;
+    EXPECT_EQ(std::bit_cast<uint32_t>(reports[size_t(b)].last_change), std::bit_cast<uint32_t>(r.last_change)) << what;
+    compare(q, starts[size_t(b)], want, got[size_t(b)], kIterateRelative, what);
+    sweep_counts.insert(r.sweeps);
+    one_by_one += expected_submits((r.sweeps + params.check_every - 1) / params.check_every, 8);
+  }
+  EXPECT_GE(sweep_counts.size(), 3u);  // the fields stop at different checks
+  EXPECT_EQ(batch.runs, 1u);
+  EXPECT_LT(batch.submits, one_by_one);
+  // The kept mask is p's still: run() gives the CPU's answer on p.
+  std::vector<float> want = p.x, again = p.x;
+  cpu->set_system(p.system);
+  cpu->run(want, params);
+  gpu->run(again, params);
+  compare(p, p.x, want, again, kIterateRelative, "the kept mask after a batch");
+  // A mask of the wrong size is refused.
+  std::vector<uint8_t> short_mask(nv - 1, 0);
+  const std::span<const uint8_t> bad[1] = {short_mask};
+  EXPECT_THROW(gpu->run_batch(bad, std::span(field_spans).subspan(0, 1), params), Error);
 }
 
 TEST_F(PoissonJacobiConformance, EdgeCasesMatchTheCpu) {

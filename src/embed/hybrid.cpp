@@ -55,70 +55,131 @@ HybridResult run_hybrid(const HybridConfig& config, const kernels::TetCandidates
                         std::span<const float> um2, std::span<const float> rest_cloth,
                         std::span<const uint32_t> triangles, kernels::JacobiKernel& jacobi,
                         const kernels::JacobiSystem* laplacian) {
-  const Mesh mesh{tets, rest_vertices, deformed_vertices, gt};
-  const size_t np = um2.size() / 3;
-  HybridResult r;
-  r.um.assign(um2.begin(), um2.end());
-  r.state.assign(np, HybridState::kMorphed);
+  const HybridInputs one[1] = {{&parents, deformed_vertices, gt, um2}};
+  return std::move(
+      run_hybrid_batch(config, one, tets, rest_vertices, rest_cloth, triangles, jacobi, laplacian)[0]);
+}
+
+std::vector<HybridResult> run_hybrid_batch(const HybridConfig& config, std::span<const HybridInputs> poses,
+                                           std::span<const uint32_t> tets, std::span<const float> rest_vertices,
+                                           std::span<const float> rest_cloth, std::span<const uint32_t> triangles,
+                                           kernels::JacobiKernel& jacobi, const kernels::JacobiSystem* laplacian) {
+  const size_t np = rest_cloth.size() / 3;
   kernels::JacobiSystem system = laplacian ? *laplacian : morph_laplacian(config, rest_cloth, triangles);
   if (system.num_vertices() != np) {
     throw Error("hybrid", ErrorKind::kInput,
                 "the morph Laplacian has " + std::to_string(system.num_vertices()) + " vertices, the cloth " +
                     std::to_string(np));
   }
-  std::fill(system.fixed.begin(), system.fixed.end(), uint8_t(0));
-  auto define = [&](size_t p, uint32_t e, HybridState s) {
-    const Vec3 u = material(parents, p, e, mesh);
-    for (int c = 0; c < 3; ++c) r.um[3 * p + size_t(c)] = float(u[c]);
-    r.state[p] = s;
-    system.fixed[p] = 1;
+  for (const HybridInputs& in : poses) {
+    if (in.um2.size() != 3 * np || in.gt.size() != 3 * np) {
+      throw Error("hybrid", ErrorKind::kInput,
+                  "a pose of " + std::to_string(in.um2.size() / 3) + " Method 2 vertices and " +
+                      std::to_string(in.gt.size() / 3) + " ground-truth vertices for a cloth of " +
+                      std::to_string(np));
+    }
+  }
+  // Per pose: its result, fixed mask (the vertices defined so far) and δ, fixed at them.
+  struct Pose {
+    Mesh mesh;
+    const HybridInputs* in = nullptr;
+    HybridResult r;
+    std::vector<uint8_t> fixed;
+    std::vector<float> field;
   };
-  for (size_t p = 0; p < np; ++p) {
-    const size_t n = parents.count(p);
-    if (n == 1) {
-      define(p, parents.offsets[p], HybridState::kSingle);
-    } else if (n > 1) {
-      const auto [e, d] = nearest(parents, p, at(um2, p), mesh);
-      if (d <= config.threshold) define(p, e, HybridState::kChosen);
-    }
+  std::vector<Pose> all(poses.size());
+  for (size_t k = 0; k < poses.size(); ++k) {
+    Pose& s = all[k];
+    const HybridInputs& in = poses[k];
+    s.in = &in;
+    s.mesh = Mesh{tets, rest_vertices, in.deformed_vertices, in.gt};
+    s.r.um.assign(in.um2.begin(), in.um2.end());
+    s.r.state.assign(np, HybridState::kMorphed);
+    s.fixed.assign(np, 0);
+    s.field.assign(3 * np, 0.0f);
   }
-  // Rounds of morph and validation. δ lives in `field`: fixed at defined vertices.
-  std::vector<float> field(3 * np, 0.0f);
-  for (r.rounds = 0; r.rounds < config.max_rounds; ++r.rounds) {
+  auto define = [](Pose& s, size_t p, uint32_t e, HybridState state) {
+    const Vec3 u = material(*s.in->parents, p, e, s.mesh);
+    for (int c = 0; c < 3; ++c) s.r.um[3 * p + size_t(c)] = float(u[c]);
+    s.r.state[p] = state;
+    s.fixed[p] = 1;
+  };
+  for (Pose& s : all) {
+    const kernels::TetCandidates& parents = *s.in->parents;
     for (size_t p = 0; p < np; ++p) {
-      for (int c = 0; c < 3; ++c) {
-        const size_t i = 3 * p + size_t(c);
-        if (system.fixed[p]) field[i] = r.um[i] - um2[i];
+      const size_t n = parents.count(p);
+      if (n == 1) {
+        define(s, p, parents.offsets[p], HybridState::kSingle);
+      } else if (n > 1) {
+        const auto [e, d] = nearest(parents, p, at(s.in->um2, p), s.mesh);
+        if (d <= config.threshold) define(s, p, e, HybridState::kChosen);
       }
     }
-    jacobi.set_system(system);
-    const kernels::JacobiReport solve = jacobi.run(field, config.jacobi);
-    ++r.morph_solves;
-    r.morph_unconverged += !solve.converged;
-    r.morph_most_sweeps = std::max(r.morph_most_sweeps, solve.sweeps);
-    size_t validated = 0;
-    for (size_t p = 0; p < np; ++p) {
-      if (system.fixed[p]) continue;
-      const Vec3 morphed = at(um2, p) + at(field, p);
-      for (int c = 0; c < 3; ++c) r.um[3 * p + size_t(c)] = float(morphed[c]);
-      if (parents.count(p) == 0) continue;
-      const auto [e, d] = nearest(parents, p, morphed, mesh);
-      if (d <= config.threshold) {
-        define(p, e, HybridState::kValidated);
-        ++validated;
+  }
+  // Rounds of morph and validation, every pose still going solved in one batch a round.
+  std::fill(system.fixed.begin(), system.fixed.end(), uint8_t(0));
+  if (!all.empty() && config.max_rounds > 0) jacobi.set_system(system);
+  std::vector<Pose*> going;
+  for (Pose& s : all) going.push_back(&s);
+  int round = 0;
+  for (; round < config.max_rounds && !going.empty(); ++round) {
+    std::vector<std::span<const uint8_t>> masks;
+    std::vector<std::span<float>> fields;
+    for (Pose* s : going) {
+      for (size_t p = 0; p < np; ++p) {
+        for (int c = 0; c < 3; ++c) {
+          const size_t i = 3 * p + size_t(c);
+          if (s->fixed[p]) s->field[i] = s->r.um[i] - s->in->um2[i];
+        }
+      }
+      masks.emplace_back(s->fixed);
+      fields.emplace_back(s->field);
+    }
+    const std::vector<kernels::JacobiReport> solves = jacobi.run_batch(masks, fields, config.jacobi);
+    std::vector<Pose*> still;
+    for (size_t k = 0; k < going.size(); ++k) {
+      Pose& s = *going[k];
+      HybridResult& r = s.r;
+      ++r.morph_solves;
+      r.morph_unconverged += !solves[k].converged;
+      r.morph_most_sweeps = std::max(r.morph_most_sweeps, solves[k].sweeps);
+      const kernels::TetCandidates& parents = *s.in->parents;
+      size_t validated = 0;
+      for (size_t p = 0; p < np; ++p) {
+        if (s.fixed[p]) continue;
+        const Vec3 morphed = at(s.in->um2, p) + at(s.field, p);
+        for (int c = 0; c < 3; ++c) r.um[3 * p + size_t(c)] = float(morphed[c]);
+        if (parents.count(p) == 0) continue;
+        const auto [e, d] = nearest(parents, p, morphed, s.mesh);
+        if (d <= config.threshold) {
+          define(s, p, e, HybridState::kValidated);
+          ++validated;
+        }
+      }
+      if (validated == 0) {
+        r.rounds = round;  // the round that validated nothing ends the pose's rounds
+      } else {
+        still.push_back(&s);
       }
     }
-    if (validated == 0) break;
+    going = std::move(still);
   }
-  r.d.resize(3 * np);
-  for (size_t i = 0; i < r.d.size(); ++i) r.d[i] = r.um[i] - rest_cloth[i];
-  for (HybridState s : r.state) {
-    r.single += s == HybridState::kSingle;
-    r.chosen += s == HybridState::kChosen;
-    r.validated += s == HybridState::kValidated;
-    r.morphed += s == HybridState::kMorphed;
+  for (Pose* s : going) s->r.rounds = round;  // stopped at config.max_rounds
+  std::vector<HybridResult> out;
+  out.reserve(all.size());
+  for (Pose& s : all) {
+    HybridResult& r = s.r;
+    r.d.resize(3 * np);
+    for (size_t i = 0; i < r.d.size(); ++i) r.d[i] = r.um[i] - rest_cloth[i];
+    for (HybridState st : r.state) {
+      r.single += st == HybridState::kSingle;
+      r.chosen += st == HybridState::kChosen;
+      r.validated += st == HybridState::kValidated;
+      r.morphed += st == HybridState::kMorphed;
+    }
+    out.push_back(std::move(r));
   }
-  return r;
+  return out;
 }
 
 }  // namespace kdsm::embed

@@ -55,6 +55,21 @@ HybridResult run_hybrid(const HybridConfig& config, const kernels::TetCandidates
                         std::span<const uint32_t> triangles, kernels::JacobiKernel& jacobi,
                         const kernels::JacobiSystem* laplacian = nullptr);
 
+// One pose's own inputs to the hybrid (run_hybrid's, per pose).
+struct HybridInputs {
+  const kernels::TetCandidates* parents = nullptr;
+  std::span<const float> deformed_vertices, gt, um2;
+};
+
+// Several poses at once: per pose run_hybrid's result, with each round's morphs of the poses
+// still going solved in one JacobiKernel::run_batch (one batch of Jacobi sweeps on the
+// device for them all).
+std::vector<HybridResult> run_hybrid_batch(const HybridConfig& config, std::span<const HybridInputs> poses,
+                                           std::span<const uint32_t> tets, std::span<const float> rest_vertices,
+                                           std::span<const float> rest_cloth, std::span<const uint32_t> triangles,
+                                           kernels::JacobiKernel& jacobi,
+                                           const kernels::JacobiSystem* laplacian = nullptr);
+
 // The morph's Laplacian over the rest cloth as config asks (uniform or cotangent), every
 // vertex free. It depends on the cloth alone: build it once and pass it to run_hybrid
 // (which otherwise builds it per call).

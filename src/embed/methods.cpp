@@ -72,13 +72,18 @@ uint64_t MethodsRunner::device_bytes_per_pose() const {
 
 void MethodsRunner::prepare(std::span<const body::Pose* const> poses, std::span<const std::span<const float>> gts,
                             std::span<const uint64_t> pose_indices) {
+  using Clock = std::chrono::steady_clock;
+  auto ms = [](Clock::time_point a, Clock::time_point b) {
+    return std::chrono::duration<double, std::milli>(b - a).count();
+  };
   prepared_.clear();
   const size_t b = poses.size();
   if (gts.size() != b || pose_indices.size() != b) {
     throw Error("methods", ErrorKind::kInternal, "prepare: poses, ground truths and indices disagree");
   }
   if (b == 0) return;
-  const auto t0 = std::chrono::steady_clock::now();
+  // The skinnings and Method 1's queries, one run each for the batch.
+  const auto t0 = Clock::now();
   const double kernel_ms0 = lbs_.tally().host_ms + kernel_.tally().host_ms;
   std::vector<float> transforms;
   for (const body::Pose* pose : poses) body::append_skinning_transforms(kdsm_.body.skeleton, *pose, transforms);
@@ -89,26 +94,46 @@ void MethodsRunner::prepare(std::span<const body::Pose* const> poses, std::span<
   const kernels::KernelTally query0 = kernel_.tally();
   kernel_.run_batch({deformed, lbs_.device_output()}, gts, {}, {}, found);
   method1_query_ += kernel_.tally() - query0;
-  const auto t1 = std::chrono::steady_clock::now();
+  const auto t1 = Clock::now();
+  const double skin_host = ms(t0, t1) - (lbs_.tally().host_ms + kernel_.tally().host_ms - kernel_ms0);
   std::vector<std::vector<float>> bodies = body_.batch(poses);  // Method 2's frames' body, one run
-  const double body_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t1).count();
+  const auto t2 = Clock::now();
+  // Per pose: Method 1's choice and Method 2's frames on the host.
+  std::vector<Prepared*> order;
   for (size_t k = 0; k < b; ++k) {
     Prepared& p = prepared_[pose_indices[k]];
-    p.body = std::move(bodies[k]);
+    order.push_back(&p);
     p.gt = gts[k].data();
     p.gt_size = gts[k].size();
     p.deformed.assign(deformed.begin() + std::ptrdiff_t(k * pose_floats),
                       deformed.begin() + std::ptrdiff_t((k + 1) * pose_floats));
-    p.found = std::move(found[k]);
+    const auto c0 = Clock::now();
+    p.m.method1 = method1_from(std::move(found[k]), kdsm_.tets.tets, kdsm_.tets.vertices, p.deformed, gts[k],
+                               rest_cloth_, seed_, pose_indices[k]);
+    const auto c1 = Clock::now();
+    p.m.method2 = run_method2(kdsm_.body.mesh, bodies[k], anchors_, gts[k], rest_cloth_);
+    const auto c2 = Clock::now();
+    method1_choice_.add_run(ms(c0, c1) + skin_host / double(b), 0.0);
+    method2_frames_.add_run(ms(c1, c2), 0.0);
+    p.m.ms_method1 = ms(c0, c1) + ms(t0, t1) / double(b);
+    p.m.ms_method2 = ms(c1, c2) + ms(t1, t2) / double(b);
   }
-  const double wall =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() - body_ms;
-  // The host's share (the transforms, the split per pose) joins the choice's time; its runs
-  // stay one per pose (run()). The body's skinning is Method 2's.
-  method1_choice_.host_ms += wall - (lbs_.tally().host_ms + kernel_.tally().host_ms - kernel_ms0);
-  for (auto& [index, p] : prepared_) {
-    p.ms = wall / double(b);
-    p.body_ms = body_ms / double(b);
+  // The hybrid of every pose, each round's morphs one batch of Jacobi sweeps.
+  std::vector<HybridInputs> inputs;
+  for (size_t k = 0; k < b; ++k) {
+    const Prepared& p = *order[k];
+    inputs.push_back({&p.m.method1.parents, p.deformed, gts[k], p.m.method2.um});
+  }
+  const auto h0 = Clock::now();
+  const double jacobi_ms = jacobi_.tally().host_ms;
+  std::vector<HybridResult> hybrid = run_hybrid_batch(hybrid_, inputs, kdsm_.tets.tets, kdsm_.tets.vertices,
+                                                      rest_cloth_, triangles_, jacobi_, &laplacian_);
+  const double hybrid_wall = ms(h0, Clock::now());
+  const double validation = hybrid_wall - (jacobi_.tally().host_ms - jacobi_ms);
+  for (size_t k = 0; k < b; ++k) {
+    order[k]->m.hybrid = std::move(hybrid[k]);
+    order[k]->m.ms_hybrid = hybrid_wall / double(b);
+    hybrid_validation_.add_run(validation / double(b), 0.0);
   }
 }
 
@@ -122,45 +147,41 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
   auto host = [&](kernels::KernelTally& stage, Clock::time_point a, Clock::time_point b, double kernel_ms) {
     stage.add_run(ms(a, b) - kernel_ms, 0.0);
   };
-  const auto t0 = Clock::now();
   std::vector<float> deformed;
-  const double lbs_ms = lbs_.tally().host_ms;
-  const kernels::KernelTally query0 = kernel_.tally();
   PoseMethods m;
   const auto ready = prepared_.find(pose_index);
-  double prepared_ms = 0;  // this pose's share of the batch's skinning and query
-  std::vector<float> body;  // the body in the pose, when prepared
-  double prepared_body_ms = 0;
   if (ready != prepared_.end() && ready->second.gt == gt.data() && ready->second.gt_size == gt.size()) {
-    prepared_ms = ready->second.ms;
-    prepared_body_ms = ready->second.body_ms;
-    body = std::move(ready->second.body);
+    m = std::move(ready->second.m);  // prepare() ran the three methods
     deformed = std::move(ready->second.deformed);
-    m.method1 = method1_from(std::move(ready->second.found), kdsm_.tets.tets, kdsm_.tets.vertices, deformed, gt,
-                             rest_cloth_, seed_, pose_index);
     prepared_.erase(ready);
   } else {
+    const auto t0 = Clock::now();
+    const double lbs_ms = lbs_.tally().host_ms;
+    const kernels::KernelTally query0 = kernel_.tally();
     std::vector<float> transforms;
     body::append_skinning_transforms(kdsm_.body.skeleton, pose, transforms);
     deformed.resize(kdsm_.tets.vertices.size());
     lbs_.run(transforms, {}, deformed);
     m.method1 = run_method1(kernel_, kdsm_.tets.tets, kdsm_.tets.vertices, deformed, gt, rest_cloth_, seed_,
                             pose_index);
+    const kernels::KernelTally query = kernel_.tally() - query0;
+    method1_query_ += query;
+    const auto t1 = Clock::now();
+    host(method1_choice_, t0, t1, lbs_.tally().host_ms - lbs_ms + query.host_ms);
+    const double body_ms = body_.kernel().tally().host_ms;
+    m.method2 = run_method2(kdsm_.body.mesh, body_(pose), anchors_, gt, rest_cloth_);
+    const auto t2 = Clock::now();
+    host(method2_frames_, t1, t2, body_.kernel().tally().host_ms - body_ms);
+    const double jacobi_ms = jacobi_.tally().host_ms;
+    m.hybrid = run_hybrid(hybrid_, m.method1.parents, kdsm_.tets.tets, kdsm_.tets.vertices, deformed, gt,
+                          m.method2.um, rest_cloth_, triangles_, jacobi_, &laplacian_);
+    const auto t3 = Clock::now();
+    host(hybrid_validation_, t2, t3, jacobi_.tally().host_ms - jacobi_ms);
+    m.ms_method1 = ms(t0, t1);
+    m.ms_method2 = ms(t1, t2);
+    m.ms_hybrid = ms(t2, t3);
   }
-  const kernels::KernelTally query = kernel_.tally() - query0;
-  method1_query_ += query;
-  const auto t1 = Clock::now();
-  host(method1_choice_, t0, t1, lbs_.tally().host_ms - lbs_ms + query.host_ms);
-  const double body_ms = body_.kernel().tally().host_ms;
-  const std::vector<float> posed_body = body.empty() ? body_(pose) : std::move(body);
-  m.method2 = run_method2(kdsm_.body.mesh, posed_body, anchors_, gt, rest_cloth_);
-  const auto t2 = Clock::now();
-  host(method2_frames_, t1, t2, body_.kernel().tally().host_ms - body_ms);
-  const double jacobi_ms = jacobi_.tally().host_ms;
-  m.hybrid = run_hybrid(hybrid_, m.method1.parents, kdsm_.tets.tets, kdsm_.tets.vertices,
-                        deformed, gt, m.method2.um, rest_cloth_, triangles_, jacobi_, &laplacian_);
   const auto t3 = Clock::now();
-  host(hybrid_validation_, t2, t3, jacobi_.tally().host_ms - jacobi_ms);
   Table1& t = m.table;
   const kernels::KernelTally embed0 = kernel_.tally();
   // The three u^m (undefined as 0) embedded in the rest KDSM in one batched query.
@@ -196,9 +217,6 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
   t.morph_unconverged = m.hybrid.morph_unconverged;
   t.morph_most_sweeps = m.hybrid.morph_most_sweeps;
   table_.add(t);
-  m.ms_method1 = prepared_ms + ms(t0, t1);
-  m.ms_method2 = prepared_body_ms + ms(t1, t2);
-  m.ms_hybrid = ms(t2, t3);
   m.ms_table = ms(t3, Clock::now());
   return m;
 }

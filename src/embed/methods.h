@@ -78,11 +78,13 @@ class MethodsRunner {
   PoseMethods run(const body::Pose& pose, std::span<const float> gt, uint64_t pose_index,
                   bool errors = true);
   // The device path's batch pre-pass for poses[b] (pose index pose_indices[b], ground truth
-  // gts[b]): the KDSM's skinning of every pose in one LBS run, and Method 1's point-in-tet
-  // query of every pose's ground truth in one batched run that reads the skinned KDSM where
-  // the LBS left it on the device (kernels/device_array.h), and the body's skinning of every
-  // pose in one more LBS run. A later run() of the same pose index and gt takes its
-  // skinnings and query from here. Drops what an earlier prepare()
+  // gts[b]): the KDSM's skinning of every pose in one LBS run, Method 1's point-in-tet query
+  // of every pose's ground truth in one batched run that reads the skinned KDSM where the
+  // LBS left it on the device (kernels/device_array.h), the body's skinning of every pose in
+  // one more LBS run, Method 1's choice and Method 2 per pose, and the hybrid of every pose
+  // with each round's morphs in one batched Jacobi solve (run_hybrid_batch). A later run()
+  // of the same pose index and gt takes its three methods from here and adds Table 1's
+  // terms. Drops what an earlier prepare()
   // left unused. The results are the same as run()'s own, bit for bit.
   void prepare(std::span<const body::Pose* const> poses, std::span<const std::span<const float>> gts,
                std::span<const uint64_t> pose_indices);
@@ -100,14 +102,12 @@ class MethodsRunner {
   std::vector<kernels::StageTally> stages() const;
 
  private:
-  // One prepared pose: the skinned KDSM and the query's answer for `gt`.
+  // One prepared pose: its ground truth's address, the skinned KDSM and its three methods.
   struct Prepared {
     const float* gt = nullptr;
     size_t gt_size = 0;
     std::vector<float> deformed;
-    kernels::PointInTetResult found;
-    std::vector<float> body;  // the body mesh in the pose (Method 2's frames)
-    double ms = 0, body_ms = 0;  // its shares of prepare()'s wall time: Method 1's, the body's
+    PoseMethods m;  // method1, method2, hybrid and their milliseconds
   };
   void accumulate(std::span<const float> um, std::span<const float> d,
                   std::span<const float> deformed, std::span<const float> gt, const Embedding* rest,
