@@ -219,10 +219,10 @@ class PoseWorkers {
     }
   }
 
-  // On the device, the chunk's KDSM skinning and Method 1 queries as one batch
-  // (MethodsRunner::prepare) for the poses whose ground truth is there and of the cloth's
-  // size (compute_row judges the others). Returns a device failure's message, else "".
-  // Any other failure leaves the poses to compute_row, which reports them one by one.
+  // On the device, the batch's three methods (MethodsRunner::prepare) for the poses whose
+  // ground truth is there, finite and of the cloth's size (compute_row judges the others).
+  // Returns a device failure's message, else "". Any other failure leaves the poses to
+  // compute_row, which reports them one by one.
   std::string prepare(size_t global_first, size_t begin, size_t end, const std::vector<std::vector<float>>& gt,
                       const std::vector<std::string>& gt_error) {
     std::vector<const body::Pose*> poses;
@@ -230,6 +230,9 @@ class PoseWorkers {
     std::vector<uint64_t> indices;
     for (size_t i = begin; i < end; ++i) {
       if (!gt_error[i].empty() || gt[i].size() != job_.rest_cloth.size()) continue;
+      // A non-finite ground truth fails its pose in compute_row: not worth a place in the batch
+      // (its morph could sweep to the cap).
+      if (!std::all_of(gt[i].begin(), gt[i].end(), [](float x) { return std::isfinite(x); })) continue;
       poses.push_back(&job_.poses[global_first + i]);
       gts.emplace_back(gt[i]);
       indices.push_back(global_first + i);
