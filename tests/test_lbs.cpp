@@ -2,6 +2,7 @@
 // (LbsInput.*), and CPU vs Vulkan on fresh seeded random inputs (LbsConformance.*).
 #include <gtest/gtest.h>
 
+#include <bit>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
@@ -105,6 +106,34 @@ TEST(LbsCpu, IndexListSkinsOnlyThoseVerticesInOrder) {
     for (size_t i = 0; i < indices.size(); ++i) {
       for (int c = 0; c < 3; ++c) {
         ASSERT_EQ(some[(b * indices.size() + i) * 3 + c], full[(b * 2000 + indices[i]) * 3 + c]);
+      }
+    }
+  }
+}
+
+// The CPU kernel skins one pose, a few, and lane groups of 4 and 16 poses by different
+// code (lbs_cpu.cpp); each pose's bits must not depend on which, nor on its batch.
+TEST(LbsCpu, EveryBatchSizeGivesEachPoseTheBitsItGetsAlone) {
+  const uint32_t joints = 21, nv = 1537;
+  const test::RandomRig r = test::random_rig(nv, 8, joints, base_seed() + 11);
+  const std::vector<uint32_t> indices = {1536, 0, 700, 700, 3, 1200};
+  for (uint32_t poses : {1u, 2u, 3u, 4u, 5u, 15u, 16u, 17u, 35u}) {
+    const std::vector<float> t = test::random_transforms(poses, joints, base_seed() + 100 + poses);
+    const std::vector<float> batch = run_cpu(r.rig(), t);
+    const std::vector<float> some = run_cpu(r.rig(), t, indices);
+    for (uint32_t b = 0; b < poses; ++b) {
+      const std::span<const float> one(t.data() + size_t(b) * joints * 12, size_t(joints) * 12);
+      const std::vector<float> alone = run_cpu(r.rig(), one);
+      for (size_t i = 0; i < alone.size(); ++i) {
+        ASSERT_EQ(std::bit_cast<uint32_t>(batch[size_t(b) * 3 * nv + i]), std::bit_cast<uint32_t>(alone[i]))
+            << "pose " << b << " of " << poses << ", coordinate " << i;
+      }
+      for (size_t i = 0; i < indices.size(); ++i) {
+        for (int c = 0; c < 3; ++c) {
+          ASSERT_EQ(std::bit_cast<uint32_t>(some[(b * indices.size() + i) * 3 + size_t(c)]),
+                    std::bit_cast<uint32_t>(alone[3 * size_t(indices[i]) + size_t(c)]))
+              << "pose " << b << " of " << poses << ", listed vertex " << i;
+        }
       }
     }
   }

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <bit>
 #include <cmath>
 
 #include "body/mannequin.h"
@@ -157,6 +158,69 @@ TEST(Method2, SelfTestWithTextureFrames) {
   for (size_t k = 0; k < rest.size(); ++k) changed = std::max(changed, double(std::abs(rest[k] - w.rest_offsets[k])));
   EXPECT_LT(worst, 1e-6);
   EXPECT_GT(changed, 1e-3);  // the frames did change: U and V components differ from edge frames
+}
+
+// Method 2 on the anchors' region of the body (what generate and infer skin) is Method 2 on
+// the whole body, bit for bit, with and without texture coordinates; the region is the part
+// of the body the shirt's frames read, not all of it.
+TEST(Method2, TheAnchorRegionGivesTheWholeBodysBits) {
+  const World& w = world();
+  body::Body textured = w.body;
+  for (size_t b = 0; b < textured.mesh.num_vertices(); ++b) {
+    const float* x = &textured.mesh.vertices[3 * b];
+    textured.mesh.texcoords.push_back(x[0] - 0.4f * x[1]);
+    textured.mesh.texcoords.push_back(x[2] + 0.1f * x[0]);
+  }
+  dataset::PoseSampler sampler(w.body.skeleton, 35);
+  auto same = [](const std::vector<float>& a, const std::vector<float>& b, const char* what) {
+    ASSERT_EQ(a.size(), b.size()) << what;
+    for (size_t i = 0; i < a.size(); ++i) {
+      ASSERT_EQ(std::bit_cast<uint32_t>(a[i]), std::bit_cast<uint32_t>(b[i])) << what << ", value " << i;
+    }
+  };
+  for (const body::Body* body : {&w.body, static_cast<const body::Body*>(&textured)}) {
+    const embed::SurfaceAnchors anchors = embed::make_anchors(body->mesh, w.shirt.vertices);
+    const embed::AnchorRegion region = embed::anchor_region(body->mesh, anchors);
+    EXPECT_GT(region.vertices.size(), 0u);
+    EXPECT_LT(region.vertices.size(), body->mesh.num_vertices() * 3 / 4);
+    EXPECT_EQ(region.mesh.num_vertices(), region.vertices.size());
+    EXPECT_EQ(region.mesh.texcoords.size(), body->mesh.texcoords.empty() ? 0 : 2 * region.vertices.size());
+    // Every triangle that touches a corner of an anchor's triangle is in the region.
+    std::vector<uint8_t> corner(body->mesh.num_vertices(), 0);
+    for (uint32_t t : anchors.triangle) {
+      for (int k = 0; k < 3; ++k) corner[body->mesh.triangles[3 * t + uint32_t(k)]] = 1;
+    }
+    size_t touching = 0;
+    for (size_t f = 0; f < body->mesh.num_triangles(); ++f) {
+      const uint32_t* t = &body->mesh.triangles[3 * f];
+      touching += corner[t[0]] || corner[t[1]] || corner[t[2]];
+    }
+    EXPECT_EQ(region.mesh.num_triangles(), touching);
+    const std::vector<embed::AnchorFrame> rest_frames =
+        embed::anchor_frames(region.mesh, region.mesh.vertices, region.anchors);
+    embed::BodyPoser whole(*body, cpu()), part(*body, cpu(), region.vertices);
+    for (int i = 0; i < 3; ++i) {
+      const body::Pose pose = sampler.next().pose;
+      const std::vector<float> posed = whole(pose), posed_part = part(pose);
+      ASSERT_EQ(posed_part.size(), 3 * region.vertices.size());
+      for (size_t v = 0; v < region.vertices.size(); ++v) {
+        for (int c = 0; c < 3; ++c) {
+          ASSERT_EQ(posed_part[3 * v + size_t(c)], posed[3 * size_t(region.vertices[v]) + size_t(c)]);
+        }
+      }
+      // A ground truth off the body: the shirt moved out along the posed offsets, then jittered.
+      std::vector<float> gt = embed::apply_uvn(body->mesh, posed, anchors, w.rest_offsets);
+      for (size_t k = 0; k < gt.size(); ++k) gt[k] += 0.01f * std::sin(float(k) * 0.7f + float(i));
+      const embed::Method2Result a = embed::run_method2(body->mesh, posed, anchors, gt, w.shirt.vertices);
+      const embed::Method2Result b =
+          embed::run_method2(region.mesh, posed_part, region.anchors, gt, w.shirt.vertices, &rest_frames);
+      same(a.offsets, b.offsets, "offsets");
+      same(a.um, b.um, "u^m");
+      same(a.d, b.d, "d");
+      same(embed::apply_uvn(body->mesh, posed, anchors, a.offsets),
+           embed::apply_uvn(region.mesh, posed_part, region.anchors, a.offsets), "applied offsets");
+    }
+  }
 }
 
 }  // namespace

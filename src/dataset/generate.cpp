@@ -10,6 +10,7 @@
 #include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <exception>
 #include <fstream>
 #include <future>
 #include <map>
@@ -261,7 +262,9 @@ class PoseWorkers {
     return on_device_ && settings_.kernels.backend == kernels::Backend::kAuto && e.kind() == ErrorKind::kDevice;
   }
 
-  // Worker 0 takes `first` (the chosen backend's kernels); the others are CPU workers.
+  // Worker 0 takes `first` (the chosen backend's kernels); the others are CPU workers. The
+  // rest KDSM's BVH and Method 2's anchors are built once for all of them
+  // (embed::runner_setup), and their runners are set up in parallel.
   void make(kernels::Kernels first) {
     threads_ = on_device_ ? 1 : (settings_.threads > 0 ? settings_.threads : omp_get_max_threads());
     add_stages(retired_);
@@ -275,9 +278,35 @@ class PoseWorkers {
         cpu.backend = kernels::Backend::kCpu;
         workers_[w].kernels = kernels::make_kernels(cpu);
       }
-      workers_[w].runner = std::make_unique<embed::MethodsRunner>(*job_.kdsm, job_.rest_cloth, job_.triangles,
-                                                                  workers_[w].kernels, settings_.seed, settings_.hybrid);
     }
+    const embed::RunnerSetup setup = embed::runner_setup(*job_.kdsm, job_.rest_cloth);
+    // A failure is rethrown as it was (worker 0's device failure before any other, so that
+    // --backend auto can fall back).
+    std::exception_ptr failure;
+    bool device_failure = false;
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads_)
+    for (int64_t w = 0; w < int64_t(workers_.size()); ++w) {
+      try {
+        workers_[size_t(w)].runner = std::make_unique<embed::MethodsRunner>(
+            *job_.kdsm, job_.rest_cloth, job_.triangles, workers_[size_t(w)].kernels, settings_.seed,
+            settings_.hybrid, &setup);
+      } catch (...) {
+        const std::exception_ptr caught = std::current_exception();
+        bool device = false;
+        try {
+          std::rethrow_exception(caught);
+        } catch (const Error& e) {
+          device = e.kind() == ErrorKind::kDevice;
+        } catch (...) {
+        }
+#pragma omp critical(kdsm_generate_make)
+        if (!failure || (device && !device_failure)) {
+          failure = caught;
+          device_failure = device;
+        }
+      }
+    }
+    if (failure) std::rethrow_exception(failure);
   }
 
   void fall_back_to_cpu() {

@@ -148,6 +148,14 @@ std::vector<std::vector<float>> chunk_values(const RowInputs& in, size_t global_
   const size_t image_values = size_t(6) * in.settings.image_size * in.settings.image_size;
   const size_t first_d = 2, first_image = 2 + methods, gt_array = first_image + methods;
   std::vector<std::vector<float>> values(gt_array + (job.gt_generated ? 1 : 0));
+  const size_t n = rows.size();  // each array at its full size up front: no regrowth, no copies
+  values[0].reserve(90 * n);
+  values[1].reserve(4 * job.kdsm->body.skeleton.size() * n);
+  for (size_t mi = 0; mi < methods; ++mi) {
+    values[first_d + mi].reserve(3 * nv * n);
+    values[first_image + mi].reserve(image_values * n);
+  }
+  if (job.gt_generated) values[gt_array].reserve(3 * nv * n);
   for (size_t k = 0; k < rows.size(); ++k) {
     const size_t p = global_first + k;
     PoseRow& o = rows[k];

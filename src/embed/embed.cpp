@@ -41,6 +41,8 @@ void barycentric_double(const uint32_t* c, std::span<const float> v, const float
 
 size_t count_inverted(std::span<const uint32_t> tets, std::span<const float> v) {
   size_t n = 0;
+  // Independent tets: the loop is vectorised (gathered corners, four or eight at a time).
+#pragma omp simd reduction(+ : n)
   for (size_t t = 0; t < tets.size() / 4; ++t) {
     const float* a = &v[3 * size_t(tets[4 * t])];
     double e[3][3];

@@ -70,7 +70,9 @@ SurfaceAnchors make_anchors(const body::BodyMesh& mesh, std::span<const float> r
   const size_t np = rest_cloth.size() / 3;
   a.triangle.resize(np);
   a.bary.resize(3 * np);
-  for (size_t p = 0; p < np; ++p) {
+#pragma omp parallel for schedule(dynamic, 256)
+  for (int64_t i = 0; i < int64_t(np); ++i) {
+    const auto p = size_t(i);
     const body::ClosestPoint cp = query.closest(at(rest_cloth, p));
     a.triangle[p] = cp.triangle;
     for (int k = 0; k < 3; ++k) a.bary[3 * p + size_t(k)] = float(cp.barycentric[k]);
@@ -78,8 +80,43 @@ SurfaceAnchors make_anchors(const body::BodyMesh& mesh, std::span<const float> r
   return a;
 }
 
-BodyPoser::BodyPoser(const body::Body& body, const kernels::Kernels& kernels)
-    : body_(body), lbs_(kernels.make_lbs()) {
+AnchorRegion anchor_region(const body::BodyMesh& body, const SurfaceAnchors& anchors) {
+  const size_t nv = body.num_vertices(), nf = body.num_triangles();
+  std::vector<uint8_t> corner(nv, 0);  // a corner of an anchor's triangle
+  for (uint32_t t : anchors.triangle) {
+    for (int k = 0; k < 3; ++k) corner[body.triangles[3 * size_t(t) + size_t(k)]] = 1;
+  }
+  std::vector<uint8_t> keep_face(nf, 0), keep_vertex(nv, 0);
+  for (size_t f = 0; f < nf; ++f) {
+    const uint32_t* t = &body.triangles[3 * f];
+    if (!(corner[t[0]] || corner[t[1]] || corner[t[2]])) continue;
+    keep_face[f] = 1;
+    for (int k = 0; k < 3; ++k) keep_vertex[t[k]] = 1;
+  }
+  AnchorRegion r;
+  std::vector<uint32_t> local(nv, UINT32_MAX);
+  const bool textured = body.texcoords.size() == 2 * nv;
+  for (size_t v = 0; v < nv; ++v) {
+    if (!keep_vertex[v]) continue;
+    local[v] = uint32_t(r.vertices.size());
+    r.vertices.push_back(uint32_t(v));
+    r.mesh.vertices.insert(r.mesh.vertices.end(), &body.vertices[3 * v], &body.vertices[3 * v] + 3);
+    if (textured) r.mesh.texcoords.insert(r.mesh.texcoords.end(), &body.texcoords[2 * v], &body.texcoords[2 * v] + 2);
+  }
+  std::vector<uint32_t> face(nf, UINT32_MAX);
+  for (size_t f = 0; f < nf; ++f) {
+    if (!keep_face[f]) continue;
+    face[f] = uint32_t(r.mesh.triangles.size() / 3);
+    for (int k = 0; k < 3; ++k) r.mesh.triangles.push_back(local[body.triangles[3 * f + size_t(k)]]);
+  }
+  r.anchors.bary = anchors.bary;
+  r.anchors.triangle.resize(anchors.triangle.size());
+  for (size_t p = 0; p < anchors.triangle.size(); ++p) r.anchors.triangle[p] = face[anchors.triangle[p]];
+  return r;
+}
+
+BodyPoser::BodyPoser(const body::Body& body, const kernels::Kernels& kernels, std::vector<uint32_t> only)
+    : body_(body), lbs_(kernels.make_lbs()), only_(std::move(only)) {
   lbs_->set_rig({body.mesh.vertices, body.mesh.joints, body.mesh.weights, body::kBodyInfluences,
                  uint32_t(body.skeleton.size())});
 }
@@ -87,17 +124,17 @@ BodyPoser::BodyPoser(const body::Body& body, const kernels::Kernels& kernels)
 std::vector<float> BodyPoser::operator()(const body::Pose& pose) {
   std::vector<float> transforms;
   body::append_skinning_transforms(body_.skeleton, pose, transforms);
-  std::vector<float> out(body_.mesh.vertices.size());
-  lbs_->run(transforms, {}, out);
+  std::vector<float> out(floats());
+  lbs_->run(transforms, only_, out);
   return out;
 }
 
 std::vector<std::vector<float>> BodyPoser::batch(std::span<const body::Pose* const> poses) {
   std::vector<float> transforms;
   for (const body::Pose* pose : poses) body::append_skinning_transforms(body_.skeleton, *pose, transforms);
-  const size_t floats = body_.mesh.vertices.size();
+  const size_t floats = this->floats();
   std::vector<float> all(poses.size() * floats);
-  if (!poses.empty()) lbs_->run(transforms, {}, all);
+  if (!poses.empty()) lbs_->run(transforms, only_, all);
   std::vector<std::vector<float>> out(poses.size());
   for (size_t b = 0; b < poses.size(); ++b) {
     out[b].assign(all.begin() + std::ptrdiff_t(b * floats), all.begin() + std::ptrdiff_t((b + 1) * floats));
@@ -107,44 +144,51 @@ std::vector<std::vector<float>> BodyPoser::batch(std::span<const body::Pose* con
 
 namespace {
 
-// f(p, a, [U V N]) → the 3-vector for anchor p, for every anchor on the body posed as v.
+// f(p, frame) → the 3-vector for anchor p.
 template <typename F>
-std::vector<float> per_anchor(const body::BodyMesh& mesh, std::span<const float> v,
-                              const SurfaceAnchors& anchors, F f) {
-  const std::vector<Vec3> normals = vertex_normals(mesh, v);
-  std::vector<float> out(3 * anchors.triangle.size());
-  for (size_t p = 0; p < anchors.triangle.size(); ++p) {
-    Vec3 a;
-    Eigen::Matrix3d uvn;
-    frame(mesh, v, normals, anchors, p, &a, &uvn);
-    const Vec3 y = f(p, a, uvn);
+std::vector<float> per_anchor(const std::vector<AnchorFrame>& frames, F f) {
+  std::vector<float> out(3 * frames.size());
+  for (size_t p = 0; p < frames.size(); ++p) {
+    const Vec3 y = f(p, frames[p]);
     for (int k = 0; k < 3; ++k) out[3 * p + size_t(k)] = float(y[k]);
   }
   return out;
 }
 
+std::vector<float> offsets_in(const std::vector<AnchorFrame>& frames, std::span<const float> x) {
+  return per_anchor(frames, [&](size_t p, const AnchorFrame& f) { return Vec3(f.uvn.transpose() * (at(x, p) - f.point)); });
+}
+
+std::vector<float> applied_in(const std::vector<AnchorFrame>& frames, std::span<const float> offsets) {
+  return per_anchor(frames, [&](size_t p, const AnchorFrame& f) { return Vec3(f.point + f.uvn * at(offsets, p)); });
+}
+
 }  // namespace
+
+std::vector<AnchorFrame> anchor_frames(const body::BodyMesh& mesh, std::span<const float> body_vertices,
+                                       const SurfaceAnchors& anchors) {
+  const std::vector<Vec3> normals = vertex_normals(mesh, body_vertices);
+  std::vector<AnchorFrame> out(anchors.triangle.size());
+  for (size_t p = 0; p < out.size(); ++p) frame(mesh, body_vertices, normals, anchors, p, &out[p].point, &out[p].uvn);
+  return out;
+}
 
 std::vector<float> uvn_offsets(const body::BodyMesh& mesh, std::span<const float> body_vertices,
                                const SurfaceAnchors& anchors, std::span<const float> x) {
-  return per_anchor(mesh, body_vertices, anchors, [&](size_t p, const Vec3& a, const Eigen::Matrix3d& uvn) {
-    return Vec3(uvn.transpose() * (at(x, p) - a));
-  });
+  return offsets_in(anchor_frames(mesh, body_vertices, anchors), x);
 }
 
 std::vector<float> apply_uvn(const body::BodyMesh& mesh, std::span<const float> body_vertices,
                              const SurfaceAnchors& anchors, std::span<const float> offsets) {
-  return per_anchor(mesh, body_vertices, anchors, [&](size_t p, const Vec3& a, const Eigen::Matrix3d& uvn) {
-    return Vec3(a + uvn * at(offsets, p));
-  });
+  return applied_in(anchor_frames(mesh, body_vertices, anchors), offsets);
 }
 
 Method2Result run_method2(const body::BodyMesh& mesh, std::span<const float> posed_body,
                           const SurfaceAnchors& anchors, std::span<const float> gt,
-                          std::span<const float> rest_cloth) {
+                          std::span<const float> rest_cloth, const std::vector<AnchorFrame>* rest) {
   Method2Result r;
   r.offsets = uvn_offsets(mesh, posed_body, anchors, gt);
-  r.um = apply_uvn(mesh, mesh.vertices, anchors, r.offsets);
+  r.um = rest ? applied_in(*rest, r.offsets) : apply_uvn(mesh, mesh.vertices, anchors, r.offsets);
   r.d.resize(r.um.size());
   for (size_t i = 0; i < r.um.size(); ++i) r.d[i] = r.um[i] - rest_cloth[i];
   return r;

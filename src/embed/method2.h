@@ -15,6 +15,7 @@
 //            u^m(θ) = a^rest + [U V N]^rest o(θ), d = u^m − u^{m_o}.
 // Self-test (tests/test_method2.cpp): a GT made by applying each vertex's rest offset in the
 // skinned frame gives back d = 0 to round-off.
+#include <Eigen/Core>
 #include <cstdint>
 #include <memory>
 #include <span>
@@ -33,21 +34,46 @@ struct SurfaceAnchors {
 // rest_cloth #P×3 against the body's T-pose mesh (metres).
 SurfaceAnchors make_anchors(const body::BodyMesh& mesh, std::span<const float> rest_cloth);
 
+// The part of the body that the anchors' frames read: every triangle with a corner on an
+// anchor's triangle (so each such corner's normal sums all its triangles, in the body's
+// order), the vertices of those triangles, and the anchors renumbered onto them. Frames,
+// offsets and Method 2 on the region are bit for bit those on the whole body, and a pose
+// skins only the region's vertices (on the sample, a fraction of the body's).
+struct AnchorRegion {
+  std::vector<uint32_t> vertices;  // the body's vertex of each region vertex, ascending
+  body::BodyMesh mesh;             // their rest positions and texture coordinates; the triangles
+  SurfaceAnchors anchors;          // triangle: an index into mesh's triangles
+};
+AnchorRegion anchor_region(const body::BodyMesh& body, const SurfaceAnchors& anchors);
+
 // The body's vertices posed: #B×3, by LBS with the body's own weights on the kernels'
 // backend (the rest pose gives the T-pose mesh back). The rig is set once, here.
 class BodyPoser {
  public:
-  // body must outlive the poser; the kernel is made by kernels.make_lbs.
-  BodyPoser(const body::Body& body, const kernels::Kernels& kernels);
+  // body must outlive the poser; the kernel is made by kernels.make_lbs. only: the body
+  // vertices to skin (an AnchorRegion's), in the order the output lists them; empty: all.
+  BodyPoser(const body::Body& body, const kernels::Kernels& kernels, std::vector<uint32_t> only = {});
   std::vector<float> operator()(const body::Pose& pose);
   // The body in each of `poses` (#B×3 each), skinned in one LBS run: one submit on Vulkan.
   std::vector<std::vector<float>> batch(std::span<const body::Pose* const> poses);
   const kernels::LbsKernel& kernel() const { return *lbs_; }
 
  private:
+  size_t floats() const { return only_.empty() ? body_.mesh.vertices.size() : 3 * only_.size(); }
   const body::Body& body_;
   std::unique_ptr<kernels::LbsKernel> lbs_;
+  std::vector<uint32_t> only_;
 };
+
+// An anchor's point and frame (columns U, V, N) on the body in one pose.
+struct AnchorFrame {
+  Eigen::Vector3d point;
+  Eigen::Matrix3d uvn;
+};
+// Every anchor's frame on the mesh posed as body_vertices: the rest frames of Method 2's
+// u^m are the same for every pose, so a caller computes them once.
+std::vector<AnchorFrame> anchor_frames(const body::BodyMesh& mesh, std::span<const float> body_vertices,
+                                       const SurfaceAnchors& anchors);
 
 // Offsets (#P×3: U, V, N components, metres) of points x (#P×3) from their anchors on the
 // body posed as body_vertices (#B×3, over mesh.triangles).
@@ -64,9 +90,10 @@ struct Method2Result {
   std::vector<float> d;        // #P×3 u^m(θ) − u^{m_o}
 };
 
-// posed_body: BodyPoser(body, …)(θ); gt: the GT cloth in θ; rest_cloth: u^{m_o}.
+// posed_body: BodyPoser(body, …)(θ); gt: the GT cloth in θ; rest_cloth: u^{m_o}. rest:
+// anchor_frames(mesh, mesh.vertices, anchors), or null to compute them here.
 Method2Result run_method2(const body::BodyMesh& mesh, std::span<const float> posed_body,
                           const SurfaceAnchors& anchors, std::span<const float> gt,
-                          std::span<const float> rest_cloth);
+                          std::span<const float> rest_cloth, const std::vector<AnchorFrame>* rest = nullptr);
 
 }  // namespace kdsm::embed

@@ -10,18 +10,29 @@
 
 namespace kdsm::embed {
 
+RunnerSetup runner_setup(const build::Kdsm& kdsm, std::span<const float> rest_cloth) {
+  return {kernels::build_tet_bvh(kdsm.tets.vertices, kdsm.tets.tets),
+          anchor_region(kdsm.body.mesh, make_anchors(kdsm.body.mesh, rest_cloth))};
+}
+
 MethodsRunner::MethodsRunner(const build::Kdsm& kdsm, std::span<const float> rest_cloth,
                              std::span<const uint32_t> triangles, kernels::Kernels& kernels,
-                             uint64_t seed, const HybridConfig& hybrid)
+                             uint64_t seed, const HybridConfig& hybrid, const RunnerSetup* setup)
+    : MethodsRunner(kdsm, rest_cloth, triangles, kernels, seed, hybrid,
+                    setup ? *setup : runner_setup(kdsm, rest_cloth)) {}
+
+MethodsRunner::MethodsRunner(const build::Kdsm& kdsm, std::span<const float> rest_cloth,
+                             std::span<const uint32_t> triangles, kernels::Kernels& kernels,
+                             uint64_t seed, const HybridConfig& hybrid, const RunnerSetup& setup)
     : kdsm_(kdsm), rest_cloth_(rest_cloth), triangles_(triangles), lbs_(*kernels.lbs),
-      kernel_(*kernels.point_in_tet), jacobi_(*kernels.jacobi), body_(kdsm.body, kernels), seed_(seed),
+      kernel_(*kernels.point_in_tet), jacobi_(*kernels.jacobi), region_(setup.region),
+      rest_frames_(anchor_frames(region_.mesh, region_.mesh.vertices, region_.anchors)),
+      body_(kdsm.body, kernels, region_.vertices), seed_(seed),
       hybrid_(hybrid), backend_(kernels.backend == kernels::Backend::kVulkan ? "vulkan" : "cpu") {
   lbs_.set_rig({kdsm.tets.vertices, kdsm.joints, kdsm.weights, kdsm.influences,
                 uint32_t(kdsm.body.skeleton.size())});
-  const kernels::TetBvh bvh = kernels::build_tet_bvh(kdsm.tets.vertices, kdsm.tets.tets);
-  bvh_nodes_ = bvh.num_nodes();
-  kernel_.set_mesh(kdsm.tets.tets, uint32_t(kdsm.tets.num_vertices()), bvh);
-  anchors_ = make_anchors(kdsm.body.mesh, rest_cloth);
+  bvh_nodes_ = setup.bvh.num_nodes();
+  kernel_.set_mesh(kdsm.tets.tets, uint32_t(kdsm.tets.num_vertices()), setup.bvh);
   laplacian_ = morph_laplacian(hybrid, rest_cloth, triangles);
   for (size_t f = 0; f + 2 < triangles.size(); f += 3) {
     for (int c = 0; c < 3; ++c) {
@@ -64,7 +75,7 @@ void MethodsRunner::accumulate(std::span<const float> um, std::span<const float>
 }
 
 uint64_t MethodsRunner::device_bytes_per_pose() const {
-  const uint64_t v = kdsm_.tets.num_vertices(), b = kdsm_.body.mesh.vertices.size() / 3, p = rest_cloth_.size() / 3;
+  const uint64_t v = kdsm_.tets.num_vertices(), b = region_.vertices.size(), p = rest_cloth_.size() / 3;
   const uint64_t skinned = 12 * v + 12 * b;
   const uint64_t query = 12 * v + 24 * uint64_t(bvh_nodes_) + 12 * p + 3 * 4 * (p + 1) + 4 * p * (4 + 16 + 4 + 16);
   return skinned + query;
@@ -111,7 +122,7 @@ void MethodsRunner::prepare(std::span<const body::Pose* const> poses, std::span<
     p.m.method1 = method1_from(std::move(found[k]), kdsm_.tets.tets, kdsm_.tets.vertices, p.deformed, gts[k],
                                rest_cloth_, seed_, pose_indices[k]);
     const auto c1 = Clock::now();
-    p.m.method2 = run_method2(kdsm_.body.mesh, bodies[k], anchors_, gts[k], rest_cloth_);
+    p.m.method2 = run_method2(region_.mesh, bodies[k], region_.anchors, gts[k], rest_cloth_, &rest_frames_);
     const auto c2 = Clock::now();
     method1_choice_.add_run(ms(c0, c1) + skin_host / double(b), 0.0);
     method2_frames_.add_run(ms(c1, c2), 0.0);
@@ -169,7 +180,7 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
     const auto t1 = Clock::now();
     host(method1_choice_, t0, t1, lbs_.tally().host_ms - lbs_ms + query.host_ms);
     const double body_ms = body_.kernel().tally().host_ms;
-    m.method2 = run_method2(kdsm_.body.mesh, body_(pose), anchors_, gt, rest_cloth_);
+    m.method2 = run_method2(region_.mesh, body_(pose), region_.anchors, gt, rest_cloth_, &rest_frames_);
     const auto t2 = Clock::now();
     host(method2_frames_, t1, t2, body_.kernel().tally().host_ms - body_ms);
     const double jacobi_ms = jacobi_.tally().host_ms;

@@ -61,16 +61,25 @@ struct PoseMethods {
   double ms_method1 = 0, ms_method2 = 0, ms_hybrid = 0, ms_table = 0;
 };
 
+// What every runner of one KDSM and cloth builds alike: the rest KDSM's BVH and Method 2's
+// anchor region. A caller with several runners (generate's workers) builds it once.
+struct RunnerSetup {
+  kernels::TetBvh bvh;
+  AnchorRegion region;
+};
+RunnerSetup runner_setup(const build::Kdsm& kdsm, std::span<const float> rest_cloth);
+
 // Built once per KDSM and cloth; run() per pose, accumulating into table().
 class MethodsRunner {
  public:
   // kernels: one backend's kernels, used for the KDSM's skinning (kernels.lbs: its rig
   // set here), the body's (a kernel of kernels.make_lbs), the point-in-tet query (its mesh
   // set here) and the morph's solve (kernels.jacobi). kdsm, the cloth spans and kernels
-  // must outlive the runner; kernels serves no other runner.
+  // must outlive the runner; kernels serves no other runner. setup: runner_setup(kdsm,
+  // rest_cloth) when the caller has built it once for several runners; null builds it here.
   MethodsRunner(const build::Kdsm& kdsm, std::span<const float> rest_cloth,
                 std::span<const uint32_t> triangles, kernels::Kernels& kernels,
-                uint64_t seed = 1, const HybridConfig& hybrid = {});
+                uint64_t seed = 1, const HybridConfig& hybrid = {}, const RunnerSetup* setup = nullptr);
 
   // gt: #P×3 the GT cloth in `pose`; pose_index seeds Method 1's choice and names the pose
   // in Table 1. errors: measure vertex errors too (three embeddings in the rest KDSM, the
@@ -102,6 +111,8 @@ class MethodsRunner {
   std::vector<kernels::StageTally> stages() const;
 
  private:
+  MethodsRunner(const build::Kdsm& kdsm, std::span<const float> rest_cloth, std::span<const uint32_t> triangles,
+                kernels::Kernels& kernels, uint64_t seed, const HybridConfig& hybrid, const RunnerSetup& setup);
   // One prepared pose: its ground truth's address, the skinned KDSM and its three methods.
   struct Prepared {
     const float* gt = nullptr;
@@ -118,10 +129,11 @@ class MethodsRunner {
   kernels::LbsKernel& lbs_;
   kernels::PointInTetKernel& kernel_;
   kernels::JacobiKernel& jacobi_;
-  BodyPoser body_;
+  AnchorRegion region_;  // Method 2's anchors and the part of the body their frames read
+  std::vector<AnchorFrame> rest_frames_;
+  BodyPoser body_;       // skins region_'s vertices
   uint64_t seed_;
   HybridConfig hybrid_;
-  SurfaceAnchors anchors_;
   kernels::JacobiSystem laplacian_;  // the morph's, built once
   std::vector<std::pair<uint32_t, uint32_t>> edges_;
   Table1 table_;

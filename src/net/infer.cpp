@@ -25,8 +25,8 @@ ClothDecoder::ClothDecoder(const DatasetWorld& world, uint32_t resolution, const
   map_ = cloth::make_pixel_map(world.rest_cloth, world.triangles, resolution);
   const build::Kdsm& k = world.kdsm;
   if (body_surface_) {
-    anchors_ = embed::make_anchors(k.body.mesh, world.rest_cloth);
-    body_.emplace(k.body, kernels);
+    region_ = embed::anchor_region(k.body.mesh, embed::make_anchors(k.body.mesh, world.rest_cloth));
+    body_.emplace(k.body, kernels, region_.vertices);
   } else {
     kernel_.set_mesh(k.tets.tets, uint32_t(k.tets.num_vertices()), kernels::build_tet_bvh(k.tets.vertices, k.tets.tets));
     lbs_.set_rig({k.tets.vertices, k.joints, k.weights, k.influences, uint32_t(k.body.skeleton.size())});
@@ -76,7 +76,10 @@ std::vector<std::vector<float>> ClothDecoder::cloth_batch(std::span<const std::v
   const auto t0 = Clock::now();
   if (body_surface_) {
     const double body_ms = body_->kernel().tally().host_ms;
-    for (size_t f = 0; f < frames; ++f) out[f] = embed::apply_uvn(k.body.mesh, (*body_)(poses[f]), anchors_, values[f]);
+    std::vector<const body::Pose*> each;
+    for (const body::Pose& pose : poses) each.push_back(&pose);
+    const std::vector<std::vector<float>> bodies = body_->batch(each);  // one LBS run for the frames
+    for (size_t f = 0; f < frames; ++f) out[f] = embed::apply_uvn(region_.mesh, bodies[f], region_.anchors, values[f]);
     assemble_.add_run(ms_since(t0) - (body_->kernel().tally().host_ms - body_ms), 0.0);
     return out;
   }

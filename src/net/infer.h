@@ -58,8 +58,8 @@ class ClothDecoder {
   cloth::PixelMap map_;
   kernels::PointInTetKernel& kernel_;
   kernels::LbsKernel& lbs_;
-  std::optional<embed::BodyPoser> body_;  // uvn targets
-  embed::SurfaceAnchors anchors_;
+  std::optional<embed::BodyPoser> body_;  // uvn targets: skins region_'s vertices
+  embed::AnchorRegion region_;
   std::string backend_;  // "vulkan" or "cpu"
   mutable kernels::KernelTally decode_;
   kernels::KernelTally assemble_;
