@@ -1,7 +1,8 @@
 #pragma once
 // A console reporter that, after the usual table, prints the Vulkan/CPU time ratio of
 // every pair of benchmarks named BM_x/cpu/... and BM_x/vk/... with the same arguments
-// (and vk/torch, cpu/torch where a libtorch twin BM_x/torch/... ran), so the comparison
+// (and vk/torch, cpu/torch where a libtorch twin BM_x/torch/... ran, and peer/cpu where the
+// NumPy/SciPy peer BM_x/peer/... ran: how many times faster kdsm is), so the comparison
 // reads off one run.
 #include <benchmark/benchmark.h>
 
@@ -32,7 +33,7 @@ class RatioReporter : public benchmark::ConsoleReporter {
     ConsoleReporter::Finalize();
     // Each BM_x/<a>/... against BM_x/<b>/... with the same rest: vk against cpu, and where a
     // third implementation (libtorch) ran, vk and cpu against it.
-    const std::pair<const char*, const char*> pairs[] = {{"/vk/", "/cpu/"}, {"/vk/", "/torch/"}, {"/cpu/", "/torch/"}};
+    const std::pair<const char*, const char*> pairs[] = {{"/vk/", "/cpu/"}, {"/vk/", "/torch/"}, {"/cpu/", "/torch/"}, {"/peer/", "/cpu/"}};
     for (const auto& [a, b] : pairs) {
       bool header = false;
       for (const auto& [name, b_time] : times_) {

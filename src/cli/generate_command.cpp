@@ -207,8 +207,8 @@ int run_generate(Args& args) {
     return 130;
   }
   const double compute = r.seconds - r.gt_seconds;
-  std::printf("kdsm generate: %zu poses → %s on %s in %.1f s (ground truth %.1f s; the rest %.1f poses/s)%s\n",
-              r.poses, out.string().c_str(), r.backend.c_str(), r.seconds, r.gt_seconds,
+  std::printf("kdsm generate: %zu poses → %s on %s in %.1f s (ground truth %.1f s, set-up %.1f s; the rest %.1f poses/s)%s\n",
+              r.poses, out.string().c_str(), r.backend.c_str(), r.seconds, r.gt_seconds, r.setup_seconds,
               compute > 0 ? double(r.poses - r.done_before) / compute : 0.0,
               r.done_before ? (", " + std::to_string(r.done_before) + " resumed").c_str() : "");
   if (!r.failures.empty()) {

@@ -52,7 +52,8 @@ double ms_since(Clock::time_point t) {
 std::string timings_json(const GenerateReport& r) {
   std::ostringstream o;
   o.precision(6);
-  o << "\"seconds\": " << r.seconds << ", \"gt_seconds\": " << r.gt_seconds << ", \"poses_per_second\": "
+  o << "\"seconds\": " << r.seconds << ", \"gt_seconds\": " << r.gt_seconds << ", \"setup_seconds\": " << r.setup_seconds
+    << ", \"poses_per_second\": "
     << (r.seconds > r.gt_seconds ? double(r.poses - r.done_before) / (r.seconds - r.gt_seconds) : 0.0)
     << ", \"thread_ms\": {\"method1\": " << r.ms_method1 << ", \"method2\": " << r.ms_method2
     << ", \"hybrid\": " << r.ms_hybrid << ", \"table1\": " << r.ms_table << ", \"images\": " << r.ms_images
@@ -409,7 +410,9 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
   std::error_code ec;
   fs::create_directories(out / "previews", ec);
   GenerateReport report;
+  const auto t_setup = Clock::now();
   PoseWorkers workers(job, settings, report);
+  report.setup_seconds = ms_since(t_setup) / 1e3;
   const cloth::PixelMap map = cloth::make_pixel_map(job.rest_cloth, job.triangles, settings.image_size);
   write_mask(out, job, map);
   const RowInputs in{job, settings, map, out / "previews"};

@@ -96,6 +96,9 @@ struct GenerateReport {
   std::vector<std::pair<size_t, std::string>> failures;  // global pose, reason
   embed::Table1 table;
   double seconds = 0, gt_seconds = 0;
+  // Of seconds: the workers' set-up (the rest KDSM's BVH, Method 2's anchors, each worker's
+  // kernels and runner), paid once a run, however many poses it has.
+  double setup_seconds = 0;
   double ms_method1 = 0, ms_method2 = 0, ms_hybrid = 0, ms_table = 0, ms_images = 0;  // summed
   bool interrupted = false;            // stopped by SIGINT after a finished chunk
   std::string backend;
