@@ -48,8 +48,12 @@ struct TetBvh {
 };
 
 // rest_vertices #V×3 (metres), tets #T×4. Deterministic (ties in Morton code by tet index).
+// The default leaf of 16 tets (the CPU sweep's largest): on the sample KDSM (457 783 tets,
+// 7 696 points, one thread) the sweep takes 5.0 ms against 5.4 at 8 and 6.1 at 4, its
+// per-leaf work (box, cells, rows) done a quarter as often. The candidates do not depend on
+// the leaf size.
 TetBvh build_tet_bvh(std::span<const float> rest_vertices, std::span<const uint32_t> tets,
-                     uint32_t leaf_size = 4);
+                     uint32_t leaf_size = 16);
 
 // The four barycentrics of p in tet (a, b, c, d) by the formula above; false for a
 // degenerate tet. Shared by the CPU backend and mirrored exactly in the shaders.
