@@ -9,8 +9,9 @@
 // (Fused multiply-adds on both sides do not: lavapipe did not round a `precise` fma() as one
 // operation, and half the coordinates of a test batch differed in their last bits.) To let the compiler use full SIMD
 // registers without gathers, the pose loop is innermost: the transforms are copied once
-// per call into [J][12][B'] order (B' = B rounded up to the lane width: 16 poses, or 4, or 1
-// for smaller batches; zero padded), so M's 12 entries for a lane group of poses are 12 unit-stride vector accumulations per influence.
+// per call into [J][12][B'] order (B' = B rounded up to the lane width: 16 poses, or 4 for
+// smaller batches; zero padded; one pose has its own loop, below), so M's 12 entries for a
+// lane group of poses are 12 unit-stride vector accumulations per influence.
 // Vertices are split into blocks across OpenMP threads; inside a block the loop runs
 // pose group by pose group, so one group's transforms (J×12×width floats) stay in L1
 // while the block's output rows of those poses are filled.
@@ -137,8 +138,7 @@ void lbs_cpu(const LbsRig& rig, std::span<const float> transforms,
   // the width changes only how many padded lanes are computed, never a bit of the output.
   const size_t b_count = transforms.size() / (rig.num_joints * 12);
   if (b_count >= 16) lbs_lanes<16>(rig, transforms, indices, out);
-  else if (b_count >= 4) lbs_lanes<4>(rig, transforms, indices, out);
-  else if (b_count > 1) lbs_lanes<1>(rig, transforms, indices, out);
+  else if (b_count >= 2) lbs_lanes<4>(rig, transforms, indices, out);
   else if (b_count == 1) lbs_one(rig, transforms, indices, out);
 }
 
