@@ -206,7 +206,7 @@ int run_generate(Args& args) {
                  r.poses, job.end - job.begin);
     return 130;
   }
-  const double compute = r.seconds - r.gt_seconds;
+  const double compute = r.seconds - r.gt_seconds - r.setup_seconds;  // "the rest": the methods, images, writing
   std::printf("kdsm generate: %zu poses → %s on %s in %.1f s (ground truth %.1f s, set-up %.1f s; the rest %.1f poses/s)%s\n",
               r.poses, out.string().c_str(), r.backend.c_str(), r.seconds, r.gt_seconds, r.setup_seconds,
               compute > 0 ? double(r.poses - r.done_before) / compute : 0.0,
