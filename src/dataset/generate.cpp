@@ -281,10 +281,9 @@ class PoseWorkers {
       }
     }
     const embed::RunnerSetup setup = embed::runner_setup(*job_.kdsm, job_.rest_cloth);
-    // A failure is rethrown as it was (worker 0's device failure before any other, so that
-    // --backend auto can fall back).
+    // A failure is rethrown as it was: a device failure keeps its kind, so --backend auto
+    // can fall back (on the device there is one worker).
     std::exception_ptr failure;
-    bool device_failure = false;
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads_)
     for (int64_t w = 0; w < int64_t(workers_.size()); ++w) {
       try {
@@ -292,19 +291,8 @@ class PoseWorkers {
             *job_.kdsm, job_.rest_cloth, job_.triangles, workers_[size_t(w)].kernels, settings_.seed,
             settings_.hybrid, &setup);
       } catch (...) {
-        const std::exception_ptr caught = std::current_exception();
-        bool device = false;
-        try {
-          std::rethrow_exception(caught);
-        } catch (const Error& e) {
-          device = e.kind() == ErrorKind::kDevice;
-        } catch (...) {
-        }
 #pragma omp critical(kdsm_generate_make)
-        if (!failure || (device && !device_failure)) {
-          failure = caught;
-          device_failure = device;
-        }
+        if (!failure) failure = std::current_exception();
       }
     }
     if (failure) std::rethrow_exception(failure);
