@@ -20,7 +20,8 @@
 //   BM_method1_step/peer/<case>          ../shared/tools/peer_method1.py's method1() on the
 //                                        same KDSM, deformed vertices and points
 //                                        (bench/peer_method1_on.py; skinning not timed), the
-//                                        median of the poses; the peer/cpu ratio after the
+//                                        median of the poses, 3 times each, on one thread
+//                                        (OMP_NUM_THREADS=1); the peer/cpu ratio after the
 //                                        table is kdsm's speed-up per thread
 //     case sample: the sample's first 3 poses and their ground truth; rest: the rest pose
 //     and the rest shirt
@@ -210,7 +211,8 @@ void bm_method1_step_peer(benchmark::State& state, const std::string& which) {
                   std::vector<size_t>{np, 3});
   }
   const std::string python = std::filesystem::exists("/usr/bin/python3") ? "/usr/bin/python3" : "python3";
-  const std::string command = python + " '" + (source / "bench" / "peer_method1_on.py").string() + "' '" +
+  // One thread, as kdsm's side runs (NumPy's batched solves and cKDTree use one anyway).
+  const std::string command = "OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 " + python + " '" + (source / "bench" / "peer_method1_on.py").string() + "' '" +
                               peer.string() + "' '" + dir.string() + "' " +
                               std::to_string(kernels::PointInTetParams{}.epsilon) + " 2>&1";
   for (auto _ : state) {

@@ -75,6 +75,8 @@ struct TetCandidates {
 //   kTraverse  every point walks the tree (a 4-wide collapse, SSE box tests): cost ∝ points.
 //   kSweep     every leaf visits the points in its box through a uniform grid over the
 //              points (point_in_tet_cpu.cpp): cost ∝ tets, ~3× cheaper for a whole cloth.
+//              Runs of 8 leaves whose vertices' box holds no point are skipped whole,
+//              before any leaf box is made (exact: a leaf's box lies in its run's).
 //   kAuto      kTraverse only when the tree's boxes are already fitted to these vertices
 //              (the same vertices as the last run, e.g. repeated rest embeddings) and
 //              points · kSweepTetsPerPoint < tets; else kSweep (leaves of ≤ 16 tets). A
@@ -157,6 +159,13 @@ class PointInTetKernel {
 };
 
 std::unique_ptr<PointInTetKernel> make_point_in_tet_cpu();
+
+// The tets (#T×4 indices into vertices #V×3) whose signed volume is not positive (NaN
+// included): det[b − a, c − a, d − a] ≤ 0, the differences and the determinant in double,
+// one order of operations for every tet (four at a time in SIMD lanes, the rest alone;
+// compiled without contraction), so the count does not depend on how they are grouped.
+// Both backends count on the host with it.
+size_t count_inverted_tets(std::span<const uint32_t> tets, std::span<const float> vertices);
 
 // Per-node boxes of the BVH over the deformed tets, #N×6 (min xyz, max xyz), for the CPU
 // backend and for tests of the Vulkan refit.

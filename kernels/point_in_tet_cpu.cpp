@@ -3,8 +3,10 @@
 //   traverse  refit level by level, then every point walks the tree with a stack, points
 //             taken in Morton order (OpenMP over blocks of them), each block listing its
 //             hits; the lists are scattered back into point order.
-//   sweep     every leaf (OpenMP over leaves) fits its box and tests the points a grid over
-//             the points puts in it; the hits are sorted into point order, tets ascending.
+//   sweep     runs of 8 leaves (OpenMP over them) first box their distinct vertices and stop
+//             when no point is near; then every leaf of a run that goes on fits its box and
+//             tests the points a grid over the points puts in it, against its 16 tets at
+//             once; the hits are sorted into point order, tets ascending.
 // Either way the CSR does not depend on the thread count; the pruning runs per point in
 // parallel blocks.
 #include <immintrin.h>
@@ -13,6 +15,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 
 #include "morton.h"
 #include "point_in_tet.h"
@@ -207,139 +210,201 @@ PointGrid bin_points(std::span<const float> points, float cell_scale) {
   return g;
 }
 
-// Up to four tets at once (SSE lanes): corner[3·k + a] holds coordinate a of corner k
-// (a, b, c, d) of the four lanes' tets.
-struct Tets4 {
-  __m128 corner[12];
+// point_in_tet_bary for a whole leaf, sixteen tets at once: corner[3·k + a] holds
+// coordinate a of corner k (a, b, c, d) of the sixteen lanes' tets. GCC/Clang vector
+// extensions: AVX-512 where the build has it, pairs of AVX or fours of SSE operations where
+// not; lane-wise IEEE operations either way, in the same order (this file, too, is
+// compiled without contraction), so the same bits. Returns the mask of lanes whose tet is
+// not degenerate and whose barycentrics are all ≥ lowest; bary[16·c + i] is barycentric c
+// of lane i.
+using F16 = float __attribute__((vector_size(64)));
+using I16 = int32_t __attribute__((vector_size(64)));
+struct Tets16 {
+  F16 corner[12];
 };
 
-// point_in_tet_bary for four tets at once: the same operations in the same order (this
-// file, too, is compiled without contraction), so the same bits. Returns the mask of
-// lanes whose tet is not degenerate and whose barycentrics are all ≥ lowest; bary[4·c + i]
-// is barycentric c of lane i.
-int bary4(const float* q, const Tets4& t, __m128 lowest, float* bary) {
-  const __m128 p[3] = {_mm_set1_ps(q[0]), _mm_set1_ps(q[1]), _mm_set1_ps(q[2])};
-  __m128 A[3], B[3], C[3], D[3];
-  for (int i = 0; i < 3; ++i) {
-    A[i] = _mm_sub_ps(t.corner[0 + i], p[i]);
-    B[i] = _mm_sub_ps(t.corner[3 + i], p[i]);
-    C[i] = _mm_sub_ps(t.corner[6 + i], p[i]);
-    D[i] = _mm_sub_ps(t.corner[9 + i], p[i]);
-  }
-  auto det = [](const __m128* x, const __m128* y, const __m128* z) {
-    const __m128 t0 = _mm_mul_ps(x[0], _mm_sub_ps(_mm_mul_ps(y[1], z[2]), _mm_mul_ps(y[2], z[1])));
-    const __m128 t1 = _mm_mul_ps(x[1], _mm_sub_ps(_mm_mul_ps(y[2], z[0]), _mm_mul_ps(y[0], z[2])));
-    const __m128 t2 = _mm_mul_ps(x[2], _mm_sub_ps(_mm_mul_ps(y[0], z[1]), _mm_mul_ps(y[1], z[0])));
-    return _mm_add_ps(_mm_add_ps(t0, t1), t2);
-  };
-  const __m128 w[4] = {det(B, C, D), det(A, D, C), det(A, B, D), det(A, C, B)};
-  const __m128 sum = _mm_add_ps(_mm_add_ps(w[0], w[1]), _mm_add_ps(w[2], w[3]));
-  __m128 ok = _mm_cmpgt_ps(_mm_andnot_ps(_mm_set1_ps(-0.0f), sum), _mm_set1_ps(1e-30f));
-  for (int c = 0; c < 4; ++c) {
-    const __m128 l = _mm_div_ps(w[c], sum);
-    _mm_storeu_ps(bary + 4 * c, l);
-    ok = _mm_and_ps(ok, _mm_cmpge_ps(l, lowest));
-  }
-  return _mm_movemask_ps(ok);
+F16 broadcast16(float v) {
+  F16 r;
+  for (int i = 0; i < 16; ++i) r[i] = v;
+  return r;
 }
 
-constexpr uint32_t kSweepMaxLeaf = 16;  // a leaf's tets fit four Tets4 groups
+uint32_t bary16(const float* q, const Tets16& t, F16 lowest, float* bary) {
+  const F16 p[3] = {broadcast16(q[0]), broadcast16(q[1]), broadcast16(q[2])};
+  F16 A[3], B[3], C[3], D[3];
+  for (int i = 0; i < 3; ++i) {
+    A[i] = t.corner[0 + i] - p[i];
+    B[i] = t.corner[3 + i] - p[i];
+    C[i] = t.corner[6 + i] - p[i];
+    D[i] = t.corner[9 + i] - p[i];
+  }
+  auto det = [](const F16* x, const F16* y, const F16* z) {
+    const F16 t0 = x[0] * (y[1] * z[2] - y[2] * z[1]);
+    const F16 t1 = x[1] * (y[2] * z[0] - y[0] * z[2]);
+    const F16 t2 = x[2] * (y[0] * z[1] - y[1] * z[0]);
+    return (t0 + t1) + t2;
+  };
+  const F16 w[4] = {det(B, C, D), det(A, D, C), det(A, B, D), det(A, C, B)};
+  const F16 sum = (w[0] + w[1]) + (w[2] + w[3]);
+  const F16 size = reinterpret_cast<F16>(reinterpret_cast<I16>(sum) & 0x7fffffff);
+  I16 ok = size > broadcast16(1e-30f);
+  for (int c = 0; c < 4; ++c) {
+    const F16 l = w[c] / sum;
+    std::memcpy(bary + 16 * c, &l, sizeof l);
+    ok &= l >= lowest;
+  }
+#if defined(__AVX512F__)
+  return uint32_t(_mm512_cmpneq_epi32_mask(reinterpret_cast<__m512i>(ok), _mm512_setzero_si512()));
+#else
+  uint32_t mask = 0;
+  for (int i = 0; i < 16; ++i) mask |= uint32_t(ok[i] & 1) << i;
+  return mask;
+#endif
+}
+
+constexpr uint32_t kSweepMaxLeaf = 16;  // a leaf's tets fit one Tets16's lanes
+
+// Runs of kSweepBlockLeaves leaves in leaf order (siblings in the breadth-first tree, so
+// near one another) and the distinct vertices of each run's tets, sweep-numbered.
+struct SweepBlocks {
+  std::vector<uint32_t> vertex_offsets;  // #blocks + 1
+  std::vector<uint32_t> vertices;
+};
+constexpr size_t kSweepBlockLeaves = 8;
+
+// The box of some vertices (each loaded as four floats, as the leaves load their corners),
+// thickened by margin: b[0..2] the low corner, b[3..5] the high one. Min and max are exact,
+// so a block's box is bit for bit the union of its leaves' boxes.
+void vertex_box(const float* vertices, const uint32_t* ids, size_t n, float margin, float* b) {
+  __m128 lo = _mm_set1_ps(INFINITY), hi = _mm_set1_ps(-INFINITY);
+  for (size_t i = 0; i < n; ++i) {
+    const __m128 v = _mm_loadu_ps(&vertices[3 * size_t(ids[i])]);
+    lo = _mm_min_ps(v, lo);
+    hi = _mm_max_ps(v, hi);
+  }
+  alignas(16) float l[4], h[4];
+  _mm_store_ps(l, lo);
+  _mm_store_ps(h, hi);
+  for (int a = 0; a < 3; ++a) {
+    b[a] = l[a] - margin;
+    b[3 + a] = h[a] + margin;
+  }
+}
+
+// Whether any binned point lies in a cell that box b overlaps; spans, when given, gets the
+// binned points of those cells, one span per row of cells.
+bool box_has_points(const PointGrid& g, const float* b, std::vector<std::pair<uint32_t, uint32_t>>* spans) {
+  if (!(b[3] >= g.lo[0] && b[4] >= g.lo[1] && b[5] >= g.lo[2] && b[0] <= g.hi[0] && b[1] <= g.hi[1] &&
+        b[2] <= g.hi[2])) {
+    return false;
+  }
+  const int cx0 = g.cell(b[0], 0), cx1 = g.cell(b[3], 0), cy0 = g.cell(b[1], 1), cy1 = g.cell(b[4], 1);
+  const int cz0 = g.cell(b[2], 2), cz1 = g.cell(b[5], 2);
+  bool any = false;
+  for (int cz = cz0; cz <= cz1; ++cz) {
+    for (int cy = cy0; cy <= cy1; ++cy) {
+      const size_t row = (size_t(cz) * size_t(g.dim[1]) + size_t(cy)) * size_t(g.dim[0]);
+      const uint32_t k0 = g.start[row + size_t(cx0)], k1 = g.start[row + size_t(cx1) + 1];
+      if (k0 < k1) {
+        if (!spans) return true;
+        spans->push_back({k0, k1});
+        any = true;
+      }
+    }
+  }
+  return any;
+}
 
 TetCandidates sweep_candidates(const TetBvh& bvh, const std::vector<uint32_t>& leaves,
-                               const std::vector<uint32_t>& leaf_order_tets,
+                               const std::vector<uint32_t>& leaf_order_tets, const SweepBlocks& blocks,
                                std::span<const float> vertices, std::span<const float> points,
                                const PointInTetParams& params) {
   const size_t np = points.size() / 3;
   const PointGrid g = bin_points(points, params.sweep_cell);
   const float margin = params.margin;
+  const size_t num_blocks = blocks.vertex_offsets.size() - 1;
   std::vector<std::vector<Hit>> found(static_cast<size_t>(omp_get_max_threads()));
 #pragma omp parallel
   {
     std::vector<Hit>& out = found[size_t(omp_get_thread_num())];
     std::vector<std::pair<uint32_t, uint32_t>> spans;
-    const __m128 lowest = _mm_set1_ps(-params.epsilon);
-    // Near-cloth leaves are runs in leaf order: dynamic chunks share them out.
-#pragma omp for schedule(dynamic, 1024)
-    for (int64_t li = 0; li < int64_t(g.binned.empty() ? 0 : leaves.size()); ++li) {
-      const uint32_t n = leaves[size_t(li)];
-      const uint32_t first = bvh.first[n], count = bvh.count[n];
-      // Each corner is one unaligned 16-byte load (x, y, z and the next vertex's x; the
-      // vertices are padded by one float), the box its lane-wise min and max, and a 4×4
-      // transpose per corner turns four lanes' corners into x, y and z vectors. _mm_min_ps(v,
-      // lo) is v < lo ? v : lo, std::min(lo, v), so the box has the refit's bits.
-      __m128 lo = _mm_set1_ps(INFINITY), hi = _mm_set1_ps(-INFINITY);
-      __m128 lanes4[kSweepMaxLeaf / 4][4][4];  // [group][corner][lane]
-      const uint32_t groups = (count + 3) / 4;
-      for (uint32_t k = 0; k < groups; ++k) {
-        for (uint32_t lane = 0; lane < 4; ++lane) {
-          // Lanes past the leaf's last tet repeat it; the mask drops them.
-          const uint32_t* t = &leaf_order_tets[4 * size_t(first + std::min(4 * k + lane, count - 1))];
-          for (int corner = 0; corner < 4; ++corner) {
-            const __m128 v = _mm_loadu_ps(&vertices[3 * size_t(t[corner])]);
-            lo = _mm_min_ps(v, lo);
-            hi = _mm_max_ps(v, hi);
-            lanes4[k][corner][lane] = v;
+    // Near-cloth blocks are runs in leaf order: dynamic chunks share them out.
+#pragma omp for schedule(dynamic, 128)
+    for (int64_t bi = 0; bi < int64_t(g.binned.empty() ? 0 : num_blocks); ++bi) {
+      // A block whose box (its distinct vertices', far fewer loads than its leaves'
+      // corners) holds no point cannot have a leaf that does: the cell map is monotone.
+      float bb[6];
+      const uint32_t v0 = blocks.vertex_offsets[size_t(bi)], v1 = blocks.vertex_offsets[size_t(bi) + 1];
+      vertex_box(vertices.data(), &blocks.vertices[v0], v1 - v0, margin, bb);
+      if (!box_has_points(g, bb, nullptr)) continue;
+      const size_t l1 = std::min(leaves.size(), (size_t(bi) + 1) * kSweepBlockLeaves);
+      for (size_t li = size_t(bi) * kSweepBlockLeaves; li < l1; ++li) {
+        const uint32_t n = leaves[li];
+        const uint32_t first = bvh.first[n], count = bvh.count[n];
+        // Each corner is one unaligned 16-byte load (x, y, z and the next vertex's x; the
+        // vertices are padded by one float), the box its lane-wise min and max, and a 4×4
+        // transpose per corner turns four lanes' corners into x, y and z vectors. _mm_min_ps(v,
+        // lo) is v < lo ? v : lo, std::min(lo, v), so the box has the refit's bits.
+        __m128 lo = _mm_set1_ps(INFINITY), hi = _mm_set1_ps(-INFINITY);
+        __m128 lanes4[kSweepMaxLeaf / 4][4][4];  // [group of 4][corner][lane]
+        for (uint32_t k = 0; k < kSweepMaxLeaf / 4; ++k) {
+          for (uint32_t lane = 0; lane < 4; ++lane) {
+            // Lanes past the leaf's last tet repeat it; the mask drops them.
+            const uint32_t* t = &leaf_order_tets[4 * size_t(first + std::min(4 * k + lane, count - 1))];
+            for (int corner = 0; corner < 4; ++corner) {
+              const __m128 v = _mm_loadu_ps(&vertices[3 * size_t(t[corner])]);
+              lo = _mm_min_ps(v, lo);
+              hi = _mm_max_ps(v, hi);
+              lanes4[k][corner][lane] = v;
+            }
           }
         }
-      }
-      alignas(16) float b[8];
-      _mm_store_ps(b, lo);
-      _mm_store_ps(b + 4, hi);
-      b[3] = b[4];  // b[0..2]: the low corner, b[3..5]: the high one
-      b[4] = b[5];
-      b[5] = b[6];
-      for (int a = 0; a < 3; ++a) {
-        b[a] -= margin;
-        b[3 + a] += margin;
-      }
-      if (!(b[3] >= g.lo[0] && b[4] >= g.lo[1] && b[5] >= g.lo[2] && b[0] <= g.hi[0] &&
-            b[1] <= g.hi[1] && b[2] <= g.hi[2])) {
-        continue;
-      }
-      // The binned points of the cells the box overlaps, one span per row of cells; most
-      // leaves near the points still find none and stop here, before the transposes.
-      spans.clear();
-      const int cx0 = g.cell(b[0], 0), cx1 = g.cell(b[3], 0), cy0 = g.cell(b[1], 1), cy1 = g.cell(b[4], 1);
-      const int cz0 = g.cell(b[2], 2), cz1 = g.cell(b[5], 2);
-      for (int cz = cz0; cz <= cz1; ++cz) {
-        for (int cy = cy0; cy <= cy1; ++cy) {
-          const size_t row = (size_t(cz) * size_t(g.dim[1]) + size_t(cy)) * size_t(g.dim[0]);
-          const uint32_t k0 = g.start[row + size_t(cx0)], k1 = g.start[row + size_t(cx1) + 1];
-          if (k0 < k1) spans.push_back({k0, k1});
+        alignas(16) float b[8];
+        _mm_store_ps(b, lo);
+        _mm_store_ps(b + 4, hi);
+        b[3] = b[4];  // b[0..2]: the low corner, b[3..5]: the high one
+        b[4] = b[5];
+        b[5] = b[6];
+        for (int a = 0; a < 3; ++a) {
+          b[a] -= margin;
+          b[3 + a] += margin;
         }
-      }
-      if (spans.empty()) continue;
-      Tets4 group[kSweepMaxLeaf / 4];
-      for (uint32_t k = 0; k < groups; ++k) {
-        for (int corner = 0; corner < 4; ++corner) {
-          _MM_TRANSPOSE4_PS(lanes4[k][corner][0], lanes4[k][corner][1], lanes4[k][corner][2], lanes4[k][corner][3]);
-          for (int a = 0; a < 3; ++a) group[k].corner[3 * corner + a] = lanes4[k][corner][a];
+        // The binned points of the cells the box overlaps; many leaves of a live block still
+        // find none and stop here, before the transposes.
+        spans.clear();
+        if (!box_has_points(g, b, &spans)) continue;
+        Tets16 group;
+        for (uint32_t k = 0; k < kSweepMaxLeaf / 4; ++k) {
+          for (int corner = 0; corner < 4; ++corner) {
+            _MM_TRANSPOSE4_PS(lanes4[k][corner][0], lanes4[k][corner][1], lanes4[k][corner][2], lanes4[k][corner][3]);
+            for (int a = 0; a < 3; ++a) {
+              std::memcpy(reinterpret_cast<char*>(&group.corner[3 * corner + a]) + 16 * k, &lanes4[k][corner][a], 16);
+            }
+          }
         }
-      }
-      const __m128 x0 = _mm_set1_ps(b[0]), y0 = _mm_set1_ps(b[1]), z0 = _mm_set1_ps(b[2]);
-      const __m128 x1 = _mm_set1_ps(b[3]), y1 = _mm_set1_ps(b[4]), z1 = _mm_set1_ps(b[5]);
-      for (const auto& [k0, k1] : spans) {
-        // Four points at a time against the leaf's box.
-        for (uint32_t k4 = k0; k4 < k1; k4 += 4) {
-          const __m128 px = _mm_loadu_ps(&g.x[k4]), py = _mm_loadu_ps(&g.y[k4]),
-                       pz = _mm_loadu_ps(&g.z[k4]);
-          __m128 in = _mm_and_ps(_mm_cmpge_ps(px, x0), _mm_cmple_ps(px, x1));
-          in = _mm_and_ps(in, _mm_and_ps(_mm_cmpge_ps(py, y0), _mm_cmple_ps(py, y1)));
-          in = _mm_and_ps(in, _mm_and_ps(_mm_cmpge_ps(pz, z0), _mm_cmple_ps(pz, z1)));
-          const uint32_t live = k1 - k4 >= 4 ? 0xfu : (1u << (k1 - k4)) - 1;
-          for (uint32_t pm = uint32_t(_mm_movemask_ps(in)) & live; pm != 0; pm &= pm - 1) {
-            const uint32_t k = k4 + uint32_t(__builtin_ctz(pm));
-            const float q[3] = {g.x[k], g.y[k], g.z[k]};
-            for (uint32_t grp = 0; grp < groups; ++grp) {
-              alignas(16) float l[16];
-              const uint32_t lanes = count - 4 * grp >= 4 ? 0xfu : (1u << (count - 4 * grp)) - 1;
-              for (uint32_t m = uint32_t(bary4(q, group[grp], lowest, l)) & lanes; m != 0;
-                   m &= m - 1) {
+        const F16 lowest16 = broadcast16(-params.epsilon);
+        const uint32_t lanes = (1u << count) - 1;
+        const __m128 x0 = _mm_set1_ps(b[0]), y0 = _mm_set1_ps(b[1]), z0 = _mm_set1_ps(b[2]);
+        const __m128 x1 = _mm_set1_ps(b[3]), y1 = _mm_set1_ps(b[4]), z1 = _mm_set1_ps(b[5]);
+        for (const auto& [k0, k1] : spans) {
+          // Four points at a time against the leaf's box.
+          for (uint32_t k4 = k0; k4 < k1; k4 += 4) {
+            const __m128 px = _mm_loadu_ps(&g.x[k4]), py = _mm_loadu_ps(&g.y[k4]),
+                         pz = _mm_loadu_ps(&g.z[k4]);
+            __m128 in = _mm_and_ps(_mm_cmpge_ps(px, x0), _mm_cmple_ps(px, x1));
+            in = _mm_and_ps(in, _mm_and_ps(_mm_cmpge_ps(py, y0), _mm_cmple_ps(py, y1)));
+            in = _mm_and_ps(in, _mm_and_ps(_mm_cmpge_ps(pz, z0), _mm_cmple_ps(pz, z1)));
+            const uint32_t live = k1 - k4 >= 4 ? 0xfu : (1u << (k1 - k4)) - 1;
+            for (uint32_t pm = uint32_t(_mm_movemask_ps(in)) & live; pm != 0; pm &= pm - 1) {
+              const uint32_t k = k4 + uint32_t(__builtin_ctz(pm));
+              const float q[3] = {g.x[k], g.y[k], g.z[k]};
+              alignas(64) float l[64];
+              for (uint32_t m = bary16(q, group, lowest16, l) & lanes; m != 0; m &= m - 1) {
                 const uint32_t lane = uint32_t(__builtin_ctz(m));
                 Hit hit;
                 hit.point = g.binned[k];
-                hit.tet = bvh.leaf_tets[first + 4 * grp + lane];
-                for (int c = 0; c < 4; ++c) hit.bary[c] = l[4 * c + int(lane)];
+                hit.tet = bvh.leaf_tets[first + lane];
+                for (int c = 0; c < 4; ++c) hit.bary[c] = l[16 * c + int(lane)];
                 out.push_back(hit);
               }
             }
@@ -403,6 +468,23 @@ class PointInTetCpu final : public PointInTetKernel {
     for (uint32_t n = 0; n < bvh_.num_nodes(); ++n) {
       if (bvh_.count[n] > 0) leaves_.push_back(n);
     }
+    blocks_ = SweepBlocks{};
+    blocks_.vertex_offsets.push_back(0);
+    std::vector<uint32_t> seen(sweep_vertex_.size(), UINT32_MAX);
+    for (size_t l0 = 0; l0 < leaves_.size(); l0 += kSweepBlockLeaves) {
+      const auto block = uint32_t(blocks_.vertex_offsets.size() - 1);
+      for (size_t li = l0; li < std::min(leaves_.size(), l0 + kSweepBlockLeaves); ++li) {
+        const uint32_t n = leaves_[li];
+        for (size_t i = 4 * size_t(bvh_.first[n]); i < 4 * size_t(bvh_.first[n] + bvh_.count[n]); ++i) {
+          const uint32_t v = leaf_order_tets_[i];
+          if (seen[v] != block) {
+            seen[v] = block;
+            blocks_.vertices.push_back(v);
+          }
+        }
+      }
+      blocks_.vertex_offsets.push_back(uint32_t(blocks_.vertices.size()));
+    }
   }
 
   void do_run(std::span<const float> vertices, std::span<const float> points,
@@ -420,7 +502,7 @@ class PointInTetCpu final : public PointInTetKernel {
         to[3 * i + 1] = from[1];
         to[3 * i + 2] = from[2];
       }
-      all = sweep_candidates(bvh_, leaves_, leaf_order_tets_, sweep_vertices_, points, params);
+      all = sweep_candidates(bvh_, leaves_, leaf_order_tets_, blocks_, sweep_vertices_, points, params);
     } else {
       all = traverse(vertices, points, params);
     }
@@ -589,6 +671,7 @@ class PointInTetCpu final : public PointInTetKernel {
   TetBvh bvh_;
   Bvh4 wide_;
   std::vector<uint32_t> leaves_;           // the binary tree's leaf nodes
+  SweepBlocks blocks_;                     // runs of leaves_ and their vertices
   std::vector<uint32_t> leaf_order_tets_;  // #T×4, the tets in leaf order, sweep numbering
   std::vector<uint32_t> sweep_vertex_;     // sweep numbering → mesh vertex
   std::vector<float> sweep_vertices_;      // this pose's vertices in sweep numbering, + 1 float
@@ -599,5 +682,59 @@ class PointInTetCpu final : public PointInTetKernel {
 }  // namespace
 
 std::unique_ptr<PointInTetKernel> make_point_in_tet_cpu() { return std::make_unique<PointInTetCpu>(); }
+
+size_t count_inverted_tets(std::span<const uint32_t> tets, std::span<const float> v) {
+  const size_t nt = tets.size() / 4, nv = v.size() / 3;
+  auto inverted = [&](size_t t) {
+    const float* a = &v[3 * size_t(tets[4 * t])];
+    double e[3][3];
+    for (int k = 0; k < 3; ++k) {
+      const float* b = &v[3 * size_t(tets[4 * t + size_t(k) + 1])];
+      for (int c = 0; c < 3; ++c) e[k][c] = double(b[c]) - double(a[c]);
+    }
+    const double det = e[0][0] * (e[1][1] * e[2][2] - e[1][2] * e[2][1]) -
+                       e[0][1] * (e[1][0] * e[2][2] - e[1][2] * e[2][0]) +
+                       e[0][2] * (e[1][0] * e[2][1] - e[1][1] * e[2][0]);
+    return !(det > 0);
+  };
+  size_t n = 0, t = 0;
+#if defined(__AVX__)
+  // Four tets a time: each corner one 16-byte load (x, y, z and the next vertex's x, so a
+  // group using the last vertex goes alone), a transpose per corner, then the lanes in
+  // double (AVX) by the same operations as `inverted`.
+  for (; t + 4 <= nt; t += 4) {
+    const uint32_t* q = &tets[4 * t];
+    __m128i top = _mm_loadu_si128(reinterpret_cast<const __m128i*>(q));
+    for (int k = 1; k < 4; ++k) top = _mm_max_epu32(top, _mm_loadu_si128(reinterpret_cast<const __m128i*>(q + 4 * k)));
+    top = _mm_max_epu32(top, _mm_shuffle_epi32(top, _MM_SHUFFLE(1, 0, 3, 2)));
+    top = _mm_max_epu32(top, _mm_shuffle_epi32(top, _MM_SHUFFLE(2, 3, 0, 1)));
+    if (size_t(uint32_t(_mm_cvtsi128_si32(top))) + 1 >= nv) {
+      for (size_t i = t; i < t + 4; ++i) n += inverted(i);
+      continue;
+    }
+    __m128 c[4][4];  // [corner][lane], then [corner][axis] after the transpose
+    for (int lane = 0; lane < 4; ++lane) {
+      for (int corner = 0; corner < 4; ++corner) c[corner][lane] = _mm_loadu_ps(&v[3 * size_t(q[4 * lane + corner])]);
+    }
+    for (int corner = 0; corner < 4; ++corner) {
+      _MM_TRANSPOSE4_PS(c[corner][0], c[corner][1], c[corner][2], c[corner][3]);
+    }
+    __m256d e[3][3];
+    for (int k = 0; k < 3; ++k) {
+      for (int a = 0; a < 3; ++a) e[k][a] = _mm256_sub_pd(_mm256_cvtps_pd(c[k + 1][a]), _mm256_cvtps_pd(c[0][a]));
+    }
+    auto minor = [&](int r0, int c0, int r1, int c1) {
+      return _mm256_sub_pd(_mm256_mul_pd(e[r0][c0], e[r1][c1]), _mm256_mul_pd(e[r0][c1], e[r1][c0]));
+    };
+    const __m256d det = _mm256_add_pd(_mm256_sub_pd(_mm256_mul_pd(e[0][0], minor(1, 1, 2, 2)),
+                                                    _mm256_mul_pd(e[0][1], minor(1, 0, 2, 2))),
+                                      _mm256_mul_pd(e[0][2], minor(1, 0, 2, 1)));
+    const int positive = _mm256_movemask_pd(_mm256_cmp_pd(det, _mm256_setzero_pd(), _CMP_GT_OQ));
+    n += 4 - size_t(__builtin_popcount(unsigned(positive)));
+  }
+#endif
+  for (; t < nt; ++t) n += inverted(t);
+  return n;
+}
 
 }  // namespace kdsm::kernels

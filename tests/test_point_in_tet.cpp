@@ -215,6 +215,54 @@ Mesh hand_built() {
   return m;
 }
 
+// Integer corners make every determinant exact in int64, an oracle independent of the
+// kernel's doubles: a tet is inverted when it is ≤ 0 (flat ones, which small coordinates make
+// common, included), or when a corner is NaN. 1 003 tets leave three past the last group of
+// four; vertex 199, the last, is used, so its groups take the one-at-a-time path.
+TEST(PointInTet, InvertedTetsAreCountedExactly) {
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<int> coordinate(-3, 3);
+  std::uniform_int_distribution<uint32_t> vertex(0, 199);
+  std::vector<int64_t> at(600);
+  for (int64_t& c : at) c = coordinate(rng);
+  std::vector<uint32_t> tets(4 * 1003);
+  for (uint32_t& v : tets) v = vertex(rng);
+  auto expected = [&](const std::vector<bool>& nan) {
+    size_t n = 0;
+    for (size_t t = 0; t < tets.size() / 4; ++t) {
+      const uint32_t* q = &tets[4 * t];
+      int64_t e[3][3];
+      for (int k = 0; k < 3; ++k) {
+        for (int a = 0; a < 3; ++a) e[k][a] = at[3 * q[k + 1] + size_t(a)] - at[3 * q[0] + size_t(a)];
+      }
+      const int64_t det = e[0][0] * (e[1][1] * e[2][2] - e[1][2] * e[2][1]) -
+                          e[0][1] * (e[1][0] * e[2][2] - e[1][2] * e[2][0]) +
+                          e[0][2] * (e[1][0] * e[2][1] - e[1][1] * e[2][0]);
+      n += det <= 0 || nan[q[0]] || nan[q[1]] || nan[q[2]] || nan[q[3]];
+    }
+    return n;
+  };
+  std::vector<float> vertices(at.begin(), at.end());
+  std::vector<bool> nan(200, false);
+  const size_t clean = expected(nan);
+  EXPECT_GT(clean, 300u);  // flat and inverted ones both common
+  EXPECT_LT(clean, 900u);
+  EXPECT_EQ(kernels::count_inverted_tets(tets, vertices), clean);
+  EXPECT_EQ(kernels::count_inverted_tets(std::span(tets).first(4 * 5), vertices),
+            kernels::count_inverted_tets(std::span(tets).first(4 * 4), vertices) +
+                kernels::count_inverted_tets(std::span(tets).subspan(4 * 4, 4), vertices));
+  for (uint32_t v : {7u, 199u}) {
+    vertices[3 * v + 1] = std::numeric_limits<float>::quiet_NaN();
+    nan[v] = true;
+  }
+  EXPECT_GT(expected(nan), clean);
+  EXPECT_EQ(kernels::count_inverted_tets(tets, vertices), expected(nan));
+  // A unit corner tet, positive, then mirrored.
+  const std::vector<float> unit = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1};
+  EXPECT_EQ(kernels::count_inverted_tets(std::vector<uint32_t>{0, 1, 2, 3}, unit), 0u);
+  EXPECT_EQ(kernels::count_inverted_tets(std::vector<uint32_t>{1, 0, 2, 3}, unit), 1u);
+}
+
 TEST(PointInTet, PruningKeepsOneOfTwoTetsSharingTheFaceThePointIsOn) {
   const Mesh m = hand_built();
   auto k = kernels::make_point_in_tet_cpu();

@@ -40,22 +40,7 @@ void barycentric_double(const uint32_t* c, std::span<const float> v, const float
 
 
 size_t count_inverted(std::span<const uint32_t> tets, std::span<const float> v) {
-  size_t n = 0;
-  // Independent tets: the loop is vectorised (gathered corners, four or eight at a time).
-#pragma omp simd reduction(+ : n)
-  for (size_t t = 0; t < tets.size() / 4; ++t) {
-    const float* a = &v[3 * size_t(tets[4 * t])];
-    double e[3][3];
-    for (int k = 0; k < 3; ++k) {
-      const float* b = &v[3 * size_t(tets[4 * t + size_t(k) + 1])];
-      for (int c = 0; c < 3; ++c) e[k][c] = double(b[c]) - double(a[c]);
-    }
-    const double det = e[0][0] * (e[1][1] * e[2][2] - e[1][2] * e[2][1]) -
-                       e[0][1] * (e[1][0] * e[2][2] - e[1][2] * e[2][0]) +
-                       e[0][2] * (e[1][0] * e[2][1] - e[1][1] * e[2][0]);
-    n += !(det > 0);
-  }
-  return n;
+  return kernels::count_inverted_tets(tets, v);
 }
 
 std::vector<Embedding> embed_points_batch(kernels::PointInTetKernel& kernel, std::span<const uint32_t> tets,

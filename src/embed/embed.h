@@ -84,7 +84,8 @@ Method1Result method1_from(kernels::PointInTetResult&& found, std::span<const ui
 void barycentric_double(const uint32_t* tet, std::span<const float> vertices, const float* p,
                         double* l);
 
-// The signed volume ≤ 0 count of tets over `vertices`.
+// The signed volume ≤ 0 count of tets over `vertices` (kernels::count_inverted_tets: the
+// same double formula for every tet, NaN counted), on the host for either backend.
 size_t count_inverted(std::span<const uint32_t> tets, std::span<const float> vertices);
 
 }  // namespace kdsm::embed
