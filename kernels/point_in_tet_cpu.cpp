@@ -265,20 +265,31 @@ uint32_t bary16(const float* q, const Tets16& t, F16 lowest, float* bary) {
 constexpr uint32_t kSweepMaxLeaf = 16;  // a leaf's tets fit one Tets16's lanes
 
 // Runs of kSweepBlockLeaves leaves in leaf order (siblings in the breadth-first tree, so
-// near one another) and the distinct vertices of each run's tets, sweep-numbered.
+// near one another): each run's distinct mesh vertices, and every tet corner in leaf order
+// as an index into its run's list. A run that goes on copies its vertices into a small
+// buffer its leaves then read from (L1), so no pose copies the whole mesh.
 struct SweepBlocks {
   std::vector<uint32_t> vertex_offsets;  // #blocks + 1
-  std::vector<uint32_t> vertices;
+  std::vector<uint32_t> vertices;        // mesh vertex ids, run by run
+  std::vector<uint16_t> corners;         // #T×4, leaf order: the corner's place in its run's list
+  size_t most_vertices = 0;              // the largest run's
 };
-constexpr size_t kSweepBlockLeaves = 8;
+constexpr size_t kSweepBlockLeaves = 8;  // at most 8·16·4 = 512 corners: uint16 places
 
-// The box of some vertices (each loaded as four floats, as the leaves load their corners),
-// thickened by margin: b[0..2] the low corner, b[3..5] the high one. Min and max are exact,
-// so a block's box is bit for bit the union of its leaves' boxes.
-void vertex_box(const float* vertices, const uint32_t* ids, size_t n, float margin, float* b) {
+// A run's vertices copied out of the mesh's (#V×3) into `local` (3 floats each, padded by
+// one: the leaves load every vertex as four floats) and their box, thickened by margin:
+// b[0..2] the low corner, b[3..5] the high one. Min and max are exact, so the box is bit for
+// bit the union of the run's leaves' boxes but for the sign of zeros, which no comparison
+// sees.
+void block_vertices(std::span<const float> vertices, const uint32_t* ids, size_t n, float margin, float* local,
+                    float* b) {
   __m128 lo = _mm_set1_ps(INFINITY), hi = _mm_set1_ps(-INFINITY);
+  const size_t last = vertices.size() / 3 - 1;
   for (size_t i = 0; i < n; ++i) {
-    const __m128 v = _mm_loadu_ps(&vertices[3 * size_t(ids[i])]);
+    const float* from = &vertices[3 * size_t(ids[i])];
+    // Four floats at once but at the mesh's last vertex, whose fourth would be past the end.
+    const __m128 v = ids[i] < last ? _mm_loadu_ps(from) : _mm_setr_ps(from[0], from[1], from[2], 0.0f);
+    _mm_storeu_ps(&local[3 * i], v);  // its fourth float is the next vertex's, written next
     lo = _mm_min_ps(v, lo);
     hi = _mm_max_ps(v, hi);
   }
@@ -315,8 +326,7 @@ bool box_has_points(const PointGrid& g, const float* b, std::vector<std::pair<ui
   return any;
 }
 
-TetCandidates sweep_candidates(const TetBvh& bvh, const std::vector<uint32_t>& leaves,
-                               const std::vector<uint32_t>& leaf_order_tets, const SweepBlocks& blocks,
+TetCandidates sweep_candidates(const TetBvh& bvh, const std::vector<uint32_t>& leaves, const SweepBlocks& blocks,
                                std::span<const float> vertices, std::span<const float> points,
                                const PointInTetParams& params) {
   const size_t np = points.size() / 3;
@@ -328,6 +338,7 @@ TetCandidates sweep_candidates(const TetBvh& bvh, const std::vector<uint32_t>& l
   {
     std::vector<Hit>& out = found[size_t(omp_get_thread_num())];
     std::vector<std::pair<uint32_t, uint32_t>> spans;
+    std::vector<float> local(3 * blocks.most_vertices + 4);
     // Near-cloth blocks are runs in leaf order: dynamic chunks share them out.
 #pragma omp for schedule(dynamic, 128)
     for (int64_t bi = 0; bi < int64_t(g.binned.empty() ? 0 : num_blocks); ++bi) {
@@ -335,14 +346,14 @@ TetCandidates sweep_candidates(const TetBvh& bvh, const std::vector<uint32_t>& l
       // corners) holds no point cannot have a leaf that does: the cell map is monotone.
       float bb[6];
       const uint32_t v0 = blocks.vertex_offsets[size_t(bi)], v1 = blocks.vertex_offsets[size_t(bi) + 1];
-      vertex_box(vertices.data(), &blocks.vertices[v0], v1 - v0, margin, bb);
+      block_vertices(vertices, &blocks.vertices[v0], v1 - v0, margin, local.data(), bb);
       if (!box_has_points(g, bb, nullptr)) continue;
       const size_t l1 = std::min(leaves.size(), (size_t(bi) + 1) * kSweepBlockLeaves);
       for (size_t li = size_t(bi) * kSweepBlockLeaves; li < l1; ++li) {
         const uint32_t n = leaves[li];
         const uint32_t first = bvh.first[n], count = bvh.count[n];
-        // Each corner is one unaligned 16-byte load (x, y, z and the next vertex's x; the
-        // vertices are padded by one float), the box its lane-wise min and max, and a 4×4
+        // Each corner is one unaligned 16-byte load from the block's copy (x, y, z and the
+        // next vertex's x; padded by one float), the box its lane-wise min and max, and a 4×4
         // transpose per corner turns four lanes' corners into x, y and z vectors. _mm_min_ps(v,
         // lo) is v < lo ? v : lo, std::min(lo, v), so the box has the refit's bits.
         __m128 lo = _mm_set1_ps(INFINITY), hi = _mm_set1_ps(-INFINITY);
@@ -350,9 +361,9 @@ TetCandidates sweep_candidates(const TetBvh& bvh, const std::vector<uint32_t>& l
         for (uint32_t k = 0; k < kSweepMaxLeaf / 4; ++k) {
           for (uint32_t lane = 0; lane < 4; ++lane) {
             // Lanes past the leaf's last tet repeat it; the mask drops them.
-            const uint32_t* t = &leaf_order_tets[4 * size_t(first + std::min(4 * k + lane, count - 1))];
+            const uint16_t* t = &blocks.corners[4 * size_t(first + std::min(4 * k + lane, count - 1))];
             for (int corner = 0; corner < 4; ++corner) {
-              const __m128 v = _mm_loadu_ps(&vertices[3 * size_t(t[corner])]);
+              const __m128 v = _mm_loadu_ps(&local[3 * size_t(t[corner])]);
               lo = _mm_min_ps(v, lo);
               hi = _mm_max_ps(v, hi);
               lanes4[k][corner][lane] = v;
@@ -450,40 +461,35 @@ class PointInTetCpu final : public PointInTetKernel {
     wide_ = collapse(bvh_);
     box_vertices_.clear();
     leaves_.clear();
-    // The sweep's copy of the mesh: tets in leaf order, their vertices renumbered in order
-    // of first use, so a leaf's corners lie close together in the per-pose copy.
-    leaf_order_tets_.resize(tets_.size());
-    sweep_vertex_.clear();
-    std::vector<uint32_t> renumber(num_vertices_, UINT32_MAX);
-    for (size_t i = 0; i < bvh_.leaf_tets.size(); ++i) {
-      for (int c = 0; c < 4; ++c) {
-        uint32_t& r = renumber[tets_[4 * size_t(bvh_.leaf_tets[i]) + size_t(c)]];
-        if (r == UINT32_MAX) {
-          r = uint32_t(sweep_vertex_.size());
-          sweep_vertex_.push_back(tets_[4 * size_t(bvh_.leaf_tets[i]) + size_t(c)]);
-        }
-        leaf_order_tets_[4 * i + size_t(c)] = r;
-      }
-    }
     for (uint32_t n = 0; n < bvh_.num_nodes(); ++n) {
       if (bvh_.count[n] > 0) leaves_.push_back(n);
     }
+    // The sweep's runs of leaves: each run's distinct vertices in order of first use, and
+    // every corner as its place in that list (none for a tree the sweep does not take).
     blocks_ = SweepBlocks{};
     blocks_.vertex_offsets.push_back(0);
-    std::vector<uint32_t> seen(sweep_vertex_.size(), UINT32_MAX);
+    if (bvh_.leaf_size > kSweepMaxLeaf) return;
+    blocks_.corners.resize(tets_.size());
+    std::vector<uint32_t> seen(num_vertices_, UINT32_MAX), place(num_vertices_, 0);
     for (size_t l0 = 0; l0 < leaves_.size(); l0 += kSweepBlockLeaves) {
       const auto block = uint32_t(blocks_.vertex_offsets.size() - 1);
+      const size_t start = blocks_.vertices.size();
       for (size_t li = l0; li < std::min(leaves_.size(), l0 + kSweepBlockLeaves); ++li) {
         const uint32_t n = leaves_[li];
-        for (size_t i = 4 * size_t(bvh_.first[n]); i < 4 * size_t(bvh_.first[n] + bvh_.count[n]); ++i) {
-          const uint32_t v = leaf_order_tets_[i];
-          if (seen[v] != block) {
-            seen[v] = block;
-            blocks_.vertices.push_back(v);
+        for (size_t i = bvh_.first[n]; i < size_t(bvh_.first[n]) + bvh_.count[n]; ++i) {
+          for (size_t c = 0; c < 4; ++c) {
+            const uint32_t v = tets_[4 * size_t(bvh_.leaf_tets[i]) + c];
+            if (seen[v] != block) {
+              seen[v] = block;
+              place[v] = uint32_t(blocks_.vertices.size() - start);
+              blocks_.vertices.push_back(v);
+            }
+            blocks_.corners[4 * i + c] = uint16_t(place[v]);
           }
         }
       }
       blocks_.vertex_offsets.push_back(uint32_t(blocks_.vertices.size()));
+      blocks_.most_vertices = std::max(blocks_.most_vertices, blocks_.vertices.size() - start);
     }
   }
 
@@ -493,16 +499,7 @@ class PointInTetCpu final : public PointInTetKernel {
     const auto t0 = std::chrono::steady_clock::now();
     TetCandidates all;
     if (use_sweep(vertices, points.size() / 3, params)) {
-      // One float of padding: the sweep loads every vertex as four floats.
-      sweep_vertices_.resize(3 * sweep_vertex_.size() + 1, 0.0f);
-      float* to = sweep_vertices_.data();
-      for (size_t i = 0; i < sweep_vertex_.size(); ++i) {
-        const float* from = &vertices[3 * size_t(sweep_vertex_[i])];
-        to[3 * i] = from[0];  // three stores, not a 12-byte memmove call per vertex
-        to[3 * i + 1] = from[1];
-        to[3 * i + 2] = from[2];
-      }
-      all = sweep_candidates(bvh_, leaves_, leaf_order_tets_, blocks_, sweep_vertices_, points, params);
+      all = sweep_candidates(bvh_, leaves_, blocks_, vertices, points, params);
     } else {
       all = traverse(vertices, points, params);
     }
@@ -672,9 +669,6 @@ class PointInTetCpu final : public PointInTetKernel {
   Bvh4 wide_;
   std::vector<uint32_t> leaves_;           // the binary tree's leaf nodes
   SweepBlocks blocks_;                     // runs of leaves_ and their vertices
-  std::vector<uint32_t> leaf_order_tets_;  // #T×4, the tets in leaf order, sweep numbering
-  std::vector<uint32_t> sweep_vertex_;     // sweep numbering → mesh vertex
-  std::vector<float> sweep_vertices_;      // this pose's vertices in sweep numbering, + 1 float
   std::vector<float> box_, wide_box_, box_vertices_;  // the last refit (binary, 4-wide) and its vertices
   float box_margin_ = NAN;
 };
