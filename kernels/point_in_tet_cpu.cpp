@@ -339,6 +339,7 @@ TetCandidates sweep_candidates(const TetBvh& bvh, const std::vector<uint32_t>& l
     std::vector<Hit>& out = found[size_t(omp_get_thread_num())];
     std::vector<std::pair<uint32_t, uint32_t>> spans;
     std::vector<float> local(3 * blocks.most_vertices + 4);
+    const F16 lowest16 = broadcast16(-params.epsilon);
     // Near-cloth blocks are runs in leaf order: dynamic chunks share them out.
 #pragma omp for schedule(dynamic, 128)
     for (int64_t bi = 0; bi < int64_t(g.binned.empty() ? 0 : num_blocks); ++bi) {
@@ -393,7 +394,6 @@ TetCandidates sweep_candidates(const TetBvh& bvh, const std::vector<uint32_t>& l
             }
           }
         }
-        const F16 lowest16 = broadcast16(-params.epsilon);
         const uint32_t lanes = (1u << count) - 1;
         const __m128 x0 = _mm_set1_ps(b[0]), y0 = _mm_set1_ps(b[1]), z0 = _mm_set1_ps(b[2]);
         const __m128 x1 = _mm_set1_ps(b[3]), y1 = _mm_set1_ps(b[4]), z1 = _mm_set1_ps(b[5]);
