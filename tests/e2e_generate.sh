@@ -287,6 +287,19 @@ assert (moved > 0.1).sum() >= 1 and np.abs(r[0] - [1, 0, 0, 0]).max() < 1e-6, mo
 ' "$work/motion"
 check missing-motion 5 'absent.bvh' -- "$kdsm" generate --out "$work/m2" --kdsm "$work/full/model.kdsm" \
   --motion "$work/absent.bvh" --quiet
+# The same clip with its arm named otherwise, and a name map onto the body's: the same poses.
+sed 's/LeftArm/L_Arm/' "$work/arm.bvh" > "$work/arm_renamed.bvh"
+printf '# bvh body\nL_Arm LeftArm\n' > "$work/arm.map"
+check motion-name-map 0 'kdsm generate: 3 poses' -- "$kdsm" generate --out "$work/motion-map" \
+  --kdsm "$work/full/model.kdsm" --motion "$work/arm_renamed.bvh" --name-map "$work/arm.map" \
+  --ground-truth drape --table-poses 1 --backend cpu --quiet
+pycheck motion-name-map-poses '
+import sys, numpy as np
+a = np.load(sys.argv[1] + "/motion/rotations.npy"); b = np.load(sys.argv[1] + "/motion-map/rotations.npy")
+assert a.shape == b.shape and np.array_equal(a, b)
+' "$work"
+check name-map-alone 2 '--name-map goes with --motion' -- "$kdsm" generate --out "$work/m3" \
+  --kdsm "$work/full/model.kdsm" --name-map "$work/arm.map" --quiet
 
 # A user's cloth file and a folder of OBJ frames (pose 5's frame missing): the same arrays
 # as from the sample shirt and gt.npy (OBJ keeps 9 digits: floats round-trip exactly).

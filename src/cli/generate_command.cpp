@@ -46,6 +46,8 @@ const char* const kGenerateHelp =
     "  --cloth REST.obj|.ply           the rest cloth (default: the sample T-shirt on the body)\n"
     "  --poses FILE.npy                N×J×4 float32 local joint rotations (w, x, y, z)\n"
     "  --motion FILE.bvh               poses from a BVH motion, retargeted by joint name\n"
+    "  --name-map FILE                 with --motion: 'bvh_name body_name' lines for names\n"
+    "                                  the body spells differently\n"
     "  --gt FILE.npy | DIR             N×V×3 float32 ground truth, or a folder of one OBJ/PLY per\n"
     "                                  pose (the last digits of a name give its pose); without\n"
     "                                  it the ground truth is simulated here and kept as gt.npy;\n"
@@ -111,7 +113,7 @@ int run_generate(Args& args) {
   const std::optional<std::string> kdsm_arg = args.value("--kdsm"), body_arg = args.value("--body");
   const std::optional<std::string> cloth_arg = args.value("--cloth"), motion_arg = args.value("--motion");
   const std::optional<std::string> gt_arg = args.value("--gt"), poses_arg = args.value("--poses");
-  const std::optional<std::string> shard_arg = args.value("--shard");
+  const std::optional<std::string> shard_arg = args.value("--shard"), name_map_arg = args.value("--name-map");
   const GroundTruthOptions gt_options = read_ground_truth_options(args);
   dataset::GenerateSettings settings;
   settings.methods = dataset::parse_methods(args.text("--methods", "hybrid"));
@@ -148,8 +150,10 @@ int run_generate(Args& args) {
   if (!out_arg) throw Error("cli", ErrorKind::kUsage, "kdsm generate needs --out DIR");
   if (kdsm_arg && body_arg) throw Error("cli", ErrorKind::kUsage, "--kdsm and --body: give one");
   if (motion_arg && poses_arg) throw Error("cli", ErrorKind::kUsage, "--motion and --poses: give one");
+  if (name_map_arg && !motion_arg) throw Error("cli", ErrorKind::kUsage, "--name-map goes with --motion");
   for (const auto& [name, value] : {std::pair{"--kdsm", &kdsm_arg}, {"--body", &body_arg}, {"--cloth", &cloth_arg},
-                                    {"--motion", &motion_arg}, {"--gt", &gt_arg}, {"--poses", &poses_arg}}) {
+                                    {"--motion", &motion_arg}, {"--gt", &gt_arg}, {"--poses", &poses_arg},
+                                    {"--name-map", &name_map_arg}}) {
     if (*value && (*value)->empty()) throw Error("cli", ErrorKind::kUsage, std::string(name) + " needs a value");
   }
   // What can be refused without the inputs is refused before they are loaded.
@@ -173,6 +177,7 @@ int run_generate(Args& args) {
   sources.cloth = cloth_arg.value_or("");
   sources.poses = poses_arg.value_or("");
   sources.motion = motion_arg.value_or("");
+  sources.name_map = name_map_arg.value_or("");
   sources.gt = gt_arg.value_or("");
   sources.gt_options = gt_options;
   sources.shard = shard;

@@ -144,9 +144,12 @@ GenerateInputs::GenerateInputs(const GenerateSources& sources, const fs::path& o
     job.poses = read_pose_rotations(s.poses, skeleton, pose_error_);
     inputs += ", \"poses\": " + json_string(s.poses);
   } else if (!s.motion.empty()) {
-    job.poses = body::retarget(body::load_bvh(s.motion), skeleton).frames;
+    body::RetargetConfig rc;
+    if (!s.name_map.empty()) rc.name_map = body::load_name_map(s.name_map);
+    job.poses = body::retarget(body::load_bvh(s.motion), skeleton, rc).frames;
     if (job.poses.empty()) throw Error("generate", ErrorKind::kInput, s.motion + ": no frames");
     inputs += ", \"motion\": " + json_string(s.motion);
+    if (!s.name_map.empty()) inputs += ", \"name_map\": " + json_string(s.name_map);
   } else {
     const size_t n = s.poses.empty() ? 10000 : std::stoul(s.poses);
     if (n == 0) throw Error("cli", ErrorKind::kUsage, "--poses 0: at least one pose");

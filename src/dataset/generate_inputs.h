@@ -28,6 +28,7 @@ struct GenerateSources {
   std::string cloth;
   std::string poses;       // a rotations .npy, or a pose count ("" : 10 000 sampled)
   std::string motion;      // a BVH clip (not with poses)
+  std::string name_map;    // the clip's joint names onto the body's (body::load_name_map)
   std::string gt;          // a folder of frames or an .npy; "": generated (gt_options)
   GroundTruthOptions gt_options;
   std::optional<std::pair<size_t, size_t>> shard;  // I of N
