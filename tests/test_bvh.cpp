@@ -308,6 +308,33 @@ TEST(Bvh, RetargetedBonesPointWhereTheClipsBonesDo) {
   const body::BvhMotion mixamo = body::load_bvh(write("mixamo_style.bvh", mixamo_style_clip(ybot().skeleton, 40, 7)));
   ASSERT_EQ(mixamo.joints.size(), ybot().skeleton.size());
   expect_bones_follow_the_clip(walk, mannequin, "CMU walk on the mannequin");
+  // And where it counts: the mannequin's feet are as far apart as the clip's in every frame
+  // (the symptom was ~50 cm against the clip's ~6 cm), within 4 cm. The two
+  // skeletons' legs differ by 3 cm in length and their hips by 4 mm in width.
+  {
+    const body::Animation a = body::retarget(walk, mannequin);
+    const size_t lf = size_t(mannequin.find("LeftFoot")), rf = size_t(mannequin.find("RightFoot"));
+    int clip_lf = -1, clip_rf = -1;
+    for (size_t b = 0; b < walk.joints.size(); ++b) {
+      if (walk.joints[b].name == "LeftFoot") clip_lf = int(b);
+      if (walk.joints[b].name == "RightFoot") clip_rf = int(b);
+    }
+    ASSERT_GE(clip_lf, 0);
+    ASSERT_GE(clip_rf, 0);
+    double worst = 0, closest = 1e9;
+    for (size_t f = 0; f < walk.frames.size(); ++f) {
+      const auto g = body::global_transforms(mannequin, a.frames[f]);
+      const ClipPose c = clip_fk(walk, f);
+      const double body_gap = (g[lf].translation() - g[rf].translation()).norm();
+      const double clip_gap = 0.01 * (c.position[size_t(clip_lf)] - c.position[size_t(clip_rf)]).norm();
+      worst = std::max(worst, std::abs(body_gap - clip_gap));
+      closest = std::min(closest, clip_gap);
+      EXPECT_LT(std::abs(body_gap - clip_gap), 0.04) << "frame " << f << ": feet " << body_gap << " m apart, the clip's "
+                                                      << clip_gap;
+    }
+    std::cout << "CMU walk on the mannequin: feet gap within " << worst << " m of the clip's (clip's closest "
+              << closest << " m)\n";
+  }
   expect_bones_follow_the_clip(walk, ybot().skeleton, "CMU walk on ybot");
   expect_bones_follow_the_clip(mixamo, mannequin, "Mixamo-style clip on the mannequin");
   expect_bones_follow_the_clip(mixamo, ybot().skeleton, "Mixamo-style clip on ybot");
