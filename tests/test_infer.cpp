@@ -23,15 +23,25 @@ double distance(std::span<const float> a, std::span<const float> b, size_t p) {
   return std::hypot(a[3 * p] - b[3 * p], a[3 * p + 1] - b[3 * p + 1], a[3 * p + 2] - b[3 * p + 2]);
 }
 
+// The sample's KDSM and shirt.
+const net::DatasetWorld& sample_world() {
+  static const net::DatasetWorld w = [] {
+    net::DatasetWorld out;
+    out.kdsm = test::mannequin_kdsm_model();
+    const cloth::Tshirt shirt = cloth::make_tshirt({}, out.kdsm.body);
+    out.rest_cloth = shirt.vertices;
+    out.triangles = shirt.triangles;
+    return out;
+  }();
+  return w;
+}
+
+// And four sampled poses with their drape.
 struct World {
   net::DatasetWorld w;
   std::vector<body::Pose> poses;
   std::vector<std::vector<float>> gt;
-  World() {
-    w.kdsm = test::mannequin_kdsm_model();
-    const cloth::Tshirt shirt = cloth::make_tshirt({}, w.kdsm.body);
-    w.rest_cloth = shirt.vertices;
-    w.triangles = shirt.triangles;
+  World() : w(sample_world()) {
     const cloth::DrapeRig drape(w.kdsm, w.rest_cloth, w.triangles);
     dataset::PoseSampler sampler(w.kdsm.body.skeleton, 31);
     for (int i = 0; i < 4; ++i) poses.push_back(sampler.next().pose);
@@ -90,6 +100,92 @@ TEST(Infer, GroundTruthImagesGiveTheGroundTruthBack) {
       ASSERT_LT(distance(o_exact, s.gt[i], p), 1e-5) << "pose " << i << " vertex " << p;
       ASSERT_LT(distance(o_through, s.gt[i], p), distance(o_hat, m.method2.offsets, p) + 2e-5) << "vertex " << p;
     }
+  }
+}
+
+// Inference reads a predicted image where training's loss did: at the covered pixels only.
+// A silhouette vertex's bilinear footprint is partly uncovered; the network's output there
+// was never trained (here: 1000, as a network may put anything), and must not reach the
+// vertex. With a mask of all ones (the old decoding) it does, by up to hundreds of metres.
+TEST(Infer, DecodingReadsOnlyThePixelsTrainingCovered) {
+  struct {
+    const net::DatasetWorld& w;
+  } s{sample_world()};
+  const size_t nv = s.w.rest_cloth.size() / 3;
+  kernels::Kernels k = kernels::make_kernels({kernels::Backend::kCpu});
+  net::ClothDecoder decoder(s.w, 64, "hybrid", k);
+  const cloth::PixelMap& map = decoder.pixel_map();
+  const uint32_t r = map.resolution;
+  ASSERT_EQ(decoder.mask(), cloth::coverage_mask(map, s.w.rest_cloth, s.w.triangles));  // no mask.npy: the rule
+  // A smooth field: the rest position itself.
+  cloth::PixelImage img = cloth::encode_pixels(map, s.w.rest_cloth, s.w.triangles, s.w.rest_cloth);
+  const std::vector<float> clean = cloth::decode_pixels(map, img);
+  size_t uncovered = 0;
+  for (size_t side = 0; side < 2; ++side) {
+    for (size_t pix = 0; pix < size_t(r) * r; ++pix) {
+      if (img.mask[side * r * r + pix]) continue;
+      ++uncovered;
+      for (size_t ch = 0; ch < 3; ++ch) img.data[(side * 3 + ch) * r * r + pix] = 1000.0f;
+    }
+  }
+  ASSERT_GT(uncovered, size_t(r) * r / 4);  // the sides are far from full
+  const std::vector<float> read = decoder.decode(img.data);
+  cloth::PixelImage all_ones = img;
+  all_ones.mask.assign(all_ones.mask.size(), 1);
+  const std::vector<float> unmasked = cloth::decode_pixels(map, all_ones);
+  float lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+  for (size_t i = 0; i < s.w.rest_cloth.size(); ++i) {
+    lo[i % 3] = std::min(lo[i % 3], s.w.rest_cloth[i]);
+    hi[i % 3] = std::max(hi[i % 3], s.w.rest_cloth[i]);
+  }
+  size_t silhouette = 0;
+  double worst_unmasked = 0;
+  for (size_t v = 0; v < nv; ++v) {
+    // Its footprint: the 2×2 pixels around its position on its side.
+    const size_t side = size_t(map.side[v]);
+    const int x0 = int(std::floor(map.pixel[2 * v] - 0.5)), y0 = int(std::floor(map.pixel[2 * v + 1] - 0.5));
+    int covered = 0;
+    for (int dy = 0; dy < 2; ++dy) {
+      for (int dx = 0; dx < 2; ++dx) {
+        const int x = std::clamp(x0 + dx, 0, int(r) - 1), y = std::clamp(y0 + dy, 0, int(r) - 1);
+        covered += img.mask[side * r * r + size_t(y) * r + size_t(x)];
+      }
+    }
+    for (int a = 0; a < 3; ++a) EXPECT_EQ(read[3 * v + size_t(a)], clean[3 * v + size_t(a)]) << "vertex " << v;
+    if (covered == 4) continue;
+    ++silhouette;
+    EXPECT_GE(covered, 1) << "vertex " << v << " reads no covered pixel";
+    // Covered pixels hold interpolations of the field, so the read lies in the field's box
+    // (not near its own value: a covered neighbour may show another layer, a sleeve over
+    // the torso). One untrained pixel would put it hundreds of metres out.
+    for (int a = 0; a < 3; ++a) {
+      EXPECT_GE(read[3 * v + size_t(a)], lo[a] - 1e-5f) << "vertex " << v;
+      EXPECT_LE(read[3 * v + size_t(a)], hi[a] + 1e-5f) << "vertex " << v;
+    }
+    worst_unmasked = std::max(worst_unmasked, distance(unmasked, s.w.rest_cloth, v));
+  }
+  std::printf("%zu of %zu vertices at the silhouette; unmasked, the worst reads %.1f m off\n", silhouette, nv,
+              worst_unmasked);
+  EXPECT_GT(silhouette, 50u);
+  EXPECT_GT(worst_unmasked, 100.0);  // the all-ones decoding is caught by this image
+
+  // The dataset's mask.npy is the one used; one of another resolution is refused, by name.
+  net::DatasetWorld w = s.w;
+  w.mask = decoder.mask();
+  w.mask_resolution = r;
+  w.mask_file = "data/mask.npy";
+  kernels::Kernels k2 = kernels::make_kernels({kernels::Backend::kCpu});
+  EXPECT_EQ(net::ClothDecoder(w, 64, "hybrid", k2).decode(img.data), read);
+  w.mask.assign(2 * 32 * 32, 1);
+  w.mask_resolution = 32;
+  kernels::Kernels k3 = kernels::make_kernels({kernels::Backend::kCpu});
+  try {
+    net::ClothDecoder bad(w, 64, "hybrid", k3);
+    FAIL() << "a 32² mask for 64² images was taken";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::kInput);
+    EXPECT_NE(std::string(e.what()).find("data/mask.npy: a 32² mask for the model's 64² images"), std::string::npos)
+        << e.what();
   }
 }
 

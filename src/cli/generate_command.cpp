@@ -34,7 +34,7 @@ const char* const kGenerateHelp =
     "                     [--backend cpu|vulkan|auto] [--threads T] [--batch B] [--device-batch B]\n"
     "                     [--image-size R] [--dtype float32|float16] [--table-poses K|all]\n"
     "                     [--shard I/N] [--resume] [--on-error skip|stop] [--previews K]\n"
-    "                     [--threshold CM] [--quiet]\n"
+    "                     [--threshold CM] [--validation RULE] [--no-guard] [--quiet]\n"
     "\n"
     "Makes the training data of the paper: for every pose its ground truth, the displacement\n"
     "d(θ) of each method and its front/back pixel images, as numpy arrays in DIR.\n"
@@ -72,6 +72,13 @@ const char* const kGenerateHelp =
     "  --on-error skip   a failing pose is recorded in the manifest, its rows are NaN, the\n"
     "                    run goes on (default); stop: the first one ends the run (exit 3)\n"
     "  --threshold CM    the hybrid's validation distance (default 1)\n"
+    "  --validation RULE what the hybrid validates a morphed vertex against:\n"
+    "                    parent-near-morph (default: a parent within the threshold of its\n"
+    "                    morphed position, whose Method 1 value it takes) or\n"
+    "                    morph-near-method2 (the paper's words: its morphed position within\n"
+    "                    the threshold of Method 2's, kept); src/embed/hybrid.h\n"
+    "  --no-guard        keep every morphed value, even where Method 2's lands nearer the\n"
+    "                    ground truth (default: the hybrid takes Method 2's there)\n"
     "\n"
     "Writes inputs.npy (N×90), rotations.npy (N×J×4), d_<m>.npy (N×V×3), images_<m>.npy\n"
     "(N×6×R×R), gt.npy when simulated, mask.npy, stats.csv, table1.md/.json, split.json,\n"
@@ -144,6 +151,8 @@ int run_generate(Args& args) {
     if (!end || *end || !(v > 0) || v > 100) throw Error("cli", ErrorKind::kUsage, "--threshold " + *cm + ": a distance in cm, 0 < x ≤ 100");
     settings.hybrid.threshold = float(v / 100);
   }
+  settings.hybrid.validation = embed::parse_validation(args.text("--validation", "parent-near-morph"));
+  settings.hybrid.guard = !args.flag("--no-guard");
   settings.kernels = read_backend_options(args);
   const bool resume = args.flag("--resume"), quiet = args.flag("--quiet");
   args.finish();

@@ -24,6 +24,7 @@ namespace kdsm::cli {
 
 const char* const kMethodsHelp =
     "usage: kdsm methods --out DIR [--kdsm FILE.kdsm] [--poses N] [--seed S] [--threshold CM]\n"
+    "                    [--validation parent-near-morph|morph-near-method2] [--no-guard]\n"
     "                    [--backend cpu|vulkan|auto] [--device N] [--quiet]\n"
     "\n"
     "Runs the paper's three ways of turning ground-truth cloth into material-space\n"
@@ -31,7 +32,7 @@ const char* const kMethodsHelp =
     "simulated ground truth of the sample T-shirt, then per pose Method 1 (a random parent among\n"
     "the pruned candidates), Method 2 (UVN offsets from the body surface) and the Hybrid\n"
     "(Method 1 where unambiguous, Poisson morph of Method 2 elsewhere; --threshold, default\n"
-    "1 cm). The KDSM is built at default settings unless --kdsm gives one built from the\n"
+    "1 cm; --validation, as for kdsm generate). The KDSM is built at default settings unless --kdsm gives one built from the\n"
     "mannequin. Writes DIR/table1.md and table1.json (max and mean vertex error after\n"
     "skinning and max and mean ‖Δd‖ over cloth edges, cm; the hybrid's vertex shares),\n"
     "DIR/d_pose0.png (d of pose 0 as front|back pixel images, the three methods one above\n"
@@ -111,6 +112,8 @@ int run_methods(Args& args) {
   const bool quiet = args.flag("--quiet");
   embed::HybridConfig hybrid;
   hybrid.threshold = float(args.real("--threshold", 100.0 * hybrid.threshold, 0.0, 100.0) / 100);
+  hybrid.validation = embed::parse_validation(args.text("--validation", "parent-near-morph"));
+  hybrid.guard = !args.flag("--no-guard");
   const kernels::KernelOptions options = read_backend_options(args);
   const GroundTruthOptions gt_options = read_ground_truth_options(args);
   args.finish();
@@ -179,7 +182,8 @@ int run_methods(Args& args) {
     progress.update(i + 1);
   }
   progress.finish();
-  const embed::Table1& t = runner.table();
+  embed::Table1 t = runner.table();
+  t.describe(hybrid);
   io::write_atomically(out / "table1.md", [&](std::ostream& o) { o << t.markdown(); });
   io::write_atomically(out / "table1.json", [&](std::ostream& o) { o << t.json(); });
   std::printf("kdsm methods: %zu poses of the sample on the %s backend (%s)\n\n%s\nwrote "

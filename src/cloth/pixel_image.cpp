@@ -101,6 +101,11 @@ PixelImage encode_pixels(const PixelMap& map, std::span<const float> vertices,
   return img;
 }
 
+std::vector<uint8_t> coverage_mask(const PixelMap& map, std::span<const float> vertices,
+                                   std::span<const uint32_t> triangles) {
+  return encode_pixels(map, vertices, triangles, std::vector<float>(vertices.size(), 0.0f)).mask;
+}
+
 std::vector<float> decode_pixels(const PixelMap& map, const PixelImage& img) {
   const uint32_t r = img.resolution;
   std::vector<float> out(map.side.size() * 3, 0.0f);

@@ -30,6 +30,10 @@ PixelImage encode_pixels(const PixelMap& map, std::span<const float> vertices,
                          std::span<const uint32_t> triangles, std::span<const float> values);
 // #V×3 values read back at the vertices.
 std::vector<float> decode_pixels(const PixelMap& map, const PixelImage& image);
+// The sides' coverage of a mesh's images (the mask of any encoding of it, 2×R×R): the
+// pixels a network's images are trained on (dataset mask.npy).
+std::vector<uint8_t> coverage_mask(const PixelMap& map, std::span<const float> vertices,
+                                   std::span<const uint32_t> triangles);
 
 // Front and back side by side, each side's 3 channels shown as RGB over [−range, range]
 // (0 maps to mid grey), uncovered pixels white, scaled up `zoom` times. range 0: the

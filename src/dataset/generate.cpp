@@ -107,7 +107,10 @@ std::string GenerateSettings::key() const {
   for (size_t i = 0; i < methods.size(); ++i) o << (i ? "," : "") << method_name(methods[i]);
   o << " image=" << image_size << " dtype=" << (float16 ? "float16" : "float32") << " chunk=" << chunk
     << " seed=" << seed << " table_poses=" << table_poses << " threshold=" << hybrid.threshold
-    << " cotangent=" << hybrid.cotangent << " rounds=" << hybrid.max_rounds << " omega=" << hybrid.jacobi.omega
+    << (hybrid.validation == embed::HybridValidation::kParentNearMorph
+            ? std::string()
+            : std::string(" validation=") + embed::validation_name(hybrid.validation))
+    << " guard=" << hybrid.guard << " cotangent=" << hybrid.cotangent << " rounds=" << hybrid.max_rounds << " omega=" << hybrid.jacobi.omega
     << " tol=" << hybrid.jacobi.tolerance << " check=" << hybrid.jacobi.check_every;
   return o.str();
 }
@@ -335,9 +338,8 @@ std::string run_key(const GenerateJob& job, const GenerateSettings& settings) {
 
 // mask.npy: where the front and back images are covered.
 void write_mask(const fs::path& out, const GenerateJob& job, const cloth::PixelMap& map) {
-  const size_t nv = job.rest_cloth.size() / 3;
-  const cloth::PixelImage blank = cloth::encode_pixels(map, job.rest_cloth, job.triangles, std::vector<float>(3 * nv, 0.0f));
-  const std::vector<float> mask(blank.mask.begin(), blank.mask.end());
+  const std::vector<uint8_t> covered = cloth::coverage_mask(map, job.rest_cloth, job.triangles);
+  const std::vector<float> mask(covered.begin(), covered.end());
   const size_t shape[] = {2, map.resolution, map.resolution};
   io::write_npy(out / "mask.npy", mask, shape);
 }
@@ -398,6 +400,7 @@ GenerateReport run_generate(const GenerateJob& job, const GenerateSettings& sett
   std::error_code ec;
   fs::create_directories(out / "previews", ec);
   GenerateReport report;
+  report.table.describe(settings.hybrid);  // the text's threshold and rule; add() keeps them
   const auto t_setup = Clock::now();
   PoseWorkers workers(job, settings, report);
   report.setup_seconds = ms_since(t_setup) / 1e3;

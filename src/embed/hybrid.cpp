@@ -149,6 +149,15 @@ std::vector<HybridResult> run_hybrid_batch(const HybridConfig& config, std::span
         if (s.fixed[p]) continue;
         const Vec3 morphed = at(s.in->um2, p) + at(s.field, p);
         for (int c = 0; c < 3; ++c) r.um[3 * p + size_t(c)] = float(morphed[c]);
+        if (config.validation == HybridValidation::kMorphNearMethod2) {
+          // δ itself is the morph's distance from Method 2; the vertex keeps its morphed value.
+          if (at(s.field, p).norm() <= config.threshold) {
+            r.state[p] = HybridState::kValidated;
+            s.fixed[p] = 1;
+            ++validated;
+          }
+          continue;
+        }
         if (parents.count(p) == 0) continue;
         const auto [e, d] = nearest(parents, p, morphed, s.mesh);
         if (d <= config.threshold) {

@@ -6,14 +6,25 @@
 //      vertex is undefined.
 //   2. Rounds: Poisson morph of Method 2's result toward the defined vertices — the
 //      correction δ = u^m − u^m_2 is fixed at defined vertices and harmonic (uniform or
-//      cotangent weights, kernels/poisson_jacobi.h) elsewhere; an undefined vertex one of whose
-//      parents lies within `threshold` of its morphed position is validated with the
-//      nearest such parent. Until a round validates none (at most max_rounds).
+//      cotangent weights, kernels/poisson_jacobi.h) elsewhere — then validation of the
+//      undefined vertices (`validation`, below). Until a round validates none (at most
+//      max_rounds).
 //   3. The rest keep their morphed values.
-// The paper's validation test reads "within 1 cm of the results of Method 2"; this reads it
-// as "of the morphed Method 2 result" (the point of morphing first). Threshold configurable.
+// The paper (§6): "the resulting predictions may contain significant errors, and thus we
+// only validate those that are within a threshold (1 cm) of the results of Method 2". Two
+// readings, HybridValidation:
+//   kParentNearMorph (default): a vertex one of whose parents lies within `threshold` of
+//     its morphed position is validated with the nearest such parent: Method 1's value,
+//     exact against the ground truth, where the morph says which parent is right.
+//   kMorphNearMethod2 (the paper's words): a vertex whose morphed position lies within
+//     `threshold` of Method 2's is validated with its morphed value, fixed for the next
+//     round's morph.
+// The default keeps Method 1's zero-error value wherever the morph can pick a parent;
+// the literal reading fixes morphed values, which carry the morph's error (Table 1 of a
+// run under each: bench/RESULTS.md, issue 20).
 #include <cstdint>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "point_in_tet.h"
@@ -21,8 +32,21 @@
 
 namespace kdsm::embed {
 
+enum class HybridValidation : uint8_t { kParentNearMorph, kMorphNearMethod2 };
+const char* validation_name(HybridValidation v);  // "parent-near-morph", "morph-near-method2"
+// The inverse; throws kdsm::Error (kUsage) naming the two.
+HybridValidation parse_validation(const std::string& name);
+
 struct HybridConfig {
   float threshold = 0.01f;  // metres
+  HybridValidation validation = HybridValidation::kParentNearMorph;
+  // The fallback guard (MethodsRunner, embed/methods.h): a vertex left morphed whose
+  // morphed u^m, skinned through the KDSM, lands farther from the ground truth than Method
+  // 2's u^m does takes Method 2's. The morph interpolates δ harmonically, and across a seam
+  // of the parameterisation (cloth near the armpit embedded in arm tets on one side, in
+  // torso tets on the other: u^m ~20 cm apart in the T-pose) it puts a vertex between two
+  // sheets, where the KDSM moves like neither.
+  bool guard = true;
   bool cotangent = false;   // the morph's Laplacian: uniform (default) or clamped cotangent
                             // weights over the rest cloth
   int max_rounds = 20;
@@ -37,6 +61,7 @@ struct HybridResult {
   std::vector<float> d;   // #P×3
   std::vector<HybridState> state;
   size_t single = 0, chosen = 0, validated = 0, morphed = 0;
+  size_t guarded = 0;  // of the morphed, those the guard gave Method 2's value
   int rounds = 0;
   // The morph's Jacobi solves (one a round): how many, how many stopped at
   // config.jacobi.max_sweeps without reaching the tolerance, and the most sweeps one took.

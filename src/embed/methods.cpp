@@ -42,6 +42,28 @@ MethodsRunner::MethodsRunner(const build::Kdsm& kdsm, std::span<const float> res
   }
   std::sort(edges_.begin(), edges_.end());
   edges_.erase(std::unique(edges_.begin(), edges_.end()), edges_.end());
+  // The rest cloth skinned as the body: each vertex skinned with the weights of each corner
+  // of its Method 2 anchor's triangle (three rig vertices at its rest position), blended by
+  // the anchor's barycentrics. LBS is linear in the weights, so this is the skinning by the
+  // blended weights, with no cap on their count.
+  const size_t np = rest_cloth.size() / 3;
+  const body::BodyMesh& bm = kdsm.body.mesh;
+  const uint32_t bk = uint32_t(bm.weights.size() / std::max<size_t>(bm.num_vertices(), 1));
+  zero_d_.assign(3 * np, 0.0f);
+  cloth_rest_.resize(9 * np);
+  cloth_joints_.resize(3 * bk * np);
+  cloth_weights_.resize(3 * bk * np);
+  for (size_t p = 0; p < np; ++p) {
+    const uint32_t f = region_.anchors.triangle[p];
+    for (size_t c = 0; c < 3; ++c) {
+      const size_t v = region_.vertices[region_.mesh.triangles[3 * size_t(f) + c]], r = 3 * p + c;
+      std::copy_n(&rest_cloth[3 * p], 3, &cloth_rest_[3 * r]);
+      std::copy_n(&bm.joints[bk * v], bk, &cloth_joints_[bk * r]);
+      std::copy_n(&bm.weights[bk * v], bk, &cloth_weights_[bk * r]);
+    }
+  }
+  cloth_lbs_ = kernels.make_lbs();
+  cloth_lbs_->set_rig({cloth_rest_, cloth_joints_, cloth_weights_, bk, uint32_t(kdsm.body.skeleton.size())});
 }
 
 void MethodsRunner::accumulate(std::span<const float> um, std::span<const float> d,
@@ -55,6 +77,10 @@ void MethodsRunner::accumulate(std::span<const float> um, std::span<const float>
       if (std::isnan(um[3 * p])) continue;
       const double err = std::hypot(world[3 * p] - gt[3 * p], world[3 * p + 1] - gt[3 * p + 1],
                                     world[3 * p + 2] - gt[3 * p + 2]);
+      if (err > s.max_error) {
+        s.worst_error_pose = pose_index;
+        s.worst_error_vertex = uint32_t(p);
+      }
       s.max_error = std::max(s.max_error, err);
       s.sum_error += err;
       ++s.vertices;
@@ -72,6 +98,54 @@ void MethodsRunner::accumulate(std::span<const float> um, std::span<const float>
     s.sum_dd += dd;
     ++s.edges;
   }
+}
+
+void MethodsRunner::guard(std::span<const GuardInput> poses) {
+  if (!hybrid_.guard) return;
+  const kernels::KernelTally query0 = kernel_.tally();
+  std::vector<std::vector<uint32_t>> ids(poses.size());
+  std::vector<std::vector<float>> points;  // per pose: the morphed u^m, then Method 2's
+  for (size_t k = 0; k < poses.size(); ++k) {
+    const HybridResult& h = *poses[k].hybrid;
+    for (size_t p = 0; p < h.state.size(); ++p) {
+      if (h.state[p] == HybridState::kMorphed) ids[k].push_back(uint32_t(p));
+    }
+    for (const std::span<const float> from : {std::span<const float>(h.um), poses[k].um2}) {
+      points.emplace_back();
+      for (uint32_t p : ids[k]) points.back().insert(points.back().end(), &from[3 * size_t(p)], &from[3 * size_t(p)] + 3);
+    }
+  }
+  std::vector<std::span<const float>> sets;
+  for (size_t k = 0; k < poses.size(); ++k) {
+    if (ids[k].empty()) continue;
+    sets.emplace_back(points[2 * k]);
+    sets.emplace_back(points[2 * k + 1]);
+  }
+  if (sets.empty()) return;
+  const std::vector<Embedding> e = embed_points_batch(kernel_, kdsm_.tets.tets, kdsm_.tets.vertices, sets);
+  size_t at = 0;
+  for (size_t k = 0; k < poses.size(); ++k) {
+    if (ids[k].empty()) continue;
+    HybridResult& h = *poses[k].hybrid;
+    const std::vector<float> morph = apply_embedding(e[at], kdsm_.tets.tets, poses[k].deformed);
+    const std::vector<float> method2 = apply_embedding(e[at + 1], kdsm_.tets.tets, poses[k].deformed);
+    at += 2;
+    for (size_t i = 0; i < ids[k].size(); ++i) {
+      const size_t p = ids[k][i];
+      const float* g = &poses[k].gt[3 * p];
+      auto off = [&](const std::vector<float>& w) {
+        return std::hypot(double(w[3 * i]) - g[0], double(w[3 * i + 1]) - g[1], double(w[3 * i + 2]) - g[2]);
+      };
+      if (off(method2) < off(morph)) {
+        for (size_t a = 0; a < 3; ++a) {
+          h.um[3 * p + a] = poses[k].um2[3 * p + a];
+          h.d[3 * p + a] = h.um[3 * p + a] - rest_cloth_[3 * p + a];
+        }
+        ++h.guarded;
+      }
+    }
+  }
+  hybrid_guard_ += kernel_.tally() - query0;
 }
 
 uint64_t MethodsRunner::device_bytes_per_pose() const {
@@ -139,8 +213,13 @@ void MethodsRunner::prepare(std::span<const body::Pose* const> poses, std::span<
   const double jacobi_ms = jacobi_.tally().host_ms;
   std::vector<HybridResult> hybrid = run_hybrid_batch(hybrid_, inputs, kdsm_.tets.tets, kdsm_.tets.vertices,
                                                       rest_cloth_, triangles_, jacobi_, &laplacian_);
+  std::vector<GuardInput> guarded;
+  for (size_t k = 0; k < b; ++k) guarded.push_back({&hybrid[k], order[k]->m.method2.um, order[k]->deformed, gts[k]});
+  const double guard_ms = kernel_.tally().host_ms;
+  guard(guarded);
   const double hybrid_wall = ms(h0, Clock::now());
-  const double validation = hybrid_wall - (jacobi_.tally().host_ms - jacobi_ms);
+  const double validation =
+      hybrid_wall - (jacobi_.tally().host_ms - jacobi_ms) - (kernel_.tally().host_ms - guard_ms);
   for (size_t k = 0; k < b; ++k) {
     order[k]->m.hybrid = std::move(hybrid[k]);
     order[k]->m.ms_hybrid = hybrid_wall / double(b);
@@ -183,11 +262,13 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
     m.method2 = run_method2(region_.mesh, body_(pose), region_.anchors, gt, rest_cloth_, &rest_frames_);
     const auto t2 = Clock::now();
     host(method2_frames_, t1, t2, body_.kernel().tally().host_ms - body_ms);
-    const double jacobi_ms = jacobi_.tally().host_ms;
+    const double jacobi_ms = jacobi_.tally().host_ms, guard_ms = kernel_.tally().host_ms;
     m.hybrid = run_hybrid(hybrid_, m.method1.parents, kdsm_.tets.tets, kdsm_.tets.vertices, deformed, gt,
                           m.method2.um, rest_cloth_, triangles_, jacobi_, &laplacian_);
+    const GuardInput one[1] = {{&m.hybrid, m.method2.um, deformed, gt}};
+    guard(one);
     const auto t3 = Clock::now();
-    host(hybrid_validation_, t2, t3, jacobi_.tally().host_ms - jacobi_ms);
+    host(hybrid_validation_, t2, t3, jacobi_.tally().host_ms - jacobi_ms + kernel_.tally().host_ms - guard_ms);
     m.ms_method1 = ms(t0, t1);
     m.ms_method2 = ms(t1, t2);
     m.ms_hybrid = ms(t2, t3);
@@ -203,17 +284,47 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
       defined.emplace_back(um->begin(), um->end());
       for (float& x : defined.back()) x = std::isnan(x) ? 0.0f : x;
     }
-    const std::span<const float> sets[3] = {defined[0], defined[1], defined[2]};
+    std::vector<std::span<const float>> sets = {defined[0], defined[1], defined[2]};
+    if (!rest_embedding_) sets.push_back(rest_cloth_);  // the trivial row's, once
     rest = embed_points_batch(kernel_, kdsm_.tets.tets, kdsm_.tets.vertices, sets);
+    if (!rest_embedding_) rest_embedding_ = std::move(rest[3]);
   }
   accumulate(m.method1.um, m.method1.d, deformed, gt, errors ? &rest[0] : nullptr, pose_index, t.method1);
   accumulate(m.method2.um, m.method2.d, deformed, gt, errors ? &rest[1] : nullptr, pose_index, t.method2);
   accumulate(m.hybrid.um, m.hybrid.d, deformed, gt, errors ? &rest[2] : nullptr, pose_index, t.hybrid);
+  const double cloth_lbs_ms = cloth_lbs_->tally().host_ms;
+  if (errors) {
+    // The trivial rows: d = 0 through the KDSM, and the body's own weights.
+    accumulate(rest_cloth_, zero_d_, deformed, gt, &*rest_embedding_, pose_index, t.rest_cloth);
+    std::vector<float> transforms, corners(cloth_rest_.size());
+    body::append_skinning_transforms(kdsm_.body.skeleton, pose, transforms);
+    cloth_lbs_->run(transforms, {}, corners);
+    MethodStats& s = t.body_weights;
+    for (size_t p = 0; p < rest_cloth_.size() / 3; ++p) {
+      double x[3] = {0, 0, 0};
+      for (size_t c = 0; c < 3; ++c) {
+        const double b = region_.anchors.bary[3 * p + c];
+        for (size_t a = 0; a < 3; ++a) x[a] += b * double(corners[3 * (3 * p + c) + a]);
+      }
+      const double err = std::hypot(x[0] - gt[3 * p], x[1] - gt[3 * p + 1], x[2] - gt[3 * p + 2]);
+      if (err > s.max_error) {
+        s.worst_error_pose = pose_index;
+        s.worst_error_vertex = uint32_t(p);
+      }
+      s.max_error = std::max(s.max_error, err);
+      s.sum_error += err;
+      ++s.vertices;
+    }
+  }
+  for (MethodStats* s : {&t.method1, &t.method2, &t.hybrid, &t.rest_cloth, &t.body_weights}) s->close_pose();
   const kernels::KernelTally embedding = kernel_.tally() - embed0;
   table_embedding_ += embedding;
-  host(table_errors_, t3, Clock::now(), embedding.host_ms);
+  host(table_errors_, t3, Clock::now(), embedding.host_ms + cloth_lbs_->tally().host_ms - cloth_lbs_ms);
   if (t.hybrid.edges > 0) {
     t.worst_state_a = m.hybrid.state[t.hybrid.worst_a];
+  }
+  if (t.hybrid.vertices > 0) t.worst_error_state = m.hybrid.state[t.hybrid.worst_error_vertex];
+  if (t.hybrid.edges > 0) {
     t.worst_state_b = m.hybrid.state[t.hybrid.worst_b];
   }
   t.poses = 1;
@@ -222,6 +333,7 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
   t.chosen = m.hybrid.chosen;
   t.validated = m.hybrid.validated;
   t.morphed = m.hybrid.morphed;
+  t.guarded = m.hybrid.guarded;
   t.method1_undefined = m.method1.stats.parents[0];
   t.most_rounds = m.hybrid.rounds;
   t.morph_solves = m.hybrid.morph_solves;
@@ -240,7 +352,9 @@ std::vector<kernels::StageTally> MethodsRunner::stages() const {
           {"Method 2 frames", "cpu", method2_frames_},
           {"Hybrid morph (Jacobi)", backend_, jacobi_.tally()},
           {"Hybrid validation", "cpu", hybrid_validation_},
+          {"Hybrid guard embedding (point-in-tet)", backend_, hybrid_guard_},
           {"Table 1 embedding (point-in-tet)", backend_, table_embedding_},
+          {"Table 1 body-weights skinning (LBS)", backend_, cloth_lbs_->tally()},
           {"Table 1 errors", "cpu", table_errors_}};
 }
 

@@ -8,6 +8,8 @@
 //   ‖Δd‖          |d_a − d_b| over the cloth's edges (Method 1: edges with both defined).
 #include <cstdint>
 #include <map>
+#include <memory>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -26,15 +28,35 @@ struct MethodStats {
   // Where max_dd was met: the pose (its index in run order) and the edge's two vertices.
   size_t worst_pose = 0;
   uint32_t worst_a = 0, worst_b = 0;
+  // Where max_error was met: the pose and the cloth vertex.
+  size_t worst_error_pose = 0;
+  uint32_t worst_error_vertex = 0;
   double mean_error() const { return vertices ? sum_error / double(vertices) : 0.0; }
   double mean_dd() const { return edges ? sum_dd / double(edges) : 0.0; }
+  // Per pose: each pose's max and mean, then over the poses that have any (error_poses with
+  // a vertex error, dd_poses with an edge): the sums of the poses' maxima and means, and the
+  // largest pose mean. (The largest pose maximum is max_error / max_dd.)
+  size_t error_poses = 0, dd_poses = 0;
+  double sum_pose_max_error = 0, sum_pose_mean_error = 0, max_pose_mean_error = 0;
+  double sum_pose_max_dd = 0, sum_pose_mean_dd = 0, max_pose_mean_dd = 0;
+  // A one-pose MethodStats: its per-pose terms from its own max and mean.
+  void close_pose();
 };
 
+// Pooled (every vertex·pose, every edge·pose: today's and the README's figures) and per pose
+// (MethodStats' per-pose terms: the paper's "maximum L² and L∞ norms" read per pose).
 struct Table1 {
   size_t poses = 0;
   size_t evaluated = 0;  // poses whose vertex errors are in (‖Δd‖ and states: every pose)
   MethodStats method1, method2, hybrid;
+  // The two trivial rows a reader needs to judge the others, vertex errors over the
+  // evaluated poses: d = 0 (the rest cloth embedded in the rest KDSM and skinned through
+  // it; ‖Δd‖ 0), and the rest cloth skinned with the body's own weights (blended at each
+  // vertex's Method 2 anchor, as LBS of the corners' weights blended by the anchor's
+  // barycentrics; no d, so no ‖Δd‖).
+  MethodStats rest_cloth, body_weights;
   size_t single = 0, chosen = 0, validated = 0, morphed = 0;  // hybrid vertex states
+  size_t guarded = 0;  // of the morphed, given Method 2's value by the guard
   size_t method1_undefined = 0;                               // vertices with no candidate
   int most_rounds = 0;
   // The hybrid's morph solves (HybridResult): in all, stopped at the sweep cap without
@@ -42,6 +64,14 @@ struct Table1 {
   size_t morph_solves = 0, morph_unconverged = 0;
   uint32_t morph_most_sweeps = 0;
   HybridState worst_state_a = HybridState::kSingle, worst_state_b = HybridState::kSingle;  // at hybrid.worst_a/b
+  HybridState worst_error_state = HybridState::kSingle;  // at hybrid.worst_error_vertex
+  // The hybrid's settings the table was made under, for its text (not in serialize()).
+  float threshold = HybridConfig{}.threshold;
+  HybridValidation validation = HybridConfig{}.validation;
+  void describe(const HybridConfig& c) {
+    threshold = c.threshold;
+    validation = c.validation;
+  }
   void add(const Table1& other);  // the union of two pose sets (max of maxima, sums of sums)
   // Every field as one line of numbers (exact: %.17g), and back; parse throws kdsm::Error
   // (kInput) on a malformed line. For chunk records and shard merges.
@@ -106,8 +136,8 @@ class MethodsRunner {
   // the KDSM's and the body's skinning (LBS), Method 1's point-in-tet query (refit, query,
   // pruning: one kernel run) and the Hybrid's morph (Jacobi) on the kernels' backend; Method
   // 1's choice, Method 2's frames and the Hybrid's validation on the CPU (no Vulkan twin);
-  // Table 1's rest embeddings (point-in-tet) and its errors. A host stage's time leaves
-  // out the kernel runs inside it.
+  // Table 1's rest embeddings (point-in-tet), the rest cloth's skinning with the body's
+  // weights (LBS) and its errors. A host stage's time leaves out the kernel runs inside it.
   std::vector<kernels::StageTally> stages() const;
 
  private:
@@ -120,6 +150,13 @@ class MethodsRunner {
     std::vector<float> deformed;
     PoseMethods m;  // method1, method2, hybrid and their milliseconds
   };
+  // HybridConfig::guard for a batch of poses: one batched rest embedding of every pose's
+  // morphed vertices, at their morphed u^m and at Method 2's.
+  struct GuardInput {
+    HybridResult* hybrid;
+    std::span<const float> um2, deformed, gt;
+  };
+  void guard(std::span<const GuardInput> poses);
   void accumulate(std::span<const float> um, std::span<const float> d,
                   std::span<const float> deformed, std::span<const float> gt, const Embedding* rest,
                   uint64_t pose_index, MethodStats& s);
@@ -137,9 +174,18 @@ class MethodsRunner {
   kernels::JacobiSystem laplacian_;  // the morph's, built once
   std::vector<std::pair<uint32_t, uint32_t>> edges_;
   Table1 table_;
+  // Table 1's trivial rows: the rest cloth's embedding in the rest KDSM (made with the first
+  // evaluated pose's), a zero d, and an LBS rig of each cloth vertex three times, with the
+  // body weights of each corner of its anchor's triangle.
+  std::optional<Embedding> rest_embedding_;
+  std::vector<float> zero_d_, cloth_rest_;
+  std::vector<uint32_t> cloth_joints_;
+  std::vector<float> cloth_weights_;
+  std::unique_ptr<kernels::LbsKernel> cloth_lbs_;
   std::map<uint64_t, Prepared> prepared_;  // by pose index
   size_t bvh_nodes_ = 0;
   std::string backend_;  // "vulkan" or "cpu": the kernels'
+  kernels::KernelTally hybrid_guard_;
   kernels::KernelTally method1_query_, method1_choice_, method2_frames_, hybrid_validation_,
       table_embedding_, table_errors_;
 };

@@ -23,6 +23,15 @@ ClothDecoder::ClothDecoder(const DatasetWorld& world, uint32_t resolution, const
     : world_(world), body_surface_(target == "uvn"), kernel_(*kernels.point_in_tet), lbs_(*kernels.lbs),
       backend_(backend_of(kernels)) {
   map_ = cloth::make_pixel_map(world.rest_cloth, world.triangles, resolution);
+  if (world.mask.empty()) {
+    mask_ = cloth::coverage_mask(map_, world.rest_cloth, world.triangles);
+  } else if (world.mask_resolution != resolution) {
+    throw Error("infer", ErrorKind::kInput,
+                world.mask_file + ": a " + std::to_string(world.mask_resolution) + "² mask for the model's " +
+                    std::to_string(resolution) + "² images");
+  } else {
+    mask_ = world.mask;
+  }
   const build::Kdsm& k = world.kdsm;
   if (body_surface_) {
     region_ = embed::anchor_region(k.body.mesh, embed::make_anchors(k.body.mesh, world.rest_cloth));
@@ -45,7 +54,7 @@ std::vector<float> ClothDecoder::decode(std::span<const float> image) const {
   cloth::PixelImage img;
   img.resolution = map_.resolution;
   img.data.assign(image.begin(), image.end());
-  img.mask.assign(2 * r * r, 1);  // the network predicts every pixel
+  img.mask = mask_;  // the network predicts every pixel, but was trained on these
   std::vector<float> values = cloth::decode_pixels(map_, img);
   decode_.add_run(ms_since(t0), 0.0);
   return values;

@@ -38,7 +38,13 @@ class ClothDecoder {
 
   bool body_surface() const { return body_surface_; }
   const cloth::PixelMap& pixel_map() const { return map_; }
-  // image: 6×R×R channel-major → the values at the cloth vertices, #V×3.
+  // The coverage it decodes with: the world's mask.npy, or where the world has none the
+  // same rule computed from the rest cloth (cloth::coverage_mask). Training's loss reads
+  // only these pixels, so a vertex at the silhouette reads only its covered neighbours.
+  // Throws kInput when mask.npy's resolution is not the model's.
+  const std::vector<uint8_t>& mask() const { return mask_; }
+  // image: 6×R×R channel-major → the values at the cloth vertices, #V×3, read over the
+  // covered pixels only.
   std::vector<float> decode(std::span<const float> image) const;
   // The cloth in `pose`, #V×3 metres, from the values at the vertices (d̂ or offsets).
   std::vector<float> cloth(std::span<const float> values, const body::Pose& pose, InferStats* stats = nullptr);
@@ -56,6 +62,7 @@ class ClothDecoder {
   const DatasetWorld& world_;
   bool body_surface_ = false;
   cloth::PixelMap map_;
+  std::vector<uint8_t> mask_;  // the pixels the network was trained on (2×R×R)
   kernels::PointInTetKernel& kernel_;
   kernels::LbsKernel& lbs_;
   std::optional<embed::BodyPoser> body_;  // uvn targets: skins region_'s vertices

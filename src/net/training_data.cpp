@@ -110,6 +110,19 @@ DatasetWorld load_world(const fs::path& dir) {
     w.rest_cloth = shirt.vertices;
     w.triangles = shirt.triangles;
   }
+  if (fs::exists(dir / "mask.npy")) {
+    w.mask_file = (dir / "mask.npy").string();
+    const io::NpyArray m = io::read_npy_f32(dir / "mask.npy");
+    if (m.shape.size() != 3 || m.shape[0] != 2 || m.shape[1] != m.shape[2] || m.shape[1] == 0 || m.shape[1] > 65536) {
+      fail(ErrorKind::kInput, w.mask_file + ": shape " + dims(m.shape) + ", expected 2×R×R");
+    }
+    w.mask_resolution = uint32_t(m.shape[1]);
+    w.mask.reserve(m.data.size());
+    for (float v : m.data) {
+      if (v != 0.0f && v != 1.0f) fail(ErrorKind::kInput, w.mask_file + ": a value " + std::to_string(v) + ", expected 0 or 1");
+      w.mask.push_back(uint8_t(v));
+    }
+  }
   return w;
 }
 

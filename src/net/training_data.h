@@ -51,10 +51,14 @@ class TrainingData {
 
 // The world a dataset was made in: DIR/model.kdsm and DIR/cloth.ply (written by generate;
 // a dataset of the built-in sample made before cloth.ply existed gets the sample shirt).
+// DIR/mask.npy, where it exists, is the images' coverage the networks were trained on.
 struct DatasetWorld {
   build::Kdsm kdsm;
   std::vector<float> rest_cloth;    // #V×3 u^{m_o}
   std::vector<uint32_t> triangles;  // #F×3
+  std::vector<uint8_t> mask;        // 2×R×R from mask.npy; empty: the folder has none
+  uint32_t mask_resolution = 0;     // its R
+  std::string mask_file;            // its path, for messages
 };
 DatasetWorld load_world(const std::filesystem::path& dir);
 
