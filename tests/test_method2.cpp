@@ -4,8 +4,10 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <bit>
 #include <cmath>
+#include <map>
 
 #include "body/mannequin.h"
 #include "cloth/tshirt.h"
@@ -178,13 +180,17 @@ TEST(Method2, TheAnchorRegionGivesTheWholeBodysBits) {
       ASSERT_EQ(std::bit_cast<uint32_t>(a[i]), std::bit_cast<uint32_t>(b[i])) << what << ", value " << i;
     }
   };
-  for (const body::Body* body : {&w.body, static_cast<const body::Body*>(&textured)}) {
+  body::Body framed = w.body;  // no texture coordinates: the tangent field
+  framed.mesh = embed::framed_body_mesh(w.body);
+  ASSERT_EQ(framed.mesh.tangents.size(), 3 * framed.mesh.num_vertices());
+  for (const body::Body* body : {&w.body, static_cast<const body::Body*>(&textured), static_cast<const body::Body*>(&framed)}) {
     const embed::SurfaceAnchors anchors = embed::make_anchors(body->mesh, w.shirt.vertices);
     const embed::AnchorRegion region = embed::anchor_region(body->mesh, anchors);
     EXPECT_GT(region.vertices.size(), 0u);
     EXPECT_LT(region.vertices.size(), body->mesh.num_vertices() * 3 / 4);
     EXPECT_EQ(region.mesh.num_vertices(), region.vertices.size());
     EXPECT_EQ(region.mesh.texcoords.size(), body->mesh.texcoords.empty() ? 0 : 2 * region.vertices.size());
+    EXPECT_EQ(region.mesh.tangents.size(), body->mesh.tangents.empty() ? 0 : 3 * region.vertices.size());
     // Every triangle that touches a corner of an anchor's triangle is in the region.
     std::vector<uint8_t> corner(body->mesh.num_vertices(), 0);
     for (uint32_t t : anchors.triangle) {
@@ -221,6 +227,76 @@ TEST(Method2, TheAnchorRegionGivesTheWholeBodysBits) {
            embed::apply_uvn(region.mesh, posed_part, region.anchors, a.offsets), "applied offsets");
     }
   }
+}
+
+
+// The baseline's frames on the mannequin (no texture coordinates) turn smoothly across the
+// part of the body the shirt is anchored to: for two of its triangles sharing an edge, the
+// angle between their rest U at their centroids, the second's carried onto the first's
+// plane by the rotation between their normals. The first-edge fallback points U along an
+// arbitrary edge of each triangle; the tangent field along the limb or up the torso.
+TEST(Method2, TheBaselinesFramesTurnSmoothlyBetweenNeighbouringTriangles) {
+  const World& w = world();
+  const body::BodyMesh& bare = w.body.mesh;
+  ASSERT_TRUE(bare.texcoords.empty());
+  const body::BodyMesh framed = embed::framed_body_mesh(w.body);
+  // The triangles around the anchored ones (those with a corner on one: the anchor region),
+  // one anchor at each one's centroid.
+  std::vector<uint8_t> corner(bare.num_vertices(), 0), used(bare.num_triangles(), 0);
+  for (uint32_t t : w.anchors.triangle) {
+    for (int c = 0; c < 3; ++c) corner[bare.triangles[3 * t + uint32_t(c)]] = 1;
+  }
+  for (uint32_t f = 0; f < bare.num_triangles(); ++f) {
+    const uint32_t* t = &bare.triangles[3 * f];
+    used[f] = corner[t[0]] || corner[t[1]] || corner[t[2]];
+  }
+  embed::SurfaceAnchors centroids;
+  std::vector<uint32_t> slot(bare.num_triangles(), UINT32_MAX);
+  for (uint32_t f = 0; f < bare.num_triangles(); ++f) {
+    if (!used[f]) continue;
+    slot[f] = uint32_t(centroids.triangle.size());
+    centroids.triangle.push_back(f);
+    for (int c = 0; c < 3; ++c) centroids.bary.push_back(1.0f / 3);
+  }
+  // Edges shared by two anchored triangles.
+  std::map<std::pair<uint32_t, uint32_t>, std::vector<uint32_t>> faces_of;
+  for (uint32_t f = 0; f < bare.num_triangles(); ++f) {
+    if (!used[f]) continue;
+    for (int c = 0; c < 3; ++c) {
+      faces_of[std::minmax(bare.triangles[3 * f + uint32_t(c)], bare.triangles[3 * f + uint32_t((c + 1) % 3)])].push_back(f);
+    }
+  }
+  auto turns = [&](const body::BodyMesh& mesh) {
+    const std::vector<embed::AnchorFrame> frames = embed::anchor_frames(mesh, mesh.vertices, centroids);
+    std::vector<double> angles;
+    for (const auto& [edge, faces] : faces_of) {
+      if (faces.size() != 2) continue;
+      const Eigen::Matrix3d& a = frames[slot[faces[0]]].uvn;
+      const Eigen::Matrix3d& b = frames[slot[faces[1]]].uvn;
+      // Rodrigues: the rotation about n_b × n_a taking n_b onto n_a, applied to U_b.
+      const Eigen::Vector3d nb(b(0, 2), b(1, 2), b(2, 2)), na(a(0, 2), a(1, 2), a(2, 2)), ub(b(0, 0), b(1, 0), b(2, 0));
+      const Eigen::Vector3d ua(a(0, 0), a(1, 0), a(2, 0)), axis = nb.cross(na);
+      const double sine = axis.norm(), cosine = nb.dot(na);
+      Eigen::Vector3d carried = ub;
+      if (sine > 1e-12) {
+        const Eigen::Vector3d k = axis / sine;
+        carried = ub * cosine + k.cross(ub) * sine + k * k.dot(ub) * (1 - cosine);
+      }
+      angles.push_back(std::atan2(carried.cross(ua).norm(), carried.dot(ua)) * 180 / M_PI);
+    }
+    std::sort(angles.begin(), angles.end());
+    return angles;
+  };
+  const std::vector<double> smooth = turns(framed), edges = turns(bare);
+  ASSERT_GT(smooth.size(), 5000u);
+  auto q = [](const std::vector<double>& a, double f) { return a[size_t(f * double(a.size() - 1))]; };
+  const size_t sharp = size_t(smooth.end() - std::upper_bound(smooth.begin(), smooth.end(), 30.0));
+  std::printf("U's turn between neighbouring anchored triangles (%zu pairs): tangent field median %.2f°, p99 %.2f°, "
+              "max %.1f°, %zu over 30°; first edge median %.1f°, p99 %.1f°\n",
+              smooth.size(), q(smooth, 0.5), q(smooth, 0.99), smooth.back(), sharp, q(edges, 0.5), q(edges, 0.99));
+  EXPECT_LT(q(smooth, 0.5), 2.0);    // measured 0.10°
+  EXPECT_LT(q(smooth, 0.99), 10.0);  // measured 5.6° (19.6° before the legs were turned up)
+  EXPECT_GT(q(edges, 0.5), 30.0);  // the fallback the field replaces
 }
 
 }  // namespace

@@ -19,7 +19,10 @@ struct BodyMesh {
   std::vector<uint32_t> joints;   // #V×8 joint indices (unused slots: joint 0, weight 0)
   std::vector<float> weights;     // #V×8, rows sum to 1, sorted by decreasing weight
   std::vector<float> texcoords;   // #V×2 texture coordinates (glTF TEXCOORD_0), or empty
-                                  // when the body has none (Method 2 then frames by edges)
+                                  // when the body has none (Method 2 then frames by tangents)
+  std::vector<float> tangents;    // #V×3 a smooth rest tangent field for Method 2's frames
+                                  // where there are no texture coordinates
+                                  // (embed::framed_body_mesh), or empty
 
   size_t num_vertices() const { return vertices.size() / 3; }
   size_t num_triangles() const { return triangles.size() / 3; }

@@ -40,6 +40,19 @@ Vec3 tangent_u(const body::BodyMesh& mesh, std::span<const float> v, const uint3
     const double scale = std::abs(du1) + std::abs(dv1) + std::abs(du2) + std::abs(dv2);
     if (std::abs(det) > 1e-12 * scale * scale) return (dv2 * e1 - dv1 * e2) / det;
   }
+  if (mesh.tangents.size() == 3 * mesh.num_vertices()) {
+    // α r1 + β r2 nearest the corners' mean rest tangent τ in the rest triangle (r1, r2 its
+    // rest edges): the same combination of the posed edges.
+    const std::span<const float> rest(mesh.vertices);
+    const Vec3 r1 = at(rest, t[1]) - at(rest, t[0]), r2 = at(rest, t[2]) - at(rest, t[0]);
+    const std::span<const float> tan(mesh.tangents);
+    const Vec3 tau = at(tan, t[0]) + at(tan, t[1]) + at(tan, t[2]);
+    const double a11 = r1.dot(r1), a12 = r1.dot(r2), a22 = r2.dot(r2), b1 = r1.dot(tau), b2 = r2.dot(tau);
+    const double det = a11 * a22 - a12 * a12;
+    if (det > 1e-12 * a11 * a22 && tau.squaredNorm() > 1e-12) {
+      return ((a22 * b1 - a12 * b2) * e1 + (a11 * b2 - a12 * b1) * e2) / det;
+    }
+  }
   return e1;
 }
 
@@ -63,6 +76,80 @@ void frame(const body::BodyMesh& mesh, std::span<const float> v, const std::vect
 }
 
 }  // namespace
+
+std::vector<float> body_tangent_field(const body::Body& body, int smoothing) {
+  const body::BodyMesh& mesh = body.mesh;
+  const body::Skeleton& s = body.skeleton;
+  const size_t nv = mesh.num_vertices(), nj = s.size();
+  // Each joint's direction.
+  const std::vector<Eigen::Affine3d> g = body::global_transforms(s, body::Pose::rest(s));
+  std::vector<std::vector<size_t>> children(nj);
+  for (size_t j = 0; j < nj; ++j) {
+    if (s.parents[j] >= 0) children[size_t(s.parents[j])].push_back(j);
+  }
+  std::vector<size_t> below(nj, 1);  // joints in the subtree
+  for (size_t j = nj; j-- > 0;) {
+    if (s.parents[j] >= 0) below[size_t(s.parents[j])] += below[j];
+  }
+  std::vector<Vec3> dir(nj, Vec3::UnitY());
+  for (size_t j = 0; j < nj; ++j) {  // parents come first
+    if (children[j].empty()) {
+      if (s.parents[j] >= 0) dir[j] = dir[size_t(s.parents[j])];
+      continue;
+    }
+    Vec3 mean = Vec3::Zero();
+    size_t largest = children[j][0];
+    for (size_t c : children[j]) {
+      mean += g[c].translation();
+      if (below[c] > below[largest]) largest = c;
+    }
+    Vec3 d = mean / double(children[j].size()) - g[j].translation();
+    if (d.norm() < 1e-3 * (g[largest].translation() - g[j].translation()).norm() || d.norm() < 1e-9) {
+      d = g[largest].translation() - g[j].translation();
+    }
+    if (d.norm() > 1e-9) dir[j] = d.normalized();
+    // Legs point down and the torso up: turned to point up as well, the blend at the hips
+    // adds where it would cancel.
+    if (dir[j].y() < -0.5) dir[j] = -dir[j];
+  }
+  // The blend, tangent to the normals.
+  const std::vector<Vec3> area_normals = vertex_normals(mesh, mesh.vertices);
+  std::vector<Vec3> n(nv), t(nv, Vec3::Zero());
+  const size_t k = mesh.weights.size() / std::max<size_t>(nv, 1);
+  for (size_t v = 0; v < nv; ++v) {
+    n[v] = area_normals[v].norm() > 0 ? area_normals[v].normalized() : Vec3::UnitZ();
+    Vec3 b = Vec3::Zero();
+    for (size_t i = 0; i < k; ++i) b += double(mesh.weights[k * v + i]) * dir[mesh.joints[k * v + i]];
+    t[v] = b - b.dot(n[v]) * n[v];
+  }
+  // One-ring smoothing, in place by rounds (Jacobi: each round reads the last).
+  std::vector<std::vector<uint32_t>> ring(nv);
+  for (size_t f = 0; f < mesh.num_triangles(); ++f) {
+    const uint32_t* tri = &mesh.triangles[3 * f];
+    for (int a = 0; a < 3; ++a) ring[tri[a]].push_back(tri[(a + 1) % 3]);
+  }
+  for (int round = 0; round < smoothing; ++round) {
+    std::vector<Vec3> next(nv);
+    for (size_t v = 0; v < nv; ++v) {
+      Vec3 sum = t[v];
+      for (uint32_t u : ring[v]) sum += t[u];
+      next[v] = sum - sum.dot(n[v]) * n[v];
+    }
+    t = std::move(next);
+  }
+  std::vector<float> out(3 * nv);
+  for (size_t v = 0; v < nv; ++v) {
+    const Vec3 u = t[v].norm() > 1e-12 ? Vec3(t[v].normalized()) : Vec3(n[v].unitOrthogonal());
+    for (int a = 0; a < 3; ++a) out[3 * v + size_t(a)] = float(u[a]);
+  }
+  return out;
+}
+
+body::BodyMesh framed_body_mesh(const body::Body& body) {
+  body::BodyMesh mesh = body.mesh;
+  if (mesh.texcoords.size() != 2 * mesh.num_vertices()) mesh.tangents = body_tangent_field(body);
+  return mesh;
+}
 
 SurfaceAnchors make_anchors(const body::BodyMesh& mesh, std::span<const float> rest_cloth) {
   const body::ClosestPointQuery query(mesh.vertices, mesh.triangles);
@@ -102,6 +189,9 @@ AnchorRegion anchor_region(const body::BodyMesh& body, const SurfaceAnchors& anc
     r.vertices.push_back(uint32_t(v));
     r.mesh.vertices.insert(r.mesh.vertices.end(), &body.vertices[3 * v], &body.vertices[3 * v] + 3);
     if (textured) r.mesh.texcoords.insert(r.mesh.texcoords.end(), &body.texcoords[2 * v], &body.texcoords[2 * v] + 2);
+    if (body.tangents.size() == 3 * nv) {
+      r.mesh.tangents.insert(r.mesh.tangents.end(), &body.tangents[3 * v], &body.tangents[3 * v] + 3);
+    }
   }
   std::vector<uint32_t> face(nf, UINT32_MAX);
   for (size_t f = 0; f < nf; ++f) {

@@ -8,8 +8,12 @@
 //            area-weighted vertex normals interpolated at the anchor, normalised; U the
 //            triangle's ∂x/∂u (the direction of increasing texture coordinate u) where the
 //            body has texture coordinates (BodyMesh::texcoords, glTF TEXCOORD_0) that span
-//            the triangle, else its first edge (v1 − v0); made orthogonal to N and
-//            normalised; V = N × U. (The mannequin has no texture coordinates.)
+//            the triangle; else, where the mesh carries a tangent field
+//            (BodyMesh::tangents, body_tangent_field), the fixed combination of the
+//            triangle's edges that gives its corners' mean rest tangent in the rest pose;
+//            else its first edge (v1 − v0). Made orthogonal to N and normalised; V = N × U.
+//            (The mannequin has no texture coordinates: runner_setup gives it the field,
+//            so the baseline's frames turn smoothly from triangle to triangle.)
 //   offset   o = [U V N]ᵀ (x − a): the point x in the frame at its anchor a.
 //   Method 2 per pose θ: o(θ) from the GT vertex and the skinned body, then
 //            u^m(θ) = a^rest + [U V N]^rest o(θ), d = u^m − u^{m_o}.
@@ -25,6 +29,20 @@
 #include "kernels.h"
 
 namespace kdsm::embed {
+
+// A smooth unit tangent field over the body's rest surface (#V×3), for Method 2's U where
+// the body has no texture coordinates: at each vertex the skin-weight blend of its joints'
+// bone directions (joint → the mean of its children; a leaf joint takes its parent's; a
+// joint whose children's mean lies on it, the root, the direction to its largest subtree;
+// one that points down, a leg's, turned to point up, so the hips' blend does not cancel),
+// made tangent to the area-weighted vertex normal, then `smoothing` rounds of averaging
+// with the one-ring (re-projected and normalised) that fill the few vertices where the
+// blend is normal to the surface (the top of the head, finger tips). Along a limb it is the
+// limb's axis; on the torso, up.
+std::vector<float> body_tangent_field(const body::Body& body, int smoothing = 8);
+// The body's mesh with that field where it has no texture coordinates (a copy; textured
+// meshes come back as they are).
+body::BodyMesh framed_body_mesh(const body::Body& body);
 
 struct SurfaceAnchors {
   std::vector<uint32_t> triangle;  // #P body triangle of each anchor

@@ -11,8 +11,9 @@
 namespace kdsm::embed {
 
 RunnerSetup runner_setup(const build::Kdsm& kdsm, std::span<const float> rest_cloth) {
+  const body::BodyMesh framed = framed_body_mesh(kdsm.body);  // the baseline's tangents
   return {kernels::build_tet_bvh(kdsm.tets.vertices, kdsm.tets.tets),
-          anchor_region(kdsm.body.mesh, make_anchors(kdsm.body.mesh, rest_cloth))};
+          anchor_region(framed, make_anchors(framed, rest_cloth))};
 }
 
 MethodsRunner::MethodsRunner(const build::Kdsm& kdsm, std::span<const float> rest_cloth,

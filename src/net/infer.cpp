@@ -34,7 +34,8 @@ ClothDecoder::ClothDecoder(const DatasetWorld& world, uint32_t resolution, const
   }
   const build::Kdsm& k = world.kdsm;
   if (body_surface_) {
-    region_ = embed::anchor_region(k.body.mesh, embed::make_anchors(k.body.mesh, world.rest_cloth));
+    const body::BodyMesh framed = embed::framed_body_mesh(k.body);  // as the dataset's runner frames it
+    region_ = embed::anchor_region(framed, embed::make_anchors(framed, world.rest_cloth));
     body_.emplace(k.body, kernels, region_.vertices);
   } else {
     kernel_.set_mesh(k.tets.tets, uint32_t(k.tets.num_vertices()), kernels::build_tet_bvh(k.tets.vertices, k.tets.tets));
