@@ -33,6 +33,14 @@ cloth::TshirtConfig plain_shirt() {
 
 kernels::Kernels cpu_kernels() { return kernels::make_kernels({kernels::Backend::kCpu}); }
 
+// The KDSM's rig on the kernels' LBS and its rest mesh on their point-in-tet query.
+kernels::LbsKernel& set_up(kernels::Kernels& cpu, const build::Kdsm& k) {
+  cpu.lbs->set_rig({k.tets.vertices, k.joints, k.weights, k.influences, uint32_t(k.body.skeleton.size())});
+  cpu.point_in_tet->set_mesh(k.tets.tets, uint32_t(k.tets.num_vertices()),
+                             kernels::build_tet_bvh(k.tets.vertices, k.tets.tets));
+  return *cpu.lbs;
+}
+
 struct SamplePoses {
   const build::Kdsm& k = test::mannequin_kdsm_model();
   const cloth::Tshirt shirt;
@@ -183,10 +191,7 @@ TEST(Hybrid, ABatchOfPosesGivesEachPoseItsOwnResult) {
   const kernels::JacobiSystem laplacian = embed::morph_laplacian(config, sample.shirt.vertices, sample.shirt.triangles);
   embed::BodyPoser body(k.body, cpu);
   const embed::SurfaceAnchors anchors = embed::make_anchors(k.body.mesh, sample.shirt.vertices);
-  kernels::LbsKernel& lbs = *cpu.lbs;
-  lbs.set_rig({k.tets.vertices, k.joints, k.weights, k.influences, uint32_t(k.body.skeleton.size())});
-  cpu.point_in_tet->set_mesh(k.tets.tets, uint32_t(k.tets.num_vertices()),
-                             kernels::build_tet_bvh(k.tets.vertices, k.tets.tets));
+  kernels::LbsKernel& lbs = set_up(cpu, k);
   std::vector<std::vector<float>> deformed;
   std::vector<embed::Method1Result> m1;
   std::vector<embed::Method2Result> m2;
@@ -381,10 +386,7 @@ TEST(Hybrid, EachValidationRuleValidatesWhatItSays) {
   const build::Kdsm& k = sample.k;
   embed::BodyPoser body(k.body, cpu);
   const embed::SurfaceAnchors anchors = embed::make_anchors(k.body.mesh, sample.shirt.vertices);
-  kernels::LbsKernel& lbs = *cpu.lbs;
-  lbs.set_rig({k.tets.vertices, k.joints, k.weights, k.influences, uint32_t(k.body.skeleton.size())});
-  cpu.point_in_tet->set_mesh(k.tets.tets, uint32_t(k.tets.num_vertices()),
-                             kernels::build_tet_bvh(k.tets.vertices, k.tets.tets));
+  kernels::LbsKernel& lbs = set_up(cpu, k);
   const size_t np = sample.shirt.vertices.size() / 3;
   size_t validated[2] = {0, 0}, kept_morphed = 0;
   for (size_t i = 0; i < 3; ++i) {

@@ -330,6 +330,26 @@ void check_job(const GenerateJob& job, const GenerateSettings& settings) {
   if (settings.chunk == 0) fail(ErrorKind::kUsage, "--batch must be ≥ 1");
 }
 
+// The hybrid's threshold and validation rule as GenerateSettings::key spells them (for a
+// merged table's text); what the key does not say stays at its default.
+embed::HybridConfig hybrid_of_key(const std::string& key) {
+  embed::HybridConfig c;
+  std::istringstream in(key);
+  std::string word;
+  while (in >> word) {
+    if (word.rfind("threshold=", 0) == 0) {
+      char* end = nullptr;
+      const float t = std::strtof(word.c_str() + 10, &end);
+      if (end && *end == 0 && t > 0) c.threshold = t;
+    } else if (word.rfind("validation=", 0) == 0) {
+      for (embed::HybridValidation v : {embed::HybridValidation::kParentNearMorph, embed::HybridValidation::kMorphNearMethod2}) {
+        if (word.substr(11) == embed::validation_name(v)) c.validation = v;
+      }
+    }
+  }
+  return c;
+}
+
 // What must agree between a run and its resume: settings, inputs, range.
 std::string run_key(const GenerateJob& job, const GenerateSettings& settings) {
   return "settings " + settings.key() + "\ninputs " + job.inputs_key + "\nrange " + std::to_string(job.begin) + " " +
@@ -520,6 +540,7 @@ GenerateReport merge_datasets(const std::vector<fs::path>& shards, const fs::pat
   meta.shard_count = 1;
   meta.failures.clear();
   meta.table = {};
+  meta.table.describe(hybrid_of_key(m0.settings_key));
   std::string csv;
   for (const auto& [m, dir] : parts) {
     meta.table.add(m.table);

@@ -76,15 +76,8 @@ void MethodsRunner::accumulate(std::span<const float> um, std::span<const float>
     const std::vector<float> world = apply_embedding(e, kdsm_.tets.tets, deformed);
     for (size_t p = 0; p < np; ++p) {
       if (std::isnan(um[3 * p])) continue;
-      const double err = std::hypot(world[3 * p] - gt[3 * p], world[3 * p + 1] - gt[3 * p + 1],
-                                    world[3 * p + 2] - gt[3 * p + 2]);
-      if (err > s.max_error) {
-        s.worst_error_pose = pose_index;
-        s.worst_error_vertex = uint32_t(p);
-      }
-      s.max_error = std::max(s.max_error, err);
-      s.sum_error += err;
-      ++s.vertices;
+      s.add_error(std::hypot(world[3 * p] - gt[3 * p], world[3 * p + 1] - gt[3 * p + 1], world[3 * p + 2] - gt[3 * p + 2]),
+                  pose_index, uint32_t(p));
     }
   }
   for (const auto& [a, b] : edges_) {
@@ -307,14 +300,7 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
         const double b = region_.anchors.bary[3 * p + c];
         for (size_t a = 0; a < 3; ++a) x[a] += b * double(corners[3 * (3 * p + c) + a]);
       }
-      const double err = std::hypot(x[0] - gt[3 * p], x[1] - gt[3 * p + 1], x[2] - gt[3 * p + 2]);
-      if (err > s.max_error) {
-        s.worst_error_pose = pose_index;
-        s.worst_error_vertex = uint32_t(p);
-      }
-      s.max_error = std::max(s.max_error, err);
-      s.sum_error += err;
-      ++s.vertices;
+      s.add_error(std::hypot(x[0] - gt[3 * p], x[1] - gt[3 * p + 1], x[2] - gt[3 * p + 2]), pose_index, uint32_t(p));
     }
   }
   for (MethodStats* s : {&t.method1, &t.method2, &t.hybrid, &t.rest_cloth, &t.body_weights}) s->close_pose();

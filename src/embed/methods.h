@@ -6,6 +6,7 @@
 //                 clamped) and skinned through the deformed KDSM — the inference path —
 //                 against the GT vertex; Method 1 over its defined vertices only.
 //   ‖Δd‖          |d_a − d_b| over the cloth's edges (Method 1: edges with both defined).
+#include <algorithm>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -41,6 +42,16 @@ struct MethodStats {
   double sum_pose_max_dd = 0, sum_pose_mean_dd = 0, max_pose_mean_dd = 0;
   // A one-pose MethodStats: its per-pose terms from its own max and mean.
   void close_pose();
+  // One vertex's error (metres), vertex p of the pose.
+  void add_error(double err, size_t pose, uint32_t p) {
+    if (err > max_error) {
+      worst_error_pose = pose;
+      worst_error_vertex = p;
+    }
+    max_error = std::max(max_error, err);
+    sum_error += err;
+    ++vertices;
+  }
 };
 
 // Pooled (every vertex·pose, every edge·pose: today's and the README's figures) and per pose
