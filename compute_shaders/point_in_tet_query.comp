@@ -126,19 +126,34 @@ void main() {
         const bool valid = bary(q, tets[t], l);
         if (valid && all(greaterThanEqual(l, vec4(p.lowest)))) {
           if (kFill != 0 && found < room) {  // found < room always: count ran the same test
-            uint k = found;
-            while (k > 0 && out_tets[base + k - 1] > t) {
-              out_tets[base + k] = out_tets[base + k - 1];
-              out_bary[base + k] = out_bary[base + k - 1];
-              --k;
-            }
-            out_tets[base + k] = t;
-            out_bary[base + k] = l;
+            out_tets[base + found] = t;
+            out_bary[base + found] = l;
           }
           ++found;
         }
       }
     }
   }
-  if (kFill == 0) counts[point] = found;
+  if (kFill == 0) {
+    counts[point] = found;
+  } else {
+    // The point's tets ascending, as the CPU lists them: an insertion sort after the
+    // traversal. Sorting inside the traversal loop, as each tet was found, left holes in
+    // lists of hundreds of entries on lavapipe (Mesa 22.3.6); this one leaves them whole
+    // but not always in order there, and the host puts each list in order as it collects it
+    // (PointInTetConformance.LongCandidateListsMatchTheCpuOracle).
+    const uint n = min(found, room);
+    for (uint i = 1; i < n; ++i) {
+      const uint t = out_tets[base + i];
+      const vec4 l = out_bary[base + i];
+      uint k = i;
+      while (k > 0 && out_tets[base + k - 1] > t) {
+        out_tets[base + k] = out_tets[base + k - 1];
+        out_bary[base + k] = out_bary[base + k - 1];
+        --k;
+      }
+      out_tets[base + k] = t;
+      out_bary[base + k] = l;
+    }
+  }
 }

@@ -256,6 +256,25 @@ class VkPointInTetKernel final : public PointInTetKernel {
   // The slot's downloads as the run's answer: compacted parents, the candidates.
   static void collect(Slot& s, const PointInTetWant& want, PointInTetResult& r) {
     const uint64_t np = s.np, total = s.host_offsets[np];
+    // Each point's candidates ascending by tet, as the CPU lists them. The shader sorts them,
+    // but lavapipe (Mesa 22.3.6) leaves lists of hundreds out of order
+    // (PointInTetConformance.LongCandidateListsMatchTheCpuOracle); on the host, per point.
+    // (Parents keep the prune's order, the CPU's too.)
+    auto ascending = [](uint32_t* tets, float* bary, uint32_t n) {
+      for (uint32_t i = 1; i < n; ++i) {
+        if (tets[i - 1] <= tets[i]) continue;
+        std::vector<uint32_t> order(n);
+        for (uint32_t k = 0; k < n; ++k) order[k] = k;
+        std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return tets[a] < tets[b]; });
+        std::vector<uint32_t> t(tets, tets + n);
+        std::vector<float> l(bary, bary + 4 * size_t(n));
+        for (uint32_t k = 0; k < n; ++k) {
+          tets[k] = t[order[k]];
+          std::copy_n(&l[4 * size_t(order[k])], 4, &bary[4 * size_t(k)]);
+        }
+        return;
+      }
+    };
     if (want.parents) {
       TetCandidates out;
       out.offsets.reserve(np + 1);
@@ -276,6 +295,11 @@ class VkPointInTetKernel final : public PointInTetKernel {
     if (want.candidate_lists) {
       s.host_cand_tets.resize(total);
       s.host_cand_bary.resize(4 * total);
+      for (uint64_t p = 0; p < np; ++p) {
+        const uint32_t begin = s.host_offsets[p];
+        ascending(s.host_cand_tets.data() + begin, s.host_cand_bary.data() + 4 * size_t(begin),
+                  s.host_offsets[p + 1] - begin);
+      }
       r.candidates.tets = s.host_cand_tets;
       r.candidates.bary = s.host_cand_bary;
     } else {

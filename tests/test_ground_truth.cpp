@@ -16,7 +16,9 @@
 #include "body/skeleton.h"
 #include "cloth/tshirt.h"
 #include "dataset/pose_sampler.h"
+#include "embed/methods.h"
 #include "error.h"
+#include "kdsm_fixture.h"
 #include "sim/collision_body.h"
 #include "sim/colliders.h"
 #include "sim/delta_mush.h"
@@ -495,6 +497,16 @@ TEST(SampleGroundTruth, TwentySampledPosesHangCleanly) {
   }
   std::printf("strain p99 over the fabric's limit (%.2f) in %d of %zu poses\n", limit, over_limit, results.size());
   EXPECT_GE(clean, 19) << "poses with no self-piercing edge and at most 5 body-piercing edges";
+  // Issue 20, item 2, on this simulated ground truth: the hybrid's worst vertex is no worse
+  // than Method 2's (Hybrid.TheWorstVertexIsNoWorseThanMethod2s shows the defect unguarded).
+  const build::Kdsm& k = test::mannequin_kdsm_model();
+  kernels::Kernels cpu = kernels::make_kernels({kernels::Backend::kCpu});
+  embed::MethodsRunner runner(k, shirt.vertices, shirt.triangles, cpu, 1);
+  for (size_t i = 0; i < results.size(); ++i) runner.run(poses[i], results[i].positions, i);
+  const embed::Table1& t = runner.table();
+  std::printf("Table 1 on these poses: worst vertex Method 2 %.3g cm, Hybrid %.3g cm (%s); %zu vertex·poses guarded\n",
+              1e2 * t.method2.max_error, 1e2 * t.hybrid.max_error, embed::state_name(t.worst_error_state), t.guarded);
+  EXPECT_LE(t.hybrid.max_error, t.method2.max_error);
 }
 
 // A clip played continuously (kdsm simulate): its first frame is the pose simulate() gives

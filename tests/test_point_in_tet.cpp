@@ -729,6 +729,45 @@ TEST_F(PointInTetConformance, SharedVerticesGoUpOnceForTheBatch) {
   expect_batch_matches(*cpu, c.mesh.vertices, c.mesh.vertices.size(), points, got, {}, "shared vertices");
 }
 
+// Long candidate lists (embed_points_batch's margin pass: every tet a candidate, ~750 a
+// point here) in a batch on shared vertices, sets partly empty, after a batch that used
+// more slots: each point's list is the CPU oracle's, ascending. Sorting each tet into
+// place as the traversal found it left holes in such lists on lavapipe (zeros in 6 784 of
+// 8 191 entries); the shader now sorts after the traversal.
+TEST_F(PointInTetConformance, LongCandidateListsMatchTheCpuOracle) {
+  const int n = 5;
+  const Case c = make_case(58, n, 0.5f);
+  const auto nv = uint32_t(c.mesh.vertices.size() / 3);
+  const kernels::TetBvh bvh = kernels::build_tet_bvh(c.mesh.vertices, c.mesh.tets);
+  auto cpu = kernels::make_point_in_tet_cpu();
+  auto gpu = kernels::make_point_in_tet_vk();
+  cpu->set_mesh(c.mesh.tets, nv, bvh);
+  gpu->set_mesh(c.mesh.tets, nv, bvh);
+  const std::vector<std::vector<float>> first = {more_points(c, n, 700, 59), more_points(c, n, 300, 60),
+                                                 more_points(c, n, 900, 61), more_points(c, n, 40, 62)};
+  std::vector<kernels::PointInTetResult> got = poisoned_results(first.size());
+  gpu->run_batch({c.mesh.vertices}, spans_of(first), {}, {true, true}, got);
+  expect_batch_matches(*cpu, c.mesh.vertices, c.mesh.vertices.size(), first, got, {}, "first batch");
+  kernels::PointInTetParams wide;
+  wide.epsilon = std::numeric_limits<float>::max();
+  wide.margin = 0.08f;
+  const std::vector<std::vector<float>> points = {{}, {}, more_points(c, n, 1, 63), {}, {}, {}, more_points(c, n, 11, 64),
+                                                  {}, {}, {}};
+  got = poisoned_results(points.size());
+  gpu->run_batch({c.mesh.vertices}, spans_of(points), wide, {true, false}, got);
+  size_t longest = 0;
+  for (size_t b = 0; b < points.size(); ++b) {
+    kernels::TetCandidates want;
+    cpu->run(c.mesh.vertices, points[b], wide, &want, nullptr);
+    ASSERT_EQ(got[b].candidates.offsets, want.offsets) << "set " << b;
+    for (size_t p = 0; p + 1 < want.offsets.size(); ++p) longest = std::max<size_t>(longest, want.count(p));
+    size_t wrong = 0;
+    for (size_t i = 0; i < want.tets.size(); ++i) wrong += got[b].candidates.tets[i] != want.tets[i];
+    EXPECT_EQ(wrong, 0u) << "set " << b << ": " << wrong << " of " << want.tets.size() << " entries differ";
+  }
+  EXPECT_GT(longest, 500u);  // lists this long
+}
+
 // The LBS kernel's output read where it lies on the device: the query's answers are those
 // of the skinned vertices, though the host span handed beside them is poison, and no
 // vertex byte goes up.
@@ -957,7 +996,13 @@ TEST_F(PointInTetConformance, ASampleChunkPreparedOnTheDeviceGivesTheSameMethods
     indices.push_back(100 + i);
   }
   a.prepare(chunk, gts, indices);
-  const kernels::KernelTally lbs = batched.lbs->tally(), query = batched.point_in_tet->tally();
+  const kernels::KernelTally lbs = batched.lbs->tally();
+  kernels::KernelTally query, guard;  // the hybrid's guard queries the same kernel, its own stage
+  for (const kernels::StageTally& st : a.stages()) {
+    if (st.stage == "Method 1 point-in-tet (refit, query, pruning)") query = st.tally;
+    if (st.stage == "Hybrid guard embedding (point-in-tet)") guard = st.tally;
+  }
+  EXPECT_LE(guard.runs, 7u);  // for the whole chunk: the first pass and at most six margins
   EXPECT_EQ(lbs.runs, 1u);
   EXPECT_EQ(lbs.submits, 1u);
   EXPECT_EQ(query.runs, 1u);

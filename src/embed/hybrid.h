@@ -49,7 +49,8 @@ struct HybridConfig {
   bool guard = true;
   bool cotangent = false;   // the morph's Laplacian: uniform (default) or clamped cotangent
                             // weights over the rest cloth
-  int max_rounds = 20;
+  int max_rounds = 50;  // a safety cap: the paper repeats until a round validates none; a
+                        // sample pose takes 21 rounds (Hybrid.TableOneShapeOnFiftySamplePoses)
   kernels::JacobiParams jacobi;
 };
 
