@@ -710,15 +710,25 @@ TEST_F(PointInTetConformance, ABatchOfPosesIsOneSubmitAndMatchesTheCpuOracle) {
   }
 }
 
+// A grid case with the CPU oracle and the Vulkan kernel both set on its mesh.
+struct BothBackends {
+  Case c;
+  std::unique_ptr<kernels::PointInTetKernel> cpu = kernels::make_point_in_tet_cpu(),
+                                             gpu = kernels::make_point_in_tet_vk();
+  BothBackends(uint32_t seed, int n, float jitter) : c(make_case(seed, n, jitter)) {
+    const auto nv = uint32_t(c.mesh.vertices.size() / 3);
+    const kernels::TetBvh bvh = kernels::build_tet_bvh(c.mesh.vertices, c.mesh.tets);
+    cpu->set_mesh(c.mesh.tets, nv, bvh);
+    gpu->set_mesh(c.mesh.tets, nv, bvh);
+  }
+};
+
 TEST_F(PointInTetConformance, SharedVerticesGoUpOnceForTheBatch) {
   const int n = 5;
-  const Case c = make_case(54, n, 0.5f);
-  const auto nv = uint32_t(c.mesh.vertices.size() / 3);
-  const kernels::TetBvh bvh = kernels::build_tet_bvh(c.mesh.vertices, c.mesh.tets);
-  auto cpu = kernels::make_point_in_tet_cpu();
-  auto gpu = kernels::make_point_in_tet_vk();
-  cpu->set_mesh(c.mesh.tets, nv, bvh);
-  gpu->set_mesh(c.mesh.tets, nv, bvh);
+  BothBackends both(54, n, 0.5f);
+  const Case& c = both.c;
+  auto& cpu = both.cpu;
+  auto& gpu = both.gpu;
   const std::vector<std::vector<float>> points = {more_points(c, n, 500, 55), more_points(c, n, 129, 56),
                                                   more_points(c, n, 1000, 57)};
   std::vector<kernels::PointInTetResult> got = poisoned_results(points.size());
@@ -736,13 +746,10 @@ TEST_F(PointInTetConformance, SharedVerticesGoUpOnceForTheBatch) {
 // 8 191 entries); the shader now sorts after the traversal.
 TEST_F(PointInTetConformance, LongCandidateListsMatchTheCpuOracle) {
   const int n = 5;
-  const Case c = make_case(58, n, 0.5f);
-  const auto nv = uint32_t(c.mesh.vertices.size() / 3);
-  const kernels::TetBvh bvh = kernels::build_tet_bvh(c.mesh.vertices, c.mesh.tets);
-  auto cpu = kernels::make_point_in_tet_cpu();
-  auto gpu = kernels::make_point_in_tet_vk();
-  cpu->set_mesh(c.mesh.tets, nv, bvh);
-  gpu->set_mesh(c.mesh.tets, nv, bvh);
+  BothBackends both(58, n, 0.5f);
+  const Case& c = both.c;
+  auto& cpu = both.cpu;
+  auto& gpu = both.gpu;
   const std::vector<std::vector<float>> first = {more_points(c, n, 700, 59), more_points(c, n, 300, 60),
                                                  more_points(c, n, 900, 61), more_points(c, n, 40, 62)};
   std::vector<kernels::PointInTetResult> got = poisoned_results(first.size());
