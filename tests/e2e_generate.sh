@@ -79,6 +79,46 @@ assert g["hybrid_morph"] == m["hybrid_morph"], (g["hybrid_morph"], m["hybrid_mor
 print("hybrid mean error %.4g cm, max |dd| %.4g cm in both" % (g["hybrid"]["mean_error_cm"], g["hybrid"]["max_dd_cm"]))
 ' "$work/full" "$work/methods"
 
+# Coverage (issue 20): ground truth moved out of the KDSM is counted per pose in stats.csv
+# (candidates_0, coverage) and named in manifest.json "coverage". Eight of the run's poses;
+# in two the run found fully covered, 5 vertices and 1 vertex are carried 3 m away (the
+# drape itself can leave a few vertices outside: those poses must keep their counts).
+pycheck coverage-input '
+import csv, json, numpy as np, sys
+d, w = sys.argv[1], sys.argv[2]
+base = {int(r["pose"]): int(r["candidates_0"]) for r in csv.DictReader(open(d + "/stats.csv")) if int(r["pose"]) < 8}
+clean = [p for p in range(8) if base[p] == 0]
+assert len(clean) >= 2, base
+gt = np.load(d + "/gt.npy")[:8].copy()
+gt[clean[0], [0, 100, 2000, 4000, 7000]] += 3.0
+gt[clean[1], 123] -= 3.0
+base[clean[0]], base[clean[1]] = 5, 1
+np.save(w + "/gt_moved.npy", gt)
+np.save(w + "/rot8.npy", np.load(d + "/rotations.npy")[:8])
+json.dump(base, open(w + "/cover_want.json", "w"))
+' "$work/full" "$work"
+check coverage-generate 0 "coverage: [0-9] of 8 poses have cloth vertices in no KDSM tet" -- "$kdsm" generate \
+  --out "$work/cover" --kdsm "$work/full/model.kdsm" --gt "$work/gt_moved.npy" --poses "$work/rot8.npy" \
+  --methods method1 --batch 8 --backend cpu
+pycheck coverage-named '
+import csv, json, sys
+d = sys.argv[1]
+want = {int(p): n for p, n in json.load(open(sys.argv[2])).items()}
+m = json.load(open(d + "/manifest.json"))["coverage"]
+named = [{"pose": p, "vertices": n} for p, n in sorted(want.items()) if n > 0]
+assert m["uncovered"] == named, (m, want)
+total = sum(want.values())
+assert m["poses"] == 8 and m["poses_with_uncovered"] == len(named) and m["uncovered_vertex_poses"] == total, m
+assert abs(m["covered_fraction"] - (1 - total / (8 * 7696))) < 1e-9, m
+rows = list(csv.DictReader(open(d + "/stats.csv")))
+assert len(rows) == 8
+for r in rows:
+    n = want[int(r["pose"])]
+    assert int(r["candidates_0"]) == n, r
+    assert abs(float(r["coverage"]) - (1 - n / 7696)) < 1e-6, r
+print("%d poses named, %d vertex-poses, %d rows agree" % (len(named), total, len(rows)))
+' "$work/cover" "$work/cover_want.json"
+
 # Determinism: the same inputs on one thread (GT and KDSM from the first run).
 data="--kdsm $work/full/model.kdsm --gt $work/full/gt.npy --poses $work/full/rotations.npy"
 check one-thread 0 "kdsm generate: $n poses" -- "$kdsm" generate --out "$work/again" $data \

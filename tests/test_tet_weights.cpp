@@ -1,6 +1,8 @@
 // Tet vertex skinning weights (src/skinning/tet_weights.h) on the mannequin's KDSM.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "body/mannequin.h"
 #include "kdsm_fixture.h"
 #include "levelset/level_set.h"
@@ -116,6 +118,77 @@ TEST(TetWeights, LimbsFollowTheirJointsAndTheArmpitBlends) {
   EXPECT_GT(arm, 0.1);
   EXPECT_LT(arm, 0.9);
   EXPECT_LT(*std::max_element(armpit.begin(), armpit.end()), 0.9);
+}
+
+TEST(TetWeights, AShellLeavesTheInteriorHarmonicAndSmoother) {
+  // TetWeightsConfig::shell: only −shell < φ < near_distance takes the nearest surface's
+  // weights; deeper vertices join the harmonic solve. A coarse KDSM keeps it quick.
+  const body::Body body = body::make_mannequin();
+  levelset::LevelSetConfig lc;
+  lc.spacing = 0.02;
+  lc.thickness = 0.06;
+  const levelset::LevelSet ls = levelset::run_level_set(lc, body);
+  tetmesh::RedGreenConfig rc;
+  rc.fine_cube = 0.04;
+  rc.levels = 2;
+  const tetmesh::TetMesh mesh = tetmesh::run_red_green(rc, ls, nullptr);
+  skinning::TetWeightsConfig plain, shelled;
+  plain.influences = shelled.influences = 8;
+  shelled.near_distance = 0.0;
+  shelled.shell = 0.01;
+  const skinning::TetWeights a = skinning::run_tet_weights(plain, mesh, body, ls);
+  const skinning::TetWeights b = skinning::run_tet_weights(shelled, mesh, body, ls);
+  std::vector<double> phi(mesh.num_vertices());
+  size_t in_shell = 0, inside = 0;
+  for (size_t v = 0; v < mesh.num_vertices(); ++v) {
+    phi[v] = ls.phi.sample(Eigen::Map<const Eigen::Vector3f>(&mesh.vertices[3 * v]).cast<double>());
+    in_shell += phi[v] > -shelled.shell && phi[v] < 0.0;
+    inside += phi[v] < plain.near_distance;
+  }
+  EXPECT_EQ(b.near_vertices, in_shell);
+  EXPECT_EQ(a.near_vertices, inside);
+  ASSERT_LT(in_shell, inside);
+  // The harmonic solve minimises the weights' Dirichlet energy Σ_edges ‖w_a − w_b‖² / len²
+  // given its fixed vertices. Freeing the interior can only lower it (up to the K kept),
+  // and it is the interior's jumps across medial surfaces it removes: the energy of the
+  // edges deeper than the shell must fall.
+  std::vector<std::pair<uint32_t, uint32_t>> edges;
+  for (size_t t = 0; t < mesh.num_tets(); ++t) {
+    for (int i = 0; i < 4; ++i) {
+      for (int j = i + 1; j < 4; ++j) {
+        const uint32_t va = mesh.tets[4 * t + size_t(i)], vb = mesh.tets[4 * t + size_t(j)];
+        edges.emplace_back(std::min(va, vb), std::max(va, vb));
+      }
+    }
+  }
+  std::sort(edges.begin(), edges.end());
+  edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+  auto energy = [&](const skinning::TetWeights& w, bool interior) {
+    double e = 0.0;
+    for (const auto& [va, vb] : edges) {
+      if (interior && (phi[va] > -shelled.shell || phi[vb] > -shelled.shell)) continue;
+      std::vector<double> da(body.skeleton.size(), 0.0), db = da;
+      for (uint32_t k = 0; k < 8; ++k) {
+        da[w.joints[va * 8 + k]] += w.weights[va * 8 + k];
+        db[w.joints[vb * 8 + k]] += w.weights[vb * 8 + k];
+      }
+      double d2 = 0.0;
+      for (size_t k = 0; k < da.size(); ++k) d2 += (da[k] - db[k]) * (da[k] - db[k]);
+      e += d2 / (Eigen::Map<const Eigen::Vector3f>(&mesh.vertices[3 * va]) -
+                 Eigen::Map<const Eigen::Vector3f>(&mesh.vertices[3 * vb])).squaredNorm();
+    }
+    return e;
+  };
+  const double ea = energy(a, false), eb = energy(b, false), ia = energy(a, true), ib = energy(b, true);
+  std::printf("weights' Dirichlet energy: all edges %.4g → %.4g with a 1 cm shell; interior edges %.4g → %.4g\n", ea,
+              eb, ia, ib);
+  EXPECT_LT(eb, ea);
+  EXPECT_LT(ib, 0.5 * ia);
+  for (size_t v = 0; v < mesh.num_vertices(); ++v) {
+    double sum = 0.0;
+    for (uint32_t k = 0; k < 8; ++k) sum += b.weights[v * 8 + k];
+    ASSERT_NEAR(sum, 1.0, 1e-5);
+  }
 }
 
 }  // namespace

@@ -1,4 +1,5 @@
 // `kdsm build`: body → KDSM, with the files a user opens and the later stages load.
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -35,9 +36,16 @@ const char* const kBuildHelp =
     "  --tet-size CM        finest BCC cube size, the tets' long edge (default 2)\n"
     "  --levels N           red refinement levels below the coarse cubes (default 3)\n"
     "  --influences K       skinning weights kept per tet vertex, 1..8 (default 4)\n"
+    "  --near-distance CM   tet vertices with φ below this take the nearest body surface's\n"
+    "                       weights; the rest are harmonic (default 1)\n"
+    "  --shell CM           > 0: only −shell < φ < near-distance takes them, the body's\n"
+    "                       interior is harmonic too (default 0: all of it takes them).\n"
+    "                       For Mixamo-style bodies: --shell 0.5 --near-distance 0\n"
+    "                       --influences 8 (bench/RESULTS.md, issue 20, item 8)\n"
     "  --mesher bcc|tetgen  red/green BCC (default) or TetGen (KDSM_WITH_TETGEN builds)\n"
     "  --report-poses N     skin the KDSM in N random upper-body poses (the pose sampler's\n"
-    "                       joint limits) and report inverted tets\n"
+    "                       joint limits) and report inverted tets, per pose and by the\n"
+    "                       joint that dominates them\n"
     "  --report-animation NAME  the same for every frame of one of the body's animations\n"
     "  --report-bvh FILE    the same for every frame of a BVH motion, retargeted by joint\n"
     "                       name (--name-map FILE: 'bvh_name body_name' lines)\n"
@@ -91,11 +99,31 @@ void report_poses(const build::Kdsm& k, const std::vector<body::Pose>& poses,
               kernels::to_string(kern.backend), "pose", "inverted", "fraction");
   size_t total = 0;
   tetmesh::TetMesh m = k.tets;
+  // Where the KDSM folds: inverted tets by the joint that dominates them (the largest
+  // weight summed over the tet's four vertices).
+  std::vector<uint32_t> dominant(m.num_tets(), 0);
+  {
+    std::vector<double> sum(nj, 0.0);
+    for (size_t t = 0; t < m.num_tets(); ++t) {
+      std::fill(sum.begin(), sum.end(), 0.0);
+      for (int c = 0; c < 4; ++c) {
+        const size_t v = m.tets[4 * t + size_t(c)];
+        for (uint32_t i = 0; i < k.influences; ++i) sum[k.joints[v * k.influences + i]] += k.weights[v * k.influences + i];
+      }
+      dominant[t] = uint32_t(std::max_element(sum.begin(), sum.end()) - sum.begin());
+    }
+  }
+  std::vector<size_t> by_joint(nj, 0), tets_of_joint(nj, 0);
+  for (uint32_t j : dominant) ++tets_of_joint[j];
   for (size_t b = 0; b < poses.size(); ++b) {
     std::copy(posed.begin() + long(b * m.vertices.size()), posed.begin() + long((b + 1) * m.vertices.size()),
               m.vertices.begin());
     size_t inverted = 0;
-    for (size_t t = 0; t < m.num_tets(); ++t) inverted += tetmesh::tet_volume(m, t) <= 0;
+    for (size_t t = 0; t < m.num_tets(); ++t) {
+      const bool flipped = tetmesh::tet_volume(m, t) <= 0;
+      inverted += flipped;
+      by_joint[dominant[t]] += flipped;
+    }
     total += inverted;
     const double fraction = double(inverted) / double(m.num_tets());
     std::printf("    %6zu %10zu %9.4f%%\n", b, inverted, 100 * fraction);
@@ -104,6 +132,15 @@ void report_poses(const build::Kdsm& k, const std::vector<body::Pose>& poses,
   std::printf("    mean %.1f inverted tets per pose (%.4f%%)\n", double(total) / double(poses.size()),
               100.0 * double(total) / double(poses.size() * m.num_tets()));
   io::write_atomically(csv, [&](std::ostream& out) { out << table.str(); });
+  std::vector<uint32_t> order(nj);
+  for (uint32_t j = 0; j < nj; ++j) order[j] = j;
+  std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return by_joint[a] > by_joint[b]; });
+  std::printf("    by dominant joint (inverted per pose; share of that joint's tets):\n");
+  for (size_t i = 0; i < std::min<size_t>(8, nj) && by_joint[order[i]] > 0; ++i) {
+    const uint32_t j = order[i];
+    std::printf("      %-24s %9.1f  %7.3f%%\n", k.body.skeleton.names[j].c_str(), double(by_joint[j]) / double(poses.size()),
+                100.0 * double(by_joint[j]) / double(poses.size() * tets_of_joint[j]));
+  }
 }
 
 }  // namespace
@@ -120,6 +157,8 @@ int run_build(Args& args) {
   config.red_green.fine_cube = cm(args, "--tet-size", config.red_green.fine_cube, 0.2, 20.0);
   config.red_green.levels = int(args.integer("--levels", uint64_t(config.red_green.levels), 0, 6));
   config.weights.influences = uint32_t(args.integer("--influences", config.weights.influences, 1, 8));
+  config.weights.near_distance = cm(args, "--near-distance", config.weights.near_distance, -5.0, 10.0);
+  config.weights.shell = cm(args, "--shell", config.weights.shell, 0.0, 30.0);
   config.mesher = args.text("--mesher", "bcc");
   const uint64_t report_n = args.integer("--report-poses", 0, 0, 10000);
   const std::optional<std::string> report_animation = args.value("--report-animation");

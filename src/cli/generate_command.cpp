@@ -229,6 +229,15 @@ int run_generate(Args& args) {
     std::printf("  %zu failed poses (manifest.json lists them), first: pose %zu: %s\n", r.failures.size(),
                 r.failures[0].first, r.failures[0].second.c_str());
   }
+  if (!r.uncovered.empty()) {
+    size_t n = 0;
+    for (const auto& u : r.uncovered) n += u.second;
+    std::printf("  coverage: %zu of %zu poses have cloth vertices in no KDSM tet (%zu vertex·poses; "
+                "manifest.json \"coverage\" names them), first: pose %zu, %zu vertices\n",
+                r.uncovered.size(), r.coverage_poses, n, r.uncovered[0].first, r.uncovered[0].second);
+  } else if (r.coverage_poses > 0) {
+    std::printf("  coverage: every cloth vertex of the %zu poses lies in a KDSM tet\n", r.coverage_poses);
+  }
   const std::string batches = r.device_batch ? ", device batches of " + std::to_string(r.device_batch) : "";
   std::printf("\nstages (this run's %zu poses, %zu chunks%s; manifest.json \"stages\"):\n%s", r.computed_poses,
               r.computed_chunks, batches.c_str(),

@@ -381,7 +381,7 @@ std::vector<kernels::StageTally> stage_table(const GenerateJob& job, const Gener
 
 // The finished run's summaries and manifest (the arrays renamed into place first).
 void write_summaries(const fs::path& out, const GenerateJob& job, const GenerateSettings& settings,
-                     const GenerateReport& report, const std::string& csv, std::vector<DatasetMeta::File> files) {
+                     GenerateReport& report, const std::string& csv, std::vector<DatasetMeta::File> files) {
   write_text(out / "stats.csv", csv);
   write_text(out / "table1.md", report.table.markdown());
   write_text(out / "table1.json", report.table.json());
@@ -404,6 +404,9 @@ void write_summaries(const fs::path& out, const GenerateJob& job, const Generate
   meta.files = std::move(files);
   meta.table = report.table;
   meta.failures = report.failures;
+  coverage_from_csv(csv, meta);
+  report.uncovered = meta.uncovered;
+  report.coverage_poses = meta.coverage_poses;
   meta.timings_json = timings_json(report);
   meta.stages_json = stage_table_json(report.stages, report.computed_poses, report.computed_chunks);
   write_dataset_meta(out, meta);
@@ -585,6 +588,9 @@ GenerateReport merge_datasets(const std::vector<fs::path>& shards, const fs::pat
   for (const auto& fl : meta.failures) failed.push_back(fl.first);
   std::sort(failed.begin(), failed.end());
   write_text(out / "split.json", split_json(meta.total, meta.seed, failed, 0, meta.total));
+  coverage_from_csv(csv, meta);
+  report.uncovered = meta.uncovered;
+  report.coverage_poses = meta.coverage_poses;
   meta.timings_json = "\"merged_shards\": " + std::to_string(parts.size());
   write_dataset_meta(out, meta);
   report.poses = meta.total;

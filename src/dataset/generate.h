@@ -95,6 +95,10 @@ struct GenerateReport {
   size_t device_fallbacks = 0;         // --backend auto: the Vulkan device failed, the CPU took over
   std::vector<std::pair<size_t, std::string>> failures;  // global pose, reason
   embed::Table1 table;
+  // Poses with cloth vertices in no deformed tet (pose, vertices), of coverage_poses
+  // computed ones (manifest.json "coverage"; DatasetMeta).
+  std::vector<std::pair<size_t, size_t>> uncovered;
+  size_t coverage_poses = 0;
   double seconds = 0, gt_seconds = 0;
   // Of seconds: the workers' set-up (the rest KDSM's BVH, Method 2's anchors, each worker's
   // kernels and runner), paid once a run, however many poses it has.

@@ -3,6 +3,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+#include <charconv>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -46,12 +48,54 @@ std::string shape_text(const std::vector<size_t>& s, const char* sep) {
   return o;
 }
 
+// Nine significant digits: one vertex in a million vertex·poses still shows.
+std::string fraction_text(double f) {
+  char b[32];
+  std::snprintf(b, sizeof(b), "%.9g", f);
+  return b;
+}
+
 }  // namespace
 
 size_t rejected_poses(const std::vector<std::pair<size_t, std::string>>& failures) {
   size_t n = 0;
   for (const auto& f : failures) n += f.second.find(kRejectedPrefix) != std::string::npos ? 1 : 0;
   return n;
+}
+
+void coverage_from_csv(const std::string& csv, DatasetMeta& m) {
+  m.uncovered.clear();
+  m.coverage_poses = 0;
+  std::istringstream in(csv);
+  std::string line;
+  auto fields = [](const std::string& l) {
+    std::vector<std::string> f(1);
+    for (char c : l) {
+      if (c == ',') f.emplace_back();
+      else f.back().push_back(c);
+    }
+    return f;
+  };
+  if (!std::getline(in, line)) return;
+  const std::vector<std::string> names = fields(line);
+  auto column = [&](const char* name) {
+    const auto it = std::find(names.begin(), names.end(), name);
+    return it == names.end() ? names.size() : size_t(it - names.begin());
+  };
+  const size_t pose = column("pose"), ok = column("ok"), c0 = column("candidates_0");
+  if (pose == names.size() || ok == names.size() || c0 == names.size()) return;
+  while (std::getline(in, line)) {
+    const std::vector<std::string> f = fields(line);
+    if (f.size() <= std::max({pose, ok, c0}) || f[ok] != "1") continue;
+    size_t p = 0, n = 0;
+    const auto parse = [](const std::string& t, size_t& v) {
+      const char* e = t.data() + t.size();
+      return !t.empty() && std::from_chars(t.data(), e, v).ptr == e;
+    };
+    if (!parse(f[pose], p) || !parse(f[c0], n)) continue;  // not one of ours: not counted
+    ++m.coverage_poses;
+    if (n > 0) m.uncovered.emplace_back(p, n);
+  }
 }
 
 void write_dataset_meta(const fs::path& out, const DatasetMeta& m) {
@@ -87,7 +131,16 @@ void write_dataset_meta(const fs::path& out, const DatasetMeta& m) {
     j << (i ? ", " : "") << "{\"pose\": " << m.failures[i].first << ", \"reason\": " << json_string(m.failures[i].second)
       << "}";
   }
-  j << "],\n  \"rejected\": " << rejected_poses(m.failures) << ",\n  \"table1\": " << m.table.json() << "}\n";
+  size_t uncovered = 0;
+  for (const auto& u : m.uncovered) uncovered += u.second;
+  const double vertex_poses = double(m.coverage_poses) * double(m.vertices);
+  j << "],\n  \"coverage\": {\"poses\": " << m.coverage_poses << ", \"poses_with_uncovered\": " << m.uncovered.size()
+    << ", \"uncovered_vertex_poses\": " << uncovered << ", \"covered_fraction\": "
+    << fraction_text(vertex_poses > 0 ? 1.0 - double(uncovered) / vertex_poses : 1.0) << ", \"uncovered\": [";
+  for (size_t i = 0; i < m.uncovered.size(); ++i) {
+    j << (i ? ", " : "") << "{\"pose\": " << m.uncovered[i].first << ", \"vertices\": " << m.uncovered[i].second << "}";
+  }
+  j << "]},\n  \"rejected\": " << rejected_poses(m.failures) << ",\n  \"table1\": " << m.table.json() << "}\n";
   io::write_atomically(out / "manifest.json", [&](std::ostream& o) { o << j.str(); });
 }
 

@@ -25,6 +25,11 @@ struct DatasetMeta {
   std::vector<File> files;
   embed::Table1 table;
   std::vector<std::pair<size_t, std::string>> failures;
+  // Coverage (issue 20): the poses with cloth vertices in no deformed tet, with how many,
+  // of `coverage_poses` computed poses. From stats.csv (coverage_from_csv); in
+  // manifest.json, not in dataset.txt (a merge counts its merged stats.csv again).
+  std::vector<std::pair<size_t, size_t>> uncovered;
+  size_t coverage_poses = 0;
   std::string timings_json;  // a JSON object's body
   // The run's per-stage table (stage_table.h: a JSON array), or empty (a merge). Not in
   // dataset.txt: it describes the run that wrote the manifest, not the data.
@@ -35,6 +40,10 @@ struct DatasetMeta {
 // holding this; the manifest counts them as "rejected".
 inline constexpr const char* kRejectedPrefix = "implausible ground truth: ";
 size_t rejected_poses(const std::vector<std::pair<size_t, std::string>>& failures);
+
+// Fills m.uncovered and m.coverage_poses from stats.csv's text (its header names the
+// columns pose, ok and candidates_0; a failed pose, ok = 0, is not counted).
+void coverage_from_csv(const std::string& csv, DatasetMeta& m);
 
 // Writes DIR/dataset.txt and DIR/manifest.json, each atomically.
 void write_dataset_meta(const std::filesystem::path& out, const DatasetMeta& m);

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <sstream>
 
 #include "cloth/pixel_image.h"
@@ -18,8 +19,9 @@ using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
 
 // stats.csv's columns, less the ground truth's (GenerateJob::gt_columns) and the last, error.
+// coverage: the share of the cloth's vertices with a candidate tet (1 − candidates_0 / V).
 const char* const kCsvColumns =
-    "pose,ok,inverted_tets,candidates_0,candidates_1,candidates_many,parents_0,parents_1,"
+    "pose,ok,inverted_tets,candidates_0,candidates_1,candidates_many,coverage,parents_0,parents_1,"
     "parents_many,largest_list,hybrid_single,hybrid_chosen,hybrid_validated,hybrid_morphed,"
     "hybrid_rounds,evaluated,error_method1_cm,error_method2_cm,error_hybrid_cm,ms_method1,"
     "ms_method2,ms_hybrid,ms_table,ms_images";
@@ -66,12 +68,17 @@ std::vector<float> method_d(GenMethod gm, const embed::PoseMethods& m) {
   return {};
 }
 
+double coverage(const embed::PoseStats& s) {
+  const size_t n = s.candidates[0] + s.candidates[1] + s.candidates[2];
+  return n ? 1.0 - double(s.candidates[0]) / double(n) : 1.0;
+}
+
 std::string stats_line(size_t p, bool eval, const embed::PoseMethods& m, const double (&ms)[5]) {
   const embed::PoseStats& s = m.method1.stats;
   std::ostringstream r;
   r.precision(6);
   r << p << ",1," << s.inverted_tets << ',' << s.candidates[0] << ',' << s.candidates[1] << ',' << s.candidates[2]
-    << ',' << s.parents[0] << ',' << s.parents[1] << ',' << s.parents[2] << ',' << s.largest_list << ','
+    << ',' << coverage(s) << ',' << s.parents[0] << ',' << s.parents[1] << ',' << s.parents[2] << ',' << s.largest_list << ','
     << m.hybrid.single << ',' << m.hybrid.chosen << ',' << m.hybrid.validated << ',' << m.hybrid.morphed << ','
     << m.hybrid.rounds << ',' << (eval ? 1 : 0) << ',';
   for (const embed::MethodStats* ms_ : {&m.table.method1, &m.table.method2, &m.table.hybrid}) {
@@ -136,7 +143,9 @@ PoseRow compute_row(embed::MethodsRunner& runner, const RowInputs& in, size_t p,
     o.error = e.what();
   }
   if (!o.error.empty()) {
-    o.csv = std::to_string(p) + ",0,,,,,,,,,,,,,,,,,,,,,,," + gt_fields(job.gt_columns, gt_csv) + one_line(o.error);
+    // pose, ok = 0, and every other column of kCsvColumns empty.
+    const std::string empty(size_t(std::count(kCsvColumns, kCsvColumns + std::strlen(kCsvColumns), ',')) - 1, ',');
+    o.csv = std::to_string(p) + ",0," + empty + gt_fields(job.gt_columns, gt_csv) + one_line(o.error);
   }
   return o;
 }

@@ -99,8 +99,10 @@ std::string settings_json(const BuildConfig& c, const body::Body& body) {
     << c.level_set.thickness * 100 << ", \"margin_cm\": " << c.level_set.margin * 100
     << ", \"fine_cube_cm\": " << c.red_green.fine_cube * 100 << ", \"levels\": " << c.red_green.levels
     << ", \"band_inside_cm\": " << c.red_green.band_inside * 100
-    << ", \"near_distance_cm\": " << c.weights.near_distance * 100
-    << ", \"influences\": " << c.weights.influences << "}";
+    << ", \"near_distance_cm\": " << c.weights.near_distance * 100;
+  // Only when set, so that a default build's settings (and the sample's file) read as before.
+  if (c.weights.shell > 0) o << ", \"shell_cm\": " << c.weights.shell * 100;
+  o << ", \"influences\": " << c.weights.influences << "}";
   return o.str();
 }
 

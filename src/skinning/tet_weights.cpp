@@ -38,7 +38,8 @@ TetWeights run_tet_weights(const TetWeightsConfig& config, const tetmesh::TetMes
     fixed[v] = 1;
   };
   for (size_t v = 0; v < nv; ++v) {
-    if (ls.phi.sample(position(v)) < config.near_distance) nearest_surface(v);
+    const double phi = ls.phi.sample(position(v));
+    if (phi < config.near_distance && (config.shell <= 0 || phi > -config.shell)) nearest_surface(v);
   }
 
   // Edge graph of the tets.

@@ -20,6 +20,9 @@ namespace kdsm::skinning {
 
 struct TetWeightsConfig {
   double near_distance = 0.01;  // φ below this (metres) takes nearest-surface weights
+  // > 0: only the shell −shell < φ < near_distance takes them; deeper vertices are
+  // harmonic too (metres). 0: every vertex inside the body takes them.
+  double shell = 0.0;
   uint32_t influences = 4;      // K kept, 1..8
 };
 
