@@ -106,15 +106,19 @@ TEST(PoseRows, ARowHoldsWhatTheMethodsGave) {
   EXPECT_EQ(row.images[0], image.data);
   // The stats line: the pose, ok, the Method 1 and hybrid counts, evaluated (table_poses 0).
   const std::vector<std::string> f = fields(row.csv);
-  ASSERT_EQ(f.size(), 25u);  // stats_header's columns (no ground-truth ones), `error` empty
+  ASSERT_EQ(f.size(), 26u);  // stats_header's columns (no ground-truth ones), `error` empty
   EXPECT_EQ(f.size(), fields(dataset::stats_header(w.job)).size());
-  EXPECT_EQ(f[24], "");
+  EXPECT_EQ(f[25], "");
   EXPECT_EQ(f[0], "1");
   EXPECT_EQ(f[1], "1");
   EXPECT_EQ(f[2], std::to_string(m.method1.stats.inverted_tets));
-  EXPECT_EQ(f[6], std::to_string(m.method1.stats.parents[0]));
-  EXPECT_EQ(f[13], std::to_string(m.hybrid.morphed));
-  EXPECT_EQ(f[15], "1");
+  EXPECT_EQ(f[3], std::to_string(m.method1.stats.candidates[0]));
+  // coverage: the share of the cloth's vertices with a candidate, to the row's 6 digits.
+  const double nv = double(w.job.rest_cloth.size() / 3);
+  EXPECT_NEAR(std::stod(f[6]), 1.0 - double(m.method1.stats.candidates[0]) / nv, 1e-6);
+  EXPECT_EQ(f[7], std::to_string(m.method1.stats.parents[0]));
+  EXPECT_EQ(f[14], std::to_string(m.hybrid.morphed));
+  EXPECT_EQ(f[16], "1");
   EXPECT_EQ(row.table.poses, 1u);
   EXPECT_EQ(row.table.evaluated, 1u);
 }
