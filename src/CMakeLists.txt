@@ -34,6 +34,7 @@ add_library(kdsm_core STATIC
   skinning/tet_weights.cpp
   io/vtu.cpp
   kdsm/build.cpp
+  kdsm/cloth_reach.cpp
   cloth/tshirt.cpp
   cloth/pixel_map.cpp
   cloth/pixel_image.cpp

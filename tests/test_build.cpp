@@ -7,8 +7,14 @@
 
 #include "body/mannequin.h"
 #include "error.h"
+#include "body/closest_point.h"
+#include "dataset/pose_sampler.h"
 #include "kdsm/build.h"
+#include "kdsm/cloth_reach.h"
 #include "kdsm_fixture.h"
+
+#include <Eigen/Dense>
+#include <random>
 
 namespace kdsm {
 namespace {
@@ -160,6 +166,76 @@ TEST(Build, TetgenMesherIsUsedOrClearlyUnavailable) {
 #endif
   c.mesher = "delaunay";
   EXPECT_THROW(build::run_build(c, mannequin(), nullptr), Error);
+}
+
+TEST(ClothReach, IsEachPointsDistanceToThePosedBodyByBruteForce) {
+  // cloth_reach (what `kdsm build --fit-gt` sets δ from) against an oracle written here:
+  // the body posed by LBS in the test, and each point's distance to every triangle.
+  const body::Body& b = mannequin();
+  const body::BodyMesh& m = b.mesh;
+  dataset::PoseSampler sampler(b.skeleton, 7);
+  std::vector<body::Pose> poses;
+  for (int i = 0; i < 3; ++i) poses.push_back(sampler.next().pose);
+  const size_t n = 150;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> offset(-0.15, 0.15);
+  std::uniform_int_distribution<size_t> pick(0, m.num_vertices() - 1);
+  std::vector<std::vector<float>> points(poses.size());
+  std::vector<double> oracle;
+  double worst = -1;
+  size_t worst_pose = 0, worst_vertex = 0;
+  for (size_t p = 0; p < poses.size(); ++p) {
+    std::vector<float> transforms;
+    body::append_skinning_transforms(b.skeleton, poses[p], transforms);
+    std::vector<Eigen::Vector3d> posed(m.num_vertices());
+    for (size_t v = 0; v < m.num_vertices(); ++v) {
+      Eigen::Vector3d x = Eigen::Vector3d::Zero();
+      const Eigen::Vector3d r(m.vertices[3 * v], m.vertices[3 * v + 1], m.vertices[3 * v + 2]);
+      for (uint32_t i = 0; i < body::kBodyInfluences; ++i) {
+        const float* t = &transforms[12 * m.joints[v * body::kBodyInfluences + i]];
+        const Eigen::Vector3d moved(t[0] * r[0] + t[1] * r[1] + t[2] * r[2] + t[3],
+                                    t[4] * r[0] + t[5] * r[1] + t[6] * r[2] + t[7],
+                                    t[8] * r[0] + t[9] * r[1] + t[10] * r[2] + t[11]);
+        x += double(m.weights[v * body::kBodyInfluences + i]) * moved;
+      }
+      posed[v] = x;
+    }
+    for (size_t i = 0; i < n; ++i) {  // points scattered up to 26 cm around posed body vertices
+      const Eigen::Vector3d q = posed[pick(rng)] + Eigen::Vector3d(offset(rng), offset(rng), offset(rng));
+      for (int c = 0; c < 3; ++c) points[p].push_back(float(q[c]));
+      const Eigen::Vector3d qf(points[p][3 * i], points[p][3 * i + 1], points[p][3 * i + 2]);
+      double best = INFINITY;
+      for (size_t f = 0; f < m.num_triangles(); ++f) {
+        const body::ClosestPoint cp = body::closest_on_triangle(qf, posed[m.triangles[3 * f]], posed[m.triangles[3 * f + 1]],
+                                                                posed[m.triangles[3 * f + 2]]);
+        best = std::min(best, (cp.point - qf).norm());
+      }
+      oracle.push_back(best);
+      if (best > worst) {
+        worst = best;
+        worst_pose = p;
+        worst_vertex = i;
+      }
+    }
+  }
+  const kernels::Kernels k = kernels::make_kernels({kernels::Backend::kCpu});
+  size_t calls = 0;
+  const build::ClothReach r = build::cloth_reach(
+      b, poses, n, [&](size_t p) { return points[p]; }, k, [&](size_t) { ++calls; });
+  EXPECT_EQ(calls, poses.size());
+  EXPECT_EQ(r.poses, poses.size());
+  EXPECT_EQ(r.vertices, n);
+  std::sort(oracle.begin(), oracle.end());
+  std::printf("reach: max %.4f m (oracle %.4f), median %.4f (oracle %.4f)\n", r.max, worst, r.p50,
+              oracle[(oracle.size() - 1) / 2]);
+  EXPECT_GT(worst, 0.05);  // the points reach well out: the max is not a trivial zero
+  EXPECT_NEAR(r.max, worst, 1e-5);
+  EXPECT_EQ(r.pose, worst_pose);
+  EXPECT_EQ(r.vertex, worst_vertex);
+  EXPECT_NEAR(r.p50, oracle[(oracle.size() - 1) / 2], 1e-5);
+  EXPECT_NEAR(r.p99, oracle[size_t(0.99 * double(oracle.size() - 1))], 1e-5);
+  // A ground truth of the wrong size is refused, naming the pose.
+  EXPECT_THROW(build::cloth_reach(b, poses, n + 1, [&](size_t p) { return points[p]; }, k), Error);
 }
 
 }  // namespace

@@ -1,6 +1,8 @@
 // `kdsm build`: body → KDSM, with the files a user opens and the later stages load.
 #include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <functional>
 #include <cstdio>
 #include <filesystem>
 #include <random>
@@ -15,7 +17,10 @@
 #include "io/atomic_file.h"
 #include "io/ply.h"
 #include "io/vtu.h"
+#include "dataset/manifest.h"
+#include "io/npy.h"
 #include "kdsm/build.h"
+#include "kdsm/cloth_reach.h"
 
 namespace kdsm::cli {
 
@@ -43,6 +48,11 @@ const char* const kBuildHelp =
     "                       For Mixamo-style bodies: --shell 0.5 --near-distance 0\n"
     "                       --influences 8 (bench/RESULTS.md, issue 20, item 8)\n"
     "  --mesher bcc|tetgen  red/green BCC (default) or TetGen (KDSM_WITH_TETGEN builds)\n"
+    "  --fit-gt DIR         choose δ from ground truth: DIR's gt.npy (N×V×3) and rotations.npy\n"
+    "                       (a kdsm generate or simulate output); δ = the largest distance of\n"
+    "                       a cloth vertex from the body in its own pose + --fit-margin,\n"
+    "                       rounded up to 0.5 cm (poses the dataset failed are left out)\n"
+    "  --fit-margin CM      added to the cloth's reach (default 1)\n"
     "  --report-poses N     skin the KDSM in N random upper-body poses (the pose sampler's\n"
     "                       joint limits) and report inverted tets, per pose and by the\n"
     "                       joint that dominates them\n"
@@ -143,6 +153,69 @@ void report_poses(const build::Kdsm& k, const std::vector<body::Pose>& poses,
   }
 }
 
+// --fit-gt: δ from the ground truth in DIR (cloth_reach.h). Sets config's thickness and
+// returns build.json's "fit" object.
+std::string fit_thickness(const std::filesystem::path& dir, double margin, const body::Body& body,
+                          const kernels::KernelOptions& options, build::BuildConfig& config,
+                          const std::function<void(const std::string&)>& progress) {
+  const std::filesystem::path gt_path = dir / "gt.npy", rot_path = dir / "rotations.npy";
+  for (const auto& p : {gt_path, rot_path}) {
+    if (!std::filesystem::exists(p)) throw Error("fit", ErrorKind::kInput, p.string() + ": missing (--fit-gt needs gt.npy and rotations.npy)");
+  }
+  std::vector<std::string> pose_errors;
+  const std::vector<body::Pose> all = dataset::read_pose_rotations(rot_path, body.skeleton, pose_errors);
+  const io::NpyRowReader gt(gt_path);
+  if (gt.shape().size() != 3 || gt.shape()[2] != 3) throw Error("fit", ErrorKind::kInput, gt_path.string() + ": not N×V×3");
+  if (gt.rows() != all.size()) {
+    throw Error("fit", ErrorKind::kInput, gt_path.string() + " has " + std::to_string(gt.rows()) + " poses, " +
+                                              rot_path.string() + " " + std::to_string(all.size()));
+  }
+  // A finished dataset's failed poses (rejected ground truth is kept in gt.npy) are left out.
+  std::vector<char> skip(all.size(), 0);
+  for (size_t p = 0; p < all.size(); ++p) skip[p] = !pose_errors[p].empty();
+  if (std::filesystem::exists(dir / "dataset.txt")) {
+    const dataset::DatasetMeta meta = dataset::read_dataset_meta(dir);
+    for (const auto& f : meta.failures) {
+      if (f.first >= meta.begin && f.first - meta.begin < skip.size()) skip[f.first - meta.begin] = 1;
+    }
+  }
+  std::vector<body::Pose> poses;
+  std::vector<size_t> rows;
+  for (size_t p = 0; p < all.size(); ++p) {
+    if (!skip[p]) {
+      poses.push_back(all[p]);
+      rows.push_back(p);
+    }
+  }
+  if (poses.empty()) throw Error("fit", ErrorKind::kInput, dir.string() + ": no usable pose to fit δ to");
+  kernels::Kernels kern = kernels::make_kernels(options);
+  if (!kern.notice.empty()) std::fprintf(stderr, "%s\n", kern.notice.c_str());
+  const size_t nv = gt.shape()[1];
+  const build::ClothReach r = build::cloth_reach(
+      body, poses, nv, [&](size_t i) { return gt.read_rows(rows[i], 1); }, kern,
+      [&](size_t i) {
+        if ((i + 1) % 100 == 0 || i + 1 == poses.size()) progress("fit: " + std::to_string(i + 1) + " of " + std::to_string(poses.size()) + " poses");
+      });
+  const double delta = std::ceil((r.max + margin) * 200.0 - 1e-9) / 200.0;
+  if (delta > 0.30) {
+    throw Error("fit", ErrorKind::kInput,
+                gt_path.string() + ": pose " + std::to_string(rows[r.pose]) + " vertex " + std::to_string(r.vertex) +
+                    " lies " + std::to_string(r.max * 100) + " cm from the body; the KDSM's thickness is at most 30 cm");
+  }
+  config.level_set.thickness = delta;
+  char line[256];
+  std::snprintf(line, sizeof(line), "fit: the cloth reaches %.2f cm from the body (pose %zu, vertex %zu; p99 %.2f, median %.2f cm) → δ = %.1f cm",
+                r.max * 100, rows[r.pose], r.vertex, r.p99 * 100, r.p50 * 100, delta * 100);
+  progress(line);
+  std::ostringstream j;
+  j << "{\"gt\": " << dataset::json_string(gt_path.string()) << ", \"poses\": " << r.poses
+    << ", \"left_out\": " << (all.size() - poses.size()) << ", \"reach_max_cm\": " << r.max * 100
+    << ", \"reach_p99_cm\": " << r.p99 * 100 << ", \"reach_median_cm\": " << r.p50 * 100
+    << ", \"worst_pose\": " << rows[r.pose] << ", \"worst_vertex\": " << r.vertex << ", \"margin_cm\": " << margin * 100
+    << ", \"thickness_cm\": " << delta * 100 << "}";
+  return j.str();
+}
+
 }  // namespace
 
 int run_build(Args& args) {
@@ -165,6 +238,11 @@ int run_build(Args& args) {
   const std::optional<std::string> report_bvh = args.value("--report-bvh");
   const std::optional<std::string> name_map = args.value("--name-map");
   const uint64_t seed = args.integer("--seed", 1, 0, UINT64_MAX);
+  const std::optional<std::string> fit_gt = args.value("--fit-gt");
+  const double fit_margin = cm(args, "--fit-margin", 0.01, 0.0, 30.0);
+  if (fit_gt && args.value("--thickness")) {
+    throw Error("cli", ErrorKind::kUsage, "kdsm build takes --thickness or --fit-gt, not both");
+  }
   const kernels::KernelOptions backend = read_backend_options(args);
   args.finish();
   if (sample == bool(body_file)) {
@@ -211,8 +289,12 @@ int run_build(Args& args) {
     for (uint64_t i = 0; i < report_n; ++i) poses.push_back(sampler.next().pose);
   }
 
+  std::string fit_json;
+  if (fit_gt) fit_json = fit_thickness(*fit_gt, fit_margin, body, backend, config, progress);
+
   build::BuildReport report;
   const build::Kdsm k = build::run_build(config, body, &report, progress);
+  report.fit_json = fit_json;
 
   build::write_kdsm((dir / "model.kdsm").string(), k);
   std::vector<io::VtuArray> point_data(2), cell_data(4);

@@ -122,6 +122,7 @@ std::string report_json(const BuildConfig& c, const Kdsm& k, const BuildReport& 
     << "], \"volume_cm3\": [" << r.quality.min_volume * 1e6 << ", " << r.quality.max_volume * 1e6
     << "], \"edge_cm\": [" << r.quality.min_edge * 100 << ", " << r.quality.max_edge * 100
     << "], \"inverted\": " << r.quality.inverted << "},\n";
+  if (!r.fit_json.empty()) o << "  \"fit\": " << r.fit_json << ",\n";
   o << "  \"grid\": [" << r.grid.x() << ", " << r.grid.y() << ", " << r.grid.z() << "],\n";
   o << "  \"region_cm\": {\"min\": [" << r.region_min.x() * 100 << ", " << r.region_min.y() * 100 << ", "
     << r.region_min.z() * 100 << "], \"max\": [" << r.region_max.x() * 100 << ", " << r.region_max.y() * 100

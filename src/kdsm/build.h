@@ -27,6 +27,8 @@ struct BuildReport {
   tetmesh::TetQuality quality;
   tetmesh::RedGreenStats red_green;
   size_t near_vertices = 0, harmonic_vertices = 0;
+  // How δ was chosen from ground truth (`kdsm build --fit-gt`): a JSON object, or empty.
+  std::string fit_json;
 };
 
 // progress(step) is called with a line at the end of each step (for stderr).
