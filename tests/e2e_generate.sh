@@ -119,6 +119,27 @@ for r in rows:
 print("%d poses named, %d vertex-poses, %d rows agree" % (len(named), total, len(rows)))
 ' "$work/cover" "$work/cover_want.json"
 
+# The KDSM's thickness from the ground truth (kdsm build --fit-gt): δ is the cloth's reach
+# plus the margin, rounded up to 0.5 cm, and build.json says so; 16 of the run's poses,
+# evenly spread. A coarse build keeps it quick; the reach itself is checked against brute
+# force in tests/test_build.cpp.
+check fit-build 0 "kdsm build: mannequin" -- "$kdsm" build --sample --out "$work/fit" --fit-gt "$work/full" \
+  --fit-margin 2 --fit-poses 16 --spacing 2 --tet-size 4 --levels 2 --backend cpu
+pycheck fit-thickness '
+import json, math, sys
+b = json.load(open(sys.argv[1] + "/build.json"))
+f = b["fit"]
+n = int(sys.argv[2])
+assert f["poses"] == 16 and f["of"] == n and f["left_out"] == n - 16 and f["margin_cm"] == 2, f
+assert 0.5 < f["reach_median_cm"] <= f["reach_p99_cm"] <= f["reach_max_cm"] < 20, f
+want = math.ceil((f["reach_max_cm"] + 2) * 2 - 1e-7) / 2
+assert abs(f["thickness_cm"] - want) < 1e-6 and abs(b["settings"]["thickness_cm"] - want) < 1e-6, (f, want)
+print("reach %.2f cm, delta %.1f cm" % (f["reach_max_cm"], want))
+' "$work/fit" $n
+check fit-not-both 2 "--thickness or --fit-gt, not both" -- "$kdsm" build --sample --out "$work/fit2" \
+  --fit-gt "$work/full" --thickness 10
+check fit-missing 3 "gt.npy: missing" -- "$kdsm" build --sample --out "$work/fit2" --fit-gt "$work/previews_none"
+
 # Determinism: the same inputs on one thread (GT and KDSM from the first run).
 data="--kdsm $work/full/model.kdsm --gt $work/full/gt.npy --poses $work/full/rotations.npy"
 check one-thread 0 "kdsm generate: $n poses" -- "$kdsm" generate --out "$work/again" $data \

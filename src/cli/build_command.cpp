@@ -53,6 +53,8 @@ const char* const kBuildHelp =
     "                       a cloth vertex from the body in its own pose + --fit-margin,\n"
     "                       rounded up to 0.5 cm (poses the dataset failed are left out)\n"
     "  --fit-margin CM      added to the cloth's reach (default 1)\n"
+    "  --fit-poses N        measure N of the poses, evenly spread (default 0: all; ~0.1 s a\n"
+    "                       pose on the sample)\n"
     "  --report-poses N     skin the KDSM in N random upper-body poses (the pose sampler's\n"
     "                       joint limits) and report inverted tets, per pose and by the\n"
     "                       joint that dominates them\n"
@@ -155,7 +157,7 @@ void report_poses(const build::Kdsm& k, const std::vector<body::Pose>& poses,
 
 // --fit-gt: δ from the ground truth in DIR (cloth_reach.h). Sets config's thickness and
 // returns build.json's "fit" object.
-std::string fit_thickness(const std::filesystem::path& dir, double margin, const body::Body& body,
+std::string fit_thickness(const std::filesystem::path& dir, double margin, size_t at_most, const body::Body& body,
                           const kernels::KernelOptions& options, build::BuildConfig& config,
                           const std::function<void(const std::string&)>& progress) {
   const std::filesystem::path gt_path = dir / "gt.npy", rot_path = dir / "rotations.npy";
@@ -188,6 +190,17 @@ std::string fit_thickness(const std::filesystem::path& dir, double margin, const
     }
   }
   if (poses.empty()) throw Error("fit", ErrorKind::kInput, dir.string() + ": no usable pose to fit δ to");
+  if (at_most > 0 && at_most < poses.size()) {  // evenly spread: pose i · n / at_most
+    std::vector<body::Pose> some;
+    std::vector<size_t> some_rows;
+    for (size_t i = 0; i < at_most; ++i) {
+      const size_t k = i * poses.size() / at_most;
+      some.push_back(poses[k]);
+      some_rows.push_back(rows[k]);
+    }
+    poses = std::move(some);
+    rows = std::move(some_rows);
+  }
   kernels::Kernels kern = kernels::make_kernels(options);
   if (!kern.notice.empty()) std::fprintf(stderr, "%s\n", kern.notice.c_str());
   const size_t nv = gt.shape()[1];
@@ -209,7 +222,7 @@ std::string fit_thickness(const std::filesystem::path& dir, double margin, const
   progress(line);
   std::ostringstream j;
   j << "{\"gt\": " << dataset::json_string(gt_path.string()) << ", \"poses\": " << r.poses
-    << ", \"left_out\": " << (all.size() - poses.size()) << ", \"reach_max_cm\": " << r.max * 100
+    << ", \"of\": " << all.size() << ", \"left_out\": " << (all.size() - poses.size()) << ", \"reach_max_cm\": " << r.max * 100
     << ", \"reach_p99_cm\": " << r.p99 * 100 << ", \"reach_median_cm\": " << r.p50 * 100
     << ", \"worst_pose\": " << rows[r.pose] << ", \"worst_vertex\": " << r.vertex << ", \"margin_cm\": " << margin * 100
     << ", \"thickness_cm\": " << delta * 100 << "}";
@@ -240,6 +253,7 @@ int run_build(Args& args) {
   const uint64_t seed = args.integer("--seed", 1, 0, UINT64_MAX);
   const std::optional<std::string> fit_gt = args.value("--fit-gt");
   const double fit_margin = cm(args, "--fit-margin", 0.01, 0.0, 30.0);
+  const size_t fit_poses = size_t(args.integer("--fit-poses", 0, 0, 100000000));
   if (fit_gt && args.value("--thickness")) {
     throw Error("cli", ErrorKind::kUsage, "kdsm build takes --thickness or --fit-gt, not both");
   }
@@ -290,7 +304,7 @@ int run_build(Args& args) {
   }
 
   std::string fit_json;
-  if (fit_gt) fit_json = fit_thickness(*fit_gt, fit_margin, body, backend, config, progress);
+  if (fit_gt) fit_json = fit_thickness(*fit_gt, fit_margin, fit_poses, body, backend, config, progress);
 
   build::BuildReport report;
   const build::Kdsm k = build::run_build(config, body, &report, progress);
