@@ -19,6 +19,12 @@ check train-hybrid 0 'after 6 epochs' -- "$kdsm" train --data "$work/data" --out
   --epochs 6 --batch 16 --threads 2
 check train-uvn 0 'after 3 epochs' -- "$kdsm" train --data "$work/data" --out "$work/uvn.safetensors" \
   --epochs 3 --batch 16 --target uvn --quiet
+# To convergence: the schedule and the stop are flags; MODEL names the epoch it holds.
+check train-converge 0 'after [0-9]+ epochs( \(early stop\))?: holds epoch [0-9]+' -- "$kdsm" train \
+  --data "$work/data" --out "$work/conv.safetensors" --epochs 4 --batch 16 --target uvn --patience 1 \
+  --lr-schedule plateau --lr-patience 0 --quiet
+check train-bad-schedule 2 'expected constant or plateau' -- "$kdsm" train --data "$work/data" \
+  --out "$work/bad.safetensors" --lr-schedule cosine
 pycheck model-in-numpy '
 import json, struct, sys, numpy as np
 b = open(sys.argv[1], "rb").read()

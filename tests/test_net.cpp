@@ -244,6 +244,83 @@ TEST(Training, ACheckpointResumesToTheSameLoss) {
   fs::remove_all(d);
 }
 
+// The schedule as a function of the history, worked by hand: rate cut by half after more
+// than lr_patience epochs without a relative 1e-4 improvement, never below min_lr; the
+// best epoch the strictly lowest loss; the stop once `patience` epochs pass without one.
+TEST(Training, TheScheduleReplaysTheHistoryAsWorkedByHand) {
+  net::TrainConfig c;
+  c.learning_rate = 1e-3f;
+  c.schedule = "plateau";
+  c.lr_patience = 1;
+  c.lr_factor = 0.5f;
+  c.min_lr = 2e-4f;
+  c.patience = 3;
+  const double val[] = {1.0, 0.8, 0.8, 0.81, 0.79999, 0.9, 0.95, 0.96};
+  std::vector<net::EpochReport> h;
+  for (uint32_t e = 0; e < 8; ++e) h.push_back({e + 1, 1.0, val[e], 0.0, 0.0});
+  auto first = [&](size_t n) { return net::replay_schedule(c, std::vector<net::EpochReport>(h.begin(), h.begin() + long(n))); };
+  // Epochs 1, 2 improve; 3 and 4 do not: the second bad epoch (> 1) halves the rate.
+  EXPECT_FLOAT_EQ(first(3).learning_rate, 1e-3f);
+  EXPECT_FLOAT_EQ(first(4).learning_rate, 5e-4f);
+  EXPECT_EQ(first(4).best_epoch, 2u);
+  EXPECT_FALSE(first(4).stop);
+  // 0.79999 is the lowest loss (best weights) but not by 1e-4 relative: epoch 2 was the
+  // last improvement, and 5 − 2 = 3 epochs without one fire the stop.
+  EXPECT_EQ(first(5).best_epoch, 5u);
+  EXPECT_DOUBLE_EQ(first(5).best_val, 0.79999);
+  EXPECT_TRUE(first(5).stop);
+  // Two more cuts (epochs 6 and 8), the last held at min_lr.
+  const net::TrainSchedule all = first(8);
+  EXPECT_FLOAT_EQ(all.learning_rate, 2e-4f);
+  EXPECT_EQ(all.reductions, 3u);
+  // The constant schedule keeps the rate; no patience, no stop; a NaN epoch is never best.
+  c.schedule = "constant";
+  c.patience = 0;
+  EXPECT_FLOAT_EQ(first(8).learning_rate, 1e-3f);
+  EXPECT_FALSE(first(8).stop);
+  h[0].val_loss = NAN;
+  EXPECT_EQ(first(1).best_epoch, 0u);
+  EXPECT_EQ(first(2).best_epoch, 2u);
+}
+
+// With --patience the run stops by itself, and MODEL holds the best epoch's weights: those
+// of a fresh run of exactly that many epochs (training is deterministic: see the resume
+// test), not the last epoch's.
+TEST(Training, AnEarlyStopKeepsTheBestEpochsWeights) {
+  const fs::path d = tiny_dataset("early", 96, 16);
+  net::TrainConfig c = tiny_config(60);
+  c.learning_rate = 1e-2f;
+  c.patience = 2;
+  c.schedule = "plateau";
+  c.lr_patience = 0;
+  const net::TrainReport r = net::run_train(c, d, d / "early.safetensors", false, kQuiet, kNoProgress);
+  ASSERT_TRUE(r.schedule.stop) << r.epochs.size() << " epochs";
+  ASSERT_LT(r.epochs.size(), 60u);
+  const uint32_t best = r.schedule.best_epoch;
+  ASSERT_GT(best, 0u);
+  ASSERT_LT(best, r.epochs.back().epoch);  // the stop came after the best: the test can tell them apart
+  for (const net::EpochReport& e : r.epochs) EXPECT_GE(e.val_loss, r.epochs[best - 1].val_loss);
+  EXPECT_GE(r.schedule.reductions, 1u);
+  std::printf("early stop after %zu epochs, best epoch %u, %u rate cuts\n", r.epochs.size(), best,
+              r.schedule.reductions);
+  const net::Network m = net::read_model(d / "early.safetensors");
+  EXPECT_EQ(m.info.at("best_epoch"), std::to_string(best));
+  EXPECT_EQ(m.info.at("epochs"), std::to_string(r.epochs.size()));
+  EXPECT_EQ(m.info.at("stopped_early"), "1");
+  // The same schedule stopped at the best epoch: the same weights.
+  net::TrainConfig upto = c;
+  upto.epochs = best;
+  upto.patience = 0;  // the key differs, so no checkpoint is shared: a fresh run
+  const fs::path other = d / "upto";
+  fs::create_directories(other);
+  net::run_train(upto, d, other / "b.safetensors", false, kQuiet, kNoProgress);
+  const net::Network b = net::read_model(other / "b.safetensors");
+  for (size_t l = 0; l < m.layers.size(); ++l) {
+    EXPECT_LT(kernels::conv_relative_error(m.layers[l].weight, b.layers[l].weight), 1e-6) << "layer " << l;
+  }
+  fs::remove_all(d);
+}
+
 // A damaged checkpoint (its epoch written as a float too large for a count) is refused as
 // input, naming the file and the field, before anything is converted.
 TEST(Training, ADamagedCheckpointIsRefused) {

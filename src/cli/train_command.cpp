@@ -14,7 +14,8 @@ namespace kdsm::cli {
 const char* const kTrainHelp =
     "usage: kdsm train --data DIR --out MODEL [--epochs N] [--batch B] [--preset small|paper]\n"
     "                  [--target hybrid|method1|method2|uvn] [--lr RATE] [--seed S] [--threads T]\n"
-    "                  [--max-train N] [--resume] [--quiet]\n"
+    "                  [--max-train N] [--patience P] [--lr-schedule constant|plateau]\n"
+    "                  [--lr-patience N] [--lr-factor F] [--min-lr RATE] [--resume] [--quiet]\n"
     "\n"
     "Trains the network that maps the 90 pose inputs to the 6×R×R images of d(θ) (the paper's\n"
     "§7, after Jin et al.) on a dataset made by `kdsm generate` (DIR): its training rows\n"
@@ -26,7 +27,12 @@ const char* const kTrainHelp =
     "safetensors file: weights, architecture, normalisation; see src/net/model_file.h),\n"
     "MODEL.ckpt/ (the checkpoint) and MODEL.loss.png (the loss curve). --resume continues\n"
     "from the checkpoint, also after Ctrl-C (which stops after the current batch, saving it;\n"
-    "exit code 130). Needs a build with libtorch (KDSM_WITH_TORCH).\n";
+    "exit code 130). MODEL always holds the weights of the epoch with the lowest validation\n"
+    "loss (its info says which: best_epoch). To convergence: --patience P stops once the\n"
+    "validation loss has not improved (relative 1e-4) for P epochs (default 0: every epoch\n"
+    "runs); --lr-schedule plateau multiplies the rate by --lr-factor (default 0.5) once it has\n"
+    "not improved for more than --lr-patience epochs (default 3), down to --min-lr (default\n"
+    "1e-6). Needs a build with libtorch (KDSM_WITH_TORCH).\n";
 
 int run_train(Args& args) {
   const std::optional<std::string> data = args.value("--data"), out = args.value("--out");
@@ -40,6 +46,11 @@ int run_train(Args& args) {
   c.threads = int(args.integer("--threads", 0, 0, 1024));
   c.max_train = args.integer("--max-train", 0, 0, UINT64_MAX);
   c.learning_rate = float(args.real("--lr", c.learning_rate, 0.0, 1.0));
+  c.patience = uint32_t(args.integer("--patience", c.patience, 0, 100000));
+  c.schedule = args.text("--lr-schedule", c.schedule);
+  c.lr_patience = uint32_t(args.integer("--lr-patience", c.lr_patience, 0, 100000));
+  c.lr_factor = float(args.real("--lr-factor", c.lr_factor, 0.0, 1.0));
+  c.min_lr = float(args.real("--min-lr", c.min_lr, 0.0, 1.0));
   const bool resume = args.flag("--resume"), quiet = args.flag("--quiet");
   args.finish();
   if (!data || !out) throw Error("cli", ErrorKind::kUsage, "kdsm train needs --data DIR and --out MODEL");
@@ -61,8 +72,11 @@ int run_train(Args& args) {
   if (progress) progress->finish();
   if (!r.epochs.empty()) {
     const net::EpochReport& e = r.epochs.back();
-    std::printf("kdsm train: %s after %u epochs: validation loss %.5f, RMS %.3f cm (%zu parameters)\n", out->c_str(),
-                e.epoch, e.val_loss, e.val_rms_cm, r.parameters);
+    const net::EpochReport& b = r.schedule.best_epoch > 0 ? r.epochs[r.schedule.best_epoch - 1] : e;
+    std::printf("kdsm train: %s after %u epochs%s: holds epoch %u, validation loss %.5f, RMS %.3f cm (%zu parameters; "
+                "final rate %.3g after %u cuts)\n",
+                out->c_str(), e.epoch, r.schedule.stop ? " (early stop)" : "", b.epoch, b.val_loss, b.val_rms_cm,
+                r.parameters, double(r.schedule.learning_rate), r.schedule.reductions);
   }
   return 0;
 #else

@@ -134,10 +134,23 @@ void normalisation(const TrainingData& data, const std::vector<size_t>& rows, st
 }
 
 std::string key_of(const TrainConfig& c, const TrainingData& data) {
-  return "preset=" + c.preset + " target=" + c.target + " batch=" + std::to_string(c.batch) +
-         " lr=" + std::to_string(c.learning_rate) + " seed=" + std::to_string(c.seed) +
-         " max_train=" + std::to_string(c.max_train) + " rows=" + std::to_string(data.rows()) +
-         " resolution=" + std::to_string(data.resolution());
+  std::string key = "preset=" + c.preset + " target=" + c.target + " batch=" + std::to_string(c.batch) +
+                    " lr=" + std::to_string(c.learning_rate) + " seed=" + std::to_string(c.seed) +
+                    " max_train=" + std::to_string(c.max_train) + " rows=" + std::to_string(data.rows()) +
+                    " resolution=" + std::to_string(data.resolution());
+  // Only when set, so that a checkpoint of a run without them still resumes.
+  if (c.patience > 0) key += " patience=" + std::to_string(c.patience);
+  if (c.schedule != "constant") {
+    key += " schedule=" + c.schedule + " lr_patience=" + std::to_string(c.lr_patience) +
+           " lr_factor=" + std::to_string(c.lr_factor) + " min_lr=" + std::to_string(c.min_lr);
+  }
+  return key;
+}
+
+void set_learning_rate(torch::optim::Adam& optim, float rate) {
+  for (torch::optim::OptimizerParamGroup& g : optim.param_groups()) {
+    static_cast<torch::optim::AdamOptions&>(g.options()).lr(rate);
+  }
 }
 
 struct Checkpoint {
@@ -309,11 +322,46 @@ double time_train_steps(const NetSpec& spec, uint32_t batch, int steps, int thre
   return std::chrono::duration<double>(Clock::now() - t0).count() / std::max(1, steps);
 }
 
+TrainSchedule replay_schedule(const TrainConfig& c, const std::vector<EpochReport>& history) {
+  TrainSchedule s;
+  s.learning_rate = c.learning_rate;
+  double plateau_best = INFINITY;  // the last value that counted as an improvement
+  uint32_t bad = 0, improved = 0;  // epochs since; the epoch of that improvement
+  for (const EpochReport& e : history) {
+    if (std::isfinite(e.val_loss) && (s.best_epoch == 0 || e.val_loss < s.best_val)) {
+      s.best_epoch = e.epoch;
+      s.best_val = e.val_loss;
+    }
+    if (e.val_loss < plateau_best * (1.0 - 1e-4)) {
+      plateau_best = e.val_loss;
+      improved = e.epoch;
+      bad = 0;
+    } else {
+      ++bad;
+    }
+    if (c.schedule == "plateau" && bad > c.lr_patience) {
+      const float cut = std::max(c.min_lr, s.learning_rate * c.lr_factor);
+      if (cut < s.learning_rate) {
+        s.learning_rate = cut;
+        ++s.reductions;
+      }
+      bad = 0;
+    }
+  }
+  s.stop = c.patience > 0 && !history.empty() && history.back().epoch - improved >= c.patience;
+  return s;
+}
+
 TrainReport run_train(const TrainConfig& config, const fs::path& data_dir, const fs::path& model_path, bool resume,
                       const std::function<void(const std::string&)>& say,
                       const std::function<void(size_t, size_t)>& progress) {
   if (config.epochs == 0 || config.batch < 2) fail(ErrorKind::kUsage, "--epochs must be ≥ 1 and --batch ≥ 2");
   if (!(config.learning_rate > 0)) fail(ErrorKind::kUsage, "--lr must be positive");
+  if (config.schedule != "constant" && config.schedule != "plateau") {
+    fail(ErrorKind::kUsage, "--lr-schedule " + config.schedule + ": expected constant or plateau");
+  }
+  if (!(config.lr_factor > 0 && config.lr_factor < 1)) fail(ErrorKind::kUsage, "--lr-factor must lie in (0, 1)");
+  if (!(config.min_lr >= 0)) fail(ErrorKind::kUsage, "--min-lr must be ≥ 0");
   const TrainingData data(data_dir, config.target);
   std::vector<size_t> train_rows = data.train();
   if (config.max_train > 0 && train_rows.size() > config.max_train) train_rows.resize(config.max_train);
@@ -360,6 +408,17 @@ TrainReport run_train(const TrainConfig& config, const fs::path& data_dir, const
   Network net = make_network(spec);
   net.norm_mean = state.mean;
   net.norm_std = state.stdev;
+  // The rate, the best epoch and the early stop, replayed from the history (a resumed run
+  // continues where it stood). MODEL holds the best epoch's weights: kept here in memory,
+  // read back from MODEL on a resume.
+  TrainSchedule sched = replay_schedule(config, state.history);
+  set_learning_rate(optim, sched.learning_rate);
+  Network best = net;
+  if (sched.best_epoch > 0 && fs::exists(model_path)) {
+    best = read_model(model_path);
+    best.norm_mean = state.mean;
+    best.norm_std = state.stdev;
+  }
   TrainReport report;
   report.parameters = num_parameters(net);
   say(std::to_string(train_rows.size()) + " training rows, " + std::to_string(data.val().size()) + " validation, " +
@@ -378,7 +437,7 @@ TrainReport run_train(const TrainConfig& config, const fs::path& data_dir, const
   auto old_handler = std::signal(SIGINT, on_sigint);
   g_stop = false;
   std::vector<float> x, y;
-  for (uint32_t epoch = state.epoch + 1; epoch <= config.epochs && !report.interrupted; ++epoch) {
+  for (uint32_t epoch = state.epoch + 1; epoch <= config.epochs && !report.interrupted && !sched.stop; ++epoch) {
     const auto t0 = Clock::now();
     std::vector<size_t> order = train_rows;
     std::mt19937_64 rng(config.seed * 1000003ULL + epoch);
@@ -430,9 +489,16 @@ TrainReport run_train(const TrainConfig& config, const fs::path& data_dir, const
                   std::chrono::duration<double>(Clock::now() - t0).count()};
     state.history.push_back(e);
     state.epoch = epoch;
+    const float rate = sched.learning_rate;  // this epoch's
+    sched = replay_schedule(config, state.history);
+    set_learning_rate(optim, sched.learning_rate);
     save_checkpoint(ckpt, model, optim, state);
-    from_torch(model, net);
-    net.info = {{"target", config.target},
+    if (sched.best_epoch == epoch) {
+      from_torch(model, net);
+      best = net;
+    }
+    const EpochReport& kept = state.history[sched.best_epoch > 0 ? sched.best_epoch - 1 : epoch - 1];
+    best.info = {{"target", config.target},
                 {"dataset", fs::absolute(data_dir).lexically_normal().string()},
                 {"preset", config.preset},
                 {"epochs", std::to_string(epoch)},
@@ -440,19 +506,32 @@ TrainReport run_train(const TrainConfig& config, const fs::path& data_dir, const
                 {"learning_rate", std::to_string(config.learning_rate)},
                 {"seed", std::to_string(config.seed)},
                 {"train_rows", std::to_string(train_rows.size())},
-                {"val_loss", std::to_string(e.val_loss)},
-                {"val_rms_cm", std::to_string(e.val_rms_cm)}};
-    if (cloth_vertices > 0) net.info["cloth_vertices"] = std::to_string(cloth_vertices);
-    write_model(model_path, net);
+                {"val_loss", std::to_string(kept.val_loss)},
+                {"val_rms_cm", std::to_string(kept.val_rms_cm)},
+                {"best_epoch", std::to_string(kept.epoch)},
+                {"final_learning_rate", std::to_string(sched.learning_rate)}};
+    if (config.patience > 0) best.info["patience"] = std::to_string(config.patience);
+    if (config.schedule != "constant") best.info["schedule"] = config.schedule;
+    if (sched.stop) best.info["stopped_early"] = "1";
+    if (cloth_vertices > 0) best.info["cloth_vertices"] = std::to_string(cloth_vertices);
+    write_model(model_path, best);
     plot_losses(curve, state.history, "kdsm train: " + config.target + ", " + config.preset);
-    char line[200];
-    std::snprintf(line, sizeof line, "epoch %u/%u: train loss %.5f, validation loss %.5f (RMS %.3f cm), %.1f s", epoch,
-                  config.epochs, e.train_loss, e.val_loss, e.val_rms_cm, e.seconds);
+    char line[240];
+    std::snprintf(line, sizeof line, "epoch %u/%u: train loss %.5f, validation loss %.5f (RMS %.3f cm), lr %.3g, %.1f s%s",
+                  epoch, config.epochs, e.train_loss, e.val_loss, e.val_rms_cm, double(rate), e.seconds,
+                  sched.best_epoch == epoch ? " (best)" : "");
     say(line);
+    if (sched.stop) {
+      std::snprintf(line, sizeof line,
+                    "early stop: no improvement for %u epochs; MODEL holds epoch %u (validation loss %.5f, RMS %.3f cm)",
+                    config.patience, kept.epoch, kept.val_loss, kept.val_rms_cm);
+      say(line);
+    }
     if (g_stop) report.interrupted = epoch < config.epochs;
   }
   std::signal(SIGINT, old_handler);
   report.epochs = state.history;
+  report.schedule = sched;
   return report;
 }
 

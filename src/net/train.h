@@ -2,7 +2,9 @@
 // Training the network with libtorch (paper §7 "Network Training"; DESIGN.md §9): L2 loss
 // on the normalised images over covered pixels only, Adam, the dataset's split, per-channel
 // normalisation from the training rows, a validation loss every epoch, a checkpoint every
-// epoch (resumable), the model file rewritten every epoch, a loss-curve PNG.
+// epoch (resumable), the model file rewritten every epoch with the best epoch's weights
+// (lowest validation loss), an optional early stop and learning-rate schedule, a
+// loss-curve PNG.
 //
 // The only translation unit with torch/torch.h (it compiles slowly), with torch_forward,
 // the libtorch forward pass the kernels are checked against.
@@ -27,6 +29,16 @@ struct TrainConfig {
   uint64_t seed = 1;             // initial weights and the shuffle of every epoch
   int threads = 0;               // 0: every core
   size_t max_train = 0;          // use only the first rows of the training split; 0: all
+  // Training to convergence (issue 20, item 6). patience > 0: stop once the validation loss
+  // has not improved (by a relative 1e-4) for that many epochs; 0: run every epoch.
+  uint32_t patience = 0;
+  // "constant", or "plateau": multiply the rate by lr_factor once the validation loss has
+  // not improved for lr_patience epochs (PyTorch's ReduceLROnPlateau, mode min, rel 1e-4),
+  // not below min_lr.
+  std::string schedule = "constant";
+  uint32_t lr_patience = 3;
+  float lr_factor = 0.5f;
+  float min_lr = 1e-6f;
   static TrainConfig defaults() { return {}; }
 };
 
@@ -38,8 +50,21 @@ struct EpochReport {
   double seconds = 0;
 };
 
+// Where a run stands after `history` (its epochs so far): the rate the next epoch uses,
+// the best epoch (lowest validation loss; its weights are what MODEL holds) and whether
+// the early stop has fired. A function of the history alone, so a resumed run replays it.
+struct TrainSchedule {
+  float learning_rate = 0;
+  uint32_t best_epoch = 0;  // 0: none yet
+  double best_val = 0;
+  bool stop = false;
+  uint32_t reductions = 0;  // times the rate was cut
+};
+TrainSchedule replay_schedule(const TrainConfig& config, const std::vector<EpochReport>& history);
+
 struct TrainReport {
   std::vector<EpochReport> epochs;  // every epoch so far, resumed ones included
+  TrainSchedule schedule;           // after the last epoch: best epoch, rate, early stop
   bool interrupted = false;
   size_t parameters = 0;
 };
