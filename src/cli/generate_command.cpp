@@ -233,7 +233,9 @@ int run_generate(Args& args) {
     size_t n = 0;
     for (const auto& u : r.uncovered) n += u.second;
     std::printf("  coverage: %zu of %zu poses have cloth vertices in no KDSM tet (%zu vertex·poses; "
-                "manifest.json \"coverage\" names them), first: pose %zu, %zu vertices\n",
+                "manifest.json \"coverage\" names them), first: pose %zu, %zu vertices;\n"
+                "  `kdsm build --fit-gt DIR` (DIR holding this ground truth's gt.npy and rotations.npy) chooses a "
+                "thickness that reaches it\n",
                 r.uncovered.size(), r.coverage_poses, n, r.uncovered[0].first, r.uncovered[0].second);
   } else if (r.coverage_poses > 0) {
     std::printf("  coverage: every cloth vertex of the %zu poses lies in a KDSM tet\n", r.coverage_poses);
