@@ -233,7 +233,11 @@ for method in ("method1", "method2", "hybrid"):
     for key in ("max_error_cm", "mean_error_cm", "max_dd_cm", "mean_dd_cm"):
         assert abs(a[method][key] - b[method][key]) <= 1e-9 * max(1.0, abs(b[method][key])), (method, key)
 assert open(sys.argv[1] + "/split.json").read() == open(sys.argv[2] + "/split.json").read()
-' "$work/again" "$work/merged"
+# The merge counts coverage again from its merged stats.csv: as the unsharded run, every pose.
+ca = json.load(open(sys.argv[1] + "/manifest.json"))["coverage"]
+cb = json.load(open(sys.argv[2] + "/manifest.json"))["coverage"]
+assert ca == cb and cb["poses"] == int(sys.argv[3]), (ca, cb)
+' "$work/again" "$work/merged" $n
 check merge-gap 3 "poses $((n / 4))..$((n / 2)) are in no shard" -- "$kdsm" merge --out "$work/gap" "$work/shard0" \
   "$work/shard2" "$work/shard3"
 check merge-mismatch 3 'settings differ' -- "$kdsm" merge --out "$work/mix" "$work/shard0" "$work/vk"

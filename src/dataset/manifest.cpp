@@ -108,7 +108,10 @@ void write_dataset_meta(const fs::path& out, const DatasetMeta& m) {
   }
   t << "table " << m.table.serialize() << "\n";
   for (const auto& [p, why] : m.failures) t << "fail " << p << ' ' << one_line(why) << "\n";
-  t << "inputs_json " << one_line(m.inputs_json) << "\n";
+  // The inputs' JSON keeps its commas (a record line, not a CSV field); only line breaks go.
+  std::string inputs = m.inputs_json;
+  for (char& c : inputs) c = (c == '\n' || c == '\r') ? ' ' : c;
+  t << "inputs_json " << inputs << "\n";
   io::write_atomically(out / "dataset.txt", [&](std::ostream& o) { o << t.str(); });
 
   std::ostringstream j;
@@ -193,6 +196,23 @@ DatasetMeta read_dataset_meta(const fs::path& dir) {
     }
   }
   if (m.end <= m.begin || m.end > m.total) bad("bad pose range");
+  // Records before 2026-12-24 wrote the inputs' JSON with its commas made ';', which a merge
+  // then copied into an invalid manifest. Such a record takes the inputs from the dataset's
+  // own manifest.json (written from the original); failing that, the text is kept as a
+  // string, so that a manifest written from it stays JSON.
+  if (!nlohmann::json::accept("{" + m.inputs_json + "}")) {
+    std::string from_manifest;
+    try {
+      std::ifstream mj(dir / "manifest.json");
+      const nlohmann::json j = nlohmann::json::parse(mj);
+      if (j.contains("inputs") && j["inputs"].is_object()) {
+        const std::string d = j["inputs"].dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+        from_manifest = d.size() > 2 ? d.substr(1, d.size() - 2) : "";
+      }
+    } catch (const std::exception&) {
+    }
+    m.inputs_json = !from_manifest.empty() ? from_manifest : "\"record\": " + json_string(m.inputs_json);
+  }
   return m;
 }
 
