@@ -139,6 +139,17 @@ print("reach %.2f cm, delta %.1f cm" % (f["reach_max_cm"], want))
 check fit-not-both 2 "--thickness or --fit-gt, not both" -- "$kdsm" build --sample --out "$work/fit2" \
   --fit-gt "$work/full" --thickness 10
 check fit-missing 3 "gt.npy: missing" -- "$kdsm" build --sample --out "$work/fit2" --fit-gt "$work/previews_none"
+pycheck fit-nan-input '
+import numpy as np, os, sys
+w = sys.argv[1]
+os.makedirs(w + "/nanfit", exist_ok=True)
+g = np.load(w + "/full/gt.npy")[:8].copy()
+g[3, 10, 1] = np.nan
+np.save(w + "/nanfit/gt.npy", g)
+np.save(w + "/nanfit/rotations.npy", np.load(w + "/full/rotations.npy")[:8])
+' "$work"
+check fit-nan 3 "nanfit/gt.npy: pose 3 vertex 10 is not finite" -- "$kdsm" build --sample --out "$work/fit3" \
+  --fit-gt "$work/nanfit"
 
 # Determinism: the same inputs on one thread (GT and KDSM from the first run).
 data="--kdsm $work/full/model.kdsm --gt $work/full/gt.npy --poses $work/full/rotations.npy"

@@ -204,11 +204,20 @@ std::string fit_thickness(const std::filesystem::path& dir, double margin, size_
   kernels::Kernels kern = kernels::make_kernels(options);
   if (!kern.notice.empty()) std::fprintf(stderr, "%s\n", kern.notice.c_str());
   const size_t nv = gt.shape()[1];
-  const build::ClothReach r = build::cloth_reach(
-      body, poses, nv, [&](size_t i) { return gt.read_rows(rows[i], 1); }, kern,
-      [&](size_t i) {
-        if ((i + 1) % 100 == 0 || i + 1 == poses.size()) progress("fit: " + std::to_string(i + 1) + " of " + std::to_string(poses.size()) + " poses");
-      });
+  // Each pose's row, read when measured; a non-finite value is named by file, row, vertex.
+  auto row = [&](size_t i) {
+    std::vector<float> g = gt.read_rows(rows[i], 1);
+    for (size_t k = 0; k < g.size(); ++k) {
+      if (!std::isfinite(g[k])) {
+        throw Error("fit", ErrorKind::kInput, gt_path.string() + ": pose " + std::to_string(rows[i]) + " vertex " +
+                                                  std::to_string(k / 3) + " is not finite");
+      }
+    }
+    return g;
+  };
+  const build::ClothReach r = build::cloth_reach(body, poses, nv, row, kern, [&](size_t i) {
+    if ((i + 1) % 100 == 0 || i + 1 == poses.size()) progress("fit: " + std::to_string(i + 1) + " of " + std::to_string(poses.size()) + " poses");
+  });
   const double delta = std::ceil((r.max + margin) * 200.0 - 1e-9) / 200.0;
   if (delta > 0.30) {
     throw Error("fit", ErrorKind::kInput,
