@@ -23,6 +23,18 @@ check train-uvn 0 'after 3 epochs' -- "$kdsm" train --data "$work/data" --out "$
 check train-converge 0 'after [0-9]+ epochs( \(early stop\))?: holds epoch [0-9]+' -- "$kdsm" train \
   --data "$work/data" --out "$work/conv.safetensors" --epochs 4 --batch 16 --target uvn --patience 1 \
   --lr-schedule plateau --lr-patience 0 --quiet
+# Jin et al.'s decoder shape (8×8 start, final 3×3 layer): trains, and its file holds it.
+check train-jin 0 'jin-small network' -- "$kdsm" train --data "$work/data" --out "$work/jin.safetensors" \
+  --epochs 2 --batch 16 --target uvn --preset jin-small
+pycheck jin-in-numpy '
+import json, struct, sys
+b = open(sys.argv[1], "rb").read()
+n = struct.unpack("<Q", b[:8])[0]; h = json.loads(b[8:8 + n]); spec = json.loads(h["__metadata__"]["spec"])
+assert spec["start"] == 8 and spec["final_kernel"] == 3 and spec["widths"] == [128, 64, 32], spec
+assert h["layers.0.conv.weight"]["shape"] == [90, 128, 8, 8], h["layers.0.conv.weight"]
+assert h["layers.3.conv.weight"]["shape"] == [32, 6, 3, 3] and "layers.2.bn.weight" in h, sorted(h)
+print(spec)
+' "$work/jin.safetensors"
 check train-bad-schedule 2 'expected constant or plateau' -- "$kdsm" train --data "$work/data" \
   --out "$work/bad.safetensors" --lr-schedule cosine
 pycheck model-in-numpy '

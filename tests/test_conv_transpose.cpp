@@ -41,18 +41,18 @@ std::vector<double> reference_forward(const Network& n, const std::vector<float>
     size_t s = 1;
     for (size_t li = 0; li < n.layers.size(); ++li) {
       const LayerWeights& l = n.layers[li];
-      const size_t o = (s - 1) * l.stride + 4 - 2 * l.padding;
+      const size_t k = l.kernel, o = (s - 1) * l.stride + k - 2 * l.padding;
       std::vector<double> y(size_t(l.out_channels) * o * o, 0.0);  // channel-major
       for (size_t ci = 0; ci < l.in_channels; ++ci) {
         for (size_t iy = 0; iy < s; ++iy) {
           for (size_t ix = 0; ix < s; ++ix) {
             const double v = x[(ci * s + iy) * s + ix];
             for (size_t co = 0; co < l.out_channels; ++co) {
-              for (size_t ky = 0; ky < 4; ++ky) {
-                for (size_t kx = 0; kx < 4; ++kx) {
+              for (size_t ky = 0; ky < k; ++ky) {
+                for (size_t kx = 0; kx < k; ++kx) {
                   const long oy = long(iy * l.stride + ky) - long(l.padding), ox = long(ix * l.stride + kx) - long(l.padding);
                   if (oy < 0 || ox < 0 || oy >= long(o) || ox >= long(o)) continue;
-                  y[(co * o + size_t(oy)) * o + size_t(ox)] += v * l.weight[((ci * l.out_channels + co) * 4 + ky) * 4 + kx];
+                  y[(co * o + size_t(oy)) * o + size_t(ox)] += v * l.weight[((ci * l.out_channels + co) * k + ky) * k + kx];
                 }
               }
             }
@@ -94,6 +94,15 @@ NetSpec spec_of(uint32_t resolution, std::vector<uint32_t> widths) {
   return s;
 }
 
+// Jin et al.'s shape (network.h): an 8×8 start and a final 3×3 stride-1 layer, so one more
+// hidden width than spec_of for the same resolution.
+NetSpec jin_spec_of(uint32_t resolution, std::vector<uint32_t> widths) {
+  NetSpec s = spec_of(resolution, std::move(widths));
+  s.start = 8;
+  s.final_kernel = 3;
+  return s;
+}
+
 std::vector<float> run(kernels::ConvTransposeKernel& k, const std::vector<float>& x, size_t batch) {
   std::vector<float> out(batch * k.network().output_size(), std::numeric_limits<float>::quiet_NaN());
   k.run(x, batch, out);
@@ -119,16 +128,21 @@ TEST(ConvTranspose, FoldedCpuMatchesTheUnfusedNetworkInDouble) {
     size_t batch;
   };
   const Case cases[] = {{8, {7}, 1}, {16, {32, 5}, 3}, {32, {24, 12, 6}, 2}, {64, {16, 9, 8, 3}, 5}};
+  const Case jin_cases[] = {{16, {20, 9}, 2}, {32, {12, 7, 5}, 3}};
   uint64_t seed = 11;
-  for (const Case& c : cases) {
-    const Network n = net::random_network(spec_of(c.resolution, c.widths), seed++);
+  std::vector<NetSpec> specs;
+  for (const Case& c : cases) specs.push_back(spec_of(c.resolution, c.widths));
+  for (const Case& c : jin_cases) specs.push_back(jin_spec_of(c.resolution, c.widths));
+  for (size_t i = 0; i < specs.size(); ++i) {
+    const Case& c = i < std::size(cases) ? cases[i] : jin_cases[i - std::size(cases)];
+    const Network n = net::random_network(specs[i], seed++);
     const std::vector<float> x = random_inputs(c.batch * 90, seed++);
     auto cpu = kernels::make_conv_transpose_cpu();
     cpu->set_network(net::fold_network(n));
     const std::vector<float> y = run(*cpu, x, c.batch);
     const std::vector<double> ref = reference_forward(n, x, c.batch);
     const double e = error_against(y, ref);
-    EXPECT_LT(e, 1e-4) << "R " << c.resolution << ", batch " << c.batch;
+    EXPECT_LT(e, 1e-4) << "R " << c.resolution << ", batch " << c.batch << ", start " << specs[i].start;
     const kernels::ConvErrorReport w = elementwise(*cpu, y, std::vector<float>(ref.begin(), ref.end()), c.batch);
     std::printf("R %u: norm-wise %.3g, %s\n", c.resolution, e, w.describe().c_str());
     EXPECT_LT(w.worst, kElementwiseTolerance) << w.describe();
@@ -189,6 +203,67 @@ TEST(ConvTranspose, ASmallChannelsErrorDoesNotHide) {
   EXPECT_TRUE(std::isinf(kernels::conv_elementwise_error(nan, want, 2, last.out_channels, last.out_size()).worst));
 }
 
+// The Jin-style final layer is a 3×3 convolution (PyTorch Conv2d, padding 1: a correlation,
+// weight Cout × Cin × 3 × 3) kept as a stride-1 transpose convolution with the taps flipped
+// and the channels swapped (network.h). Evaluated here as the convolution itself, in
+// double, from the network's own weights read back that way, it matches the forward pass;
+// reading them unflipped does not.
+TEST(ConvTranspose, TheFinal3x3LayerIsAConvolutionWithFlippedTaps) {
+  const Network n = net::random_network(jin_spec_of(16, {10, 7}), 21);
+  const LayerWeights& last = n.layers.back();
+  ASSERT_EQ(last.kernel, 3u);
+  ASSERT_EQ(last.stride, 1u);
+  ASSERT_EQ(last.in_size, 16u);
+  const size_t batch = 2, r = 16, cin = last.in_channels, cout = last.out_channels;
+  const std::vector<float> x = random_inputs(batch * 90, 22);
+  // The hidden activations entering the last layer: the network without it, batch norm and
+  // ReLU of its last hidden layer applied (reference_forward of the truncated network).
+  Network hidden = n;
+  hidden.layers.pop_back();
+  hidden.spec.out_channels = cin;
+  LayerWeights& h = hidden.layers.back();
+  // reference_forward de-normalises a last layer that has no batch norm; this one has it.
+  ASSERT_TRUE(h.has_batch_norm());
+  const std::vector<double> a = reference_forward(hidden, x, batch);  // batch × cin × r × r
+  auto conv2d = [&](bool flip) {
+    std::vector<double> y(batch * cout * r * r, 0.0);
+    for (size_t b = 0; b < batch; ++b) {
+      for (size_t co = 0; co < cout; ++co) {
+        for (size_t oy = 0; oy < r; ++oy) {
+          for (size_t ox = 0; ox < r; ++ox) {
+            double acc = last.bias[co];
+            for (size_t ci = 0; ci < cin; ++ci) {
+              for (size_t ky = 0; ky < 3; ++ky) {
+                for (size_t kx = 0; kx < 3; ++kx) {
+                  const long iy = long(oy + ky) - 1, ix = long(ox + kx) - 1;
+                  if (iy < 0 || ix < 0 || iy >= long(r) || ix >= long(r)) continue;
+                  // Conv2d's weight[co][ci][ky][kx] is the transpose layer's W[ci, co, 2−ky, 2−kx].
+                  const size_t tap = flip ? (2 - ky) * 3 + (2 - kx) : ky * 3 + kx;
+                  acc += a[((b * cin + ci) * r + size_t(iy)) * r + size_t(ix)] * last.weight[(ci * cout + co) * 9 + tap];
+                }
+              }
+            }
+            y[((b * cout + co) * r + oy) * r + ox] = acc * n.norm_std[co] + n.norm_mean[co];
+          }
+        }
+      }
+    }
+    return y;
+  };
+  const std::vector<double> want = reference_forward(n, x, batch);
+  double flipped = 0, unflipped = 0, scale = 0;
+  const std::vector<double> y = conv2d(true), z = conv2d(false);
+  for (size_t i = 0; i < want.size(); ++i) {
+    flipped = std::max(flipped, std::abs(y[i] - want[i]));
+    unflipped = std::max(unflipped, std::abs(z[i] - want[i]));
+    scale = std::max(scale, std::abs(want[i]));
+  }
+  std::printf("3×3 convolution against the transpose layer: %.3g flipped, %.3g unflipped (scale %.3g)\n", flipped,
+              unflipped, scale);
+  EXPECT_LT(flipped, 1e-12 * scale);
+  EXPECT_GT(unflipped, 1e-2 * scale);
+}
+
 TEST(ConvTranspose, PresetsHaveTheirShapes) {
   const Network paper = net::make_network(NetSpec::preset("paper", 128));
   EXPECT_EQ(paper.layers.size(), 6u);
@@ -198,6 +273,26 @@ TEST(ConvTranspose, PresetsHaveTheirShapes) {
   EXPECT_EQ(net::NetSpec::preset("small", 64).widths.size(), 4u);
   EXPECT_THROW(net::NetSpec::preset("small", 100), Error);
   EXPECT_THROW(net::NetSpec::preset("huge", 128), Error);
+  // Jin-style: 1×1 → 8×8 (kernel 8), four doublings to 128², a 3×3 layer to the image.
+  const Network jin = net::make_network(NetSpec::preset("jin-small", 128));
+  ASSERT_EQ(jin.layers.size(), 6u);
+  EXPECT_EQ(jin.layers[0].kernel, 8u);
+  EXPECT_EQ(jin.layers[0].weight.size(), size_t(90) * 128 * 64);
+  EXPECT_EQ(jin.layers[4].in_size, 64u);
+  EXPECT_TRUE(jin.layers[4].has_batch_norm());
+  EXPECT_EQ(jin.layers[5].kernel, 3u);
+  EXPECT_EQ(jin.layers[5].padding, 1u);
+  EXPECT_FALSE(jin.layers[5].has_batch_norm());
+  const kernels::ConvNet jf = net::fold_network(jin);
+  EXPECT_EQ(jf.layers[0].out_size(), 8u);
+  EXPECT_EQ(jf.output_size(), 6u * 128 * 128);
+  EXPECT_EQ(net::NetSpec::preset("jin", 64).widths.size(), 4u);
+  EXPECT_THROW(net::NetSpec::preset("jin", 8), Error);  // 8·2^n needs n ≥ 1
+  // The spec's JSON carries the shape; a default spec's JSON has neither key.
+  const NetSpec back = NetSpec::parse(jin.spec.json(), "test");
+  EXPECT_EQ(back.start, 8u);
+  EXPECT_EQ(back.final_kernel, 3u);
+  EXPECT_EQ(NetSpec::preset("small", 128).json().find("start"), std::string::npos);
 }
 
 TEST(ConvTranspose, RejectsBadShapes) {
@@ -239,6 +334,27 @@ INSTANTIATE_TEST_SUITE_P(Grid, ConvConformance,
                            return "R" + std::to_string(std::get<0>(info.param)) + "_B" +
                                   std::to_string(std::get<1>(info.param));
                          });
+
+// The Jin-style shape on Vulkan: the 8×8 kernel of the first layer and the final 3×3
+// stride-1 layer, widths not multiples of 4.
+TEST(ConvConformance, JinStyleVulkanMatchesTheCpuOracle) {
+  KDSM_REQUIRE_VULKAN();
+  for (const size_t batch : {size_t(1), size_t(5)}) {
+    const Network n = net::random_network(jin_spec_of(64, {37, 18, 9, 5}), 300 + batch);
+    const std::vector<float> x = random_inputs(batch * 90, 400 + batch);
+    const kernels::ConvNet folded = net::fold_network(n);
+    auto cpu = kernels::make_conv_transpose_cpu();
+    auto vk = kernels::make_conv_transpose_vk();
+    cpu->set_network(folded);
+    vk->set_network(folded);
+    const std::vector<float> a = run(*cpu, x, batch), b = run(*vk, x, batch);
+    EXPECT_LT(kernels::conv_relative_error(b, a), 1e-5) << "batch " << batch;
+    const kernels::ConvErrorReport w = elementwise(*cpu, b, a, batch);
+    std::printf("Jin-style R 64, batch %zu: %s\n", batch, w.describe().c_str());
+    EXPECT_LT(w.worst, kElementwiseTolerance) << w.describe();
+  }
+  kdsm::test::expect_no_validation_messages();
+}
 
 TEST(ConvChunking, BatchesLargerThanOneBindingRunInChunks) {
   KDSM_REQUIRE_VULKAN();

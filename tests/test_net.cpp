@@ -61,6 +61,17 @@ TEST(ModelFile, RoundTripsEveryTensorAndTheMetadata) {
   }
   EXPECT_EQ(r.norm_std, n.norm_std);
   EXPECT_EQ(r.info.at("epochs"), "3");
+  // The Jin-style shape (8×8 kernel first, a final 3×3 layer) round-trips too.
+  const net::Network j = net::random_network(net::NetSpec::preset("jin-small", 32), 6);
+  net::write_model(d / "j.safetensors", j);
+  const net::Network jr = net::read_model(d / "j.safetensors");
+  EXPECT_EQ(jr.spec.start, 8u);
+  EXPECT_EQ(jr.spec.final_kernel, 3u);
+  ASSERT_EQ(jr.layers.size(), j.layers.size());
+  for (size_t i = 0; i < j.layers.size(); ++i) {
+    EXPECT_EQ(jr.layers[i].kernel, j.layers[i].kernel);
+    EXPECT_EQ(jr.layers[i].weight, j.layers[i].weight);
+  }
   fs::remove_all(d);
 }
 
@@ -132,7 +143,9 @@ void expect_kernel_matches_libtorch(bool vulkan) {
   const Case cases[] = {{net::NetSpec::preset("small", 32), 1},
                         {net::NetSpec::preset("small", 128), 4},
                         {spec_of(64, {33, 17, 9, 5}), 3},
-                        {net::NetSpec::preset("paper", 128), 2}};
+                        {net::NetSpec::preset("paper", 128), 2},
+                        {net::NetSpec::preset("jin-small", 64), 3},
+                        {net::NetSpec::preset("jin", 128), 1}};
   uint64_t seed = 1;
   for (const Case& c : cases) {
     const net::Network n = net::random_network(c.spec, seed++);

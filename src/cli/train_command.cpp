@@ -12,7 +12,7 @@
 namespace kdsm::cli {
 
 const char* const kTrainHelp =
-    "usage: kdsm train --data DIR --out MODEL [--epochs N] [--batch B] [--preset small|paper]\n"
+    "usage: kdsm train --data DIR --out MODEL [--epochs N] [--batch B] [--preset NAME]\n"
     "                  [--target hybrid|method1|method2|uvn] [--lr RATE] [--seed S] [--threads T]\n"
     "                  [--max-train N] [--patience P] [--lr-schedule constant|plateau]\n"
     "                  [--lr-patience N] [--lr-factor F] [--min-lr RATE] [--resume] [--quiet]\n"
@@ -22,8 +22,9 @@ const char* const kTrainHelp =
     "(split.json; --max-train keeps only the first N), images_<target>.npy (default hybrid;\n"
     "uvn is the body-surface baseline on Method 2's offsets), L2 loss over covered pixels of\n"
     "the per-channel normalised images, Adam at --lr (default 1e-3), --batch (default 32),\n"
-    "--epochs (default 30), --preset small (default: trains on two cores in minutes) or paper\n"
-    "(3.5 M parameters). Every epoch: the validation loss and RMS image error (cm), MODEL (a\n"
+    "--epochs (default 30), --preset small (default: trains on two cores in minutes), paper\n"
+    "(3.5 M parameters), or their Jin et al.-style twins jin-small and jin (an 8×8 start and a\n"
+    "final 3×3 layer; see src/net/network.h). Every epoch: the validation loss and RMS image error (cm), MODEL (a\n"
     "safetensors file: weights, architecture, normalisation; see src/net/model_file.h),\n"
     "MODEL.ckpt/ (the checkpoint) and MODEL.loss.png (the loss curve). --resume continues\n"
     "from the checkpoint, also after Ctrl-C (which stops after the current batch, saving it;\n"

@@ -28,17 +28,16 @@ struct Tensor {
 // anything is allocated, so a header is checked against them first.
 std::vector<Tensor> tensors_of(const NetSpec& spec) {
   std::vector<Tensor> out;
-  size_t cin = spec.inputs;
   for (size_t i = 0; i < spec.num_layers(); ++i) {
-    const bool last = i + 1 == spec.num_layers();
-    const size_t cout = last ? spec.out_channels : spec.widths[i];
+    const LayerShape l = spec.layer(i);
     const std::string p = "layers." + std::to_string(i) + ".";
-    out.push_back({p + "conv.weight", {cin, cout, 4, 4}});
-    out.push_back({p + "conv.bias", {cout}});
-    if (!last) {
-      for (const char* b : {"bn.weight", "bn.bias", "bn.running_mean", "bn.running_var"}) out.push_back({p + b, {cout}});
+    out.push_back({p + "conv.weight", {l.in_channels, l.out_channels, l.kernel, l.kernel}});
+    out.push_back({p + "conv.bias", {l.out_channels}});
+    if (l.batch_norm) {
+      for (const char* b : {"bn.weight", "bn.bias", "bn.running_mean", "bn.running_var"}) {
+        out.push_back({p + b, {l.out_channels}});
+      }
     }
-    cin = cout;
   }
   out.push_back({"norm.mean", {spec.out_channels}});
   out.push_back({"norm.std", {spec.out_channels}});

@@ -14,9 +14,9 @@ namespace {
 
 [[noreturn]] void fail(const std::string& message) { throw Error("net", ErrorKind::kInput, message); }
 
-// n with resolution = 4·2^n, or 0 when it is not of that form.
-uint32_t doublings(uint32_t resolution) {
-  uint32_t n = 0, r = 4;
+// n with resolution = start·2^n, or 0 when it is not of that form.
+uint32_t doublings(uint32_t resolution, uint32_t start) {
+  uint32_t n = 0, r = start;
   while (r < resolution) {
     r *= 2;
     ++n;
@@ -27,34 +27,67 @@ uint32_t doublings(uint32_t resolution) {
 }  // namespace
 
 NetSpec NetSpec::preset(std::string_view name, uint32_t resolution) {
-  const uint32_t n = doublings(resolution);
-  if (n == 0) {
-    throw Error("cli", ErrorKind::kUsage,
-                "image size " + std::to_string(resolution) + ": the network needs 4·2^n pixels (8, 16, …, 128, 256)");
-  }
+  const bool jin = name == "jin" || name == "jin-small";
+  const uint32_t start = jin ? 8 : 4, n = doublings(resolution, start);
   uint32_t first = 0, floor = 0;
-  if (name == "small") {
+  if (name == "small" || name == "jin-small") {
     first = 128;
     floor = 8;
-  } else if (name == "paper") {
+  } else if (name == "paper" || name == "jin") {
     first = 512;
     floor = 16;
   } else {
-    throw Error("cli", ErrorKind::kUsage, "--preset " + std::string(name) + ": expected small or paper");
+    throw Error("cli", ErrorKind::kUsage,
+                "--preset " + std::string(name) + ": expected small, paper, jin-small or jin");
+  }
+  if (n == 0) {
+    throw Error("cli", ErrorKind::kUsage,
+                "image size " + std::to_string(resolution) + ": the " + std::string(name) + " network needs " +
+                    std::to_string(start) + "·2^n pixels (" + std::to_string(2 * start) + ", " +
+                    std::to_string(4 * start) + ", …, 128, 256)");
   }
   NetSpec spec;
   spec.resolution = resolution;
-  for (uint32_t i = 0, w = first; i < n; ++i, w = std::max(floor, w / 2)) spec.widths.push_back(w);
+  spec.start = start;
+  spec.final_kernel = jin ? 3 : 0;
+  const uint32_t hidden = n + (jin ? 1 : 0);
+  for (uint32_t i = 0, w = first; i < hidden; ++i, w = std::max(floor, w / 2)) spec.widths.push_back(w);
   return spec;
 }
 
 size_t NetSpec::num_layers() const { return widths.size() + 1; }
 
+LayerShape NetSpec::layer(size_t i) const {
+  LayerShape l;
+  const bool last = i + 1 == num_layers();
+  l.in_channels = i == 0 ? inputs : widths[i - 1];
+  l.out_channels = last ? out_channels : widths[i];
+  l.batch_norm = !last;
+  if (i == 0) {
+    l.kernel = start;  // 1×1 → S×S
+  } else if (last && final_kernel != 0) {
+    l.in_size = resolution;
+    l.kernel = final_kernel;
+    l.padding = (final_kernel - 1) / 2;
+    return l;
+  } else {
+    l.in_size = start << (i - 1);
+    l.stride = 2;
+    l.padding = 1;
+  }
+  return l;
+}
+
 void NetSpec::validate() const {
-  const uint32_t n = doublings(resolution);
+  if (start != 4 && start != 8) fail("the first layer's size " + std::to_string(start) + " is not 4 or 8");
+  if (final_kernel != 0 && (final_kernel % 2 == 0 || final_kernel > 7)) {
+    fail("the final layer's kernel " + std::to_string(final_kernel) + " is not 0 or odd up to 7");
+  }
+  const uint32_t n = doublings(resolution, start);
+  const size_t hidden = n + (final_kernel != 0 ? 1 : 0);
   if (inputs == 0 || out_channels == 0) fail("the network has no inputs or outputs");
-  if (n == 0 || widths.size() != n) {
-    fail("a " + std::to_string(resolution) + "² output needs " + std::to_string(n) + " hidden widths, the spec has " +
+  if (n == 0 || widths.size() != hidden) {
+    fail("a " + std::to_string(resolution) + "² output needs " + std::to_string(hidden) + " hidden widths, the spec has " +
          std::to_string(widths.size()));
   }
   for (uint32_t w : widths) {
@@ -70,6 +103,8 @@ std::string NetSpec::json() const {
   j["out_channels"] = out_channels;
   j["widths"] = widths;
   j["kernel"] = 4;
+  if (start != 4) j["start"] = start;
+  if (final_kernel != 0) j["final_kernel"] = final_kernel;
   j["bn_eps"] = bn_eps;
   return j.dump();
 }
@@ -94,6 +129,8 @@ NetSpec NetSpec::parse(const std::string& text, const std::string& where) {
     if (!eps) fail(where + ": the architecture's \"bn_eps\" is " + j.at("bn_eps").dump() + ", not a float");
     spec.bn_eps = *eps;
     if (count("kernel") != 4) fail(where + ": kernel " + j.at("kernel").dump() + " (kdsm builds 4)");
+    if (j.contains("start")) spec.start = count("start");
+    if (j.contains("final_kernel")) spec.final_kernel = count("final_kernel");
   } catch (const nlohmann::json::exception& e) {
     fail(where + ": the architecture is not valid: " + e.what());
   }
@@ -109,25 +146,23 @@ Network make_network(const NetSpec& spec) {
   spec.validate();
   Network net;
   net.spec = spec;
-  uint32_t cin = spec.inputs, size = 1;
   for (size_t i = 0; i < spec.num_layers(); ++i) {
+    const LayerShape shape = spec.layer(i);
     LayerWeights l;
-    const bool last = i + 1 == spec.num_layers();
-    l.in_channels = cin;
-    l.out_channels = last ? spec.out_channels : spec.widths[i];
-    l.in_size = size;
-    l.stride = i == 0 ? 1 : 2;
-    l.padding = i == 0 ? 0 : 1;
-    l.weight.assign(size_t(l.in_channels) * l.out_channels * 16, 0.0f);
+    l.in_channels = shape.in_channels;
+    l.out_channels = shape.out_channels;
+    l.in_size = shape.in_size;
+    l.kernel = shape.kernel;
+    l.stride = shape.stride;
+    l.padding = shape.padding;
+    l.weight.assign(size_t(l.in_channels) * l.out_channels * l.kernel * l.kernel, 0.0f);
     l.bias.assign(l.out_channels, 0.0f);
-    if (!last) {
+    if (shape.batch_norm) {
       l.bn_weight.assign(l.out_channels, 1.0f);
       l.bn_bias.assign(l.out_channels, 0.0f);
       l.bn_mean.assign(l.out_channels, 0.0f);
       l.bn_var.assign(l.out_channels, 1.0f);
     }
-    size = i == 0 ? 4 : size * 2;
-    cin = l.out_channels;
     net.layers.push_back(std::move(l));
   }
   net.norm_mean.assign(spec.out_channels, 0.0f);
@@ -140,7 +175,7 @@ Network random_network(const NetSpec& spec, uint64_t seed) {
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<float> unit(-1.0f, 1.0f), near_one(0.5f, 1.5f);
   for (LayerWeights& l : net.layers) {
-    const float scale = 1.0f / std::sqrt(float(l.in_channels) * 16.0f);
+    const float scale = 1.0f / std::sqrt(float(l.in_channels) * float(l.kernel * l.kernel));
     for (float& w : l.weight) w = scale * unit(rng);
     for (float& b : l.bias) b = scale * unit(rng);
     for (float& g : l.bn_weight) g = near_one(rng);
@@ -168,7 +203,7 @@ kernels::ConvNet fold_network(const Network& network) {
     c.in_channels = l.in_channels;
     c.out_channels = l.out_channels;
     c.in_size = l.in_size;
-    c.kernel = 4;
+    c.kernel = l.kernel;
     c.stride = l.stride;
     c.padding = l.padding;
     c.relu = !last;
@@ -184,12 +219,13 @@ kernels::ConvNet fold_network(const Network& network) {
         t[co] = network.norm_mean[co];
       }
     }
+    const uint32_t taps = l.kernel * l.kernel;
     c.weights.resize(l.weight.size());
     for (uint32_t ci = 0; ci < l.in_channels; ++ci) {
       for (uint32_t co = 0; co < l.out_channels; ++co) {
-        for (uint32_t tap = 0; tap < 16; ++tap) {
-          c.weights[(size_t(ci) * 16 + tap) * l.out_channels + co] =
-              float(s[co] * double(l.weight[(size_t(ci) * l.out_channels + co) * 16 + tap]));
+        for (uint32_t tap = 0; tap < taps; ++tap) {
+          c.weights[(size_t(ci) * taps + tap) * l.out_channels + co] =
+              float(s[co] * double(l.weight[(size_t(ci) * l.out_channels + co) * taps + tap]));
         }
       }
     }

@@ -40,7 +40,7 @@ struct DecoderImpl : torch::nn::Module {
       const LayerWeights& l = shape.layers[i];
       conv.push_back(register_module(
           "conv" + std::to_string(i),
-          torch::nn::ConvTranspose2d(torch::nn::ConvTranspose2dOptions(l.in_channels, l.out_channels, 4)
+          torch::nn::ConvTranspose2d(torch::nn::ConvTranspose2dOptions(l.in_channels, l.out_channels, l.kernel)
                                          .stride(l.stride)
                                          .padding(l.padding))));
       if (l.has_batch_norm()) {
