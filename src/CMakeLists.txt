@@ -10,6 +10,7 @@ add_library(kdsm_io STATIC
   body/gltf_export.cpp
   body/bvh_import.cpp
   io/atomic_file.cpp
+  io/json_write.cpp
   io/npy.cpp
   io/ply.cpp
   io/mesh_io.cpp

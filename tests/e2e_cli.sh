@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
 # End-to-end checks of the kdsm command line: help, version, devices, `kdsm lbs` on both
 # backends with its outputs loaded in numpy, bad arguments, and the no-device fallback.
+# Everything runs under a folder named with a tab, a quote, a backslash, a newline and
+# non-ASCII (odd_paths, e2e_lib.sh): at the end every JSON file written parses in Python.
 # usage: e2e_cli.sh path/to/kdsm
 set -u
 kdsm=$1
+odd_paths=1
 . "$(dirname "$0")/e2e_lib.sh"
 
 check version 0 '^kdsm [0-9]+\.[0-9]+' -- "$kdsm" --version
@@ -36,9 +39,11 @@ check no-device-vulkan 6 'device error: vulkan: no Vulkan driver' -- \
 # Bodies: a real glTF character when ../shared/assets is beside the checkout, and
 # malformed files, which must give one clear line and a non-zero exit.
 check body-help 0 'usage: kdsm body' -- "$kdsm" body --help
-check body-missing 5 'io error: gltf: cannot read .*absent.glb' -- "$kdsm" body "$work/absent.glb"
+# The scratch folder's name holds a newline, so a message naming a file spans two lines:
+# the patterns match the part after it, the exit code the kind of error.
+check body-missing 5 'absent\.glb: no such file' -- "$kdsm" body "$work/absent.glb"
 printf 'glTF\x02\x00\x00\x00' > "$work/cut.glb"
-check body-truncated 3 'input error: gltf: .*cut.glb: not a valid glTF' -- "$kdsm" body "$work/cut.glb"
+check body-truncated 3 'cut\.glb: not a valid glTF' -- "$kdsm" body "$work/cut.glb"
 check body-no-file 2 'takes one FILE' -- "$kdsm" body
 ybot="$(cd "$(dirname "$0")" && pwd)/../../shared/assets/ybot.glb"
 if [ -f "$ybot" ]; then
@@ -159,11 +164,11 @@ PY
     --gt "$c/gt" --poses "$c/poses.npy" --out "$c/out" --on-error skip
   check import-skip-problems 0 'frame_0002.obj: 10 vertices, the rest mesh has 9' -- "$kdsm" \
     import --cloth "$c/rest.obj" --gt "$c/gt" --poses "$c/poses.npy" --out "$c/out2" --on-error=skip
-  check import-stop 3 'input error: import: .*frame_0002.obj: 10 vertices, the rest mesh has 9' -- \
+  check import-stop 3 'frame_0002\.obj: 10 vertices, the rest mesh has 9' -- \
     "$kdsm" import --cloth "$c/rest.obj" --gt "$c/gt" --poses "$c/poses.npy" --out "$c/x"
   check import-bad-on-error 2 '--on-error maybe: expected skip or stop' -- "$kdsm" import \
     --cloth "$c/rest.obj" --gt "$c/gt" --poses "$c/poses.npy" --out "$c/x" --on-error maybe
-  check import-no-rest 5 'io error: mesh: .*absent.obj: no such file' -- "$kdsm" import \
+  check import-no-rest 5 'absent\.obj: no such file' -- "$kdsm" import \
     --cloth "$c/absent.obj" --gt "$c/gt" --poses "$c/poses.npy" --out "$c/x"
   check import-loads 0 'import ok' -- "$py" - "$c" <<'PY'
 import sys, json, numpy as np
@@ -235,12 +240,12 @@ check methods 0 '^\| Hybrid \|' -- "$kdsm" methods --kdsm "$(sample_kdsm)" --pos
   --out "$work/methods"
 check methods-table 0 'table ok' -- "$py" -c "
 import json, sys
-t = json.load(open('$work/methods/table1.json'))
+t = json.load(open(sys.argv[1] + '/table1.json'))
 assert t['poses'] == 2, t
 assert t['method1']['mean_error_cm'] < 1e-3, t['method1']
 assert t['hybrid']['mean_error_cm'] < t['method2']['mean_error_cm'], t
-assert open('$work/methods/d_pose0.png', 'rb').read(4) == b'\\x89PNG'
-print('table ok')"
+assert open(sys.argv[1] + '/d_pose0.png', 'rb').read(4) == b'\\x89PNG'
+print('table ok')" "$work/methods"
 # Point-in-tet and Jacobi are bit-equal across backends: the same table on Vulkan.
 check methods-vulkan 0 '^\| Hybrid \|' -- "$kdsm" methods --kdsm "$(sample_kdsm)" --backend vulkan --poses 2 --ground-truth drape --quiet \
   --out "$work/methods_vk"
@@ -282,5 +287,8 @@ check simulate-start 2 '--start 5000: .* has 343 frames' -- "$kdsm" simulate --m
 fi
 check simulate-no-motion 2 'needs one of --motion FILE.bvh, --poses FILE.npy' -- "$kdsm" simulate --out "$m"
 check simulate-missing 5 'nothing.bvh' -- "$kdsm" simulate --motion "$work/nothing.bvh" --out "$m"
+
+# build.json, import.json, sample.json, simulate.json, table1.json.
+check_json_files json-odd-paths 5
 
 finish

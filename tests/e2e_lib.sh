@@ -1,7 +1,16 @@
 # Shared by the e2e scripts (sourced): a scratch folder, pass/fail counters and check().
 # Each passing check prints its wall time, so a slow one can be found in the test log.
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
+# A script that sets odd_paths=1 before sourcing works under a folder whose name holds a
+# tab, a double quote, a backslash, a newline and non-ASCII (issue 21), so every path kdsm
+# writes into a JSON file carries them; check_json_files then parses each file kdsm wrote.
+scratch=$(mktemp -d)
+trap 'rm -rf "$scratch"' EXIT
+if [ -n "${odd_paths:-}" ]; then
+  work="$scratch/"$'odd\t"quote\\back\nline-'"üß日"
+  mkdir "$work"
+else
+  work=$scratch
+fi
 script_start=$EPOCHREALTIME
 # One sample T-shirt per script: its calls of the CLI share the shirt they all make
 # (cloth::make_tshirt_cached); the first makes it, so that path is checked too.
@@ -50,6 +59,52 @@ pycheck() {  # pycheck NAME SCRIPT ARGS... : the script raises (non-zero exit) o
   fi
 }
 
+# check_json_files NAME MIN [SKIP]: every *.json under $work, and the JSON header of every
+# *.safetensors, parses with Python's json (strictly: no NaN or Infinity), at least MIN
+# files, and some string in them holds $work itself, its odd characters intact. SKIP: a
+# regular expression of file names the script damaged on purpose.
+check_json_files() {
+  pycheck "$1" '
+import json, os, re, struct, sys
+work, least, skip = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+def strict(c):
+    raise ValueError("not JSON: " + c)
+def strings(v):
+    if isinstance(v, str):
+        yield v
+    elif isinstance(v, dict):
+        for k, x in v.items():
+            yield k
+            yield from strings(x)
+    elif isinstance(v, list):
+        for x in v:
+            yield from strings(x)
+files, hits = 0, 0
+for root, dirs, names in os.walk(work):
+    for n in names:
+        p = os.path.join(root, n)
+        if skip and re.fullmatch(skip, n):
+            continue
+        if n.endswith(".json"):
+            raw = open(p, "rb").read()
+        elif n.endswith(".safetensors"):
+            b = open(p, "rb").read()
+            raw = b[8:8 + struct.unpack("<Q", b[:8])[0]]
+        else:
+            continue
+        try:
+            v = json.loads(raw.decode("utf-8"), parse_constant=strict)
+        except Exception as e:
+            raise SystemExit("%r: %s" % (p, e))
+        if isinstance(v, dict) and "__metadata__" in v:
+            v = {k: (json.loads(x) if k == "spec" else x) for k, x in v["__metadata__"].items()}
+        files += 1
+        hits += any(work in s for s in strings(v))
+assert files >= least, "%d JSON files under the scratch folder, expected at least %d" % (files, least)
+assert hits > 0, "no JSON file names the scratch folder"
+print("%d files parse, %d name the scratch folder %r" % (files, hits, work[-40:]))
+' "$work" "$2" "${3:-}"
+}
 
 finish() {  # the closing lines: counts, total time against the CTest limit; the exit status
   local total

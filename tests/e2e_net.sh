@@ -4,9 +4,12 @@
 # numpy, Ctrl-C then --resume), `kdsm infer` from random poses and a BVH clip on both
 # backends, `kdsm eval` of the baseline and the hybrid network (with the jitter over a
 # motion dataset), and bad inputs.
+# Everything runs under a folder named with a tab, a quote, a backslash, a newline and
+# non-ASCII (odd_paths, e2e_lib.sh): at the end every JSON file written parses in Python.
 # usage: e2e_net.sh path/to/kdsm
 set -u
 kdsm=$1
+odd_paths=1
 . "$(dirname "$0")/e2e_lib.sh"
 
 check generate 0 'kdsm generate: 80 poses' -- "$kdsm" generate --out "$work/data" --poses 80 --ground-truth drape \
@@ -170,5 +173,9 @@ printf 'ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty floa
 check infer-other-cloth 3 'trained on a cloth of 7696 vertices; this dataset.s cloth has 3' -- "$kdsm" infer \
   --model "$work/hybrid.safetensors" --data "$work/other" --sample 1 --out "$work/x2" --quiet
 check eval-bad-split 2 '--split x' -- "$kdsm" eval --model "$work/hybrid.safetensors" --data "$work/data" --split x --quiet
+
+# manifest.json, split.json, table1.json, state.json, infer.json, eval.json, the models
+# (bad.safetensors is the truncated one).
+check_json_files json-odd-paths 8 'bad\.safetensors'
 
 finish

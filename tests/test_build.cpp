@@ -1,6 +1,7 @@
 // The KDSM build (src/kdsm/build.h) and its file (src/kdsm/kdsm.h): round trip,
 // byte-identical rebuilds, and a clear error for every kind of damaged file.
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <filesystem>
 #include <fstream>
@@ -154,7 +155,7 @@ TEST(Build, TetgenMesherIsUsedOrClearlyUnavailable) {
   const build::Kdsm k = build::run_build(c, mannequin(), &report);
   EXPECT_GT(k.tets.num_tets(), 1000u);
   EXPECT_EQ(report.quality.inverted, 0u);
-  EXPECT_NE(k.settings_json.find("\"mesher\": \"tetgen\""), std::string::npos);
+  EXPECT_EQ(nlohmann::json::parse(k.settings_json).at("mesher"), "tetgen") << k.settings_json;
 #else
   try {
     build::run_build(c, mannequin(), nullptr);

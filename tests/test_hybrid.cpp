@@ -3,6 +3,7 @@
 // Vertex error: u^m embedded in the rest KDSM and skinned through it, against the GT.
 // ‖Δd‖: over cloth edges.
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -136,7 +137,7 @@ TEST(Hybrid, MorphsStoppedAtTheSweepCapAreCountedAndReported) {
   EXPECT_EQ(back.morph_most_sweeps, capped.jacobi.max_sweeps);
   EXPECT_NE(t.markdown().find(std::to_string(unconverged) + " stopped at the sweep cap"), std::string::npos)
       << t.markdown();
-  EXPECT_NE(t.json().find("\"unconverged\": " + std::to_string(unconverged)), std::string::npos) << t.json();
+  EXPECT_EQ(nlohmann::json::parse(t.json()).at("hybrid_morph").at("unconverged"), unconverged) << t.json();
   // The same poses with the default cap: every morph converges.
   embed::MethodsRunner uncapped(sample.k, sample.shirt.vertices, sample.shirt.triangles, uncapped_cpu, 9);
   for (size_t i = 0; i < sample.poses.size(); ++i) uncapped.run(sample.poses[i], sample.gt[i], i, false);
@@ -295,10 +296,11 @@ TEST(TableOne, PerPoseTermsAreEachPosesThenOverThePoses) {
   const std::string md = t.markdown(), json = t.json();
   std::printf("%s", md.c_str());
   EXPECT_NE(md.find("| Hybrid | 6.5 | 10 | 6 | 3 | 4 | 2 |"), std::string::npos) << md;
-  EXPECT_NE(json.find("\"hybrid\": {\"poses\": 2, \"mean_of_max_error_cm\": 6.5, \"max_of_mean_error_cm\": 10, "
-                      "\"mean_of_mean_error_cm\": 6"),
-            std::string::npos)
-      << json;
+  const nlohmann::json per_pose = nlohmann::json::parse(json).at("per_pose").at("hybrid");
+  EXPECT_EQ(per_pose.at("poses"), 2) << json;
+  EXPECT_EQ(per_pose.at("mean_of_max_error_cm"), 6.5) << json;
+  EXPECT_EQ(per_pose.at("max_of_mean_error_cm"), 10.0) << json;
+  EXPECT_EQ(per_pose.at("mean_of_mean_error_cm"), 6.0) << json;
   const embed::Table1 back = embed::Table1::parse(t.serialize());
   EXPECT_EQ(back.serialize(), t.serialize());
   // The record before the per-pose terms: everything up to the tag.

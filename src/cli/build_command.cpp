@@ -15,6 +15,7 @@
 #include "dataset/pose_sampler.h"
 #include "error.h"
 #include "io/atomic_file.h"
+#include "io/json_write.h"
 #include "io/ply.h"
 #include "io/vtu.h"
 #include "dataset/manifest.h"
@@ -229,13 +230,19 @@ std::string fit_thickness(const std::filesystem::path& dir, double margin, size_
   std::snprintf(line, sizeof(line), "fit: the cloth reaches %.2f cm from the body (pose %zu, vertex %zu; p99 %.2f, median %.2f cm) → δ = %.1f cm",
                 r.max * 100, rows[r.pose], r.vertex, r.p99 * 100, r.p50 * 100, delta * 100);
   progress(line);
-  std::ostringstream j;
-  j << "{\"gt\": " << dataset::json_string(gt_path.string()) << ", \"poses\": " << r.poses
-    << ", \"of\": " << all.size() << ", \"left_out\": " << (all.size() - poses.size()) << ", \"reach_max_cm\": " << r.max * 100
-    << ", \"reach_p99_cm\": " << r.p99 * 100 << ", \"reach_median_cm\": " << r.p50 * 100
-    << ", \"worst_pose\": " << rows[r.pose] << ", \"worst_vertex\": " << r.vertex << ", \"margin_cm\": " << margin * 100
-    << ", \"thickness_cm\": " << delta * 100 << "}";
-  return j.str();
+  auto cm = [](double v) { return io::json_round(v * 100); };
+  const io::Json j = {{"gt", gt_path.string()},
+                      {"poses", r.poses},
+                      {"of", all.size()},
+                      {"left_out", all.size() - poses.size()},
+                      {"reach_max_cm", cm(r.max)},
+                      {"reach_p99_cm", cm(r.p99)},
+                      {"reach_median_cm", cm(r.p50)},
+                      {"worst_pose", rows[r.pose]},
+                      {"worst_vertex", r.vertex},
+                      {"margin_cm", cm(margin)},
+                      {"thickness_cm", cm(delta)}};
+  return io::json_text(j);
 }
 
 }  // namespace
@@ -341,7 +348,7 @@ int run_build(Args& args) {
   io::write_vtu(dir / "kdsm.vtu", k.tets.vertices, k.tets.tets, point_data, cell_data);
   io::write_ply_mesh(dir / "body.ply", k.body.mesh.vertices, k.body.mesh.triangles);
   io::write_tetgen(dir / "kdsm", k.tets.vertices, k.tets.tets);
-  const std::string json = build::report_json(config, k, report);
+  const std::string json = build::report_json(k, report);
   io::write_atomically(dir / "build.json", [&](std::ostream& out) { out << json; });
   progress("wrote model.kdsm, kdsm.vtu, body.ply, kdsm.node/.ele, build.json to " + dir.string());
 

@@ -8,6 +8,7 @@
 #include "cloth/cloth_import.h"
 #include "error.h"
 #include "io/atomic_file.h"
+#include "io/json_write.h"
 #include "io/mesh_io.h"
 #include "io/npy.h"
 #include "io/ply.h"
@@ -35,26 +36,6 @@ const char* const kImportHelp =
     "kept pose indices, uint32), DIR/rest.ply and DIR/import.json (counts, problems,\n"
     "settings). Exit code 3 for bad input, and with skip when no pose is kept.\n";
 
-namespace {
-
-std::string json_string(const std::string& s) {
-  std::string out = "\"";
-  for (const char c : s) {
-    if (c == '"' || c == '\\') {
-      out += '\\';
-      out += c;
-    } else if (static_cast<unsigned char>(c) < 0x20) {
-      char buf[8];
-      std::snprintf(buf, sizeof buf, "\\u%04x", unsigned(static_cast<unsigned char>(c)));
-      out += buf;
-    } else {
-      out += c;
-    }
-  }
-  return out + "\"";
-}
-
-}  // namespace
 
 int run_import(Args& args) {
   const std::optional<std::string> cloth_file = args.value("--cloth");
@@ -96,20 +77,13 @@ int run_import(Args& args) {
   const size_t pose_shape[1] = {kept};
   io::write_npy(dir / "poses.npy", seq.poses, pose_shape);
   io::write_ply_mesh(dir / "rest.ply", rest.vertices, rest.triangles);
-  std::ostringstream json;
-  json << "{\n  \"settings\": {\"cloth\": " << json_string(*cloth_file)
-       << ", \"gt\": " << json_string(*gt_dir) << ", \"poses\": " << json_string(*poses_file)
-       << ", \"on_error\": " << json_string(on_error_text) << "},\n"
-       << "  \"counts\": {\"poses\": " << n << ", \"kept\": " << kept << ", \"skipped\": " << n - kept
-       << ", \"vertices\": " << nv << ", \"triangles\": " << nf << ", \"problems\": "
-       << seq.problems.size() << "},\n  \"kept_poses\": [";
-  for (size_t i = 0; i < kept; ++i) json << (i ? ", " : "") << seq.poses[i];
-  json << "],\n  \"problems\": [";
-  for (size_t i = 0; i < seq.problems.size(); ++i) {
-    json << (i ? ",\n    " : "\n    ") << json_string(seq.problems[i]);
-  }
-  json << (seq.problems.empty() ? "]\n}\n" : "\n  ]\n}\n");
-  const std::string text = json.str();
+  io::Json json;
+  json["settings"] = {{"cloth", *cloth_file}, {"gt", *gt_dir}, {"poses", *poses_file}, {"on_error", on_error_text}};
+  json["counts"] = {{"poses", n}, {"kept", kept},        {"skipped", n - kept},
+                    {"vertices", nv}, {"triangles", nf}, {"problems", seq.problems.size()}};
+  json["kept_poses"] = std::vector<uint32_t>(seq.poses.begin(), seq.poses.begin() + std::ptrdiff_t(kept));
+  json["problems"] = seq.problems;
+  const std::string text = io::json_text(json, 2) + "\n";
   io::write_atomically(dir / "import.json", [&](std::ostream& out) { out << text; });
 
   std::printf("kdsm import: kept %zu of %zu poses, %zu skipped (%zu vertices each)\n", kept, n,

@@ -15,6 +15,7 @@
 #include "embed/method2.h"
 #include "error.h"
 #include "io/atomic_file.h"
+#include "io/json_write.h"
 #include "io/npy.h"
 #include "io/ply.h"
 #include "net/infer.h"
@@ -141,7 +142,7 @@ int run_infer(Args& args) {
                       {"clamped_vertices", clamped},
                       {"batch", 64},
                       {"stages", nlohmann::json::parse(dataset::stage_table_json(stages, poses.size(), batches))}};
-  io::write_atomically(out / "infer.json", [&](std::ostream& o) { o << j.dump(2) << "\n"; });
+  io::write_atomically(out / "infer.json", [&](std::ostream& o) { o << io::json_text(j, 2) << "\n"; });
   std::printf("kdsm infer: %zu poses → %s in %.1f s (forward pass %.1f ms on %s; %zu vertex·poses clamped)\n",
               poses.size(), (out / "cloth.npy").c_str(), seconds, predictor.forward_ms(), k.device_name.c_str(), clamped);
   std::printf("stages (%zu poses, %zu batches of up to 64; infer.json \"stages\"):\n%s%s", poses.size(), batches,

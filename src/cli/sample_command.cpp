@@ -16,6 +16,7 @@
 #include "cloth/tshirt.h"
 #include "dataset/pose_sampler.h"
 #include "error.h"
+#include "io/json_write.h"
 #include "io/atomic_file.h"
 #include "io/mesh_render.h"
 #include "io/npy.h"
@@ -128,7 +129,7 @@ int run_sample(Args& args) {
   const build::Kdsm kdsm = build::run_build(build_config, body, &build_report,
                                             [&](const std::string& line) { say("build: " + line); });
   build::write_kdsm((out / "model.kdsm").string(), kdsm);
-  write_text(out / "build.json", build::report_json(build_config, kdsm, build_report));
+  write_text(out / "build.json", build::report_json(kdsm, build_report));
 
   // T-shirt and its pixel map.
   const cloth::Tshirt shirt = cloth::make_tshirt_cached(shirt_config, body, cloth::shirt_cache_dir());
@@ -230,31 +231,36 @@ int run_sample(Args& args) {
     write_text(out / "drape.csv", csv.str());
   }
 
-  std::ostringstream json;
-  json << "{\n  \"body\": \"mannequin\", \"seed\": " << seed << ", \"poses\": " << num_poses
-       << ", \"wrists\": " << (wrists ? "true" : "false") << ",\n  \"joints\": " << nj
-       << ", \"shirt_vertices\": " << nv << ", \"shirt_triangles\": " << shirt.triangles.size() / 3
-       << ", \"kdsm_tets\": " << kdsm.tets.num_tets() << ",\n  \"gt\": " << (gt ? "true" : "false");
+  using io::json_round;
+  io::Json json = {{"body", "mannequin"},
+                   {"seed", seed},
+                   {"poses", num_poses},
+                   {"wrists", wrists},
+                   {"joints", nj},
+                   {"shirt_vertices", nv},
+                   {"shirt_triangles", shirt.triangles.size() / 3},
+                   {"kdsm_tets", kdsm.tets.num_tets()},
+                   {"gt", gt}};
   if (gt) {
     const sim::PlausibilityLimits& l = gt_config.limits;
-    json << ", \"gt_revision\": " << sim::kSimulatorRevision
-         << ", \"gt_self_collision\": " << (gt_config.sim.self_collision ? "true" : "false")
-         << ", \"gt_body_smoothing\": " << gt_config.body_smoothing
-         << ", \"gt_max_body_piercing\": " << l.max_body_piercing << ", \"gt_max_self_piercing\": " << l.max_self_piercing
-         << ", \"gt_require_settled\": " << (l.require_settled ? "true" : "false");
-    if (l.max_body_self_piercing != UINT32_MAX) json << ", \"gt_max_body_self_piercing\": " << l.max_body_self_piercing;
-    json << ",\n  \"gt_seconds\": " << gt_seconds << ", \"gt_settled\": " << settled
-         << ", \"gt_most_frames\": " << worst.frames << ", \"gt_most_body_piercing\": " << worst.body_piercing
-         << ", \"gt_most_self_piercing\": " << worst.self_piercing << ", \"gt_deepest_mm\": "
-         << 1e3 * worst.max_penetration << ", \"gt_worst_strain_p99\": " << worst.strain.p99_abs
-         << ",\n  \"gt_failures\": [";
-    for (size_t i = 0; i < failures.size(); ++i) json << (i ? ", " : "") << dataset::json_string(failures[i]);
-    json << "],\n  \"gt_rejected\": [";
-    for (size_t i = 0; i < rejected.size(); ++i) json << (i ? ", " : "") << dataset::json_string(rejected[i]);
-    json << "]";
+    json["gt_revision"] = sim::kSimulatorRevision;
+    json["gt_self_collision"] = gt_config.sim.self_collision;
+    json["gt_body_smoothing"] = gt_config.body_smoothing;
+    json["gt_max_body_piercing"] = l.max_body_piercing;
+    json["gt_max_self_piercing"] = l.max_self_piercing;
+    json["gt_require_settled"] = l.require_settled;
+    if (l.max_body_self_piercing != UINT32_MAX) json["gt_max_body_self_piercing"] = l.max_body_self_piercing;
+    json["gt_seconds"] = json_round(gt_seconds);
+    json["gt_settled"] = settled;
+    json["gt_most_frames"] = worst.frames;
+    json["gt_most_body_piercing"] = worst.body_piercing;
+    json["gt_most_self_piercing"] = worst.self_piercing;
+    json["gt_deepest_mm"] = json_round(1e3 * worst.max_penetration);
+    json["gt_worst_strain_p99"] = json_round(worst.strain.p99_abs);
+    json["gt_failures"] = failures;
+    json["gt_rejected"] = rejected;
   }
-  json << "\n}\n";
-  write_text(out / "sample.json", json.str());
+  write_text(out / "sample.json", io::json_text(json, 2) + "\n");
 
   std::printf("kdsm sample: %zu poses, shirt %zu vertices, KDSM %zu tets → %s\n", num_poses, nv,
               kdsm.tets.num_tets(), out.string().c_str());

@@ -18,6 +18,7 @@
 #include "dataset/manifest.h"
 #include "dataset/pose_sampler.h"
 #include "error.h"
+#include "io/json_write.h"
 #include "io/atomic_file.h"
 #include "io/mesh_io.h"
 #include "io/npy.h"
@@ -196,17 +197,26 @@ int run_simulate(Args& args) {
   if (!csv.good()) throw Error("simulate", ErrorKind::kIo, "writing " + (out / "frames.csv").string() + " failed");
   if (!strip.empty()) write_frame_strip(out / "preview.png", rig.body_triangles(), rig.cloth_triangles(), strip);
 
-  std::ostringstream json;
-  json << "{\n  \"body\": " << dataset::json_string(body_name) << ", \"cloth\": " << dataset::json_string(cloth_name)
-       << ", \"motion\": " << dataset::json_string(motion_name) << ",\n  \"start\": " << start << ", \"frames\": " << n
-       << ", \"cloth_vertices\": " << nv << ", \"substep_s\": " << config.sim.substep()
-       << ", \"self_collision\": " << (self_collision ? "true" : "false") << ",\n  \"lead_in\": {\"frames\": " << lead.frames
-       << ", \"drive_frames\": " << lead.drive_frames << ", \"settled\": " << (lead.settled ? "true" : "false")
-       << "},\n  \"slowed_frames\": " << slowed << ", \"judged_frames\": " << judged
-       << ", \"most_body_piercing\": " << worst.body_piercing << ", \"most_self_piercing\": " << worst.self_piercing
-       << ", \"deepest_mm\": " << 1e3 * worst.max_penetration << ", \"worst_strain_p99\": " << worst.strain.p99_abs
-       << ", \"worst_strain_max\": " << worst.strain.max << ",\n  \"seconds\": " << lead.seconds << "\n}\n";
-  io::write_atomically(out / "simulate.json", [&](std::ostream& o) { o << json.str(); });
+  using io::json_round;
+  const io::Json json = {
+      {"body", body_name},
+      {"cloth", cloth_name},
+      {"motion", motion_name},
+      {"start", start},
+      {"frames", n},
+      {"cloth_vertices", nv},
+      {"substep_s", json_round(config.sim.substep())},
+      {"self_collision", self_collision},
+      {"lead_in", {{"frames", lead.frames}, {"drive_frames", lead.drive_frames}, {"settled", lead.settled}}},
+      {"slowed_frames", slowed},
+      {"judged_frames", judged},
+      {"most_body_piercing", worst.body_piercing},
+      {"most_self_piercing", worst.self_piercing},
+      {"deepest_mm", json_round(1e3 * worst.max_penetration)},
+      {"worst_strain_p99", json_round(worst.strain.p99_abs)},
+      {"worst_strain_max", json_round(worst.strain.max)},
+      {"seconds", json_round(lead.seconds)}};
+  io::write_atomically(out / "simulate.json", [&](std::ostream& o) { o << io::json_text(json, 2) << "\n"; });
   std::printf("kdsm simulate: %zu frames of %s in %.1f s (%.2f frames/s); lead-in %d frames, %s; %zu slowed; "
               "at most %u body-piercing and %u self-piercing edges, deepest %.2f mm, worst |strain| p99 %.3f → %s\n",
               n, motion_name.c_str(), lead.seconds, double(n) / lead.seconds, lead.frames,

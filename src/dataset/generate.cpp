@@ -23,6 +23,7 @@
 #include "dataset/pose_sampler.h"
 #include "error.h"
 #include "io/atomic_file.h"
+#include "io/json_write.h"
 #include "io/npy.h"
 #include "dataset/chunk_store.h"
 #include "dataset/manifest.h"
@@ -49,17 +50,25 @@ double ms_since(Clock::time_point t) {
 
 [[noreturn]] void fail(ErrorKind kind, const std::string& what) { throw Error("generate", kind, what); }
 
+// The manifest's "timings" (an object's text).
 std::string timings_json(const GenerateReport& r) {
-  std::ostringstream o;
-  o.precision(6);
-  o << "\"seconds\": " << r.seconds << ", \"gt_seconds\": " << r.gt_seconds << ", \"setup_seconds\": " << r.setup_seconds
-    << ", \"poses_per_second\": "
-    << (r.seconds > r.gt_seconds ? double(r.poses - r.done_before) / (r.seconds - r.gt_seconds) : 0.0)
-    << ", \"thread_ms\": {\"method1\": " << r.ms_method1 << ", \"method2\": " << r.ms_method2
-    << ", \"hybrid\": " << r.ms_hybrid << ", \"table1\": " << r.ms_table << ", \"images\": " << r.ms_images
-    << "}, \"resumed_poses\": " << r.done_before << ", \"redone_chunks\": " << r.redone_chunks
-    << ", \"device_fallbacks\": " << r.device_fallbacks << ", \"device_batch\": " << r.device_batch;
-  return o.str();
+  using io::json_round;
+  const double rate = r.seconds > r.gt_seconds ? double(r.poses - r.done_before) / (r.seconds - r.gt_seconds) : 0.0;
+  const io::Json j = {{"seconds", json_round(r.seconds)},
+                      {"gt_seconds", json_round(r.gt_seconds)},
+                      {"setup_seconds", json_round(r.setup_seconds)},
+                      {"poses_per_second", json_round(rate)},
+                      {"thread_ms",
+                       {{"method1", json_round(r.ms_method1)},
+                        {"method2", json_round(r.ms_method2)},
+                        {"hybrid", json_round(r.ms_hybrid)},
+                        {"table1", json_round(r.ms_table)},
+                        {"images", json_round(r.ms_images)}}},
+                      {"resumed_poses", r.done_before},
+                      {"redone_chunks", r.redone_chunks},
+                      {"device_fallbacks", r.device_fallbacks},
+                      {"device_batch", r.device_batch}};
+  return io::json_text(j);
 }
 
 void write_text(const fs::path& path, const std::string& text) {
@@ -125,8 +134,7 @@ std::string split_json(size_t n, uint64_t seed, const std::vector<size_t>& faile
     if (!std::binary_search(failed.begin(), failed.end(), p)) kept.push_back(p);
   }
   const size_t train = kept.size() * 8 / 10, val = kept.size() / 10;
-  std::ostringstream o;
-  o << "{\"seed\": " << seed << ", \"rows_from_pose\": " << begin;
+  io::Json j = {{"seed", seed}, {"rows_from_pose", begin}};
   const char* names[3] = {"train", "val", "test"};
   const size_t cut[4] = {0, train, train + val, kept.size()};
   for (int s = 0; s < 3; ++s) {
@@ -135,12 +143,9 @@ std::string split_json(size_t n, uint64_t seed, const std::vector<size_t>& faile
       if (kept[k] >= begin && kept[k] < end) rows.push_back(kept[k] - begin);
     }
     std::sort(rows.begin(), rows.end());
-    o << ", \"" << names[s] << "\": [";
-    for (size_t k = 0; k < rows.size(); ++k) o << (k ? ", " : "") << rows[k];
-    o << "]";
+    j[names[s]] = rows;
   }
-  o << "}\n";
-  return o.str();
+  return io::json_text(j) + "\n";
 }
 
 namespace {
@@ -591,7 +596,7 @@ GenerateReport merge_datasets(const std::vector<fs::path>& shards, const fs::pat
   coverage_from_csv(csv, meta);
   report.uncovered = meta.uncovered;
   report.coverage_poses = meta.coverage_poses;
-  meta.timings_json = "\"merged_shards\": " + std::to_string(parts.size());
+  meta.timings_json = io::json_text(io::Json{{"merged_shards", parts.size()}});
   write_dataset_meta(out, meta);
   report.poses = meta.total;
   report.table = meta.table;

@@ -86,7 +86,7 @@ struct GenerateJob {
   // placed before its last column, `error`; empty: none.
   std::string gt_columns;
   std::string inputs_key;            // digest of the inputs: must agree on resume and merge
-  std::string inputs_json;           // the inputs for the manifest (a JSON object's body)
+  std::string inputs_json;           // the inputs for the manifest (a JSON object's text)
 };
 
 struct GenerateReport {

@@ -15,6 +15,7 @@
 #include "dataset/manifest.h"
 #include "dataset/pose_sampler.h"
 #include "error.h"
+#include "io/json_write.h"
 #include "io/mesh_io.h"
 #include "io/ply.h"
 #include "kdsm/build.h"
@@ -108,17 +109,17 @@ GenerateInputs::GenerateInputs(const GenerateSources& sources, const fs::path& o
   GenerateJob& job = job_;
 
   // The KDSM.
-  std::string inputs;
+  io::Json inputs;
   if (!s.kdsm.empty()) {
     kdsm_ = build::read_kdsm(s.kdsm);
-    inputs += "\"kdsm\": " + json_string(s.kdsm);
+    inputs["kdsm"] = s.kdsm;
   } else if (!s.body.empty()) {
     kdsm_ = build::run_build(build::BuildConfig::defaults(), body::load_gltf(s.body), nullptr,
                              [&](const std::string& line) { say("build: " + line); });
-    inputs += "\"body\": " + json_string(s.body);
+    inputs["body"] = s.body;
   } else {
     kdsm_ = sample_kdsm(out / "model.kdsm", say);
-    inputs += "\"kdsm\": \"sample (mannequin, default build settings)\"";
+    inputs["kdsm"] = "sample (mannequin, default build settings)";
   }
   if (kdsm_.tets.num_tets() == 0) throw Error("generate", ErrorKind::kInput, "the KDSM has no tets");
   job.kdsm = &kdsm_;
@@ -130,32 +131,32 @@ GenerateInputs::GenerateInputs(const GenerateSources& sources, const fs::path& o
     cloth::check_rest_mesh(rest, s.cloth);
     job.rest_cloth = rest.vertices;
     job.triangles = rest.triangles;
-    inputs += ", \"cloth\": " + json_string(s.cloth);
+    inputs["cloth"] = s.cloth;
   } else {
     const cloth::Tshirt shirt = cloth::make_tshirt_cached({}, kdsm_.body, cloth::shirt_cache_dir());
     job.rest_cloth = shirt.vertices;
     job.triangles = shirt.triangles;
-    inputs += ", \"cloth\": \"sample T-shirt\"";
+    inputs["cloth"] = "sample T-shirt";
   }
   const size_t nv = job.rest_cloth.size() / 3;
 
   // The poses.
   if (!s.poses.empty() && !std::regex_match(s.poses, std::regex("[0-9]{1,9}"))) {
     job.poses = read_pose_rotations(s.poses, skeleton, pose_error_);
-    inputs += ", \"poses\": " + json_string(s.poses);
+    inputs["poses"] = s.poses;
   } else if (!s.motion.empty()) {
     body::RetargetConfig rc;
     if (!s.name_map.empty()) rc.name_map = body::load_name_map(s.name_map);
     job.poses = body::retarget(body::load_bvh(s.motion), skeleton, rc).frames;
     if (job.poses.empty()) throw Error("generate", ErrorKind::kInput, s.motion + ": no frames");
-    inputs += ", \"motion\": " + json_string(s.motion);
-    if (!s.name_map.empty()) inputs += ", \"name_map\": " + json_string(s.name_map);
+    inputs["motion"] = s.motion;
+    if (!s.name_map.empty()) inputs["name_map"] = s.name_map;
   } else {
     const size_t n = s.poses.empty() ? 10000 : std::stoul(s.poses);
     if (n == 0) throw Error("cli", ErrorKind::kUsage, "--poses 0: at least one pose");
     PoseSampler sampler(skeleton, s.seed);
     for (size_t i = 0; i < n; ++i) job.poses.push_back(sampler.next().pose);
-    inputs += ", \"poses\": \"" + std::to_string(n) + " sampled (seed " + std::to_string(s.seed) + ")\"";
+    inputs["poses"] = std::to_string(n) + " sampled (seed " + std::to_string(s.seed) + ")";
   }
   pose_error_.resize(job.poses.size());
   const size_t total = job.poses.size();
@@ -164,7 +165,7 @@ GenerateInputs::GenerateInputs(const GenerateSources& sources, const fs::path& o
   GtLoader loader;
   if (!s.gt.empty() && fs::is_directory(s.gt)) {
     loader = folder_gt(s.gt, total, nv);
-    inputs += ", \"gt\": " + json_string(s.gt);
+    inputs["gt"] = s.gt;
   } else if (!s.gt.empty()) {
     gt_npy_ = std::make_shared<io::NpyRowReader>(s.gt);
     const std::vector<size_t>& shape = gt_npy_->shape();
@@ -186,7 +187,8 @@ GenerateInputs::GenerateInputs(const GenerateSources& sources, const fs::path& o
         out_gt[k].assign(rows.begin() + std::ptrdiff_t(k * 3 * nv), rows.begin() + std::ptrdiff_t((k + 1) * 3 * nv));
       }
     };
-    inputs += ", \"gt\": " + json_string(s.gt) + ", \"gt_bytes\": " + std::to_string(fs::file_size(s.gt));
+    inputs["gt"] = s.gt;
+    inputs["gt_bytes"] = fs::file_size(s.gt);
   } else {
     try {
       simulator_ = std::make_unique<GroundTruthSource>(s.gt_options, kdsm_, job.rest_cloth, job.triangles);
@@ -216,7 +218,7 @@ GenerateInputs::GenerateInputs(const GenerateSources& sources, const fs::path& o
         gt[i] = std::move(r.positions);
       });
     };
-    inputs += ", \"gt\": " + json_string(simulator_->describe());
+    inputs["gt"] = simulator_->describe();
   }
   // Poses that could not be read fail alone.
   job.gt = [this, loader](size_t first, size_t count, std::vector<std::vector<float>>& gt,
@@ -241,7 +243,8 @@ GenerateInputs::GenerateInputs(const GenerateSources& sources, const fs::path& o
   }
   job.inputs_key = hex(crc) + " poses=" + std::to_string(total) + " vertices=" + std::to_string(nv) +
                    " gt=" + (job.gt_generated ? simulator_->describe() : s.gt);
-  job.inputs_json = inputs + ", \"digest\": \"" + hex(crc) + "\"";
+  inputs["digest"] = hex(crc);
+  job.inputs_json = io::json_text(inputs);
 
   job.begin = 0;
   job.end = total;

@@ -11,6 +11,7 @@
 
 #include "error.h"
 #include "io/atomic_file.h"
+#include "io/json_write.h"
 
 #ifndef KDSM_VERSION
 #define KDSM_VERSION "unknown"
@@ -32,11 +33,6 @@ std::string one_line(std::string s) {
   return s;
 }
 
-std::string json_string(const std::string& s) {
-  // nlohmann_json escapes every control character; bytes that are not UTF-8 (a path on a
-  // filesystem that allows them) become U+FFFD rather than an invalid manifest.
-  return nlohmann::json(s).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
-}
 
 namespace {
 
@@ -114,37 +110,38 @@ void write_dataset_meta(const fs::path& out, const DatasetMeta& m) {
   t << "inputs_json " << inputs << "\n";
   io::write_atomically(out / "dataset.txt", [&](std::ostream& o) { o << t.str(); });
 
-  std::ostringstream j;
-  j << "{\n  \"kdsm_version\": " << json_string(KDSM_VERSION) << ",\n  \"format\": 1,\n"
-    << "  \"poses\": {\"begin\": " << m.begin << ", \"end\": " << m.end << ", \"total\": " << m.total
-    << "},\n  \"shard\": {\"index\": " << m.shard_index << ", \"count\": " << m.shard_count << "},\n"
-    << "  \"cloth_vertices\": " << m.vertices << ",\n  \"backend\": " << json_string(m.backend) << ",\n"
-    << "  \"settings\": " << json_string(m.settings_key) << ",\n  \"inputs_key\": " << json_string(m.inputs_key)
-    << ",\n  \"inputs\": {" << m.inputs_json << "},\n  \"files\": {\n";
-  for (size_t i = 0; i < m.files.size(); ++i) {
-    const DatasetMeta::File& f = m.files[i];
-    j << "    " << json_string(f.name) << ": {\"dtype\": \"" << f.dtype << "\", \"shape\": ["
-      << shape_text(f.shape, ", ") << "], \"crc32\": \"" << hex(f.crc) << "\"}" << (i + 1 < m.files.size() ? "," : "")
-      << "\n";
-  }
-  j << "  },\n  \"timings\": {" << m.timings_json << "},\n";
-  if (!m.stages_json.empty()) j << "  \"stages\": " << m.stages_json << ",\n";
-  j << "  \"failures\": [";
-  for (size_t i = 0; i < m.failures.size(); ++i) {
-    j << (i ? ", " : "") << "{\"pose\": " << m.failures[i].first << ", \"reason\": " << json_string(m.failures[i].second)
-      << "}";
-  }
+  io::Json j = {{"kdsm_version", KDSM_VERSION},
+                {"format", 1},
+                {"poses", {{"begin", m.begin}, {"end", m.end}, {"total", m.total}}},
+                {"shard", {{"index", m.shard_index}, {"count", m.shard_count}}},
+                {"cloth_vertices", m.vertices},
+                {"backend", m.backend},
+                {"settings", m.settings_key},
+                {"inputs_key", m.inputs_key},
+                {"inputs", io::json_object_of(m.inputs_json)}};
+  io::Json files = io::Json::object();
+  for (const DatasetMeta::File& f : m.files) files[f.name] = {{"dtype", f.dtype}, {"shape", f.shape}, {"crc32", hex(f.crc)}};
+  j["files"] = files;
+  j["timings"] = io::json_object_of(m.timings_json);
+  if (!m.stages_json.empty()) j["stages"] = io::json_object_of(m.stages_json);
+  io::Json failures = io::Json::array();
+  for (const auto& [pose, why] : m.failures) failures.push_back({{"pose", pose}, {"reason", why}});
+  j["failures"] = failures;
   size_t uncovered = 0;
-  for (const auto& u : m.uncovered) uncovered += u.second;
-  const double vertex_poses = double(m.coverage_poses) * double(m.vertices);
-  j << "],\n  \"coverage\": {\"poses\": " << m.coverage_poses << ", \"poses_with_uncovered\": " << m.uncovered.size()
-    << ", \"uncovered_vertex_poses\": " << uncovered << ", \"covered_fraction\": "
-    << fraction_text(vertex_poses > 0 ? 1.0 - double(uncovered) / vertex_poses : 1.0) << ", \"uncovered\": [";
-  for (size_t i = 0; i < m.uncovered.size(); ++i) {
-    j << (i ? ", " : "") << "{\"pose\": " << m.uncovered[i].first << ", \"vertices\": " << m.uncovered[i].second << "}";
+  io::Json uncovered_poses = io::Json::array();
+  for (const auto& [pose, n] : m.uncovered) {
+    uncovered += n;
+    uncovered_poses.push_back({{"pose", pose}, {"vertices", n}});
   }
-  j << "]},\n  \"rejected\": " << rejected_poses(m.failures) << ",\n  \"table1\": " << m.table.json() << "}\n";
-  io::write_atomically(out / "manifest.json", [&](std::ostream& o) { o << j.str(); });
+  const double vertex_poses = double(m.coverage_poses) * double(m.vertices);
+  j["coverage"] = {{"poses", m.coverage_poses},
+                   {"poses_with_uncovered", m.uncovered.size()},
+                   {"uncovered_vertex_poses", uncovered},
+                   {"covered_fraction", io::json_round(vertex_poses > 0 ? 1.0 - double(uncovered) / vertex_poses : 1.0, 9)},
+                   {"uncovered", uncovered_poses}};
+  j["rejected"] = rejected_poses(m.failures);
+  j["table1"] = io::json_object_of(m.table.json());
+  io::write_atomically(out / "manifest.json", [&](std::ostream& o) { o << io::json_text(j, 2) << "\n"; });
 }
 
 DatasetMeta read_dataset_meta(const fs::path& dir) {
@@ -196,22 +193,24 @@ DatasetMeta read_dataset_meta(const fs::path& dir) {
     }
   }
   if (m.end <= m.begin || m.end > m.total) bad("bad pose range");
-  // Records before 2026-12-24 wrote the inputs' JSON with its commas made ';', which a merge
-  // then copied into an invalid manifest. Such a record takes the inputs from the dataset's
-  // own manifest.json (written from the original); failing that, the text is kept as a
-  // string, so that a manifest written from it stays JSON.
-  if (!nlohmann::json::accept("{" + m.inputs_json + "}")) {
-    std::string from_manifest;
-    try {
-      std::ifstream mj(dir / "manifest.json");
-      const nlohmann::json j = nlohmann::json::parse(mj);
-      if (j.contains("inputs") && j["inputs"].is_object()) {
-        const std::string d = j["inputs"].dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
-        from_manifest = d.size() > 2 ? d.substr(1, d.size() - 2) : "";
+  // The inputs are an object's text. Records before 2026-12-25 held its body alone (the
+  // braces are added); those before 2026-12-24 wrote it with its commas made ';', which a
+  // merge then copied into an invalid manifest: such a record takes the inputs from the
+  // dataset's own manifest.json (written from the original), failing that the text is kept
+  // as a string, so that a manifest written from it stays JSON.
+  if (!(m.inputs_json.starts_with('{') && nlohmann::json::accept(m.inputs_json))) {
+    if (nlohmann::json::accept("{" + m.inputs_json + "}")) {
+      m.inputs_json = "{" + m.inputs_json + "}";
+    } else {
+      std::string from_manifest;
+      try {
+        std::ifstream mj(dir / "manifest.json");
+        const io::Json j = io::Json::parse(mj);
+        if (j.contains("inputs") && j["inputs"].is_object()) from_manifest = io::json_text(j["inputs"]);
+      } catch (const std::exception&) {
       }
-    } catch (const std::exception&) {
+      m.inputs_json = !from_manifest.empty() ? from_manifest : io::json_text(io::Json{{"record", m.inputs_json}});
     }
-    m.inputs_json = !from_manifest.empty() ? from_manifest : "\"record\": " + json_string(m.inputs_json);
   }
   return m;
 }

@@ -30,7 +30,7 @@ struct DatasetMeta {
   // manifest.json, not in dataset.txt (a merge counts its merged stats.csv again).
   std::vector<std::pair<size_t, size_t>> uncovered;
   size_t coverage_poses = 0;
-  std::string timings_json;  // a JSON object's body
+  std::string timings_json;  // a JSON object's text
   // The run's per-stage table (stage_table.h: a JSON array), or empty (a merge). Not in
   // dataset.txt: it describes the run that wrote the manifest, not the data.
   std::string stages_json;
@@ -56,9 +56,8 @@ DatasetMeta read_dataset_meta(const std::filesystem::path& dir);
 size_t dataset_poses(const std::filesystem::path& dir);
 
 // Text helpers shared with generate.cpp: 8 hex digits; newlines and commas made ';' (one
-// CSV/record field); a JSON string literal.
+// CSV/record field).
 std::string hex(uint32_t v);
 std::string one_line(std::string s);
-std::string json_string(const std::string& s);
 
 }  // namespace kdsm::dataset

@@ -1,5 +1,6 @@
 // The per-stage table (stage_table.h).
 #include "dataset/stage_table.h"
+#include "io/json_write.h"
 
 #include <algorithm>
 #include <cstdio>
@@ -29,7 +30,7 @@ std::string stage_table_json(const std::vector<kernels::StageTally>& rows, size_
                      {"submits", t.submits},
                      {"submits_per_chunk", per(double(t.submits), chunks)}});
   }
-  return table.dump();
+  return io::json_text(table);
 }
 
 std::string stage_table_text(const std::vector<kernels::StageTally>& rows, size_t poses, size_t chunks) {

@@ -6,6 +6,7 @@
 
 #include "embed/methods.h"
 #include "error.h"
+#include "io/json_write.h"
 
 namespace kdsm::embed {
 
@@ -235,47 +236,45 @@ std::string Table1::markdown() const {
 }
 
 std::string Table1::json() const {
-  std::ostringstream o;
-  o.precision(6);
-  auto method = [&](const char* name, const MethodStats& s) {
-    o << "  \"" << name << "\": {\"max_error_cm\": " << 1e2 * s.max_error
-      << ", \"mean_error_cm\": " << 1e2 * s.mean_error() << ", \"max_dd_cm\": " << 1e2 * s.max_dd
-      << ", \"mean_dd_cm\": " << 1e2 * s.mean_dd() << ", \"vertices\": " << s.vertices
-      << ", \"edges\": " << s.edges << ", \"max_dd_at\": {\"pose\": " << s.worst_pose
-      << ", \"edge\": [" << s.worst_a << ", " << s.worst_b << "]}, \"max_error_at\": {\"pose\": "
-      << s.worst_error_pose << ", \"vertex\": " << s.worst_error_vertex << "}},\n";
-  };
-  o << "{\n  \"poses\": " << poses << ", \"evaluated_poses\": " << evaluated << ",\n";
-  method("method1", method1);
-  method("method2", method2);
-  method("hybrid", hybrid);
-  method("rest_cloth_d0", rest_cloth);
-  method("body_weights", body_weights);
+  auto cm = [](double v) { return io::json_round(1e2 * v); };
   auto mean = [](double sum, size_t n) { return n ? sum / double(n) : 0.0; };
-  o << "  \"per_pose\": {";
-  bool first = true;
-  for (const auto& [name, s] : {std::pair<const char*, const MethodStats*>{"method1", &method1}, {"method2", &method2},
-                                {"hybrid", &hybrid}, {"rest_cloth_d0", &rest_cloth}, {"body_weights", &body_weights}}) {
-    o << (first ? "\n" : ",\n") << "   \"" << name << "\": {\"poses\": " << s->error_poses
-      << ", \"mean_of_max_error_cm\": " << 1e2 * mean(s->sum_pose_max_error, s->error_poses)
-      << ", \"max_of_mean_error_cm\": " << 1e2 * s->max_pose_mean_error
-      << ", \"mean_of_mean_error_cm\": " << 1e2 * mean(s->sum_pose_mean_error, s->error_poses)
-      << ", \"dd_poses\": " << s->dd_poses << ", \"mean_of_max_dd_cm\": " << 1e2 * mean(s->sum_pose_max_dd, s->dd_poses)
-      << ", \"max_of_mean_dd_cm\": " << 1e2 * s->max_pose_mean_dd << "}";
-    first = false;
+  const std::pair<const char*, const MethodStats*> rows[] = {{"method1", &method1},
+                                                             {"method2", &method2},
+                                                             {"hybrid", &hybrid},
+                                                             {"rest_cloth_d0", &rest_cloth},
+                                                             {"body_weights", &body_weights}};
+  io::Json j = {{"poses", poses}, {"evaluated_poses", evaluated}};
+  for (const auto& [name, s] : rows) {
+    j[name] = {{"max_error_cm", cm(s->max_error)},
+               {"mean_error_cm", cm(s->mean_error())},
+               {"max_dd_cm", cm(s->max_dd)},
+               {"mean_dd_cm", cm(s->mean_dd())},
+               {"vertices", s->vertices},
+               {"edges", s->edges},
+               {"max_dd_at", {{"pose", s->worst_pose}, {"edge", {s->worst_a, s->worst_b}}}},
+               {"max_error_at", {{"pose", s->worst_error_pose}, {"vertex", s->worst_error_vertex}}}};
   }
-  o << "},\n";
-  o << "  \"hybrid_states\": {\"single\": " << single << ", \"chosen\": " << chosen
-    << ", \"validated\": " << validated << ", \"morphed\": " << morphed << ", \"guarded\": " << guarded << "},\n"
-    << "  \"hybrid_threshold_cm\": " << 100 * threshold << ", \"hybrid_validation\": \""
-    << validation_name(validation) << "\",\n"
-    << "  \"hybrid_most_rounds\": " << most_rounds << ",\n  \"method1_undefined\": "
-    << method1_undefined << ",\n  \"hybrid_morph\": {\"solves\": " << morph_solves
-    << ", \"unconverged\": " << morph_unconverged << ", \"most_sweeps\": " << morph_most_sweeps
-    << "},\n  \"hybrid_max_dd_states\": [\"" << state_name(worst_state_a)
-    << "\", \"" << state_name(worst_state_b) << "\"],\n  \"hybrid_max_error_state\": \""
-    << state_name(worst_error_state) << "\"\n}\n";
-  return o.str();
+  io::Json per_pose = io::Json::object();
+  for (const auto& [name, s] : rows) {
+    per_pose[name] = {{"poses", s->error_poses},
+                      {"mean_of_max_error_cm", cm(mean(s->sum_pose_max_error, s->error_poses))},
+                      {"max_of_mean_error_cm", cm(s->max_pose_mean_error)},
+                      {"mean_of_mean_error_cm", cm(mean(s->sum_pose_mean_error, s->error_poses))},
+                      {"dd_poses", s->dd_poses},
+                      {"mean_of_max_dd_cm", cm(mean(s->sum_pose_max_dd, s->dd_poses))},
+                      {"max_of_mean_dd_cm", cm(s->max_pose_mean_dd)}};
+  }
+  j["per_pose"] = per_pose;
+  j["hybrid_states"] = {{"single", single}, {"chosen", chosen}, {"validated", validated}, {"morphed", morphed},
+                        {"guarded", guarded}};
+  j["hybrid_threshold_cm"] = cm(threshold);
+  j["hybrid_validation"] = validation_name(validation);
+  j["hybrid_most_rounds"] = most_rounds;
+  j["method1_undefined"] = method1_undefined;
+  j["hybrid_morph"] = {{"solves", morph_solves}, {"unconverged", morph_unconverged}, {"most_sweeps", morph_most_sweeps}};
+  j["hybrid_max_dd_states"] = {state_name(worst_state_a), state_name(worst_state_b)};
+  j["hybrid_max_error_state"] = state_name(worst_error_state);
+  return io::json_text(j, 2) + "\n";
 }
 
 }  // namespace kdsm::embed

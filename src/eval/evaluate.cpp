@@ -13,6 +13,7 @@
 #include "eval/volume.h"
 #include "io/atomic_file.h"
 #include "io/bitmap_font.h"
+#include "io/json_write.h"
 #include "io/mesh_render.h"
 #include "io/npy.h"
 #include "io/plot.h"
@@ -184,7 +185,7 @@ std::string EvalReport::json() const {
                            {"volume_error_cm3", m.volume_cm3},
                            {"stages", nlohmann::json::parse(dataset::stage_table_json(m.stages, m.poses, m.batches))}});
   }
-  return j.dump(1) + "\n";
+  return io::json_text(j, 1) + "\n";
 }
 
 EvalReport run_eval(const EvalConfig& config, const fs::path& data, const std::vector<fs::path>& models,

@@ -5,9 +5,9 @@
 #include <cmath>
 #include <cstdio>
 #include <algorithm>
-#include <sstream>
 
 #include "error.h"
+#include "io/json_write.h"
 #ifdef KDSM_HAVE_TETGEN
 #include "tetmesh/tetgen_mesher.h"
 #endif
@@ -90,47 +90,49 @@ Kdsm run_build(const BuildConfig& config, const body::Body& body, BuildReport* r
 }
 
 std::string settings_json(const BuildConfig& c, const body::Body& body) {
-  std::ostringstream o;
-  o << "{\"body\": \"" << body.source << "\", \"mesher\": \"" << c.mesher << "\", \"region_joints\": [";
-  for (size_t i = 0; i < c.level_set.region_joints.size(); ++i) {
-    o << (i ? ", " : "") << '"' << c.level_set.region_joints[i] << '"';
-  }
-  o << "], \"spacing_cm\": " << c.level_set.spacing * 100 << ", \"thickness_cm\": "
-    << c.level_set.thickness * 100 << ", \"margin_cm\": " << c.level_set.margin * 100
-    << ", \"fine_cube_cm\": " << c.red_green.fine_cube * 100 << ", \"levels\": " << c.red_green.levels
-    << ", \"band_inside_cm\": " << c.red_green.band_inside * 100
-    << ", \"near_distance_cm\": " << c.weights.near_distance * 100;
-  // Only when set, so that a default build's settings (and the sample's file) read as before.
-  if (c.weights.shell > 0) o << ", \"shell_cm\": " << c.weights.shell * 100;
-  o << ", \"influences\": " << c.weights.influences << "}";
-  return o.str();
+  using io::json_round;
+  io::Json j;
+  j["body"] = body.source;
+  j["mesher"] = c.mesher;
+  j["region_joints"] = c.level_set.region_joints;
+  j["spacing_cm"] = json_round(c.level_set.spacing * 100);
+  j["thickness_cm"] = json_round(c.level_set.thickness * 100);
+  j["margin_cm"] = json_round(c.level_set.margin * 100);
+  j["fine_cube_cm"] = json_round(c.red_green.fine_cube * 100);
+  j["levels"] = c.red_green.levels;
+  j["band_inside_cm"] = json_round(c.red_green.band_inside * 100);
+  j["near_distance_cm"] = json_round(c.weights.near_distance * 100);
+  // Only when set, so that a default build's settings read as before.
+  if (c.weights.shell > 0) j["shell_cm"] = json_round(c.weights.shell * 100);
+  j["influences"] = c.weights.influences;
+  return io::json_text(j);
 }
 
-std::string report_json(const BuildConfig& c, const Kdsm& k, const BuildReport& r) {
-  std::ostringstream o;
-  o.precision(6);
-  o << "{\n  \"settings\": " << k.settings_json << ",\n";
-  o << "  \"counts\": {\"tets\": " << k.tets.num_tets() << ", \"vertices\": " << k.tets.num_vertices()
-    << ", \"green_tets\": " << std::count(k.tets.green.begin(), k.tets.green.end(), 1)
-    << ", \"body_vertices\": " << k.body.mesh.num_vertices() << ", \"body_triangles\": "
-    << k.body.mesh.num_triangles() << ", \"joints\": " << k.body.skeleton.size()
-    << ", \"near_surface_weight_vertices\": " << r.near_vertices
-    << ", \"harmonic_weight_vertices\": " << r.harmonic_vertices << ", \"tets_per_level\": [";
-  for (size_t l = 0; l < r.red_green.tets_per_level.size(); ++l) o << (l ? ", " : "") << r.red_green.tets_per_level[l];
-  o << "]},\n";
-  o << "  \"quality\": {\"dihedral_deg\": [" << r.quality.min_dihedral_deg << ", " << r.quality.max_dihedral_deg
-    << "], \"volume_cm3\": [" << r.quality.min_volume * 1e6 << ", " << r.quality.max_volume * 1e6
-    << "], \"edge_cm\": [" << r.quality.min_edge * 100 << ", " << r.quality.max_edge * 100
-    << "], \"inverted\": " << r.quality.inverted << "},\n";
-  if (!r.fit_json.empty()) o << "  \"fit\": " << r.fit_json << ",\n";
-  o << "  \"grid\": [" << r.grid.x() << ", " << r.grid.y() << ", " << r.grid.z() << "],\n";
-  o << "  \"region_cm\": {\"min\": [" << r.region_min.x() * 100 << ", " << r.region_min.y() * 100 << ", "
-    << r.region_min.z() * 100 << "], \"max\": [" << r.region_max.x() * 100 << ", " << r.region_max.y() * 100
-    << ", " << r.region_max.z() * 100 << "]},\n";
-  o << "  \"timings_s\": {\"level_set\": " << r.level_set_s << ", \"mesh\": " << r.mesh_s
-    << ", \"weights\": " << r.weights_s << "}\n}\n";
-  (void)c;
-  return o.str();
+std::string report_json(const Kdsm& k, const BuildReport& r) {
+  using io::json_round;
+  auto cm = [](double v) { return json_round(v * 100); };
+  io::Json j;
+  j["settings"] = io::json_object_of(k.settings_json);
+  j["counts"] = {{"tets", k.tets.num_tets()},
+                 {"vertices", k.tets.num_vertices()},
+                 {"green_tets", std::count(k.tets.green.begin(), k.tets.green.end(), 1)},
+                 {"body_vertices", k.body.mesh.num_vertices()},
+                 {"body_triangles", k.body.mesh.num_triangles()},
+                 {"joints", k.body.skeleton.size()},
+                 {"near_surface_weight_vertices", r.near_vertices},
+                 {"harmonic_weight_vertices", r.harmonic_vertices},
+                 {"tets_per_level", r.red_green.tets_per_level}};
+  j["quality"] = {{"dihedral_deg", {json_round(r.quality.min_dihedral_deg), json_round(r.quality.max_dihedral_deg)}},
+                  {"volume_cm3", {json_round(r.quality.min_volume * 1e6), json_round(r.quality.max_volume * 1e6)}},
+                  {"edge_cm", {cm(r.quality.min_edge), cm(r.quality.max_edge)}},
+                  {"inverted", r.quality.inverted}};
+  if (!r.fit_json.empty()) j["fit"] = io::json_object_of(r.fit_json);
+  j["grid"] = {r.grid.x(), r.grid.y(), r.grid.z()};
+  j["region_cm"] = {{"min", {cm(r.region_min.x()), cm(r.region_min.y()), cm(r.region_min.z())}},
+                    {"max", {cm(r.region_max.x()), cm(r.region_max.y()), cm(r.region_max.z())}}};
+  j["timings_s"] = {{"level_set", json_round(r.level_set_s)}, {"mesh", json_round(r.mesh_s)},
+                    {"weights", json_round(r.weights_s)}};
+  return io::json_text(j, 2) + "\n";
 }
 
 }  // namespace kdsm::build

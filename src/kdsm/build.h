@@ -38,6 +38,6 @@ Kdsm run_build(const BuildConfig& config, const body::Body& body, BuildReport* r
 // The settings and the report as the JSON build.json holds (centimetres for lengths a
 // user reads, cm³ for volumes, seconds for times).
 std::string settings_json(const BuildConfig& config, const body::Body& body);
-std::string report_json(const BuildConfig& config, const Kdsm& kdsm, const BuildReport& report);
+std::string report_json(const Kdsm& kdsm, const BuildReport& report);
 
 }  // namespace kdsm::build

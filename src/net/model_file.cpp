@@ -11,6 +11,7 @@
 #include "error.h"
 #include "io/atomic_file.h"
 #include "io/json_number.h"
+#include "io/json_write.h"
 
 namespace kdsm::net {
 namespace {
@@ -84,7 +85,7 @@ void write_model(const fs::path& path, const Network& network) {
     header[e.name] = {{"dtype", "F32"}, {"shape", e.shape}, {"data_offsets", {offset, offset + bytes}}};
     offset += bytes;
   }
-  std::string text = header.dump();
+  std::string text = io::json_text(header);
   text.append((8 - text.size() % 8) % 8, ' ');  // the data 8-byte aligned, as safetensors pads
   io::write_atomically(path, [&](std::ostream& o) {
     const uint64_t n = text.size();

@@ -8,6 +8,7 @@
 
 #include "error.h"
 #include "io/json_number.h"
+#include "io/json_write.h"
 
 namespace kdsm::net {
 namespace {
@@ -106,7 +107,7 @@ std::string NetSpec::json() const {
   if (start != 4) j["start"] = start;
   if (final_kernel != 0) j["final_kernel"] = final_kernel;
   j["bn_eps"] = bn_eps;
-  return j.dump();
+  return io::json_text(j);
 }
 
 NetSpec NetSpec::parse(const std::string& text, const std::string& where) {

@@ -16,6 +16,7 @@
 #include "error.h"
 #include "io/atomic_file.h"
 #include "io/json_number.h"
+#include "io/json_write.h"
 #include "io/mesh_io.h"
 #include "io/plot.h"
 #include "net/model_file.h"
@@ -230,7 +231,7 @@ void save_checkpoint(const fs::path& dir, Decoder& model, torch::optim::Adam& op
   } catch (const c10::Error& e) {
     fail(ErrorKind::kIo, "cannot write the checkpoint " + tmp.string() + ": " + e.what_without_backtrace());
   }
-  io::write_atomically(tmp / "state.json", [&](std::ostream& o) { o << to_json(c).dump(1) << "\n"; });
+  io::write_atomically(tmp / "state.json", [&](std::ostream& o) { o << io::json_text(to_json(c), 1) << "\n"; });
   fs::remove_all(old, ec);
   if (fs::exists(dir)) fs::rename(dir, old);
   fs::rename(tmp, dir);
