@@ -30,6 +30,7 @@ find_package(OpenMP REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(TinyGLTF REQUIRED)
 find_package(ZLIB REQUIRED)
+find_package(PNG REQUIRED)
 # Debian installs OpenVDB's CMake module here; it also needs libboost-iostreams-dev.
 list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
 find_package(OpenVDB REQUIRED)

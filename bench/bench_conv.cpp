@@ -1,10 +1,11 @@
-// bench_conv: the network's forward pass (kernels/conv_transpose.h) for the small and paper
-// presets (128² images) at batch 1, 16 and 64 — Vulkan, the CPU kernel and libtorch's
-// eval-mode forward on the same weights, in one run — and one training step of the small
-// preset (libtorch: forward, masked L2 loss, backward, Adam) at batch 32.
+// bench_conv: the network's forward pass (kernels/conv_transpose.h) for the small, paper
+// and jin-small presets (128² images) at batch 1, 16 and 64 — Vulkan, the CPU kernel and
+// libtorch's eval-mode forward on the same weights, in one run — and one training step of
+// the small and jin-small presets (libtorch: forward, masked L2 loss, backward, Adam) at
+// batch 32.
 //   BM_conv/<backend>/<preset>/batch:B   counters: examples/s, GMAC/s (multiply-adds done),
 //                                        device_ms (timestamps on Vulkan)
-//   BM_train_step/torch/small/batch:32   counters: examples/s (an epoch of 8 000 rows takes
+//   BM_train_step/torch/<preset>/batch:32   counters: examples/s (an epoch of 8 000 rows takes
 //                                        8 000 / that)
 #include <benchmark/benchmark.h>
 
@@ -73,9 +74,9 @@ void BM_conv(benchmark::State& state, const char* backend, const char* preset) {
 }
 
 #ifdef KDSM_HAVE_TORCH
-void BM_train_step(benchmark::State& state) {
+void BM_train_step(benchmark::State& state, const char* preset) {
   const uint32_t batch = uint32_t(state.range(0));
-  const net::NetSpec spec = net::NetSpec::preset("small", 128);
+  const net::NetSpec spec = net::NetSpec::preset(preset, 128);
   double seconds = 0;
   for (auto _ : state) {
     seconds = net::time_train_steps(spec, batch, 3);
@@ -88,17 +89,19 @@ void BM_train_step(benchmark::State& state) {
 
 void register_all() {
 #ifdef KDSM_HAVE_TORCH
-  benchmark::RegisterBenchmark("BM_train_step/torch/small", BM_train_step)
-      ->ArgName("batch")
-      ->Arg(32)
-      ->Iterations(1)
-      ->UseManualTime()
-      ->Unit(benchmark::kMillisecond);
+  for (const char* preset : {"small", "jin-small"}) {
+    benchmark::RegisterBenchmark((std::string("BM_train_step/torch/") + preset).c_str(), BM_train_step, preset)
+        ->ArgName("batch")
+        ->Arg(32)
+        ->Iterations(1)
+        ->UseManualTime()
+        ->Unit(benchmark::kMillisecond);
+  }
   const char* backends[] = {"vk", "cpu", "torch"};
 #else
   const char* backends[] = {"vk", "cpu"};  // a build without libtorch has no torch rows
 #endif
-  for (const char* preset : {"small", "paper"}) {
+  for (const char* preset : {"small", "paper", "jin-small"}) {
     for (const char* backend : backends) {
       benchmark::RegisterBenchmark((std::string("BM_conv/") + backend + "/" + preset).c_str(), BM_conv, backend, preset)
           ->ArgName("batch")

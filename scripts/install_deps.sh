@@ -5,7 +5,7 @@ set -euo pipefail
 
 packages=(
   g++ cmake ninja-build pkg-config
-  libeigen3-dev libtinygltf-dev libopenvdb-dev libboost-iostreams-dev libtet1.5-dev zlib1g-dev
+  libeigen3-dev libtinygltf-dev libopenvdb-dev libboost-iostreams-dev libtet1.5-dev zlib1g-dev libpng-dev
   libvulkan-dev mesa-vulkan-drivers vulkan-validationlayers vulkan-tools glslang-tools
   libgtest-dev libgmock-dev libbenchmark-dev
   nlohmann-json3-dev libtorch-dev libopenmesh-dev

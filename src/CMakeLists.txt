@@ -79,7 +79,7 @@ if(KDSM_WITH_TETGEN)
   target_compile_definitions(kdsm_core PUBLIC KDSM_HAVE_TETGEN)
 endif()
 target_link_libraries(kdsm_core PUBLIC kdsm_io kdsm_kernels Eigen3::Eigen nlohmann_json::nlohmann_json
-  PRIVATE TinyGLTF::TinyGLTF OpenVDB::openvdb ZLIB::ZLIB OpenMeshCore OpenMeshTools)
+  PRIVATE TinyGLTF::TinyGLTF OpenVDB::openvdb ZLIB::ZLIB PNG::PNG OpenMeshCore OpenMeshTools)
 target_compile_definitions(kdsm_core PRIVATE KDSM_VERSION="${PROJECT_VERSION}")
 # The one file that includes OpenMesh's headers compiles without assert(), as Debian's
 # OpenMesh library itself is built: its property accessors assert a type-name string

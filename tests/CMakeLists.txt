@@ -190,6 +190,7 @@ kdsm_gtests(test_ground_truth GROUP unit TEST_FILTER "-SampleGroundTruth.*" PROP
 kdsm_gtests(test_ground_truth GROUP slow TEST_FILTER "SampleGroundTruth.*" PROPERTIES ${uses_sample_kdsm} LABELS slow
   DISCOVERY_TIMEOUT 60)
 kdsm_test(test_mesh_render)
+target_link_libraries(test_mesh_render PRIVATE PNG::PNG)  # libpng's reader checks write_png
 kdsm_gtests(test_mesh_render PROPERTIES LABELS unit)
 kdsm_test(test_cloth_import)
 kdsm_gtests(test_cloth_import PROPERTIES LABELS unit)

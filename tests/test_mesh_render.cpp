@@ -2,6 +2,7 @@
 // fill rule along shared edges, the depth test, view orientation, framing, bad input, and a
 // look at the mannequin.
 #include <gtest/gtest.h>
+#include <png.h>
 
 #include <chrono>
 #include <cmath>
@@ -15,6 +16,7 @@
 #include "body/mannequin.h"
 #include "error.h"
 #include "io/mesh_render.h"
+#include "io/png.h"
 
 namespace kdsm {
 namespace {
@@ -414,6 +416,31 @@ TEST(MeshRender, RejectsBadInput) {
   });
   expect_input_error([&] { io::colour_map(v, 1, 0); });
   expect_input_error([&] { io::colour_map(v, 0, NAN); });
+}
+
+// write_png against libpng's own reader: fresh seeded random pixels (every byte value,
+// odd sizes) come back exactly; a size that disagrees with the data is refused.
+TEST(Png, LibpngReadsBackEveryPixel) {
+  std::mt19937 rng(17);
+  for (const auto [w, h] : {std::pair<uint32_t, uint32_t>{1, 1}, {37, 5}, {256, 129}}) {
+    std::vector<uint8_t> rgb(size_t(w) * h * 3);
+    for (uint8_t& b : rgb) b = uint8_t(rng());
+    const std::filesystem::path path = std::filesystem::path(testing::TempDir()) / "kdsm_png_roundtrip.png";
+    io::write_png(path, w, h, rgb);
+    png_image image{};
+    image.version = PNG_IMAGE_VERSION;
+    ASSERT_TRUE(png_image_begin_read_from_file(&image, path.c_str())) << image.message;
+    EXPECT_EQ(image.width, w);
+    EXPECT_EQ(image.height, h);
+    image.format = PNG_FORMAT_RGB;
+    std::vector<uint8_t> back(PNG_IMAGE_SIZE(image), 0xAB);
+    ASSERT_EQ(back.size(), rgb.size());
+    ASSERT_TRUE(png_image_finish_read(&image, nullptr, back.data(), 0, nullptr)) << image.message;
+    EXPECT_EQ(back, rgb) << w << "×" << h;
+    std::filesystem::remove(path);
+  }
+  const std::vector<uint8_t> two(6);
+  EXPECT_THROW(io::write_png(std::filesystem::path(testing::TempDir()) / "x.png", 3, 1, two), Error);
 }
 
 uint32_t be32(const std::string& s, size_t at) {

@@ -1,5 +1,5 @@
 #pragma once
-// 8-bit RGB PNG files (zlib-compressed, no filtering), written atomically.
+// 8-bit RGB PNG files (libpng), written atomically.
 #include <cstdint>
 #include <filesystem>
 #include <span>
