@@ -9,7 +9,7 @@ packages=(
   libvulkan-dev mesa-vulkan-drivers vulkan-validationlayers vulkan-tools glslang-tools
   libgtest-dev libgmock-dev libbenchmark-dev
   nlohmann-json3-dev libtorch-dev libopenmesh-dev
-  python3-numpy python3-scipy
+  python3-numpy python3-scipy python3-vtk9
   clang libclang-rt-14-dev
 )
 

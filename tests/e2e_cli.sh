@@ -282,6 +282,38 @@ assert f"element vertex {v}".encode() in ply, "the cloth PLY has the cloth's ver
 assert open(f"{m}/preview.png", "rb").read(4) == b"\x89PNG"
 print("simulate ok")
 PY
+# Real viewers read what kdsm writes: VTK's own readers (Debian's python3-vtk9, as
+# ParaView uses them) open the KDSM's kdsm.vtu and the simulated frames/ PLY series.
+check vtk-readers 0 'vtk ok' -- "$py" - "$work/kdsm1" "$m" <<'PY'
+import json, sys, numpy as np
+from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridReader
+from vtkmodules.vtkIOPLY import vtkPLYReader
+from vtkmodules.util.numpy_support import vtk_to_numpy
+k, m = sys.argv[1], sys.argv[2]
+counts = json.load(open(f"{k}/build.json"))["counts"]
+r = vtkXMLUnstructuredGridReader(); r.SetFileName(f"{k}/kdsm.vtu"); r.Update()
+g = r.GetOutput()
+assert g.GetNumberOfPoints() == counts["vertices"] and g.GetNumberOfCells() == counts["tets"], (g.GetNumberOfPoints(), g.GetNumberOfCells(), counts)
+types = vtk_to_numpy(g.GetCellTypesArray())
+assert (types == 10).all(), set(types.tolist())  # VTK_TETRA
+pd, cd = g.GetPointData(), g.GetCellData()
+for name, data, n in (("dominant_joint", pd, counts["vertices"]), ("dominant_weight", pd, counts["vertices"]),
+                      ("min_dihedral_deg", cd, counts["tets"]), ("volume_cm3", cd, counts["tets"])):
+    a = data.GetArray(name)
+    assert a is not None and a.GetNumberOfTuples() == n, (name, a)
+w = vtk_to_numpy(pd.GetArray("dominant_weight")); vol = vtk_to_numpy(cd.GetArray("volume_cm3"))
+assert (w > 0).all() and (w <= 1 + 1e-6).all() and (vol > 0).all(), (w.min(), w.max(), vol.min())
+joints = vtk_to_numpy(pd.GetArray("dominant_joint"))
+assert joints.min() >= 0 and joints.max() < counts["joints"], (joints.min(), joints.max())
+cloth = np.load(f"{m}/cloth.npy")
+for i, frame in enumerate(range(100, 103)):
+    p = vtkPLYReader(); p.SetFileName(f"{m}/frames/cloth_{frame:04d}.ply"); p.Update()
+    mesh = p.GetOutput()
+    assert mesh.GetNumberOfPoints() == cloth.shape[1] and mesh.GetNumberOfPolys() > cloth.shape[1], (frame, mesh.GetNumberOfPoints())
+    xyz = vtk_to_numpy(mesh.GetPoints().GetData())
+    assert np.abs(xyz - cloth[i]).max() < 1e-6, (frame, np.abs(xyz - cloth[i]).max())
+print("vtk ok: %d tets, %d frames" % (g.GetNumberOfCells(), 3))
+PY
 check simulate-both 2 'needs one of --motion' -- "$kdsm" simulate --motion "$walk" --poses "$s/rotations.npy" --out "$m"
 check simulate-start 2 '--start 5000: .* has 343 frames' -- "$kdsm" simulate --motion "$walk" --start 5000 --out "$m"
 fi
