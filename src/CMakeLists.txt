@@ -89,6 +89,7 @@ set_source_files_properties(sim/collision_body.cpp PROPERTIES COMPILE_DEFINITION
 
 add_executable(kdsm
   cli/main.cpp
+  cli/entry.cpp
   cli/args.cpp
   cli/devices_command.cpp
   cli/body_command.cpp
@@ -108,10 +109,15 @@ add_executable(kdsm
   cli/eval_command.cpp)
 target_link_libraries(kdsm PRIVATE kdsm_core)
 if(KDSM_WITH_TORCH)
-  # Training and libtorch's forward pass: the only code that includes torch/torch.h.
+  # Training and libtorch's forward pass: the only code that includes torch/torch.h. It
+  # links into kdsm-train alone, which `kdsm train` execs (cli/train_command.cpp), so no
+  # other command loads libtorch.
   add_library(kdsm_torch STATIC net/train.cpp)
   target_link_libraries(kdsm_torch PUBLIC kdsm_core ${TORCH_LIBRARIES})
   target_compile_definitions(kdsm_torch PUBLIC KDSM_HAVE_TORCH)
-  target_link_libraries(kdsm PRIVATE kdsm_torch)
+  add_executable(kdsm-train cli/train_main.cpp cli/entry.cpp cli/args.cpp cli/progress.cpp cli/train_command.cpp)
+  target_link_libraries(kdsm-train PRIVATE kdsm_torch)
+  target_compile_definitions(kdsm-train PRIVATE KDSM_VERSION="${PROJECT_VERSION}")
+  add_dependencies(kdsm kdsm-train)  # building kdsm builds its trainer
 endif()
 target_compile_definitions(kdsm PRIVATE KDSM_VERSION="${PROJECT_VERSION}")

@@ -10,6 +10,8 @@ odd_paths=1
 . "$(dirname "$0")/e2e_lib.sh"
 
 check version 0 '^kdsm [0-9]+\.[0-9]+' -- "$kdsm" --version
+# Only kdsm-train links libtorch (`kdsm train` execs it): no other command loads it.
+check no-libtorch 0 'kdsm links no libtorch' -- bash -c '! ldd "$1" | grep -q libtorch && echo "kdsm links no libtorch"' _ "$kdsm"
 check help 0 'commands:' -- "$kdsm" --help
 check no-command 2 'usage: kdsm' -- "$kdsm"
 check devices-help 0 'usage: kdsm devices' -- "$kdsm" devices --help

@@ -25,6 +25,8 @@ class Args {
   std::vector<std::string> positional();
   // Throws kUsage for anything not read.
   void finish() const;
+  // Every argument as given, read or not (to hand a command to another executable).
+  const std::vector<std::string>& all() const { return args_; }
 
  private:
   std::vector<std::string> args_;

@@ -1,12 +1,12 @@
 // kdsm: the command line. Parses the subcommand, runs it, maps kdsm::Error kinds to exit
 // codes (kernels/error.h) and prints one clear line for an error.
-#include <csignal>
 #include <cstdio>
 #include <cstring>
 #include <string>
 #include <vector>
 
 #include "cli/commands.h"
+#include "cli/entry.h"
 #include "error.h"
 
 #ifndef KDSM_VERSION
@@ -113,16 +113,5 @@ int run(int argc, char** argv) {
 }  // namespace kdsm::cli
 
 int main(int argc, char** argv) {
-  // A file-size limit (ulimit -f) then fails the write with EFBIG, reported like a full
-  // disk (exit 5), instead of killing the process.
-  std::signal(SIGXFSZ, SIG_IGN);
-  try {
-    return kdsm::cli::run(argc, argv);
-  } catch (const kdsm::Error& e) {
-    std::fprintf(stderr, "kdsm: %s error: %s\n", kdsm::to_string(e.kind()), e.what());
-    return kdsm::exit_code(e.kind());
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "kdsm: internal error: %s\n", e.what());
-    return 70;
-  }
+  return kdsm::cli::guarded_main([&] { return kdsm::cli::run(argc, argv); });
 }

@@ -1,5 +1,12 @@
-// `kdsm train`: the network on a dataset (net/train.h).
+// `kdsm train`: the network on a dataset (net/train.h). Built twice: into kdsm-train, which
+// links libtorch and trains, and into kdsm, whose run_train hands the arguments to the
+// kdsm-train beside it (exec), so that no other command loads libtorch (issue 21: `kdsm
+// --version` took 0.65 s and 190 MB with it).
+#include <unistd.h>
+
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 
 #include "cli/commands.h"
@@ -36,8 +43,8 @@ const char* const kTrainHelp =
     "1e-6). Needs a build with libtorch (KDSM_WITH_TORCH).\n";
 
 int run_train(Args& args) {
-  const std::optional<std::string> data = args.value("--data"), out = args.value("--out");
 #ifdef KDSM_HAVE_TORCH
+  const std::optional<std::string> data = args.value("--data"), out = args.value("--out");
   net::TrainConfig c = net::TrainConfig::defaults();
   c.epochs = uint32_t(args.integer("--epochs", c.epochs, 1, 100000));
   c.batch = uint32_t(args.integer("--batch", c.batch, 2, 65536));
@@ -81,9 +88,23 @@ int run_train(Args& args) {
   }
   return 0;
 #else
-  (void)data;
-  (void)out;
-  throw Error("train", ErrorKind::kUnsupported, "this build has no libtorch (configure with -DKDSM_WITH_TORCH=ON)");
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const fs::path self = fs::read_symlink("/proc/self/exe", ec);
+  const fs::path trainer = self.parent_path() / "kdsm-train";
+  if (ec || !fs::exists(trainer)) {
+    throw Error("train", ErrorKind::kUnsupported,
+                "this build has no libtorch: kdsm-train is not beside " + (ec ? std::string("kdsm") : self.string()) +
+                    " (configure with -DKDSM_WITH_TORCH=ON)");
+  }
+  std::vector<std::string> words = {trainer.string()};
+  words.insert(words.end(), args.all().begin(), args.all().end());
+  std::vector<char*> argv;
+  for (std::string& w : words) argv.push_back(w.data());
+  argv.push_back(nullptr);
+  std::fflush(nullptr);
+  execv(trainer.c_str(), argv.data());
+  throw Error("train", ErrorKind::kIo, "cannot run " + trainer.string() + ": " + std::strerror(errno));
 #endif
 }
 
