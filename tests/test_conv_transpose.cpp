@@ -307,6 +307,22 @@ TEST(ConvTranspose, RejectsBadShapes) {
 
 class ConvConformance : public ::testing::TestWithParam<std::tuple<uint32_t, size_t>> {};
 
+// Vulkan against the CPU oracle on one network and fresh inputs, outputs poisoned.
+void expect_vulkan_matches_cpu(const Network& n, size_t batch, uint64_t seed, const std::string& what) {
+  const std::vector<float> x = random_inputs(batch * 90, seed);
+  const kernels::ConvNet folded = net::fold_network(n);
+  auto cpu = kernels::make_conv_transpose_cpu();
+  auto vk = kernels::make_conv_transpose_vk();
+  cpu->set_network(folded);
+  vk->set_network(folded);
+  const std::vector<float> a = run(*cpu, x, batch), b = run(*vk, x, batch);
+  EXPECT_LT(kernels::conv_relative_error(b, a), 1e-5) << what;
+  const kernels::ConvErrorReport w = elementwise(*cpu, b, a, batch);
+  std::printf("%s: %s\n", what.c_str(), w.describe().c_str());
+  EXPECT_LT(w.worst, kElementwiseTolerance) << what << ": " << w.describe();
+  kdsm::test::expect_no_validation_messages();
+}
+
 TEST_P(ConvConformance, VulkanMatchesTheCpuOracle) {
   KDSM_REQUIRE_VULKAN();
   const auto [resolution, batch] = GetParam();
@@ -314,18 +330,7 @@ TEST_P(ConvConformance, VulkanMatchesTheCpuOracle) {
   std::vector<uint32_t> widths;
   for (uint32_t r = 8, w = 37; r <= resolution; r *= 2, w = std::max(3u, w / 2)) widths.push_back(w);
   const Network n = net::random_network(spec_of(resolution, widths), 100 + resolution + batch);
-  const std::vector<float> x = random_inputs(batch * 90, 200 + batch);
-  const kernels::ConvNet folded = net::fold_network(n);
-  auto cpu = kernels::make_conv_transpose_cpu();
-  auto vk = kernels::make_conv_transpose_vk();
-  cpu->set_network(folded);
-  vk->set_network(folded);
-  const std::vector<float> a = run(*cpu, x, batch), b = run(*vk, x, batch);
-  EXPECT_LT(kernels::conv_relative_error(b, a), 1e-5) << "R " << resolution << ", batch " << batch;
-  const kernels::ConvErrorReport w = elementwise(*cpu, b, a, batch);
-  std::printf("R %u, batch %zu: %s\n", resolution, batch, w.describe().c_str());
-  EXPECT_LT(w.worst, kElementwiseTolerance) << w.describe();
-  kdsm::test::expect_no_validation_messages();
+  expect_vulkan_matches_cpu(n, batch, 200 + batch, "R " + std::to_string(resolution) + ", batch " + std::to_string(batch));
 }
 
 INSTANTIATE_TEST_SUITE_P(Grid, ConvConformance,
@@ -341,19 +346,8 @@ TEST(ConvConformance, JinStyleVulkanMatchesTheCpuOracle) {
   KDSM_REQUIRE_VULKAN();
   for (const size_t batch : {size_t(1), size_t(5)}) {
     const Network n = net::random_network(jin_spec_of(64, {37, 18, 9, 5}), 300 + batch);
-    const std::vector<float> x = random_inputs(batch * 90, 400 + batch);
-    const kernels::ConvNet folded = net::fold_network(n);
-    auto cpu = kernels::make_conv_transpose_cpu();
-    auto vk = kernels::make_conv_transpose_vk();
-    cpu->set_network(folded);
-    vk->set_network(folded);
-    const std::vector<float> a = run(*cpu, x, batch), b = run(*vk, x, batch);
-    EXPECT_LT(kernels::conv_relative_error(b, a), 1e-5) << "batch " << batch;
-    const kernels::ConvErrorReport w = elementwise(*cpu, b, a, batch);
-    std::printf("Jin-style R 64, batch %zu: %s\n", batch, w.describe().c_str());
-    EXPECT_LT(w.worst, kElementwiseTolerance) << w.describe();
+    expect_vulkan_matches_cpu(n, batch, 400 + batch, "Jin-style R 64, batch " + std::to_string(batch));
   }
-  kdsm::test::expect_no_validation_messages();
 }
 
 TEST(ConvChunking, BatchesLargerThanOneBindingRunInChunks) {

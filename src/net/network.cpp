@@ -148,17 +148,11 @@ Network make_network(const NetSpec& spec) {
   Network net;
   net.spec = spec;
   for (size_t i = 0; i < spec.num_layers(); ++i) {
-    const LayerShape shape = spec.layer(i);
     LayerWeights l;
-    l.in_channels = shape.in_channels;
-    l.out_channels = shape.out_channels;
-    l.in_size = shape.in_size;
-    l.kernel = shape.kernel;
-    l.stride = shape.stride;
-    l.padding = shape.padding;
+    static_cast<LayerShape&>(l) = spec.layer(i);
     l.weight.assign(size_t(l.in_channels) * l.out_channels * l.kernel * l.kernel, 0.0f);
     l.bias.assign(l.out_channels, 0.0f);
-    if (shape.batch_norm) {
+    if (l.batch_norm) {
       l.bn_weight.assign(l.out_channels, 1.0f);
       l.bn_bias.assign(l.out_channels, 0.0f);
       l.bn_mean.assign(l.out_channels, 0.0f);

@@ -69,8 +69,8 @@ struct NetSpec {
   static NetSpec parse(const std::string& json, const std::string& where);
 };
 
-struct LayerWeights {
-  uint32_t in_channels = 0, out_channels = 0, in_size = 1, kernel = 4, stride = 1, padding = 0;
+// A layer's shape (NetSpec::layer) and its weights.
+struct LayerWeights : LayerShape {
   std::vector<float> weight;  // Cin × Cout × k × k (PyTorch ConvTranspose2d)
   std::vector<float> bias;    // Cout
   // Batch norm of a hidden layer (γ, β, running mean and variance); empty on the last layer.
