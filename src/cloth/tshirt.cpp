@@ -27,7 +27,7 @@ Eigen::Vector3d vertex(const std::vector<float>& v, uint32_t i) {
 Eigen::Vector3d joint_position(const body::Body& body, const std::vector<Eigen::Affine3d>& g,
                                const char* name) {
   for (size_t j = 0; j < body.skeleton.size(); ++j) {
-    if (levelset::bare_joint_name(body.skeleton.names[j]) == name) return g[j].translation();
+    if (body::bare_joint_name(body.skeleton.names[j]) == name) return g[j].translation();
   }
   throw Error("cloth", ErrorKind::kInput,
               body.source + ": the T-shirt needs a joint named " + std::string(name));

@@ -2,16 +2,16 @@
 
 #include <cmath>
 
+#include "body/skeleton.h"
 #include "error.h"
 #include "io/npy.h"
-#include "levelset/level_set.h"
 
 namespace kdsm::dataset {
 namespace {
 
 int find_bare(const body::Skeleton& s, const std::string& name) {
   for (size_t j = 0; j < s.size(); ++j) {
-    if (levelset::bare_joint_name(s.names[j]) == name) return int(j);
+    if (body::bare_joint_name(s.names[j]) == name) return int(j);
   }
   return -1;
 }

@@ -131,7 +131,7 @@ LevelSet run_level_set(const LevelSetConfig& config, const body::Body& body) {
   LevelSet out;
   for (const std::string& want : config.region_joints) {
     for (size_t j = 0; j < skel.size(); ++j) {
-      if (bare_joint_name(skel.names[j]) == want || skel.names[j] == want) {
+      if (body::bare_joint_name(skel.names[j]) == want || skel.names[j] == want) {
         region.insert(uint32_t(j));
         out.region_joints.push_back(skel.names[j]);
       }

@@ -55,6 +55,4 @@ struct LevelSet {
 // has no vertex in the region, kUsage for a bad configuration.
 LevelSet run_level_set(const LevelSetConfig& config, const body::Body& body);
 
-using body::bare_joint_name;  // body/skeleton.h
-
 }  // namespace kdsm::levelset
