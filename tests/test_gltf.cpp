@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdint>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -191,6 +192,30 @@ TEST(Gltf, MissingSkinNaNPositionsAndMissingFilesAreRejected) {
   std::ofstream(garbage) << "this is not a glb";
   expect_gltf_error(garbage, ErrorKind::kInput, "not a valid glTF");
   expect_gltf_error(scratch("absent.glb"), ErrorKind::kIo, "no such file");
+}
+
+// A GLB whose one buffer has byteLength 0 while a BIN chunk follows: tinygltf 2.7 copies
+// it through data.at(0) on an empty vector and throws std::out_of_range (found by
+// fuzz_gltf). The importer answers with its own error, naming the file.
+TEST(Gltf, ZeroLengthBufferBesideABinChunkIsRejected) {
+  std::string json = R"({"asset":{"version":"2.0"},"buffers":[{"byteLength":0}]})";
+  json.resize((json.size() + 3) / 4 * 4, ' ');
+  const std::string bin(8, '\0');
+  std::string glb = "glTF";
+  const auto u32 = [&glb](uint32_t v) {
+    for (int b = 0; b < 4; ++b) glb.push_back(char((v >> (8 * b)) & 0xffu));
+  };
+  u32(2);
+  u32(uint32_t(12 + 8 + json.size() + 8 + bin.size()));
+  u32(uint32_t(json.size()));
+  u32(0x4E4F534Au);  // "JSON"
+  glb += json;
+  u32(uint32_t(bin.size()));
+  u32(0x004E4942u);  // "BIN\0"
+  glb += bin;
+  const fs::path file = scratch("zero_length_buffer.glb");
+  std::ofstream(file, std::ios::binary).write(glb.data(), std::streamsize(glb.size()));
+  expect_gltf_error(file, ErrorKind::kInput, "not a valid glTF 2.0 file");
 }
 
 // A float JOINTS_0 value far past any joint index (1e23, past size_t's range) is refused by

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <exception>
 #include <map>
 #include <numeric>
 #include <set>
@@ -83,13 +84,17 @@ void Importer::load() {
   tinygltf::TinyGLTF loader;
   std::string err, warn;
   const std::string ext = path_.extension().string();
+  const bool binary = ext == ".glb" || ext == ".GLB";
+  if (!binary && ext != ".gltf" && ext != ".GLTF") bad("not a .glb or .gltf file");
   bool ok = false;
-  if (ext == ".glb" || ext == ".GLB") {
-    ok = loader.LoadBinaryFromFile(&model_, &err, &warn, path_.string());
-  } else if (ext == ".gltf" || ext == ".GLTF") {
-    ok = loader.LoadASCIIFromFile(&model_, &err, &warn, path_.string());
-  } else {
-    bad("not a .glb or .gltf file");
+  try {
+    ok = binary ? loader.LoadBinaryFromFile(&model_, &err, &warn, path_.string())
+                : loader.LoadASCIIFromFile(&model_, &err, &warn, path_.string());
+  } catch (const std::exception& e) {
+    // tinygltf 2.7 reports most faults in err but throws on a few: a GLB buffer of
+    // byteLength 0 beside a BIN chunk reaches data.at(0) (found by fuzz_gltf).
+    ok = false;
+    err = std::string("tinygltf stopped: ") + e.what();
   }
   if (!ok) {
     if (!err.empty() && err.back() == '\n') err.pop_back();
