@@ -6,6 +6,10 @@
 //                        pose on one thread, with self-collision (the default) and without,
 //                        split by phase (local, solve, contact, self, body, judge: ms a pose)
 //   BM_ground_truth/batch/T  4 poses threaded over T workers: throughput
+//   BM_sim_substep/T     one substep of the simulator (src/sim/cloth_sim.h: 2 local/global
+//                        rounds, 16 Chebyshev steps each) on the shirt pinned at its neck
+//                        loop, falling under gravity, on T threads; counters: vertices,
+//                        off-diagonal entries (its global solve alone: bench_pd_chebyshev)
 // Counters: ms/pose (per pose of the batch), poses/s. CPU only: neither has a Vulkan twin yet.
 #include <benchmark/benchmark.h>
 
@@ -19,6 +23,7 @@
 #include "cloth/tshirt.h"
 #include "dataset/pose_sampler.h"
 #include "kdsm/build.h"
+#include "sim/cloth_sim.h"
 #include "sim/ground_truth.h"
 
 namespace kdsm::bench {
@@ -151,10 +156,25 @@ void bm_sim_batch(benchmark::State& state) {
   state.counters["poses/s"] = n / s;
 }
 
+// One substep of the simulator alone (no KDSM: the shirt on the mannequin, pinned at its
+// neck loop, falling under gravity), on T threads.
+void bm_substep(benchmark::State& state) {
+  omp_set_num_threads(int(state.range(0)));
+  const cloth::Tshirt s = cloth::make_tshirt({}, body::make_mannequin());
+  sim::ClothSim cloth(s.vertices, s.triangles);
+  for (uint32_t v : s.boundary_loops.front()) {
+    cloth.pin(v, {s.vertices[3 * v], s.vertices[3 * v + 1], s.vertices[3 * v + 2]});
+  }
+  for (auto _ : state) cloth.substep();
+  state.counters["vertices"] = double(cloth.num_vertices());
+  state.counters["entries"] = double(cloth.system().neighbours.size());
+}
+
 BENCHMARK(bm_pose)->Name("BM_drape/pose")->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(3.0);
 BENCHMARK(bm_batch)->Name("BM_drape/batch")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(2);
 BENCHMARK(bm_sim_pose)->Name("BM_ground_truth/pose")->ArgName("self")->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(4);
 BENCHMARK(bm_sim_batch)->Name("BM_ground_truth/batch")->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1);
+BENCHMARK(bm_substep)->Name("BM_sim_substep")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 }  // namespace kdsm::bench

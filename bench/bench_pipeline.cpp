@@ -25,8 +25,13 @@
 //                                        table is kdsm's speed-up per thread
 //     case sample: the sample's first 3 poses and their ground truth; rest: the rest pose
 //     and the rest shirt
+//   BM_method2/cpu/pose                  Method 2 on one sampled pose's GT (8 poses in turn)
+//   BM_hybrid/<backend>/pose             the Hybrid method on that pose (its Poisson morph,
+//                                        kernels/poisson_jacobi.h, on <backend>), given
+//                                        Method 1's pruned parents; counter: rounds
+//   BM_m2_hybrid/cpu/pose                Method 2 feeding the Hybrid: both methods' cost a pose
 // KDSM_BENCH_QUICK=1 (bench/gpu_suite.sh --quick): 16 poses, B = 16 only, one iteration,
-// no peer.
+// no peer and no per-stage rows.
 #include <benchmark/benchmark.h>
 
 #include <omp.h>
@@ -38,7 +43,11 @@
 #include <filesystem>
 
 #include "dataset/generate.h"
+#include "body/mannequin.h"
 #include "embed/embed.h"
+#include "embed/hybrid.h"
+#include "embed/method2.h"
+#include "kernels.h"
 #include "io/npy.h"
 #include "ratio_reporter.h"
 #include "sample_world.h"
@@ -236,6 +245,71 @@ void bm_method1_step_peer(benchmark::State& state, const std::string& which) {
   state.counters["tets"] = double(nt);
 }
 
+// Per pose of the sample world: Method 1's parents (input to the hybrid) and Method 2.
+struct MorphPoses {
+  embed::SurfaceAnchors anchors;
+  std::vector<kernels::TetCandidates> parents;
+  std::vector<std::vector<float>> posed_body, um2;
+  kernels::PoissonJacobiSystem laplacian;
+};
+
+const MorphPoses& morph_poses() {
+  static const MorphPoses m = [] {
+    const SampleWorld& w = sample_world("sample");
+    MorphPoses r;
+    r.anchors = embed::make_anchors(w.kdsm.body.mesh, w.shirt.vertices);
+    r.laplacian = embed::morph_laplacian({}, w.shirt.vertices, w.shirt.triangles);
+    auto kernel = kernels::make_point_in_tet_cpu();
+    kernel->set_mesh(w.kdsm.tets.tets, uint32_t(w.kdsm.tets.num_vertices()), w.bvh);
+    embed::BodyPoser pose_body(w.kdsm.body, kernels::make_kernels({kernels::Backend::kCpu}));
+    for (size_t i = 0; i < w.poses.size(); ++i) {
+      r.parents.push_back(embed::run_method1(*kernel, w.kdsm.tets.tets, w.kdsm.tets.vertices, w.deformed[i],
+                                             w.gt[i], w.shirt.vertices, 1, i).parents);
+      r.posed_body.push_back(pose_body(w.poses[i]));
+      r.um2.push_back(embed::run_method2(w.kdsm.body.mesh, r.posed_body.back(), r.anchors, w.gt[i],
+                                         w.shirt.vertices).um);
+    }
+    return r;
+  }();
+  return m;
+}
+
+// What: 1 = Method 2, 2 = Hybrid, 3 = both (Method 2's result feeding the Hybrid).
+void bm_pose(benchmark::State& state, const std::string& backend, int what) {
+  const SampleWorld& w = sample_world("sample");
+  const MorphPoses& m = morph_poses();
+  std::unique_ptr<kernels::PoissonJacobiKernel> jacobi;
+  if (what & 2) {
+    kernels::KernelOptions options;
+    options.backend = backend == "vk" ? kernels::Backend::kVulkan : kernels::Backend::kCpu;
+    try {
+      jacobi = std::move(kernels::make_kernels(options).jacobi);
+    } catch (const std::exception& e) {
+      state.SkipWithError((std::string("no Vulkan device: ") + e.what()).c_str());
+      return;
+    }
+  }
+  embed::BodyPoser pose_body(w.kdsm.body, kernels::make_kernels({kernels::Backend::kCpu}));
+  size_t i = 0, rounds = 0;
+  for (auto _ : state) {
+    const size_t pose = i++ % w.poses.size();
+    std::vector<float> um2 = m.um2[pose];
+    if (what & 1) {
+      // The body is posed per pose here too: Method 2's whole cost.
+      um2 = embed::run_method2(w.kdsm.body.mesh, pose_body(w.poses[pose]), m.anchors,
+                               w.gt[pose], w.shirt.vertices).um;
+    }
+    if (what & 2) {
+      const embed::HybridResult h =
+          embed::run_hybrid({}, m.parents[pose], w.kdsm.tets.tets, w.kdsm.tets.vertices, w.deformed[pose],
+                            w.gt[pose], um2, w.shirt.vertices, w.shirt.triangles, *jacobi, &m.laplacian);
+      rounds += size_t(h.rounds);
+    }
+    benchmark::DoNotOptimize(um2);
+  }
+  if (what & 2) state.counters["rounds"] = double(rounds) / double(state.iterations());
+}
+
 void register_all() {
   for (const char* backend : {"cpu", "vk"}) {
     auto* b = benchmark::RegisterBenchmark((std::string("BM_pipeline/") + backend + "/sample").c_str(), bm_pipeline,
@@ -255,6 +329,15 @@ void register_all() {
     }
     benchmark::RegisterBenchmark("BM_pipeline/cpu/sample_long", bm_pipeline, std::string("cpu"), size_t(640))
         ->ArgName("B")->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1);
+    for (const char* backend : {"cpu", "vk"}) {
+      benchmark::RegisterBenchmark((std::string("BM_hybrid/") + backend + "/pose").c_str(), bm_pose,
+                                   std::string(backend), 2)
+          ->Unit(benchmark::kMillisecond)->UseRealTime();
+    }
+    benchmark::RegisterBenchmark("BM_method2/cpu/pose", bm_pose, std::string("cpu"), 1)
+        ->Unit(benchmark::kMillisecond)->UseRealTime();
+    benchmark::RegisterBenchmark("BM_m2_hybrid/cpu/pose", bm_pose, std::string("cpu"), 3)
+        ->Unit(benchmark::kMillisecond)->UseRealTime();
   }
 }
 

@@ -8,7 +8,7 @@
 #      seeded inputs) on the machine's driver, validation layers on where installed; the
 #      commands come from CTest itself (ctest --show-only=json-v1), so this list cannot
 #      drift from the suite's;
-#   4. run bench_lbs, bench_embed, bench_morph, bench_conv and bench_pipeline, each with the
+#   4. run bench_lbs, bench_point_in_tet, bench_poisson_jacobi, bench_conv_transpose and bench_pipeline, each with the
 #      CPU and the Vulkan backend side by side, writing Google Benchmark JSON;
 #   5. write summary.md: the conformance results, and every Vulkan benchmark beside its CPU
 #      twin with the ratio, plus bench_pipeline's counters (poses/s, submits per chunk,
@@ -107,18 +107,18 @@ bench() {  # bench NAME FILTER [ARGS...]
 if [ $quick = 1 ]; then
   export KDSM_BENCH_QUICK=1
   bench bench_lbs 'V:10000/B:1/'
-  bench bench_embed '/(query|pose)/(cpu|vk)/sample'
-  bench bench_morph 'BM_jacobi/(cpu|vk)/converge'
-  bench bench_conv 'BM_conv/(cpu|vk)/small/batch:1/'
+  bench bench_point_in_tet '/(query|pose)/(cpu|vk)/sample'
+  bench bench_poisson_jacobi 'BM_poisson_jacobi/(cpu|vk)/converge'
+  bench bench_conv_transpose 'BM_conv_transpose/(cpu|vk)/small/batch:1/'
   bench bench_pipeline 'BM_pipeline'
   unset KDSM_BENCH_QUICK
 else
   reps=(--benchmark_repetitions=3 --benchmark_report_aggregates_only=true)
   bench bench_lbs '.' "${reps[@]}"
-  bench bench_embed 'sample|small' "${reps[@]}"
-  bench bench_morph '.' "${reps[@]}"
-  bench bench_conv 'conv'
-  bench bench_pipeline 'BM_pipeline'
+  bench bench_point_in_tet 'sample|small' "${reps[@]}"
+  bench bench_poisson_jacobi '.' "${reps[@]}"
+  bench bench_conv_transpose 'BM_conv_transpose/'
+  bench bench_pipeline 'BM_pipeline|BM_hybrid'
 fi
 
 log "summary"
@@ -132,7 +132,7 @@ lines += ["## Conformance: %d of %d passed" % (passed, len(conf)), "", "| test |
 lines += ["| %s | %s | %.1f |" % (r["name"], r["state"], r["seconds"]) for r in conf]
 lines += ["", "## Vulkan against CPU (median where repeated)", "", "| benchmark | cpu ms | vk ms | vk/cpu |", "|---|---|---|---|"]
 missing, counters = [], []
-for name in ("bench_lbs", "bench_embed", "bench_morph", "bench_conv", "bench_pipeline"):
+for name in ("bench_lbs", "bench_point_in_tet", "bench_poisson_jacobi", "bench_conv_transpose", "bench_pipeline"):
     path = out + "/" + name + ".json"
     if not os.path.exists(path):
         missing.append(name)

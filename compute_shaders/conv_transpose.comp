@@ -9,7 +9,7 @@
 //                   (and likewise for x) of Σ_ci x[b, iy, ix, ci] · w[ci, tap, g]
 // then max(acc, 0) when relu ≠ 0. Consecutive invocations are the channel groups of one
 // pixel set, so a subgroup reads the same inputs and contiguous weights.
-// Mirrors kdsm::kernels::ConvParams (and kConvPixels in conv_transpose_vk.h).
+// Mirrors kdsm::kernels::ConvTransposeParams (and kConvPixels in conv_transpose_vk.h).
 //
 // Activations are channels-last with the channels padded to whole vec4 groups (zeros), so
 // an input is read 4 channels per load: Gin = ⌈Cin/4⌉, G = ⌈Cout/4⌉.

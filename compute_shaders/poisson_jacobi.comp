@@ -6,7 +6,7 @@
 // expression `precise` so nothing fuses into a multiply-add. Fixed vertices are copied. The
 // division is the one operation Vulkan lets round loosely (2.5 ulp): lavapipe rounds it
 // correctly and the backends agree bit for bit; a GPU may differ in the last bits.
-// Mirrors kdsm::kernels::JacobiSweepParams.
+// Mirrors kdsm::kernels::PoissonJacobiSweepParams.
 //
 // On a check sweep (check ≠ 0) the sweep's largest |x_new − x_old| over free vertices and
 // components is reduced into change_bits[0]: a subgroup max, then one atomicMax per subgroup
@@ -44,7 +44,7 @@ layout(std430, binding = 4) readonly buffer XOld { float x_old[]; };
 layout(std430, binding = 5) writeonly buffer XNew { float x_new[]; };
 layout(std430, binding = 6) buffer ChangeBits { uint change_bits[]; };
 
-layout(push_constant) uniform JacobiSweepParams {
+layout(push_constant) uniform PoissonJacobiSweepParams {
   uint vertex_begin;
   uint vertex_count;
   float omega;

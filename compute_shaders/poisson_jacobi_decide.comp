@@ -13,7 +13,7 @@
 layout(local_size_x_id = 0) in;
 layout(constant_id = 1) const uint kSubgroupSize = 8;  // unused here; set by the runtime
 layout(std430, binding = 0) buffer State { uint state[]; };
-layout(push_constant) uniform JacobiDecideParams {
+layout(push_constant) uniform PoissonJacobiDecideParams {
   uint sweeps;      // sweeps done at this check
   float tolerance;
 } p;

@@ -16,16 +16,16 @@ namespace {
 
 }  // namespace
 
-uint64_t ConvNet::macs() const {
+uint64_t ConvTransposeNet::macs() const {
   uint64_t n = 0;
-  for (const ConvLayer& l : layers) n += l.in_values() * l.out_channels * l.kernel * l.kernel;
+  for (const ConvTransposeLayer& l : layers) n += l.in_values() * l.out_channels * l.kernel * l.kernel;
   return n;
 }
 
-void validate_conv_net(const ConvNet& net) {
+void validate_conv_net(const ConvTransposeNet& net) {
   if (net.layers.empty()) fail("the network has no layers");
   for (size_t i = 0; i < net.layers.size(); ++i) {
-    const ConvLayer& l = net.layers[i];
+    const ConvTransposeLayer& l = net.layers[i];
     const std::string name = "layer " + std::to_string(i);
     if (l.in_channels == 0 || l.out_channels == 0 || l.in_size == 0) fail(name + ": zero channels or size");
     if (l.kernel == 0 || l.stride == 0 || 2 * l.padding >= l.kernel + (l.in_size - 1) * l.stride) {
@@ -33,7 +33,7 @@ void validate_conv_net(const ConvNet& net) {
            std::to_string(l.padding) + " give no output");
     }
     if (i > 0) {
-      const ConvLayer& p = net.layers[i - 1];
+      const ConvTransposeLayer& p = net.layers[i - 1];
       if (p.out_channels != l.in_channels || p.out_size() != l.in_size) {
         fail(name + ": takes " + std::to_string(l.in_channels) + "×" + std::to_string(l.in_size) + "² but layer " +
              std::to_string(i - 1) + " gives " + std::to_string(p.out_channels) + "×" + std::to_string(p.out_size()) + "²");
@@ -62,9 +62,9 @@ double conv_relative_error(std::span<const float> a, std::span<const float> b) {
   return scale > 0 ? diff / scale : diff;
 }
 
-ConvErrorReport conv_elementwise_error(std::span<const float> a, std::span<const float> b, size_t batch,
+ConvTransposeErrorReport conv_elementwise_error(std::span<const float> a, std::span<const float> b, size_t batch,
                                        size_t channels, size_t size, double floor) {
-  ConvErrorReport r;
+  ConvTransposeErrorReport r;
   const size_t plane = size * size;
   if (a.size() != b.size() || a.size() != batch * channels * plane) {
     r.worst = INFINITY;
@@ -89,14 +89,14 @@ ConvErrorReport conv_elementwise_error(std::span<const float> a, std::span<const
   return r;
 }
 
-std::string ConvErrorReport::describe() const {
+std::string ConvTransposeErrorReport::describe() const {
   char line[200];
   std::snprintf(line, sizeof line, "element-wise error %.3g at example %zu, channel %zu, pixel %zu: %.9g against %.9g (channel's largest |value| %.3g)",
                 worst, example, channel, pixel, double(got), double(want), channel_scale);
   return line;
 }
 
-void ConvTransposeKernel::set_network(const ConvNet& net) {
+void ConvTransposeKernel::set_network(const ConvTransposeNet& net) {
   validate_conv_net(net);
   net_ = net;
   do_set_network(net_);

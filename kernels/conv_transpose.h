@@ -26,7 +26,7 @@
 
 namespace kdsm::kernels {
 
-struct ConvLayer {
+struct ConvTransposeLayer {
   uint32_t in_channels = 0, out_channels = 0;
   uint32_t in_size = 1;  // square input images of in_size × in_size
   uint32_t kernel = 4, stride = 2, padding = 1;
@@ -39,8 +39,8 @@ struct ConvLayer {
   uint64_t out_values() const { return uint64_t(out_channels) * out_size() * out_size(); }
 };
 
-struct ConvNet {
-  std::vector<ConvLayer> layers;
+struct ConvTransposeNet {
+  std::vector<ConvTransposeLayer> layers;
   uint64_t input_size() const { return layers.empty() ? 0 : layers.front().in_values(); }
   uint64_t output_size() const { return layers.empty() ? 0 : layers.back().out_values(); }
   // Multiply-adds of one example's forward pass.
@@ -50,7 +50,7 @@ struct ConvNet {
 // Checks a network: at least one layer, each layer's input the previous one's output
 // (channels and size), kernel ≥ 1, stride ≥ 1, 2·padding < kernel, weights and bias of
 // their sizes and finite. Throws kdsm::Error (stage "net", kInput) naming the layer.
-void validate_conv_net(const ConvNet& net);
+void validate_conv_net(const ConvTransposeNet& net);
 
 // Relative error of a forward pass against a reference: max |a − b| / max |b| (norm-wise,
 // so an output near zero is judged on the output's scale); NaN anywhere gives +inf.
@@ -62,14 +62,14 @@ double conv_relative_error(std::span<const float> a, std::span<const float> b);
 // Each channel is judged on its own scale, so a small channel's error cannot hide behind a
 // large one; the floor keeps elements that cancel to ~0 from dividing by nothing. NaN or
 // Inf anywhere, or sizes that disagree, give worst = +inf.
-struct ConvErrorReport {
+struct ConvTransposeErrorReport {
   double worst = 0;             // the largest element-wise error
   size_t example = 0, channel = 0, pixel = 0;  // where (pixel = row · size + column)
   float got = 0, want = 0;      // a and b there
   double channel_scale = 0;     // m there
   std::string describe() const;  // one line: the error, where, the values
 };
-ConvErrorReport conv_elementwise_error(std::span<const float> a, std::span<const float> b, size_t batch,
+ConvTransposeErrorReport conv_elementwise_error(std::span<const float> a, std::span<const float> b, size_t batch,
                                        size_t channels, size_t size, double floor = 1e-2);
 
 class ConvTransposeKernel {
@@ -77,7 +77,7 @@ class ConvTransposeKernel {
   virtual ~ConvTransposeKernel() = default;
 
   // Validates and keeps the network (the Vulkan backend uploads its weights once).
-  void set_network(const ConvNet& net);
+  void set_network(const ConvTransposeNet& net);
 
   // inputs: batch × input_size() floats; out: batch × output_size() floats, channel-major
   // images. Any batch size (0 does nothing). Throws kdsm::Error on bad shapes.
@@ -87,14 +87,14 @@ class ConvTransposeKernel {
   // Milliseconds of the last run: GPU time (timestamps) on Vulkan, wall time on the CPU.
   double last_device_ms() const { return last_device_ms_; }
   const KernelTally& tally() const { return tally_; }  // kernel_tally.h: its runs so far
-  const ConvNet& network() const { return net_; }
+  const ConvTransposeNet& network() const { return net_; }
 
  protected:
-  virtual void do_set_network(const ConvNet& net) = 0;
+  virtual void do_set_network(const ConvTransposeNet& net) = 0;
   virtual void do_run(std::span<const float> inputs, size_t batch, std::span<float> out) = 0;
   double last_device_ms_ = 0.0;
   KernelTally tally_;
-  ConvNet net_;
+  ConvTransposeNet net_;
 };
 
 std::unique_ptr<ConvTransposeKernel> make_conv_transpose_cpu();

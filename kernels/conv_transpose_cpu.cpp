@@ -19,7 +19,7 @@ using RowMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::Ro
 
 // One layer on `batch` examples: x channels-last, y channels-last or (last layer)
 // channel-major.
-void layer_forward(const ConvLayer& l, const float* x, size_t batch, float* y, bool channel_major,
+void layer_forward(const ConvTransposeLayer& l, const float* x, size_t batch, float* y, bool channel_major,
                    std::vector<float>& col) {
   const size_t s = l.in_size, o = l.out_size(), k = l.kernel, cin = l.in_channels, cout = l.out_channels;
   const size_t n = k * k * cout;
@@ -64,13 +64,13 @@ class ConvTransposeCpu final : public ConvTransposeKernel {
   std::string_view backend_name() const override { return "cpu"; }
 
  private:
-  void do_set_network(const ConvNet&) override {}
+  void do_set_network(const ConvTransposeNet&) override {}
 
   void do_run(std::span<const float> inputs, size_t batch, std::span<float> out) override {
     const auto t0 = std::chrono::steady_clock::now();
     // Examples per slice: the largest column buffer of a layer under 64 MiB (≥ 1 example).
     size_t col_per_example = 1;
-    for (const ConvLayer& l : net_.layers) {
+    for (const ConvTransposeLayer& l : net_.layers) {
       col_per_example = std::max<size_t>(col_per_example, size_t(l.in_size) * l.in_size * l.kernel * l.kernel * l.out_channels);
     }
     const size_t slice = std::max<size_t>(1, (size_t(16) << 20) / col_per_example);
@@ -80,7 +80,7 @@ class ConvTransposeCpu final : public ConvTransposeKernel {
       const size_t m = std::min(slice, batch - first);
       a.assign(inputs.begin() + std::ptrdiff_t(first * in_n), inputs.begin() + std::ptrdiff_t((first + m) * in_n));
       for (size_t i = 0; i < net_.layers.size(); ++i) {
-        const ConvLayer& l = net_.layers[i];
+        const ConvTransposeLayer& l = net_.layers[i];
         const bool last = i + 1 == net_.layers.size();
         float* y = last ? &out[first * out_n] : (b.resize(m * l.out_values()), b.data());
         layer_forward(l, a.data(), m, y, last, col);

@@ -27,10 +27,10 @@ uint64_t div_up(uint64_t a, uint64_t b) { return (a + b - 1) / b; }
 
 class VkConvKernel final : public ConvTransposeKernel {
  public:
-  VkConvKernel(vk::Context& context, const ConvVkOptions& options)
+  VkConvKernel(vk::Context& context, const ConvTransposeVkOptions& options)
       : context_(context),
         workgroup_size_(options.workgroup_size ? options.workgroup_size : vk::default_workgroup_size(context)),
-        pipeline_(context, vk::PipelineSpec{"conv_transpose", kConvTransposeSpv, 5, 0, sizeof(ConvParams),
+        pipeline_(context, vk::PipelineSpec{"conv_transpose", kConvTransposeSpv, 5, 0, sizeof(ConvTransposeParams),
                                             workgroup_size_, {}}),
         sets_(context, pipeline_),
         stream_(context),
@@ -42,16 +42,16 @@ class VkConvKernel final : public ConvTransposeKernel {
   }
 
   std::string_view backend_name() const override { return "vulkan"; }
-  ConvVkStats stats() const { return stats_; }
+  ConvTransposeVkStats stats() const { return stats_; }
 
  private:
-  void do_set_network(const ConvNet& net) override {
+  void do_set_network(const ConvTransposeNet& net) override {
     weights_.clear();
     bias_.clear();
     weight_bytes_.clear();
     stream_.begin();
     for (size_t i = 0; i < net.layers.size(); ++i) {
-      const ConvLayer& l = net.layers[i];
+      const ConvTransposeLayer& l = net.layers[i];
       const uint64_t groups = div_up(l.out_channels, 4), taps = uint64_t(l.kernel) * l.kernel;
       const uint64_t rows_in = l.in_channels * taps, rows_padded = div_up(l.in_channels, 4) * 4 * taps;
       std::vector<float> w(rows_padded * groups * 4, 0.0f), b(groups * 4, 0.0f);
@@ -79,10 +79,10 @@ class VkConvKernel final : public ConvTransposeKernel {
   void do_run(std::span<const float> inputs, size_t batch, std::span<float> out) override {
     const vk::StreamTally tallied(stream_, tally_);
     stats_ = {};
-    const std::vector<ConvLayer>& layers = net_.layers;
+    const std::vector<ConvTransposeLayer>& layers = net_.layers;
     // Examples per chunk: every activation of the chunk within the binding limit. Bytes of
     // one example: the padded input, each hidden layer's padded output, the images.
-    auto padded = [](const ConvLayer& l) { return uint64_t(l.out_size()) * l.out_size() * div_up(l.out_channels, 4) * 16; };
+    auto padded = [](const ConvTransposeLayer& l) { return uint64_t(l.out_size()) * l.out_size() * div_up(l.out_channels, 4) * 16; };
     const uint64_t in_bytes = div_up(layers.front().in_channels, 4) * 16 * layers.front().in_size * layers.front().in_size;
     uint64_t per_example = std::max(in_bytes, net_.output_size() * 4);
     for (size_t i = 0; i + 1 < layers.size(); ++i) per_example = std::max(per_example, padded(layers[i]));
@@ -113,7 +113,7 @@ class VkConvKernel final : public ConvTransposeKernel {
       }
       stream_.upload(input_, 0, staged.data(), staged.size() * 4);
       for (size_t i = 0; i < layers.size(); ++i) {
-        const ConvLayer& l = layers[i];
+        const ConvTransposeLayer& l = layers[i];
         const bool last = i + 1 == layers.size();
         const vk::StorageArray& from = i == 0 ? input_ : act_[(i - 1) % 2];
         const vk::StorageArray& to = last ? output_ : act_[i % 2];
@@ -127,7 +127,7 @@ class VkConvKernel final : public ConvTransposeKernel {
             vk::BufferRange{to.handle(), 0, out_range}};  // y4 (padded channels-last)
         const VkDescriptorSet set = sets_.allocate(bindings);
         if (i > 0) stream_.barrier();
-        ConvParams p{uint32_t(div_up(l.in_channels, 4)), l.out_channels, l.in_size, l.out_size(), l.kernel, l.stride, l.padding,
+        ConvTransposeParams p{uint32_t(div_up(l.in_channels, 4)), l.out_channels, l.in_size, l.out_size(), l.kernel, l.stride, l.padding,
                      l.relu ? 1u : 0u, uint32_t(div_up(l.out_channels, 4)), last ? 1u : 0u, 0, 0};
         const uint64_t slots = div_up(l.out_size(), uint64_t(kConvPixels) * l.stride) * l.stride;
         const uint64_t grid = m * uint64_t(l.out_size()) * slots * p.channel_groups;
@@ -154,20 +154,20 @@ class VkConvKernel final : public ConvTransposeKernel {
   std::vector<uint64_t> weight_bytes_;
   vk::StorageArray input_, output_;
   std::array<vk::StorageArray, 2> act_;
-  ConvVkStats stats_;
+  ConvTransposeVkStats stats_;
 };
 
 }  // namespace
 
-std::unique_ptr<ConvTransposeKernel> make_conv_transpose_vk(const ConvVkOptions& options) {
+std::unique_ptr<ConvTransposeKernel> make_conv_transpose_vk(const ConvTransposeVkOptions& options) {
   return std::make_unique<VkConvKernel>(vk::Context::shared(), options);
 }
 
-std::unique_ptr<ConvTransposeKernel> make_conv_transpose_vk() { return make_conv_transpose_vk(ConvVkOptions{}); }
+std::unique_ptr<ConvTransposeKernel> make_conv_transpose_vk() { return make_conv_transpose_vk(ConvTransposeVkOptions{}); }
 
-ConvVkStats conv_vk_stats(const ConvTransposeKernel& kernel) {
+ConvTransposeVkStats conv_vk_stats(const ConvTransposeKernel& kernel) {
   const auto* k = dynamic_cast<const VkConvKernel*>(&kernel);
-  return k ? k->stats() : ConvVkStats{};
+  return k ? k->stats() : ConvTransposeVkStats{};
 }
 
 }  // namespace kdsm::kernels

@@ -74,10 +74,10 @@ Kernels vulkan_kernels(vk::Context& context, const KernelOptions& options) {
   PointInTetVkOptions point_in_tet;
   point_in_tet.workgroup_size = options.workgroup_size;
   k.point_in_tet = make_point_in_tet_vk(point_in_tet);
-  JacobiVkOptions jacobi;
+  PoissonJacobiVkOptions jacobi;
   jacobi.workgroup_size = options.workgroup_size;
   k.jacobi = make_jacobi_vk(jacobi);
-  ConvVkOptions conv;
+  ConvTransposeVkOptions conv;
   conv.workgroup_size = options.workgroup_size;
   k.conv = make_conv_transpose_vk(conv);
   return k;

@@ -38,7 +38,7 @@ struct Kernels {
   // body mesh's own skinning: Method 2's frames, the baseline's decoding).
   std::function<std::unique_ptr<LbsKernel>()> make_lbs;
   std::unique_ptr<PointInTetKernel> point_in_tet;
-  std::unique_ptr<JacobiKernel> jacobi;
+  std::unique_ptr<PoissonJacobiKernel> jacobi;
   std::unique_ptr<ConvTransposeKernel> conv;
 };
 

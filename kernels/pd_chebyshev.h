@@ -32,7 +32,7 @@ namespace kdsm::kernels {
 // more than the work (and far more when the cores are shared).
 inline constexpr size_t kPdParallelVertices = 4096;
 
-struct PdSystem {
+struct PdChebyshevSystem {
   std::vector<uint32_t> offsets;     // #V+1: vertex i's off-diagonal entries [offsets[i], offsets[i+1])
   std::vector<uint32_t> neighbours;  // column of each entry (j ≠ i), symmetric pattern
   std::vector<float> values;         // a_ij of each entry
@@ -44,16 +44,16 @@ struct PdSystem {
 // Checks a system: offsets non-decreasing from 0 to #entries, columns < #V and ≠ i, finite
 // values, positive diagonal, 0 < lower ≤ 1 ≤ upper. Throws kdsm::Error (stage "sim",
 // kInput) naming the first problem.
-void validate_pd_system(const PdSystem& system);
+void validate_pd_system(const PdChebyshevSystem& system);
 
 // `iterations` Chebyshev steps on (A + diag(extra)) x = b from the guess in x. x and b:
 // #V×3 (metres and the matching right-hand side), extra #V (≥ 0) or empty for none.
 // Unchecked: validate the system once with validate_pd_system.
-void pd_chebyshev_cpu(const PdSystem& system, std::span<const float> extra, std::span<const float> b,
+void pd_chebyshev_cpu(const PdChebyshevSystem& system, std::span<const float> extra, std::span<const float> b,
                       std::span<float> x, uint32_t iterations);
 
 // The residual's largest |(A + diag(extra)) x − b| over vertices and coordinates, in double.
-double pd_residual(const PdSystem& system, std::span<const float> extra, std::span<const float> b,
+double pd_residual(const PdChebyshevSystem& system, std::span<const float> extra, std::span<const float> b,
                    std::span<const float> x);
 
 }  // namespace kdsm::kernels

@@ -10,7 +10,7 @@
 
 namespace kdsm::kernels {
 
-void validate_pd_system(const PdSystem& s) {
+void validate_pd_system(const PdChebyshevSystem& s) {
   auto fail = [](const std::string& what) { throw Error("sim", ErrorKind::kInput, "PD system: " + what); };
   const size_t n = s.num_vertices();
   if (s.offsets.size() != n + 1 || s.offsets.front() != 0 || s.offsets.back() != s.neighbours.size() ||
@@ -32,7 +32,7 @@ void validate_pd_system(const PdSystem& s) {
 namespace {
 
 // out = D⁻¹ ((A + E) v) or D⁻¹ (b − (A + E) v) (with_b), per vertex and coordinate.
-void apply(const PdSystem& s, std::span<const float> extra, const float* b, const double* v, double* out) {
+void apply(const PdChebyshevSystem& s, std::span<const float> extra, const float* b, const double* v, double* out) {
   const ptrdiff_t n = ptrdiff_t(s.num_vertices());
   const bool parallel = s.num_vertices() >= kPdParallelVertices;
 #pragma omp parallel for schedule(static) if (parallel)
@@ -53,7 +53,7 @@ void apply(const PdSystem& s, std::span<const float> extra, const float* b, cons
 // The coarse correction over uniform translations: x += t with t (one 3-vector) minimising
 // the energy error along them, t = Σ_i r_i / Σ_ij (A + E)_ij, r the residual b − (A + E)x.
 // Sums in vertex order: the same bytes for any thread count.
-void translate(const PdSystem& s, std::span<const float> extra, std::span<const float> b, std::vector<double>& x,
+void translate(const PdChebyshevSystem& s, std::span<const float> extra, std::span<const float> b, std::vector<double>& x,
                double weight_sum) {
   const size_t n = s.num_vertices();
   double moved[3] = {0, 0, 0};
@@ -72,7 +72,7 @@ void translate(const PdSystem& s, std::span<const float> extra, std::span<const 
 
 }  // namespace
 
-void pd_chebyshev_cpu(const PdSystem& s, std::span<const float> extra, std::span<const float> b, std::span<float> x,
+void pd_chebyshev_cpu(const PdChebyshevSystem& s, std::span<const float> extra, std::span<const float> b, std::span<float> x,
                       uint32_t iterations) {
   const size_t n3 = 3 * s.num_vertices();
   std::vector<double> xd(x.begin(), x.end()), r(n3), d(n3), ad(n3);
@@ -107,7 +107,7 @@ void pd_chebyshev_cpu(const PdSystem& s, std::span<const float> extra, std::span
   for (size_t i = 0; i < n3; ++i) x[i] = float(xd[i]);
 }
 
-double pd_residual(const PdSystem& s, std::span<const float> extra, std::span<const float> b,
+double pd_residual(const PdChebyshevSystem& s, std::span<const float> extra, std::span<const float> b,
                    std::span<const float> x) {
   double worst = 0;
   for (size_t i = 0; i < s.num_vertices(); ++i) {

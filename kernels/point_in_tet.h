@@ -8,7 +8,7 @@
 //            level) and refit per pose: a leaf's
 //            box bounds its deformed tets, thickened by `margin`; a parent's bounds its
 //            two children. (A refit, not a rebuild: the topology is fixed, the KDSM moves
-//            smoothly; bench_embed measures what that costs in query time.)
+//            smoothly; bench_point_in_tet measures what that costs in query time.)
 //   query    for every point p, every tet whose barycentric coordinates are all ≥ −ε
 //            (ε in barycentric units, i.e. relative to the tet's size), with them.
 //            Barycentrics in float by one formula in both backends (point_in_tet_bary):
@@ -80,8 +80,8 @@ struct TetCandidates {
 //   kAuto      kTraverse only when the tree's boxes are already fitted to these vertices
 //              (the same vertices as the last run, e.g. repeated rest embeddings) and
 //              points · kSweepTetsPerPoint < tets; else kSweep (leaves of ≤ 16 tets). A
-//              refit costs more than a sweep: bench_embed's BM_embed/points/* and
-//              BM_embed/same_pose/* measure the break-even.
+//              refit costs more than a sweep: bench_point_in_tet's BM_point_in_tet/points/* and
+//              BM_point_in_tet/same_pose/* measure the break-even.
 enum class QueryStrategy { kAuto, kTraverse, kSweep };
 inline constexpr size_t kSweepTetsPerPoint = 150;
 

@@ -8,7 +8,7 @@
 
 namespace kdsm::kernels {
 
-std::vector<double> solve_direct(const JacobiSystem& system, std::span<const float> x) {
+std::vector<double> solve_direct(const PoissonJacobiSystem& system, std::span<const float> x) {
   const size_t nv = system.num_vertices();
   if (x.size() != 3 * nv) {
     throw Error("morph", ErrorKind::kInput,

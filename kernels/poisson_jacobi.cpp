@@ -16,9 +16,9 @@ namespace {
 
 }  // namespace
 
-JacobiKernel::~JacobiKernel() = default;
+PoissonJacobiKernel::~PoissonJacobiKernel() = default;
 
-void JacobiKernel::set_system(const JacobiSystem& s) {
+void PoissonJacobiKernel::set_system(const PoissonJacobiSystem& s) {
   const size_t nv = s.num_vertices();
   if (s.offsets.size() != nv + 1) {
     bad_input(std::to_string(s.offsets.size()) + " offsets for " + std::to_string(nv) +
@@ -66,7 +66,7 @@ void JacobiKernel::set_system(const JacobiSystem& s) {
   has_system_ = true;
 }
 
-void JacobiKernel::check_run(std::span<const float> x, const JacobiParams& params) const {
+void PoissonJacobiKernel::check_run(std::span<const float> x, const PoissonJacobiParams& params) const {
   if (!has_system_) bad_input("run before set_system");
   if (x.size() != 3 * num_vertices_) {
     bad_input(std::to_string(x.size()) + " floats for " + std::to_string(num_vertices_) +
@@ -79,8 +79,8 @@ void JacobiKernel::check_run(std::span<const float> x, const JacobiParams& param
   if (!(params.tolerance >= 0)) bad_input("negative or NaN tolerance");
 }
 
-std::vector<JacobiReport> JacobiKernel::run_batch(std::span<const std::span<const uint8_t>> masks,
-                                                  std::span<const std::span<float>> xs, const JacobiParams& params) {
+std::vector<PoissonJacobiReport> PoissonJacobiKernel::run_batch(std::span<const std::span<const uint8_t>> masks,
+                                                  std::span<const std::span<float>> xs, const PoissonJacobiParams& params) {
   if (masks.size() != xs.size()) {
     bad_input(std::to_string(masks.size()) + " masks for " + std::to_string(xs.size()) + " fields");
   }
@@ -94,17 +94,17 @@ std::vector<JacobiReport> JacobiKernel::run_batch(std::span<const std::span<cons
   if (xs.empty()) return {};
   last_device_ms_ = 0.0;
   const auto start = std::chrono::steady_clock::now();
-  std::vector<JacobiReport> reports = do_run_batch(masks, xs, params);
+  std::vector<PoissonJacobiReport> reports = do_run_batch(masks, xs, params);
   tally_.add_run(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count(),
                  last_device_ms_);
   return reports;
 }
 
-JacobiReport JacobiKernel::run(std::span<float> x, const JacobiParams& params) {
+PoissonJacobiReport PoissonJacobiKernel::run(std::span<float> x, const PoissonJacobiParams& params) {
   check_run(x, params);
   last_device_ms_ = 0.0;
   const auto start = std::chrono::steady_clock::now();
-  const JacobiReport report = do_run(x, params);
+  const PoissonJacobiReport report = do_run(x, params);
   tally_.add_run(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count(),
                  last_device_ms_);
   return report;

@@ -9,7 +9,7 @@
 // only; fixed ones never change). Weights are any non-negative symmetric w_ij (uniform or
 // clamped cotangent).
 //
-// One interface, two backends (JacobiKernel): poisson_jacobi_cpu.cpp (the oracle,
+// One interface, two backends (PoissonJacobiKernel): poisson_jacobi_cpu.cpp (the oracle,
 // jacobi_cpu, OpenMP over vertices) and poisson_jacobi_vk.cpp +
 // compute_shaders/poisson_jacobi.comp. Both sweep with two buffers (every free vertex reads
 // the old iterate), add the neighbours in CSR order and round every operation alike, so their
@@ -24,7 +24,7 @@
 
 namespace kdsm::kernels {
 
-struct JacobiSystem {
+struct PoissonJacobiSystem {
   std::vector<uint32_t> offsets;  // #V+1: vertex i's neighbours are [offsets[i], offsets[i+1])
   std::vector<uint32_t> neighbours;
   std::vector<float> weights;     // w_ij ≥ 0, one per neighbour entry
@@ -33,22 +33,22 @@ struct JacobiSystem {
 };
 
 // Uniform (w = 1) weights over the edges of triangles #F×3 on #V vertices.
-JacobiSystem uniform_laplacian(std::span<const uint32_t> triangles, size_t num_vertices);
+PoissonJacobiSystem uniform_laplacian(std::span<const uint32_t> triangles, size_t num_vertices);
 
 // Cotangent weights w_ij = ½ (cot α + cot β) of the angles opposite each edge, over
 // vertices #V×3 (metres) and triangles #F×3, clamped to ≥ `floor`: a weight must be
 // non-negative for Jacobi to converge, and obtuse angle pairs make cotangents negative.
-JacobiSystem cotangent_laplacian(std::span<const float> vertices, std::span<const uint32_t> triangles,
+PoissonJacobiSystem cotangent_laplacian(std::span<const float> vertices, std::span<const uint32_t> triangles,
                                  float floor = 1e-3f);
 
-struct JacobiParams {
+struct PoissonJacobiParams {
   float omega = 0.9f;        // damping of each sweep
   float tolerance = 1e-6f;   // stop when the largest change of a sweep is below this
   uint32_t check_every = 8;  // sweeps between convergence checks
   uint32_t max_sweeps = 20000;
 };
 
-struct JacobiReport {
+struct PoissonJacobiReport {
   uint32_t sweeps = 0;
   float last_change = 0;  // largest |δ change| of the last checked sweep
   bool converged = false;
@@ -57,31 +57,31 @@ struct JacobiReport {
 // Sweeps x (#V×3, in place: fixed entries hold their values, free ones the initial guess).
 // Sweep s (1-based) is a check sweep when s % check_every == 0: its largest change is
 // compared with the tolerance. Stops after the first check sweep below it, or after
-// max_sweeps. Unchecked: use JacobiKernel for checked shapes and parameters.
-JacobiReport jacobi_cpu(const JacobiSystem& system, std::span<float> x, const JacobiParams& params);
+// max_sweeps. Unchecked: use PoissonJacobiKernel for checked shapes and parameters.
+PoissonJacobiReport jacobi_cpu(const PoissonJacobiSystem& system, std::span<float> x, const PoissonJacobiParams& params);
 
 // The accuracy reference: the same Dirichlet problem (x's fixed entries) solved in double by
 // a sparse LDLT (Eigen) over the free vertices; the fixed entries are copied. Throws
 // kdsm::Error (stage "morph") on a size mismatch or a singular system.
-std::vector<double> solve_direct(const JacobiSystem& system, std::span<const float> x);
+std::vector<double> solve_direct(const PoissonJacobiSystem& system, std::span<const float> x);
 
 // A Jacobi solver that keeps one system (the Vulkan backend uploads it once) and sweeps many
 // fields on it, with jacobi_cpu's iterates, stopping rule and report.
-class JacobiKernel {
+class PoissonJacobiKernel {
  public:
-  virtual ~JacobiKernel();
+  virtual ~PoissonJacobiKernel();
 
   // Checks and keeps the system. Throws kdsm::Error (stage "morph", kInput) unless
   // offsets has #V+1 non-decreasing entries from 0 to #neighbours, weights one per
   // neighbour entry, every neighbour index < #V, and every weight finite and ≥ 0.
   // A system whose offsets, neighbours and weights equal the kept one's (the hybrid's:
   // the same Laplacian every round, other fixed vertices) sends only its fixed mask.
-  void set_system(const JacobiSystem& system);
+  void set_system(const PoissonJacobiSystem& system);
 
   // Sweeps x (#V×3, metres, in place) as jacobi_cpu does. Throws kdsm::Error (stage
   // "morph", kInput) before set_system, for x.size() ≠ 3·#V, check_every = 0, ω outside
   // (0, 2) or a negative or NaN tolerance.
-  JacobiReport run(std::span<float> x, const JacobiParams& params);
+  PoissonJacobiReport run(std::span<float> x, const PoissonJacobiParams& params);
 
   // B fields at once on the kept system's offsets, neighbours and weights, field b with its
   // own fixed mask masks[b] (#V entries): per field the iterates, stop and report that
@@ -89,8 +89,8 @@ class JacobiKernel {
   // (every field's sweep, then one barrier), each stopping on the device by its own rule,
   // with one wait per submit for the whole batch. The kept mask (what run() uses) is left
   // as it was. Throws as run() does, and for a mask of the wrong size.
-  std::vector<JacobiReport> run_batch(std::span<const std::span<const uint8_t>> masks,
-                                      std::span<const std::span<float>> xs, const JacobiParams& params);
+  std::vector<PoissonJacobiReport> run_batch(std::span<const std::span<const uint8_t>> masks,
+                                      std::span<const std::span<float>> xs, const PoissonJacobiParams& params);
 
   virtual std::string_view backend_name() const = 0;
   // Milliseconds of the last run: GPU time (timestamps, summed over its submits) for the
@@ -102,23 +102,23 @@ class JacobiKernel {
   size_t num_vertices() const { return num_vertices_; }
 
  protected:
-  virtual void do_set_system(const JacobiSystem& system) = 0;
+  virtual void do_set_system(const PoissonJacobiSystem& system) = 0;
   // The kept system with another fixed mask (#V entries).
   virtual void do_set_fixed(std::span<const uint8_t> fixed) = 0;
-  virtual JacobiReport do_run(std::span<float> x, const JacobiParams& params) = 0;
-  virtual std::vector<JacobiReport> do_run_batch(std::span<const std::span<const uint8_t>> masks,
+  virtual PoissonJacobiReport do_run(std::span<float> x, const PoissonJacobiParams& params) = 0;
+  virtual std::vector<PoissonJacobiReport> do_run_batch(std::span<const std::span<const uint8_t>> masks,
                                                  std::span<const std::span<float>> xs,
-                                                 const JacobiParams& params) = 0;
+                                                 const PoissonJacobiParams& params) = 0;
   double last_device_ms_ = 0.0;
   KernelTally tally_;
 
  private:
-  void check_run(std::span<const float> x, const JacobiParams& params) const;
+  void check_run(std::span<const float> x, const PoissonJacobiParams& params) const;
   size_t num_vertices_ = 0;
   bool has_system_ = false;
-  JacobiSystem kept_;  // the kept system's offsets, neighbours and weights (not its mask)
+  PoissonJacobiSystem kept_;  // the kept system's offsets, neighbours and weights (not its mask)
 };
 
-std::unique_ptr<JacobiKernel> make_jacobi_cpu();
+std::unique_ptr<PoissonJacobiKernel> make_jacobi_cpu();
 
 }  // namespace kdsm::kernels

@@ -12,7 +12,7 @@
 
 namespace kdsm::kernels {
 
-JacobiSystem uniform_laplacian(std::span<const uint32_t> triangles, size_t num_vertices) {
+PoissonJacobiSystem uniform_laplacian(std::span<const uint32_t> triangles, size_t num_vertices) {
   std::vector<std::pair<uint32_t, uint32_t>> edges;
   edges.reserve(triangles.size() * 2);
   for (size_t f = 0; f + 2 < triangles.size(); f += 3) {
@@ -24,7 +24,7 @@ JacobiSystem uniform_laplacian(std::span<const uint32_t> triangles, size_t num_v
   }
   std::sort(edges.begin(), edges.end());
   edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
-  JacobiSystem s;
+  PoissonJacobiSystem s;
   s.offsets.assign(num_vertices + 1, 0);
   for (const auto& [a, b] : edges) ++s.offsets[a + 1];
   for (size_t v = 0; v < num_vertices; ++v) s.offsets[v + 1] += s.offsets[v];
@@ -35,10 +35,10 @@ JacobiSystem uniform_laplacian(std::span<const uint32_t> triangles, size_t num_v
   return s;
 }
 
-JacobiSystem cotangent_laplacian(std::span<const float> v, std::span<const uint32_t> triangles,
+PoissonJacobiSystem cotangent_laplacian(std::span<const float> v, std::span<const uint32_t> triangles,
                                  float floor) {
   const size_t nv = v.size() / 3;
-  JacobiSystem s = uniform_laplacian(triangles, nv);
+  PoissonJacobiSystem s = uniform_laplacian(triangles, nv);
   // Σ ½ cot of the angle opposite each directed edge, accumulated per neighbour entry.
   std::fill(s.weights.begin(), s.weights.end(), 0.0f);
   auto entry = [&](uint32_t a, uint32_t b) {
@@ -67,7 +67,7 @@ JacobiSystem cotangent_laplacian(std::span<const float> v, std::span<const uint3
   return s;
 }
 
-JacobiReport jacobi_cpu(const JacobiSystem& s, std::span<float> x, const JacobiParams& params) {
+PoissonJacobiReport jacobi_cpu(const PoissonJacobiSystem& s, std::span<float> x, const PoissonJacobiParams& params) {
   const size_t nv = s.num_vertices();
   // Only free vertices change: both iterates start as x, so a sweep visits the free list
   // and the fixed entries stay equal in both without being copied.
@@ -76,7 +76,7 @@ JacobiReport jacobi_cpu(const JacobiSystem& s, std::span<float> x, const JacobiP
     if (!s.fixed[v]) free.push_back(uint32_t(v));
   }
   std::vector<float> next(x.begin(), x.end());
-  JacobiReport report;
+  PoissonJacobiReport report;
   float* cur = x.data();
   float* out = next.data();
   const auto nf = int64_t(free.size());
@@ -117,28 +117,28 @@ JacobiReport jacobi_cpu(const JacobiSystem& s, std::span<float> x, const JacobiP
 
 namespace {
 
-class CpuJacobiKernel final : public JacobiKernel {
+class CpuPoissonJacobiKernel final : public PoissonJacobiKernel {
  public:
   std::string_view backend_name() const override { return "cpu"; }
 
  protected:
-  void do_set_system(const JacobiSystem& system) override { system_ = system; }
+  void do_set_system(const PoissonJacobiSystem& system) override { system_ = system; }
   void do_set_fixed(std::span<const uint8_t> fixed) override { system_.fixed.assign(fixed.begin(), fixed.end()); }
 
-  JacobiReport do_run(std::span<float> x, const JacobiParams& params) override {
+  PoissonJacobiReport do_run(std::span<float> x, const PoissonJacobiParams& params) override {
     const auto t0 = std::chrono::steady_clock::now();
-    const JacobiReport report = jacobi_cpu(system_, x, params);
+    const PoissonJacobiReport report = jacobi_cpu(system_, x, params);
     last_device_ms_ =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     return report;
   }
 
   // The fields in turn, each on its own mask (the kept one put back after).
-  std::vector<JacobiReport> do_run_batch(std::span<const std::span<const uint8_t>> masks,
-                                         std::span<const std::span<float>> xs, const JacobiParams& params) override {
+  std::vector<PoissonJacobiReport> do_run_batch(std::span<const std::span<const uint8_t>> masks,
+                                         std::span<const std::span<float>> xs, const PoissonJacobiParams& params) override {
     const auto t0 = std::chrono::steady_clock::now();
     std::vector<uint8_t> kept = system_.fixed;
-    std::vector<JacobiReport> reports;
+    std::vector<PoissonJacobiReport> reports;
     for (size_t b = 0; b < xs.size(); ++b) {
       system_.fixed.assign(masks[b].begin(), masks[b].end());
       reports.push_back(jacobi_cpu(system_, xs[b], params));
@@ -150,11 +150,11 @@ class CpuJacobiKernel final : public JacobiKernel {
   }
 
  private:
-  JacobiSystem system_;
+  PoissonJacobiSystem system_;
 };
 
 }  // namespace
 
-std::unique_ptr<JacobiKernel> make_jacobi_cpu() { return std::make_unique<CpuJacobiKernel>(); }
+std::unique_ptr<PoissonJacobiKernel> make_jacobi_cpu() { return std::make_unique<CpuPoissonJacobiKernel>(); }
 
 }  // namespace kdsm::kernels

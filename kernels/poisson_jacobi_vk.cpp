@@ -34,7 +34,7 @@ uint64_t div_up(uint64_t a, uint64_t b) { return (a + b - 1) / b; }
 
 // The workgroup size, once the device is known to run the shader: its subgroupMax needs
 // subgroup arithmetic in compute shaders.
-uint32_t checked_workgroup_size(vk::Context& context, const JacobiVkOptions& options) {
+uint32_t checked_workgroup_size(vk::Context& context, const PoissonJacobiVkOptions& options) {
   VkPhysicalDeviceSubgroupProperties subgroup{
       VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_SUBGROUP_PROPERTIES};
   VkPhysicalDeviceProperties2 properties{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2};
@@ -49,16 +49,16 @@ uint32_t checked_workgroup_size(vk::Context& context, const JacobiVkOptions& opt
   return options.workgroup_size ? options.workgroup_size : vk::default_workgroup_size(context);
 }
 
-class VkJacobiKernel final : public JacobiKernel {
+class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
  public:
-  VkJacobiKernel(vk::Context& context, const JacobiVkOptions& options)
+  VkPoissonJacobiKernel(vk::Context& context, const PoissonJacobiVkOptions& options)
       : context_(context),
         workgroup_size_(checked_workgroup_size(context, options)),
         checks_per_submit_(std::max<uint32_t>(1, options.checks_per_submit)),
         pipeline_(context, vk::PipelineSpec{"poisson_jacobi", kPoissonJacobiSpv, 7, 0,
-                                            sizeof(JacobiSweepParams), workgroup_size_, {}}),
+                                            sizeof(PoissonJacobiSweepParams), workgroup_size_, {}}),
         decide_(context, vk::PipelineSpec{"poisson_jacobi_decide", kPoissonJacobiDecideSpv, 1, 0,
-                                          sizeof(JacobiDecideParams), workgroup_size_, {}}),
+                                          sizeof(PoissonJacobiDecideParams), workgroup_size_, {}}),
         sets_(context, pipeline_),
         decide_sets_(context, decide_),
         stream_(context),
@@ -72,7 +72,7 @@ class VkJacobiKernel final : public JacobiKernel {
         batch_decide_sets_(context, decide_) {}
 
   std::string_view backend_name() const override { return "vulkan"; }
-  JacobiVkStats stats() const { return stats_; }
+  PoissonJacobiVkStats stats() const { return stats_; }
 
   void fill_iterates(float value) {
     if (num_vertices() == 0) return;
@@ -83,7 +83,7 @@ class VkJacobiKernel final : public JacobiKernel {
   }
 
  protected:
-  void do_set_system(const JacobiSystem& s) override {
+  void do_set_system(const PoissonJacobiSystem& s) override {
     const vk::StreamTally tallied(stream_, tally_);
     const uint64_t nv = s.num_vertices();
     const uint64_t ne = s.neighbours.size();
@@ -130,14 +130,14 @@ class VkJacobiKernel final : public JacobiKernel {
     for (uint32_t& f : pending_fixed_) f = f != 0;
   }
 
-  JacobiReport do_run(std::span<float> x, const JacobiParams& params) override {
+  PoissonJacobiReport do_run(std::span<float> x, const PoissonJacobiParams& params) override {
     const vk::StreamTally tallied(stream_, tally_);
     stats_ = {};
     const uint64_t nv = num_vertices();
-    if (nv == 0) return jacobi_cpu(JacobiSystem{}, x, params);  // no vertices, no device work
+    if (nv == 0) return jacobi_cpu(PoissonJacobiSystem{}, x, params);  // no vertices, no device work
     if (params.max_sweeps == 0) return {};
 
-    const JacobiSweepParams sweep{0, 0, params.omega, 1 - params.omega, 0, 0};
+    const PoissonJacobiSweepParams sweep{0, 0, params.omega, 1 - params.omega, 0, 0};
     // The run's state on the device (poisson_jacobi_decide.comp): change bits, stopped,
     // sweeps at the last check, its change bits, the sweeps' indirect workgroup counts.
     const uint32_t groups = uint32_t(div_up(nv, workgroup_size_));
@@ -167,7 +167,7 @@ class VkJacobiKernel final : public JacobiKernel {
         for (uint32_t s = recorded; s < end; ++s) {
           if (!first) stream_.barrier();  // this sweep reads the last one's output (and the stop flag)
           first = false;
-          JacobiSweepParams p = sweep;
+          PoissonJacobiSweepParams p = sweep;
           p.check = check && s + 1 == end;
           record_sweep(current, p);
           current = 1 - current;
@@ -175,7 +175,7 @@ class VkJacobiKernel final : public JacobiKernel {
         recorded = end;
         if (check) {
           stream_.barrier();
-          const JacobiDecideParams decide{end, params.tolerance};
+          const PoissonJacobiDecideParams decide{end, params.tolerance};
           stream_.dispatch(decide_, decide_set_, &decide, 1);
           ++checks;
         }
@@ -183,7 +183,7 @@ class VkJacobiKernel final : public JacobiKernel {
       stream_.download(change_, 0, state.data(), sizeof state);
       submit();
     }
-    JacobiReport report;
+    PoissonJacobiReport report;
     report.converged = state[1] != 0;
     report.sweeps = report.converged ? state[2] : params.max_sweeps;
     report.last_change = std::bit_cast<float>(state[3]);
@@ -199,20 +199,20 @@ class VkJacobiKernel final : public JacobiKernel {
   // for the batch, until every field has stopped or the sweep cap. Within a submit a field
   // that stops sweeps no further (empty indirect dispatches); after the submit it is no
   // longer recorded. Each field's iterates and sweep count are do_run's.
-  std::vector<JacobiReport> do_run_batch(std::span<const std::span<const uint8_t>> masks,
-                                         std::span<const std::span<float>> xs, const JacobiParams& params) override {
+  std::vector<PoissonJacobiReport> do_run_batch(std::span<const std::span<const uint8_t>> masks,
+                                         std::span<const std::span<float>> xs, const PoissonJacobiParams& params) override {
     const vk::StreamTally tallied(stream_, tally_);
     stats_ = {};
     const uint64_t nv = num_vertices();
     const size_t count = xs.size();
-    std::vector<JacobiReport> reports(count);
+    std::vector<PoissonJacobiReport> reports(count);
     if (nv == 0 || params.max_sweeps == 0) {
       for (size_t b = 0; b < count; ++b) {
-        if (nv == 0) reports[b] = jacobi_cpu(JacobiSystem{}, xs[b], params);
+        if (nv == 0) reports[b] = jacobi_cpu(PoissonJacobiSystem{}, xs[b], params);
       }
       return reports;
     }
-    const JacobiSweepParams sweep{0, 0, params.omega, 1 - params.omega, 0, 0};
+    const PoissonJacobiSweepParams sweep{0, 0, params.omega, 1 - params.omega, 0, 0};
     const uint32_t groups = uint32_t(div_up(nv, workgroup_size_));
     const std::array<uint32_t, 8> start = {0, 0, 0, 0, groups, 1, 1, 0};
     batch_sets_.reset();
@@ -257,7 +257,7 @@ class VkJacobiKernel final : public JacobiKernel {
         for (uint32_t s = recorded; s < end; ++s) {
           if (!first) stream_.barrier();
           first = false;
-          JacobiSweepParams p = sweep;
+          PoissonJacobiSweepParams p = sweep;
           p.check = check && s + 1 == end;
           for (Field* f : live) record_sweep(f->sets_for[current], f->change, p);
           current = 1 - current;
@@ -265,7 +265,7 @@ class VkJacobiKernel final : public JacobiKernel {
         recorded = end;
         if (check) {
           stream_.barrier();
-          const JacobiDecideParams decide{end, params.tolerance};
+          const PoissonJacobiDecideParams decide{end, params.tolerance};
           for (Field* f : live) stream_.dispatch(decide_, f->decide_set, &decide, 1);
           ++checks;
         }
@@ -277,7 +277,7 @@ class VkJacobiKernel final : public JacobiKernel {
     stream_.begin();
     for (size_t b = 0; b < count; ++b) {
       Field& f = *fields_[b];
-      JacobiReport& r = reports[b];
+      PoissonJacobiReport& r = reports[b];
       r.converged = f.state[1] != 0;
       r.sweeps = r.converged ? f.state[2] : params.max_sweeps;
       r.last_change = std::bit_cast<float>(f.state[3]);
@@ -305,11 +305,11 @@ class VkJacobiKernel final : public JacobiKernel {
   // One sweep reading iterate `from`: one dispatch of the state's indirect count (none once
   // stopped), or as many direct dispatches as the workgroup count limit needs (independent
   // vertex ranges, no barrier between them; the shader's stop check skips them).
-  void record_sweep(int from, JacobiSweepParams params) { record_sweep(sets_for_[from], change_, params); }
+  void record_sweep(int from, PoissonJacobiSweepParams params) { record_sweep(sets_for_[from], change_, params); }
 
   // The same for any field: `set` reads its iterate `from`, `state` holds its stop flag and
   // indirect counts.
-  void record_sweep(VkDescriptorSet set, const vk::StorageArray& state, JacobiSweepParams params) {
+  void record_sweep(VkDescriptorSet set, const vk::StorageArray& state, PoissonJacobiSweepParams params) {
     const uint64_t nv = num_vertices();
     const uint64_t wg = workgroup_size_;
     const uint64_t per_dispatch = uint64_t(context_.properties().max_workgroup_count_x) * wg;
@@ -369,24 +369,24 @@ class VkJacobiKernel final : public JacobiKernel {
   // run_batch's fields (per field of the largest batch so far) and their descriptor sets.
   std::vector<std::unique_ptr<Field>> fields_;
   vk::DescriptorSets batch_sets_, batch_decide_sets_;
-  JacobiVkStats stats_;
+  PoissonJacobiVkStats stats_;
 };
 
 }  // namespace
 
-std::unique_ptr<JacobiKernel> make_jacobi_vk(const JacobiVkOptions& options) {
-  return std::make_unique<VkJacobiKernel>(vk::Context::shared(), options);
+std::unique_ptr<PoissonJacobiKernel> make_jacobi_vk(const PoissonJacobiVkOptions& options) {
+  return std::make_unique<VkPoissonJacobiKernel>(vk::Context::shared(), options);
 }
 
-std::unique_ptr<JacobiKernel> make_jacobi_vk() { return make_jacobi_vk(JacobiVkOptions{}); }
+std::unique_ptr<PoissonJacobiKernel> make_jacobi_vk() { return make_jacobi_vk(PoissonJacobiVkOptions{}); }
 
-JacobiVkStats jacobi_vk_stats(const JacobiKernel& kernel) {
-  const auto* vk_kernel = dynamic_cast<const VkJacobiKernel*>(&kernel);
-  return vk_kernel ? vk_kernel->stats() : JacobiVkStats{};
+PoissonJacobiVkStats jacobi_vk_stats(const PoissonJacobiKernel& kernel) {
+  const auto* vk_kernel = dynamic_cast<const VkPoissonJacobiKernel*>(&kernel);
+  return vk_kernel ? vk_kernel->stats() : PoissonJacobiVkStats{};
 }
 
-void jacobi_vk_fill_iterates(JacobiKernel& kernel, float value) {
-  auto* vk_kernel = dynamic_cast<VkJacobiKernel*>(&kernel);
+void jacobi_vk_fill_iterates(PoissonJacobiKernel& kernel, float value) {
+  auto* vk_kernel = dynamic_cast<VkPoissonJacobiKernel*>(&kernel);
   if (!vk_kernel) {
     throw Error("morph", ErrorKind::kUsage, "jacobi_vk_fill_iterates: not a Vulkan kernel");
   }

@@ -18,7 +18,7 @@
 namespace kdsm::kernels {
 
 // Push-constant block of poisson_jacobi.comp, locked to its size.
-struct JacobiSweepParams {
+struct PoissonJacobiSweepParams {
   uint32_t vertex_begin;  // first vertex of this dispatch
   uint32_t vertex_count;
   float omega;     // ω
@@ -26,16 +26,16 @@ struct JacobiSweepParams {
   uint32_t check;  // 1: reduce the sweep's largest change into the change buffer
   uint32_t pad;
 };
-static_assert(sizeof(JacobiSweepParams) == 24, "must match poisson_jacobi.comp");
+static_assert(sizeof(PoissonJacobiSweepParams) == 24, "must match poisson_jacobi.comp");
 
 // Push constants of compute_shaders/poisson_jacobi_decide.comp.
-struct JacobiDecideParams {
+struct PoissonJacobiDecideParams {
   uint32_t sweeps;  // sweeps done at this check
   float tolerance;
 };
-static_assert(sizeof(JacobiDecideParams) == 8, "must match poisson_jacobi_decide.comp");
+static_assert(sizeof(PoissonJacobiDecideParams) == 8, "must match poisson_jacobi_decide.comp");
 
-struct JacobiVkOptions {
+struct PoissonJacobiVkOptions {
   uint32_t workgroup_size = 0;  // 0: vk::default_workgroup_size
   // The most convergence checks recorded into one submit (≥ 1); a run's submits hold 1, 2,
   // 4, … of them up to this. The stop rule runs on the device, so sweeps past the converged
@@ -46,19 +46,19 @@ struct JacobiVkOptions {
 
 // Throws kdsm::Error (kDevice) when no Vulkan device is usable, kUnsupported when it lacks
 // subgroup arithmetic in compute shaders.
-std::unique_ptr<JacobiKernel> make_jacobi_vk(const JacobiVkOptions& options);
-std::unique_ptr<JacobiKernel> make_jacobi_vk();
+std::unique_ptr<PoissonJacobiKernel> make_jacobi_vk(const PoissonJacobiVkOptions& options);
+std::unique_ptr<PoissonJacobiKernel> make_jacobi_vk();
 
 // Submits and dispatches of the last run() of a kernel made by make_jacobi_vk.
-struct JacobiVkStats {
+struct PoissonJacobiVkStats {
   uint32_t submits = 0;
   uint32_t dispatches = 0;
 };
-JacobiVkStats jacobi_vk_stats(const JacobiKernel& kernel);
+PoissonJacobiVkStats jacobi_vk_stats(const PoissonJacobiKernel& kernel);
 
 // Test hook: fills both device iterate buffers with `value` (NaN: poison), so a run that
 // leaves an entry unwritten shows it. `kernel` must come from make_jacobi_vk, after
 // set_system.
-void jacobi_vk_fill_iterates(JacobiKernel& kernel, float value);
+void jacobi_vk_fill_iterates(PoissonJacobiKernel& kernel, float value);
 
 }  // namespace kdsm::kernels

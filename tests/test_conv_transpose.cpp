@@ -115,9 +115,9 @@ double error_against(const std::vector<float>& a, const std::vector<double>& ref
 }
 
 // Element-wise, each image channel on its own scale (kernels::conv_elementwise_error).
-kernels::ConvErrorReport elementwise(const kernels::ConvTransposeKernel& k, const std::vector<float>& a,
+kernels::ConvTransposeErrorReport elementwise(const kernels::ConvTransposeKernel& k, const std::vector<float>& a,
                                      const std::vector<float>& b, size_t batch) {
-  const kernels::ConvLayer& last = k.network().layers.back();
+  const kernels::ConvTransposeLayer& last = k.network().layers.back();
   return kernels::conv_elementwise_error(a, b, batch, last.out_channels, last.out_size());
 }
 
@@ -143,7 +143,7 @@ TEST(ConvTranspose, FoldedCpuMatchesTheUnfusedNetworkInDouble) {
     const std::vector<double> ref = reference_forward(n, x, c.batch);
     const double e = error_against(y, ref);
     EXPECT_LT(e, 1e-4) << "R " << c.resolution << ", batch " << c.batch << ", start " << specs[i].start;
-    const kernels::ConvErrorReport w = elementwise(*cpu, y, std::vector<float>(ref.begin(), ref.end()), c.batch);
+    const kernels::ConvTransposeErrorReport w = elementwise(*cpu, y, std::vector<float>(ref.begin(), ref.end()), c.batch);
     std::printf("R %u: norm-wise %.3g, %s\n", c.resolution, e, w.describe().c_str());
     EXPECT_LT(w.worst, kElementwiseTolerance) << w.describe();
   }
@@ -176,15 +176,15 @@ TEST(ConvTranspose, AWrongFoldIsCaught) {
 // channel 1000× smaller than the others, off by 1 %, is a norm-wise error of ~1e-5 (inside
 // 1e-4) and an element-wise one of ~1e-2.
 TEST(ConvTranspose, ASmallChannelsErrorDoesNotHide) {
-  kernels::ConvNet folded = net::fold_network(net::random_network(spec_of(16, {8, 6}), 5));
-  kernels::ConvLayer& last = folded.layers.back();
-  auto scale_channel = [&](kernels::ConvNet& n, size_t co, float f) {
-    kernels::ConvLayer& l = n.layers.back();
+  kernels::ConvTransposeNet folded = net::fold_network(net::random_network(spec_of(16, {8, 6}), 5));
+  kernels::ConvTransposeLayer& last = folded.layers.back();
+  auto scale_channel = [&](kernels::ConvTransposeNet& n, size_t co, float f) {
+    kernels::ConvTransposeLayer& l = n.layers.back();
     for (size_t i = co; i < l.weights.size(); i += l.out_channels) l.weights[i] *= f;
     l.bias[co] *= f;
   };
   scale_channel(folded, 3, 1e-3f);
-  kernels::ConvNet wrong = folded;
+  kernels::ConvTransposeNet wrong = folded;
   scale_channel(wrong, 3, 1.01f);
   const std::vector<float> x = random_inputs(2 * 90, 6);
   auto a = kernels::make_conv_transpose_cpu(), b = kernels::make_conv_transpose_cpu();
@@ -192,7 +192,7 @@ TEST(ConvTranspose, ASmallChannelsErrorDoesNotHide) {
   b->set_network(wrong);
   const std::vector<float> want = run(*a, x, 2), got = run(*b, x, 2);
   const double norm_wise = kernels::conv_relative_error(got, want);
-  const kernels::ConvErrorReport w = kernels::conv_elementwise_error(got, want, 2, last.out_channels, last.out_size());
+  const kernels::ConvTransposeErrorReport w = kernels::conv_elementwise_error(got, want, 2, last.out_channels, last.out_size());
   std::printf("norm-wise %.3g, %s\n", norm_wise, w.describe().c_str());
   EXPECT_LT(norm_wise, 1e-4);
   EXPECT_GT(w.worst, 5e-3);
@@ -268,7 +268,7 @@ TEST(ConvTranspose, PresetsHaveTheirShapes) {
   const Network paper = net::make_network(NetSpec::preset("paper", 128));
   EXPECT_EQ(paper.layers.size(), 6u);
   EXPECT_NEAR(double(net::num_parameters(paper)), 3.5e6, 0.1e6);
-  const kernels::ConvNet folded = net::fold_network(paper);
+  const kernels::ConvTransposeNet folded = net::fold_network(paper);
   EXPECT_EQ(folded.output_size(), 6u * 128 * 128);
   EXPECT_EQ(net::NetSpec::preset("small", 64).widths.size(), 4u);
   EXPECT_THROW(net::NetSpec::preset("small", 100), Error);
@@ -283,7 +283,7 @@ TEST(ConvTranspose, PresetsHaveTheirShapes) {
   EXPECT_EQ(jin.layers[5].kernel, 3u);
   EXPECT_EQ(jin.layers[5].padding, 1u);
   EXPECT_FALSE(jin.layers[5].has_batch_norm());
-  const kernels::ConvNet jf = net::fold_network(jin);
+  const kernels::ConvTransposeNet jf = net::fold_network(jin);
   EXPECT_EQ(jf.layers[0].out_size(), 8u);
   EXPECT_EQ(jf.output_size(), 6u * 128 * 128);
   EXPECT_EQ(net::NetSpec::preset("jin", 64).widths.size(), 4u);
@@ -296,7 +296,7 @@ TEST(ConvTranspose, PresetsHaveTheirShapes) {
 }
 
 TEST(ConvTranspose, RejectsBadShapes) {
-  kernels::ConvNet bad = net::fold_network(net::random_network(spec_of(16, {8, 4}), 1));
+  kernels::ConvTransposeNet bad = net::fold_network(net::random_network(spec_of(16, {8, 4}), 1));
   bad.layers[1].in_channels = 9;
   auto cpu = kernels::make_conv_transpose_cpu();
   EXPECT_THROW(cpu->set_network(bad), Error);
@@ -310,14 +310,14 @@ class ConvConformance : public ::testing::TestWithParam<std::tuple<uint32_t, siz
 // Vulkan against the CPU oracle on one network and fresh inputs, outputs poisoned.
 void expect_vulkan_matches_cpu(const Network& n, size_t batch, uint64_t seed, const std::string& what) {
   const std::vector<float> x = random_inputs(batch * 90, seed);
-  const kernels::ConvNet folded = net::fold_network(n);
+  const kernels::ConvTransposeNet folded = net::fold_network(n);
   auto cpu = kernels::make_conv_transpose_cpu();
   auto vk = kernels::make_conv_transpose_vk();
   cpu->set_network(folded);
   vk->set_network(folded);
   const std::vector<float> a = run(*cpu, x, batch), b = run(*vk, x, batch);
   EXPECT_LT(kernels::conv_relative_error(b, a), 1e-5) << what;
-  const kernels::ConvErrorReport w = elementwise(*cpu, b, a, batch);
+  const kernels::ConvTransposeErrorReport w = elementwise(*cpu, b, a, batch);
   std::printf("%s: %s\n", what.c_str(), w.describe().c_str());
   EXPECT_LT(w.worst, kElementwiseTolerance) << what << ": " << w.describe();
   kdsm::test::expect_no_validation_messages();
@@ -353,19 +353,19 @@ TEST(ConvConformance, JinStyleVulkanMatchesTheCpuOracle) {
 TEST(ConvChunking, BatchesLargerThanOneBindingRunInChunks) {
   KDSM_REQUIRE_VULKAN();
   const Network n = net::random_network(spec_of(32, {4, 4, 4}), 7);
-  const kernels::ConvNet folded = net::fold_network(n);
+  const kernels::ConvTransposeNet folded = net::fold_network(n);
   const size_t batch = 23;
   const std::vector<float> x = random_inputs(batch * 90, 8);
   auto cpu = kernels::make_conv_transpose_cpu();
   cpu->set_network(folded);
-  kernels::ConvVkOptions o;
+  kernels::ConvTransposeVkOptions o;
   // The largest activation of one example is the output, 6 × 32² floats = 24 KiB: 5 fit
   // (every layer's weights, ≤ 90 × 16 × 4 floats, fit too).
   o.max_binding_bytes = 5 * 6 * 32 * 32 * 4 + 100;
   auto vk = kernels::make_conv_transpose_vk(o);
   vk->set_network(folded);
   const std::vector<float> a = run(*cpu, x, batch), b = run(*vk, x, batch);
-  const kernels::ConvVkStats s = kernels::conv_vk_stats(*vk);
+  const kernels::ConvTransposeVkStats s = kernels::conv_vk_stats(*vk);
   EXPECT_EQ(s.examples_per_chunk, 5u);
   EXPECT_EQ(s.submits, 5u);  // ⌈23 / 5⌉
   EXPECT_LT(kernels::conv_relative_error(b, a), 1e-5);

@@ -189,7 +189,7 @@ TEST(Hybrid, ABatchOfPosesGivesEachPoseItsOwnResult) {
   kernels::Kernels cpu = cpu_kernels();
   const build::Kdsm& k = sample.k;
   const embed::HybridConfig config;
-  const kernels::JacobiSystem laplacian = embed::morph_laplacian(config, sample.shirt.vertices, sample.shirt.triangles);
+  const kernels::PoissonJacobiSystem laplacian = embed::morph_laplacian(config, sample.shirt.vertices, sample.shirt.triangles);
   embed::BodyPoser body(k.body, cpu);
   const embed::SurfaceAnchors anchors = embed::make_anchors(k.body.mesh, sample.shirt.vertices);
   kernels::LbsKernel& lbs = set_up(cpu, k);

@@ -161,7 +161,7 @@ void expect_kernel_matches_libtorch(bool vulkan) {
     // libtorch sums in its own order: 1e-4 norm-wise, and 1e-4 element-wise with each image
     // channel judged on its own scale (floor 1 % of the channel's largest value).
     EXPECT_LT(kernels::conv_relative_error(got, want), 1e-4) << kernel->backend_name() << ", R " << c.spec.resolution;
-    const kernels::ConvErrorReport e = kernels::conv_elementwise_error(got, want, c.batch, 6, c.spec.resolution);
+    const kernels::ConvTransposeErrorReport e = kernels::conv_elementwise_error(got, want, c.batch, 6, c.spec.resolution);
     std::printf("%s, R %u: %s\n", std::string(kernel->backend_name()).c_str(), c.spec.resolution, e.describe().c_str());
     EXPECT_LT(e.worst, 1e-4) << kernel->backend_name() << ", R " << c.spec.resolution << ": " << e.describe();
   }

@@ -29,7 +29,7 @@ namespace {
 
 struct Problem {
   cloth::Tshirt shirt;
-  kernels::JacobiSystem system;
+  kernels::PoissonJacobiSystem system;
   std::vector<float> x;  // fixed values, free entries 0
 };
 
@@ -70,9 +70,9 @@ TEST(PoissonJacobi, ConvergesToTheDirectSolveAndNeverMovesDirichletVertices) {
   for (uint32_t seed : {1u, 2u}) {
     Problem p = make_problem(seed, 20, 0.04f);
     const std::vector<float> before = p.x;
-    kernels::JacobiParams params;
+    kernels::PoissonJacobiParams params;
     params.tolerance = 1e-8f;
-    const kernels::JacobiReport r = kernels::jacobi_cpu(p.system, p.x, params);
+    const kernels::PoissonJacobiReport r = kernels::jacobi_cpu(p.system, p.x, params);
     EXPECT_TRUE(r.converged) << r.sweeps << " sweeps, last change " << r.last_change;
     const std::vector<double> want = direct(p);
     // The reference itself: harmonic at every free vertex (Σ w (x_n − x_v) = 0).
@@ -137,14 +137,14 @@ TEST(PoissonJacobi, CotangentWeightsReproduceLinearFieldsOnAFlatMesh) {
     }
   }
   auto linear = [](const float* p, int c) { return 0.3f * p[0] - 0.7f * p[1] + 0.01f * float(c); };
-  auto solve = [&](kernels::JacobiSystem s) {
+  auto solve = [&](kernels::PoissonJacobiSystem s) {
     std::vector<float> x(v.size(), 0.0f);
     for (size_t i = 0; i < v.size() / 3; ++i) {
       const int gx = int(i % size_t(n + 1)), gy = int(i / size_t(n + 1));
       s.fixed[i] = gx == 0 || gy == 0 || gx == n || gy == n;
       for (int c = 0; c < 3; ++c) x[3 * i + size_t(c)] = s.fixed[i] ? linear(&v[3 * i], c) : 0.0f;
     }
-    kernels::JacobiParams params;
+    kernels::PoissonJacobiParams params;
     params.tolerance = 1e-9f;
     EXPECT_TRUE(kernels::jacobi_cpu(s, x, params).converged);
     double worst = 0;
@@ -153,7 +153,7 @@ TEST(PoissonJacobi, CotangentWeightsReproduceLinearFieldsOnAFlatMesh) {
     }
     return worst;
   };
-  const kernels::JacobiSystem cot = kernels::cotangent_laplacian(v, f, 0.0f);
+  const kernels::PoissonJacobiSystem cot = kernels::cotangent_laplacian(v, f, 0.0f);
   size_t boundary_zero = 0;
   for (float w : cot.weights) {
     EXPECT_GE(w, 0.0f);
@@ -178,9 +178,9 @@ TEST(PoissonJacobi, AFieldThatIsAlreadyTheSolutionStaysPut) {
   const std::vector<double> want = direct(p);
   for (size_t i = 0; i < p.x.size(); ++i) p.x[i] = float(want[i]);
   const std::vector<float> start = p.x;
-  kernels::JacobiParams params;
+  kernels::PoissonJacobiParams params;
   params.tolerance = 1e-6f;
-  const kernels::JacobiReport r = kernels::jacobi_cpu(p.system, p.x, params);
+  const kernels::PoissonJacobiReport r = kernels::jacobi_cpu(p.system, p.x, params);
   EXPECT_TRUE(r.converged);
   EXPECT_EQ(r.sweeps, params.check_every);  // converged at the first check
   for (size_t i = 0; i < p.x.size(); ++i) EXPECT_NEAR(p.x[i], start[i], 1e-6f);
@@ -198,21 +198,21 @@ TEST(PoissonJacobi, TheCpuKernelMatchesTheDirectSolve) {
   p.system = kernels::cotangent_laplacian(p.shirt.vertices, p.shirt.triangles);
   const Problem fixed_from = make_problem(4, 12, 0.04f);
   p.system.fixed = fixed_from.system.fixed;
-  kernels::JacobiParams params;
+  kernels::PoissonJacobiParams params;
   params.tolerance = 1e-8f;
   auto cpu = kernels::make_jacobi_cpu();
   EXPECT_EQ(cpu->backend_name(), "cpu");
   cpu->set_system(p.system);
   std::vector<float> x = p.x;
-  const kernels::JacobiReport r = cpu->run(x, params);
+  const kernels::PoissonJacobiReport r = cpu->run(x, params);
   ASSERT_TRUE(r.converged) << r.sweeps << " sweeps";
   ASSERT_GT(r.sweeps, 2 * params.check_every);
   EXPECT_GT(cpu->last_device_ms(), 0.0);
   // The change at the check before the last: the same start, check_every sweeps fewer.
-  kernels::JacobiParams shorter = params;
+  kernels::PoissonJacobiParams shorter = params;
   shorter.max_sweeps = r.sweeps - params.check_every;
   std::vector<float> y = p.x;
-  const kernels::JacobiReport before = cpu->run(y, shorter);
+  const kernels::PoissonJacobiReport before = cpu->run(y, shorter);
   ASSERT_FALSE(before.converged);
   ASSERT_GT(before.last_change, r.last_change);
   const double rho = std::pow(double(r.last_change) / double(before.last_change), 1.0 / params.check_every);
@@ -243,7 +243,7 @@ TEST(PoissonJacobi, TheCpuKernelMatchesTheDirectSolve) {
 // Every malformed system and parameter set is refused with stage "morph", kind kInput.
 TEST(PoissonJacobi, KernelsRejectBadSystemsAndParameters) {
   const uint32_t triangles[] = {0, 1, 2, 1, 3, 2};
-  const kernels::JacobiSystem good = kernels::uniform_laplacian(triangles, 4);
+  const kernels::PoissonJacobiSystem good = kernels::uniform_laplacian(triangles, 4);
   auto expect_input_error = [](auto&& call, const char* what) {
     try {
       call();
@@ -257,21 +257,21 @@ TEST(PoissonJacobi, KernelsRejectBadSystemsAndParameters) {
   std::vector<float> x(12, 0.0f);
   expect_input_error([&] { cpu->run(x, {}); }, "run before set_system");
   auto broken = [&](auto change, const char* what) {
-    kernels::JacobiSystem s = good;
+    kernels::PoissonJacobiSystem s = good;
     change(s);
     expect_input_error([&] { cpu->set_system(s); }, what);
   };
-  broken([](kernels::JacobiSystem& s) { s.offsets.pop_back(); }, "short offsets");
-  broken([](kernels::JacobiSystem& s) { s.offsets[0] = 1; }, "offsets not from 0");
-  broken([](kernels::JacobiSystem& s) { std::swap(s.offsets[1], s.offsets[2]); },
+  broken([](kernels::PoissonJacobiSystem& s) { s.offsets.pop_back(); }, "short offsets");
+  broken([](kernels::PoissonJacobiSystem& s) { s.offsets[0] = 1; }, "offsets not from 0");
+  broken([](kernels::PoissonJacobiSystem& s) { std::swap(s.offsets[1], s.offsets[2]); },
          "decreasing offsets");
-  broken([](kernels::JacobiSystem& s) { s.neighbours.push_back(0); }, "offsets not to #E");
-  broken([](kernels::JacobiSystem& s) { s.weights.pop_back(); }, "missing weight");
-  broken([](kernels::JacobiSystem& s) { s.neighbours[3] = 4; }, "neighbour out of range");
-  broken([](kernels::JacobiSystem& s) { s.weights[2] = -1.0f; }, "negative weight");
-  broken([](kernels::JacobiSystem& s) { s.weights[2] = std::numeric_limits<float>::quiet_NaN(); },
+  broken([](kernels::PoissonJacobiSystem& s) { s.neighbours.push_back(0); }, "offsets not to #E");
+  broken([](kernels::PoissonJacobiSystem& s) { s.weights.pop_back(); }, "missing weight");
+  broken([](kernels::PoissonJacobiSystem& s) { s.neighbours[3] = 4; }, "neighbour out of range");
+  broken([](kernels::PoissonJacobiSystem& s) { s.weights[2] = -1.0f; }, "negative weight");
+  broken([](kernels::PoissonJacobiSystem& s) { s.weights[2] = std::numeric_limits<float>::quiet_NaN(); },
          "NaN weight");
-  broken([](kernels::JacobiSystem& s) { s.weights[2] = std::numeric_limits<float>::infinity(); },
+  broken([](kernels::PoissonJacobiSystem& s) { s.weights[2] = std::numeric_limits<float>::infinity(); },
          "infinite weight");
   cpu->set_system(good);
   std::vector<float> wrong(11, 0.0f);
@@ -279,7 +279,7 @@ TEST(PoissonJacobi, KernelsRejectBadSystemsAndParameters) {
   for (const auto& [omega, tolerance, check_every] :
        {std::tuple{0.9f, 1e-6f, 0u}, {0.0f, 1e-6f, 8u}, {2.0f, 1e-6f, 8u}, {0.9f, -1.0f, 8u},
         {0.9f, std::numeric_limits<float>::quiet_NaN(), 8u}}) {
-    kernels::JacobiParams params;
+    kernels::PoissonJacobiParams params;
     params.omega = omega;
     params.tolerance = tolerance;
     params.check_every = check_every;
@@ -403,10 +403,10 @@ TEST_F(PoissonJacobiConformance, IteratesAfterKSweepsMatchTheCpu) {
   std::vector<Problem> problems;
   for (uint32_t seed : {1u, 2u}) problems.push_back(shirt_problem(seed));
   for (uint32_t seed : {11u, 12u, 13u}) problems.push_back(grid_problem(seed));
-  kernels::JacobiVkOptions narrow;
+  kernels::PoissonJacobiVkOptions narrow;
   narrow.workgroup_size = 32;
   // One kernel per workgroup size for every problem: its buffers hold the last one's data.
-  std::unique_ptr<kernels::JacobiKernel> gpus[] = {kernels::make_jacobi_vk(),
+  std::unique_ptr<kernels::PoissonJacobiKernel> gpus[] = {kernels::make_jacobi_vk(),
                                                    kernels::make_jacobi_vk(narrow)};
   auto cpu = kernels::make_jacobi_cpu();
   size_t entries = 0, not_bit_equal = 0, runs = 0;
@@ -417,12 +417,12 @@ TEST_F(PoissonJacobiConformance, IteratesAfterKSweepsMatchTheCpu) {
     for (auto& gpu : gpus) gpu->set_system(p.system);
     for (uint32_t k : {1u, 7u, 64u}) {
       for (uint32_t check_every : {8u, 3u, 1u}) {
-        kernels::JacobiParams params;
+        kernels::PoissonJacobiParams params;
         params.tolerance = 0;  // never converges: exactly k sweeps
         params.max_sweeps = k;
         params.check_every = check_every;
         std::vector<float> want = p.x;
-        const kernels::JacobiReport r = cpu->run(want, params);
+        const kernels::PoissonJacobiReport r = cpu->run(want, params);
         ASSERT_EQ(r.sweeps, k);
         for (auto& gpu : gpus) {
           const std::string what = "problem " + std::to_string(n) + " (" +
@@ -431,13 +431,13 @@ TEST_F(PoissonJacobiConformance, IteratesAfterKSweepsMatchTheCpu) {
                                    std::to_string(check_every);
           std::vector<float> got = p.x;
           kernels::jacobi_vk_fill_iterates(*gpu, std::numeric_limits<float>::quiet_NaN());
-          const kernels::JacobiReport g = gpu->run(got, params);
+          const kernels::PoissonJacobiReport g = gpu->run(got, params);
           EXPECT_EQ(g.sweeps, k) << what;
           EXPECT_FALSE(g.converged) << what;
           // The checked change is one sweep's max over the same iterates.
           EXPECT_NEAR(g.last_change, r.last_change, kIterateRelative * r.last_change) << what;
           const Agreement a = compare(p, p.x, want, got, kIterateRelative, what);
-          const kernels::JacobiVkStats stats = kernels::jacobi_vk_stats(*gpu);
+          const kernels::PoissonJacobiVkStats stats = kernels::jacobi_vk_stats(*gpu);
           EXPECT_EQ(stats.submits, expected_submits((k + check_every - 1) / check_every, 8)) << what;
           entries += 3 * p.system.num_vertices();
           not_bit_equal += a.not_bit_equal;
@@ -458,21 +458,21 @@ TEST_F(PoissonJacobiConformance, ConvergedRunsTakeTheCpuSweepsAndMatchTheDirectS
   // The stop rule runs on the device, several checks to a submit: any number of them gives
   // the CPU's sweeps and bits, in the submits expected_submits counts.
   for (uint32_t per_submit : {1u, 3u, 8u}) {
-    kernels::JacobiVkOptions options;
+    kernels::PoissonJacobiVkOptions options;
     options.checks_per_submit = per_submit;
     auto gpu = kernels::make_jacobi_vk(options);
     EXPECT_EQ(gpu->backend_name(), "vulkan");
     for (uint32_t seed : {1u, 2u}) {
       const Problem p = make_problem(seed, 20, 0.04f);
-      kernels::JacobiParams params;
+      kernels::PoissonJacobiParams params;
       params.tolerance = 1e-8f;  // as the CPU test
       cpu->set_system(p.system);
       gpu->set_system(p.system);
       std::vector<float> want = p.x, got = p.x;
-      const kernels::JacobiReport r = cpu->run(want, params);
+      const kernels::PoissonJacobiReport r = cpu->run(want, params);
       kernels::jacobi_vk_fill_iterates(*gpu, std::numeric_limits<float>::quiet_NaN());
       const auto t0 = std::chrono::steady_clock::now();
-      const kernels::JacobiReport g = gpu->run(got, params);
+      const kernels::PoissonJacobiReport g = gpu->run(got, params);
       const double gpu_wall =
           std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       const std::string what = "seed " + std::to_string(seed) + ", " + std::to_string(per_submit) + " checks a submit";
@@ -487,7 +487,7 @@ TEST_F(PoissonJacobiConformance, ConvergedRunsTakeTheCpuSweepsAndMatchTheDirectS
         worst = std::max(worst, std::abs(double(got[i]) - exact[i]));
       }
       EXPECT_LT(worst, 1e-6) << what;  // the CPU test's bound and reason
-      const kernels::JacobiVkStats stats = kernels::jacobi_vk_stats(*gpu);
+      const kernels::PoissonJacobiVkStats stats = kernels::jacobi_vk_stats(*gpu);
       const uint32_t checks = r.sweeps / params.check_every;
       EXPECT_EQ(stats.submits, expected_submits(checks, per_submit)) << what;
       std::cout << "[ report   ] " << what << ": " << p.system.num_vertices() << " vertices, "
@@ -508,7 +508,7 @@ TEST_F(PoissonJacobiConformance, ANewMaskOnTheSameLaplacianSendsOnlyTheMask) {
   auto cpu = kernels::make_jacobi_cpu();
   Problem p = shirt_problem(31);
   const size_t nv = p.system.num_vertices();
-  kernels::JacobiParams params;
+  kernels::PoissonJacobiParams params;
   params.tolerance = 0;
   params.max_sweeps = 24;
   std::mt19937 rng(31);
@@ -551,7 +551,7 @@ TEST_F(PoissonJacobiConformance, ABatchOfFieldsStopsEachByItsOwnRule) {
   auto cpu = kernels::make_jacobi_cpu();
   Problem p = shirt_problem(41);
   const size_t nv = p.system.num_vertices();
-  kernels::JacobiParams params;
+  kernels::PoissonJacobiParams params;
   params.tolerance = 1e-6f;
   params.max_sweeps = 400;  // some fields stop at the cap
   std::mt19937 rng(41);
@@ -574,7 +574,7 @@ TEST_F(PoissonJacobiConformance, ABatchOfFieldsStopsEachByItsOwnRule) {
   const std::vector<std::span<const uint8_t>> mask_spans(masks.begin(), masks.end());
   std::vector<std::span<float>> field_spans(got.begin(), got.end());
   const kernels::KernelTally before = gpu->tally();
-  const std::vector<kernels::JacobiReport> reports = gpu->run_batch(mask_spans, field_spans, params);
+  const std::vector<kernels::PoissonJacobiReport> reports = gpu->run_batch(mask_spans, field_spans, params);
   const kernels::KernelTally batch = gpu->tally() - before;
   ASSERT_EQ(reports.size(), size_t(fields));
   std::set<uint32_t> sweep_counts;
@@ -584,7 +584,7 @@ TEST_F(PoissonJacobiConformance, ABatchOfFieldsStopsEachByItsOwnRule) {
     q.system.fixed = masks[size_t(b)];
     cpu->set_system(q.system);
     std::vector<float> want = starts[size_t(b)];
-    const kernels::JacobiReport r = cpu->run(want, params);
+    const kernels::PoissonJacobiReport r = cpu->run(want, params);
     const std::string what = "field " + std::to_string(b);
     EXPECT_EQ(reports[size_t(b)].sweeps, r.sweeps) << what;
     EXPECT_EQ(reports[size_t(b)].converged, r.converged) << what;
@@ -615,7 +615,7 @@ TEST_F(PoissonJacobiConformance, EdgeCasesMatchTheCpu) {
   cpu->set_system(p.system);
   gpu->set_system(p.system);
   // No sweeps: x unchanged. A field that is its own fixed point stops at the first check.
-  kernels::JacobiParams params;
+  kernels::PoissonJacobiParams params;
   params.max_sweeps = 0;
   std::vector<float> got = p.x;
   EXPECT_EQ(gpu->run(got, params).sweeps, 0u);
@@ -625,20 +625,20 @@ TEST_F(PoissonJacobiConformance, EdgeCasesMatchTheCpu) {
   cpu->run(want, params);  // converged
   got = want;
   std::vector<float> again = want;
-  const kernels::JacobiReport r = cpu->run(again, params);
-  const kernels::JacobiReport g = gpu->run(got, params);
+  const kernels::PoissonJacobiReport r = cpu->run(again, params);
+  const kernels::PoissonJacobiReport g = gpu->run(got, params);
   EXPECT_TRUE(g.converged);
   EXPECT_EQ(g.sweeps, r.sweeps);
   EXPECT_EQ(g.sweeps, params.check_every);
   compare(p, want, again, got, kIterateRelative, "at the solution");
   // An empty system: nothing to sweep, converged at the first check.
-  kernels::JacobiSystem empty;
+  kernels::PoissonJacobiSystem empty;
   empty.offsets = {0};
   gpu->set_system(empty);
   std::vector<float> none;
-  const kernels::JacobiReport e = gpu->run(none, {});
+  const kernels::PoissonJacobiReport e = gpu->run(none, {});
   EXPECT_TRUE(e.converged);
-  EXPECT_EQ(e.sweeps, kernels::JacobiParams{}.check_every);
+  EXPECT_EQ(e.sweeps, kernels::PoissonJacobiParams{}.check_every);
 }
 
 TEST_F(PoissonJacobiConformance, KernelsHaveAJacobiOnEitherBackend) {

@@ -81,7 +81,7 @@ bool settled(const sim::ClothSim& s, const std::vector<double>& before) {
 TEST(PdChebyshev, MeetsChebyshevsBoundAndConvergesToTheDirectSolve) {
   const Sheet sheet = make_sheet(23, 17, 0.5, 0.4, {0, 0, 0}, Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY());
   const sim::ClothSim cloth(sheet.vertices, sheet.triangles);
-  const kernels::PdSystem& s = cloth.system();
+  const kernels::PdChebyshevSystem& s = cloth.system();
   ASSERT_NO_THROW(kernels::validate_pd_system(s));
   const size_t n = s.num_vertices();
   std::mt19937 rng(3);
@@ -137,7 +137,7 @@ TEST(PdChebyshev, MeetsChebyshevsBoundAndConvergesToTheDirectSolve) {
 TEST(SparseLdlt3, SolvesAsEigensLdltDoes) {
   const Sheet sheet = make_sheet(24, 17, 0.5, 0.35, Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY());
   const sim::ClothSim cloth(sheet.vertices, sheet.triangles);
-  const kernels::PdSystem& s = cloth.system();
+  const kernels::PdChebyshevSystem& s = cloth.system();
   const size_t n = s.num_vertices();
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> u(-1, 1), pick(0, 1);
@@ -227,7 +227,7 @@ TEST(SparseLdlt3, SolvesAsEigensLdltDoesPastSixteenBitRows) {
 TEST(PdChebyshev, RejectsABrokenSystem) {
   const Sheet sheet = make_sheet(4, 4, 0.1, 0.1, {0, 0, 0}, Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY());
   const sim::ClothSim cloth(sheet.vertices, sheet.triangles);
-  kernels::PdSystem s = cloth.system();
+  kernels::PdChebyshevSystem s = cloth.system();
   s.diagonal[3] = -1;
   EXPECT_THROW(kernels::validate_pd_system(s), Error);
   s = cloth.system();

@@ -43,7 +43,7 @@ std::pair<uint32_t, double> nearest(const kernels::TetCandidates& parents, size_
 
 }  // namespace
 
-kernels::JacobiSystem morph_laplacian(const HybridConfig& config, std::span<const float> rest_cloth,
+kernels::PoissonJacobiSystem morph_laplacian(const HybridConfig& config, std::span<const float> rest_cloth,
                                       std::span<const uint32_t> triangles) {
   return config.cotangent ? kernels::cotangent_laplacian(rest_cloth, triangles)
                           : kernels::uniform_laplacian(triangles, rest_cloth.size() / 3);
@@ -53,8 +53,8 @@ HybridResult run_hybrid(const HybridConfig& config, const kernels::TetCandidates
                         std::span<const uint32_t> tets, std::span<const float> rest_vertices,
                         std::span<const float> deformed_vertices, std::span<const float> gt,
                         std::span<const float> um2, std::span<const float> rest_cloth,
-                        std::span<const uint32_t> triangles, kernels::JacobiKernel& jacobi,
-                        const kernels::JacobiSystem* laplacian) {
+                        std::span<const uint32_t> triangles, kernels::PoissonJacobiKernel& jacobi,
+                        const kernels::PoissonJacobiSystem* laplacian) {
   const HybridInputs one[1] = {{&parents, deformed_vertices, gt, um2}};
   return std::move(
       run_hybrid_batch(config, one, tets, rest_vertices, rest_cloth, triangles, jacobi, laplacian)[0]);
@@ -63,9 +63,9 @@ HybridResult run_hybrid(const HybridConfig& config, const kernels::TetCandidates
 std::vector<HybridResult> run_hybrid_batch(const HybridConfig& config, std::span<const HybridInputs> poses,
                                            std::span<const uint32_t> tets, std::span<const float> rest_vertices,
                                            std::span<const float> rest_cloth, std::span<const uint32_t> triangles,
-                                           kernels::JacobiKernel& jacobi, const kernels::JacobiSystem* laplacian) {
+                                           kernels::PoissonJacobiKernel& jacobi, const kernels::PoissonJacobiSystem* laplacian) {
   const size_t np = rest_cloth.size() / 3;
-  kernels::JacobiSystem system = laplacian ? *laplacian : morph_laplacian(config, rest_cloth, triangles);
+  kernels::PoissonJacobiSystem system = laplacian ? *laplacian : morph_laplacian(config, rest_cloth, triangles);
   if (system.num_vertices() != np) {
     throw Error("hybrid", ErrorKind::kInput,
                 "the morph Laplacian has " + std::to_string(system.num_vertices()) + " vertices, the cloth " +
@@ -135,7 +135,7 @@ std::vector<HybridResult> run_hybrid_batch(const HybridConfig& config, std::span
       masks.emplace_back(s->fixed);
       fields.emplace_back(s->field);
     }
-    const std::vector<kernels::JacobiReport> solves = jacobi.run_batch(masks, fields, config.jacobi);
+    const std::vector<kernels::PoissonJacobiReport> solves = jacobi.run_batch(masks, fields, config.jacobi);
     std::vector<Pose*> still;
     for (size_t k = 0; k < going.size(); ++k) {
       Pose& s = *going[k];

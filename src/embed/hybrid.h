@@ -51,7 +51,7 @@ struct HybridConfig {
                             // weights over the rest cloth
   int max_rounds = 50;  // a safety cap: the paper repeats until a round validates none; a
                         // sample pose takes 21 rounds (Hybrid.TableOneShapeOnFiftySamplePoses)
-  kernels::JacobiParams jacobi;
+  kernels::PoissonJacobiParams jacobi;
 };
 
 enum class HybridState : uint8_t { kSingle, kChosen, kValidated, kMorphed };
@@ -78,8 +78,8 @@ HybridResult run_hybrid(const HybridConfig& config, const kernels::TetCandidates
                         std::span<const uint32_t> tets, std::span<const float> rest_vertices,
                         std::span<const float> deformed_vertices, std::span<const float> gt,
                         std::span<const float> um2, std::span<const float> rest_cloth,
-                        std::span<const uint32_t> triangles, kernels::JacobiKernel& jacobi,
-                        const kernels::JacobiSystem* laplacian = nullptr);
+                        std::span<const uint32_t> triangles, kernels::PoissonJacobiKernel& jacobi,
+                        const kernels::PoissonJacobiSystem* laplacian = nullptr);
 
 // One pose's own inputs to the hybrid (run_hybrid's, per pose).
 struct HybridInputs {
@@ -88,18 +88,18 @@ struct HybridInputs {
 };
 
 // Several poses at once: per pose run_hybrid's result, with each round's morphs of the poses
-// still going solved in one JacobiKernel::run_batch (one batch of Jacobi sweeps on the
+// still going solved in one PoissonJacobiKernel::run_batch (one batch of Jacobi sweeps on the
 // device for them all).
 std::vector<HybridResult> run_hybrid_batch(const HybridConfig& config, std::span<const HybridInputs> poses,
                                            std::span<const uint32_t> tets, std::span<const float> rest_vertices,
                                            std::span<const float> rest_cloth, std::span<const uint32_t> triangles,
-                                           kernels::JacobiKernel& jacobi,
-                                           const kernels::JacobiSystem* laplacian = nullptr);
+                                           kernels::PoissonJacobiKernel& jacobi,
+                                           const kernels::PoissonJacobiSystem* laplacian = nullptr);
 
 // The morph's Laplacian over the rest cloth as config asks (uniform or cotangent), every
 // vertex free. It depends on the cloth alone: build it once and pass it to run_hybrid
 // (which otherwise builds it per call).
-kernels::JacobiSystem morph_laplacian(const HybridConfig& config, std::span<const float> rest_cloth,
+kernels::PoissonJacobiSystem morph_laplacian(const HybridConfig& config, std::span<const float> rest_cloth,
                                       std::span<const uint32_t> triangles);
 
 }  // namespace kdsm::embed

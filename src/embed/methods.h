@@ -176,13 +176,13 @@ class MethodsRunner {
   std::span<const uint32_t> triangles_;
   kernels::LbsKernel& lbs_;
   kernels::PointInTetKernel& kernel_;
-  kernels::JacobiKernel& jacobi_;
+  kernels::PoissonJacobiKernel& jacobi_;
   AnchorRegion region_;  // Method 2's anchors and the part of the body their frames read
   std::vector<AnchorFrame> rest_frames_;
   BodyPoser body_;       // skins region_'s vertices
   uint64_t seed_;
   HybridConfig hybrid_;
-  kernels::JacobiSystem laplacian_;  // the morph's, built once
+  kernels::PoissonJacobiSystem laplacian_;  // the morph's, built once
   std::vector<std::pair<uint32_t, uint32_t>> edges_;
   Table1 table_;
   // Table 1's trivial rows: the rest cloth's embedding in the rest KDSM (made with the first

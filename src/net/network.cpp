@@ -189,12 +189,12 @@ size_t num_parameters(const Network& network) {
   return n;
 }
 
-kernels::ConvNet fold_network(const Network& network) {
-  kernels::ConvNet out;
+kernels::ConvTransposeNet fold_network(const Network& network) {
+  kernels::ConvTransposeNet out;
   for (size_t i = 0; i < network.layers.size(); ++i) {
     const LayerWeights& l = network.layers[i];
     const bool last = i + 1 == network.layers.size();
-    kernels::ConvLayer c;
+    kernels::ConvTransposeLayer c;
     c.in_channels = l.in_channels;
     c.out_channels = l.out_channels;
     c.in_size = l.in_size;

@@ -94,6 +94,6 @@ size_t num_parameters(const Network& network);
 
 // The forward pass's layers: batch norm and the output normalisation folded into the
 // weights and biases, ReLU on every hidden layer, weights in the kernels' layout.
-kernels::ConvNet fold_network(const Network& network);
+kernels::ConvTransposeNet fold_network(const Network& network);
 
 }  // namespace kdsm::net

@@ -242,7 +242,7 @@ void ClothSim::build_system() {
   // Vertex → (stencil entry), for gathering.
   invert_incidence(bend_index_, nv, bend_in_start_, bend_in_);
   // The matrix, CSR, and its eigenvalue interval (pd_chebyshev.h).
-  kernels::PdSystem& s = system_;
+  kernels::PdChebyshevSystem& s = system_;
   s.offsets.assign(nv + 1, 0);
   s.neighbours.clear();
   s.values.clear();

@@ -169,7 +169,7 @@ class ClothSim {
   // Where the substeps' time went since construction (a copy starts from the original's).
   const SubstepTimes& times() const { return times_; }
   // The global step's matrix (kernels/pd_chebyshev.h), for tests and benchmarks.
-  const kernels::PdSystem& system() const { return system_; }
+  const kernels::PdChebyshevSystem& system() const { return system_; }
 
  private:
   void build_system();
@@ -209,7 +209,7 @@ class ClothSim {
   std::optional<SelfCollision> self_;
   uint32_t self_contacts_ = 0;
   SubstepTimes times_;
-  kernels::PdSystem system_;
+  kernels::PdChebyshevSystem system_;
   struct Factor;                              // LDLᵀ of the matrix with a pin diagonal
   mutable std::shared_ptr<const Factor> factor_;  // shared by copies; remade when pins change
 };

@@ -1,12 +1,11 @@
-// BM_sim: the cloth simulator (src/sim/cloth_sim.h) on the sample shirt (the mannequin's,
-// ~7.3k vertices), at default settings, one thread and two.
-//   BM_sim_substep/T      one substep (2 local/global rounds, 16 Chebyshev steps each),
-//                         the shirt pinned at its neck loop, falling under gravity
-//   BM_pd_chebyshev/T     one global solve alone (16 Chebyshev steps + 2 translation
-//                         corrections) on the shirt's matrix
-// Counters: vertices, off-diagonal entries, and for the solve its
-// bytes and flops, against which RESULTS.md quotes the floor. CPU only so far (issue 18
-// item 7: the Vulkan twin comes with the batched pipeline).
+// bench_pd_chebyshev: the cloth simulator's global solve (kernels/pd_chebyshev.h) on the
+// sample shirt's matrix (the mannequin's shirt, ~7.3k vertices, default settings), one
+// thread and two. The simulator's whole substep is BM_sim_substep in bench_drape.
+//   BM_pd_chebyshev/T     one global solve (16 Chebyshev steps + 2 translation
+//                         corrections)
+// Counters: vertices, off-diagonal entries, bytes and flops, against which RESULTS.md
+// quotes the floor. CPU only so far (issue 18 item 7: the Vulkan twin comes with the
+// batched pipeline).
 #include <benchmark/benchmark.h>
 #include <omp.h>
 
@@ -26,23 +25,11 @@ const cloth::Tshirt& shirt() {
   return s;
 }
 
-void bm_substep(benchmark::State& state) {
-  omp_set_num_threads(int(state.range(0)));
-  const cloth::Tshirt& s = shirt();
-  sim::ClothSim cloth(s.vertices, s.triangles);
-  for (uint32_t v : s.boundary_loops.front()) {
-    cloth.pin(v, {s.vertices[3 * v], s.vertices[3 * v + 1], s.vertices[3 * v + 2]});
-  }
-  for (auto _ : state) cloth.substep();
-  state.counters["vertices"] = double(cloth.num_vertices());
-  state.counters["entries"] = double(cloth.system().neighbours.size());
-}
-
 void bm_chebyshev(benchmark::State& state) {
   omp_set_num_threads(int(state.range(0)));
   const cloth::Tshirt& s = shirt();
   const sim::ClothSim cloth(s.vertices, s.triangles);
-  const kernels::PdSystem& sys = cloth.system();
+  const kernels::PdChebyshevSystem& sys = cloth.system();
   const size_t n = sys.num_vertices();
   std::mt19937 rng(1);
   std::uniform_real_distribution<float> u(-1, 1);
@@ -61,7 +48,6 @@ void bm_chebyshev(benchmark::State& state) {
   state.counters["Mflop_per_step"] = 6 * (entries + double(n)) / 1e6;
 }
 
-BENCHMARK(bm_substep)->Name("BM_sim_substep")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(bm_chebyshev)->Name("BM_pd_chebyshev")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace

@@ -1,17 +1,17 @@
-// BM_embed: the per-pose embedding of the sample shirt's ground-truth vertices in the
-// deformed KDSM (kernels/point_in_tet.h), CPU and Vulkan side by side.
-//   BM_embed/bvh_build/<kdsm>          the BVH's topology from the rest tets (once per KDSM)
-//   BM_embed/refit/<backend>/<kdsm>    the refit of its boxes to a pose (CPU only timing)
-//   BM_embed/query/<backend>/<kdsm>    refit + candidate query, no pruning
-//   BM_embed/pose/<backend>/<kdsm>     refit + query + prune: one whole pose
-//   BM_embed/query_rebuilt/cpu/<kdsm>  the traversal against a tree rebuilt from the deformed
+// bench_point_in_tet: the per-pose embedding of the sample shirt's ground-truth vertices
+// in the deformed KDSM (kernels/point_in_tet.h), CPU and Vulkan side by side.
+//   BM_point_in_tet/bvh_build/<kdsm>          the BVH's topology from the rest tets (once per KDSM)
+//   BM_point_in_tet/refit/<backend>/<kdsm>    the refit of its boxes to a pose (CPU only timing)
+//   BM_point_in_tet/query/<backend>/<kdsm>    refit + candidate query, no pruning
+//   BM_point_in_tet/pose/<backend>/<kdsm>     refit + query + prune: one whole pose
+//   BM_point_in_tet/query_rebuilt/cpu/<kdsm>  the traversal against a tree rebuilt from the deformed
 //                                      tets (what a refit costs in query time)
-//   BM_embed/{query,pose}_traverse/cpu/<kdsm>  as query/pose, the CPU made to traverse
+//   BM_point_in_tet/{query,pose}_traverse/cpu/<kdsm>  as query/pose, the CPU made to traverse
 //                                      (query/cpu picks the sweep for a whole cloth)
-//   BM_embed/points/<strategy>/<n>     n of the drape's points, traverse against sweep: the
+//   BM_point_in_tet/points/<strategy>/<n>     n of the drape's points, traverse against sweep: the
 //                                      break-even behind QueryStrategy::kAuto
-//   BM_embed/brute/cpu/small           every point against every tet, on a small KDSM
-//   BM_embed/bvh/cpu/small             the BVH pose on the same small case
+//   BM_point_in_tet/brute/cpu/small           every point against every tet, on a small KDSM
+//   BM_point_in_tet/bvh/cpu/small             the BVH pose on the same small case
 // <kdsm>: "sample" (the default mannequin KDSM) or "300k" (δ = 8 cm, ~290k tets). Poses:
 // 8 sampled poses in turn; points: their drapes (7 293 vertices). Counters: points/s, tets.
 #include <benchmark/benchmark.h>
@@ -156,24 +156,24 @@ void register_all() {
   using benchmark::RegisterBenchmark;
   for (const char* which : {"sample", "300k"}) {
     const std::string k = which;
-    RegisterBenchmark(("BM_embed/bvh_build/" + k).c_str(), bm_build, k)->Unit(benchmark::kMillisecond);
-    RegisterBenchmark(("BM_embed/refit/cpu/" + k).c_str(), bm_refit, k)->Unit(benchmark::kMillisecond);
+    RegisterBenchmark(("BM_point_in_tet/bvh_build/" + k).c_str(), bm_build, k)->Unit(benchmark::kMillisecond);
+    RegisterBenchmark(("BM_point_in_tet/refit/cpu/" + k).c_str(), bm_refit, k)->Unit(benchmark::kMillisecond);
     for (const char* backend : {"cpu", "vk"}) {
       const std::string b = backend;
-      RegisterBenchmark(("BM_embed/query/" + b + "/" + k).c_str(), bm_query, b, k, false, false,
+      RegisterBenchmark(("BM_point_in_tet/query/" + b + "/" + k).c_str(), bm_query, b, k, false, false,
                         kernels::QueryStrategy::kAuto, size_t(0), false)
           ->Unit(benchmark::kMillisecond)->UseRealTime();
-      RegisterBenchmark(("BM_embed/pose/" + b + "/" + k).c_str(), bm_query, b, k, true, false,
+      RegisterBenchmark(("BM_point_in_tet/pose/" + b + "/" + k).c_str(), bm_query, b, k, true, false,
                         kernels::QueryStrategy::kAuto, size_t(0), false)
           ->Unit(benchmark::kMillisecond)->UseRealTime();
     }
-    RegisterBenchmark(("BM_embed/query_rebuilt/cpu/" + k).c_str(), bm_query, std::string("cpu"), k, false, true,
+    RegisterBenchmark(("BM_point_in_tet/query_rebuilt/cpu/" + k).c_str(), bm_query, std::string("cpu"), k, false, true,
                       kernels::QueryStrategy::kTraverse, size_t(0), false)
         ->Unit(benchmark::kMillisecond)->UseRealTime();
-    RegisterBenchmark(("BM_embed/query_traverse/cpu/" + k).c_str(), bm_query, std::string("cpu"), k, false, false,
+    RegisterBenchmark(("BM_point_in_tet/query_traverse/cpu/" + k).c_str(), bm_query, std::string("cpu"), k, false, false,
                       kernels::QueryStrategy::kTraverse, size_t(0), false)
         ->Unit(benchmark::kMillisecond)->UseRealTime();
-    RegisterBenchmark(("BM_embed/pose_traverse/cpu/" + k).c_str(), bm_query, std::string("cpu"), k, true, false,
+    RegisterBenchmark(("BM_point_in_tet/pose_traverse/cpu/" + k).c_str(), bm_query, std::string("cpu"), k, true, false,
                       kernels::QueryStrategy::kTraverse, size_t(0), false)
         ->Unit(benchmark::kMillisecond)->UseRealTime();
   }
@@ -183,15 +183,15 @@ void register_all() {
     for (size_t n : {250, 1000, 2000, 4000}) {
       for (auto [name, strategy] : {std::pair{"traverse", kernels::QueryStrategy::kTraverse},
                                     std::pair{"sweep", kernels::QueryStrategy::kSweep}}) {
-        RegisterBenchmark(("BM_embed/" + std::string(same ? "same_pose/" : "points/") + name + "/" +
+        RegisterBenchmark(("BM_point_in_tet/" + std::string(same ? "same_pose/" : "points/") + name + "/" +
                            std::to_string(n)).c_str(),
                           bm_query, std::string("cpu"), std::string("sample"), false, false, strategy, n, same)
             ->Unit(benchmark::kMillisecond)->UseRealTime();
       }
     }
   }
-  RegisterBenchmark("BM_embed/brute/cpu/small", bm_small, true)->Unit(benchmark::kMillisecond)->UseRealTime();
-  RegisterBenchmark("BM_embed/bvh/cpu/small", bm_small, false)->Unit(benchmark::kMillisecond)->UseRealTime();
+  RegisterBenchmark("BM_point_in_tet/brute/cpu/small", bm_small, true)->Unit(benchmark::kMillisecond)->UseRealTime();
+  RegisterBenchmark("BM_point_in_tet/bvh/cpu/small", bm_small, false)->Unit(benchmark::kMillisecond)->UseRealTime();
 }
 
 }  // namespace

@@ -1,12 +1,12 @@
-// bench_conv: the network's forward pass (kernels/conv_transpose.h) for the small, paper
+// bench_conv_transpose: the network's forward pass (kernels/conv_transpose.h) for the small, paper
 // and jin-small presets (128² images) at batch 1, 16 and 64 — Vulkan, the CPU kernel and
 // libtorch's eval-mode forward on the same weights, in one run — and one training step of
 // the small and jin-small presets (libtorch: forward, masked L2 loss, backward, Adam) at
 // batch 32.
-//   BM_conv/<backend>/<preset>/batch:B   counters: examples/s, GMAC/s (multiply-adds done),
-//                                        device_ms (timestamps on Vulkan)
-//   BM_train_step/torch/<preset>/batch:32   counters: examples/s (an epoch of 8 000 rows takes
-//                                        8 000 / that)
+//   BM_conv_transpose/<backend>/<preset>/batch:B    counters: examples/s, GMAC/s
+//                                        (multiply-adds done), device_ms (timestamps on Vulkan)
+//   BM_conv_transpose_train/torch/<preset>/batch:32  counters: examples/s (an epoch of
+//                                        8 000 rows takes 8 000 / that)
 #include <benchmark/benchmark.h>
 
 #include <random>
@@ -30,11 +30,11 @@ std::vector<float> inputs(size_t n) {
   return x;
 }
 
-void BM_conv(benchmark::State& state, const char* backend, const char* preset) {
+void BM_conv_transpose(benchmark::State& state, const char* backend, const char* preset) {
   const size_t batch = size_t(state.range(0));
   const net::Network n = net::random_network(net::NetSpec::preset(preset, 128), 1);
   const std::vector<float> x = inputs(batch);
-  const kernels::ConvNet folded = net::fold_network(n);
+  const kernels::ConvTransposeNet folded = net::fold_network(n);
   std::vector<float> y(batch * folded.output_size());
   std::unique_ptr<kernels::ConvTransposeKernel> k;
 #ifdef KDSM_HAVE_TORCH
@@ -74,7 +74,7 @@ void BM_conv(benchmark::State& state, const char* backend, const char* preset) {
 }
 
 #ifdef KDSM_HAVE_TORCH
-void BM_train_step(benchmark::State& state, const char* preset) {
+void BM_conv_transpose_train(benchmark::State& state, const char* preset) {
   const uint32_t batch = uint32_t(state.range(0));
   const net::NetSpec spec = net::NetSpec::preset(preset, 128);
   double seconds = 0;
@@ -90,7 +90,7 @@ void BM_train_step(benchmark::State& state, const char* preset) {
 void register_all() {
 #ifdef KDSM_HAVE_TORCH
   for (const char* preset : {"small", "jin-small"}) {
-    benchmark::RegisterBenchmark((std::string("BM_train_step/torch/") + preset).c_str(), BM_train_step, preset)
+    benchmark::RegisterBenchmark((std::string("BM_conv_transpose_train/torch/") + preset).c_str(), BM_conv_transpose_train, preset)
         ->ArgName("batch")
         ->Arg(32)
         ->Iterations(1)
@@ -103,7 +103,7 @@ void register_all() {
 #endif
   for (const char* preset : {"small", "paper", "jin-small"}) {
     for (const char* backend : backends) {
-      benchmark::RegisterBenchmark((std::string("BM_conv/") + backend + "/" + preset).c_str(), BM_conv, backend, preset)
+      benchmark::RegisterBenchmark((std::string("BM_conv_transpose/") + backend + "/" + preset).c_str(), BM_conv_transpose, backend, preset)
           ->ArgName("batch")
           ->Arg(1)
           ->Arg(16)
