@@ -48,6 +48,7 @@ endif()
 
 include(cmake/EmbedShaders.cmake)
 
+add_subdirectory(base)
 add_subdirectory(kernels)
 add_subdirectory(src)
 

@@ -6,14 +6,14 @@
 #include <filesystem>
 
 #include "body/gltf_import.h"
-#include "body/mannequin.h"
 #include "kdsm/build.h"
+#include "sample/mannequin.h"
 
 namespace kdsm::bench {
 namespace {
 
 const body::Body* load(const std::string& which) {
-  static const body::Body mannequin = body::make_mannequin();
+  static const body::Body mannequin = sample::make_mannequin();
   static const std::filesystem::path ybot =
       std::filesystem::path(__FILE__).parent_path() / ".." / ".." / "shared" / "assets" / "ybot.glb";
   static const std::unique_ptr<body::Body> y =

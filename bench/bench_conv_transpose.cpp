@@ -11,13 +11,13 @@
 
 #include <random>
 
-#include "conv_transpose.h"
-#include "conv_transpose_vk.h"
+#include "kernels/conv_transpose.h"
+#include "kernels/conv_transpose_vk.h"
 #include "net/network.h"
 #ifdef KDSM_HAVE_TORCH
 #include "net/train.h"
 #endif
-#include "ratio_reporter.h"
+#include "bench/ratio_reporter.h"
 
 namespace kdsm::bench {
 namespace {

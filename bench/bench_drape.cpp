@@ -18,11 +18,11 @@
 #include <chrono>
 #include <memory>
 
-#include "body/mannequin.h"
 #include "cloth/drape.h"
-#include "cloth/tshirt.h"
 #include "dataset/pose_sampler.h"
 #include "kdsm/build.h"
+#include "sample/mannequin.h"
+#include "sample/tshirt.h"
 #include "sim/cloth_sim.h"
 #include "sim/ground_truth.h"
 
@@ -31,7 +31,7 @@ namespace {
 
 struct World {
   build::Kdsm kdsm;
-  cloth::Tshirt shirt;
+  sample::Tshirt shirt;
   std::unique_ptr<cloth::DrapeRig> rig;
   std::vector<body::Pose> poses;
 };
@@ -39,8 +39,8 @@ struct World {
 const World& world() {
   static const World w = [] {
     World x;
-    x.kdsm = build::run_build(build::BuildConfig::defaults(), body::make_mannequin(), nullptr);
-    x.shirt = cloth::make_tshirt({}, x.kdsm.body);
+    x.kdsm = build::run_build(build::BuildConfig::defaults(), sample::make_mannequin(), nullptr);
+    x.shirt = sample::make_tshirt({}, x.kdsm.body);
     x.rig = std::make_unique<cloth::DrapeRig>(x.kdsm, x.shirt.vertices, x.shirt.triangles);
     dataset::PoseSampler sampler(x.kdsm.body.skeleton, 99);
     for (int i = 0; i < 16; ++i) x.poses.push_back(sampler.next().pose);
@@ -160,7 +160,7 @@ void bm_sim_batch(benchmark::State& state) {
 // neck loop, falling under gravity), on T threads.
 void bm_substep(benchmark::State& state) {
   omp_set_num_threads(int(state.range(0)));
-  const cloth::Tshirt s = cloth::make_tshirt({}, body::make_mannequin());
+  const sample::Tshirt s = sample::make_tshirt({}, sample::make_mannequin());
   sim::ClothSim cloth(s.vertices, s.triangles);
   for (uint32_t v : s.boundary_loops.front()) {
     cloth.pin(v, {s.vertices[3 * v], s.vertices[3 * v + 1], s.vertices[3 * v + 2]});

@@ -9,11 +9,11 @@
 
 #include <string>
 
-#include "kernels.h"
-#include "lbs.h"
-#include "ratio_reporter.h"
+#include "bench/ratio_reporter.h"
+#include "kernels/kernels.h"
+#include "kernels/lbs.h"
+#include "kernels/vk/context.h"
 #include "sample/lbs_sample.h"
-#include "vk/context.h"
 
 namespace kdsm::bench {
 namespace {

@@ -12,22 +12,22 @@
 #include <chrono>
 #include <random>
 
-#include "body/mannequin.h"
-#include "cloth/tshirt.h"
-#include "pd_chebyshev.h"
+#include "kernels/pd_chebyshev.h"
+#include "sample/mannequin.h"
+#include "sample/tshirt.h"
 #include "sim/cloth_sim.h"
 
 namespace kdsm::bench {
 namespace {
 
-const cloth::Tshirt& shirt() {
-  static const cloth::Tshirt s = cloth::make_tshirt({}, body::make_mannequin());
+const sample::Tshirt& shirt() {
+  static const sample::Tshirt s = sample::make_tshirt({}, sample::make_mannequin());
   return s;
 }
 
 void bm_chebyshev(benchmark::State& state) {
   omp_set_num_threads(int(state.range(0)));
-  const cloth::Tshirt& s = shirt();
+  const sample::Tshirt& s = shirt();
   const sim::ClothSim cloth(s.vertices, s.triangles);
   const kernels::PdChebyshevSystem& sys = cloth.system();
   const size_t n = sys.num_vertices();

@@ -42,15 +42,15 @@
 #include <cstdlib>
 #include <filesystem>
 
+#include "bench/ratio_reporter.h"
+#include "bench/sample_world.h"
 #include "dataset/generate.h"
-#include "body/mannequin.h"
 #include "embed/embed.h"
 #include "embed/hybrid.h"
 #include "embed/method2.h"
-#include "kernels.h"
 #include "io/npy.h"
-#include "ratio_reporter.h"
-#include "sample_world.h"
+#include "kernels/kernels.h"
+#include "sample/mannequin.h"
 
 namespace kdsm::bench {
 namespace {

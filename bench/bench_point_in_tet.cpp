@@ -16,10 +16,10 @@
 // 8 sampled poses in turn; points: their drapes (7 293 vertices). Counters: points/s, tets.
 #include <benchmark/benchmark.h>
 
-#include "kernels.h"
-#include "lbs.h"
-#include "ratio_reporter.h"
-#include "sample_world.h"
+#include "bench/ratio_reporter.h"
+#include "bench/sample_world.h"
+#include "kernels/kernels.h"
+#include "kernels/lbs.h"
 
 namespace kdsm::bench {
 namespace {

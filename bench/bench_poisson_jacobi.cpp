@@ -14,10 +14,10 @@
 #include <cmath>
 #include <random>
 
-#include "body/mannequin.h"
-#include "cloth/tshirt.h"
-#include "kernels.h"
-#include "ratio_reporter.h"
+#include "bench/ratio_reporter.h"
+#include "kernels/kernels.h"
+#include "sample/mannequin.h"
+#include "sample/tshirt.h"
 
 namespace kdsm::bench {
 namespace {
@@ -29,7 +29,7 @@ struct Problem {
 
 const Problem& problem() {
   static const Problem p = [] {
-    const cloth::Tshirt shirt = cloth::make_tshirt({}, body::make_mannequin());
+    const sample::Tshirt shirt = sample::make_tshirt({}, sample::make_mannequin());
     Problem q;
     const size_t nv = shirt.vertices.size() / 3;
     q.system = kernels::uniform_laplacian(shirt.triangles, nv);

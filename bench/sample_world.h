@@ -9,20 +9,20 @@
 #include <string>
 #include <thread>
 
-#include "body/mannequin.h"
 #include "cloth/drape.h"
-#include "cloth/tshirt.h"
 #include "dataset/pose_sampler.h"
 #include "kdsm/build.h"
-#include "lbs.h"
-#include "point_in_tet.h"
+#include "kernels/lbs.h"
+#include "kernels/point_in_tet.h"
+#include "sample/mannequin.h"
+#include "sample/tshirt.h"
 
 namespace kdsm::bench {
 
 struct SampleWorld {
   build::Kdsm kdsm;
   kernels::TetBvh bvh;
-  cloth::Tshirt shirt;
+  sample::Tshirt shirt;
   std::vector<body::Pose> poses;
   std::vector<std::vector<float>> deformed, gt;  // per pose
 };
@@ -34,9 +34,9 @@ inline const SampleWorld& sample_world(const std::string& which) {
   SampleWorld w;
   build::BuildConfig config = build::BuildConfig::defaults();
   if (which == "300k") config.level_set.thickness = 0.08;
-  w.kdsm = build::run_build(config, body::make_mannequin(), nullptr);
+  w.kdsm = build::run_build(config, sample::make_mannequin(), nullptr);
   w.bvh = kernels::build_tet_bvh(w.kdsm.tets.vertices, w.kdsm.tets.tets);
-  w.shirt = cloth::make_tshirt({}, w.kdsm.body);
+  w.shirt = sample::make_tshirt({}, w.kdsm.body);
   const cloth::DrapeRig rig(w.kdsm, w.shirt.vertices, w.shirt.triangles);
   dataset::PoseSampler sampler(w.kdsm.body.skeleton, 4);
   for (int i = 0; i < 8; ++i) w.poses.push_back(sampler.next().pose);

@@ -14,10 +14,10 @@
 #include <fstream>
 #include <string>
 
+#include "base/error.h"
 #include "body/bvh_import.h"
 #include "body/gltf_import.h"
 #include "dataset/generate.h"
-#include "error.h"
 #include "io/mesh_io.h"
 #include "io/npy.h"
 #include "kdsm/kdsm.h"

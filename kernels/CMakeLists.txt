@@ -1,10 +1,10 @@
-# Kernels: one interface per data-parallel kernel, a CPU oracle and a Vulkan twin.
+# Kernels: one interface per data-parallel kernel, a CPU oracle and a Vulkan twin. Above
+# base/ (the error type), below src/; included from the repository root ("kernels/lbs.h").
 #   kdsm_kernels_cpu  interfaces, checks, CPU backends; no Vulkan dependency
 #   kdsm_kernels_vk   the Vulkan runtime (vk/) and Vulkan backends, shaders embedded
 #   kdsm_kernels      the backend factory (kernels.h) over both
 
 add_library(kdsm_kernels_cpu STATIC
-  error.cpp
   lbs.cpp
   lbs_cpu.cpp
   lbs_compare.cpp
@@ -20,8 +20,7 @@ add_library(kdsm_kernels_cpu STATIC
 # shaders' `precise` expressions do.
 set_source_files_properties(point_in_tet.cpp point_in_tet_cpu.cpp poisson_jacobi_cpu.cpp lbs_cpu.cpp
   PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
-target_include_directories(kdsm_kernels_cpu PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(kdsm_kernels_cpu PUBLIC OpenMP::OpenMP_CXX Threads::Threads Eigen3::Eigen)
+target_link_libraries(kdsm_kernels_cpu PUBLIC kdsm_base OpenMP::OpenMP_CXX Threads::Threads Eigen3::Eigen)
 
 add_library(kdsm_kernels STATIC kernels.cpp)
 target_link_libraries(kdsm_kernels PUBLIC kdsm_kernels_cpu)

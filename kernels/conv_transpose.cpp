@@ -1,5 +1,5 @@
 // The forward pass's interface (conv_transpose.h): shape checks shared by both backends.
-#include "conv_transpose.h"
+#include "kernels/conv_transpose.h"
 
 #include <chrono>
 #include <algorithm>
@@ -7,7 +7,7 @@
 #include <cstdio>
 #include <string>
 
-#include "error.h"
+#include "base/error.h"
 
 namespace kdsm::kernels {
 namespace {

@@ -22,7 +22,7 @@
 #include <string_view>
 #include <vector>
 
-#include "kernel_tally.h"
+#include "kernels/kernel_tally.h"
 
 namespace kdsm::kernels {
 

@@ -10,7 +10,7 @@
 #include <algorithm>
 #include <chrono>
 
-#include "conv_transpose.h"
+#include "kernels/conv_transpose.h"
 
 namespace kdsm::kernels {
 namespace {

@@ -7,18 +7,18 @@
 // activation exceeds the binding limit; each chunk is one command buffer — its input, every
 // layer (a barrier between layers, activations ping-ponging between two buffers), the
 // output's download — and one submit.
-#include "conv_transpose_vk.h"
+#include "kernels/conv_transpose_vk.h"
 
 #include <algorithm>
 #include <array>
 #include <string>
 
+#include "base/error.h"
 #include "conv_transpose_spv.h"
-#include "error.h"
-#include "vk/buffer.h"
-#include "vk/command_stream.h"
-#include "vk/context.h"
-#include "vk/pipeline.h"
+#include "kernels/vk/buffer.h"
+#include "kernels/vk/command_stream.h"
+#include "kernels/vk/context.h"
+#include "kernels/vk/pipeline.h"
 
 namespace kdsm::kernels {
 namespace {

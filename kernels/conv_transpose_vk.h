@@ -5,7 +5,7 @@
 #include <cstdint>
 #include <memory>
 
-#include "conv_transpose.h"
+#include "kernels/conv_transpose.h"
 
 namespace kdsm::kernels {
 

@@ -1,16 +1,16 @@
-#include "kernels.h"
+#include "kernels/kernels.h"
 
 #include <omp.h>
 
-#include "devices.h"
-#include "error.h"
+#include "base/error.h"
+#include "kernels/devices.h"
 
 #ifdef KDSM_HAVE_VULKAN
-#include "conv_transpose_vk.h"
-#include "lbs_vk.h"
-#include "point_in_tet_vk.h"
-#include "poisson_jacobi_vk.h"
-#include "vk/context.h"
+#include "kernels/conv_transpose_vk.h"
+#include "kernels/lbs_vk.h"
+#include "kernels/point_in_tet_vk.h"
+#include "kernels/poisson_jacobi_vk.h"
+#include "kernels/vk/context.h"
 #endif
 
 namespace kdsm::kernels {

@@ -6,10 +6,10 @@
 #include <string>
 #include <string_view>
 
-#include "conv_transpose.h"
-#include "lbs.h"
-#include "point_in_tet.h"
-#include "poisson_jacobi.h"
+#include "kernels/conv_transpose.h"
+#include "kernels/lbs.h"
+#include "kernels/point_in_tet.h"
+#include "kernels/poisson_jacobi.h"
 
 namespace kdsm::kernels {
 

@@ -1,12 +1,12 @@
 // Checks shared by both LBS backends (lbs.h).
-#include "lbs.h"
+#include "kernels/lbs.h"
 
 #include <chrono>
 #include <cmath>
 #include <string>
 #include <vector>
 
-#include "error.h"
+#include "base/error.h"
 
 namespace kdsm::kernels {
 namespace {

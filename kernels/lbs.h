@@ -17,8 +17,8 @@
 #include <span>
 #include <string_view>
 
-#include "device_array.h"
-#include "kernel_tally.h"
+#include "kernels/device_array.h"
+#include "kernels/kernel_tally.h"
 
 namespace kdsm::kernels {
 

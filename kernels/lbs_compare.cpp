@@ -3,7 +3,7 @@
 #include <cmath>
 #include <cstring>
 
-#include "lbs.h"
+#include "kernels/lbs.h"
 
 namespace kdsm::kernels {
 

@@ -22,7 +22,7 @@
 #include <chrono>
 #include <vector>
 
-#include "lbs.h"
+#include "kernels/lbs.h"
 
 namespace kdsm::kernels {
 

@@ -7,18 +7,18 @@
 // pose. Chunk bindings start at the device's offset alignment below the chunk's first
 // element and the shader adds the remainder (out_offset, transform_offset). All chunks of a
 // slab (one output buffer, at most max_slab_bytes) go in one command buffer and one submit.
-#include "lbs_vk.h"
+#include "kernels/lbs_vk.h"
 
 #include <algorithm>
 #include <array>
 #include <string>
 
-#include "error.h"
+#include "base/error.h"
+#include "kernels/vk/buffer.h"
+#include "kernels/vk/command_stream.h"
+#include "kernels/vk/context.h"
+#include "kernels/vk/pipeline.h"
 #include "lbs_spv.h"
-#include "vk/buffer.h"
-#include "vk/command_stream.h"
-#include "vk/context.h"
-#include "vk/pipeline.h"
 
 namespace kdsm::kernels {
 namespace {

@@ -4,7 +4,7 @@
 #include <cstdint>
 #include <memory>
 
-#include "lbs.h"
+#include "kernels/lbs.h"
 
 namespace kdsm::kernels {
 

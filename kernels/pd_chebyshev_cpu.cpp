@@ -5,8 +5,8 @@
 #include <cmath>
 #include <string>
 
-#include "error.h"
-#include "pd_chebyshev.h"
+#include "base/error.h"
+#include "kernels/pd_chebyshev.h"
 
 namespace kdsm::kernels {
 

@@ -1,6 +1,6 @@
 // The parts of point_in_tet.h both backends share: the BVH's topology, the barycentric
 // formula, the pruning rule, and the checks of the kernel interface.
-#include "point_in_tet.h"
+#include "kernels/point_in_tet.h"
 
 #include <chrono>
 #include <algorithm>
@@ -9,8 +9,8 @@
 #include <numeric>
 #include <string>
 
-#include "error.h"
-#include "morton.h"
+#include "base/error.h"
+#include "kernels/morton.h"
 
 namespace kdsm::kernels {
 

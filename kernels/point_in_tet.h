@@ -30,8 +30,8 @@
 #include <string_view>
 #include <vector>
 
-#include "device_array.h"
-#include "kernel_tally.h"
+#include "kernels/device_array.h"
+#include "kernels/kernel_tally.h"
 
 namespace kdsm::kernels {
 

@@ -17,8 +17,8 @@
 #include <cmath>
 #include <cstring>
 
-#include "morton.h"
-#include "point_in_tet.h"
+#include "kernels/morton.h"
+#include "kernels/point_in_tet.h"
 
 namespace kdsm::kernels {
 namespace {

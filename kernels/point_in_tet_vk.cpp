@@ -12,7 +12,7 @@
 //           in a second submit when a run does not fit), compacts the pruned ranges.
 // Arrays are bound whole: sizes past maxStorageBufferRange (or max_binding_bytes) throw
 // kUnsupported rather than being chunked (the sample needs a few MiB).
-#include "point_in_tet_vk.h"
+#include "kernels/point_in_tet_vk.h"
 
 #include <algorithm>
 #include <array>
@@ -20,15 +20,15 @@
 #include <string>
 #include <vector>
 
-#include "error.h"
+#include "base/error.h"
+#include "kernels/vk/buffer.h"
+#include "kernels/vk/command_stream.h"
+#include "kernels/vk/context.h"
+#include "kernels/vk/pipeline.h"
 #include "point_in_tet_prune_spv.h"
 #include "point_in_tet_query_spv.h"
 #include "point_in_tet_refit_spv.h"
 #include "point_in_tet_scan_spv.h"
-#include "vk/buffer.h"
-#include "vk/command_stream.h"
-#include "vk/context.h"
-#include "vk/pipeline.h"
 
 namespace kdsm::kernels {
 namespace {

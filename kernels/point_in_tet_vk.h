@@ -15,7 +15,7 @@
 #include <span>
 #include <vector>
 
-#include "point_in_tet.h"
+#include "kernels/point_in_tet.h"
 
 namespace kdsm::kernels {
 

@@ -3,8 +3,8 @@
 #include <Eigen/Sparse>
 #include <Eigen/SparseCholesky>
 
-#include "error.h"
-#include "poisson_jacobi.h"
+#include "base/error.h"
+#include "kernels/poisson_jacobi.h"
 
 namespace kdsm::kernels {
 

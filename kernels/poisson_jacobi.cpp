@@ -1,11 +1,11 @@
 // The checks of the Jacobi kernel interface (poisson_jacobi.h), shared by both backends.
-#include "poisson_jacobi.h"
+#include "kernels/poisson_jacobi.h"
 
 #include <chrono>
 #include <cmath>
 #include <string>
 
-#include "error.h"
+#include "base/error.h"
 
 namespace kdsm::kernels {
 namespace {

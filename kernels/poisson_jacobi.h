@@ -20,7 +20,7 @@
 #include <string_view>
 #include <vector>
 
-#include "kernel_tally.h"
+#include "kernels/kernel_tally.h"
 
 namespace kdsm::kernels {
 

@@ -8,7 +8,7 @@
 #include <cmath>
 #include <utility>
 
-#include "poisson_jacobi.h"
+#include "kernels/poisson_jacobi.h"
 
 namespace kdsm::kernels {
 

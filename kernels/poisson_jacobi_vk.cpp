@@ -10,7 +10,7 @@
 // exactly, no sweep runs past the one that converged. The host reads the 16-byte state
 // after each submit; the final iterate — in the buffer the last real sweep wrote, known
 // only then — comes back in one more, copy-only, submit.
-#include "poisson_jacobi_vk.h"
+#include "kernels/poisson_jacobi_vk.h"
 
 #include <algorithm>
 #include <array>
@@ -19,13 +19,13 @@
 #include <string>
 #include <vector>
 
-#include "error.h"
+#include "base/error.h"
+#include "kernels/vk/buffer.h"
+#include "kernels/vk/command_stream.h"
+#include "kernels/vk/context.h"
+#include "kernels/vk/pipeline.h"
 #include "poisson_jacobi_decide_spv.h"
 #include "poisson_jacobi_spv.h"
-#include "vk/buffer.h"
-#include "vk/command_stream.h"
-#include "vk/context.h"
-#include "vk/pipeline.h"
 
 namespace kdsm::kernels {
 namespace {

@@ -13,7 +13,7 @@
 #include <cstdint>
 #include <memory>
 
-#include "poisson_jacobi.h"
+#include "kernels/poisson_jacobi.h"
 
 namespace kdsm::kernels {
 

@@ -2,7 +2,7 @@
 # fill, and the built-in mannequin (no stage of the pipeline, no Vulkan): what the fuzz
 # targets and the sanitized reader tests link (fuzz/).
 add_library(kdsm_io STATIC
-  body/mannequin.cpp
+  sample/mannequin.cpp
   levelset/marching_tets.cpp
   body/body.cpp
   body/skeleton.cpp
@@ -36,7 +36,7 @@ add_library(kdsm_core STATIC
   io/vtu.cpp
   kdsm/build.cpp
   kdsm/cloth_reach.cpp
-  cloth/tshirt.cpp
+  sample/tshirt.cpp
   cloth/pixel_map.cpp
   cloth/pixel_image.cpp
   cloth/drape.cpp

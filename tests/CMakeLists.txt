@@ -73,12 +73,11 @@ endfunction()
 # GoogleTest's main with the skip rule of test_policy.h: a binary whose tests all skipped
 # exits 77 (CTest: Skipped, SKIP_RETURN_CODE below), or 1 under CI.
 add_library(kdsm_gtest_main STATIC gtest_main.cpp)
-target_link_libraries(kdsm_gtest_main PUBLIC GTest::gtest)
+target_link_libraries(kdsm_gtest_main PUBLIC GTest::gtest kdsm_base)
 
 function(kdsm_test name)
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE kdsm_core kdsm_kernels kdsm_gtest_main)
-  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 endfunction()
 
 kdsm_test(test_lbs)

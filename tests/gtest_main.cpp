@@ -7,7 +7,7 @@
 
 #include <cstdio>
 
-#include "test_policy.h"
+#include "tests/test_policy.h"
 
 int main(int argc, char** argv) {
   ::testing::InitGoogleTest(&argc, argv);

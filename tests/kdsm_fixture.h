@@ -6,9 +6,9 @@
 #include <cstdlib>
 #include <map>
 
-#include "body/mannequin.h"
 #include "kdsm/kdsm.h"
 #include "levelset/level_set.h"
+#include "sample/mannequin.h"
 #include "skinning/tet_weights.h"
 #include "tetmesh/red_green.h"
 
@@ -30,7 +30,7 @@ struct MannequinKdsm : MannequinMesh {
 inline const MannequinMesh& mannequin_mesh() {
   static const MannequinMesh b = [] {
     MannequinMesh x;
-    x.body = body::make_mannequin();
+    x.body = sample::make_mannequin();
     x.ls = levelset::run_level_set({}, x.body);
     x.mesh = tetmesh::run_red_green({}, x.ls, &x.stats);
     return x;

@@ -10,7 +10,7 @@
 #include <random>
 #include <vector>
 
-#include "lbs.h"
+#include "kernels/lbs.h"
 
 namespace kdsm::test {
 

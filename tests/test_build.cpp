@@ -6,13 +6,13 @@
 #include <filesystem>
 #include <fstream>
 
-#include "body/mannequin.h"
-#include "error.h"
+#include "base/error.h"
 #include "body/closest_point.h"
 #include "dataset/pose_sampler.h"
 #include "kdsm/build.h"
 #include "kdsm/cloth_reach.h"
-#include "kdsm_fixture.h"
+#include "sample/mannequin.h"
+#include "tests/kdsm_fixture.h"
 
 #include <Eigen/Dense>
 #include <random>
@@ -34,7 +34,7 @@ std::string bytes(const fs::path& p) {
 }
 
 const body::Body& mannequin() {
-  static const body::Body b = body::make_mannequin({0.015, 8});
+  static const body::Body b = sample::make_mannequin({0.015, 8});
   return b;
 }
 
@@ -96,7 +96,7 @@ TEST(SampleKdsmFixture, IsTheModelTheTestsWouldBuild) {
   if (file && *file) {
     expect_same_model(build::read_kdsm(file), own);
   } else {
-    expect_same_model(build::run_build(build::BuildConfig::defaults(), body::make_mannequin(), nullptr), own);
+    expect_same_model(build::run_build(build::BuildConfig::defaults(), sample::make_mannequin(), nullptr), own);
   }
   EXPECT_GT(own.tets.num_tets(), 100000u);
 }

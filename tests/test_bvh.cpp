@@ -6,10 +6,10 @@
 #include <random>
 #include <sstream>
 
+#include "base/error.h"
 #include "body/bvh_import.h"
 #include "body/gltf_import.h"
-#include "body/mannequin.h"
-#include "error.h"
+#include "sample/mannequin.h"
 
 namespace kdsm {
 namespace {
@@ -55,7 +55,7 @@ TEST(Bvh, MixamoNamesRetargetByBareName) {
   // 90° about z lowers nothing here: the left arm (+x) raised to +y.
   const body::BvhMotion m = body::load_bvh(write("mixamo.bvh", two_joint_bvh("mixamorig:Hips",
       "mixamorig:LeftArm", "Zrotation Yrotation Xrotation", "0 0 0 0 0 0 90 0 0")));
-  const body::Skeleton s = body::mannequin_skeleton();
+  const body::Skeleton s = sample::mannequin_skeleton();
   const body::Animation a = body::retarget(m, s);
   ASSERT_EQ(a.frames.size(), 2u);
   const auto g = body::global_transforms(s, a.frames[1]);
@@ -76,7 +76,7 @@ TEST(Bvh, CmuWalkParsesAndRetargetsOntoTheMannequin) {
   EXPECT_EQ(m.frames.size(), 343u);
   EXPECT_EQ(m.channels, 6u + 30u * 3u);
   EXPECT_NEAR(m.frame_time, 1.0 / 120, 1e-5);
-  const body::Skeleton s = body::mannequin_skeleton();
+  const body::Skeleton s = sample::mannequin_skeleton();
   const body::Animation a = body::retarget(m, s);
   ASSERT_EQ(a.frames.size(), 343u);
   double hand_drop = 1e9, thigh_swing = 0;
@@ -116,7 +116,7 @@ TEST(Bvh, BonesFollowTheBvhBonesDirectionWhereTheRestPosesDiffer) {
       "  JOINT LeftLeg\n  {\n   OFFSET 15 -40 0\n   CHANNELS 3 Zrotation Yrotation Xrotation\n"
       "   End Site\n   {\n    OFFSET 0 -40 0\n   }\n  }\n }\n}\nMOTION\nFrames: 2\nFrame Time: 0.5\n"
       "0 0 0 0 0 0 0 0 0 0 0 0\n0 0 0 0 0 0 -20.556 0 0 0 0 0\n";
-  const body::Skeleton s = body::mannequin_skeleton();
+  const body::Skeleton s = sample::mannequin_skeleton();
   const body::Animation a = body::retarget(body::load_bvh(write("splay.bvh", text)), s);
   ASSERT_EQ(a.frames.size(), 2u);
   const size_t hip = size_t(s.find("LeftUpLeg")), knee = size_t(s.find("LeftLeg"));
@@ -304,7 +304,7 @@ TEST(Bvh, RetargetedBonesPointWhereTheClipsBonesDo) {
   ASSERT_FALSE(cmu_path().empty()) << "../shared/assets/cmu_02_01_walk.bvh not found";
   ASSERT_FALSE(ybot_path().empty()) << "../shared/assets/ybot.glb not found";
   const body::BvhMotion walk = body::load_bvh(cmu_path());
-  const body::Skeleton mannequin = body::mannequin_skeleton();
+  const body::Skeleton mannequin = sample::mannequin_skeleton();
   const body::BvhMotion mixamo = body::load_bvh(write("mixamo_style.bvh", mixamo_style_clip(ybot().skeleton, 40, 7)));
   ASSERT_EQ(mixamo.joints.size(), ybot().skeleton.size());
   expect_bones_follow_the_clip(walk, mannequin, "CMU walk on the mannequin");
@@ -373,10 +373,10 @@ TEST(Bvh, BrokenFilesGiveAClearError) {
   // No joint name in common with the body, and a bad name map line.
   const body::BvhMotion m = body::load_bvh(write("alien.bvh", two_joint_bvh("Root", "Tentacle",
       "Zrotation Yrotation Xrotation", "0 0 0 0 0 0 1 2 3")));
-  EXPECT_THROW(body::retarget(m, body::mannequin_skeleton()), Error);
+  EXPECT_THROW(body::retarget(m, sample::mannequin_skeleton()), Error);
   body::RetargetConfig c;
   c.name_map = body::load_name_map(write("map.txt", "# bvh body\nRoot Hips\nTentacle LeftArm\n"));
-  EXPECT_EQ(body::retarget(m, body::mannequin_skeleton(), c).frames.size(), 2u);
+  EXPECT_EQ(body::retarget(m, sample::mannequin_skeleton(), c).frames.size(), 2u);
   EXPECT_THROW(body::load_name_map(write("badmap.txt", "Root Hips extra\n")), Error);
 }
 

@@ -15,12 +15,12 @@
 #include <string>
 #include <vector>
 
+#include "base/error.h"
 #include "cloth/cloth_import.h"
-#include "cloth/tshirt.h"
-#include "error.h"
 #include "io/mesh_io.h"
 #include "io/npy.h"
 #include "io/ply.h"
+#include "sample/tshirt.h"
 
 namespace kdsm {
 namespace {
@@ -193,7 +193,7 @@ TEST(MeshReaders, RoundTripKdsmWritersExactly) {
   for (uint32_t i = 0; i < 3 * nv; ++i) m.vertices.push_back(std::ldexp(coord(rng), exponent(rng)));
   std::uniform_int_distribution<uint32_t> index(0, nv - 1);
   for (int i = 0; i < 3 * 500; ++i) m.triangles.push_back(index(rng));
-  cloth::write_obj((dir / "m.obj").string(), m.vertices, m.triangles);
+  io::write_obj((dir / "m.obj").string(), m.vertices, m.triangles);
   io::write_ply_mesh(dir / "m.ply", m.vertices, m.triangles);
   for (const char* name : {"m.obj", "m.ply"}) {
     const io::TriMesh back = io::read_mesh(dir / name);
@@ -326,17 +326,17 @@ GtFolder make_gt(const fs::path& gt) {
   for (float& x : g.frame0) x += 0.01f;
   g.frame1 = g.rest.vertices;
   for (size_t i = 2; i < g.frame1.size(); i += 3) g.frame1[i] = 0.3f * float(i);
-  cloth::write_obj((gt / "frame_0000.obj").string(), g.frame0, g.rest.triangles);
+  io::write_obj((gt / "frame_0000.obj").string(), g.frame0, g.rest.triangles);
   io::write_ply_mesh(gt / "frame_0001.PLY", g.frame1, g.rest.triangles);
   std::vector<float> more = g.rest.vertices;
   more.insert(more.end(), {1, 1, 1});
-  cloth::write_obj((gt / "frame_0002.obj").string(), more, g.rest.triangles);
+  io::write_obj((gt / "frame_0002.obj").string(), more, g.rest.triangles);
   std::vector<uint32_t> flipped = g.rest.triangles;
   std::swap(flipped[3 * 5 + 1], flipped[3 * 5 + 2]);
-  cloth::write_obj((gt / "frame_0003.obj").string(), g.rest.vertices, flipped);
+  io::write_obj((gt / "frame_0003.obj").string(), g.rest.vertices, flipped);
   std::vector<float> nan = g.rest.vertices;
   nan[3 * 6 + 2] = std::numeric_limits<float>::quiet_NaN();
-  cloth::write_obj((gt / "frame_0004.obj").string(), nan, g.rest.triangles);
+  io::write_obj((gt / "frame_0004.obj").string(), nan, g.rest.triangles);
   write_file(gt / "notes.txt", "not a frame\n");
   return g;
 }
@@ -391,11 +391,11 @@ TEST(ClothImport, BadNamesDuplicatesAndMalformedFrames) {
   const fs::path gt = dir / "gt";
   fs::create_directories(gt);
   const io::TriMesh rest = grid();
-  cloth::write_obj((gt / "a_0.obj").string(), rest.vertices, rest.triangles);
-  cloth::write_obj((gt / "b_0.obj").string(), rest.vertices, rest.triangles);    // pose 0 again
-  cloth::write_obj((gt / "pose7_v2.obj").string(), rest.vertices, rest.triangles);  // pose 2
-  cloth::write_obj((gt / "frame9.obj").string(), rest.vertices, rest.triangles);  // ≥ N
-  cloth::write_obj((gt / "rest.obj").string(), rest.vertices, rest.triangles);    // no digits
+  io::write_obj((gt / "a_0.obj").string(), rest.vertices, rest.triangles);
+  io::write_obj((gt / "b_0.obj").string(), rest.vertices, rest.triangles);    // pose 0 again
+  io::write_obj((gt / "pose7_v2.obj").string(), rest.vertices, rest.triangles);  // pose 2
+  io::write_obj((gt / "frame9.obj").string(), rest.vertices, rest.triangles);  // ≥ N
+  io::write_obj((gt / "rest.obj").string(), rest.vertices, rest.triangles);    // no digits
   write_file(gt / "f1.obj", "v 0 0 0\nv 1 0 0\nf 1 2 3\n");                     // malformed
   const cloth::ClothSequence seq = cloth::import_cloth_sequence(rest, gt, 3, cloth::OnError::kSkip);
   EXPECT_EQ(seq.poses, std::vector<uint32_t>({2}));

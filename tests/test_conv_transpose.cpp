@@ -13,10 +13,10 @@
 #include <limits>
 #include <random>
 
-#include "conv_transpose.h"
-#include "conv_transpose_vk.h"
+#include "kernels/conv_transpose.h"
+#include "kernels/conv_transpose_vk.h"
 #include "net/network.h"
-#include "vk_test_env.h"
+#include "tests/vk_test_env.h"
 
 namespace kdsm {
 namespace {

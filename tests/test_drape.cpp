@@ -12,18 +12,18 @@
 #include <map>
 #include <random>
 
+#include "base/error.h"
 #include "body/closest_point.h"
 #include "cloth/drape.h"
-#include "error.h"
-#include "cloth/tshirt.h"
 #include "dataset/pose_sampler.h"
-#include "kdsm_fixture.h"
+#include "sample/tshirt.h"
+#include "tests/kdsm_fixture.h"
 
 namespace kdsm {
 namespace {
 
 struct Sample {
-  cloth::Tshirt shirt;
+  sample::Tshirt shirt;
   std::unique_ptr<cloth::DrapeRig> rig;
   std::vector<body::Pose> poses;
 };
@@ -35,9 +35,9 @@ const Sample& sample() {
     // The plain offset shirt the old drape was made for: on the eased sample shirt its 12
     // quasi-static steps from the KDSM-skinned cloth leave the loose hem up to 2 cm inside
     // the body in some poses — one more reason it is no longer the ground truth.
-    cloth::TshirtConfig plain;
+    sample::TshirtConfig plain;
     plain.hem_ease = plain.sleeve_ease = 0;
-    x.shirt = cloth::make_tshirt(plain, k.body);
+    x.shirt = sample::make_tshirt(plain, k.body);
     x.rig = std::make_unique<cloth::DrapeRig>(k, x.shirt.vertices, x.shirt.triangles);
     dataset::PoseSampler sampler(k.body.skeleton, 2026);
     for (int i = 0; i < 20; ++i) x.poses.push_back(sampler.next().pose);

@@ -5,17 +5,17 @@
 #include <Eigen/Dense>
 
 #include "cloth/drape.h"
-#include "cloth/tshirt.h"
 #include "dataset/pose_sampler.h"
 #include "embed/embed.h"
-#include "kdsm_fixture.h"
-#include "lbs.h"
+#include "kernels/lbs.h"
+#include "sample/tshirt.h"
+#include "tests/kdsm_fixture.h"
 
 namespace kdsm {
 namespace {
 
 struct World {
-  cloth::Tshirt shirt;
+  sample::Tshirt shirt;
   std::unique_ptr<kernels::PointInTetKernel> kernel;
   std::vector<body::Pose> poses;
   std::vector<std::vector<float>> deformed, gt;  // per pose: KDSM vertices, GT cloth
@@ -25,7 +25,7 @@ const World& world() {
   static const World w = [] {
     World x;
     const build::Kdsm& k = test::mannequin_kdsm_model();
-    x.shirt = cloth::make_tshirt({}, k.body);
+    x.shirt = sample::make_tshirt({}, k.body);
     x.kernel = kernels::make_point_in_tet_cpu();
     x.kernel->set_mesh(k.tets.tets, uint32_t(k.tets.num_vertices()),
                        kernels::build_tet_bvh(k.tets.vertices, k.tets.tets));

@@ -14,17 +14,17 @@
 
 #include <unistd.h>
 
+#include "base/error.h"
 #include "cloth/drape.h"
 #include "cloth/pixel_image.h"
-#include "cloth/tshirt.h"
 #include "dataset/chunk_store.h"
 #include "dataset/pose_rows.h"
 #include "dataset/pose_sampler.h"
 #include "embed/methods.h"
-#include "error.h"
 #include "io/npy.h"
-#include "kdsm_fixture.h"
-#include "kernels.h"
+#include "kernels/kernels.h"
+#include "sample/tshirt.h"
+#include "tests/kdsm_fixture.h"
 
 namespace kdsm {
 namespace {
@@ -32,10 +32,10 @@ namespace fs = std::filesystem;
 
 struct World {
   const build::Kdsm& k = test::mannequin_kdsm_model();
-  const cloth::Tshirt shirt = [&] {
-    cloth::TshirtConfig c;
+  const sample::Tshirt shirt = [&] {
+    sample::TshirtConfig c;
     c.hem_ease = c.sleeve_ease = 0;  // the old drape's shirt (tests/test_drape.cpp)
-    return cloth::make_tshirt(c, k.body);
+    return sample::make_tshirt(c, k.body);
   }();
   dataset::GenerateJob job;
   std::vector<std::vector<float>> gt;

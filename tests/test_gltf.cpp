@@ -10,11 +10,11 @@
 #include <fstream>
 #include <random>
 
+#include "base/error.h"
 #include "body/gltf_export.h"
 #include "body/gltf_import.h"
-#include "body/mannequin.h"
-#include "error.h"
-#include "lbs.h"
+#include "kernels/lbs.h"
+#include "sample/mannequin.h"
 
 namespace kdsm {
 namespace {
@@ -241,7 +241,7 @@ TEST(Gltf, JointIndexPastTheSkinIsRejected) {
 // ---- Export: write_glb, read back with load_gltf ------------------------------------
 
 const body::Body& mannequin() {
-  static const body::Body b = body::make_mannequin();
+  static const body::Body b = sample::make_mannequin();
   return b;
 }
 

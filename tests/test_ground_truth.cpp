@@ -12,18 +12,18 @@
 #include <map>
 #include <random>
 
-#include "body/mannequin.h"
+#include "base/error.h"
 #include "body/skeleton.h"
-#include "cloth/tshirt.h"
 #include "dataset/pose_sampler.h"
 #include "embed/methods.h"
-#include "error.h"
-#include "kdsm_fixture.h"
-#include "sim/collision_body.h"
+#include "sample/mannequin.h"
+#include "sample/tshirt.h"
 #include "sim/colliders.h"
+#include "sim/collision_body.h"
 #include "sim/delta_mush.h"
 #include "sim/ground_truth.h"
 #include "sim/piercing.h"
+#include "tests/kdsm_fixture.h"
 
 namespace kdsm {
 namespace {
@@ -128,14 +128,14 @@ TEST(Piercing, TheGridCountsWhatBruteForceCounts) {
 }
 
 const body::Body& mannequin() {
-  static const body::Body b = body::make_mannequin();
+  static const body::Body b = sample::make_mannequin();
   return b;
 }
 
 // The sample shirt at a coarse spacing (~1.3k vertices) on a coarser collision body, with
 // a shorter drive and settle cap than the defaults, so a pose costs a few seconds.
 struct Coarse {
-  cloth::Tshirt shirt;
+  sample::Tshirt shirt;
   sim::CollisionBody proxy;
   sim::GroundTruthConfig config;
   std::unique_ptr<sim::GroundTruthRig> rig;
@@ -145,10 +145,10 @@ struct Coarse {
 const Coarse& coarse_rig() {
   static const Coarse c = [] {
     Coarse x;
-    cloth::TshirtConfig tc;
+    sample::TshirtConfig tc;
     tc.spacing = 0.035;
     x.shirt_offset = tc.offset;
-    x.shirt = cloth::make_tshirt(tc, mannequin());
+    x.shirt = sample::make_tshirt(tc, mannequin());
     x.config.collision.triangles = 8000;
     // At a third of the default budget an aspect limit of 5 costs accuracy (body vertices up
     // to 4.5 mm off the decimated surface); 8 keeps it within 2 mm.
@@ -473,7 +473,7 @@ TEST(GroundTruth, SameBytesForAnyThreadCount) {
 // the sanitizers.
 TEST(SampleGroundTruth, TwentySampledPosesHangCleanly) {
   const body::Body& body = mannequin();
-  const cloth::Tshirt shirt = cloth::make_tshirt_cached({}, body, cloth::shirt_cache_dir());
+  const sample::Tshirt shirt = sample::make_tshirt_cached({}, body, sample::shirt_cache_dir());
   const sim::GroundTruthConfig config;
   const sim::GroundTruthRig rig(body, shirt.vertices, shirt.triangles, config);
   dataset::PoseSampler sampler(body.skeleton, 1);

@@ -9,25 +9,25 @@
 #include <cmath>
 #include <map>
 
+#include "base/error.h"
 #include "cloth/drape.h"
-#include "cloth/tshirt.h"
 #include "dataset/pose_sampler.h"
 #include "embed/embed.h"
 #include "embed/hybrid.h"
 #include "embed/method2.h"
 #include "embed/methods.h"
-#include "error.h"
-#include "kdsm_fixture.h"
-#include "kernels.h"
-#include "lbs.h"
+#include "kernels/kernels.h"
+#include "kernels/lbs.h"
+#include "sample/tshirt.h"
+#include "tests/kdsm_fixture.h"
 
 namespace kdsm {
 namespace {
 
 // The sample KDSM and the plain offset shirt (no ease: the one the old drape was made for;
 // tests/test_drape.cpp), `count` sampled poses and their drapes.
-cloth::TshirtConfig plain_shirt() {
-  cloth::TshirtConfig c;
+sample::TshirtConfig plain_shirt() {
+  sample::TshirtConfig c;
   c.hem_ease = c.sleeve_ease = 0;
   return c;
 }
@@ -44,11 +44,11 @@ kernels::LbsKernel& set_up(kernels::Kernels& cpu, const build::Kdsm& k) {
 
 struct SamplePoses {
   const build::Kdsm& k = test::mannequin_kdsm_model();
-  const cloth::Tshirt shirt;
+  const sample::Tshirt shirt;
   std::vector<body::Pose> poses;
   std::vector<std::vector<float>> gt;
-  SamplePoses(uint64_t seed, size_t count, const cloth::TshirtConfig& config = plain_shirt())
-      : shirt(cloth::make_tshirt(config, k.body)) {
+  SamplePoses(uint64_t seed, size_t count, const sample::TshirtConfig& config = plain_shirt())
+      : shirt(sample::make_tshirt(config, k.body)) {
     const cloth::DrapeRig drape(k, shirt.vertices, shirt.triangles);
     dataset::PoseSampler sampler(k.body.skeleton, seed);
     for (size_t i = 0; i < count; ++i) poses.push_back(sampler.next().pose);
@@ -60,7 +60,7 @@ struct SamplePoses {
 TEST(Hybrid, TableOneShapeOnFiftySamplePoses) {
   const SamplePoses sample(6, 50);
   const build::Kdsm& k = sample.k;
-  const cloth::Tshirt& shirt = sample.shirt;
+  const sample::Tshirt& shirt = sample.shirt;
   const std::vector<body::Pose>& poses = sample.poses;
   const std::vector<std::vector<float>>& gt = sample.gt;
   kernels::Kernels cpu = cpu_kernels(), cot_cpu = cpu_kernels();
@@ -232,7 +232,7 @@ TEST(Hybrid, ABatchOfPosesGivesEachPoseItsOwnResult) {
 // The default (eased) shirt in `kdsm generate`'s first 16 sampled poses (seed 1) and their
 // drapes, shared by the tests below.
 const SamplePoses& eased_sample() {
-  static const SamplePoses s(1, 16, cloth::TshirtConfig{});
+  static const SamplePoses s(1, 16, sample::TshirtConfig{});
   return s;
 }
 

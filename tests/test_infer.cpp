@@ -6,15 +6,15 @@
 
 #include <cmath>
 
+#include "base/error.h"
 #include "cloth/drape.h"
 #include "cloth/pixel_image.h"
-#include "cloth/tshirt.h"
 #include "dataset/pose_sampler.h"
 #include "embed/methods.h"
-#include "error.h"
 #include "eval/volume.h"
-#include "kdsm_fixture.h"
 #include "net/infer.h"
+#include "sample/tshirt.h"
+#include "tests/kdsm_fixture.h"
 
 namespace kdsm {
 namespace {
@@ -28,7 +28,7 @@ const net::DatasetWorld& sample_world() {
   static const net::DatasetWorld w = [] {
     net::DatasetWorld out;
     out.kdsm = test::mannequin_kdsm_model();
-    const cloth::Tshirt shirt = cloth::make_tshirt({}, out.kdsm.body);
+    const sample::Tshirt shirt = sample::make_tshirt({}, out.kdsm.body);
     out.rest_cloth = shirt.vertices;
     out.triangles = shirt.triangles;
     return out;

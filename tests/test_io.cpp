@@ -5,7 +5,7 @@
 #include <cstring>
 #include <fstream>
 
-#include "error.h"
+#include "base/error.h"
 #include "io/atomic_file.h"
 #include "io/npy.h"
 #include "io/ply.h"

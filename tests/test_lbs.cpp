@@ -7,12 +7,12 @@
 #include <cstdlib>
 #include <limits>
 
-#include "error.h"
-#include "kernels.h"
-#include "lbs.h"
-#include "lbs_random.h"
-#include "lbs_vk.h"
-#include "vk_test_env.h"
+#include "base/error.h"
+#include "kernels/kernels.h"
+#include "kernels/lbs.h"
+#include "kernels/lbs_vk.h"
+#include "tests/lbs_random.h"
+#include "tests/vk_test_env.h"
 
 namespace kdsm {
 namespace {

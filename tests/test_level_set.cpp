@@ -4,16 +4,16 @@
 
 #include <filesystem>
 
+#include "base/error.h"
 #include "body/gltf_import.h"
-#include "body/mannequin.h"
-#include "error.h"
 #include "levelset/level_set.h"
+#include "sample/mannequin.h"
 
 namespace kdsm {
 namespace {
 
 const body::Body& mannequin() {
-  static const body::Body b = body::make_mannequin();
+  static const body::Body b = sample::make_mannequin();
   return b;
 }
 
@@ -29,7 +29,7 @@ TEST(LevelSet, MannequinMatchesItsImplicitInTheBandWithTheRightSign) {
   for (int k = 0; k < g.dims.z(); ++k) {
     for (int j = 0; j < g.dims.y(); ++j) {
       for (int i = 0; i < g.dims.x(); ++i) {
-        const double exact = body::mannequin_distance(g.node(i, j, k));
+        const double exact = sample::mannequin_distance(g.node(i, j, k));
         const double phi = g.at(i, j, k);
         // The mesh lies within ~0.5 mm of the implicit: only nodes nearer than 2 mm can
         // legitimately differ in sign.
@@ -141,7 +141,7 @@ namespace {
 
 // Small holes and a self-intersecting extra piece must not flip the sign away from them.
 TEST(LevelSet, SurvivesSmallHolesAndSelfIntersections) {
-  body::Body b = body::make_mannequin({0.01, 4});
+  body::Body b = sample::make_mannequin({0.01, 4});
   // Punch holes: drop every triangle within 1.5 cm of two points on the chest and back.
   std::vector<uint32_t> kept;
   const Eigen::Vector3d holes[2] = {{0.0, 1.25, 0.105}, {0.05, 1.15, -0.10}};
@@ -187,7 +187,7 @@ TEST(LevelSet, SurvivesSmallHolesAndSelfIntersections) {
     for (int j = 0; j < g.dims.y(); ++j) {
       for (int i = 0; i < g.dims.x(); ++i) {
         const Eigen::Vector3d p = g.node(i, j, k);
-        const double exact = std::min(body::mannequin_distance(p), box_distance(p));
+        const double exact = std::min(sample::mannequin_distance(p), box_distance(p));
         if (std::abs(exact) < 0.01) continue;
         if ((p - holes[0]).norm() < 0.05 || (p - holes[1]).norm() < 0.05) continue;
         ++checked;

@@ -1,17 +1,17 @@
-// The built-in mannequin (src/body/mannequin.h): a closed, outward-oriented surface on its
+// The built-in mannequin (src/sample/mannequin.h): a closed, outward-oriented surface on its
 // implicit, human proportions, smooth weights, determinism.
 #include <gtest/gtest.h>
 
 #include <map>
 #include <random>
 
-#include "body/mannequin.h"
+#include "sample/mannequin.h"
 
 namespace kdsm {
 namespace {
 
 const body::Body& mannequin() {
-  static const body::Body b = body::make_mannequin();
+  static const body::Body b = sample::make_mannequin();
   return b;
 }
 
@@ -62,7 +62,7 @@ TEST(Mannequin, VerticesLieOnTheImplicit) {
   const body::BodyMesh& m = mannequin().mesh;
   double worst = 0.0;
   for (size_t v = 0; v < m.num_vertices(); ++v) {
-    worst = std::max(worst, std::abs(body::mannequin_distance(vertex(m, v))));
+    worst = std::max(worst, std::abs(sample::mannequin_distance(vertex(m, v))));
   }
   EXPECT_LT(worst, 2e-4);  // float storage of a vertex is ~1e-7 m; projection converges
 }
@@ -75,19 +75,19 @@ TEST(Mannequin, ImplicitDistanceAgreesWithTheMesh) {
   std::mt19937_64 rng(3);
   std::uniform_int_distribution<size_t> pick(0, m.num_vertices() - 1);
   std::uniform_real_distribution<double> offset(-0.04, 0.04);
-  const double h = 0.01, slack = body::kMannequinBlend / 4 + 1e-3;
+  const double h = 0.01, slack = sample::kMannequinBlend / 4 + 1e-3;
   for (int trial = 0; trial < 300; ++trial) {
     const Eigen::Vector3d p = vertex(m, pick(rng)) + Eigen::Vector3d(offset(rng), offset(rng), offset(rng));
-    const double phi = body::mannequin_distance(p);
+    const double phi = sample::mannequin_distance(p);
     double nearest = INFINITY;
     for (size_t v = 0; v < m.num_vertices(); ++v) nearest = std::min(nearest, (vertex(m, v) - p).norm());
     ASSERT_LE(std::abs(phi), nearest + slack) << p.transpose();
     ASSERT_LE(nearest, std::abs(phi) + h + slack) << p.transpose();
   }
   // Sign: the spine is inside, a point beside the hip and one above the head outside.
-  EXPECT_LT(body::mannequin_distance({0, 1.2, 0}), -0.03);
-  EXPECT_GT(body::mannequin_distance({0.5, 1.0, 0}), 0.1);
-  EXPECT_GT(body::mannequin_distance({0, 1.9, 0}), 0.1);
+  EXPECT_LT(sample::mannequin_distance({0, 1.2, 0}), -0.03);
+  EXPECT_GT(sample::mannequin_distance({0.5, 1.0, 0}), 0.1);
+  EXPECT_GT(sample::mannequin_distance({0, 1.9, 0}), 0.1);
 }
 
 TEST(Mannequin, WeightsAreSmoothAndSumToOne) {
@@ -119,14 +119,14 @@ TEST(Mannequin, WeightsAreSmoothAndSumToOne) {
   const int hand = mannequin().skeleton.find("LeftHand");
   uint32_t j[4];
   float w[4];
-  body::mannequin_weights({0.80, 1.45, 0}, 4, j, w);
+  sample::mannequin_weights({0.80, 1.45, 0}, 4, j, w);
   EXPECT_EQ(int(j[0]), hand);
   EXPECT_GT(w[0], 0.5f);
 }
 
 TEST(Mannequin, IsDeterministic) {
-  const body::Body a = body::make_mannequin({0.02, 4});
-  const body::Body b = body::make_mannequin({0.02, 4});
+  const body::Body a = sample::make_mannequin({0.02, 4});
+  const body::Body b = sample::make_mannequin({0.02, 4});
   EXPECT_EQ(a.mesh.vertices, b.mesh.vertices);
   EXPECT_EQ(a.mesh.triangles, b.mesh.triangles);
   EXPECT_EQ(a.mesh.weights, b.mesh.weights);

@@ -13,10 +13,10 @@
 #include <functional>
 #include <random>
 
-#include "body/mannequin.h"
-#include "error.h"
+#include "base/error.h"
 #include "io/mesh_render.h"
 #include "io/png.h"
+#include "sample/mannequin.h"
 
 namespace kdsm {
 namespace {
@@ -453,7 +453,7 @@ uint32_t be32(const std::string& s, size_t at) {
 // than deep, and a 150k-triangle body renders quickly (timing printed, not asserted). With
 // KDSM_TEST_RENDER_DIR set, the PNG is kept there to look at.
 TEST(MeshRender, MannequinFrontAndLeft) {
-  const body::Body body = body::make_mannequin();
+  const body::Body body = sample::make_mannequin();
   const RenderMesh m{body.mesh.vertices, body.mesh.triangles, {205, 180, 150}};
   const RenderSettings s{512, 0.05};
   const auto t0 = std::chrono::steady_clock::now();

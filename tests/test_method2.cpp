@@ -9,10 +9,10 @@
 #include <cmath>
 #include <map>
 
-#include "body/mannequin.h"
-#include "cloth/tshirt.h"
 #include "dataset/pose_sampler.h"
 #include "embed/method2.h"
+#include "sample/mannequin.h"
+#include "sample/tshirt.h"
 
 namespace kdsm {
 namespace {
@@ -24,7 +24,7 @@ const kernels::Kernels& cpu() {
 
 struct World {
   body::Body body;
-  cloth::Tshirt shirt;
+  sample::Tshirt shirt;
   embed::SurfaceAnchors anchors;
   std::vector<float> rest_offsets;
 };
@@ -32,11 +32,11 @@ struct World {
 const World& world() {
   static const World w = [] {
     World x;
-    x.body = body::make_mannequin();
+    x.body = sample::make_mannequin();
     // The plain offset shirt (no ease): every vertex 2 cm out, an expectation worked by hand.
-    cloth::TshirtConfig plain;
+    sample::TshirtConfig plain;
     plain.hem_ease = plain.sleeve_ease = 0;
-    x.shirt = cloth::make_tshirt(plain, x.body);
+    x.shirt = sample::make_tshirt(plain, x.body);
     x.anchors = embed::make_anchors(x.body.mesh, x.shirt.vertices);
     x.rest_offsets = embed::uvn_offsets(x.body.mesh, x.body.mesh.vertices, x.anchors, x.shirt.vertices);
     return x;

@@ -8,12 +8,12 @@
 #include <fstream>
 #include <random>
 
-#include "conv_transpose.h"
-#include "error.h"
+#include "base/error.h"
 #include "io/npy.h"
+#include "kernels/conv_transpose.h"
 #include "net/model_file.h"
 #include "net/network.h"
-#include "vk_test_env.h"
+#include "tests/vk_test_env.h"
 #ifdef KDSM_HAVE_TORCH
 #include "net/train.h"
 #endif

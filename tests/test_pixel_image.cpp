@@ -13,15 +13,15 @@
 #include <Eigen/Core>
 
 #include "cloth/pixel_image.h"
-#include "cloth/tshirt.h"
 #include "io/bitmap_font.h"
-#include "kdsm_fixture.h"
+#include "sample/tshirt.h"
+#include "tests/kdsm_fixture.h"
 
 namespace kdsm {
 namespace {
 
 struct Shirt {
-  cloth::Tshirt shirt;
+  sample::Tshirt shirt;
   cloth::PixelMap map;
 };
 
@@ -53,7 +53,7 @@ std::vector<char> clear_of_silhouette(const Shirt& s) {
 const Shirt& shirt() {
   static const Shirt s = [] {
     Shirt x;
-    x.shirt = cloth::make_tshirt({}, body::make_mannequin());
+    x.shirt = sample::make_tshirt({}, sample::make_mannequin());
     x.map = cloth::make_pixel_map(x.shirt.vertices, x.shirt.triangles, 128);
     return x;
   }();

@@ -16,18 +16,18 @@
 #include <set>
 #include <tuple>
 
+#include "base/error.h"
 #include "body/skeleton.h"
 #include "cloth/drape.h"
-#include "cloth/tshirt.h"
 #include "dataset/pose_sampler.h"
 #include "embed/methods.h"
-#include "error.h"
-#include "kdsm_fixture.h"
-#include "kernels.h"
-#include "lbs.h"
-#include "point_in_tet.h"
-#include "point_in_tet_vk.h"
-#include "vk_test_env.h"
+#include "kernels/kernels.h"
+#include "kernels/lbs.h"
+#include "kernels/point_in_tet.h"
+#include "kernels/point_in_tet_vk.h"
+#include "sample/tshirt.h"
+#include "tests/kdsm_fixture.h"
+#include "tests/vk_test_env.h"
 
 namespace kdsm {
 namespace {
@@ -938,7 +938,7 @@ TEST_F(PointInTetConformance, SampleKdsmInSampledPosesMatchesTheCpuOracle) {
 // vertices queried against the deformed sample KDSM on both backends.
 TEST_F(PointInTetConformance, SampleGtClothIn20PosesMatchesTheCpuOracle) {
   const build::Kdsm& k = test::mannequin_kdsm_model();
-  const cloth::Tshirt shirt = cloth::make_tshirt({}, k.body);
+  const sample::Tshirt shirt = sample::make_tshirt({}, k.body);
   const cloth::DrapeRig drape(k, shirt.vertices, shirt.triangles);
   dataset::PoseSampler sampler(k.body.skeleton, 2020);
   std::vector<body::Pose> poses;
@@ -983,7 +983,7 @@ TEST_F(PointInTetConformance, SampleGtClothIn20PosesMatchesTheCpuOracle) {
 // the chunk took one LBS submit and one point-in-tet submit for Method 1.
 TEST_F(PointInTetConformance, ASampleChunkPreparedOnTheDeviceGivesTheSameMethods) {
   const build::Kdsm& k = test::mannequin_kdsm_model();
-  const cloth::Tshirt shirt = cloth::make_tshirt({}, k.body);
+  const sample::Tshirt shirt = sample::make_tshirt({}, k.body);
   const cloth::DrapeRig drape(k, shirt.vertices, shirt.triangles);
   dataset::PoseSampler sampler(k.body.skeleton, 2021);
   std::vector<body::Pose> poses;

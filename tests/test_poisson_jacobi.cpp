@@ -16,19 +16,19 @@
 #include <set>
 #include <random>
 
-#include "body/mannequin.h"
-#include "cloth/tshirt.h"
-#include "error.h"
-#include "kernels.h"
-#include "poisson_jacobi.h"
-#include "poisson_jacobi_vk.h"
-#include "vk_test_env.h"
+#include "base/error.h"
+#include "kernels/kernels.h"
+#include "kernels/poisson_jacobi.h"
+#include "kernels/poisson_jacobi_vk.h"
+#include "sample/mannequin.h"
+#include "sample/tshirt.h"
+#include "tests/vk_test_env.h"
 
 namespace kdsm {
 namespace {
 
 struct Problem {
-  cloth::Tshirt shirt;
+  sample::Tshirt shirt;
   kernels::PoissonJacobiSystem system;
   std::vector<float> x;  // fixed values, free entries 0
 };
@@ -36,7 +36,7 @@ struct Problem {
 // Free patches of `radius` around `patches` random vertices; the fixed vertices carry a
 // smooth field (a few centimetres, like Method 1 − Method 2 corrections).
 Problem make_problem(uint32_t seed, int patches, float radius) {
-  static const cloth::Tshirt shirt = cloth::make_tshirt({}, body::make_mannequin());
+  static const sample::Tshirt shirt = sample::make_tshirt({}, sample::make_mannequin());
   Problem p;
   p.shirt = shirt;
   const size_t nv = shirt.vertices.size() / 3;

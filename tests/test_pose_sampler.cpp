@@ -3,16 +3,16 @@
 
 #include <filesystem>
 
+#include "base/error.h"
 #include "body/gltf_import.h"
-#include "body/mannequin.h"
 #include "dataset/pose_sampler.h"
-#include "error.h"
+#include "sample/mannequin.h"
 
 namespace kdsm {
 namespace {
 
 TEST(PoseSampler, SameSeedSamePosesAndLimitsRespected) {
-  const body::Skeleton s = body::mannequin_skeleton();
+  const body::Skeleton s = sample::mannequin_skeleton();
   dataset::PoseSampler a(s, 7), b(s, 7), c(s, 8);
   bool differs = false;
   for (int i = 0; i < 200; ++i) {
@@ -45,7 +45,7 @@ TEST(PoseSampler, SameSeedSamePosesAndLimitsRespected) {
 }
 
 TEST(PoseSampler, ElbowsBendWithinTheirRangeOnly) {
-  const body::Skeleton s = body::mannequin_skeleton();
+  const body::Skeleton s = sample::mannequin_skeleton();
   dataset::PoseSampler sampler(s, 3);
   double widest = 0.0;
   for (int i = 0; i < 500; ++i) {
@@ -64,7 +64,7 @@ TEST(PoseSampler, ElbowsBendWithinTheirRangeOnly) {
 }
 
 TEST(NetworkInput, RestPoseIsTenIdentitiesAndPosesGiveRotations) {
-  const body::Skeleton s = body::mannequin_skeleton();
+  const body::Skeleton s = sample::mannequin_skeleton();
   const std::array<float, 90> rest = dataset::network_input(s, body::Pose::rest(s));
   for (int j = 0; j < 10; ++j) {
     for (int r = 0; r < 3; ++r) {

@@ -4,10 +4,10 @@
 
 #include <map>
 
-#include "body/mannequin.h"
 #include "levelset/level_set.h"
+#include "sample/mannequin.h"
+#include "tests/kdsm_fixture.h"
 #include "tetmesh/red_green.h"
-#include "kdsm_fixture.h"
 #include "tetmesh/tet_locator.h"
 
 namespace kdsm {

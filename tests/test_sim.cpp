@@ -12,8 +12,8 @@
 #include <map>
 #include <random>
 
-#include "error.h"
-#include "pd_chebyshev.h"
+#include "base/error.h"
+#include "kernels/pd_chebyshev.h"
 #include "sim/cloth_sim.h"
 #include "sim/piercing.h"
 #include "sim/self_collision.h"

@@ -1,8 +1,8 @@
 // Forward kinematics and skinning transforms (src/body/skeleton.h).
 #include <gtest/gtest.h>
 
+#include "base/error.h"
 #include "body/skeleton.h"
-#include "error.h"
 #include "sample/lbs_sample.h"
 
 namespace kdsm {

@@ -3,10 +3,10 @@
 
 #include <algorithm>
 
-#include "body/mannequin.h"
-#include "kdsm_fixture.h"
 #include "levelset/level_set.h"
+#include "sample/mannequin.h"
 #include "skinning/tet_weights.h"
+#include "tests/kdsm_fixture.h"
 #include "tetmesh/red_green.h"
 
 namespace kdsm {
@@ -123,7 +123,7 @@ TEST(TetWeights, LimbsFollowTheirJointsAndTheArmpitBlends) {
 TEST(TetWeights, AShellLeavesTheInteriorHarmonicAndSmoother) {
   // TetWeightsConfig::shell: only −shell < φ < near_distance takes the nearest surface's
   // weights; deeper vertices join the harmonic solve. A coarse KDSM keeps it quick.
-  const body::Body body = body::make_mannequin();
+  const body::Body body = sample::make_mannequin();
   levelset::LevelSetConfig lc;
   lc.spacing = 0.02;
   lc.thickness = 0.06;

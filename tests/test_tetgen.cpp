@@ -4,9 +4,9 @@
 
 #include <map>
 
-#include "body/mannequin.h"
-#include "kdsm_fixture.h"
 #include "levelset/level_set.h"
+#include "sample/mannequin.h"
+#include "tests/kdsm_fixture.h"
 #include "tetmesh/tet_locator.h"
 #include "tetmesh/tetgen_mesher.h"
 
@@ -14,7 +14,7 @@ namespace kdsm {
 namespace {
 
 TEST(Tetgen, MeshesTheThickenedRegionValidly) {
-  const body::Body body = body::make_mannequin();
+  const body::Body body = sample::make_mannequin();
   const levelset::LevelSet ls = levelset::run_level_set({}, body);
   tetmesh::TetgenConfig config;
   config.surface_spacing = 0.04;

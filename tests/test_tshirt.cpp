@@ -1,4 +1,4 @@
-// The sample T-shirt (src/cloth/tshirt.h) on the mannequin and ybot: a manifold tube with
+// The sample T-shirt (src/sample/tshirt.h) on the mannequin and ybot: a manifold tube with
 // four boundary loops, well-shaped triangles, inside the KDSM and outside the body.
 #include <gtest/gtest.h>
 
@@ -9,11 +9,11 @@
 #include <unistd.h>
 #include <map>
 
+#include "base/error.h"
 #include "body/gltf_import.h"
 #include "body/skeleton.h"
-#include "error.h"
-#include "cloth/tshirt.h"
-#include "kdsm_fixture.h"
+#include "sample/tshirt.h"
+#include "tests/kdsm_fixture.h"
 #include "tetmesh/tet_locator.h"
 
 namespace kdsm {
@@ -25,7 +25,7 @@ struct Shape {
   double fraction_below_20deg = 0;  // triangles whose smallest angle is under 20°
 };
 
-Shape shape(const cloth::Tshirt& s) {
+Shape shape(const sample::Tshirt& s) {
   Shape out;
   std::map<std::pair<uint32_t, uint32_t>, int> edges;
   for (size_t f = 0; f < s.triangles.size(); f += 3) {
@@ -58,7 +58,7 @@ Shape shape(const cloth::Tshirt& s) {
 // alone: the KDSM's tets, where a test needs them, are the run's sample KDSM
 // (test::mannequin_kdsm_model), not built again here.
 const body::Body& mannequin() {
-  static const body::Body b = body::make_mannequin();
+  static const body::Body b = sample::make_mannequin();
   return b;
 }
 
@@ -68,13 +68,13 @@ const levelset::LevelSet& mannequin_level_set() {
   return ls;
 }
 
-const cloth::Tshirt& default_shirt() {
-  static const cloth::Tshirt s = cloth::make_tshirt({}, mannequin());
+const sample::Tshirt& default_shirt() {
+  static const sample::Tshirt s = sample::make_tshirt({}, mannequin());
   return s;
 }
 
 TEST(Tshirt, MannequinShirtIsAManifoldTubeWithFourOpenings) {
-  const cloth::Tshirt& s = default_shirt();
+  const sample::Tshirt& s = default_shirt();
   const levelset::LevelSet& ls = mannequin_level_set();
   const Shape sh = shape(s);
   std::printf("mannequin shirt: %zu vertices, %zu triangles, %zu loops, min angle %.1f°, %.2f%% "
@@ -112,9 +112,9 @@ TEST(Tshirt, EaseLoosensTheHemAndTheSleeves) {
   const Eigen::Vector3d up = (joint("Neck") - joint("Hips")).normalized();
   const double shoulder = 0.5 * (joint("LeftArm") + joint("RightArm")).dot(up), waist = joint("Hips").dot(up);
   for (const bool eased : {true, false}) {
-    cloth::TshirtConfig c;
+    sample::TshirtConfig c;
     if (!eased) c.hem_ease = c.sleeve_ease = 0;
-    const cloth::Tshirt s = eased ? default_shirt() : cloth::make_tshirt(c, mannequin());
+    const sample::Tshirt s = eased ? default_shirt() : sample::make_tshirt(c, mannequin());
     double chest = 0, hem = 0, sleeve = 0;
     int n_chest = 0, n_hem = 0, n_sleeve = 0;
     for (size_t v = 0; v < s.vertices.size() / 3; ++v) {
@@ -139,16 +139,16 @@ TEST(Tshirt, EaseLoosensTheHemAndTheSleeves) {
     EXPECT_NEAR(hem, c.offset + c.hem_ease, tol);
     EXPECT_NEAR(sleeve, c.offset + c.sleeve_ease, tol);
   }
-  cloth::TshirtConfig bad;
+  sample::TshirtConfig bad;
   bad.hem_ease = -0.01;
-  EXPECT_THROW(cloth::make_tshirt(bad, mannequin()), Error);
+  EXPECT_THROW(sample::make_tshirt(bad, mannequin()), Error);
 }
 
 TEST(Tshirt, YbotShirtHasFourOpeningsToo) {
   const std::filesystem::path ybot =
       std::filesystem::path(__FILE__).parent_path() / ".." / ".." / "shared" / "assets" / "ybot.glb";
   if (!std::filesystem::exists(ybot)) GTEST_SKIP() << "../shared/assets/ybot.glb not found";
-  const cloth::Tshirt s = cloth::make_tshirt({}, body::load_gltf(ybot));
+  const sample::Tshirt s = sample::make_tshirt({}, body::load_gltf(ybot));
   const Shape sh = shape(s);
   std::printf("ybot shirt: %zu vertices, %zu loops, min angle %.1f°, %.2f%% under 20°\n",
               s.vertices.size() / 3, s.boundary_loops.size(), sh.min_angle_deg, 100 * sh.fraction_below_20deg);
@@ -175,15 +175,15 @@ TEST(Tshirt, CacheGivesTheSameShirtAndRemakesWhatChanged) {
   const fs::path dir = fs::temp_directory_path() / ("kdsm_shirt_cache_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   const body::Body& body = mannequin();
-  cloth::TshirtConfig config;
+  sample::TshirtConfig config;
   config.spacing = 0.03;  // coarse: this test is about the cache
-  const cloth::Tshirt fresh = cloth::make_tshirt(config, body);
-  auto same = [](const cloth::Tshirt& a, const cloth::Tshirt& b) {
+  const sample::Tshirt fresh = sample::make_tshirt(config, body);
+  auto same = [](const sample::Tshirt& a, const sample::Tshirt& b) {
     return a.vertices.size() == b.vertices.size() && a.triangles == b.triangles &&
            a.boundary_loops == b.boundary_loops &&
            std::memcmp(a.vertices.data(), b.vertices.data(), a.vertices.size() * sizeof(float)) == 0;
   };
-  EXPECT_TRUE(same(cloth::make_tshirt_cached(config, body, dir.string()), fresh));
+  EXPECT_TRUE(same(sample::make_tshirt_cached(config, body, dir.string()), fresh));
   std::vector<fs::path> files;
   for (const auto& e : fs::directory_iterator(dir)) files.push_back(e.path());
   ASSERT_EQ(files.size(), 1u);  // no .part left behind
@@ -191,7 +191,7 @@ TEST(Tshirt, CacheGivesTheSameShirtAndRemakesWhatChanged) {
   // Read back: change the stored file's time to see that it is not rewritten.
   const auto stamp = fs::last_write_time(files[0]) - std::chrono::hours(1);
   fs::last_write_time(files[0], stamp);
-  EXPECT_TRUE(same(cloth::make_tshirt_cached(config, body, dir.string()), fresh));
+  EXPECT_TRUE(same(sample::make_tshirt_cached(config, body, dir.string()), fresh));
   EXPECT_EQ(fs::last_write_time(files[0]), stamp);
   // A flipped byte in the stored vertices: the checksum refuses it and the shirt is remade.
   {
@@ -201,26 +201,26 @@ TEST(Tshirt, CacheGivesTheSameShirtAndRemakesWhatChanged) {
     f.seekp(40);
     f.put(char(c ^ 0xff));
   }
-  EXPECT_TRUE(same(cloth::make_tshirt_cached(config, body, dir.string()), fresh));
+  EXPECT_TRUE(same(sample::make_tshirt_cached(config, body, dir.string()), fresh));
   EXPECT_NE(fs::last_write_time(files[0]), stamp);
   // Another offset, or a moved body vertex: another key, another shirt.
-  cloth::TshirtConfig looser = config;
+  sample::TshirtConfig looser = config;
   looser.offset = 0.03;
-  const cloth::Tshirt other = cloth::make_tshirt_cached(looser, body, dir.string());
+  const sample::Tshirt other = sample::make_tshirt_cached(looser, body, dir.string());
   EXPECT_FALSE(same(other, fresh));
   body::Body moved = body;
   moved.mesh.vertices[0] += 1e-4f;
-  cloth::make_tshirt_cached(config, moved, dir.string());
+  sample::make_tshirt_cached(config, moved, dir.string());
   size_t count = 0;
   for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir)) ++count;
   EXPECT_EQ(count, 3u);
   // No folder: no cache, the same shirt.
-  EXPECT_TRUE(same(cloth::make_tshirt_cached(config, body, ""), fresh));
+  EXPECT_TRUE(same(sample::make_tshirt_cached(config, body, ""), fresh));
   fs::remove_all(dir);
 }
 
 TEST(PixelMap, SidesFollowTheNormalAndPixelsStayInTheImage) {
-  const cloth::Tshirt& s = default_shirt();
+  const sample::Tshirt& s = default_shirt();
   const cloth::PixelMap map = cloth::make_pixel_map(s.vertices, s.triangles, 128, 2.0f);
   size_t front = 0;
   for (size_t v = 0; v < map.side.size(); ++v) {

@@ -6,14 +6,14 @@
 #include <cstdlib>
 #include <numeric>
 
-#include "devices.h"
-#include "error.h"
-#include "kernels.h"
-#include "lbs_random.h"
-#include "vk/buffer.h"
-#include "vk/command_stream.h"
-#include "vk/context.h"
-#include "vk_test_env.h"
+#include "base/error.h"
+#include "kernels/devices.h"
+#include "kernels/kernels.h"
+#include "kernels/vk/buffer.h"
+#include "kernels/vk/command_stream.h"
+#include "kernels/vk/context.h"
+#include "tests/lbs_random.h"
+#include "tests/vk_test_env.h"
 
 namespace kdsm {
 namespace {

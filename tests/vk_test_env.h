@@ -6,9 +6,9 @@
 
 #include <string>
 
-#include "error.h"
-#include "test_policy.h"
-#include "vk/context.h"
+#include "base/error.h"
+#include "kernels/vk/context.h"
+#include "tests/test_policy.h"
 
 namespace kdsm::test {
 

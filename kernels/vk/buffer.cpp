@@ -1,9 +1,9 @@
-#include "buffer.h"
+#include "kernels/vk/buffer.h"
 
 #include <utility>
 
-#include "check.h"
-#include "context.h"
+#include "kernels/vk/check.h"
+#include "kernels/vk/context.h"
 
 namespace kdsm::vk {
 

@@ -7,7 +7,7 @@
 
 #include <cstddef>
 
-#include "device_array.h"
+#include "kernels/device_array.h"
 
 namespace kdsm::vk {
 

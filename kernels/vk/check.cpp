@@ -1,11 +1,11 @@
-#include "check.h"
+#include "kernels/vk/check.h"
 
 #include <atomic>
 #include <cstdlib>
 #include <cstring>
 #include <string>
 
-#include "../error.h"
+#include "base/error.h"
 
 namespace kdsm::vk {
 

@@ -1,11 +1,11 @@
-#include "command_stream.h"
+#include "kernels/vk/command_stream.h"
 
 #include <cstring>
 
-#include "../error.h"
-#include "check.h"
-#include "context.h"
-#include "pipeline.h"
+#include "base/error.h"
+#include "kernels/vk/check.h"
+#include "kernels/vk/context.h"
+#include "kernels/vk/pipeline.h"
 
 namespace kdsm::vk {
 namespace {

@@ -19,8 +19,8 @@
 #include <deque>
 #include <vector>
 
-#include "buffer.h"
-#include "kernel_tally.h"
+#include "kernels/kernel_tally.h"
+#include "kernels/vk/buffer.h"
 
 namespace kdsm::vk {
 

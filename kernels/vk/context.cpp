@@ -1,4 +1,4 @@
-#include "context.h"
+#include "kernels/vk/context.h"
 
 #include <algorithm>
 #include <cstdio>
@@ -8,8 +8,8 @@
 #include <optional>
 #include <utility>
 
-#include "../error.h"
-#include "check.h"
+#include "base/error.h"
+#include "kernels/vk/check.h"
 
 namespace kdsm::vk {
 namespace {

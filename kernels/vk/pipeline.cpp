@@ -1,11 +1,11 @@
-#include "pipeline.h"
+#include "kernels/vk/pipeline.h"
 
 #include <algorithm>
 #include <string>
 
-#include "../error.h"
-#include "check.h"
-#include "context.h"
+#include "base/error.h"
+#include "kernels/vk/check.h"
+#include "kernels/vk/context.h"
 
 namespace kdsm::vk {
 

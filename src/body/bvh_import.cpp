@@ -6,7 +6,8 @@
 #include <fstream>
 #include <sstream>
 
-#include "error.h"
+#include "base/error.h"
+#include "base/text.h"
 #include "body/skeleton.h"
 
 namespace kdsm::body {

@@ -17,7 +17,7 @@
 #include <cstring>
 #include <limits>
 
-#include "error.h"
+#include "base/error.h"
 #include "io/atomic_file.h"
 
 namespace kdsm::body {

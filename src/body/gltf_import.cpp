@@ -13,7 +13,8 @@
 #include <numeric>
 #include <set>
 
-#include "error.h"
+#include "base/error.h"
+#include "base/text.h"
 
 namespace kdsm::body {
 namespace {

@@ -14,7 +14,7 @@
 #include <mutex>
 #include <utility>
 
-#include "error.h"
+#include "base/error.h"
 
 namespace kdsm::body {
 

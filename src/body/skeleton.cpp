@@ -2,7 +2,7 @@
 
 #include <unordered_set>
 
-#include "error.h"
+#include "base/error.h"
 
 namespace kdsm::body {
 

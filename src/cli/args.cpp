@@ -3,7 +3,7 @@
 #include <cstdlib>
 #include <sstream>
 
-#include "error.h"
+#include "base/error.h"
 
 namespace kdsm::cli {
 namespace {

@@ -2,12 +2,12 @@
 #include <cstdio>
 #include <filesystem>
 
+#include "base/error.h"
 #include "body/gltf_import.h"
 #include "cli/commands.h"
 #include "embed/method2.h"
-#include "error.h"
 #include "io/ply.h"
-#include "kernels.h"
+#include "kernels/kernels.h"
 
 namespace kdsm::cli {
 

@@ -8,20 +8,20 @@
 #include <random>
 #include <sstream>
 
+#include "base/error.h"
 #include "body/bvh_import.h"
 #include "body/gltf_import.h"
-#include "body/mannequin.h"
 #include "cli/commands.h"
+#include "dataset/manifest.h"
 #include "dataset/pose_sampler.h"
-#include "error.h"
 #include "io/atomic_file.h"
 #include "io/json_write.h"
+#include "io/npy.h"
 #include "io/ply.h"
 #include "io/vtu.h"
-#include "dataset/manifest.h"
-#include "io/npy.h"
 #include "kdsm/build.h"
 #include "kdsm/cloth_reach.h"
+#include "sample/mannequin.h"
 
 namespace kdsm::cli {
 
@@ -285,7 +285,7 @@ int run_build(Args& args) {
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     std::fprintf(stderr, "[%6.1f s] %s\n", s, line.c_str());
   };
-  const body::Body body = sample ? body::make_mannequin() : body::load_gltf(*body_file);
+  const body::Body body = sample ? sample::make_mannequin() : body::load_gltf(*body_file);
   progress("body: " + body.source + ", " + std::to_string(body.skeleton.size()) + " joints, " +
            std::to_string(body.mesh.num_vertices()) + " vertices");
 

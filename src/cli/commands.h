@@ -2,7 +2,7 @@
 // The kdsm subcommands. Each takes its arguments (after the subcommand name), prints
 // what it did and returns the process exit code; errors are thrown as kdsm::Error.
 #include "cli/args.h"
-#include "kernels.h"
+#include "kernels/kernels.h"
 
 namespace kdsm::cli {
 

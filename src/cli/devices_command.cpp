@@ -1,7 +1,7 @@
 #include <cstdio>
 
 #include "cli/commands.h"
-#include "devices.h"
+#include "kernels/devices.h"
 
 namespace kdsm::cli {
 

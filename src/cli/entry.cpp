@@ -5,7 +5,7 @@
 #include <cstdio>
 #include <exception>
 
-#include "error.h"
+#include "base/error.h"
 
 namespace kdsm::cli {
 

@@ -3,8 +3,8 @@
 #include <cstdio>
 #include <filesystem>
 
+#include "base/error.h"
 #include "cli/commands.h"
-#include "error.h"
 #include "eval/evaluate.h"
 
 namespace kdsm::cli {

@@ -8,23 +8,23 @@
 #include <regex>
 #include <sstream>
 
+#include "base/error.h"
 #include "body/bvh_import.h"
 #include "body/gltf_import.h"
-#include "body/mannequin.h"
 #include "cli/commands.h"
 #include "cli/ground_truth_source.h"
 #include "cli/progress.h"
 #include "cloth/cloth_import.h"
-#include "cloth/tshirt.h"
 #include "dataset/generate.h"
 #include "dataset/generate_inputs.h"
 #include "dataset/pose_sampler.h"
 #include "dataset/stage_table.h"
-#include "error.h"
 #include "io/mesh_io.h"
 #include "io/npy.h"
 #include "io/ply.h"
 #include "kdsm/build.h"
+#include "sample/mannequin.h"
+#include "sample/tshirt.h"
 
 namespace kdsm::cli {
 namespace fs = std::filesystem;

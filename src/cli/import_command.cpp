@@ -4,9 +4,9 @@
 #include <filesystem>
 #include <sstream>
 
+#include "base/error.h"
 #include "cli/commands.h"
 #include "cloth/cloth_import.h"
-#include "error.h"
 #include "io/atomic_file.h"
 #include "io/json_write.h"
 #include "io/mesh_io.h"

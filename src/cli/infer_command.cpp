@@ -7,13 +7,13 @@
 
 #include <nlohmann/json.hpp>
 
+#include "base/error.h"
 #include "body/bvh_import.h"
 #include "cli/commands.h"
 #include "cli/progress.h"
 #include "dataset/pose_sampler.h"
 #include "dataset/stage_table.h"
 #include "embed/method2.h"
-#include "error.h"
 #include "io/atomic_file.h"
 #include "io/json_write.h"
 #include "io/npy.h"

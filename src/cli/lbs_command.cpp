@@ -7,11 +7,11 @@
 
 #include <unistd.h>
 
+#include "base/error.h"
 #include "cli/commands.h"
-#include "error.h"
 #include "io/npy.h"
 #include "io/ply.h"
-#include "kernels.h"
+#include "kernels/kernels.h"
 #include "sample/lbs_sample.h"
 
 namespace kdsm::cli {

@@ -5,9 +5,9 @@
 #include <string>
 #include <vector>
 
+#include "base/error.h"
 #include "cli/commands.h"
 #include "cli/entry.h"
-#include "error.h"
 
 #ifndef KDSM_VERSION
 #define KDSM_VERSION "unknown"

@@ -4,21 +4,21 @@
 #include <cstdio>
 #include <filesystem>
 
-#include "body/mannequin.h"
+#include "base/error.h"
 #include "cli/commands.h"
+#include "cli/ground_truth_source.h"
 #include "cli/progress.h"
 #include "cloth/pixel_image.h"
 #include "cloth/pixel_map.h"
-#include "cloth/tshirt.h"
 #include "dataset/pose_sampler.h"
 #include "embed/methods.h"
-#include "error.h"
 #include "io/atomic_file.h"
 #include "io/bitmap_font.h"
 #include "io/mesh_render.h"
 #include "io/png.h"
 #include "kdsm/build.h"
-#include "cli/ground_truth_source.h"
+#include "sample/mannequin.h"
+#include "sample/tshirt.h"
 
 namespace kdsm::cli {
 
@@ -43,7 +43,7 @@ namespace {
 
 // The three methods' d of one pose as pixel images, stacked, one scale, labelled.
 void write_d_views(const std::filesystem::path& path, const cloth::PixelMap& map,
-                   const cloth::Tshirt& shirt, const embed::PoseMethods& m) {
+                   const sample::Tshirt& shirt, const embed::PoseMethods& m) {
   const std::vector<float>* d[3] = {&m.method1.d, &m.method2.d, &m.hybrid.d};
   const char* names[3] = {"method 1", "method 2", "hybrid"};
   float range = 0;
@@ -75,7 +75,7 @@ void write_d_views(const std::filesystem::path& path, const cloth::PixelMap& map
 
 // The cloth coloured by hybrid state, front and back, with a legend of the four colours.
 void write_state_views(const std::filesystem::path& path, std::span<const float> cloth,
-                       const cloth::Tshirt& shirt, std::span<const float> colours,
+                       const sample::Tshirt& shirt, std::span<const float> colours,
                        const float (&palette)[4][3]) {
   const io::RenderMesh mesh[] = {{cloth, shirt.triangles, {200, 200, 200}, colours}};
   uint32_t w[2], h[2];
@@ -127,14 +127,14 @@ int run_methods(Args& args) {
   if (!kernels.notice.empty() && !quiet) std::fprintf(stderr, "%s\n", kernels.notice.c_str());
   const build::Kdsm kdsm = kdsm_file ? build::read_kdsm(*kdsm_file)
                                      : build::run_build(build::BuildConfig::defaults(),
-                                                        body::make_mannequin(), nullptr);
+                                                        sample::make_mannequin(), nullptr);
   if (kdsm.body.source != "mannequin") {
     throw Error("methods", ErrorKind::kUnsupported,
                 (kdsm_file ? *kdsm_file : std::string("the KDSM")) +
                     ": kdsm methods runs on the sample (a KDSM built from the mannequin); this "
                     "one was built from " + kdsm.body.source);
   }
-  const cloth::Tshirt shirt = cloth::make_tshirt_cached({}, kdsm.body, cloth::shirt_cache_dir());
+  const sample::Tshirt shirt = sample::make_tshirt_cached({}, kdsm.body, sample::shirt_cache_dir());
   const cloth::PixelMap map = cloth::make_pixel_map(shirt.vertices, shirt.triangles, 128);
   dataset::PoseSampler sampler(kdsm.body.skeleton, seed);
   std::vector<body::Pose> poses;

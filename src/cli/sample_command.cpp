@@ -6,23 +6,24 @@
 #include <fstream>
 #include <sstream>
 
+#include "base/error.h"
 #include "body/gltf_export.h"
-#include "body/mannequin.h"
 #include "cli/commands.h"
+#include "cli/ground_truth_source.h"
 #include "cli/progress.h"
 #include "cli/sim_pictures.h"
 #include "cloth/pixel_image.h"
 #include "cloth/pixel_map.h"
-#include "cloth/tshirt.h"
+#include "dataset/manifest.h"
 #include "dataset/pose_sampler.h"
-#include "error.h"
-#include "io/json_write.h"
 #include "io/atomic_file.h"
+#include "io/json_write.h"
+#include "io/mesh_io.h"
 #include "io/mesh_render.h"
 #include "io/npy.h"
-#include "cli/ground_truth_source.h"
-#include "dataset/manifest.h"
 #include "kdsm/build.h"
+#include "sample/mannequin.h"
+#include "sample/tshirt.h"
 #include "sim/ground_truth.h"
 
 namespace kdsm::cli {
@@ -80,7 +81,7 @@ void write_preview(const std::filesystem::path& out, size_t i, const sim::Ground
   char stem[32];
   std::snprintf(stem, sizeof(stem), "gt_%04zu", i);
   const auto triangles = rig.cloth_triangles();
-  cloth::write_obj((out / (std::string(stem) + ".obj")).string(), cloth, triangles, cloth::atlas_uv(map));
+  io::write_obj((out / (std::string(stem) + ".obj")).string(), cloth, triangles, cloth::atlas_uv(map));
   const std::vector<float> body = rig.skin_body(pose);
   const io::RenderMesh meshes[] = {{body, rig.body_triangles(), {205, 205, 205}}, {cloth, triangles, {80, 135, 220}}};
   const io::View views[] = {io::View::kFront, io::View::kLeft};
@@ -109,7 +110,7 @@ int run_sample(Args& args) {
   const int threads = int(args.integer("--threads", 0, 0, 1024));
   const size_t previews = size_t(args.integer("--previews", 4, 0, 1000));
   const bool wrists = args.flag("--wrists");
-  cloth::TshirtConfig shirt_config;
+  sample::TshirtConfig shirt_config;
   shirt_config.spacing = args.real("--shirt-spacing", 100 * shirt_config.spacing, 0.5, 10) / 100;
   const bool quiet = args.flag("--quiet");
   const sim::GroundTruthConfig gt_config = read_simulation_options(args);
@@ -122,7 +123,7 @@ int run_sample(Args& args) {
   };
 
   // Body and KDSM.
-  const body::Body body = body::make_mannequin();
+  const body::Body body = sample::make_mannequin();
   body::write_glb(out / "body.glb", body);
   const build::BuildConfig build_config = build::BuildConfig::defaults();
   build::BuildReport build_report;
@@ -132,9 +133,9 @@ int run_sample(Args& args) {
   write_text(out / "build.json", build::report_json(kdsm, build_report));
 
   // T-shirt and its pixel map.
-  const cloth::Tshirt shirt = cloth::make_tshirt_cached(shirt_config, body, cloth::shirt_cache_dir());
+  const sample::Tshirt shirt = sample::make_tshirt_cached(shirt_config, body, sample::shirt_cache_dir());
   const cloth::PixelMap map = cloth::make_pixel_map(shirt.vertices, shirt.triangles, 128);
-  cloth::write_obj((out / "tshirt.obj").string(), shirt.vertices, shirt.triangles, cloth::atlas_uv(map));
+  io::write_obj((out / "tshirt.obj").string(), shirt.vertices, shirt.triangles, cloth::atlas_uv(map));
   {
     std::vector<float> centred = shirt.vertices;
     Eigen::Vector3f centre = Eigen::Vector3f::Zero();

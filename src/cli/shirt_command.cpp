@@ -2,13 +2,14 @@
 #include <cstdio>
 #include <filesystem>
 
+#include "base/error.h"
 #include "body/gltf_import.h"
-#include "body/mannequin.h"
 #include "cli/commands.h"
 #include "cloth/pixel_image.h"
 #include "cloth/pixel_map.h"
-#include "cloth/tshirt.h"
-#include "error.h"
+#include "io/mesh_io.h"
+#include "sample/mannequin.h"
+#include "sample/tshirt.h"
 
 namespace kdsm::cli {
 
@@ -30,7 +31,7 @@ int run_shirt(Args& args) {
   const bool sample = args.flag("--sample");
   const std::optional<std::string> body_file = args.value("--body");
   const std::optional<std::string> out_dir = args.value("--out");
-  cloth::TshirtConfig config;
+  sample::TshirtConfig config;
   auto centimetres = [&](const char* name, double fallback) {
     const std::optional<std::string> v = args.value(name);
     if (!v) return fallback;
@@ -59,14 +60,14 @@ int run_shirt(Args& args) {
   args.finish();
   if (sample == bool(body_file)) throw Error("cli", ErrorKind::kUsage, "kdsm shirt needs exactly one of --sample and --body FILE");
   if (!out_dir) throw Error("cli", ErrorKind::kUsage, "kdsm shirt needs --out DIR");
-  const body::Body body = sample ? body::make_mannequin() : body::load_gltf(*body_file);
-  const cloth::Tshirt shirt = cloth::make_tshirt(config, body);
+  const body::Body body = sample ? sample::make_mannequin() : body::load_gltf(*body_file);
+  const sample::Tshirt shirt = sample::make_tshirt(config, body);
   const cloth::PixelMap map = cloth::make_pixel_map(shirt.vertices, shirt.triangles, resolution);
   std::error_code ec;
   std::filesystem::create_directories(*out_dir, ec);
   if (ec) throw Error("io", ErrorKind::kIo, "cannot create " + *out_dir + ": " + ec.message());
   const std::string path = (std::filesystem::path(*out_dir) / "tshirt.obj").string();
-  cloth::write_obj(path, shirt.vertices, shirt.triangles, cloth::atlas_uv(map));
+  io::write_obj(path, shirt.vertices, shirt.triangles, cloth::atlas_uv(map));
   // A look at the mapping: the rest positions about the shirt's centre, as pixel images.
   std::vector<float> centred = shirt.vertices;
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();

@@ -7,23 +7,23 @@
 #include <fstream>
 #include <sstream>
 
+#include "base/error.h"
 #include "body/bvh_import.h"
 #include "body/gltf_import.h"
-#include "body/mannequin.h"
 #include "cli/commands.h"
 #include "cli/progress.h"
 #include "cli/sim_pictures.h"
 #include "cloth/cloth_import.h"
-#include "cloth/tshirt.h"
 #include "dataset/manifest.h"
 #include "dataset/pose_sampler.h"
-#include "error.h"
-#include "io/json_write.h"
 #include "io/atomic_file.h"
+#include "io/json_write.h"
 #include "io/mesh_io.h"
 #include "io/npy.h"
 #include "io/ply.h"
 #include "kdsm/build.h"
+#include "sample/mannequin.h"
+#include "sample/tshirt.h"
 #include "sim/ground_truth.h"
 
 namespace kdsm::cli {
@@ -96,7 +96,7 @@ int run_simulate(Args& args) {
   };
 
   // The body and the cloth.
-  const body::Body body = kdsm_arg ? build::read_kdsm(*kdsm_arg).body : body_arg ? body::load_gltf(*body_arg) : body::make_mannequin();
+  const body::Body body = kdsm_arg ? build::read_kdsm(*kdsm_arg).body : body_arg ? body::load_gltf(*body_arg) : sample::make_mannequin();
   std::vector<float> rest;
   std::vector<uint32_t> triangles;
   if (cloth_arg) {
@@ -105,7 +105,7 @@ int run_simulate(Args& args) {
     rest = mesh.vertices;
     triangles = mesh.triangles;
   } else {
-    const cloth::Tshirt shirt = cloth::make_tshirt_cached({}, body, cloth::shirt_cache_dir());
+    const sample::Tshirt shirt = sample::make_tshirt_cached({}, body, sample::shirt_cache_dir());
     rest = shirt.vertices;
     triangles = shirt.triangles;
   }

@@ -9,9 +9,9 @@
 #include <cstring>
 #include <filesystem>
 
+#include "base/error.h"
 #include "cli/commands.h"
 #include "cli/progress.h"
-#include "error.h"
 #ifdef KDSM_HAVE_TORCH
 #include "net/train.h"
 #endif

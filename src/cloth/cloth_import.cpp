@@ -8,7 +8,7 @@
 #include <optional>
 #include <sstream>
 
-#include "error.h"
+#include "base/error.h"
 #include "io/npy.h"
 
 namespace kdsm::cloth {

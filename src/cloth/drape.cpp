@@ -10,10 +10,10 @@
 #include <string>
 #include <tuple>
 
+#include "base/error.h"
 #include "body/closest_point.h"
 #include "body/pose_batch.h"
-#include "error.h"
-#include "lbs.h"
+#include "kernels/lbs.h"
 #include "tetmesh/tet_locator.h"
 
 namespace kdsm::cloth {

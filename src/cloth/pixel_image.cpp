@@ -5,7 +5,7 @@
 #include <cstdio>
 #include <string>
 
-#include "error.h"
+#include "base/error.h"
 #include "io/bitmap_font.h"
 #include "io/png.h"
 

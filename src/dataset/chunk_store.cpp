@@ -1,14 +1,14 @@
 // The run's store: arrays, chunk records, resume (chunk_store.h).
 #include "dataset/chunk_store.h"
 
-#include <zlib.h>
 
 #include <algorithm>
 #include <fstream>
 #include <iterator>
 #include <map>
 
-#include "error.h"
+#include "base/checksum.h"
+#include "base/error.h"
 #include "io/atomic_file.h"
 
 namespace kdsm::dataset {
@@ -37,16 +37,6 @@ void check_output_folder(const fs::path& out, bool resume) {
   }
 }
 
-uint32_t crc_of(std::span<const uint8_t> bytes, uint32_t crc) {
-  // zlib's crc32 takes uInt lengths: feed it in pieces.
-  size_t at = 0;
-  do {
-    const size_t n = std::min<size_t>(bytes.size() - at, size_t(1) << 30);
-    crc = uint32_t(crc32(crc, bytes.data() + at, uInt(n)));
-    at += n;
-  } while (at < bytes.size());
-  return crc;
-}
 
 DatasetArray::DatasetArray(const fs::path& path, size_t rows, std::vector<size_t> row_shape, bool half, bool resume)
     : name_(path.filename().string()),
@@ -57,28 +47,28 @@ DatasetArray::DatasetArray(const fs::path& path, size_t rows, std::vector<size_t
 
 uint32_t DatasetArray::write_rows(size_t first, std::span<const float> values) {
   const std::vector<uint8_t> bytes = file_.write_rows(first, values);
-  const uint32_t crc = crc_of(bytes);
+  const uint32_t crc = crc32_of(bytes);
   count(crc, bytes.size());
   return crc;
 }
 
 void DatasetArray::write_bytes(size_t first, std::span<const uint8_t> bytes) {
   file_.write_bytes(first, bytes);
-  count(crc_of(bytes), bytes.size());
+  count(crc32_of(bytes), bytes.size());
 }
 
 void DatasetArray::count(uint32_t crc, size_t bytes) {
-  data_crc_ = uint32_t(crc32_combine(data_crc_, crc, z_off_t(bytes)));
+  data_crc_ = crc32_join(data_crc_, crc, bytes);
   data_bytes_ += bytes;
 }
 
 DatasetMeta::File DatasetArray::finish(size_t rows) {
   const std::string& h = file_.header_bytes();
-  const uint32_t head = crc_of({reinterpret_cast<const uint8_t*>(h.data()), h.size()});
+  const uint32_t head = crc32_of({reinterpret_cast<const uint8_t*>(h.data()), h.size()});
   std::vector<size_t> shape{rows};
   shape.insert(shape.end(), row_shape_.begin(), row_shape_.end());
   file_.finish();
-  return {name_, dtype(), shape, uint32_t(crc32_combine(head, data_crc_, z_off_t(data_bytes_)))};
+  return {name_, dtype(), shape, crc32_join(head, data_crc_, data_bytes_)};
 }
 
 ChunkStore::ChunkStore(const fs::path& out, const std::string& run_key, size_t rows, const std::vector<Array>& arrays,
@@ -157,7 +147,7 @@ std::optional<ChunkRecord> ChunkStore::finished(size_t c, size_t first, size_t g
   ok &= ended && r.rows.size() == count && crcs.size() == arrays_.size();
   std::vector<uint32_t> chunk_crc(arrays_.size());
   for (size_t a = 0; ok && a < arrays_.size(); ++a) {
-    chunk_crc[a] = crc_of(arrays_[a]->read_rows(first, count));
+    chunk_crc[a] = crc32_of(arrays_[a]->read_rows(first, count));
     ok = crcs.count(arrays_[a]->name()) && crcs[arrays_[a]->name()] == chunk_crc[a];
   }
   if (!ok) {

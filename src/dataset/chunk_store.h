@@ -31,9 +31,6 @@ namespace kdsm::dataset {
 // not resume: what the store checks first, for a caller to check before it loads inputs.
 void check_output_folder(const std::filesystem::path& out, bool resume);
 
-// zlib's CRC-32 of bytes, continuing `crc`.
-uint32_t crc_of(std::span<const uint8_t> bytes, uint32_t crc = 0);
-
 class DatasetArray {
  public:
   // path: the array's final name ("…/d_hybrid.npy"); its rows are written to path.part.

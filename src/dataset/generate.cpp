@@ -18,17 +18,17 @@
 #include <random>
 #include <sstream>
 
+#include "base/error.h"
 #include "cloth/pixel_image.h"
 #include "cloth/pixel_map.h"
-#include "dataset/pose_sampler.h"
-#include "error.h"
-#include "io/atomic_file.h"
-#include "io/json_write.h"
-#include "io/npy.h"
 #include "dataset/chunk_store.h"
 #include "dataset/manifest.h"
 #include "dataset/pose_rows.h"
+#include "dataset/pose_sampler.h"
 #include "dataset/stage_table.h"
+#include "io/atomic_file.h"
+#include "io/json_write.h"
+#include "io/npy.h"
 
 #ifndef KDSM_VERSION
 #define KDSM_VERSION "unknown"

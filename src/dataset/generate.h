@@ -35,11 +35,11 @@
 
 #include "body/body.h"
 #include "dataset/chunk_store.h"  // check_output_folder
-#include "embed/hybrid.h"
 #include "dataset/manifest.h"
+#include "embed/hybrid.h"
 #include "embed/methods.h"
 #include "kdsm/kdsm.h"
-#include "kernels.h"
+#include "kernels/kernels.h"
 
 namespace kdsm::dataset {
 

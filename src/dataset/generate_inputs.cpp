@@ -1,39 +1,33 @@
 // The inputs of `kdsm generate` (generate_inputs.h).
 #include "dataset/generate_inputs.h"
 
-#include <zlib.h>
 
 #include <cstdio>
 #include <map>
 #include <regex>
 
+#include "base/checksum.h"
+#include "base/error.h"
 #include "body/bvh_import.h"
 #include "body/gltf_import.h"
-#include "body/mannequin.h"
 #include "cloth/cloth_import.h"
-#include "cloth/tshirt.h"
 #include "dataset/manifest.h"
 #include "dataset/pose_sampler.h"
-#include "error.h"
 #include "io/json_write.h"
 #include "io/mesh_io.h"
 #include "io/ply.h"
 #include "kdsm/build.h"
+#include "sample/mannequin.h"
+#include "sample/tshirt.h"
 
 namespace kdsm::dataset {
 namespace fs = std::filesystem;
 namespace {
 
-uint32_t crc_floats(std::span<const float> v, uint32_t crc = 0) {
-  return uint32_t(crc32(crc, reinterpret_cast<const Bytef*>(v.data()), uInt(v.size_bytes())));
-}
-uint32_t crc_u32(std::span<const uint32_t> v, uint32_t crc = 0) {
-  return uint32_t(crc32(crc, reinterpret_cast<const Bytef*>(v.data()), uInt(v.size_bytes())));
-}
 
 // The sample KDSM, built at default settings or loaded from `cache` when it was built so.
 build::Kdsm sample_kdsm(const fs::path& cache, const std::function<void(const std::string&)>& say) {
-  const body::Body body = body::make_mannequin();
+  const body::Body body = sample::make_mannequin();
   const build::BuildConfig config = build::BuildConfig::defaults();
   const std::string want = build::settings_json(config, body);
   if (fs::exists(cache)) {
@@ -133,7 +127,7 @@ GenerateInputs::GenerateInputs(const GenerateSources& sources, const fs::path& o
     job.triangles = rest.triangles;
     inputs["cloth"] = s.cloth;
   } else {
-    const cloth::Tshirt shirt = cloth::make_tshirt_cached({}, kdsm_.body, cloth::shirt_cache_dir());
+    const sample::Tshirt shirt = sample::make_tshirt_cached({}, kdsm_.body, sample::shirt_cache_dir());
     job.rest_cloth = shirt.vertices;
     job.triangles = shirt.triangles;
     inputs["cloth"] = "sample T-shirt";
@@ -230,15 +224,15 @@ GenerateInputs::GenerateInputs(const GenerateSources& sources, const fs::path& o
   };
 
   // The inputs' digest: what resume and merge check.
-  uint32_t crc = crc_floats(kdsm_.tets.vertices);
-  crc = crc_u32(kdsm_.tets.tets, crc);
-  crc = crc_floats(kdsm_.weights, crc);
-  crc = crc_floats(job.rest_cloth, crc);
-  crc = crc_u32(job.triangles, crc);
+  uint32_t crc = crc32_of_values<float>(kdsm_.tets.vertices);
+  crc = crc32_of_values<uint32_t>(kdsm_.tets.tets, crc);
+  crc = crc32_of_values<float>(kdsm_.weights, crc);
+  crc = crc32_of_values<float>(job.rest_cloth, crc);
+  crc = crc32_of_values<uint32_t>(job.triangles, crc);
   for (const body::Pose& p : job.poses) {
     for (const Eigen::Quaterniond& q : p.local_rotations) {
       const float v[4] = {float(q.w()), float(q.x()), float(q.y()), float(q.z())};
-      crc = crc_floats(v, crc);
+      crc = crc32_of_values<float>(v, crc);
     }
   }
   job.inputs_key = hex(crc) + " poses=" + std::to_string(total) + " vertices=" + std::to_string(nv) +

@@ -3,8 +3,8 @@
 
 #include <cstdio>
 
+#include "base/error.h"
 #include "cloth/drape.h"
-#include "error.h"
 
 namespace kdsm::dataset {
 

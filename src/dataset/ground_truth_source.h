@@ -10,8 +10,8 @@
 #include <span>
 #include <string>
 
-#include "kernels.h"
 #include "kdsm/kdsm.h"
+#include "kernels/kernels.h"
 #include "sim/ground_truth.h"
 
 namespace kdsm::cloth {

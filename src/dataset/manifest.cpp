@@ -9,7 +9,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "error.h"
+#include "base/error.h"
 #include "io/atomic_file.h"
 #include "io/json_write.h"
 

@@ -8,9 +8,9 @@
 #include <cstring>
 #include <sstream>
 
+#include "base/error.h"
 #include "cloth/pixel_image.h"
 #include "dataset/pose_sampler.h"
-#include "error.h"
 
 namespace kdsm::dataset {
 namespace {

@@ -2,8 +2,8 @@
 
 #include <cmath>
 
+#include "base/error.h"
 #include "body/skeleton.h"
-#include "error.h"
 #include "io/npy.h"
 
 namespace kdsm::dataset {

@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "kernel_tally.h"
+#include "kernels/kernel_tally.h"
 
 namespace kdsm::dataset {
 

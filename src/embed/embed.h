@@ -19,7 +19,7 @@
 #include <span>
 #include <vector>
 
-#include "point_in_tet.h"
+#include "kernels/point_in_tet.h"
 #include "tetmesh/tet_mesh.h"
 
 namespace kdsm::embed {

@@ -5,8 +5,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "base/error.h"
 #include "embed/embed.h"
-#include "error.h"
 
 namespace kdsm::embed {
 namespace {

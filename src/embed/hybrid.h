@@ -27,8 +27,8 @@
 #include <string>
 #include <vector>
 
-#include "point_in_tet.h"
-#include "poisson_jacobi.h"
+#include "kernels/point_in_tet.h"
+#include "kernels/poisson_jacobi.h"
 
 namespace kdsm::embed {
 

@@ -5,7 +5,7 @@
 #include <cmath>
 
 #include "body/closest_point.h"
-#include "lbs.h"
+#include "kernels/lbs.h"
 
 namespace kdsm::embed {
 namespace {

@@ -26,7 +26,7 @@
 #include <vector>
 
 #include "body/body.h"
-#include "kernels.h"
+#include "kernels/kernels.h"
 
 namespace kdsm::embed {
 

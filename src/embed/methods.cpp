@@ -5,8 +5,8 @@
 #include <chrono>
 #include <cmath>
 
-#include "error.h"
-#include "lbs.h"
+#include "base/error.h"
+#include "kernels/lbs.h"
 
 namespace kdsm::embed {
 

@@ -19,7 +19,7 @@
 #include "embed/hybrid.h"
 #include "embed/method2.h"
 #include "kdsm/kdsm.h"
-#include "kernels.h"
+#include "kernels/kernels.h"
 
 namespace kdsm::embed {
 

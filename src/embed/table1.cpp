@@ -4,8 +4,8 @@
 #include <algorithm>
 #include <sstream>
 
+#include "base/error.h"
 #include "embed/methods.h"
-#include "error.h"
 #include "io/json_write.h"
 
 namespace kdsm::embed {

@@ -7,9 +7,9 @@
 #include <cstdio>
 #include <sstream>
 
+#include "base/error.h"
 #include "dataset/pose_sampler.h"
 #include "dataset/stage_table.h"
-#include "error.h"
 #include "eval/volume.h"
 #include "io/atomic_file.h"
 #include "io/bitmap_font.h"

@@ -5,7 +5,7 @@
 #include <map>
 #include <string>
 
-#include "error.h"
+#include "base/error.h"
 
 namespace kdsm::eval {
 

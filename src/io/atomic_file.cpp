@@ -4,7 +4,7 @@
 #include <cstring>
 #include <fstream>
 
-#include "error.h"
+#include "base/error.h"
 
 namespace kdsm::io {
 

@@ -8,10 +8,12 @@
 #include <cstring>
 #include <fstream>
 #include <limits>
+#include <ostream>
 #include <string>
 #include <string_view>
 
-#include "error.h"
+#include "base/error.h"
+#include "io/atomic_file.h"
 
 namespace kdsm::io {
 namespace {
@@ -370,6 +372,28 @@ TriMesh read_mesh(const std::filesystem::path& path) {
   if (ext == ".obj") return read_obj(path);
   if (ext == ".ply") return read_ply(path);
   fail(ErrorKind::kUnsupported, path, "unknown mesh format '" + ext + "' (expected .obj or .ply)");
+}
+
+void write_obj(const std::string& path, std::span<const float> vertices,
+               std::span<const uint32_t> triangles, std::span<const float> uv) {
+  io::write_atomically(path, [&](std::ostream& out) {
+    out.precision(9);
+    out << "# kdsm T-shirt: " << vertices.size() / 3 << " vertices, " << triangles.size() / 3
+        << " triangles, metres\n";
+    for (size_t v = 0; v < vertices.size() / 3; ++v) {
+      out << "v " << vertices[3 * v] << ' ' << vertices[3 * v + 1] << ' ' << vertices[3 * v + 2] << '\n';
+    }
+    for (size_t v = 0; v < uv.size() / 2; ++v) out << "vt " << uv[2 * v] << ' ' << uv[2 * v + 1] << '\n';
+    for (size_t f = 0; f < triangles.size() / 3; ++f) {
+      out << 'f';
+      for (int c = 0; c < 3; ++c) {
+        const uint32_t i = triangles[3 * f + size_t(c)] + 1;
+        out << ' ' << i;
+        if (!uv.empty()) out << '/' << i;
+      }
+      out << '\n';
+    }
+  });
 }
 
 }  // namespace kdsm::io

@@ -1,6 +1,6 @@
 #pragma once
 // Triangle meshes read from Wavefront OBJ and PLY files (rest cloth meshes, ground-truth
-// cloth frames). The inverse of write_ply_mesh (io/ply.h) and cloth::write_obj
+// cloth frames). The inverse of write_ply_mesh (io/ply.h) and io::write_obj
 // (cloth/tshirt.h): positions read back bit-exactly.
 //
 // OBJ: `v x y z` (a w or colour after z is ignored); `f` with `a`, `a/b`, `a/b/c`, `a//c`,
@@ -18,6 +18,8 @@
 // so callers can report them).
 #include <cstdint>
 #include <filesystem>
+#include <span>
+#include <string>
 #include <vector>
 
 namespace kdsm::io {
@@ -31,5 +33,11 @@ struct TriMesh {
 TriMesh read_mesh(const std::filesystem::path& path);
 TriMesh read_obj(const std::filesystem::path& path);
 TriMesh read_ply(const std::filesystem::path& path);
+
+// OBJ with `vt` texture coordinates (one per vertex, e.g. pixel coordinates), atomically.
+// The first line is a comment with the counts (it still names the T-shirt, which it was
+// first written for, so the files it wrote before stay byte-identical).
+void write_obj(const std::string& path, std::span<const float> vertices,
+               std::span<const uint32_t> triangles, std::span<const float> uv = {});
 
 }  // namespace kdsm::io

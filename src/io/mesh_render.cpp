@@ -5,7 +5,7 @@
 #include <limits>
 #include <string>
 
-#include "error.h"
+#include "base/error.h"
 #include "io/png.h"
 
 // Half-space rasterisation with integer edge functions (Pineda, "A Parallel Algorithm for

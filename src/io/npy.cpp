@@ -10,7 +10,8 @@
 #include <numeric>
 #include <string>
 
-#include "error.h"
+#include "base/error.h"
+#include "base/text.h"
 #include "io/atomic_file.h"
 
 namespace kdsm::io {

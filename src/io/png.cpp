@@ -6,7 +6,7 @@
 
 #include <vector>
 
-#include "error.h"
+#include "base/error.h"
 #include "io/atomic_file.h"
 
 namespace kdsm::io {

@@ -6,7 +6,7 @@
 #include <cstdio>
 #include <algorithm>
 
-#include "error.h"
+#include "base/error.h"
 #include "io/json_write.h"
 #ifdef KDSM_HAVE_TETGEN
 #include "tetmesh/tetgen_mesher.h"

@@ -4,9 +4,9 @@
 #include <algorithm>
 #include <cmath>
 
+#include "base/error.h"
 #include "body/closest_point.h"
 #include "embed/method2.h"
-#include "error.h"
 
 namespace kdsm::build {
 

@@ -3,7 +3,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "error.h"
+#include "base/error.h"
 #include "io/atomic_file.h"
 #include "kdsm/kdsm.h"
 

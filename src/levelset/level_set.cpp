@@ -9,7 +9,7 @@
 #include <set>
 #include <span>
 
-#include "error.h"
+#include "base/error.h"
 
 namespace kdsm::levelset {
 

@@ -3,11 +3,11 @@
 #include <algorithm>
 #include <chrono>
 
+#include "base/error.h"
 #include "cloth/pixel_image.h"
 #include "dataset/pose_sampler.h"
 #include "embed/embed.h"
-#include "error.h"
-#include "lbs.h"
+#include "kernels/lbs.h"
 
 namespace kdsm::net {
 namespace {

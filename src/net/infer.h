@@ -16,7 +16,7 @@
 #include "body/skeleton.h"
 #include "cloth/pixel_map.h"
 #include "embed/method2.h"
-#include "kernels.h"
+#include "kernels/kernels.h"
 #include "net/network.h"
 #include "net/training_data.h"
 

@@ -8,7 +8,7 @@
 #include <fstream>
 #include <set>
 
-#include "error.h"
+#include "base/error.h"
 #include "io/atomic_file.h"
 #include "io/json_number.h"
 #include "io/json_write.h"

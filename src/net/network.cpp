@@ -6,7 +6,7 @@
 #include <cmath>
 #include <random>
 
-#include "error.h"
+#include "base/error.h"
 #include "io/json_number.h"
 #include "io/json_write.h"
 

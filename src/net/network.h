@@ -26,7 +26,7 @@
 #include <string_view>
 #include <vector>
 
-#include "conv_transpose.h"
+#include "kernels/conv_transpose.h"
 
 namespace kdsm::net {
 

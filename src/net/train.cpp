@@ -13,7 +13,7 @@
 #include <random>
 #include <thread>
 
-#include "error.h"
+#include "base/error.h"
 #include "io/atomic_file.h"
 #include "io/json_number.h"
 #include "io/json_write.h"

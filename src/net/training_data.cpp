@@ -4,10 +4,10 @@
 
 #include <fstream>
 
-#include "cloth/tshirt.h"
-#include "error.h"
+#include "base/error.h"
 #include "io/json_number.h"
 #include "io/mesh_io.h"
+#include "sample/tshirt.h"
 
 namespace kdsm::net {
 namespace {
@@ -106,7 +106,7 @@ DatasetWorld load_world(const fs::path& dir) {
     w.rest_cloth = cloth.vertices;
     w.triangles = cloth.triangles;
   } else {
-    const cloth::Tshirt shirt = cloth::make_tshirt_cached({}, w.kdsm.body, cloth::shirt_cache_dir());
+    const sample::Tshirt shirt = sample::make_tshirt_cached({}, w.kdsm.body, sample::shirt_cache_dir());
     w.rest_cloth = shirt.vertices;
     w.triangles = shirt.triangles;
   }

@@ -5,9 +5,9 @@
 #include <numeric>
 #include <random>
 
-#include "body/mannequin.h"
-#include "error.h"
-#include "morton.h"
+#include "base/error.h"
+#include "kernels/morton.h"
+#include "sample/mannequin.h"
 
 namespace kdsm::sample {
 namespace {
@@ -88,7 +88,7 @@ void sort_spatially(LbsSample& s) {
 
 }  // namespace
 
-body::Skeleton sample_skeleton() { return body::mannequin_skeleton(); }
+body::Skeleton sample_skeleton() { return sample::mannequin_skeleton(); }
 
 LbsSample make_lbs_sample(const LbsSampleConfig& config) {
   if (config.vertices == 0 || config.poses == 0 || config.influences == 0 ||

@@ -12,7 +12,7 @@
 #include <map>
 #include <string>
 
-#include "error.h"
+#include "base/error.h"
 #include "sim/sparse_ldlt.h"
 
 namespace kdsm::sim {

@@ -53,7 +53,7 @@
 #include <span>
 #include <vector>
 
-#include "pd_chebyshev.h"
+#include "kernels/pd_chebyshev.h"
 #include "sim/colliders.h"
 #include "sim/fabric.h"
 #include "sim/self_collision.h"

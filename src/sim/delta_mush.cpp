@@ -7,7 +7,7 @@
 #include <algorithm>
 #include <string>
 
-#include "error.h"
+#include "base/error.h"
 
 namespace kdsm::sim {
 namespace {

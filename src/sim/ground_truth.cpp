@@ -8,11 +8,11 @@
 #include <cstdio>
 #include <cmath>
 
+#include "base/error.h"
 #include "body/closest_point.h"
 #include "body/pose_batch.h"
 #include "body/skeleton.h"
-#include "error.h"
-#include "lbs.h"
+#include "kernels/lbs.h"
 #include "sim/collision_body.h"
 #include "sim/delta_mush.h"
 #include "sim/piercing.h"

@@ -5,8 +5,8 @@
 #include <map>
 #include <string>
 
+#include "base/error.h"
 #include "body/closest_point.h"
-#include "error.h"
 #include "sim/colliders.h"
 
 namespace kdsm::sim {

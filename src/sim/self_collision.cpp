@@ -9,7 +9,7 @@
 
 #include <omp.h>
 
-#include "error.h"
+#include "base/error.h"
 
 namespace kdsm::sim {
 namespace {

@@ -3,7 +3,7 @@
 
 #include <Eigen/SparseCholesky>
 
-#include "error.h"
+#include "base/error.h"
 
 namespace kdsm::sim {
 

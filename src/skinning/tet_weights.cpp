@@ -7,8 +7,8 @@
 #include <cmath>
 #include <queue>
 
+#include "base/error.h"
 #include "body/closest_point.h"
-#include "error.h"
 
 namespace kdsm::skinning {
 

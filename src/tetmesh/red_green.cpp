@@ -5,7 +5,7 @@
 #include <cmath>
 #include <unordered_map>
 
-#include "error.h"
+#include "base/error.h"
 
 namespace kdsm::tetmesh {
 namespace {

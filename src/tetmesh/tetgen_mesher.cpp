@@ -6,7 +6,7 @@
 #include <cstdio>
 #include <string>
 
-#include "error.h"
+#include "base/error.h"
 #include "levelset/marching_tets.h"
 #include "tetmesh/tetgen_mesher.h"
 

@@ -1,7 +1,6 @@
-#include "error.h"
+#include "base/error.h"
 
-#include <cmath>
-#include <cstdio>
+#include <utility>
 
 namespace kdsm {
 
@@ -34,15 +33,5 @@ Error::Error(std::string stage, ErrorKind kind, const std::string& message)
       stage_(std::move(stage)),
       kind_(kind),
       message_(message) {}
-
-std::string number_text(long double x) {
-  char text[128];  // %.0Lf of a whole number below 10^100; past that, %Lg
-  if (std::isfinite(x) && x == std::floor(x) && std::fabs(x) < 1e100L) {
-    std::snprintf(text, sizeof text, "%.0Lf", x);
-  } else {
-    std::snprintf(text, sizeof text, "%Lg", x);
-  }
-  return text;
-}
 
 }  // namespace kdsm

@@ -1,14 +1,18 @@
 // The built-in mannequin (mannequin.h; DESIGN.md §7).
-#include "body/mannequin.h"
+#include "sample/mannequin.h"
 
 #include <algorithm>
 #include <array>
 #include <cmath>
 
-#include "error.h"
+#include "base/error.h"
 #include "levelset/marching_tets.h"
 
-namespace kdsm::body {
+namespace kdsm::sample {
+
+using body::Body;
+using body::kBodyInfluences;
+using body::Skeleton;
 namespace {
 
 struct JointSpec {
@@ -250,4 +254,4 @@ Body make_mannequin(const MannequinConfig& config) {
   return body;
 }
 
-}  // namespace kdsm::body
+}  // namespace kdsm::sample

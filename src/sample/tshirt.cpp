@@ -1,5 +1,5 @@
 // The sample T-shirt (tshirt.h).
-#include "cloth/tshirt.h"
+#include "sample/tshirt.h"
 
 #include <algorithm>
 #include <cmath>
@@ -12,12 +12,12 @@
 #include <numeric>
 #include <unistd.h>
 
-#include "error.h"
+#include "base/error.h"
 #include "io/atomic_file.h"
 #include "levelset/level_set.h"
 #include "levelset/marching_tets.h"
 
-namespace kdsm::cloth {
+namespace kdsm::sample {
 namespace {
 
 Eigen::Vector3d vertex(const std::vector<float>& v, uint32_t i) {
@@ -320,27 +320,6 @@ Tshirt make_tshirt(const TshirtConfig& config, const body::Body& body) {
   return out;
 }
 
-void write_obj(const std::string& path, std::span<const float> vertices,
-               std::span<const uint32_t> triangles, std::span<const float> uv) {
-  io::write_atomically(path, [&](std::ostream& out) {
-    out.precision(9);
-    out << "# kdsm T-shirt: " << vertices.size() / 3 << " vertices, " << triangles.size() / 3
-        << " triangles, metres\n";
-    for (size_t v = 0; v < vertices.size() / 3; ++v) {
-      out << "v " << vertices[3 * v] << ' ' << vertices[3 * v + 1] << ' ' << vertices[3 * v + 2] << '\n';
-    }
-    for (size_t v = 0; v < uv.size() / 2; ++v) out << "vt " << uv[2 * v] << ' ' << uv[2 * v + 1] << '\n';
-    for (size_t f = 0; f < triangles.size() / 3; ++f) {
-      out << 'f';
-      for (int c = 0; c < 3; ++c) {
-        const uint32_t i = triangles[3 * f + size_t(c)] + 1;
-        out << ' ' << i;
-        if (!uv.empty()) out << '/' << i;
-      }
-      out << '\n';
-    }
-  });
-}
 
 namespace {
 
@@ -485,4 +464,4 @@ std::string shirt_cache_dir() {
   return d ? std::string(d) : std::string();
 }
 
-}  // namespace kdsm::cloth
+}  // namespace kdsm::sample

@@ -1,6 +1,7 @@
 #pragma once
-// The built-in mannequin (DESIGN.md §7): a smooth implicit body on a named skeleton, meshed
-// watertight, with smooth skin weights, in the T-pose, about 1.75 m tall. Metres, Y up,
+// The built-in sample's body (DESIGN.md §7; sample/ holds the built-in sample, the mannequin
+// and the T-shirt, above the stages they use): a smooth implicit body on a named skeleton,
+// meshed watertight, with smooth skin weights, in the T-pose, about 1.75 m tall. Metres, Y up,
 // facing +Z, the character's left at +X.
 //
 // The implicit is a smooth union (polynomial smooth-min, radius kMannequinBlend) of round
@@ -12,7 +13,7 @@
 
 #include "body/body.h"
 
-namespace kdsm::body {
+namespace kdsm::sample {
 
 inline constexpr double kMannequinBlend = 0.02;  // metres
 
@@ -23,7 +24,7 @@ struct MannequinConfig {
 
 // The skeleton alone: Hips, Spine, Spine1, Spine2, Neck, Head, Left/Right Shoulder, Arm,
 // ForeArm, Hand, UpLeg, Leg, Foot (20 joints, parents first).
-Skeleton mannequin_skeleton();
+body::Skeleton mannequin_skeleton();
 
 // Signed distance of the implicit body at p (metres; negative inside).
 double mannequin_distance(const Eigen::Vector3d& p);
@@ -37,6 +38,6 @@ void mannequin_weights(const Eigen::Vector3d& p, uint32_t influences, uint32_t* 
 // The mannequin body: skeleton, watertight T-pose mesh (marching tetrahedra of the
 // implicit, vertices projected onto it), skin weights padded to kBodyInfluences. No
 // animations. Deterministic.
-Body make_mannequin(const MannequinConfig& config = {});
+body::Body make_mannequin(const MannequinConfig& config = {});
 
-}  // namespace kdsm::body
+}  // namespace kdsm::sample

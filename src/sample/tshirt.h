@@ -24,7 +24,7 @@
 
 #include "body/body.h"
 
-namespace kdsm::cloth {
+namespace kdsm::sample {
 
 struct TshirtConfig {
   double offset = 0.02;        // distance from the body surface, metres
@@ -57,8 +57,4 @@ Tshirt make_tshirt_cached(const TshirtConfig& config, const body::Body& body, co
 // The folder the CLI caches sample shirts in: $KDSM_CACHE_DIR, or "" (no cache) when unset.
 std::string shirt_cache_dir();
 
-// OBJ with `vt` texture coordinates (one per vertex, e.g. pixel coordinates), atomically.
-void write_obj(const std::string& path, std::span<const float> vertices,
-               std::span<const uint32_t> triangles, std::span<const float> uv = {});
-
-}  // namespace kdsm::cloth
+}  // namespace kdsm::sample
