@@ -106,7 +106,7 @@ bench() {  # bench NAME FILTER [ARGS...]
 }
 if [ $quick = 1 ]; then
   export KDSM_BENCH_QUICK=1
-  bench bench_lbs 'V:10000/B:1/'
+  bench bench_lbs 'BM_lbs/(cpu|vk)/sample/B:1/'
   bench bench_point_in_tet '/(query|pose)/(cpu|vk)/sample'
   bench bench_poisson_jacobi 'BM_poisson_jacobi/(cpu|vk)/converge'
   bench bench_conv_transpose 'BM_conv_transpose/(cpu|vk)/small/batch:1/'

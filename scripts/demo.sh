@@ -18,16 +18,16 @@ echo
 echo "== kdsm devices"
 $kdsm devices || echo "(no Vulkan device: the CPU path still runs)"
 echo
-echo "== batched LBS, CPU backend"
-$kdsm lbs --backend cpu --vertices 100000 --poses 64 --influences 4 --out out/demo
-echo
-echo "== batched LBS, Vulkan backend, checked against the CPU oracle"
-if ! $kdsm lbs --backend vulkan --vertices 100000 --poses 64 --influences 4 --check; then
-  echo "(Vulkan run unavailable or failed; see the line above)"
-fi
-echo
 echo "== build the KDSM of the built-in mannequin, with a report of inverted tets in 8 poses"
 $kdsm build --sample --out out/demo/kdsm --report-poses 8
+echo
+echo "== batched LBS of that KDSM in 64 sampled poses, CPU backend"
+$kdsm lbs --kdsm out/demo/kdsm/model.kdsm --backend cpu --poses 64 --out out/demo
+echo
+echo "== the same on the Vulkan backend, checked against the CPU oracle"
+if ! $kdsm lbs --kdsm out/demo/kdsm/model.kdsm --backend vulkan --poses 64 --check; then
+  echo "(Vulkan run unavailable or failed; see the line above)"
+fi
 echo
 echo "== the sample T-shirt on the mannequin"
 $kdsm shirt --sample --out out/demo/shirt

@@ -60,7 +60,6 @@ add_library(kdsm_core STATIC
   dataset/chunk_store.cpp
   dataset/pose_rows.cpp
   dataset/generate.cpp
-  sample/lbs_sample.cpp
   io/bitmap_font.cpp
   cloth/cloth_import.cpp
   io/plot.cpp

@@ -18,25 +18,29 @@ check devices-help 0 'usage: kdsm devices' -- "$kdsm" devices --help
 check lbs-help 0 'usage: kdsm lbs' -- "$kdsm" lbs --help
 check unknown-command 2 'usage error: cli: unknown command' -- "$kdsm" frobnicate
 check unknown-option 2 'unknown argument --verts' -- "$kdsm" lbs --verts 10
-check bad-integer 2 '--vertices abc: expected an integer' -- "$kdsm" lbs --vertices abc
+check bad-integer 2 '--poses abc: expected an integer' -- "$kdsm" lbs --poses abc
 check bad-backend 2 'expected cpu, vulkan or auto' -- "$kdsm" lbs --backend cuda
 check devices 0 'llvmpipe|discrete|integrated' -- "$kdsm" devices
-check lbs-cpu 0 'G vertex·poses/s' -- "$kdsm" lbs --backend cpu --vertices 5000 --poses 8 \
+# kdsm lbs skins a real KDSM: the run's sample KDSM (e2e_lib.sh, sample_kdsm).
+sk="$(sample_kdsm)"
+check lbs-cpu 0 'G vertex·poses/s' -- "$kdsm" lbs --kdsm "$sk" --backend cpu --poses 8 \
   --repeat 2 --out "$work/cpu"
-check lbs-vulkan 0 'max relative error .* ok' -- "$kdsm" lbs --backend vulkan --vertices 5000 \
+check lbs-vulkan 0 'max relative error .* ok' -- "$kdsm" lbs --kdsm "$sk" --backend vulkan \
   --poses 8 --repeat 2 --check --out "$work/vk"
-check lbs-indices 0 '5000 vertices \(500 skinned\)' -- "$kdsm" lbs --backend vulkan \
-  --vertices 5000 --poses 3 --indices 500 --check
-check too-big 2 'needs more than half of this machine' -- "$kdsm" lbs --vertices 50000000 \
-  --poses 100000
-check bad-device 2 'device 57 does not exist' -- "$kdsm" lbs --backend vulkan --device 57 \
-  --vertices 10 --poses 1
+check lbs-indices 0 '[0-9]+ vertices \(500 skinned\)' -- "$kdsm" lbs --kdsm "$sk" --backend vulkan \
+  --poses 3 --indices 500 --check
+check lbs-too-many-indices 2 '--indices 99999999: the KDSM has [0-9]+ vertices' -- "$kdsm" lbs \
+  --kdsm "$sk" --indices 99999999
+check lbs-bad-kdsm 5 'absent\.kdsm' -- "$kdsm" lbs --kdsm "$work/absent.kdsm"
+check too-big 2 'needs more than half of this machine' -- "$kdsm" lbs --kdsm "$sk" --poses 9000000
+check bad-device 2 'device 57 does not exist' -- "$kdsm" lbs --kdsm "$sk" --backend vulkan --device 57 \
+  --poses 1
 
 # No Vulkan driver at all: auto falls back with a one-line notice; vulkan fails clearly.
 check no-device-auto 0 'no usable Vulkan device.*using the CPU backend' -- \
-  env VK_DRIVER_FILES=/nonexistent/icd.json "$kdsm" lbs --vertices 1000 --poses 2 --repeat 1
+  env VK_DRIVER_FILES=/nonexistent/icd.json "$kdsm" lbs --kdsm "$sk" --poses 2 --repeat 1
 check no-device-vulkan 6 'device error: vulkan: no Vulkan driver' -- \
-  env VK_DRIVER_FILES=/nonexistent/icd.json "$kdsm" lbs --backend vulkan --vertices 10 --poses 1
+  env VK_DRIVER_FILES=/nonexistent/icd.json "$kdsm" lbs --kdsm "$sk" --backend vulkan --poses 1
 
 # Bodies: a real glTF character when ../shared/assets is beside the checkout, and
 # malformed files, which must give one clear line and a non-zero exit.
@@ -101,16 +105,27 @@ import sys, numpy as np
 w = sys.argv[1]
 a = np.load(f"{w}/cpu/positions.npy"); b = np.load(f"{w}/vk/positions.npy")
 t = np.load(f"{w}/cpu/transforms.npy")
-assert a.shape == (8, 5000, 3) and a.dtype == np.float32, a.shape
+# The sample KDSM's tet vertices, as many as its VTU holds points.
+import xml.etree.ElementTree as ET
+nv = int(ET.parse(f"{w}/kdsm1/kdsm.vtu").getroot().find(".//Piece").get("NumberOfPoints"))
+assert nv > 10000 and a.shape == (8, nv, 3) and a.dtype == np.float32, (nv, a.shape)
 assert t.shape == (8, 20, 3, 4), t.shape
 assert np.isfinite(a).all()
 assert np.abs(a - b).max() < 1e-5, np.abs(a - b).max()
-# Poses move the points (not identity), within a 3 m box around the body.
+# Sampled poses move the points (not identity), within a 3 m box around the body.
 assert np.abs(a[0] - a[1]).max() > 0.01 and np.abs(a).max() < 3
+plys = {}
 for name in ("rest.ply", "pose0.ply"):
     data = open(f"{w}/cpu/{name}", "rb").read()
     body = data[data.index(b"end_header\n") + 11:]
-    assert len(body) == 5000 * 12, (name, len(body))
+    assert len(body) == nv * 12, (name, len(body))
+    plys[name] = np.frombuffer(body, "<f4").reshape(nv, 3)
+assert (plys["pose0.ply"] == a[0]).all()
+# The rest points are the KDSM's: a shell around the mannequin's upper body (the shirt's
+# region, from the hips to the head), arms out in the T-pose (1.7 m from hand to hand).
+r = plys["rest.ply"]
+height, span = np.ptp(r[:, 1]), np.ptp(r[:, 0])
+assert 0.8 < height < 1.8 and 1.5 < span < 2.0, (height, span)
 import json, xml.etree.ElementTree as ET
 report = json.load(open(f"{w}/kdsm1/build.json"))
 assert 50000 <= report["counts"]["tets"] <= 600000, report["counts"]  # δ = 12 cm: ~458k

@@ -3,7 +3,7 @@
 
 #include "base/error.h"
 #include "body/skeleton.h"
-#include "sample/lbs_sample.h"
+#include "sample/mannequin.h"
 
 namespace kdsm {
 namespace {
@@ -19,7 +19,7 @@ body::Skeleton chain() {
 }
 
 TEST(Skeleton, RestPoseGivesIdentitySkinningTransforms) {
-  const body::Skeleton s = sample::sample_skeleton();
+  const body::Skeleton s = sample::mannequin_skeleton();
   std::vector<float> t;
   body::append_skinning_transforms(s, body::Pose::rest(s), t);
   ASSERT_EQ(t.size(), s.size() * 12);
@@ -67,23 +67,6 @@ TEST(Skeleton, ValidationRejectsBrokenSkeletons) {
   s.rest_local.pop_back();
   EXPECT_THROW(body::validate_skeleton(s), Error);
   EXPECT_THROW(body::global_transforms(chain(), body::Pose{}), Error);
-}
-
-TEST(LbsSample, IsDeterministicAndWellFormed) {
-  const sample::LbsSample a = sample::make_lbs_sample({2000, 4, 3, 9});
-  const sample::LbsSample b = sample::make_lbs_sample({2000, 4, 3, 9});
-  EXPECT_EQ(a.rest, b.rest);
-  EXPECT_EQ(a.weights, b.weights);
-  EXPECT_EQ(a.transforms, b.transforms);
-  ASSERT_EQ(a.rest.size(), 2000u * 3);
-  ASSERT_EQ(a.transforms.size(), 3u * a.skeleton.size() * 12);
-  for (size_t v = 0; v < 2000; ++v) {
-    float sum = 0;
-    for (int k = 0; k < 4; ++k) sum += a.weights[v * 4 + k];
-    ASSERT_NEAR(sum, 1.0f, 1e-5f);
-    ASSERT_GT(a.rest[3 * v + 1], 0.0f);   // above the floor
-    ASSERT_LT(a.rest[3 * v + 1], 1.80f);  // below the top of the head
-  }
 }
 
 }  // namespace

@@ -40,7 +40,7 @@ const Command kCommands[] = {
      kSimulateHelp, run_simulate},
     {"methods", "Method 1, Method 2 and the Hybrid on the sample: the paper's Table 1",
      kMethodsHelp, run_methods},
-    {"lbs", "batched LBS of a generated KDSM stand-in: throughput and CPU check", kLbsHelp,
+    {"lbs", "batched LBS of a KDSM in sampled poses: throughput and CPU check", kLbsHelp,
      run_lbs},
     {"import", "import a rest cloth mesh and its ground-truth frames, checked", kImportHelp,
      run_import},
