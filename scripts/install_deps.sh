@@ -10,6 +10,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   nlohmann-json3-dev libtorch-dev libopenmesh-dev
   python3-numpy python3-scipy python3-vtk9
+  slurm-wlm munge
   clang libclang-rt-14-dev
 )
 

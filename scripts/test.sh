@@ -83,13 +83,14 @@ sanitized_suite() {  # 3, with ctest arguments
   # layer (the normal suite runs every Vulkan test with it).
   # KDSM_SANITIZE: the e2e scripts skip their address-space limits (ASan maps terabytes of
   # shadow). KDSM_E2E_POSES: e2e.generate's checks on a 16-pose dataset, not 64: the same
-  # code, a quarter of the poses (each costs ~2 s here).
+  # code, a quarter of the poses (each costs ~2 s here). e2e.slurm is left out: the shards
+  # and their merge run under the sanitizers in e2e.generate; Slurm adds only the scheduling.
   (cd build-asan &&
     ASAN_OPTIONS=detect_leaks=1:abort_on_error=0:strict_string_checks=1:detect_stack_use_after_return=1 \
     LSAN_OPTIONS=suppressions=$supp:print_suppressions=0 \
     UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
     KDSM_SANITIZE=1 KDSM_E2E_POSES=16 KDSM_VK_VALIDATION=0 \
-    ctest --output-on-failure -j2 --timeout 1200 -L 'unit|e2e' -E '^e2e\.net$' "$@")
+    ctest --output-on-failure -j2 --timeout 1200 -L 'unit|e2e' -E '^e2e\.(net|slurm)$' "$@")
   e2e_totals build-asan
 }
 

@@ -155,6 +155,8 @@ kdsm_e2e(cli 500)
 kdsm_e2e(generate 900)
 kdsm_e2e(bad_input 300)
 kdsm_e2e(faults 300)
+# slurm: a single-node Slurm on the loopback runs the README's job array (issue 21).
+kdsm_e2e(slurm 600)
 
 kdsm_test(test_gltf)
 kdsm_gtests(test_gltf PROPERTIES LABELS unit)
