@@ -37,6 +37,7 @@ add_library(kdsm_core STATIC
   kdsm/build.cpp
   kdsm/cloth_reach.cpp
   sample/tshirt.cpp
+  sample/pose_limits.cpp
   cloth/pixel_map.cpp
   cloth/pixel_image.cpp
   cloth/drape.cpp

@@ -22,6 +22,7 @@
 #include "kdsm/build.h"
 #include "kdsm/cloth_reach.h"
 #include "sample/mannequin.h"
+#include "sample/pose_limits.h"
 
 namespace kdsm::cli {
 
@@ -266,7 +267,7 @@ int run_build(Args& args) {
   const std::optional<std::string> report_animation = args.value("--report-animation");
   const std::optional<std::string> report_bvh = args.value("--report-bvh");
   const std::optional<std::string> name_map = args.value("--name-map");
-  const uint64_t seed = args.integer("--seed", 1, 0, UINT64_MAX);
+  const uint64_t seed = args.integer("--seed", sample::kPoseSeed, 0, UINT64_MAX);
   const std::optional<std::string> fit_gt = args.value("--fit-gt");
   const double fit_margin = cm(args, "--fit-margin", 0.01, 0.0, 30.0);
   const size_t fit_poses = size_t(args.integer("--fit-poses", 0, 0, 100000000));

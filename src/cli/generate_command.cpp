@@ -25,6 +25,7 @@
 #include "kdsm/build.h"
 #include "sample/mannequin.h"
 #include "sample/tshirt.h"
+#include "sample/pose_limits.h"
 
 namespace kdsm::cli {
 namespace fs = std::filesystem;
@@ -124,7 +125,7 @@ int run_generate(Args& args) {
   const GroundTruthOptions gt_options = read_ground_truth_options(args);
   dataset::GenerateSettings settings;
   settings.methods = dataset::parse_methods(args.text("--methods", "hybrid"));
-  settings.seed = args.integer("--seed", 1, 0, UINT64_MAX);
+  settings.seed = args.integer("--seed", sample::kPoseSeed, 0, UINT64_MAX);
   settings.threads = int(args.integer("--threads", 0, 0, 1024));
   settings.chunk = size_t(args.integer("--batch", 256, 1, 1'000'000));
   settings.device_batch = size_t(args.integer("--device-batch", 0, 0, 1'000'000));

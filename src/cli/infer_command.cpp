@@ -20,6 +20,7 @@
 #include "io/ply.h"
 #include "net/infer.h"
 #include "net/model_file.h"
+#include "sample/pose_limits.h"
 
 namespace kdsm::cli {
 
@@ -45,7 +46,7 @@ int run_infer(Args& args) {
                                    data_arg = args.value("--data"), poses_arg = args.value("--poses"),
                                    motion_arg = args.value("--motion"), name_map = args.value("--name-map");
   const std::optional<uint64_t> sample = args.optional_integer("--sample", 1, 100000000);
-  const uint64_t seed = args.integer("--seed", 1, 0, UINT64_MAX);
+  const uint64_t seed = args.integer("--seed", sample::kPoseSeed, 0, UINT64_MAX);
   const bool frames = !args.flag("--no-frames"), quiet = args.flag("--quiet");
   const kernels::KernelOptions backend = read_backend_options(args);
   args.finish();

@@ -17,6 +17,7 @@
 #include "kdsm/kdsm.h"
 #include "kernels/kernels.h"
 #include "sample/mannequin.h"
+#include "sample/pose_limits.h"
 
 namespace kdsm::cli {
 
@@ -43,7 +44,7 @@ const char* const kLbsHelp =
 int run_lbs(Args& args) {
   const std::optional<std::string> kdsm_file = args.value("--kdsm");
   const auto poses = uint32_t(args.integer("--poses", 64, 1, 10'000'000));
-  const uint64_t seed = args.integer("--seed", 1, 0, UINT64_MAX);
+  const uint64_t seed = args.integer("--seed", sample::kPoseSeed, 0, UINT64_MAX);
   const auto repeat = int(args.integer("--repeat", 5, 1, 1000));
   const uint64_t index_count = args.integer("--indices", 0, 0, UINT32_MAX);
   const bool check = args.flag("--check");

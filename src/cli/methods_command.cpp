@@ -19,6 +19,7 @@
 #include "kdsm/build.h"
 #include "sample/mannequin.h"
 #include "sample/tshirt.h"
+#include "sample/pose_limits.h"
 
 namespace kdsm::cli {
 
@@ -108,7 +109,7 @@ int run_methods(Args& args) {
   const std::optional<std::string> out_arg = args.value("--out");
   const std::optional<std::string> kdsm_file = args.value("--kdsm");
   const size_t num_poses = size_t(args.integer("--poses", 20, 1, 1'000'000));
-  const uint64_t seed = args.integer("--seed", 1, 0, UINT64_MAX);
+  const uint64_t seed = args.integer("--seed", sample::kPoseSeed, 0, UINT64_MAX);
   const bool quiet = args.flag("--quiet");
   embed::HybridConfig hybrid;
   hybrid.threshold = float(args.real("--threshold", 100.0 * hybrid.threshold, 0.0, 100.0) / 100);

@@ -25,6 +25,7 @@
 #include "sample/mannequin.h"
 #include "sample/tshirt.h"
 #include "sim/ground_truth.h"
+#include "sample/pose_limits.h"
 
 namespace kdsm::cli {
 
@@ -105,7 +106,7 @@ void remove_old_gt(const std::filesystem::path& out) {
 int run_sample(Args& args) {
   const std::optional<std::string> out_arg = args.value("--out");
   const size_t num_poses = size_t(args.integer("--poses", 200, 1, 10'000'000));
-  const uint64_t seed = args.integer("--seed", 1, 0, UINT64_MAX);
+  const uint64_t seed = args.integer("--seed", sample::kPoseSeed, 0, UINT64_MAX);
   const bool gt = args.flag("--gt");
   const int threads = int(args.integer("--threads", 0, 0, 1024));
   const size_t previews = size_t(args.integer("--previews", 4, 0, 1000));

@@ -19,6 +19,7 @@
 #include "dataset/ground_truth_source.h"
 #include "io/npy.h"
 #include "kdsm/kdsm.h"
+#include "sample/pose_limits.h"
 
 namespace kdsm::dataset {
 
@@ -32,7 +33,7 @@ struct GenerateSources {
   std::string gt;          // a folder of frames or an .npy; "": generated (gt_options)
   GroundTruthOptions gt_options;
   std::optional<std::pair<size_t, size_t>> shard;  // I of N
-  uint64_t seed = 1;       // the pose sampler's
+  uint64_t seed = sample::kPoseSeed;  // the pose sampler's
   int threads = 0;         // the simulator's
   kernels::Backend backend = kernels::Backend::kAuto;  // for the simulator's CPU notice
 };

@@ -24,28 +24,8 @@ const std::array<const char*, 10> kNetworkJoints = {
     "Spine", "Spine1", "Spine2", "Neck", "LeftShoulder", "LeftArm", "LeftForeArm",
     "RightShoulder", "RightArm", "RightForeArm"};
 
-std::vector<JointLimit> upper_body_limits(bool wrists) {
-  std::vector<JointLimit> l = {
-      {"Spine", {-10, -15, -10}, {25, 15, 10}},
-      {"Spine1", {-10, -15, -10}, {25, 15, 10}},
-      {"Spine2", {-10, -15, -10}, {25, 15, 10}},
-      {"Neck", {-15, -15, -15}, {15, 15, 15}},
-      {"LeftShoulder", {0, -10, -10}, {0, 10, 10}},
-      {"RightShoulder", {0, -10, -10}, {0, 10, 10}},
-      {"LeftArm", {-45, -90, -80}, {45, 30, 40}},
-      {"RightArm", {-45, -30, -40}, {45, 90, 80}},
-      {"LeftForeArm", {-30, -140, 0}, {30, 0, 0}},
-      {"RightForeArm", {-30, 0, 0}, {30, 140, 0}},
-  };
-  if (wrists) {
-    l.push_back({"LeftHand", {0, -20, -30}, {0, 20, 30}});
-    l.push_back({"RightHand", {0, -20, -30}, {0, 20, 30}});
-  }
-  return l;
-}
-
 PoseSampler::PoseSampler(const body::Skeleton& skeleton, uint64_t seed, bool wrists)
-    : skeleton_(skeleton), limits_(upper_body_limits(wrists)), rng_(seed) {
+    : skeleton_(skeleton), limits_(sample::upper_body_limits(wrists)), rng_(seed) {
   const std::vector<Eigen::Affine3d> g = body::global_transforms(skeleton, body::Pose::rest(skeleton));
   for (const Eigen::Affine3d& t : g) {
     // The rotation part without scale (armature scale), as a unit quaternion.
@@ -53,7 +33,7 @@ PoseSampler::PoseSampler(const body::Skeleton& skeleton, uint64_t seed, bool wri
     t.computeRotationScaling(&r, &s);
     rest_global_.emplace_back(r);
   }
-  for (const JointLimit& l : limits_) {
+  for (const sample::JointLimit& l : limits_) {
     const int j = find_bare(skeleton, l.joint);
     if (j < 0) {
       throw Error("poses", ErrorKind::kInput, std::string("the skeleton has no joint ") + l.joint +

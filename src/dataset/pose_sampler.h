@@ -2,41 +2,20 @@
 // Random upper-body poses within joint limits, and the network's 90-number pose input
 // (DESIGN.md §7, §9).
 //
-// Limits are Euler angles (degrees) about the model axes of the T-pose — x to the
-// character's left, y up, z forward — applied at each joint as R = Rz·Ry·Rx and carried
-// into the joint's own frame by its rest orientation, so one table serves any skeleton
-// with the standard joint names (matched without "namespace:" prefixes). Angles are drawn
-// uniformly within the limits from a seeded stream; the same seed gives the same poses.
-//
-//   joint          x (bend fwd+)   y (twist / swing)   z (side / raise)
-//   Spine/1/2      −10 … 25        −15 … 15            −10 … 10
-//   Neck           −15 … 15        −15 … 15            −15 … 15
-//   L/R Shoulder     0             −10 … 10            −10 … 10 (mirrored)
-//   LeftArm        −45 … 45        −90 … 30 (fwd −)    −80 … 40 (raise +)
-//   RightArm       −45 … 45        −30 … 90 (fwd +)    −40 … 80 (raise −)
-//   LeftForeArm    −30 … 30        −140 … 0 (flex −)     0
-//   RightForeArm   −30 … 30          0 … 140 (flex +)    0
-//   L/R Hand (with wrists)  0      −20 … 20            −30 … 30
+// The limits are the sample's (sample/pose_limits.h: Euler angles about the T-pose's model
+// axes, one table for any skeleton with the standard joint names). Angles are drawn
+// uniformly within them from a seeded stream; the same seed gives the same poses.
 #include <array>
-#include <filesystem>
-#include <string>
-#include <filesystem>
-#include <string>
 #include <cstdint>
+#include <filesystem>
 #include <random>
 #include <string>
 #include <vector>
 
 #include "body/skeleton.h"
+#include "sample/pose_limits.h"
 
 namespace kdsm::dataset {
-
-struct JointLimit {
-  const char* joint;  // bare name
-  std::array<double, 3> min_deg, max_deg;  // about model x, y, z
-};
-
-std::vector<JointLimit> upper_body_limits(bool wrists);
 
 // The ten joints of the network input, in order: Spine, Spine1, Spine2, Neck,
 // LeftShoulder, LeftArm, LeftForeArm, RightShoulder, RightArm, RightForeArm.
@@ -54,7 +33,7 @@ class PoseSampler {
   // The next pose. Its quaternions are rounded to float (unit to ~1e-7), so that a float32
   // copy of them (rotations.npy) is the pose exactly.
   PoseSample next();
-  const std::vector<JointLimit>& limits() const { return limits_; }
+  const std::vector<sample::JointLimit>& limits() const { return limits_; }
   const std::vector<int>& joints() const { return joints_; }  // skeleton index per limit
 
   // The local rotation at skeleton joint j of model-axis Euler angles (degrees).
@@ -62,7 +41,7 @@ class PoseSampler {
 
  private:
   const body::Skeleton& skeleton_;
-  std::vector<JointLimit> limits_;
+  std::vector<sample::JointLimit> limits_;
   std::vector<int> joints_;
   std::vector<Eigen::Quaterniond> rest_global_;  // rest orientation of each joint
   std::mt19937_64 rng_;
