@@ -18,6 +18,7 @@
 #include "kernels/kernels.h"
 #include "sample/mannequin.h"
 #include "sample/tshirt.h"
+#include "embed/morph_laplacian.h"
 
 namespace kdsm::bench {
 namespace {
@@ -32,7 +33,7 @@ const Problem& problem() {
     const sample::Tshirt shirt = sample::make_tshirt({}, sample::make_mannequin());
     Problem q;
     const size_t nv = shirt.vertices.size() / 3;
-    q.system = kernels::uniform_laplacian(shirt.triangles, nv);
+    q.system = embed::uniform_laplacian(shirt.triangles, nv);
     std::mt19937 rng(1);
     std::uniform_int_distribution<size_t> pick(0, nv - 1);
     std::vector<size_t> centres;

@@ -32,14 +32,7 @@ struct PoissonJacobiSystem {
   size_t num_vertices() const { return fixed.size(); }
 };
 
-// Uniform (w = 1) weights over the edges of triangles #F×3 on #V vertices.
-PoissonJacobiSystem uniform_laplacian(std::span<const uint32_t> triangles, size_t num_vertices);
-
-// Cotangent weights w_ij = ½ (cot α + cot β) of the angles opposite each edge, over
-// vertices #V×3 (metres) and triangles #F×3, clamped to ≥ `floor`: a weight must be
-// non-negative for Jacobi to converge, and obtuse angle pairs make cotangents negative.
-PoissonJacobiSystem cotangent_laplacian(std::span<const float> vertices, std::span<const uint32_t> triangles,
-                                 float floor = 1e-3f);
+// The systems are built by the Hybrid stage: embed/morph_laplacian.h.
 
 struct PoissonJacobiParams {
   float omega = 0.9f;        // damping of each sweep

@@ -12,61 +12,6 @@
 
 namespace kdsm::kernels {
 
-PoissonJacobiSystem uniform_laplacian(std::span<const uint32_t> triangles, size_t num_vertices) {
-  std::vector<std::pair<uint32_t, uint32_t>> edges;
-  edges.reserve(triangles.size() * 2);
-  for (size_t f = 0; f + 2 < triangles.size(); f += 3) {
-    for (int c = 0; c < 3; ++c) {
-      const uint32_t a = triangles[f + size_t(c)], b = triangles[f + size_t((c + 1) % 3)];
-      edges.emplace_back(a, b);
-      edges.emplace_back(b, a);
-    }
-  }
-  std::sort(edges.begin(), edges.end());
-  edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
-  PoissonJacobiSystem s;
-  s.offsets.assign(num_vertices + 1, 0);
-  for (const auto& [a, b] : edges) ++s.offsets[a + 1];
-  for (size_t v = 0; v < num_vertices; ++v) s.offsets[v + 1] += s.offsets[v];
-  s.neighbours.reserve(edges.size());
-  for (const auto& e : edges) s.neighbours.push_back(e.second);
-  s.weights.assign(edges.size(), 1.0f);
-  s.fixed.assign(num_vertices, 0);
-  return s;
-}
-
-PoissonJacobiSystem cotangent_laplacian(std::span<const float> v, std::span<const uint32_t> triangles,
-                                 float floor) {
-  const size_t nv = v.size() / 3;
-  PoissonJacobiSystem s = uniform_laplacian(triangles, nv);
-  // Σ ½ cot of the angle opposite each directed edge, accumulated per neighbour entry.
-  std::fill(s.weights.begin(), s.weights.end(), 0.0f);
-  auto entry = [&](uint32_t a, uint32_t b) {
-    const auto first = s.neighbours.begin() + s.offsets[a], last = s.neighbours.begin() + s.offsets[a + 1];
-    return size_t(std::lower_bound(first, last, b) - s.neighbours.begin());
-  };
-  for (size_t f = 0; f + 2 < triangles.size(); f += 3) {
-    for (int c = 0; c < 3; ++c) {
-      const uint32_t o = triangles[f + size_t(c)], a = triangles[f + size_t((c + 1) % 3)],
-                     b = triangles[f + size_t((c + 2) % 3)];
-      double e1[3], e2[3];
-      for (int k = 0; k < 3; ++k) {
-        e1[k] = double(v[3 * size_t(a) + size_t(k)]) - v[3 * size_t(o) + size_t(k)];
-        e2[k] = double(v[3 * size_t(b) + size_t(k)]) - v[3 * size_t(o) + size_t(k)];
-      }
-      const double dot = e1[0] * e2[0] + e1[1] * e2[1] + e1[2] * e2[2];
-      const double cx = e1[1] * e2[2] - e1[2] * e2[1], cy = e1[2] * e2[0] - e1[0] * e2[2],
-                   cz = e1[0] * e2[1] - e1[1] * e2[0];
-      const double cross = std::sqrt(cx * cx + cy * cy + cz * cz);
-      const float half_cot = cross > 0 ? float(0.5 * dot / cross) : 0.0f;
-      s.weights[entry(a, b)] += half_cot;
-      s.weights[entry(b, a)] += half_cot;
-    }
-  }
-  for (float& w : s.weights) w = std::max(w, floor);
-  return s;
-}
-
 PoissonJacobiReport jacobi_cpu(const PoissonJacobiSystem& s, std::span<float> x, const PoissonJacobiParams& params) {
   const size_t nv = s.num_vertices();
   // Only free vertices change: both iterates start as x, so a sweep visits the free list

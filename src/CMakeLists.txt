@@ -28,6 +28,7 @@ target_compile_definitions(kdsm_io PRIVATE KDSM_VERSION="${PROJECT_VERSION}")
 
 # Core: the stages (no Vulkan types). The kdsm executable: the CLI.
 add_library(kdsm_core STATIC
+  mesh/topology.cpp
   levelset/level_set.cpp
   tetmesh/red_green.cpp
   tetmesh/tet_locator.cpp
@@ -52,6 +53,7 @@ add_library(kdsm_core STATIC
   embed/embed.cpp
   embed/method2.cpp
   embed/hybrid.cpp
+  embed/morph_laplacian.cpp
   embed/methods.cpp
   io/png.cpp
   io/mesh_render.cpp
@@ -81,11 +83,11 @@ endif()
 target_link_libraries(kdsm_core PUBLIC kdsm_io kdsm_kernels Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE TinyGLTF::TinyGLTF OpenVDB::openvdb ZLIB::ZLIB PNG::PNG OpenMeshCore OpenMeshTools)
 target_compile_definitions(kdsm_core PRIVATE KDSM_VERSION="${PROJECT_VERSION}")
-# The one file that includes OpenMesh's headers compiles without assert(), as Debian's
+# The two files that include OpenMesh's headers compile without assert(), as Debian's
 # OpenMesh library itself is built: its property accessors assert a type-name string
 # comparison on every access, and in the test builds (assertions on) that made the
-# decimation of the collision body ~4× slower. The file has no asserts of its own.
-set_source_files_properties(sim/collision_body.cpp PROPERTIES COMPILE_DEFINITIONS NDEBUG)
+# decimation of the collision body ~4× slower. The files have no asserts of their own.
+set_source_files_properties(sim/collision_body.cpp mesh/topology.cpp PROPERTIES COMPILE_DEFINITIONS NDEBUG)
 
 add_executable(kdsm
   cli/main.cpp

@@ -92,6 +92,8 @@ kdsm_gtests(test_vk_runtime TEST_FILTER "VkRuntime.*"
 
 kdsm_test(test_skeleton)
 kdsm_gtests(test_skeleton PROPERTIES LABELS unit)
+kdsm_test(test_topology)
+kdsm_gtests(test_topology PROPERTIES LABELS unit)
 kdsm_test(test_io)
 kdsm_gtests(test_io PROPERTIES LABELS unit)
 

@@ -128,6 +128,7 @@ for y in range(2):
 obj("cloth.obj", grid, tris)
 obj("zero_area.obj", grid + [(0.0, 0.0, 0.0)] * 0, tris + [(0, 1, 2)])        # 0, 1, 2 are collinear
 obj("non_manifold.obj", grid + [(0.05, 1.25, 0.3)], tris + [(0, 4, 9)])       # edge 0–4 in 3 triangles
+obj("flipped.obj", grid, [tris[0], (0, 3, 4)] + tris[2:])                   # triangle 1 faces the other way
 obj("nan_vertex.obj", [(math.nan, 1.2, 0.15)] + grid[1:], tris)
 obj("index_out_of_range.obj", grid, tris + [(0, 1, 40)])
 obj("far_away.obj", [(x + 10.0, y, z) for x, y, z in grid], tris)

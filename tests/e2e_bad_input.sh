@@ -72,6 +72,9 @@ bad cloth-zero-area-triangle 3 'zero_area\.obj: triangle 8 \(0, 1, 2\) has zero 
   imp "$b/zero_area.obj" "$b/gt_frames" "$o/c1"
 bad cloth-non-manifold 3 'non_manifold\.obj: edge \(0, 4\) is shared by 3 triangles' "$o/c2/gt.npy" -- \
   imp "$b/non_manifold.obj" "$b/gt_frames" "$o/c2"
+bad cloth-inconsistent-orientation 3 \
+  'flipped\.obj: triangle 1 \(0, 3, 4\) runs edge \(4, 0\) the same way as triangle 0.*not consistently oriented' \
+  "$o/c7/gt.npy" -- imp "$b/flipped.obj" "$b/gt_frames" "$o/c7"
 bad cloth-nan-vertex 3 'nan_vertex\.obj: 1 of 9 rest vertices have non-finite coordinates' "$o/c3/gt.npy" -- \
   imp "$b/nan_vertex.obj" "$b/gt_frames" "$o/c3"
 bad cloth-index-out-of-range 3 'index_out_of_range\.obj: line 18: face vertex index 41 out of range' \

@@ -230,7 +230,7 @@ TEST(Volume, CappedCylinderAndCubeHaveTheirVolumes) {
 TEST(Volume, ABoundaryThatIsNotLoopsIsAnError) {
   // Two triangles sharing only a vertex: vertex 0 starts two boundary edges.
   const std::vector<uint32_t> bowtie = {0, 1, 2, 0, 3, 4};
-  EXPECT_THROW(eval::boundary_loops(bowtie), Error);
+  EXPECT_THROW(eval::CappedVolume{bowtie}, Error);
 }
 
 }  // namespace

@@ -23,6 +23,7 @@
 #include "sample/mannequin.h"
 #include "sample/tshirt.h"
 #include "tests/vk_test_env.h"
+#include "embed/morph_laplacian.h"
 
 namespace kdsm {
 namespace {
@@ -40,7 +41,7 @@ Problem make_problem(uint32_t seed, int patches, float radius) {
   Problem p;
   p.shirt = shirt;
   const size_t nv = shirt.vertices.size() / 3;
-  p.system = kernels::uniform_laplacian(shirt.triangles, nv);
+  p.system = embed::uniform_laplacian(shirt.triangles, nv);
   std::mt19937 rng(seed);
   std::uniform_int_distribution<size_t> pick(0, nv - 1);
   std::vector<size_t> centres;
@@ -153,7 +154,7 @@ TEST(PoissonJacobi, CotangentWeightsReproduceLinearFieldsOnAFlatMesh) {
     }
     return worst;
   };
-  const kernels::PoissonJacobiSystem cot = kernels::cotangent_laplacian(v, f, 0.0f);
+  const kernels::PoissonJacobiSystem cot = embed::cotangent_laplacian(v, f, 0.0f);
   size_t boundary_zero = 0;
   for (float w : cot.weights) {
     EXPECT_GE(w, 0.0f);
@@ -167,7 +168,7 @@ TEST(PoissonJacobi, CotangentWeightsReproduceLinearFieldsOnAFlatMesh) {
       EXPECT_EQ(cot.weights[size_t(std::lower_bound(first, last, uint32_t(a)) - cot.neighbours.begin())], cot.weights[k]);
     }
   }
-  const double with_cot = solve(cot), with_uniform = solve(kernels::uniform_laplacian(f, v.size() / 3));
+  const double with_cot = solve(cot), with_uniform = solve(embed::uniform_laplacian(f, v.size() / 3));
   std::printf("linear field on a jittered flat lattice: cotangent error %.3g, uniform %.3g\n", with_cot, with_uniform);
   EXPECT_LT(with_cot, 2e-5);
   EXPECT_GT(with_uniform, 20 * with_cot);
@@ -195,7 +196,7 @@ TEST(PoissonJacobi, AFieldThatIsAlreadyTheSolutionStaysPut) {
 // converged to another field is caught).
 TEST(PoissonJacobi, TheCpuKernelMatchesTheDirectSolve) {
   Problem p = make_problem(4, 12, 0.04f);
-  p.system = kernels::cotangent_laplacian(p.shirt.vertices, p.shirt.triangles);
+  p.system = embed::cotangent_laplacian(p.shirt.vertices, p.shirt.triangles);
   const Problem fixed_from = make_problem(4, 12, 0.04f);
   p.system.fixed = fixed_from.system.fixed;
   kernels::PoissonJacobiParams params;
@@ -243,7 +244,7 @@ TEST(PoissonJacobi, TheCpuKernelMatchesTheDirectSolve) {
 // Every malformed system and parameter set is refused with stage "morph", kind kInput.
 TEST(PoissonJacobi, KernelsRejectBadSystemsAndParameters) {
   const uint32_t triangles[] = {0, 1, 2, 1, 3, 2};
-  const kernels::PoissonJacobiSystem good = kernels::uniform_laplacian(triangles, 4);
+  const kernels::PoissonJacobiSystem good = embed::uniform_laplacian(triangles, 4);
   auto expect_input_error = [](auto&& call, const char* what) {
     try {
       call();
@@ -317,7 +318,7 @@ Problem grid_problem(uint32_t seed) {
     }
   }
   Problem p;
-  p.system = kernels::uniform_laplacian(triangles, nv);
+  p.system = embed::uniform_laplacian(triangles, nv);
   std::uniform_real_distribution<float> weight(0.0f, 2.0f), value(-0.05f, 0.05f), unit(0, 1);
   std::map<std::pair<uint32_t, uint32_t>, float> edge_weight;
   for (size_t v = 0; v < nv; ++v) {

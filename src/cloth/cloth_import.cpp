@@ -10,6 +10,7 @@
 
 #include "base/error.h"
 #include "io/npy.h"
+#include "mesh/topology.h"
 
 namespace kdsm::cloth {
 namespace {
@@ -122,8 +123,6 @@ void check_rest_mesh(const io::TriMesh& rest, const std::string& name) {
     bad(std::to_string(non_finite) + " of " + std::to_string(nv) +
         " rest vertices have non-finite coordinates, the first is vertex " + std::to_string(first));
   }
-  std::vector<uint64_t> edges;
-  edges.reserve(3 * nf);
   for (size_t f = 0; f < nf; ++f) {
     const uint32_t* t = &rest.triangles[3 * f];
     for (int c = 0; c < 3; ++c) {
@@ -148,21 +147,10 @@ void check_rest_mesh(const io::TriMesh& rest, const std::string& name) {
     if (std::sqrt(cx * cx + cy * cy + cz * cz) <= 1e-12 * longest2) {
       bad("triangle " + std::to_string(f) + " " + triple(t) + " has zero area");
     }
-    for (int c = 0; c < 3; ++c) {
-      const uint32_t a = t[c], b = t[(c + 1) % 3];
-      edges.push_back(uint64_t(std::min(a, b)) << 32 | std::max(a, b));
-    }
   }
-  std::sort(edges.begin(), edges.end());
-  for (size_t i = 0; i < edges.size();) {
-    size_t j = i;
-    while (j < edges.size() && edges[j] == edges[i]) ++j;
-    if (j - i > 2) {
-      bad("edge (" + std::to_string(edges[i] >> 32) + ", " + std::to_string(edges[i] & 0xffffffffu) +
-          ") is shared by " + std::to_string(j - i) + " triangles (at most 2 in a cloth surface)");
-    }
-    i = j;
-  }
+  // A surface OpenMesh takes: no edge of three triangles, the triangles consistently
+  // oriented, each vertex's triangles in fans.
+  [[maybe_unused]] const mesh::Topology surface(rest.triangles, nv, "import", name);
 }
 
 ClothSequence import_cloth_sequence(const io::TriMesh& rest, const std::filesystem::path& gt_dir,

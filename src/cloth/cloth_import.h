@@ -34,7 +34,8 @@ size_t read_pose_count(const std::filesystem::path& poses_npy);
 
 // Sanity of a rest mesh: at least one triangle, finite vertices, indices in range, no
 // zero-area triangle (|e1 × e2| ≤ 1e-12 × longest edge², which includes repeated
-// indices), every undirected edge shared by at most 2 triangles. `name` (the file) starts
+// indices), a manifold surface (mesh/topology.h: no edge of three triangles, consistently
+// oriented triangles, each vertex's triangles in fans). `name` (the file) starts
 // the message of the kdsm::Error (stage "import", kInput) thrown for the first failure.
 void check_rest_mesh(const io::TriMesh& rest, const std::string& name);
 

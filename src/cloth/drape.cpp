@@ -8,12 +8,12 @@
 #include <chrono>
 #include <cmath>
 #include <string>
-#include <tuple>
 
 #include "base/error.h"
 #include "body/closest_point.h"
 #include "body/pose_batch.h"
 #include "kernels/lbs.h"
+#include "mesh/topology.h"
 #include "tetmesh/tet_locator.h"
 
 namespace kdsm::cloth {
@@ -105,29 +105,12 @@ DrapeRig::DrapeRig(const build::Kdsm& kdsm, std::span<const float> cloth_vertice
 
   // Edges with the vertices opposite them: stretch on every edge, bending across every
   // edge two triangles share.
-  std::vector<std::tuple<uint32_t, uint32_t, uint32_t>> half;  // (lo, hi, opposite)
-  half.reserve(triangles_.size());
-  for (size_t f = 0; f < triangles_.size(); f += 3) {
-    for (int c = 0; c < 3; ++c) {
-      const uint32_t a = triangles_[f + size_t(c)], b = triangles_[f + size_t((c + 1) % 3)];
-      half.emplace_back(std::min(a, b), std::max(a, b), triangles_[f + size_t((c + 2) % 3)]);
-    }
-  }
-  std::sort(half.begin(), half.end());
   auto length = [&](uint32_t a, uint32_t b) { return (at(rest_, a) - at(rest_, b)).norm(); };
-  for (size_t i = 0; i < half.size();) {
-    size_t j = i;
-    while (j < half.size() && std::get<0>(half[j]) == std::get<0>(half[i]) &&
-           std::get<1>(half[j]) == std::get<1>(half[i])) {
-      ++j;
-    }
-    const auto [a, b, c] = half[i];
-    stretch_.push_back({a, b, length(a, b)});
-    if (j - i == 2 && c != std::get<2>(half[i + 1])) {
-      const uint32_t d = std::get<2>(half[i + 1]);
-      bending_.push_back({c, d, length(c, d)});
-    }
-    i = j;
+  const mesh::Topology topology(triangles_, nv, "drape", "the cloth");
+  for (const mesh::Edge& e : topology.edges()) {
+    stretch_.push_back({e.a, e.b, length(e.a, e.b)});
+    const uint32_t c = std::min(e.opposite[0], e.opposite[1]), d = std::max(e.opposite[0], e.opposite[1]);
+    if (!e.boundary() && c != d) bending_.push_back({c, d, length(c, d)});
   }
   // The collision body: triangles with a corner within body_reach of the cloth's box.
   const body::BodyMesh& mesh = kdsm.body.mesh;

@@ -44,13 +44,6 @@ std::string shape_text(const std::vector<size_t>& s, const char* sep) {
   return o;
 }
 
-// Nine significant digits: one vertex in a million vertex·poses still shows.
-std::string fraction_text(double f) {
-  char b[32];
-  std::snprintf(b, sizeof(b), "%.9g", f);
-  return b;
-}
-
 }  // namespace
 
 size_t rejected_poses(const std::vector<std::pair<size_t, std::string>>& failures) {

@@ -7,6 +7,7 @@
 
 #include "base/error.h"
 #include "embed/embed.h"
+#include "embed/morph_laplacian.h"
 
 namespace kdsm::embed {
 namespace {
@@ -45,8 +46,8 @@ std::pair<uint32_t, double> nearest(const kernels::TetCandidates& parents, size_
 
 kernels::PoissonJacobiSystem morph_laplacian(const HybridConfig& config, std::span<const float> rest_cloth,
                                       std::span<const uint32_t> triangles) {
-  return config.cotangent ? kernels::cotangent_laplacian(rest_cloth, triangles)
-                          : kernels::uniform_laplacian(triangles, rest_cloth.size() / 3);
+  return config.cotangent ? cotangent_laplacian(rest_cloth, triangles)
+                          : uniform_laplacian(triangles, rest_cloth.size() / 3);
 }
 
 HybridResult run_hybrid(const HybridConfig& config, const kernels::TetCandidates& parents,

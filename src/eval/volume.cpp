@@ -1,50 +1,25 @@
 #include "eval/volume.h"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
-#include <map>
 #include <string>
 
-#include "base/error.h"
+#include "mesh/topology.h"
 
 namespace kdsm::eval {
 
-std::vector<std::vector<uint32_t>> boundary_loops(std::span<const uint32_t> triangles) {
-  // Directed edges; an edge whose reverse is absent and which appears once is a boundary edge.
-  std::map<std::pair<uint32_t, uint32_t>, int> count;
-  for (size_t f = 0; f + 2 < triangles.size(); f += 3) {
-    for (int c = 0; c < 3; ++c) ++count[{triangles[f + size_t(c)], triangles[f + size_t((c + 1) % 3)]}];
-  }
-  std::map<uint32_t, uint32_t> next;
-  for (const auto& [e, n] : count) {
-    if (n == 1 && !count.count({e.second, e.first})) {
-      if (!next.emplace(e.first, e.second).second) {
-        throw Error("eval", ErrorKind::kInput,
-                    "the cloth's boundary is not a set of simple loops (vertex " + std::to_string(e.first) +
-                        " starts two boundary edges)");
-      }
-    }
-  }
-  std::vector<std::vector<uint32_t>> loops;
-  while (!next.empty()) {
-    std::vector<uint32_t> loop;
-    uint32_t v = next.begin()->first;
-    while (next.count(v)) {
-      loop.push_back(v);
-      const uint32_t w = next[v];
-      next.erase(v);
-      v = w;
-    }
-    if (v != loop.front()) {
-      throw Error("eval", ErrorKind::kInput, "the cloth's boundary has an open chain ending at vertex " + std::to_string(v));
-    }
-    loops.push_back(std::move(loop));
-  }
-  return loops;
+namespace {
+
+std::vector<std::vector<uint32_t>> loops_of(std::span<const uint32_t> triangles) {
+  const size_t nv = triangles.empty() ? 0 : size_t(*std::max_element(triangles.begin(), triangles.end())) + 1;
+  return mesh::Topology(triangles, nv, "eval", "the cloth").boundary_loops();
 }
 
+}  // namespace
+
 CappedVolume::CappedVolume(std::span<const uint32_t> triangles)
-    : triangles_(triangles.begin(), triangles.end()), loops_(boundary_loops(triangles)) {}
+    : triangles_(triangles.begin(), triangles.end()), loops_(loops_of(triangles)) {}
 
 double CappedVolume::operator()(std::span<const float> x) const {
   auto p = [&](uint32_t i) { return std::array<double, 3>{x[3 * size_t(i)], x[3 * size_t(i) + 1], x[3 * size_t(i) + 2]}; };

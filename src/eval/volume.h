@@ -10,14 +10,11 @@
 
 namespace kdsm::eval {
 
-// The boundary loops of a triangle mesh (#F×3): every edge used by one triangle, chained,
-// each loop in the direction its triangles traverse it. Throws kdsm::Error (stage "eval",
-// kInput) when the boundary is not a set of simple loops (a vertex with two boundary edges
-// leaving it).
-std::vector<std::vector<uint32_t>> boundary_loops(std::span<const uint32_t> triangles);
-
 class CappedVolume {
  public:
+  // The loops are the cloth's boundary (mesh/topology.h): throws kdsm::Error (stage "eval",
+  // kInput) for triangles that are not a manifold surface or whose boundary is not a set
+  // of simple loops.
   explicit CappedVolume(std::span<const uint32_t> triangles);
   size_t num_loops() const { return loops_.size(); }
   // |signed volume| of the capped surface over vertices #V×3 (the units cubed).

@@ -16,6 +16,7 @@
 #include "io/atomic_file.h"
 #include "levelset/level_set.h"
 #include "levelset/marching_tets.h"
+#include "mesh/topology.h"
 
 namespace kdsm::sample {
 namespace {
@@ -116,22 +117,11 @@ void largest_piece(std::vector<float>& vertices, std::vector<uint32_t>& triangle
 // triangles' normals must stay within 30° of the old ones) or duplicate an edge. Returns
 // the number of flips.
 size_t flip_pass(const std::vector<float>& vertices, std::vector<uint32_t>& triangles) {
-  std::map<std::pair<uint32_t, uint32_t>, std::vector<size_t>> edge_faces;
-  for (size_t f = 0; f < triangles.size() / 3; ++f) {
-    for (int e = 0; e < 3; ++e) {
-      const auto key = std::minmax(triangles[3 * f + size_t(e)], triangles[3 * f + size_t((e + 1) % 3)]);
-      edge_faces[{key.first, key.second}].push_back(f);
-    }
-  }
+  // The pass reads the connectivity before it: a flip touches its two triangles, which no
+  // later flip of the pass may use, and no flip may make an edge the pass began with.
+  const mesh::Topology topology(triangles, vertices.size() / 3, "cloth", "the sample shirt");
   std::vector<char> touched(triangles.size() / 3, 0);
   size_t flips = 0;
-  auto opposite = [&](size_t f, uint32_t a, uint32_t b) {
-    for (int c = 0; c < 3; ++c) {
-      const uint32_t v = triangles[3 * f + size_t(c)];
-      if (v != a && v != b) return v;
-    }
-    return a;
-  };
   auto normal = [&](uint32_t a, uint32_t b, uint32_t c) {
     return (vertex(vertices, b) - vertex(vertices, a)).cross(vertex(vertices, c) - vertex(vertices, a));
   };
@@ -140,17 +130,16 @@ size_t flip_pass(const std::vector<float>& vertices, std::vector<uint32_t>& tria
     const Eigen::Vector3d w = (vertex(vertices, b) - vertex(vertices, apex)).normalized();
     return std::acos(std::clamp(u.dot(w), -1.0, 1.0));
   };
-  for (const auto& [edge, faces] : edge_faces) {
-    if (faces.size() != 2 || touched[faces[0]] || touched[faces[1]]) continue;
-    const uint32_t a = edge.first, b = edge.second;
-    const size_t f0 = faces[0], f1 = faces[1];
-    const uint32_t c = opposite(f0, a, b), d = opposite(f1, a, b);
-    if (c == d || edge_faces.count({std::min(c, d), std::max(c, d)})) continue;
+  for (const mesh::Edge& e : topology.edges()) {
+    if (e.boundary() || touched[e.face[0]] || touched[e.face[1]]) continue;
+    const uint32_t a = e.a, b = e.b, c = e.opposite[0], d = e.opposite[1];
+    const size_t f0 = e.face[0], f1 = e.face[1];
+    if (c == d || topology.has_edge(c, d)) continue;
     if (angle_at(c, a, b) + angle_at(d, a, b) <= M_PI + 1e-9) continue;
     // Keep each triangle's orientation: find a→b order in f0.
     uint32_t p = a, q = b;
-    for (int e = 0; e < 3; ++e) {
-      if (triangles[3 * f0 + size_t(e)] == b && triangles[3 * f0 + size_t((e + 1) % 3)] == a) std::swap(p, q);
+    for (int k = 0; k < 3; ++k) {
+      if (triangles[3 * f0 + size_t(k)] == b && triangles[3 * f0 + size_t((k + 1) % 3)] == a) std::swap(p, q);
     }
     // f0 = (p, q, c), f1 = (q, p, d) → (c, d, q)? New: (p, d, c) and (q, c, d).
     const Eigen::Vector3d n_old = (normal(p, q, c).normalized() + normal(q, p, d).normalized()).normalized();
@@ -235,22 +224,10 @@ Tshirt make_tshirt(const TshirtConfig& config, const body::Body& body) {
   clip(s.vertices, s.triangles, keep);
   largest_piece(s.vertices, s.triangles);
 
-  // Neighbours and boundary (boundary edges are in one triangle; flips keep them).
+  // The boundary (edges of one triangle; flips keep them).
   const size_t nv = s.vertices.size() / 3;
-  auto edge_counts = [&] {
-    std::map<std::pair<uint32_t, uint32_t>, int> count;
-    for (size_t f = 0; f < s.triangles.size(); f += 3) {
-      for (int e = 0; e < 3; ++e) {
-        const auto key = std::minmax(s.triangles[f + size_t(e)], s.triangles[f + size_t((e + 1) % 3)]);
-        ++count[{key.first, key.second}];
-      }
-    }
-    return count;
-  };
-  std::vector<char> on_boundary(nv, 0);
-  for (const auto& [e, n] : edge_counts()) {
-    if (n == 1) on_boundary[e.first] = on_boundary[e.second] = 1;
-  }
+  auto topology = [&] { return mesh::Topology(s.triangles, nv, "cloth", "the sample shirt"); };
+  const std::vector<uint8_t> on_boundary = topology().boundary_vertices();
 
   // Relax interior vertices tangentially and pull them back onto {φ = o(x)}, with
   // Delaunay edge flips between rounds.
@@ -271,11 +248,7 @@ Tshirt make_tshirt(const TshirtConfig& config, const body::Body& body) {
   for (int it = 0; it < config.relax_iterations; ++it) {
     for (int pass = 0; pass < 4 && flip_pass(s.vertices, s.triangles) > 0; ++pass) {
     }
-    std::vector<std::vector<uint32_t>> neighbours(nv);
-    for (const auto& [e, n] : edge_counts()) {
-      neighbours[e.first].push_back(e.second);
-      neighbours[e.second].push_back(e.first);
-    }
+    const std::vector<std::vector<uint32_t>> neighbours = topology().neighbours();
     std::vector<float> next = s.vertices;
     for (size_t v = 0; v < nv; ++v) {
       if (neighbours[v].empty()) continue;
@@ -290,33 +263,10 @@ Tshirt make_tshirt(const TshirtConfig& config, const body::Body& body) {
     }
     s.vertices = std::move(next);
   }
-  const std::map<std::pair<uint32_t, uint32_t>, int> edge_count = edge_counts();
-
   Tshirt out;
+  out.boundary_loops = topology().boundary_loops();
   out.vertices = std::move(s.vertices);
   out.triangles = std::move(s.triangles);
-  // Boundary loops: chain the boundary edges (each boundary vertex has two).
-  std::map<uint32_t, std::vector<uint32_t>> next_on_boundary;
-  for (const auto& [e, n] : edge_count) {
-    if (n != 1) continue;
-    next_on_boundary[e.first].push_back(e.second);
-    next_on_boundary[e.second].push_back(e.first);
-  }
-  std::map<uint32_t, bool> seen;
-  for (const auto& [start, _] : next_on_boundary) {
-    if (seen[start]) continue;
-    std::vector<uint32_t> loop;
-    uint32_t prev = UINT32_MAX, cur = start;
-    while (!seen[cur]) {
-      seen[cur] = true;
-      loop.push_back(cur);
-      const auto& nb = next_on_boundary[cur];
-      const uint32_t go = nb[0] != prev ? nb[0] : (nb.size() > 1 ? nb[1] : nb[0]);
-      prev = cur;
-      cur = go;
-    }
-    out.boundary_loops.push_back(std::move(loop));
-  }
   return out;
 }
 
@@ -324,7 +274,7 @@ Tshirt make_tshirt(const TshirtConfig& config, const body::Body& body) {
 namespace {
 
 // Bumped whenever make_tshirt's output changes for the same inputs.
-constexpr uint32_t kShirtCacheVersion = 2;  // 2: ease
+constexpr uint32_t kShirtCacheVersion = 3;  // 2: ease; 3: loops run as the triangles do
 
 struct Fnv {
   uint64_t h = 1469598103934665603ull;

@@ -13,6 +13,7 @@
 #include <string>
 
 #include "base/error.h"
+#include "mesh/topology.h"
 #include "sim/sparse_ldlt.h"
 
 namespace kdsm::sim {
@@ -174,26 +175,20 @@ void ClothSim::build_system() {
   invert_incidence(triangles_, nv, corner_start_, corner_of_);
   // Bending stencils: cotangent weights, interior vertices only (a boundary vertex's
   // Laplacian is not a curvature).
-  std::map<std::pair<uint32_t, uint32_t>, int> edge_count;
-  std::map<std::pair<uint32_t, uint32_t>, double> cot;
-  for (size_t t = 0; t < nf; ++t) {
-    const uint32_t* c = &triangles_[3 * t];
-    for (int k = 0; k < 3; ++k) {
-      const uint32_t o = c[k], a = c[(k + 1) % 3], b = c[(k + 2) % 3];
-      ++edge_count[std::minmax(a, b)];
-      const Vec3 ea = at(rest_, a) - at(rest_, o), eb = at(rest_, b) - at(rest_, o);
-      const double ct = ea.dot(eb) / std::max(ea.cross(eb).norm(), 1e-300);
-      cot[std::minmax(a, b)] += 0.5 * ct;
-    }
-  }
-  std::vector<uint8_t> boundary(nv, 0);
-  for (const auto& [e, count] : edge_count) {
-    if (count == 1) boundary[e.first] = boundary[e.second] = 1;
-  }
+  // ½ (cot α + cot β) of the angles opposite each edge: the order of a sum of two does
+  // not change its value.
+  const mesh::Topology topology(triangles_, nv, "sim", "the cloth");
+  const std::vector<uint8_t>& boundary = topology.boundary_vertices();
   std::vector<std::vector<std::pair<uint32_t, double>>> ring(nv);
-  for (const auto& [e, w] : cot) {
-    ring[e.first].emplace_back(e.second, w);
-    ring[e.second].emplace_back(e.first, w);
+  for (const mesh::Edge& e : topology.edges()) {
+    double w = 0;
+    for (uint32_t o : e.opposite) {
+      if (o == mesh::kNone) continue;
+      const Vec3 ea = at(rest_, e.a) - at(rest_, o), eb = at(rest_, e.b) - at(rest_, o);
+      w += 0.5 * (ea.dot(eb) / std::max(ea.cross(eb).norm(), 1e-300));
+    }
+    ring[e.a].emplace_back(e.b, w);
+    ring[e.b].emplace_back(e.a, w);
   }
   bend_vertex_.clear();
   bend_start_.assign(1, 0);
@@ -204,7 +199,6 @@ void ClothSim::build_system() {
   if (config_.bending && fab.bending > 0) {
     for (size_t i = 0; i < nv; ++i) {
       if (boundary[i] || ring[i].empty()) continue;
-      std::sort(ring[i].begin(), ring[i].end());
       double area = 0;
       Vec3 normal = Vec3::Zero();
       for (uint32_t k = corner_start_[i]; k < corner_start_[i + 1]; ++k) {

@@ -10,6 +10,7 @@
 #include <omp.h>
 
 #include "base/error.h"
+#include "mesh/topology.h"
 
 namespace kdsm::sim {
 namespace {
@@ -40,14 +41,8 @@ SelfCollision::SelfCollision(std::span<const double> rest, std::span<const uint3
   cell_ = edges / double(3 * nf);
   // The vertices within `rings` (and `edge_rings`) edges of each vertex, itself included,
   // by breadth-first rings over the edge graph.
-  std::vector<std::vector<uint32_t>> adjacent(nv);
-  for (size_t f = 0; f < nf; ++f) {
-    for (int e = 0; e < 3; ++e) {
-      const uint32_t a = triangles_[3 * f + size_t(e)], b = triangles_[3 * f + size_t(e + 1) % 3];
-      adjacent[a].push_back(b);
-      adjacent[b].push_back(a);
-    }
-  }
+  const mesh::Topology topology(triangles_, nv, "sim", "the cloth");
+  const std::vector<std::vector<uint32_t>> adjacent = topology.neighbours();
   auto near_lists = [&](int r_max, std::vector<uint32_t>& start, std::vector<uint32_t>& list) {
     start.assign(1, 0);
     list.clear();
@@ -76,27 +71,13 @@ SelfCollision::SelfCollision(std::span<const double> rest, std::span<const uint3
   near_lists(std::max(rings, 1), near_start_, near_);
   near_lists(std::max(edge_rings, 0), edge_near_start_, edge_near_);
   // The edges, each once, and every triangle corner's.
-  {
-    std::vector<std::pair<uint64_t, uint32_t>> keyed;  // (edge key, corner)
-    keyed.reserve(3 * nf);
-    for (size_t f = 0; f < nf; ++f) {
-      for (int e = 0; e < 3; ++e) {
-        const auto [a, b] = std::minmax(triangles_[3 * f + size_t(e)], triangles_[3 * f + size_t(e + 1) % 3]);
-        keyed.emplace_back(uint64_t(a) << 32 | b, uint32_t(3 * f + size_t(e)));
-      }
-    }
-    std::sort(keyed.begin(), keyed.end());
-    triangle_edge_.resize(3 * nf);
-    for (size_t i = 0; i < keyed.size(); ++i) {
-      if (i == 0 || keyed[i].first != keyed[i - 1].first) {
-        edges_.push_back(uint32_t(keyed[i].first >> 32));
-        edges_.push_back(uint32_t(keyed[i].first & 0xffffffffu));
-      }
-      triangle_edge_[keyed[i].second] = uint32_t(edges_.size() / 2 - 1);
-    }
-    edge_slots_.resize(edges_.size() / 2 * kSlots);
-    edge_count_.resize(edges_.size() / 2);
+  for (const mesh::Edge& e : topology.edges()) {
+    edges_.push_back(e.a);
+    edges_.push_back(e.b);
   }
+  triangle_edge_ = topology.corner_edges();
+  edge_slots_.resize(edges_.size() / 2 * kSlots);
+  edge_count_.resize(edges_.size() / 2);
   uint32_t size = 1024;
   while (size < 8 * nf) size *= 2;
   mask_ = size - 1;
