@@ -177,3 +177,10 @@ header = json.dumps({"__metadata__": {"format": "kdsm-net-1", "spec": json.dumps
                                               "data_offsets": [0, size]}}).encode()
 with open(path("arch_mismatch.safetensors"), "wb") as f:
     f.write(struct.pack("<Q", len(header)) + header + bytes(size))
+
+# Models whose architecture names a first-layer size or a final kernel kdsm does not build
+# (the Jin-style preset's `start` 8 and `final_kernel` 3 are the others than the defaults).
+for name, extra in (("bad_start", {"start": 6}), ("bad_final_kernel", {"final_kernel": 4})):
+    header = json.dumps({"__metadata__": {"format": "kdsm-net-1", "spec": json.dumps(dict(spec, **extra))}}).encode()
+    with open(path(name + ".safetensors"), "wb") as f:
+        f.write(struct.pack("<Q", len(header)) + header)

@@ -116,6 +116,10 @@ bad model-header-past-end 3 'model_header_past_end\.safetensors: header length 1
 bad model-architecture-not-weights 3 \
   'arch_mismatch\.safetensors: layers\.0\.conv\.weight has shape \[90, 3, 4, 4\], the architecture in the header needs \[90, 16, 4, 4\]' \
   "$o/i3/cloth.npy" -- "$kdsm" infer --model "$b/arch_mismatch.safetensors" --sample 2 --out "$o/i3"
+bad model-bad-start 3 "bad_start\.safetensors: .*the first layer's size 6 is not 4 or 8" \
+  "$o/i4/cloth.npy" -- "$kdsm" infer --model "$b/bad_start.safetensors" --sample 2 --out "$o/i4"
+bad model-bad-final-kernel 3 "bad_final_kernel\.safetensors: .*the final layer's kernel 4 is not 0 or odd up to 7" \
+  "$o/i5/cloth.npy" -- "$kdsm" infer --model "$b/bad_final_kernel.safetensors" --sample 2 --out "$o/i5"
 bad dataset-manifest-cut-short 3 'ds_cut_manifest/dataset\.txt: bad pose range' "$o/m1/dataset.txt" -- \
   "$kdsm" merge --out "$o/m1" "$b/ds_cut_manifest"
 
