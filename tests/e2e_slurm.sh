@@ -3,9 +3,10 @@
 # slurmd, Debian's slurm-wlm) on this machine's loopback, submits the README's job-array
 # script (scripts/slurm_generate.sh, checked verbatim against the README) for a 16-pose
 # dataset in 4 shards, merges with `kdsm merge` in a job that depends on the array, and
-# checks the merged dataset byte-identical to an unsharded run. A resubmitted array finds
-# its shards finished, and an array whose ids do not start at 0 is refused. Everything is
-# stopped afterwards.
+# checks the merged dataset byte-identical to an unsharded run. A task requeued mid-run
+# (killed and started again) continues its shard to the same bytes, a resubmitted array
+# finds its shards finished, and an array whose ids do not start at 0 is refused.
+# Everything is stopped afterwards.
 # usage: e2e_slurm.sh path/to/kdsm
 set -u
 kdsm=$(realpath "$1")
@@ -67,7 +68,7 @@ SlurmUser=$user
 SlurmdUser=$user
 AuthType=auth/munge
 CredType=cred/munge
-AuthInfo=socket=$sl/munge.sock
+AuthInfo=socket=$sl/munge.sock,cred_expire=5
 StateSaveLocation=$sl/state
 SlurmdSpoolDir=$sl/spool
 SlurmctldPidFile=$sl/slurmctld.pid
@@ -131,6 +132,30 @@ m = json.load(open(merged + "/manifest.json"))
 assert m["failures"] == [] and m["table1"]["evaluated_poses"] == int(sys.argv[3]), m["table1"]
 print(len(arrays), "arrays")
 ' "$work/full" "$work/merged" $n
+
+# Requeued mid-run, as Slurm does for a preempted job or a failed node (`#SBATCH --requeue`),
+# a task is killed and started again, and continues its shard from its finished chunks.
+long=(--kdsm "$(sample_kdsm)" --poses 48 --ground-truth drape --methods hybrid --table-poses all --batch 2
+  --backend cpu --quiet)
+check unsharded-48 0 "kdsm generate: 48 poses" -- "$kdsm" generate --out "$work/full48" --threads 1 "${long[@]}"
+jid=$(sbatch --parsable --array=0-0 --cpus-per-task=1 --mem=500M --time=10 -o "$sl/long-%a.out" "$job_script" \
+  "$work/long" "${long[@]}")
+chunks() { find "$work/long/0/chunks" -type f 2>/dev/null | wc -l; }
+for _ in $(seq 600); do [ "$(chunks)" -ge 2 ] && break; sleep 0.1; done
+had=$(chunks)
+check requeue 0 "" -- scontrol requeue "$jid"
+for _ in $(seq 600); do [ -z "$(squeue -h -j "$jid" 2>/dev/null)" ] && break; sleep 0.5; done
+check requeued-restarted 0 "Restarts=1" -- scontrol show job "$jid"
+check requeued-resumed 0 "kdsm generate: 48 poses .*, [1-9][0-9]* resumed" -- cat "$sl/long-0.out"
+pycheck requeued-byte-identical '
+import glob, os, sys
+full, shard, had = sys.argv[1], sys.argv[2], int(sys.argv[3])
+assert had >= 2 and had < 24, "requeued after %d of 24 chunks: not mid-run" % had
+arrays = sorted(os.path.basename(p) for p in glob.glob(full + "/*.npy"))
+for f in arrays + ["split.json"]:
+    assert open(os.path.join(full, f), "rb").read() == open(os.path.join(shard, f), "rb").read(), f + " differs"
+print("requeued after %d of 24 chunks; %d arrays" % (had, len(arrays)))
+' "$work/full48" "$work/long/0" "$had"
 
 # Submitted again, every task finds its shard finished.
 check resubmitted 0 "" -- timeout 300 sbatch --wait "${array[@]}" -o "$sl/again-%a.out" "$job_script" \
