@@ -29,7 +29,8 @@ std::string GroundTruthSource::describe() const {
                                                  : ", or unsimulated beyond " + std::to_string(l.max_body_self_piercing) +
                                                        " body edges through the body under the cloth") +
          (l.require_settled ? ", or unsettled)" : ")") +
-         (sim_->config().sim.self_collision ? ", with self-collision" : ", without self-collision");
+         (sim_->config().sim.self_collision ? ", with self-collision" : ", without self-collision") +
+         ", body smoothing " + std::to_string(sim_->config().body_smoothing);
 }
 
 void GroundTruthSource::note_backend(kernels::Backend backend) const {

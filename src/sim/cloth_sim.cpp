@@ -397,6 +397,31 @@ SurfaceContact ClothSim::nearest(const Eigen::Vector3d& p) const {
   return best;
 }
 
+void ClothSim::ensure_factor(const std::vector<float>& extra) const {
+  if (factor_ && factor_->extra == extra) return;
+  const size_t nv = num_vertices();
+  std::vector<Eigen::Triplet<double>> t;
+  t.reserve(system_.neighbours.size() + nv);
+  for (size_t v = 0; v < nv; ++v) {
+    t.emplace_back(int(v), int(v), double(system_.diagonal[v]) + double(extra[v]));
+    for (uint32_t e = system_.offsets[v]; e < system_.offsets[v + 1]; ++e) {
+      t.emplace_back(int(v), int(system_.neighbours[e]), double(system_.values[e]));
+    }
+  }
+  Eigen::SparseMatrix<double> a{Eigen::Index(nv), Eigen::Index(nv)};
+  a.setFromTriplets(t.begin(), t.end());
+  factor_ = std::make_shared<const Factor>(Factor{extra, SparseLdlt3(a)});
+}
+
+void ClothSim::prepare() {
+  if (config_.solver != GlobalSolver::kDirect) return;
+  std::vector<float> extra(num_vertices(), 0.0f);
+  for (size_t v = 0; v < extra.size(); ++v) {
+    if (pinned_[v]) extra[v] = float(config_.contact_weight * double(system_.diagonal[v]));
+  }
+  ensure_factor(extra);
+}
+
 void ClothSim::substep() {
   using Clock = std::chrono::steady_clock;
   const Clock::time_point t_start = Clock::now();
@@ -493,19 +518,7 @@ void ClothSim::substep() {
     if (config_.solver == GlobalSolver::kChebyshev) {
       kernels::pd_chebyshev_cpu(system_, extra, b, dx, uint32_t(config_.chebyshev));
     } else {
-      if (!factor_ || factor_->extra != extra) {
-        std::vector<Eigen::Triplet<double>> t;
-        t.reserve(system_.neighbours.size() + nv);
-        for (size_t v = 0; v < nv; ++v) {
-          t.emplace_back(int(v), int(v), double(system_.diagonal[v]) + double(extra[v]));
-          for (uint32_t e = system_.offsets[v]; e < system_.offsets[v + 1]; ++e) {
-            t.emplace_back(int(v), int(system_.neighbours[e]), double(system_.values[e]));
-          }
-        }
-        Eigen::SparseMatrix<double> a{Eigen::Index(nv), Eigen::Index(nv)};
-        a.setFromTriplets(t.begin(), t.end());
-        factor_ = std::make_shared<const Factor>(Factor{extra, SparseLdlt3(a)});
-      }
+      ensure_factor(extra);
       solution.assign(b.begin(), b.end());
       factor_->ldlt.solve(solution, work);
       for (size_t i = 0; i < 3 * nv; ++i) dx[i] = float(solution[i]);

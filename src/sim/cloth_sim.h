@@ -154,6 +154,10 @@ class ClothSim {
   void substep();
   void frame();  // `substeps` substeps
 
+  // Makes the direct solver's factor for the present pins now, so copies share it (else
+  // the first substep makes it, for that copy alone).
+  void prepare();
+
   std::span<const double> positions() const { return x_; }
   std::span<const double> velocities() const { return v_; }
   double mass(size_t v) const { return mass_[v]; }
@@ -173,6 +177,8 @@ class ClothSim {
 
  private:
   void build_system();
+  // factor_ made for the pin diagonal `extra` unless it already is.
+  void ensure_factor(const std::vector<float>& extra) const;
   // The strain-limiting passes over x_ (the `limit` phase).
   void limit_strain();
   void local_step(std::span<const double> x, std::span<const double> x_prev, std::vector<double>& rhs,

@@ -77,6 +77,7 @@ GroundTruthRig::GroundTruthRig(const body::Body& body, std::span<const float> cl
     fail(ErrorKind::kInput, "ground-truth settings out of range");
   }
   prototype_ = std::make_unique<ClothSim>(rest_, triangles_, config_.sim);
+  prototype_->prepare();  // every pose's copy shares the factor
   edges_ = mesh_edges(triangles_);
   // The collision body: the body decimated (collision_body.h).
   const CollisionBody made = proxy ? CollisionBody{} : make_collision_body(body, config_.collision);
