@@ -36,6 +36,10 @@ list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
 find_package(OpenVDB REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(OpenMesh REQUIRED)
+# SuiteSparse's CHOLMOD (Debian libsuitesparse-dev, no CMake package in 5.12): the KDSM's
+# harmonic weights (src/skinning/tet_weights.cpp).
+find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
+find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
 if(KDSM_WITH_TORCH)
   # Debian's libtorch-dev (1.13); its flags carry the C++11 ABI define.
   find_package(Torch REQUIRED)

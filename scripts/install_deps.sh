@@ -8,7 +8,7 @@ packages=(
   libeigen3-dev libtinygltf-dev libopenvdb-dev libboost-iostreams-dev libtet1.5-dev zlib1g-dev libpng-dev
   libvulkan-dev mesa-vulkan-drivers vulkan-validationlayers vulkan-tools glslang-tools
   libgtest-dev libgmock-dev libbenchmark-dev
-  nlohmann-json3-dev libtorch-dev libopenmesh-dev
+  nlohmann-json3-dev libtorch-dev libopenmesh-dev libsuitesparse-dev
   python3-numpy python3-scipy python3-vtk9
   slurm-wlm munge
   clang libclang-rt-14-dev

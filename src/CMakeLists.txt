@@ -80,6 +80,8 @@ if(KDSM_WITH_TETGEN)
   target_link_libraries(kdsm_core PRIVATE ${TETGEN_LIBRARY})
   target_compile_definitions(kdsm_core PUBLIC KDSM_HAVE_TETGEN)
 endif()
+target_include_directories(kdsm_core PRIVATE ${CHOLMOD_INCLUDE_DIR})
+target_link_libraries(kdsm_core PRIVATE ${CHOLMOD_LIBRARY})
 target_link_libraries(kdsm_core PUBLIC kdsm_io kdsm_kernels Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE TinyGLTF::TinyGLTF OpenVDB::openvdb ZLIB::ZLIB PNG::PNG OpenMeshCore OpenMeshTools)
 target_compile_definitions(kdsm_core PRIVATE KDSM_VERSION="${PROJECT_VERSION}")

@@ -2,7 +2,7 @@
 #include "skinning/tet_weights.h"
 
 #include <Eigen/Sparse>
-#include <Eigen/SparseCholesky>
+#include <Eigen/CholmodSupport>
 #include <algorithm>
 #include <cmath>
 #include <queue>
@@ -109,7 +109,10 @@ TetWeights run_tet_weights(const TetWeightsConfig& config, const tetmesh::TetMes
     }
     Eigen::SparseMatrix<double> lap(n_free, n_free);
     lap.setFromTriplets(triplets.begin(), triplets.end());
-    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(lap);
+    // CHOLMOD's supernodal Cholesky (SuiteSparse): the factor's work in dense blocks, ~3.5×
+    // faster than Eigen's simplicial LDLᵀ here and, in float, the same weights on the sample
+    // (bench/RESULTS.md, issue 20).
+    Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>> solver(lap);
     if (solver.info() != Eigen::Success) {
       throw Error("skinning", ErrorKind::kInternal, "the weight Laplacian could not be factored");
     }

@@ -8,7 +8,8 @@
 // values, so weights vary smoothly through the air between limbs (armpits) instead of
 // jumping where the nearest surface point does. The graph Laplacian has positive edge
 // weights, so the solution keeps a maximum principle: weights stay in [0, 1] and rows sum
-// to 1. Finally the K largest are kept and renormalised.
+// to 1. Finally the K largest are kept and renormalised. The Laplace systems share one
+// sparse Cholesky factor (CHOLMOD, supernodal), solved for every joint at once.
 #include <cstdint>
 #include <vector>
 
