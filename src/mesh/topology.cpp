@@ -60,7 +60,16 @@ Topology::Topology(std::span<const uint32_t> tri, size_t nv, const std::string& 
   const size_t nf = tri.size() / 3;
   auto& m = impl_->mesh;
   // OpenMesh reports a refused face on its error stream; the message below says more.
-  omerr().disable();
+  // omerr() makes its stream on first use without a lock (an unguarded `initialized`
+  // flag, then connect(std::cerr)), so two Topologies built at once on two threads can
+  // both connect it and leak one target (16 bytes, LeakSanitizer in e2e.generate). A
+  // function-local static runs the first call once, thread-safely, and later
+  // constructions do not touch the stream at all.
+  static const bool quiet = [] {
+    omerr().disable();
+    return true;
+  }();
+  (void)quiet;
   m.reserve(nv, 3 * nf, nf);
   for (size_t v = 0; v < nv; ++v) m.add_vertex({0, 0, 0});
   for (size_t f = 0; f < nf; ++f) {
