@@ -214,16 +214,16 @@ for s in ("Method 1 choice", "Method 2 frames", "Hybrid validation", "pixel imag
 print("; ".join("%s %.1f submits/chunk %.0f B up/pose" % (s, vk[s]["submits_per_chunk"], vk[s]["bytes_up_per_pose"]) for s in card))
 ' "$work/again" "$work/vk" $n
 
-# Device batches smaller than the chunk (--device-batch 5 in chunks of 16: 5, 5, 5, 1):
-# the same arrays, the skinning one run a device batch.
+# Device batches smaller than the chunk (--device-batch 5 in chunks of 16: 5, 5, 5, 1),
+# their host stages on 3 threads: the same arrays, the skinning one run a device batch.
 check vulkan-device-batch 0 "kdsm generate: $n poses" -- "$kdsm" generate --out "$work/vk5" $data \
-  --methods hybrid,method1 --table-poses 8 --batch 16 --device-batch 5 --backend vulkan --quiet
+  --methods hybrid,method1 --table-poses 8 --batch 16 --device-batch 5 --threads 3 --backend vulkan --quiet
 same_arrays vulkan-device-batches-byte-identical "$work/again" "$work/vk5" $arrays split.json
 pycheck vulkan-device-batch-stages '
 import json, sys
 m = json.load(open(sys.argv[1] + "/manifest.json"))
 n = int(sys.argv[2])
-assert m["timings"]["device_batch"] == 5, m["timings"]
+assert m["timings"]["device_batch"] == 5 and m["timings"]["threads"] == 3, m["timings"]
 lbs = {r["stage"]: r for r in m["stages"]}["KDSM skinning (LBS)"]
 assert lbs["runs"] == 4 * (n // 16), lbs
 ' "$work/vk5" $n

@@ -980,7 +980,9 @@ TEST_F(PointInTetConformance, SampleGtClothIn20PosesMatchesTheCpuOracle) {
 // generate's device path (MethodsRunner::prepare): a chunk's KDSM skinning in one LBS run
 // and its Method 1 queries in one batch reading the skinned KDSM on the device. The methods
 // per pose are those of the runner that skins and queries pose by pose, bit for bit, and
-// the chunk took one LBS submit and one point-in-tet submit for Method 1.
+// the chunk took one LBS submit and one point-in-tet submit for Method 1. The batch's host
+// stages (Method 1's choice, Method 2's frames) run on three threads, the other runner's on
+// one: the results do not depend on it.
 TEST_F(PointInTetConformance, ASampleChunkPreparedOnTheDeviceGivesTheSameMethods) {
   const build::Kdsm& k = test::mannequin_kdsm_model();
   const sample::Tshirt shirt = sample::make_tshirt({}, k.body);
@@ -1002,6 +1004,7 @@ TEST_F(PointInTetConformance, ASampleChunkPreparedOnTheDeviceGivesTheSameMethods
     gts.emplace_back(gt[i]);
     indices.push_back(100 + i);
   }
+  a.set_host_threads(3);
   a.prepare(chunk, gts, indices);
   const kernels::KernelTally lbs = batched.lbs->tally();
   kernels::KernelTally query, guard;  // the hybrid's guard queries the same kernel, its own stage
@@ -1032,6 +1035,8 @@ TEST_F(PointInTetConformance, ASampleChunkPreparedOnTheDeviceGivesTheSameMethods
     }
     EXPECT_EQ(x.method1.stats.largest_list, y.method1.stats.largest_list) << what;
     EXPECT_EQ(x.method1.stats.inverted_tets, y.method1.stats.inverted_tets) << what;
+    ASSERT_EQ(x.method2.d.size(), y.method2.d.size());
+    EXPECT_TRUE(same_bits(x.method2.d.data(), y.method2.d.data(), y.method2.d.size())) << what;
     ASSERT_EQ(x.hybrid.d.size(), y.hybrid.d.size());
     EXPECT_TRUE(same_bits(x.hybrid.d.data(), y.hybrid.d.data(), y.hybrid.d.size())) << what;
     EXPECT_EQ(x.table.serialize(), y.table.serialize()) << what;

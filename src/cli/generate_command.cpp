@@ -64,6 +64,9 @@ const char* const kGenerateHelp =
     "                    (default 256)\n"
     "  --device-batch B  on Vulkan, poses per device batch (≤ --batch; default: sized to\n"
     "                    the device's memory)\n"
+    "  --threads T       threads (default: all): on the CPU, poses in parallel; on Vulkan,\n"
+    "                    a device batch's host stages (Method 1's choice, Method 2's frames,\n"
+    "                    the images) and the ground truth's simulation\n"
     "  --table-poses K   vertex errors of Table 1 on about K poses spread evenly (default 500;\n"
     "                    all: every pose); ‖Δd‖ and the hybrid's states count every pose\n"
     "  --shard I/N       only the I-th of N equal shares of the poses (0 ≤ I < N), into its own\n"
@@ -241,7 +244,9 @@ int run_generate(Args& args) {
   } else if (r.coverage_poses > 0) {
     std::printf("  coverage: every cloth vertex of the %zu poses lies in a KDSM tet\n", r.coverage_poses);
   }
-  const std::string batches = r.device_batch ? ", device batches of " + std::to_string(r.device_batch) : "";
+  const std::string batches = r.device_batch ? ", device batches of " + std::to_string(r.device_batch) +
+                                                   ", host stages on " + std::to_string(r.threads) + (r.threads == 1 ? " thread" : " threads")
+                                             : "";
   std::printf("\nstages (this run's %zu poses, %zu chunks%s; manifest.json \"stages\"):\n%s", r.computed_poses,
               r.computed_chunks, batches.c_str(),
               dataset::stage_table_text(r.stages, r.computed_poses, r.computed_chunks).c_str());

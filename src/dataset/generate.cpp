@@ -67,7 +67,8 @@ std::string timings_json(const GenerateReport& r) {
                       {"resumed_poses", r.done_before},
                       {"redone_chunks", r.redone_chunks},
                       {"device_fallbacks", r.device_fallbacks},
-                      {"device_batch", r.device_batch}};
+                      {"device_batch", r.device_batch},
+                      {"threads", r.threads}};
   return io::json_text(j);
 }
 
@@ -151,7 +152,7 @@ std::string split_json(size_t n, uint64_t seed, const std::vector<size_t>& faile
 namespace {
 
 // The workers that compute a chunk's rows: on the CPU one per thread (poses in parallel),
-// on Vulkan one (poses in turn). Under --backend auto, a device that fails — while the
+// on Vulkan one (the device's runs in turn), whose batches' host stages use the threads. Under --backend auto, a device that fails — while the
 // workers are set up (the rigs and the mesh uploaded) or during a chunk — hands over to
 // the CPU backend, which the rest of the run keeps; with --backend vulkan the failure ends
 // the run (exit 6; --resume continues it).
@@ -171,6 +172,7 @@ class PoseWorkers {
       fall_back_to_cpu();
     }
     report.device_batch = on_device_ ? device_batch() : 0;
+    report.threads = host_threads_;
   }
 
   // The rows of poses [global_first, global_first + count) from their ground truth.
@@ -184,8 +186,11 @@ class PoseWorkers {
       const size_t step = on_device_ ? device_batch() : std::max<size_t>(count, 1);
       for (size_t b0 = 0; b0 < count && device_error.empty(); b0 += step) {
         const size_t b1 = std::min(count, b0 + step);
-        if (on_device_) device_error = prepare(global_first, b0, b1, gt, gt_error);
-        if (!device_error.empty()) break;
+        if (on_device_) {
+          device_error = prepare(global_first, b0, b1, gt, gt_error);
+          if (device_error.empty()) device_error = device_rows(in, global_first, b0, b1, gt, gt_error, gt_csv, rows);
+          continue;
+        }
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads_)
         for (int64_t k = int64_t(b0); k < int64_t(b1); ++k) {
           const size_t i = size_t(k);
@@ -256,6 +261,29 @@ class PoseWorkers {
     return "";
   }
 
+  // On the device, the rows of a prepared batch: each pose's methods from the one runner in
+  // turn (its Table 1 embeddings run on the device), then the rest of the rows — the d's,
+  // images, previews and CSV lines, host work alone — on host_threads_ threads. Returns a
+  // device failure's message, else "".
+  std::string device_rows(const RowInputs& in, size_t global_first, size_t begin, size_t end,
+                          const std::vector<std::vector<float>>& gt, const std::vector<std::string>& gt_error,
+                          const std::vector<std::string>& gt_csv, std::vector<PoseRow>& rows) {
+    std::vector<PoseMethodsRow> methods(end - begin);
+    try {
+      for (size_t i = begin; i < end; ++i) {
+        methods[i - begin] = run_pose_methods(*workers_[0].runner, in, global_first + i, gt[i], gt_error[i]);
+      }
+    } catch (const std::exception& e) {  // run_pose_methods lets only device failures out
+      return e.what();
+    }
+#pragma omp parallel for schedule(dynamic, 1) num_threads(host_threads_)
+    for (int64_t k = int64_t(begin); k < int64_t(end); ++k) {
+      const size_t i = size_t(k);
+      rows[i] = finish_row(in, global_first + i, std::move(methods[i - begin]), gt_csv[i]);
+    }
+    return "";
+  }
+
   // Poses per device batch: --device-batch, else the chunk or fewer when a batch's arrays
   // would take more than half the device's memory (MethodsRunner::device_bytes_per_pose).
   size_t device_batch() const {
@@ -275,7 +303,8 @@ class PoseWorkers {
   // rest KDSM's BVH and Method 2's anchors are built once for all of them
   // (embed::runner_setup), and their runners are set up in parallel.
   void make(kernels::Kernels first) {
-    threads_ = on_device_ ? 1 : (settings_.threads > 0 ? settings_.threads : omp_get_max_threads());
+    host_threads_ = settings_.threads > 0 ? settings_.threads : omp_get_max_threads();
+    threads_ = on_device_ ? 1 : host_threads_;
     add_stages(retired_);
     workers_.clear();
     workers_.resize(size_t(threads_));
@@ -304,6 +333,7 @@ class PoseWorkers {
       }
     }
     if (failure) std::rethrow_exception(failure);
+    if (on_device_) workers_[0].runner->set_host_threads(host_threads_);
   }
 
   void fall_back_to_cpu() {
@@ -320,7 +350,8 @@ class PoseWorkers {
   const GenerateSettings& settings_;
   GenerateReport& report_;
   bool on_device_ = false;
-  int threads_ = 1;
+  int threads_ = 1;       // workers: on the device one, on the CPU one a thread
+  int host_threads_ = 1;  // --threads: on the device, for the host stages of a batch
   std::vector<Worker> workers_;
   std::vector<kernels::StageTally> retired_;  // the stages of workers that are gone
 };

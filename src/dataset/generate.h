@@ -113,6 +113,9 @@ struct GenerateReport {
   // Poses per device batch on Vulkan (the chunk, or fewer to fit half the device's memory;
   // MethodsRunner::prepare); 0 on the CPU.
   size_t device_batch = 0;
+  // Threads: on the CPU, the workers (a pose each); on Vulkan, those of a batch's host
+  // stages (Method 1's choice, Method 2's frames, the images) beside the one device worker.
+  int threads = 0;
 };
 
 // done(poses_done, failures, kept) after each chunk (kept: a chunk an earlier run finished,

@@ -106,41 +106,55 @@ std::string stats_header(const GenerateJob& job) {
   return std::string(kCsvColumns) + (job.gt_columns.empty() ? "" : "," + job.gt_columns) + ",error\n";
 }
 
-PoseRow compute_row(embed::MethodsRunner& runner, const RowInputs& in, size_t p, std::span<const float> gt,
-                    const std::string& gt_error, const std::string& gt_csv) {
+PoseMethodsRow run_pose_methods(embed::MethodsRunner& runner, const RowInputs& in, size_t p,
+                                std::span<const float> gt, const std::string& gt_error) {
+  PoseMethodsRow r;
+  try {
+    check_gt(gt, gt_error, in.job.rest_cloth.size() / 3);
+    r.evaluated = evaluated(p, in.job.poses.size(), in.settings.table_poses);
+    r.methods = runner.run(in.job.poses[p], gt, p, r.evaluated);
+  } catch (const Error& e) {
+    if (e.kind() == ErrorKind::kDevice) throw;
+    r = PoseMethodsRow{};
+    r.error = e.what();
+  } catch (const std::exception& e) {
+    r = PoseMethodsRow{};
+    r.error = e.what();
+  }
+  return r;
+}
+
+PoseRow finish_row(const RowInputs& in, size_t p, PoseMethodsRow&& methods, const std::string& gt_csv) {
   const GenerateJob& job = in.job;
   const GenerateSettings& settings = in.settings;
   PoseRow o;
-  try {
-    check_gt(gt, gt_error, job.rest_cloth.size() / 3);
-    const bool eval = evaluated(p, job.poses.size(), settings.table_poses);
-    const embed::PoseMethods m = runner.run(job.poses[p], gt, p, eval);
-    o.table = m.table;
-    o.ms[0] = m.ms_method1;
-    o.ms[1] = m.ms_method2;
-    o.ms[2] = m.ms_hybrid;
-    o.ms[3] = m.ms_table;
-    const auto t_img = Clock::now();
-    for (GenMethod gm : settings.methods) {
-      std::vector<float> d = method_d(gm, m);
-      cloth::PixelImage image = cloth::encode_pixels(in.map, job.rest_cloth, job.triangles, d);
-      if (!in.previews.empty() && p - job.begin < settings.previews) {
-        char png[64];
-        std::snprintf(png, sizeof(png), "pose_%06zu_%s.png", p, method_name(gm));
-        cloth::write_pixel_preview(in.previews / png, image);
+  o.error = std::move(methods.error);
+  if (o.error.empty()) {
+    try {
+      const embed::PoseMethods& m = methods.methods;
+      o.table = m.table;
+      o.ms[0] = m.ms_method1;
+      o.ms[1] = m.ms_method2;
+      o.ms[2] = m.ms_hybrid;
+      o.ms[3] = m.ms_table;
+      const auto t_img = Clock::now();
+      for (GenMethod gm : settings.methods) {
+        std::vector<float> d = method_d(gm, m);
+        cloth::PixelImage image = cloth::encode_pixels(in.map, job.rest_cloth, job.triangles, d);
+        if (!in.previews.empty() && p - job.begin < settings.previews) {
+          char png[64];
+          std::snprintf(png, sizeof(png), "pose_%06zu_%s.png", p, method_name(gm));
+          cloth::write_pixel_preview(in.previews / png, image);
+        }
+        o.d.push_back(std::move(d));
+        o.images.push_back(std::move(image.data));
       }
-      o.d.push_back(std::move(d));
-      o.images.push_back(std::move(image.data));
+      o.ms[4] = ms_since(t_img);
+      o.csv = stats_line(p, methods.evaluated, m, o.ms) + gt_fields(job.gt_columns, gt_csv);
+    } catch (const std::exception& e) {
+      o = PoseRow{};
+      o.error = e.what();
     }
-    o.ms[4] = ms_since(t_img);
-    o.csv = stats_line(p, eval, m, o.ms) + gt_fields(job.gt_columns, gt_csv);
-  } catch (const Error& e) {
-    if (e.kind() == ErrorKind::kDevice) throw;
-    o = PoseRow{};
-    o.error = e.what();
-  } catch (const std::exception& e) {
-    o = PoseRow{};
-    o.error = e.what();
   }
   if (!o.error.empty()) {
     // pose, ok = 0, and every other column of kCsvColumns empty.
@@ -148,6 +162,11 @@ PoseRow compute_row(embed::MethodsRunner& runner, const RowInputs& in, size_t p,
     o.csv = std::to_string(p) + ",0," + empty + gt_fields(job.gt_columns, gt_csv) + one_line(o.error);
   }
   return o;
+}
+
+PoseRow compute_row(embed::MethodsRunner& runner, const RowInputs& in, size_t p, std::span<const float> gt,
+                    const std::string& gt_error, const std::string& gt_csv) {
+  return finish_row(in, p, run_pose_methods(runner, in, p, gt, gt_error), gt_csv);
 }
 
 std::vector<std::vector<float>> chunk_values(const RowInputs& in, size_t global_first, std::vector<PoseRow>& rows,

@@ -5,7 +5,9 @@
 //   compute_row    checks the pose's ground truth, runs the three methods (MethodsRunner),
 //                  takes the requested d's (Method 1's undefined vertices: Method 2's
 //                  value), rasterises their pixel images, writes the previews, formats the
-//                  pose's stats.csv line;
+//                  pose's stats.csv line; in two parts, run_pose_methods (the check and the
+//                  runner: its kernels, one pose at a time) and finish_row (the rest, on
+//                  the host alone, so any number of poses at once);
 //   chunk_values   a chunk's rows laid out as the store's arrays (dataset_arrays' order),
 //                  NaN for a failed pose.
 #include <cstddef>
@@ -51,6 +53,18 @@ std::string stats_header(const GenerateJob& job);
 // failed line. A device failure (kdsm::Error kDevice) is rethrown: not the pose's fault.
 PoseRow compute_row(embed::MethodsRunner& runner, const RowInputs& in, size_t pose, std::span<const float> gt,
                     const std::string& gt_error, const std::string& gt_csv);
+
+// compute_row's first part: the ground truth's check and the three methods.
+struct PoseMethodsRow {
+  std::string error;  // why the pose failed; empty: it did not
+  bool evaluated = false;  // Table 1's vertex errors measured on this pose
+  embed::PoseMethods methods;
+};
+PoseMethodsRow run_pose_methods(embed::MethodsRunner& runner, const RowInputs& in, size_t pose,
+                                std::span<const float> gt, const std::string& gt_error);
+// Its second part: the row from the methods' results. Reads only its arguments and writes
+// only its own preview files, so poses may be finished in parallel.
+PoseRow finish_row(const RowInputs& in, size_t pose, PoseMethodsRow&& methods, const std::string& gt_csv);
 
 // The rows of poses [global_first, global_first + rows.size()) as the arrays' values,
 // moving the rows' d's and images out. gt: the chunk's ground truth (written when the job

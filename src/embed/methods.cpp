@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <exception>
 
 #include "base/error.h"
 #include "kernels/lbs.h"
@@ -151,6 +152,18 @@ uint64_t MethodsRunner::device_bytes_per_pose() const {
 
 void MethodsRunner::prepare(std::span<const body::Pose* const> poses, std::span<const std::span<const float>> gts,
                             std::span<const uint64_t> pose_indices) {
+  // A failure part-way leaves no pose prepared, so no run() takes a pose's methods half
+  // made: each pose is then computed by run() itself.
+  try {
+    prepare_batch(poses, gts, pose_indices);
+  } catch (...) {
+    prepared_.clear();
+    throw;
+  }
+}
+
+void MethodsRunner::prepare_batch(std::span<const body::Pose* const> poses,
+                                  std::span<const std::span<const float>> gts, std::span<const uint64_t> pose_indices) {
   using Clock = std::chrono::steady_clock;
   auto ms = [](Clock::time_point a, Clock::time_point b) {
     return std::chrono::duration<double, std::milli>(b - a).count();
@@ -177,25 +190,44 @@ void MethodsRunner::prepare(std::span<const body::Pose* const> poses, std::span<
   const double skin_host = ms(t0, t1) - (lbs_.tally().host_ms + kernel_.tally().host_ms - kernel_ms0);
   std::vector<std::vector<float>> bodies = body_.batch(poses);  // Method 2's frames' body, one run
   const auto t2 = Clock::now();
-  // Per pose: Method 1's choice and Method 2's frames on the host.
+  // Per pose: Method 1's choice and Method 2's frames on the host, the poses in parallel on
+  // host_threads_ threads (the device has nothing to do meanwhile). Each pose's results
+  // depend on its inputs alone, so not on the thread count.
   std::vector<Prepared*> order;
   for (size_t k = 0; k < b; ++k) {
     Prepared& p = prepared_[pose_indices[k]];
     order.push_back(&p);
     p.gt = gts[k].data();
     p.gt_size = gts[k].size();
-    p.deformed.assign(deformed.begin() + std::ptrdiff_t(k * pose_floats),
-                      deformed.begin() + std::ptrdiff_t((k + 1) * pose_floats));
-    const auto c0 = Clock::now();
-    p.m.method1 = method1_from(std::move(found[k]), kdsm_.tets.tets, kdsm_.tets.vertices, p.deformed, gts[k],
-                               rest_cloth_, seed_, pose_indices[k]);
-    const auto c1 = Clock::now();
-    p.m.method2 = run_method2(region_.mesh, bodies[k], region_.anchors, gts[k], rest_cloth_, &rest_frames_);
-    const auto c2 = Clock::now();
-    method1_choice_.add_run(ms(c0, c1) + skin_host / double(b), 0.0);
-    method2_frames_.add_run(ms(c1, c2), 0.0);
-    p.m.ms_method1 = ms(c0, c1) + ms(t0, t1) / double(b);
-    p.m.ms_method2 = ms(c1, c2) + ms(t1, t2) / double(b);
+  }
+  std::vector<double> choice_ms(b), frames_ms(b);
+  std::exception_ptr failure;
+#pragma omp parallel for schedule(dynamic, 1) num_threads(host_threads_)
+  for (int64_t kk = 0; kk < int64_t(b); ++kk) {
+    const size_t k = size_t(kk);
+    Prepared& p = *order[k];
+    try {
+      p.deformed.assign(deformed.begin() + std::ptrdiff_t(k * pose_floats),
+                        deformed.begin() + std::ptrdiff_t((k + 1) * pose_floats));
+      const auto c0 = Clock::now();
+      p.m.method1 = method1_from(std::move(found[k]), kdsm_.tets.tets, kdsm_.tets.vertices, p.deformed, gts[k],
+                                 rest_cloth_, seed_, pose_indices[k]);
+      const auto c1 = Clock::now();
+      p.m.method2 = run_method2(region_.mesh, bodies[k], region_.anchors, gts[k], rest_cloth_, &rest_frames_);
+      choice_ms[k] = ms(c0, c1);
+      frames_ms[k] = ms(c1, Clock::now());
+    } catch (...) {
+#pragma omp critical(kdsm_methods_prepare)
+      if (!failure) failure = std::current_exception();
+    }
+  }
+  if (failure) std::rethrow_exception(failure);
+  for (size_t k = 0; k < b; ++k) {
+    Prepared& p = *order[k];
+    method1_choice_.add_run(choice_ms[k] + skin_host / double(b), 0.0);
+    method2_frames_.add_run(frames_ms[k], 0.0);
+    p.m.ms_method1 = choice_ms[k] + ms(t0, t1) / double(b);
+    p.m.ms_method2 = frames_ms[k] + ms(t1, t2) / double(b);
   }
   // The hybrid of every pose, each round's morphs one batch of Jacobi sweeps.
   std::vector<HybridInputs> inputs;

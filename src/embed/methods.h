@@ -136,8 +136,12 @@ class MethodsRunner {
   // of the same pose index and gt takes its three methods from here and adds Table 1's
   // terms. Drops what an earlier prepare()
   // left unused. The results are the same as run()'s own, bit for bit.
+  // Method 1's choice and Method 2 run on set_host_threads() threads, the poses in
+  // parallel. A failure leaves no pose prepared.
   void prepare(std::span<const body::Pose* const> poses, std::span<const std::span<const float>> gts,
                std::span<const uint64_t> pose_indices);
+  // The threads prepare()'s host stages use (default 1; at least 1).
+  void set_host_threads(int threads) { host_threads_ = std::max(1, threads); }
   // The device memory one pose of a prepare() batch takes (bytes, an upper estimate): the
   // skinned KDSM and body, and the point-in-tet query's arrays for the pose (its vertices,
   // BVH boxes, points, counts and 4 candidate entries a point, the first run's room).
@@ -168,6 +172,8 @@ class MethodsRunner {
     std::span<const float> um2, deformed, gt;
   };
   void guard(std::span<const GuardInput> poses);
+  void prepare_batch(std::span<const body::Pose* const> poses, std::span<const std::span<const float>> gts,
+                     std::span<const uint64_t> pose_indices);
   void accumulate(std::span<const float> um, std::span<const float> d,
                   std::span<const float> deformed, std::span<const float> gt, const Embedding* rest,
                   uint64_t pose_index, MethodStats& s);
@@ -195,6 +201,7 @@ class MethodsRunner {
   std::unique_ptr<kernels::LbsKernel> cloth_lbs_;
   std::map<uint64_t, Prepared> prepared_;  // by pose index
   size_t bvh_nodes_ = 0;
+  int host_threads_ = 1;  // prepare()'s
   std::string backend_;  // "vulkan" or "cpu": the kernels'
   kernels::KernelTally hybrid_guard_;
   kernels::KernelTally method1_query_, method1_choice_, method2_frames_, hybrid_validation_,
