@@ -244,9 +244,9 @@ int run_generate(Args& args) {
   } else if (r.coverage_poses > 0) {
     std::printf("  coverage: every cloth vertex of the %zu poses lies in a KDSM tet\n", r.coverage_poses);
   }
-  const std::string batches = r.device_batch ? ", device batches of " + std::to_string(r.device_batch) +
-                                                   ", host stages on " + std::to_string(r.threads) + (r.threads == 1 ? " thread" : " threads")
-                                             : "";
+  const std::string threads = std::to_string(r.threads) + (r.threads == 1 ? " thread" : " threads");
+  const std::string batches =
+      r.device_batch ? ", device batches of " + std::to_string(r.device_batch) + ", host stages on " + threads : "";
   std::printf("\nstages (this run's %zu poses, %zu chunks%s; manifest.json \"stages\"):\n%s", r.computed_poses,
               r.computed_chunks, batches.c_str(),
               dataset::stage_table_text(r.stages, r.computed_poses, r.computed_chunks).c_str());

@@ -152,10 +152,11 @@ std::string split_json(size_t n, uint64_t seed, const std::vector<size_t>& faile
 namespace {
 
 // The workers that compute a chunk's rows: on the CPU one per thread (poses in parallel),
-// on Vulkan one (the device's runs in turn), whose batches' host stages use the threads. Under --backend auto, a device that fails — while the
-// workers are set up (the rigs and the mesh uploaded) or during a chunk — hands over to
-// the CPU backend, which the rest of the run keeps; with --backend vulkan the failure ends
-// the run (exit 6; --resume continues it).
+// on Vulkan one (the device's runs in turn), whose batches' host stages use the threads.
+// Under --backend auto, a device that fails — while the workers are set up (the rigs and
+// the mesh uploaded) or during a chunk — hands over to the CPU backend, which the rest of
+// the run keeps; with --backend vulkan the failure ends the run (exit 6; --resume
+// continues it).
 class PoseWorkers {
  public:
   PoseWorkers(const GenerateJob& job, const GenerateSettings& settings, GenerateReport& report)
