@@ -12,12 +12,16 @@
 // four barycentrics are ≥ lowest (= −ε). Mirrors kdsm::kernels::PointInTetQueryParams.
 //
 // Two pipelines of this shader (constant_id 2, kFill):
-//   count (0)  counts[p] = number of candidates of point p
+//   count (0)  counts[p] = number of candidates of point p, and its first kNear
+//              (constant_id 3) candidates as found, in the point's row of near_tets /
+//              near_bary (p·kNear onward)
 //   fill  (1)  the candidates written at the point's CSR range [offsets[p], offsets[p+1])
-//              in ascending tet index (insertion as they are found: lists are short), tet
-//              index to out_tets, barycentrics to out_bary. A point whose range ends past
+//              in ascending tet index (insertion sort: lists are short), tet index to
+//              out_tets, barycentrics to out_bary. A point of at most kNear candidates
+//              copies its row, which count found by the same test: one traversal a point,
+//              not two; a longer list traverses again. A point whose range ends past
 //              `capacity` writes nothing (the host grows the arrays and runs fill again);
-//              one with no candidates does not traverse again.
+//              one with no candidates does nothing.
 //
 // binding 0  tets       uvec4[#T]      corner vertex indices
 // binding 1  leaf_tets  uint [#T]      tet indices in leaf order
@@ -29,12 +33,15 @@
 // binding 7  offsets    uint [#P+1]    fill: exclusive prefix sum of counts
 // binding 8  out_tets   uint [capacity]   fill: written
 // binding 9  out_bary   vec4 [capacity]   fill: written
+// binding 10 near_tets  uint [#P·kNear]   count: written; fill: read
+// binding 11 near_bary  vec4 [#P·kNear]
 //
 // Dispatch: x covers point_count points from point_begin, one per invocation.
 
 layout(local_size_x_id = 0) in;
 layout(constant_id = 1) const uint kSubgroupSize = 8;  // unused here; set by the runtime
 layout(constant_id = 2) const uint kFill = 0;
+layout(constant_id = 3) const uint kNear = 8;
 
 layout(std430, binding = 0) readonly buffer Tets { uvec4 tets[]; };
 layout(std430, binding = 1) readonly buffer LeafTets { uint leaf_tets[]; };
@@ -46,6 +53,8 @@ layout(std430, binding = 6) buffer Counts { uint counts[]; };
 layout(std430, binding = 7) readonly buffer Offsets { uint offsets[]; };
 layout(std430, binding = 8) buffer OutTets { uint out_tets[]; };
 layout(std430, binding = 9) buffer OutBary { vec4 out_bary[]; };
+layout(std430, binding = 10) buffer NearTets { uint near_tets[]; };
+layout(std430, binding = 11) buffer NearBary { vec4 near_bary[]; };
 
 layout(push_constant) uniform PointInTetQueryParams {
   uint point_begin;
@@ -109,7 +118,17 @@ void main() {
   uint found = 0;
   uint stack[kStackSize];
   int top = 0;
-  if (holds(q, 0)) stack[top++] = 0;
+  const uint near = point * kNear;
+  if (kFill != 0 && room <= kNear) {
+    // count's row holds the whole list.
+    for (uint i = 0; i < room; ++i) {
+      out_tets[base + i] = near_tets[near + i];
+      out_bary[base + i] = near_bary[near + i];
+    }
+    found = room;
+  } else if (holds(q, 0)) {
+    stack[top++] = 0;
+  }
   while (top > 0) {
     const uint n = stack[--top];
     const uvec2 node = nodes[n];
@@ -128,6 +147,10 @@ void main() {
           if (kFill != 0 && found < room) {  // found < room always: count ran the same test
             out_tets[base + found] = t;
             out_bary[base + found] = l;
+          }
+          if (kFill == 0 && found < kNear) {
+            near_tets[near + found] = t;
+            near_bary[near + found] = l;
           }
           ++found;
         }

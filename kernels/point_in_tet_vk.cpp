@@ -4,9 +4,10 @@
 //
 // Where each step runs, and why:
 //   refit   device, one dispatch per level in the one command buffer;
-//   count   device; the prefix sum of the counts on the device too (three dispatches), so
+//   count   device, keeping each point's first few candidates for fill; the prefix sum of the counts on the device too (three dispatches), so
 //           the host need not read the counts back between count and fill;
-//   fill    device, each point inserting its hits in tet order (the CPU sorts them after);
+//   fill    device, each point inserting its hits in tet order (the CPU sorts them after):
+//           a point of at most kNear copies what count kept, a longer one traverses again;
 //   prune   device, one invocation per point (lists are a handful of tets);
 //   host    sizes the candidate arrays before the total is known (grown and filled again
 //           in a second submit when a run does not fit), compacts the pruned ranges.
@@ -38,6 +39,14 @@ uint64_t div_up(uint64_t a, uint64_t b) { return (a + b - 1) / b; }
 constexpr uint32_t kScanItems = 8;     // counts per invocation (constant_id 2 of the scan)
 constexpr uint32_t kMaxBvhDepth = 62;  // the shaders' traversal stack holds 64 nodes
 constexpr uint64_t kEntryBytes = 16;   // the widest per-entry array: 4 barycentrics
+// Candidates a point's count pass keeps for fill (constant_id 3 of the query): a point with
+// at most this many is traversed once. The sample's points have ~1.06 a pose.
+constexpr uint32_t kNear = 8;
+
+// A refit: the vertices it reads, the boxes it writes.
+struct RefitJob {
+  vk::BufferRange vertices, boxes;
+};
 
 // One pipeline and the descriptor sets of its runs.
 struct Stage {
@@ -55,15 +64,21 @@ struct Stage {
 // The per-pose arrays of a run: one slot per pose of a batch (run() uses slot 0).
 struct Slot {
   explicit Slot(vk::Context& c)
-      : vertices(c), points(c), boxes(c), counts(c), block_sums(c), offsets(c), cand_tets(c), cand_bary(c),
+      : vertices(c), points(c), boxes(c), counts(c), block_sums(c), offsets(c), near_tets(c), near_bary(c),
+        cand_tets(c), cand_bary(c),
         parent_tets(c), parent_bary(c), parent_counts(c) {}
-  vk::StorageArray vertices, points, boxes, counts, block_sums, offsets;
+  vk::StorageArray vertices, points, boxes, counts, block_sums, offsets, near_tets, near_bary;
   vk::StorageArray cand_tets, cand_bary, parent_tets, parent_bary, parent_counts;
   vk::BufferRange vertex_range;  // the vertices the refit and the query read (maybe another slot's)
+  vk::BufferRange box_range;     // the boxes the query reads (maybe another slot's, or the kept ones)
   uint64_t np = 0;
-  uint64_t point_bytes = 4, count_bytes = 4, offset_bytes = 4, block_bytes = 4;
+  uint64_t point_bytes = 4, count_bytes = 4, offset_bytes = 4, block_bytes = 4, near_entries = 1;
   uint32_t num_blocks = 0;
-  uint64_t capacity = 0;  // candidate entries the arrays hold (grows, never shrinks)
+  // Candidate entries this run makes room for, binds and reads back: 4 a point (or the
+  // kernel's initial_capacity), what the run found on a second submit. A slot serves
+  // queries of every size (the cloth's 7 696 points, the guard's few dozen), so each run
+  // reads back its own room, not the largest so far. The arrays grow, never shrink.
+  uint64_t capacity = 0;
   // Download targets (sized before recording: the copies land there after the wait).
   std::vector<uint32_t> host_offsets, host_cand_tets, host_parent_tets, host_parent_counts;
   std::vector<float> host_cand_bary, host_parent_bary;
@@ -78,10 +93,10 @@ class VkPointInTetKernel final : public PointInTetKernel {
         initial_capacity_(options.initial_capacity),
         refit_(context, "point_in_tet_refit", kPointInTetRefitSpv, 5, sizeof(PointInTetRefitParams),
                workgroup_size_, {}),
-        count_(context, "point_in_tet_query (count)", kPointInTetQuerySpv, 10,
-               sizeof(PointInTetQueryParams), workgroup_size_, {0}),
-        fill_(context, "point_in_tet_query (fill)", kPointInTetQuerySpv, 10,
-              sizeof(PointInTetQueryParams), workgroup_size_, {1}),
+        count_(context, "point_in_tet_query (count)", kPointInTetQuerySpv, 12,
+               sizeof(PointInTetQueryParams), workgroup_size_, {0, kNear}),
+        fill_(context, "point_in_tet_query (fill)", kPointInTetQuerySpv, 12,
+              sizeof(PointInTetQueryParams), workgroup_size_, {1, kNear}),
         scan_(context, "point_in_tet_scan", kPointInTetScanSpv, 3, sizeof(PointInTetScanParams),
               workgroup_size_, {kScanItems}),
         prune_(context, "point_in_tet_prune", kPointInTetPruneSpv, 7, sizeof(PointInTetPruneParams),
@@ -89,7 +104,8 @@ class VkPointInTetKernel final : public PointInTetKernel {
         stream_(context),
         tets_(context),
         leaf_tets_(context),
-        nodes_(context) {
+        nodes_(context),
+        kept_vertices_(context) {
     const uint64_t device_range = context.properties().max_storage_buffer_range;
     max_binding_ = options.max_binding_bytes ? std::min(options.max_binding_bytes, device_range)
                                              : device_range;
@@ -109,8 +125,8 @@ class VkPointInTetKernel final : public PointInTetKernel {
     stream_.begin();
     refit_.sets.reset();
     upload_vertices(s, vertices.data());
-    const size_t active[1] = {0};
-    record_refit(active, margin);
+    const RefitJob job[1] = {{s.vertex_range, whole(s.boxes, num_nodes_ * 24)}};
+    record_refit(job, margin);
     stream_.download(s.boxes, 0, boxes.data(), boxes.size() * sizeof(float));
     stream_.submit_and_wait();
     return boxes;
@@ -132,6 +148,8 @@ class VkPointInTetKernel final : public PointInTetKernel {
       nodes[2 * n + 1] = bvh.count[n];
     }
     level_start_ = bvh.level_start;
+    kept_host_.clear();
+    kept_boxes_.clear();
     num_nodes_ = bvh.num_nodes();
     tets_bytes_ = std::max<uint64_t>(4, tets.size_bytes());
     leaf_bytes_ = std::max<uint64_t>(4, bvh.leaf_tets.size() * 4);
@@ -193,11 +211,10 @@ class VkPointInTetKernel final : public PointInTetKernel {
       }
       check_binding("vertices", pose_bytes);
       check_binding("points", points[b].size_bytes());
-      if (s.capacity == 0) {
-        const uint64_t max_entries = max_binding_ / kEntryBytes;
-        s.capacity = std::min<uint64_t>(max_entries,
-                                        std::max<uint64_t>(1, initial_capacity_ ? initial_capacity_ : 4 * np));
-      }
+      check_binding("kept candidates", np * kNear * 16);
+      const uint64_t max_entries = max_binding_ / kEntryBytes;
+      s.capacity = std::min<uint64_t>(max_entries,
+                                      std::max<uint64_t>(1, initial_capacity_ ? initial_capacity_ : 4 * np));
       reserve_pose(s, np);
       reserve_entries(s);
       active.push_back(b);
@@ -207,21 +224,53 @@ class VkPointInTetKernel final : public PointInTetKernel {
     // Submit 1: everything; normally the only one.
     stream_.begin();
     for (Stage* st : {&refit_, &count_, &fill_, &scan_, &prune_}) st->sets.reset();
+    // The boxes: one refit per distinct vertex array. Poses that share host vertices (the
+    // rest KDSM of the hybrid's guard and of Table 1) use the kept vertices, uploaded again
+    // only when they differ from the last such run's, and the kept boxes of the margin
+    // (embed_points widens it for points outside every tet), refit once per margin.
+    std::vector<RefitJob> refits;
+    const bool keep = shared && !resident;
+    KeptBoxes* boxes = nullptr;
+    if (keep) {
+      if (!std::equal(kept_host_.begin(), kept_host_.end(), vertices.host.begin(), vertices.host.end())) {
+        kept_host_.clear();  // until the upload has run
+        kept_boxes_.clear();
+        kept_vertices_.reserve(std::max<uint64_t>(4, pose_bytes));
+        stream_.upload(kept_vertices_, 0, vertices.host.data(), pose_bytes);
+      }
+      for (KeptBoxes& k : kept_boxes_) {
+        if (k.margin == params.margin && k.valid) boxes = &k;
+      }
+      if (!boxes) {
+        if (kept_boxes_.size() >= kMaxKeptMargins) kept_boxes_.erase(kept_boxes_.begin());
+        boxes = &kept_boxes_.emplace_back(KeptBoxes{params.margin, false, vk::StorageArray(context_)});
+        boxes->boxes.reserve(std::max<uint64_t>(4, num_nodes_ * 24));
+        refits.push_back({whole(kept_vertices_, pose_bytes), whole(boxes->boxes, num_nodes_ * 24)});
+      }
+    }
     for (const size_t b : active) {
       Slot& s = slot(b);
       s.host_offsets.assign(s.np + 1, 0);
-      if (resident) {
-        s.vertices.reserve(pose_bytes);
-        stream_.copy(*resident, shared ? 0 : b * pose_bytes, s.vertices, 0, pose_bytes);
-        s.vertex_range = whole(s.vertices, pose_bytes);
+      if (keep) {
+        s.vertex_range = whole(kept_vertices_, pose_bytes);
+        s.box_range = whole(boxes->boxes, num_nodes_ * 24);
       } else if (shared && b != active[0]) {
-        s.vertex_range = slot(active[0]).vertex_range;  // uploaded once for the batch
+        s.vertex_range = slot(active[0]).vertex_range;  // copied or uploaded once for the batch
+        s.box_range = slot(active[0]).box_range;
       } else {
-        upload_vertices(s, vertices.host.data() + (shared ? 0 : b * num_vertices_ * 3));
+        if (resident) {
+          s.vertices.reserve(pose_bytes);
+          stream_.copy(*resident, shared ? 0 : b * pose_bytes, s.vertices, 0, pose_bytes);
+          s.vertex_range = whole(s.vertices, pose_bytes);
+        } else {
+          upload_vertices(s, vertices.host.data() + b * num_vertices_ * 3);
+        }
+        s.box_range = whole(s.boxes, num_nodes_ * 24);
+        refits.push_back({s.vertex_range, s.box_range});
       }
       stream_.upload(s.points, 0, points[b].data(), points[b].size_bytes());
     }
-    record_refit(active, params.margin);
+    record_refit(refits, params.margin);
     record_query(count_, active, -params.epsilon);
     stream_.barrier();
     record_scan(active);
@@ -232,6 +281,10 @@ class VkPointInTetKernel final : public PointInTetKernel {
     }
     record_fill_prune(active, -params.epsilon, want);
     submit();
+    if (keep) {  // the upload and the refit have run
+      kept_host_.assign(vertices.host.begin(), vertices.host.end());
+      boxes->valid = true;
+    }
 
     std::vector<size_t> overflowed;
     for (const size_t b : active) {
@@ -348,6 +401,9 @@ class VkPointInTetKernel final : public PointInTetKernel {
     s.offsets.reserve(s.offset_bytes);
     s.block_sums.reserve(s.block_bytes);
     s.parent_counts.reserve(s.count_bytes);
+    s.near_entries = std::max<uint64_t>(1, np * kNear);
+    s.near_tets.reserve(s.near_entries * 4);
+    s.near_bary.reserve(s.near_entries * 16);
   }
 
   static void reserve_entries(Slot& s) {
@@ -375,13 +431,12 @@ class VkPointInTetKernel final : public PointInTetKernel {
     }
   }
 
-  void record_refit(std::span<const size_t> slots, float margin) {
+  void record_refit(std::span<const RefitJob> jobs, float margin) {
+    if (jobs.empty()) return;
     std::vector<VkDescriptorSet> sets;
-    for (const size_t b : slots) {
-      const Slot& s = slot(b);
+    for (const RefitJob& job : jobs) {
       const std::array<vk::BufferRange, 5> bindings = {whole(tets_, tets_bytes_), whole(leaf_tets_, leaf_bytes_),
-                                                       whole(nodes_, nodes_bytes_), s.vertex_range,
-                                                       whole(s.boxes, num_nodes_ * 24)};
+                                                       whole(nodes_, nodes_bytes_), job.vertices, job.boxes};
       sets.push_back(refit_.sets.allocate(bindings));
     }
     for (size_t d = level_start_.size() - 1; d-- > 0;) {
@@ -400,12 +455,13 @@ class VkPointInTetKernel final : public PointInTetKernel {
   void record_query(Stage& stage, std::span<const size_t> slots, float lowest) {
     for (const size_t b : slots) {
       const Slot& s = slot(b);
-      const std::array<vk::BufferRange, 10> bindings = {
-          whole(tets_, tets_bytes_),          whole(leaf_tets_, leaf_bytes_),
-          whole(nodes_, nodes_bytes_),        s.vertex_range,
-          whole(s.boxes, num_nodes_ * 24),    whole(s.points, s.point_bytes),
-          whole(s.counts, s.count_bytes),     whole(s.offsets, s.offset_bytes),
-          whole(s.cand_tets, s.capacity * 4), whole(s.cand_bary, s.capacity * 16)};
+      const std::array<vk::BufferRange, 12> bindings = {
+          whole(tets_, tets_bytes_),             whole(leaf_tets_, leaf_bytes_),
+          whole(nodes_, nodes_bytes_),           s.vertex_range,
+          s.box_range,                           whole(s.points, s.point_bytes),
+          whole(s.counts, s.count_bytes),        whole(s.offsets, s.offset_bytes),
+          whole(s.cand_tets, s.capacity * 4),    whole(s.cand_bary, s.capacity * 16),
+          whole(s.near_tets, s.near_entries * 4), whole(s.near_bary, s.near_entries * 16)};
       const VkDescriptorSet set = stage.sets.allocate(bindings);
       const PointInTetQueryParams params{0, 0, lowest, uint32_t(s.capacity)};
       dispatch_range(stage, set, params, 0, s.np, [](PointInTetQueryParams& p, uint32_t b, uint32_t n) {
@@ -488,6 +544,16 @@ class VkPointInTetKernel final : public PointInTetKernel {
   // Mesh: set once.
   vk::StorageArray tets_, leaf_tets_, nodes_;
   std::vector<std::unique_ptr<Slot>> slots_;  // per pose of the largest batch so far
+  // The last shared host vertices, their device copy and their boxes by margin (run_slots).
+  struct KeptBoxes {
+    float margin;
+    bool valid;  // refit by a submit that completed
+    vk::StorageArray boxes;
+  };
+  static constexpr size_t kMaxKeptMargins = 8;
+  vk::StorageArray kept_vertices_;
+  std::vector<float> kept_host_;
+  std::vector<KeptBoxes> kept_boxes_;
   std::vector<uint32_t> level_start_;
   uint64_t num_nodes_ = 0;
   uint64_t tets_bytes_ = 4, leaf_bytes_ = 4, nodes_bytes_ = 4;

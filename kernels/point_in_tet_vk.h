@@ -54,8 +54,8 @@ static_assert(sizeof(PointInTetPruneParams) == 16, "must match point_in_tet_prun
 
 struct PointInTetVkOptions {
   uint32_t workgroup_size = 0;  // 0: vk::default_workgroup_size
-  // Candidate entries the first run makes room for; 0: 4 per point. Tests set 1 to force
-  // the second submit.
+  // Candidate entries a run makes room for and reads back (a run that finds more grows them
+  // in a second submit); 0: 4 per point. Tests set 1 to force the second submit.
   uint32_t initial_capacity = 0;
   // Largest byte range bound to one descriptor; 0: the device's maxStorageBufferRange.
   // Arrays are not chunked: a run needing a larger binding throws kUnsupported.

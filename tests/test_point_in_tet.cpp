@@ -603,9 +603,9 @@ TEST_F(PointInTetConformance, CandidatesThatDoNotFitGrowInASecondSubmit) {
   gpu->set_mesh(c.mesh.tets, nv, bvh);
   const kernels::PointInTetParams params;
   const Result want = run_kernel(*cpu, c.mesh.vertices, c.points, params);
-  for (uint32_t submits : {2u, 1u}) {  // the second run finds the grown arrays
+  for (int run = 0; run < 2; ++run) {  // each run makes room for 1 entry again: each overflows
     const Result got = run_kernel(*gpu, c.mesh.vertices, c.points, params);
-    EXPECT_EQ(kernels::point_in_tet_vk_stats(*gpu).submits, submits);
+    EXPECT_EQ(kernels::point_in_tet_vk_stats(*gpu).submits, 2u);
     expect_agreement(compare_backends(want, got, params.epsilon), "grown");
     EXPECT_EQ(got.candidates.offsets, want.candidates.offsets);
   }
@@ -773,6 +773,67 @@ TEST_F(PointInTetConformance, LongCandidateListsMatchTheCpuOracle) {
     EXPECT_EQ(wrong, 0u) << "set " << b << ": " << wrong << " of " << want.tets.size() << " entries differ";
   }
   EXPECT_GT(longest, 500u);  // lists this long
+}
+
+// Shared host vertices (the rest KDSM that the guard and Table 1 embed into, every run)
+// are kept on the device with their boxes by margin: a run on the same vertices and margin
+// sends only its points, and one whose vertices or margin differ gets boxes of its own.
+// Each run against the CPU oracle on the same input; stale boxes would lose candidates of
+// the moved mesh.
+TEST_F(PointInTetConformance, KeptVerticesAndBoxesFollowTheVerticesAndTheMargin) {
+  const int n = 6;
+  BothBackends both(71, n, 0.4f);
+  const Case& c = both.c;
+  const std::vector<float> points = more_points(c, n, 600, 72);
+  std::vector<float> moved = c.mesh.vertices;  // half a cell along x and a quarter along z
+  for (size_t i = 0; i < moved.size(); i += 3) {
+    moved[i] += 0.01f;
+    moved[i + 2] -= 0.005f;
+  }
+  kernels::PointInTetParams wide;  // embed_points' margin pass: every tet whose padded box holds the point
+  wide.margin = 0.03f;
+  wide.epsilon = std::numeric_limits<float>::max();
+  const uint64_t point_bytes = points.size() * 4, vertex_bytes = c.mesh.vertices.size() * 4;
+  struct Step {
+    const std::vector<float>* vertices;
+    kernels::PointInTetParams params;
+    uint64_t up;  // the vertices go up only when they differ from the kept ones
+    const char* what;
+  };
+  const Step steps[] = {
+      {&c.mesh.vertices, {}, vertex_bytes + point_bytes, "first"},
+      {&c.mesh.vertices, {}, point_bytes, "the same again"},
+      {&c.mesh.vertices, wide, point_bytes, "another margin"},
+      {&moved, {}, vertex_bytes + point_bytes, "moved"},
+      {&moved, wide, point_bytes, "moved, another margin"},
+      {&c.mesh.vertices, wide, vertex_bytes + point_bytes, "back"},
+      {&c.mesh.vertices, {}, point_bytes, "back, the first margin"},
+  };
+  // The answers differ between the meshes and between the margins, so stale boxes show.
+  const Result rest = run_kernel(*both.cpu, c.mesh.vertices, points, {});
+  const Result rest_wide = run_kernel(*both.cpu, c.mesh.vertices, points, wide);
+  EXPECT_NE(rest.candidates.offsets, rest_wide.candidates.offsets);
+  size_t differ = 0;
+  for (const Step& step : steps) {
+    const Result want = run_kernel(*both.cpu, *step.vertices, points, step.params);
+    const kernels::KernelTally before = both.gpu->tally();
+    const Result got = run_kernel(*both.gpu, *step.vertices, points, step.params);
+    const kernels::KernelTally run = both.gpu->tally() - before;
+    EXPECT_EQ(run.bytes_up, step.up) << step.what;
+    EXPECT_EQ(got.candidates.offsets, want.candidates.offsets) << step.what;
+    if (step.params.margin == 0) {
+      expect_agreement(compare_backends(want, got, step.params.epsilon), step.what);
+    } else {
+      // The margin pass asks for candidates alone (embed_points). Its lists run to dozens a
+      // point, and the device's parents of such lists differ from the CPU's on lavapipe
+      // (its insertion sort in the prune, like the query's, is not kept in order there);
+      // no stage asks for them.
+      EXPECT_EQ(got.candidates.tets, want.candidates.tets) << step.what;
+    }
+    const Result& unmoved = step.params.margin == 0 ? rest : rest_wide;
+    if (step.vertices == &moved) differ += want.candidates.offsets != unmoved.candidates.offsets;
+  }
+  EXPECT_EQ(differ, 2u);
 }
 
 // The LBS kernel's output read where it lies on the device: the query's answers are those

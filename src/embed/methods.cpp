@@ -146,7 +146,10 @@ void MethodsRunner::guard(std::span<const GuardInput> poses) {
 uint64_t MethodsRunner::device_bytes_per_pose() const {
   const uint64_t v = kdsm_.tets.num_vertices(), b = region_.vertices.size(), p = rest_cloth_.size() / 3;
   const uint64_t skinned = 12 * v + 12 * b;
-  const uint64_t query = 12 * v + 24 * uint64_t(bvh_nodes_) + 12 * p + 3 * 4 * (p + 1) + 4 * p * (4 + 16 + 4 + 16);
+  // The query's arrays (point_in_tet_vk.cpp): room for 4 candidates a point in the
+  // candidate and parent arrays, and 8 kept by the count pass.
+  const uint64_t query = 12 * v + 24 * uint64_t(bvh_nodes_) + 12 * p + 3 * 4 * (p + 1) + 4 * p * (4 + 16 + 4 + 16) +
+                         8 * p * (4 + 16);
   return skinned + query;
 }
 
