@@ -3,8 +3,11 @@
 // the CPU oracle's arithmetic in its order (kernels/poisson_jacobi_cpu.cpp, compiled with
 // -ffp-contract=off): per free vertex i, sum = Σ_k w_k x_old[n_k] and w = Σ_k w_k in CSR
 // order, then x_new[i] = (1 − ω)·x_old[i] + ω·(sum / w) (x_old[i] when w = 0), every
-// expression `precise` so nothing fuses into a multiply-add. Fixed vertices are copied. The
-// division is the one operation Vulkan lets round loosely (2.5 ulp): lavapipe rounds it
+// expression `precise` so nothing fuses into a multiply-add. A sweep visits the free
+// vertices alone, from a list (most of the hybrid's cloth is fixed: ~1.5 % of the sample's
+// vertices are free); the fixed ones hold their values in both iterates, which a copy pass
+// (copy_all ≠ 0: x_new[v] = x_old[v] for every vertex, no change reduced) puts there
+// before the first sweep. The division is the one operation Vulkan lets round loosely (2.5 ulp): lavapipe rounds it
 // correctly and the backends agree bit for bit; a GPU may differ in the last bits.
 // Mirrors kdsm::kernels::PoissonJacobiSweepParams.
 //
@@ -21,14 +24,15 @@
 // binding 0  offsets      uint [#V+1]   CSR: vertex i's entries [offsets[i], offsets[i+1])
 // binding 1  neighbours   uint [#E]     neighbour vertex of each entry
 // binding 2  weights      float[#E]     w ≥ 0 of each entry
-// binding 3  fixed_mask   uint [#V]     1: Dirichlet vertex
+// binding 3  free_list    uint [#F]     the free vertices, ascending
 // binding 4  x_old        float[#V·3]   the iterate read
 // binding 5  x_new        float[#V·3]   the iterate written
 // binding 6  change_bits  uint [8]      [0] check sweeps: atomicMax of the change's bits;
 //                                       [1] stopped (the decide pass's state, 1–7)
 //
-// Dispatch: x covers vertex_count vertices from vertex_begin, one per invocation. Every
-// invocation reaches the subgroup max (none returns early but all together, when stopped).
+// Dispatch: x covers vertex_count entries of the free list (a sweep) or vertices (the copy
+// pass) from vertex_begin, one per invocation. Every invocation reaches the subgroup max
+// (none returns early but all together, when stopped).
 
 #extension GL_KHR_shader_subgroup_basic : require
 #extension GL_KHR_shader_subgroup_arithmetic : require
@@ -39,7 +43,7 @@ layout(constant_id = 1) const uint kSubgroupSize = 8;  // unused here; set by th
 layout(std430, binding = 0) readonly buffer Offsets { uint offsets[]; };
 layout(std430, binding = 1) readonly buffer Neighbours { uint neighbours[]; };
 layout(std430, binding = 2) readonly buffer Weights { float weights[]; };
-layout(std430, binding = 3) readonly buffer FixedMask { uint fixed_mask[]; };
+layout(std430, binding = 3) readonly buffer FreeList { uint free_list[]; };
 layout(std430, binding = 4) readonly buffer XOld { float x_old[]; };
 layout(std430, binding = 5) writeonly buffer XNew { float x_new[]; };
 layout(std430, binding = 6) buffer ChangeBits { uint change_bits[]; };
@@ -50,37 +54,44 @@ layout(push_constant) uniform PoissonJacobiSweepParams {
   float omega;
   float keep;  // 1 − ω
   uint check;
-  uint pad;
+  uint copy_all;
 } p;
 
 vec3 old_value(uint v) { return vec3(x_old[3 * v], x_old[3 * v + 1], x_old[3 * v + 2]); }
 
 void main() {
   if (change_bits[1] != 0) return;  // the same for every invocation of the run
+  if (p.copy_all != 0) {
+    if (gl_GlobalInvocationID.x < p.vertex_count) {
+      const uint v = p.vertex_begin + gl_GlobalInvocationID.x;
+      x_new[3 * v] = x_old[3 * v];
+      x_new[3 * v + 1] = x_old[3 * v + 1];
+      x_new[3 * v + 2] = x_old[3 * v + 2];
+    }
+    return;  // the same for every invocation of the dispatch
+  }
   float change = 0.0;
   if (gl_GlobalInvocationID.x < p.vertex_count) {
-    const uint v = p.vertex_begin + gl_GlobalInvocationID.x;
+    const uint v = free_list[p.vertex_begin + gl_GlobalInvocationID.x];
     const vec3 old = old_value(v);
     vec3 value = old;
-    if (fixed_mask[v] == 0) {
-      precise vec3 sum = vec3(0.0);
-      precise float w = 0.0;
-      // Ends by its condition only (Mesa 22.3 lavapipe miscompiles break/continue in loops;
-      // compute_shaders/point_in_tet_query.comp).
-      const uint end = offsets[v + 1];
-      for (uint k = offsets[v]; k < end; ++k) {
-        const float wk = weights[k];
-        sum += wk * old_value(neighbours[k]);
-        w += wk;
-      }
-      if (w > 0.0) {
-        precise vec3 mixed = p.keep * old + p.omega * (sum / w);
-        value = mixed;
-      }
-      precise vec3 d = abs(value - old);
-      // change = std::max(change, d[c]) for c = 0, 1, 2: a NaN never replaces it.
-      for (int c = 0; c < 3; ++c) change = change < d[c] ? d[c] : change;
+    precise vec3 sum = vec3(0.0);
+    precise float w = 0.0;
+    // Ends by its condition only (Mesa 22.3 lavapipe miscompiles break/continue in loops;
+    // compute_shaders/point_in_tet_query.comp).
+    const uint end = offsets[v + 1];
+    for (uint k = offsets[v]; k < end; ++k) {
+      const float wk = weights[k];
+      sum += wk * old_value(neighbours[k]);
+      w += wk;
     }
+    if (w > 0.0) {
+      precise vec3 mixed = p.keep * old + p.omega * (sum / w);
+      value = mixed;
+    }
+    precise vec3 d = abs(value - old);
+    // change = std::max(change, d[c]) for c = 0, 1, 2: a NaN never replaces it.
+    for (int c = 0; c < 3; ++c) change = change < d[c] ? d[c] : change;
     x_new[3 * v] = value.x;
     x_new[3 * v + 1] = value.y;
     x_new[3 * v + 2] = value.z;

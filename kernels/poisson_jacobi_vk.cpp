@@ -16,6 +16,8 @@
 #include <array>
 #include <bit>
 #include <memory>
+#include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -31,6 +33,15 @@ namespace kdsm::kernels {
 namespace {
 
 uint64_t div_up(uint64_t a, uint64_t b) { return (a + b - 1) / b; }
+
+// The free vertices of a mask (entry 0), ascending: the vertices a sweep visits.
+std::vector<uint32_t> free_list(std::span<const uint8_t> mask) {
+  std::vector<uint32_t> out;
+  for (size_t v = 0; v < mask.size(); ++v) {
+    if (mask[v] == 0) out.push_back(uint32_t(v));
+  }
+  return out;
+}
 
 // The workgroup size, once the device is known to run the shader: its subgroupMax needs
 // subgroup arithmetic in compute shaders.
@@ -65,7 +76,7 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
         offsets_(context),
         neighbours_(context),
         weights_(context),
-        fixed_(context),
+        free_(context),
         iterate_{vk::StorageArray(context), vk::StorageArray(context)},
         change_(context),
         batch_sets_(context, pipeline_),
@@ -89,7 +100,7 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
     const uint64_t ne = s.neighbours.size();
     offsets_bytes_ = (nv + 1) * 4;
     entry_bytes_ = std::max<uint64_t>(4, ne * 4);
-    fixed_bytes_ = std::max<uint64_t>(4, nv * 4);
+    free_bytes_ = std::max<uint64_t>(4, nv * 4);  // room for a list of every vertex
     iterate_bytes_ = std::max<uint64_t>(4, nv * 12);
     check_binding("offsets", offsets_bytes_);
     check_binding("neighbours", entry_bytes_);
@@ -98,14 +109,14 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
     offsets_.reserve(offsets_bytes_);
     neighbours_.reserve(entry_bytes_);
     weights_.reserve(entry_bytes_);
-    fixed_.reserve(fixed_bytes_);
+    free_.reserve(free_bytes_);
     for (vk::StorageArray& it : iterate_) it.reserve(iterate_bytes_);
     change_.reserve(32);
     // Set p reads iterate p and writes the other.
     for (int p = 0; p < 2; ++p) {
       const std::array<vk::BufferRange, 7> bindings = {
           whole(offsets_, offsets_bytes_),       whole(neighbours_, entry_bytes_),
-          whole(weights_, entry_bytes_),         whole(fixed_, fixed_bytes_),
+          whole(weights_, entry_bytes_),         whole(free_, free_bytes_),
           whole(iterate_[p], iterate_bytes_),    whole(iterate_[1 - p], iterate_bytes_),
           whole(change_, 32)};
       sets_for_[p] = sets_.allocate(bindings);
@@ -113,22 +124,19 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
     decide_sets_.reset();
     const std::array<vk::BufferRange, 1> state = {whole(change_, 32)};
     decide_set_ = decide_sets_.allocate(state);
-    pending_fixed_.clear();
-    std::vector<uint32_t> fixed(s.fixed.begin(), s.fixed.end());
-    for (uint32_t& f : fixed) f = f != 0;
+    pending_free_.reset();
+    const std::vector<uint32_t> list = free_list(s.fixed);
+    free_count_ = uint32_t(list.size());
     stream_.begin();
     stream_.upload(offsets_, 0, s.offsets.data(), s.offsets.size() * 4);
     stream_.upload(neighbours_, 0, s.neighbours.data(), ne * 4);
     stream_.upload(weights_, 0, s.weights.data(), ne * 4);
-    stream_.upload(fixed_, 0, fixed.data(), fixed.size() * 4);
+    if (!list.empty()) stream_.upload(free_, 0, list.data(), list.size() * 4);
     stream_.submit_and_wait();
   }
 
-  // The mask goes up with the next run's first submit (one submit less per solve).
-  void do_set_fixed(std::span<const uint8_t> mask) override {
-    pending_fixed_.assign(mask.begin(), mask.end());
-    for (uint32_t& f : pending_fixed_) f = f != 0;
-  }
+  // The free list goes up with the next run's first submit (one submit less per solve).
+  void do_set_fixed(std::span<const uint8_t> mask) override { pending_free_ = free_list(mask); }
 
   PoissonJacobiReport do_run(std::span<float> x, const PoissonJacobiParams& params) override {
     const vk::StreamTally tallied(stream_, tally_);
@@ -140,18 +148,21 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
     const PoissonJacobiSweepParams sweep{0, 0, params.omega, 1 - params.omega, 0, 0};
     // The run's state on the device (poisson_jacobi_decide.comp): change bits, stopped,
     // sweeps at the last check, its change bits, the sweeps' indirect workgroup counts.
-    const uint32_t groups = uint32_t(div_up(nv, workgroup_size_));
-    const std::array<uint32_t, 8> start = {0, 0, 0, 0, groups, 1, 1, 0};
     std::array<uint32_t, 4> state = {0, 0, 0, 0};
     int current = 0;        // the iterate buffer the next recorded sweep reads
     uint32_t recorded = 0;  // sweeps recorded so far
     stream_.begin();
-    if (!pending_fixed_.empty()) {
-      stream_.upload(fixed_, 0, pending_fixed_.data(), pending_fixed_.size() * 4);
-      pending_fixed_.clear();
+    if (pending_free_) {
+      free_count_ = uint32_t(pending_free_->size());
+      if (free_count_ > 0) stream_.upload(free_, 0, pending_free_->data(), pending_free_->size() * 4);
+      pending_free_.reset();
     }
+    const uint32_t groups = uint32_t(div_up(free_count_, workgroup_size_));
+    const std::array<uint32_t, 8> start = {0, 0, 0, 0, groups, 1, 1, 0};
     stream_.upload(iterate_[0], 0, x.data(), x.size_bytes());
     stream_.upload(change_, 0, start.data(), sizeof start);
+    record_copy(sets_for_[0]);  // the fixed values into iterate 1 too
+    stream_.barrier();
     // Checks per submit: 1, 2, 4, … up to checks_per_submit_, so a solve that converges at
     // its first checks (the hybrid's later rounds start near their solution) records few
     // sweeps past them, and a long one waits once per checks_per_submit_ checks.
@@ -169,7 +180,7 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
           first = false;
           PoissonJacobiSweepParams p = sweep;
           p.check = check && s + 1 == end;
-          record_sweep(current, p);
+          record_sweep(sets_for_[current], change_, p, free_count_);
           current = 1 - current;
         }
         recorded = end;
@@ -213,33 +224,33 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
       return reports;
     }
     const PoissonJacobiSweepParams sweep{0, 0, params.omega, 1 - params.omega, 0, 0};
-    const uint32_t groups = uint32_t(div_up(nv, workgroup_size_));
-    const std::array<uint32_t, 8> start = {0, 0, 0, 0, groups, 1, 1, 0};
     batch_sets_.reset();
     batch_decide_sets_.reset();
     stream_.begin();
     for (size_t b = 0; b < count; ++b) {
       Field& f = field(b);
-      f.fixed.reserve(fixed_bytes_);
+      f.free.reserve(free_bytes_);
       for (vk::StorageArray& it : f.iterate) it.reserve(iterate_bytes_);
       f.change.reserve(32);
       for (int p = 0; p < 2; ++p) {
         const std::array<vk::BufferRange, 7> bindings = {
             whole(offsets_, offsets_bytes_),      whole(neighbours_, entry_bytes_),
-            whole(weights_, entry_bytes_),        whole(f.fixed, fixed_bytes_),
+            whole(weights_, entry_bytes_),        whole(f.free, free_bytes_),
             whole(f.iterate[p], iterate_bytes_),  whole(f.iterate[1 - p], iterate_bytes_),
             whole(f.change, 32)};
         f.sets_for[p] = batch_sets_.allocate(bindings);
       }
       const std::array<vk::BufferRange, 1> state = {whole(f.change, 32)};
       f.decide_set = batch_decide_sets_.allocate(state);
-      f.mask.assign(masks[b].begin(), masks[b].end());
-      for (uint32_t& m : f.mask) m = m != 0;
+      f.list = free_list(masks[b]);
       f.state = {0, 0, 0, 0};
-      stream_.upload(f.fixed, 0, f.mask.data(), f.mask.size() * 4);
+      const std::array<uint32_t, 8> start = {0, 0, 0, 0, uint32_t(div_up(f.list.size(), workgroup_size_)), 1, 1, 0};
+      if (!f.list.empty()) stream_.upload(f.free, 0, f.list.data(), f.list.size() * 4);
       stream_.upload(f.iterate[0], 0, xs[b].data(), xs[b].size_bytes());
       stream_.upload(f.change, 0, start.data(), sizeof start);
+      record_copy(f.sets_for[0]);  // the fixed values into iterate 1 too
     }
+    stream_.barrier();
     // The fields still running as of the last submit's read-back: a stopped field's sweeps
     // would be empty dispatches, so they are no longer recorded.
     std::vector<Field*> live;
@@ -259,7 +270,7 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
           first = false;
           PoissonJacobiSweepParams p = sweep;
           p.check = check && s + 1 == end;
-          for (Field* f : live) record_sweep(f->sets_for[current], f->change, p);
+          for (Field* f : live) record_sweep(f->sets_for[current], f->change, p, f->list.size());
           current = 1 - current;
         }
         recorded = end;
@@ -302,41 +313,51 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
     return vk::BufferRange{a.handle(), 0, bytes};
   }
 
-  // One sweep reading iterate `from`: one dispatch of the state's indirect count (none once
-  // stopped), or as many direct dispatches as the workgroup count limit needs (independent
-  // vertex ranges, no barrier between them; the shader's stop check skips them).
-  void record_sweep(int from, PoissonJacobiSweepParams params) { record_sweep(sets_for_[from], change_, params); }
-
-  // The same for any field: `set` reads its iterate `from`, `state` holds its stop flag and
-  // indirect counts.
-  void record_sweep(VkDescriptorSet set, const vk::StorageArray& state, PoissonJacobiSweepParams params) {
-    const uint64_t nv = num_vertices();
+  // One sweep of a field's `count` free vertices through `set` (its iterates, read and
+  // written; `state` holds its stop flag and indirect counts): one dispatch of the state's
+  // indirect count (none once stopped), or as many direct dispatches as the workgroup count
+  // limit needs (independent ranges of the list, no barrier between them; the shader's stop
+  // check skips them).
+  void record_sweep(VkDescriptorSet set, const vk::StorageArray& state, PoissonJacobiSweepParams params,
+                    uint64_t count) {
     const uint64_t wg = workgroup_size_;
     const uint64_t per_dispatch = uint64_t(context_.properties().max_workgroup_count_x) * wg;
-    if (nv <= per_dispatch) {
+    if (count <= per_dispatch) {
       params.vertex_begin = 0;
-      params.vertex_count = uint32_t(nv);
+      params.vertex_count = uint32_t(count);
       stream_.dispatch_indirect(pipeline_, set, &params, state, 16);
       return;
     }
-    for (uint64_t b = 0; b < nv; b += per_dispatch) {
-      const uint64_t n = std::min(per_dispatch, nv - b);
+    for (uint64_t b = 0; b < count; b += per_dispatch) {
+      const uint64_t n = std::min(per_dispatch, count - b);
       params.vertex_begin = uint32_t(b);
       params.vertex_count = uint32_t(n);
       stream_.dispatch(pipeline_, set, &params, uint32_t(div_up(n, wg)));
     }
   }
 
-  // One field of a batch: its mask, iterates and state, and their descriptor sets.
+  // The copy pass through `set`: every vertex's value from the iterate it reads into the
+  // one it writes, so the fixed values stand in both.
+  void record_copy(VkDescriptorSet set) {
+    const uint64_t nv = num_vertices(), wg = workgroup_size_;
+    const uint64_t per_dispatch = uint64_t(context_.properties().max_workgroup_count_x) * wg;
+    for (uint64_t b = 0; b < nv; b += per_dispatch) {
+      const uint64_t n = std::min(per_dispatch, nv - b);
+      const PoissonJacobiSweepParams params{uint32_t(b), uint32_t(n), 0.0f, 0.0f, 0, 1};
+      stream_.dispatch(pipeline_, set, &params, uint32_t(div_up(n, wg)));
+    }
+  }
+
+  // One field of a batch: its free list, iterates and state, and their descriptor sets.
   struct Field {
-    explicit Field(vk::Context& c) : fixed(c), iterate{vk::StorageArray(c), vk::StorageArray(c)}, change(c) {}
-    vk::StorageArray fixed;
+    explicit Field(vk::Context& c) : free(c), iterate{vk::StorageArray(c), vk::StorageArray(c)}, change(c) {}
+    vk::StorageArray free;
     std::array<vk::StorageArray, 2> iterate;
     vk::StorageArray change;
     std::array<VkDescriptorSet, 2> sets_for{};
     VkDescriptorSet decide_set = VK_NULL_HANDLE;
     std::array<uint32_t, 4> state = {0, 0, 0, 0};
-    std::vector<uint32_t> mask;  // the mask as the shader reads it
+    std::vector<uint32_t> list;  // its free vertices
   };
 
   Field& field(size_t b) {
@@ -359,13 +380,14 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
   VkDescriptorSet decide_set_ = VK_NULL_HANDLE;
   vk::CommandStream stream_;
   // The system: set once.
-  vk::StorageArray offsets_, neighbours_, weights_, fixed_;
+  vk::StorageArray offsets_, neighbours_, weights_, free_;  // free_: the kept mask's free list
   // Ping-pong iterates and the check sweep's change.
   std::array<vk::StorageArray, 2> iterate_;
   vk::StorageArray change_;
   std::array<VkDescriptorSet, 2> sets_for_{};
-  uint64_t offsets_bytes_ = 4, entry_bytes_ = 4, fixed_bytes_ = 4, iterate_bytes_ = 4;
-  std::vector<uint32_t> pending_fixed_;  // do_set_fixed's mask, uploaded by the next run
+  uint64_t offsets_bytes_ = 4, entry_bytes_ = 4, free_bytes_ = 4, iterate_bytes_ = 4;
+  uint32_t free_count_ = 0;  // entries of free_
+  std::optional<std::vector<uint32_t>> pending_free_;  // do_set_fixed's list, uploaded by the next run
   // run_batch's fields (per field of the largest batch so far) and their descriptor sets.
   std::vector<std::unique_ptr<Field>> fields_;
   vk::DescriptorSets batch_sets_, batch_decide_sets_;

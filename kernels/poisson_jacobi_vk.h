@@ -23,8 +23,8 @@ struct PoissonJacobiSweepParams {
   uint32_t vertex_count;
   float omega;     // ω
   float keep;      // 1 − ω, rounded on the host as jacobi_cpu rounds it
-  uint32_t check;  // 1: reduce the sweep's largest change into the change buffer
-  uint32_t pad;
+  uint32_t check;     // 1: reduce the sweep's largest change into the change buffer
+  uint32_t copy_all;  // 1: the copy pass (every vertex's value into the other iterate)
 };
 static_assert(sizeof(PoissonJacobiSweepParams) == 24, "must match poisson_jacobi.comp");
 

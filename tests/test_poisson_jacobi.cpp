@@ -502,9 +502,9 @@ TEST_F(PoissonJacobiConformance, ConvergedRunsTakeTheCpuSweepsAndMatchTheDirectS
 }
 
 // The hybrid sets the same Laplacian with other fixed vertices before every solve: only the
-// mask goes up, with the run's first submit, and the solve is the CPU's on the new mask. A
-// system with other weights goes up whole.
-TEST_F(PoissonJacobiConformance, ANewMaskOnTheSameLaplacianSendsOnlyTheMask) {
+// mask's free vertices go up (a list, what the sweeps visit), with the run's first submit,
+// and the solve is the CPU's on the new mask. A system with other weights goes up whole.
+TEST_F(PoissonJacobiConformance, ANewMaskOnTheSameLaplacianSendsOnlyItsFreeVertices) {
   auto gpu = kernels::make_jacobi_vk();
   auto cpu = kernels::make_jacobi_cpu();
   Problem p = shirt_problem(31);
@@ -533,11 +533,14 @@ TEST_F(PoissonJacobiConformance, ANewMaskOnTheSameLaplacianSendsOnlyTheMask) {
     compare(p, p.x, want, got, kIterateRelative, what);
     // A run sends x and its 32-byte state (zeroed, and the sweeps' workgroup counts).
     const uint64_t run_bytes = 3 * nv * 4 + 32;
+    const uint64_t free = uint64_t(std::count(p.system.fixed.begin(), p.system.fixed.end(), uint8_t(0)));
+    ASSERT_GT(free, 0u);
+    ASSERT_LT(free, nv);
     if (round == 1) {
-      EXPECT_EQ(set_up, 0u) << what;                     // deferred to the run
-      EXPECT_EQ(run_up, run_bytes + nv * 4) << what;     // and the mask
+      EXPECT_EQ(set_up, 0u) << what;                  // deferred to the run
+      EXPECT_EQ(run_up, run_bytes + free * 4) << what;  // and the free list
     } else {
-      EXPECT_GT(set_up, (nv + 1) * 4 + nv * 4) << what;  // offsets, neighbours, weights, mask
+      EXPECT_GT(set_up, (nv + 1) * 4 + free * 4) << what;  // offsets, neighbours, weights, free list
       EXPECT_EQ(run_up, run_bytes) << what;
     }
   }
