@@ -7,7 +7,9 @@
 // vertices alone, from a list (most of the hybrid's cloth is fixed: ~1.5 % of the sample's
 // vertices are free); the fixed ones hold their values in both iterates, which a copy pass
 // (copy_all ≠ 0: x_new[v] = x_old[v] for every vertex, no change reduced) puts there
-// before the first sweep. The division is the one operation Vulkan lets round loosely (2.5 ulp): lavapipe rounds it
+// before the first sweep. After the last sweep a gather pass (copy_all = 2: x_new[i] =
+// x_old[free_list[i]] for i < vertex_count, into the iterate no longer needed) packs the
+// free vertices' values for the read-back: the host holds the fixed ones already. The division is the one operation Vulkan lets round loosely (2.5 ulp): lavapipe rounds it
 // correctly and the backends agree bit for bit; a GPU may differ in the last bits.
 // Mirrors kdsm::kernels::PoissonJacobiSweepParams.
 //
@@ -60,6 +62,15 @@ layout(push_constant) uniform PoissonJacobiSweepParams {
 vec3 old_value(uint v) { return vec3(x_old[3 * v], x_old[3 * v + 1], x_old[3 * v + 2]); }
 
 void main() {
+  if (p.copy_all == 2) {  // after the run: runs whatever the stop flag says
+    if (gl_GlobalInvocationID.x < p.vertex_count) {
+      const uint i = p.vertex_begin + gl_GlobalInvocationID.x, v = free_list[i];
+      x_new[3 * i] = x_old[3 * v];
+      x_new[3 * i + 1] = x_old[3 * v + 1];
+      x_new[3 * i + 2] = x_old[3 * v + 2];
+    }
+    return;  // the same for every invocation of the dispatch
+  }
   if (change_bits[1] != 0) return;  // the same for every invocation of the run
   if (p.copy_all != 0) {
     if (gl_GlobalInvocationID.x < p.vertex_count) {

@@ -9,7 +9,8 @@
 // stopped the run, the sweeps recorded after it return at once: the CPU's sweep count
 // exactly, no sweep runs past the one that converged. The host reads the 16-byte state
 // after each submit; the final iterate — in the buffer the last real sweep wrote, known
-// only then — comes back in one more, copy-only, submit.
+// only then — comes back in one more submit: a gather pass packs the free vertices' values
+// into the other iterate, and only those come back (the host holds the fixed ones).
 #include "kernels/poisson_jacobi_vk.h"
 
 #include <algorithm>
@@ -125,8 +126,8 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
     const std::array<vk::BufferRange, 1> state = {whole(change_, 32)};
     decide_set_ = decide_sets_.allocate(state);
     pending_free_.reset();
-    const std::vector<uint32_t> list = free_list(s.fixed);
-    free_count_ = uint32_t(list.size());
+    host_free_ = free_list(s.fixed);
+    const std::vector<uint32_t>& list = host_free_;
     stream_.begin();
     stream_.upload(offsets_, 0, s.offsets.data(), s.offsets.size() * 4);
     stream_.upload(neighbours_, 0, s.neighbours.data(), ne * 4);
@@ -153,11 +154,11 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
     uint32_t recorded = 0;  // sweeps recorded so far
     stream_.begin();
     if (pending_free_) {
-      free_count_ = uint32_t(pending_free_->size());
-      if (free_count_ > 0) stream_.upload(free_, 0, pending_free_->data(), pending_free_->size() * 4);
+      host_free_ = std::move(*pending_free_);
       pending_free_.reset();
+      if (!host_free_.empty()) stream_.upload(free_, 0, host_free_.data(), host_free_.size() * 4);
     }
-    const uint32_t groups = uint32_t(div_up(free_count_, workgroup_size_));
+    const uint32_t groups = uint32_t(div_up(host_free_.size(), workgroup_size_));
     const std::array<uint32_t, 8> start = {0, 0, 0, 0, groups, 1, 1, 0};
     stream_.upload(iterate_[0], 0, x.data(), x.size_bytes());
     stream_.upload(change_, 0, start.data(), sizeof start);
@@ -180,7 +181,7 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
           first = false;
           PoissonJacobiSweepParams p = sweep;
           p.check = check && s + 1 == end;
-          record_sweep(sets_for_[current], change_, p, free_count_);
+          record_sweep(sets_for_[current], change_, p, host_free_.size());
           current = 1 - current;
         }
         recorded = end;
@@ -199,9 +200,8 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
     report.sweeps = report.converged ? state[2] : params.max_sweeps;
     report.last_change = std::bit_cast<float>(state[3]);
     // After n sweeps from iterate 0 the latest is iterate n mod 2 (stopped sweeps write nothing).
-    stream_.begin();
-    stream_.download(iterate_[report.sweeps % 2], 0, x.data(), x.size_bytes());
-    submit();
+    const int latest = int(report.sweeps % 2);
+    read_free(sets_for_[latest], iterate_[1 - latest], host_free_, x);
     return report;
   }
 
@@ -286,15 +286,24 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
       std::erase_if(live, [](const Field* f) { return f->state[1] != 0; });
     }
     stream_.begin();
+    std::vector<std::vector<float>> packed(count);
     for (size_t b = 0; b < count; ++b) {
       Field& f = *fields_[b];
       PoissonJacobiReport& r = reports[b];
       r.converged = f.state[1] != 0;
       r.sweeps = r.converged ? f.state[2] : params.max_sweeps;
       r.last_change = std::bit_cast<float>(f.state[3]);
-      stream_.download(f.iterate[r.sweeps % 2], 0, xs[b].data(), xs[b].size_bytes());
+      const int latest = int(r.sweeps % 2);
+      record_gather(f.sets_for[latest], f.list.size());
+      packed[b].resize(3 * f.list.size());
+    }
+    stream_.barrier();
+    for (size_t b = 0; b < count; ++b) {
+      Field& f = *fields_[b];
+      if (!f.list.empty()) stream_.download(f.iterate[1 - reports[b].sweeps % 2], 0, packed[b].data(), packed[b].size() * 4);
     }
     submit();
+    for (size_t b = 0; b < count; ++b) scatter(fields_[b]->list, packed[b], xs[b]);
     return reports;
   }
 
@@ -334,6 +343,35 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
       params.vertex_count = uint32_t(n);
       stream_.dispatch(pipeline_, set, &params, uint32_t(div_up(n, wg)));
     }
+  }
+
+  // The gather pass through `set` (reading the latest iterate): the `count` free vertices'
+  // values packed at the start of the other iterate.
+  void record_gather(VkDescriptorSet set, uint64_t count) {
+    const uint64_t wg = workgroup_size_;
+    const uint64_t per_dispatch = uint64_t(context_.properties().max_workgroup_count_x) * wg;
+    for (uint64_t b = 0; b < count; b += per_dispatch) {
+      const uint64_t n = std::min(per_dispatch, count - b);
+      const PoissonJacobiSweepParams params{uint32_t(b), uint32_t(n), 0.0f, 0.0f, 0, 2};
+      stream_.dispatch(pipeline_, set, &params, uint32_t(div_up(n, wg)));
+    }
+  }
+
+  // The packed values (3 a free vertex) into x at their vertices.
+  static void scatter(std::span<const uint32_t> list, std::span<const float> packed, std::span<float> x) {
+    for (size_t i = 0; i < list.size(); ++i) std::copy_n(&packed[3 * i], 3, &x[3 * size_t(list[i])]);
+  }
+
+  // One more submit: the free values of the latest iterate (read through `set`) packed into
+  // `other`, read back and scattered into x.
+  void read_free(VkDescriptorSet set, vk::StorageArray& other, std::span<const uint32_t> list, std::span<float> x) {
+    std::vector<float> packed(3 * list.size());
+    stream_.begin();
+    record_gather(set, list.size());
+    stream_.barrier();
+    if (!list.empty()) stream_.download(other, 0, packed.data(), packed.size() * 4);
+    submit();
+    scatter(list, packed, x);
   }
 
   // The copy pass through `set`: every vertex's value from the iterate it reads into the
@@ -386,7 +424,7 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
   vk::StorageArray change_;
   std::array<VkDescriptorSet, 2> sets_for_{};
   uint64_t offsets_bytes_ = 4, entry_bytes_ = 4, free_bytes_ = 4, iterate_bytes_ = 4;
-  uint32_t free_count_ = 0;  // entries of free_
+  std::vector<uint32_t> host_free_;  // what free_ holds
   std::optional<std::vector<uint32_t>> pending_free_;  // do_set_fixed's list, uploaded by the next run
   // run_batch's fields (per field of the largest batch so far) and their descriptor sets.
   std::vector<std::unique_ptr<Field>> fields_;

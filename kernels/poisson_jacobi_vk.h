@@ -24,7 +24,8 @@ struct PoissonJacobiSweepParams {
   float omega;     // ω
   float keep;      // 1 − ω, rounded on the host as jacobi_cpu rounds it
   uint32_t check;     // 1: reduce the sweep's largest change into the change buffer
-  uint32_t copy_all;  // 1: the copy pass (every vertex's value into the other iterate)
+  uint32_t copy_all;  // 1: the copy pass (every vertex's value into the other iterate);
+                      // 2: the gather pass (the free vertices' values, packed)
 };
 static_assert(sizeof(PoissonJacobiSweepParams) == 24, "must match poisson_jacobi.comp");
 

@@ -529,6 +529,7 @@ TEST_F(PoissonJacobiConformance, ANewMaskOnTheSameLaplacianSendsOnlyItsFreeVerti
     const kernels::KernelTally mid = gpu->tally();
     gpu->run(got, params);
     const uint64_t run_up = gpu->tally().bytes_up - mid.bytes_up;
+    const uint64_t run_down = gpu->tally().bytes_down - mid.bytes_down;
     const std::string what = "round " + std::to_string(round);
     compare(p, p.x, want, got, kIterateRelative, what);
     // A run sends x and its 32-byte state (zeroed, and the sweeps' workgroup counts).
@@ -543,6 +544,8 @@ TEST_F(PoissonJacobiConformance, ANewMaskOnTheSameLaplacianSendsOnlyItsFreeVerti
       EXPECT_GT(set_up, (nv + 1) * 4 + free * 4) << what;  // offsets, neighbours, weights, free list
       EXPECT_EQ(run_up, run_bytes) << what;
     }
+    // Down: the 16-byte state after each sweeping submit, then the free vertices' values.
+    EXPECT_EQ(run_down, 16 * (kernels::jacobi_vk_stats(*gpu).submits - 1) + free * 12) << what;
   }
 }
 
