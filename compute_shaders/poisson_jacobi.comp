@@ -5,11 +5,12 @@
 // order, then x_new[i] = (1 − ω)·x_old[i] + ω·(sum / w) (x_old[i] when w = 0), every
 // expression `precise` so nothing fuses into a multiply-add. A sweep visits the free
 // vertices alone, from a list (most of the hybrid's cloth is fixed: ~1.5 % of the sample's
-// vertices are free); the fixed ones hold their values in both iterates, which a copy pass
-// (copy_all ≠ 0: x_new[v] = x_old[v] for every vertex, no change reduced) puts there
-// before the first sweep. After the last sweep a gather pass (copy_all = 2: x_new[i] =
-// x_old[free_list[i]] for i < vertex_count, into the iterate no longer needed) packs the
-// free vertices' values for the read-back: the host holds the fixed ones already. The division is the one operation Vulkan lets round loosely (2.5 ulp): lavapipe rounds it
+// vertices are free), and reads only them and their neighbours: the values the run needs.
+// The host sends those alone, and a scatter pass (pass = 1) writes them into an iterate
+// before the first sweep (once into each). The other entries are never read. After the
+// last sweep a gather pass (pass = 2: x_new[i] = x_old[free_list[i]] for i < vertex_count,
+// into the iterate no longer needed) packs the free vertices' values for the read-back:
+// the host holds the fixed ones already. The division is the one operation Vulkan lets round loosely (2.5 ulp): lavapipe rounds it
 // correctly and the backends agree bit for bit; a GPU may differ in the last bits.
 // Mirrors kdsm::kernels::PoissonJacobiSweepParams.
 //
@@ -31,9 +32,12 @@
 // binding 5  x_new        float[#V·3]   the iterate written
 // binding 6  change_bits  uint [8]      [0] check sweeps: atomicMax of the change's bits;
 //                                       [1] stopped (the decide pass's state, 1–7)
+// binding 7  needed       uint [4·#N]   the scatter pass's vertices (#N of them, ascending),
+//                                       then their values (3 float bits each)
 //
-// Dispatch: x covers vertex_count entries of the free list (a sweep) or vertices (the copy
-// pass) from vertex_begin, one per invocation. Every invocation reaches the subgroup max
+// Dispatch: x covers vertex_count entries of the free list (a sweep, the gather) or of the
+// needed list (the scatter, whose length #N is in `check`) from vertex_begin, one per
+// invocation. Every invocation reaches the subgroup max
 // (none returns early but all together, when stopped).
 
 #extension GL_KHR_shader_subgroup_basic : require
@@ -49,20 +53,30 @@ layout(std430, binding = 3) readonly buffer FreeList { uint free_list[]; };
 layout(std430, binding = 4) readonly buffer XOld { float x_old[]; };
 layout(std430, binding = 5) writeonly buffer XNew { float x_new[]; };
 layout(std430, binding = 6) buffer ChangeBits { uint change_bits[]; };
+layout(std430, binding = 7) readonly buffer Needed { uint needed[]; };
 
 layout(push_constant) uniform PoissonJacobiSweepParams {
   uint vertex_begin;
   uint vertex_count;
   float omega;
   float keep;  // 1 − ω
-  uint check;
-  uint copy_all;
+  uint check;  // the scatter pass: the needed list's length
+  uint pass;   // 0 a sweep, 1 the scatter, 2 the gather
 } p;
 
 vec3 old_value(uint v) { return vec3(x_old[3 * v], x_old[3 * v + 1], x_old[3 * v + 2]); }
 
 void main() {
-  if (p.copy_all == 2) {  // after the run: runs whatever the stop flag says
+  if (p.pass == 1) {  // before the run
+    if (gl_GlobalInvocationID.x < p.vertex_count) {
+      const uint i = p.vertex_begin + gl_GlobalInvocationID.x, v = needed[i], at = p.check + 3 * i;
+      x_new[3 * v] = uintBitsToFloat(needed[at]);
+      x_new[3 * v + 1] = uintBitsToFloat(needed[at + 1]);
+      x_new[3 * v + 2] = uintBitsToFloat(needed[at + 2]);
+    }
+    return;  // the same for every invocation of the dispatch
+  }
+  if (p.pass == 2) {  // after the run: runs whatever the stop flag says
     if (gl_GlobalInvocationID.x < p.vertex_count) {
       const uint i = p.vertex_begin + gl_GlobalInvocationID.x, v = free_list[i];
       x_new[3 * i] = x_old[3 * v];
@@ -72,15 +86,6 @@ void main() {
     return;  // the same for every invocation of the dispatch
   }
   if (change_bits[1] != 0) return;  // the same for every invocation of the run
-  if (p.copy_all != 0) {
-    if (gl_GlobalInvocationID.x < p.vertex_count) {
-      const uint v = p.vertex_begin + gl_GlobalInvocationID.x;
-      x_new[3 * v] = x_old[3 * v];
-      x_new[3 * v + 1] = x_old[3 * v + 1];
-      x_new[3 * v + 2] = x_old[3 * v + 2];
-    }
-    return;  // the same for every invocation of the dispatch
-  }
   float change = 0.0;
   if (gl_GlobalInvocationID.x < p.vertex_count) {
     const uint v = free_list[p.vertex_begin + gl_GlobalInvocationID.x];

@@ -35,11 +35,34 @@ namespace {
 
 uint64_t div_up(uint64_t a, uint64_t b) { return (a + b - 1) / b; }
 
-// The free vertices of a mask (entry 0), ascending: the vertices a sweep visits.
-std::vector<uint32_t> free_list(std::span<const uint8_t> mask) {
-  std::vector<uint32_t> out;
+// The vertices of a mask the sweeps visit (free: entry 0), and those they read (the free
+// ones and their neighbours), each ascending.
+struct Lists {
+  std::vector<uint32_t> free, needed;
+};
+
+Lists lists_of(std::span<const uint8_t> mask, std::span<const uint32_t> offsets, std::span<const uint32_t> neighbours) {
+  Lists out;
+  std::vector<uint8_t> read(mask.size(), 0);
   for (size_t v = 0; v < mask.size(); ++v) {
-    if (mask[v] == 0) out.push_back(uint32_t(v));
+    if (mask[v] != 0) continue;
+    out.free.push_back(uint32_t(v));
+    read[v] = 1;
+    for (uint32_t k = offsets[v]; k < offsets[v + 1]; ++k) read[neighbours[k]] = 1;
+  }
+  for (size_t v = 0; v < read.size(); ++v) {
+    if (read[v]) out.needed.push_back(uint32_t(v));
+  }
+  return out;
+}
+
+// The scatter pass's buffer: the needed vertices, then their values in x (as float bits).
+std::vector<uint32_t> needed_values(std::span<const uint32_t> needed, std::span<const float> x) {
+  const size_t n = needed.size();
+  std::vector<uint32_t> out(4 * n);
+  std::copy(needed.begin(), needed.end(), out.begin());
+  for (size_t i = 0; i < n; ++i) {
+    for (size_t c = 0; c < 3; ++c) out[n + 3 * i + c] = std::bit_cast<uint32_t>(x[3 * size_t(needed[i]) + c]);
   }
   return out;
 }
@@ -67,7 +90,7 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
       : context_(context),
         workgroup_size_(checked_workgroup_size(context, options)),
         checks_per_submit_(std::max<uint32_t>(1, options.checks_per_submit)),
-        pipeline_(context, vk::PipelineSpec{"poisson_jacobi", kPoissonJacobiSpv, 7, 0,
+        pipeline_(context, vk::PipelineSpec{"poisson_jacobi", kPoissonJacobiSpv, 8, 0,
                                             sizeof(PoissonJacobiSweepParams), workgroup_size_, {}}),
         decide_(context, vk::PipelineSpec{"poisson_jacobi_decide", kPoissonJacobiDecideSpv, 1, 0,
                                           sizeof(PoissonJacobiDecideParams), workgroup_size_, {}}),
@@ -78,6 +101,7 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
         neighbours_(context),
         weights_(context),
         free_(context),
+        needed_(context),
         iterate_{vk::StorageArray(context), vk::StorageArray(context)},
         change_(context),
         batch_sets_(context, pipeline_),
@@ -101,33 +125,38 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
     const uint64_t ne = s.neighbours.size();
     offsets_bytes_ = (nv + 1) * 4;
     entry_bytes_ = std::max<uint64_t>(4, ne * 4);
-    free_bytes_ = std::max<uint64_t>(4, nv * 4);  // room for a list of every vertex
+    free_bytes_ = std::max<uint64_t>(4, nv * 4);     // room for a list of every vertex
+    needed_bytes_ = std::max<uint64_t>(4, nv * 16);  // and for every vertex's value
     iterate_bytes_ = std::max<uint64_t>(4, nv * 12);
     check_binding("offsets", offsets_bytes_);
     check_binding("neighbours", entry_bytes_);
     check_binding("iterates", iterate_bytes_);
+    check_binding("needed values", needed_bytes_);
     sets_.reset();
     offsets_.reserve(offsets_bytes_);
     neighbours_.reserve(entry_bytes_);
     weights_.reserve(entry_bytes_);
     free_.reserve(free_bytes_);
+    needed_.reserve(needed_bytes_);
     for (vk::StorageArray& it : iterate_) it.reserve(iterate_bytes_);
     change_.reserve(32);
     // Set p reads iterate p and writes the other.
     for (int p = 0; p < 2; ++p) {
-      const std::array<vk::BufferRange, 7> bindings = {
+      const std::array<vk::BufferRange, 8> bindings = {
           whole(offsets_, offsets_bytes_),       whole(neighbours_, entry_bytes_),
           whole(weights_, entry_bytes_),         whole(free_, free_bytes_),
           whole(iterate_[p], iterate_bytes_),    whole(iterate_[1 - p], iterate_bytes_),
-          whole(change_, 32)};
+          whole(change_, 32),                    whole(needed_, needed_bytes_)};
       sets_for_[p] = sets_.allocate(bindings);
     }
     decide_sets_.reset();
     const std::array<vk::BufferRange, 1> state = {whole(change_, 32)};
     decide_set_ = decide_sets_.allocate(state);
-    pending_free_.reset();
-    host_free_ = free_list(s.fixed);
-    const std::vector<uint32_t>& list = host_free_;
+    pending_.reset();
+    host_offsets_ = s.offsets;
+    host_neighbours_ = s.neighbours;
+    lists_ = lists_of(s.fixed, host_offsets_, host_neighbours_);
+    const std::vector<uint32_t>& list = lists_.free;
     stream_.begin();
     stream_.upload(offsets_, 0, s.offsets.data(), s.offsets.size() * 4);
     stream_.upload(neighbours_, 0, s.neighbours.data(), ne * 4);
@@ -137,7 +166,9 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
   }
 
   // The free list goes up with the next run's first submit (one submit less per solve).
-  void do_set_fixed(std::span<const uint8_t> mask) override { pending_free_ = free_list(mask); }
+  void do_set_fixed(std::span<const uint8_t> mask) override {
+    pending_ = lists_of(mask, host_offsets_, host_neighbours_);
+  }
 
   PoissonJacobiReport do_run(std::span<float> x, const PoissonJacobiParams& params) override {
     const vk::StreamTally tallied(stream_, tally_);
@@ -153,16 +184,15 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
     int current = 0;        // the iterate buffer the next recorded sweep reads
     uint32_t recorded = 0;  // sweeps recorded so far
     stream_.begin();
-    if (pending_free_) {
-      host_free_ = std::move(*pending_free_);
-      pending_free_.reset();
-      if (!host_free_.empty()) stream_.upload(free_, 0, host_free_.data(), host_free_.size() * 4);
+    if (pending_) {
+      lists_ = std::move(*pending_);
+      pending_.reset();
+      if (!lists_.free.empty()) stream_.upload(free_, 0, lists_.free.data(), lists_.free.size() * 4);
     }
-    const uint32_t groups = uint32_t(div_up(host_free_.size(), workgroup_size_));
+    const uint32_t groups = uint32_t(div_up(lists_.free.size(), workgroup_size_));
     const std::array<uint32_t, 8> start = {0, 0, 0, 0, groups, 1, 1, 0};
-    stream_.upload(iterate_[0], 0, x.data(), x.size_bytes());
-    stream_.upload(change_, 0, start.data(), sizeof start);
-    record_copy(sets_for_[0]);  // the fixed values into iterate 1 too
+    stream_.upload(change_, 0, start.data(), sizeof start);  // before the scatter binds it
+    upload_needed(needed_, lists_.needed, x, sets_for_);
     stream_.barrier();
     // Checks per submit: 1, 2, 4, … up to checks_per_submit_, so a solve that converges at
     // its first checks (the hybrid's later rounds start near their solution) records few
@@ -181,7 +211,7 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
           first = false;
           PoissonJacobiSweepParams p = sweep;
           p.check = check && s + 1 == end;
-          record_sweep(sets_for_[current], change_, p, host_free_.size());
+          record_sweep(sets_for_[current], change_, p, lists_.free.size());
           current = 1 - current;
         }
         recorded = end;
@@ -201,7 +231,7 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
     report.last_change = std::bit_cast<float>(state[3]);
     // After n sweeps from iterate 0 the latest is iterate n mod 2 (stopped sweeps write nothing).
     const int latest = int(report.sweeps % 2);
-    read_free(sets_for_[latest], iterate_[1 - latest], host_free_, x);
+    read_free(sets_for_[latest], iterate_[1 - latest], lists_.free, x);
     return report;
   }
 
@@ -230,25 +260,26 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
     for (size_t b = 0; b < count; ++b) {
       Field& f = field(b);
       f.free.reserve(free_bytes_);
+      f.needed.reserve(needed_bytes_);
       for (vk::StorageArray& it : f.iterate) it.reserve(iterate_bytes_);
       f.change.reserve(32);
       for (int p = 0; p < 2; ++p) {
-        const std::array<vk::BufferRange, 7> bindings = {
+        const std::array<vk::BufferRange, 8> bindings = {
             whole(offsets_, offsets_bytes_),      whole(neighbours_, entry_bytes_),
             whole(weights_, entry_bytes_),        whole(f.free, free_bytes_),
             whole(f.iterate[p], iterate_bytes_),  whole(f.iterate[1 - p], iterate_bytes_),
-            whole(f.change, 32)};
+            whole(f.change, 32),                  whole(f.needed, needed_bytes_)};
         f.sets_for[p] = batch_sets_.allocate(bindings);
       }
       const std::array<vk::BufferRange, 1> state = {whole(f.change, 32)};
       f.decide_set = batch_decide_sets_.allocate(state);
-      f.list = free_list(masks[b]);
+      Lists lists = lists_of(masks[b], host_offsets_, host_neighbours_);
+      f.list = std::move(lists.free);
       f.state = {0, 0, 0, 0};
       const std::array<uint32_t, 8> start = {0, 0, 0, 0, uint32_t(div_up(f.list.size(), workgroup_size_)), 1, 1, 0};
       if (!f.list.empty()) stream_.upload(f.free, 0, f.list.data(), f.list.size() * 4);
-      stream_.upload(f.iterate[0], 0, xs[b].data(), xs[b].size_bytes());
-      stream_.upload(f.change, 0, start.data(), sizeof start);
-      record_copy(f.sets_for[0]);  // the fixed values into iterate 1 too
+      stream_.upload(f.change, 0, start.data(), sizeof start);  // before the scatter binds it
+      upload_needed(f.needed, lists.needed, xs[b], f.sets_for);
     }
     stream_.barrier();
     // The fields still running as of the last submit's read-back: a stopped field's sweeps
@@ -374,22 +405,31 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
     scatter(list, packed, x);
   }
 
-  // The copy pass through `set`: every vertex's value from the iterate it reads into the
-  // one it writes, so the fixed values stand in both.
-  void record_copy(VkDescriptorSet set) {
-    const uint64_t nv = num_vertices(), wg = workgroup_size_;
+  // What the run reads of x (`needed`, with their values) into `array`, and the scatter pass
+  // through both sets, so each iterate holds them.
+  void upload_needed(vk::StorageArray& array, std::span<const uint32_t> needed, std::span<const float> x,
+                     const std::array<VkDescriptorSet, 2>& sets) {
+    if (needed.empty()) return;
+    const std::vector<uint32_t> data = needed_values(needed, x);
+    stream_.upload(array, 0, data.data(), data.size() * 4);
+    const uint64_t n = needed.size(), wg = workgroup_size_;
     const uint64_t per_dispatch = uint64_t(context_.properties().max_workgroup_count_x) * wg;
-    for (uint64_t b = 0; b < nv; b += per_dispatch) {
-      const uint64_t n = std::min(per_dispatch, nv - b);
-      const PoissonJacobiSweepParams params{uint32_t(b), uint32_t(n), 0.0f, 0.0f, 0, 1};
-      stream_.dispatch(pipeline_, set, &params, uint32_t(div_up(n, wg)));
+    for (const VkDescriptorSet set : sets) {
+      // Each set binds both iterates (one read, one written): the second pass waits.
+      if (set == sets[1]) stream_.barrier();
+      for (uint64_t b = 0; b < n; b += per_dispatch) {
+        const uint64_t count = std::min(per_dispatch, n - b);
+        const PoissonJacobiSweepParams params{uint32_t(b), uint32_t(count), 0.0f, 0.0f, uint32_t(n), 1};
+        stream_.dispatch(pipeline_, set, &params, uint32_t(div_up(count, wg)));
+      }
     }
   }
 
   // One field of a batch: its free list, iterates and state, and their descriptor sets.
   struct Field {
-    explicit Field(vk::Context& c) : free(c), iterate{vk::StorageArray(c), vk::StorageArray(c)}, change(c) {}
-    vk::StorageArray free;
+    explicit Field(vk::Context& c)
+        : free(c), needed(c), iterate{vk::StorageArray(c), vk::StorageArray(c)}, change(c) {}
+    vk::StorageArray free, needed;
     std::array<vk::StorageArray, 2> iterate;
     vk::StorageArray change;
     std::array<VkDescriptorSet, 2> sets_for{};
@@ -418,14 +458,16 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
   VkDescriptorSet decide_set_ = VK_NULL_HANDLE;
   vk::CommandStream stream_;
   // The system: set once.
-  vk::StorageArray offsets_, neighbours_, weights_, free_;  // free_: the kept mask's free list
+  vk::StorageArray offsets_, neighbours_, weights_;
+  vk::StorageArray free_, needed_;  // the kept mask's free list; the last run's needed values
   // Ping-pong iterates and the check sweep's change.
   std::array<vk::StorageArray, 2> iterate_;
   vk::StorageArray change_;
   std::array<VkDescriptorSet, 2> sets_for_{};
-  uint64_t offsets_bytes_ = 4, entry_bytes_ = 4, free_bytes_ = 4, iterate_bytes_ = 4;
-  std::vector<uint32_t> host_free_;  // what free_ holds
-  std::optional<std::vector<uint32_t>> pending_free_;  // do_set_fixed's list, uploaded by the next run
+  uint64_t offsets_bytes_ = 4, entry_bytes_ = 4, free_bytes_ = 4, needed_bytes_ = 4, iterate_bytes_ = 4;
+  std::vector<uint32_t> host_offsets_, host_neighbours_;  // the system's graph
+  Lists lists_;                   // the kept mask's (free_ holds its free list)
+  std::optional<Lists> pending_;  // do_set_fixed's, whose free list goes up with the next run
   // run_batch's fields (per field of the largest batch so far) and their descriptor sets.
   std::vector<std::unique_ptr<Field>> fields_;
   vk::DescriptorSets batch_sets_, batch_decide_sets_;

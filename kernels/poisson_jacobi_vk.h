@@ -23,9 +23,10 @@ struct PoissonJacobiSweepParams {
   uint32_t vertex_count;
   float omega;     // ω
   float keep;      // 1 − ω, rounded on the host as jacobi_cpu rounds it
-  uint32_t check;     // 1: reduce the sweep's largest change into the change buffer
-  uint32_t copy_all;  // 1: the copy pass (every vertex's value into the other iterate);
-                      // 2: the gather pass (the free vertices' values, packed)
+  uint32_t check;  // 1: reduce the sweep's largest change into the change buffer (the
+                   // scatter pass: the needed list's length)
+  uint32_t pass;   // 0 a sweep; 1 the scatter (the needed values into the iterate written);
+                   // 2 the gather (the free vertices' values, packed)
 };
 static_assert(sizeof(PoissonJacobiSweepParams) == 24, "must match poisson_jacobi.comp");
 

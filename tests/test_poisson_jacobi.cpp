@@ -532,11 +532,20 @@ TEST_F(PoissonJacobiConformance, ANewMaskOnTheSameLaplacianSendsOnlyItsFreeVerti
     const uint64_t run_down = gpu->tally().bytes_down - mid.bytes_down;
     const std::string what = "round " + std::to_string(round);
     compare(p, p.x, want, got, kIterateRelative, what);
-    // A run sends x and its 32-byte state (zeroed, and the sweeps' workgroup counts).
-    const uint64_t run_bytes = 3 * nv * 4 + 32;
+    // A run sends what its sweeps read of x — the free vertices and their neighbours, each
+    // with its index — and its 32-byte state (zeroed, and the sweeps' workgroup counts).
     const uint64_t free = uint64_t(std::count(p.system.fixed.begin(), p.system.fixed.end(), uint8_t(0)));
     ASSERT_GT(free, 0u);
     ASSERT_LT(free, nv);
+    std::vector<uint8_t> read(nv, 0);
+    for (size_t v = 0; v < nv; ++v) {
+      if (p.system.fixed[v]) continue;
+      read[v] = 1;
+      for (uint32_t k = p.system.offsets[v]; k < p.system.offsets[v + 1]; ++k) read[p.system.neighbours[k]] = 1;
+    }
+    const uint64_t needed = uint64_t(std::count(read.begin(), read.end(), uint8_t(1)));
+    ASSERT_LT(needed, nv);  // less than x
+    const uint64_t run_bytes = 16 * needed + 32;
     if (round == 1) {
       EXPECT_EQ(set_up, 0u) << what;                  // deferred to the run
       EXPECT_EQ(run_up, run_bytes + free * 4) << what;  // and the free list
