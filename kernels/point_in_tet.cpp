@@ -282,6 +282,9 @@ void PointInTetKernel::run_batch(const BatchVertices& vertices, std::span<const 
   if (b == 0) return;
   const auto start = std::chrono::steady_clock::now();
   do_run_batch(vertices, points, params, want, results);
+  if (!want.parent_barycentrics) {
+    for (PointInTetResult& r : results) r.parents.bary.clear();
+  }
   tally_.add_run(ms_since(start), last_device_ms_);
 }
 

@@ -116,6 +116,9 @@ struct BatchVertices {
 struct PointInTetWant {
   bool candidate_lists = false;  // the candidates' tets and barycentrics, not only their counts
   bool parents = true;
+  // The parents' barycentrics; false: parents.bary is empty (Method 1 recomputes the chosen
+  // parent's in double, and a device does not read them back).
+  bool parent_barycentrics = true;
 };
 
 class PointInTetKernel {

@@ -336,8 +336,10 @@ class VkPointInTetKernel final : public PointInTetKernel {
         const uint32_t begin = s.host_offsets[p], kept = s.host_parent_counts[p];
         out.tets.insert(out.tets.end(), s.host_parent_tets.begin() + begin,
                         s.host_parent_tets.begin() + begin + kept);
-        out.bary.insert(out.bary.end(), s.host_parent_bary.begin() + 4 * begin,
-                        s.host_parent_bary.begin() + 4 * (begin + kept));
+        if (want.parent_barycentrics) {
+          out.bary.insert(out.bary.end(), s.host_parent_bary.begin() + 4 * begin,
+                          s.host_parent_bary.begin() + 4 * (begin + kept));
+        }
         out.offsets.push_back(uint32_t(out.tets.size()));
       }
       r.parents = std::move(out);
@@ -522,10 +524,12 @@ class VkPointInTetKernel final : public PointInTetKernel {
       Slot& s = slot(b);
       s.host_parent_counts.resize(s.np);
       s.host_parent_tets.resize(s.capacity);
-      s.host_parent_bary.resize(4 * s.capacity);
       stream_.download(s.parent_counts, 0, s.host_parent_counts.data(), s.np * 4);
       stream_.download(s.parent_tets, 0, s.host_parent_tets.data(), s.capacity * 4);
-      stream_.download(s.parent_bary, 0, s.host_parent_bary.data(), s.capacity * 16);
+      if (want.parent_barycentrics) {
+        s.host_parent_bary.resize(4 * s.capacity);
+        stream_.download(s.parent_bary, 0, s.host_parent_bary.data(), s.capacity * 16);
+      }
     }
   }
 

@@ -836,6 +836,36 @@ TEST_F(PointInTetConformance, KeptVerticesAndBoxesFollowTheVerticesAndTheMargin)
   EXPECT_EQ(differ, 2u);
 }
 
+// Method 1 asks for its parents' tets alone (it recomputes the chosen one's barycentrics in
+// double): both backends return the same parents without barycentrics, and the device
+// reads back none (16 bytes of room a candidate entry: 4 entries a point by default).
+TEST_F(PointInTetConformance, ParentsWithoutTheirBarycentricsReadBackLess) {
+  const int n = 6;
+  BothBackends both(73, n, 0.4f);
+  const Case& c = both.c;
+  const std::vector<std::vector<float>> points = {more_points(c, n, 400, 74), more_points(c, n, 250, 75)};
+  const kernels::PointInTetWant full{false, true, true}, tets_only{false, true, false};
+  std::vector<kernels::PointInTetResult> cpu_full(2), cpu_tets(2), gpu_full = poisoned_results(2),
+                                         gpu_tets = poisoned_results(2);
+  both.cpu->run_batch({c.mesh.vertices}, spans_of(points), {}, full, cpu_full);
+  both.cpu->run_batch({c.mesh.vertices}, spans_of(points), {}, tets_only, cpu_tets);
+  const kernels::KernelTally t0 = both.gpu->tally();
+  both.gpu->run_batch({c.mesh.vertices}, spans_of(points), {}, full, gpu_full);
+  const kernels::KernelTally t1 = both.gpu->tally();
+  both.gpu->run_batch({c.mesh.vertices}, spans_of(points), {}, tets_only, gpu_tets);
+  const kernels::KernelTally t2 = both.gpu->tally();
+  for (size_t b = 0; b < points.size(); ++b) {
+    for (const auto* r : {&cpu_tets[b], &gpu_tets[b]}) {
+      EXPECT_EQ(r->parents.offsets, cpu_full[b].parents.offsets) << "set " << b;
+      EXPECT_EQ(r->parents.tets, cpu_full[b].parents.tets) << "set " << b;
+      EXPECT_TRUE(r->parents.bary.empty()) << "set " << b;
+    }
+    EXPECT_EQ(gpu_full[b].parents.tets, cpu_full[b].parents.tets) << "set " << b;
+    EXPECT_EQ(gpu_full[b].parents.bary.size(), cpu_full[b].parents.bary.size()) << "set " << b;
+  }
+  EXPECT_EQ((t1 - t0).bytes_down - (t2 - t1).bytes_down, 16u * 4u * (400u + 250u));
+}
+
 // The LBS kernel's output read where it lies on the device: the query's answers are those
 // of the skinned vertices, though the host span handed beside them is poison, and no
 // vertex byte goes up.

@@ -163,7 +163,7 @@ Method1Result run_method1(kernels::PointInTetKernel& kernel, std::span<const uin
                           const kernels::PointInTetParams& params) {
   const std::span<const float> points[1] = {gt};
   kernels::PointInTetResult found[1];
-  kernel.run_batch({deformed_vertices}, points, params, {}, found);
+  kernel.run_batch({deformed_vertices}, points, params, kernels::PointInTetWant{false, true, false}, found);
   return method1_from(std::move(found[0]), tets, rest_vertices, deformed_vertices, gt, rest_cloth, seed, pose);
 }
 

@@ -187,7 +187,8 @@ void MethodsRunner::prepare_batch(std::span<const body::Pose* const> poses,
   lbs_.run(transforms, {}, deformed);
   std::vector<kernels::PointInTetResult> found(b);
   const kernels::KernelTally query0 = kernel_.tally();
-  kernel_.run_batch({deformed, lbs_.device_output()}, gts, {}, {}, found);
+  // Method 1 recomputes its chosen parent's barycentrics in double: the parents' tets suffice.
+  kernel_.run_batch({deformed, lbs_.device_output()}, gts, {}, kernels::PointInTetWant{false, true, false}, found);
   method1_query_ += kernel_.tally() - query0;
   const auto t1 = Clock::now();
   const double skin_host = ms(t0, t1) - (lbs_.tally().host_ms + kernel_.tally().host_ms - kernel_ms0);
