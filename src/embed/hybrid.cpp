@@ -64,7 +64,9 @@ HybridResult run_hybrid(const HybridConfig& config, const kernels::TetCandidates
 std::vector<HybridResult> run_hybrid_batch(const HybridConfig& config, std::span<const HybridInputs> poses,
                                            std::span<const uint32_t> tets, std::span<const float> rest_vertices,
                                            std::span<const float> rest_cloth, std::span<const uint32_t> triangles,
-                                           kernels::PoissonJacobiKernel& jacobi, const kernels::PoissonJacobiSystem* laplacian) {
+                                           kernels::PoissonJacobiKernel& jacobi, const kernels::PoissonJacobiSystem* laplacian,
+                                           int threads) {
+  threads = std::max(threads, 1);
   const size_t np = rest_cloth.size() / 3;
   kernels::PoissonJacobiSystem system = laplacian ? *laplacian : morph_laplacian(config, rest_cloth, triangles);
   if (system.num_vertices() != np) {
@@ -105,7 +107,9 @@ std::vector<HybridResult> run_hybrid_batch(const HybridConfig& config, std::span
     s.r.state[p] = state;
     s.fixed[p] = 1;
   };
-  for (Pose& s : all) {
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
+  for (int64_t k = 0; k < int64_t(all.size()); ++k) {
+    Pose& s = all[size_t(k)];
     const kernels::TetCandidates& parents = *s.in->parents;
     for (size_t p = 0; p < np; ++p) {
       const size_t n = parents.count(p);
@@ -137,8 +141,12 @@ std::vector<HybridResult> run_hybrid_batch(const HybridConfig& config, std::span
       fields.emplace_back(s->field);
     }
     const std::vector<kernels::PoissonJacobiReport> solves = jacobi.run_batch(masks, fields, config.jacobi);
-    std::vector<Pose*> still;
-    for (size_t k = 0; k < going.size(); ++k) {
+    // Each pose's validation on its own (its result, mask and field alone), then the poses
+    // that go on, in order.
+    std::vector<size_t> validated_in(going.size(), 0);
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
+    for (int64_t kk = 0; kk < int64_t(going.size()); ++kk) {
+      const size_t k = size_t(kk);
       Pose& s = *going[k];
       HybridResult& r = s.r;
       ++r.morph_solves;
@@ -166,8 +174,13 @@ std::vector<HybridResult> run_hybrid_batch(const HybridConfig& config, std::span
           ++validated;
         }
       }
-      if (validated == 0) {
-        r.rounds = round;  // the round that validated nothing ends the pose's rounds
+      validated_in[k] = validated;
+    }
+    std::vector<Pose*> still;
+    for (size_t k = 0; k < going.size(); ++k) {
+      Pose& s = *going[k];
+      if (validated_in[k] == 0) {
+        s.r.rounds = round;  // the round that validated nothing ends the pose's rounds
       } else {
         still.push_back(&s);
       }

@@ -89,12 +89,13 @@ struct HybridInputs {
 
 // Several poses at once: per pose run_hybrid's result, with each round's morphs of the poses
 // still going solved in one PoissonJacobiKernel::run_batch (one batch of Jacobi sweeps on the
-// device for them all).
+// device for them all). The host work between the solves (the choice, each round's fields
+// and validation) runs on `threads` threads, a pose each; the results do not depend on it.
 std::vector<HybridResult> run_hybrid_batch(const HybridConfig& config, std::span<const HybridInputs> poses,
                                            std::span<const uint32_t> tets, std::span<const float> rest_vertices,
                                            std::span<const float> rest_cloth, std::span<const uint32_t> triangles,
                                            kernels::PoissonJacobiKernel& jacobi,
-                                           const kernels::PoissonJacobiSystem* laplacian = nullptr);
+                                           const kernels::PoissonJacobiSystem* laplacian = nullptr, int threads = 1);
 
 // The morph's Laplacian over the rest cloth as config asks (uniform or cotangent), every
 // vertex free. It depends on the cloth alone: build it once and pass it to run_hybrid

@@ -242,7 +242,7 @@ void MethodsRunner::prepare_batch(std::span<const body::Pose* const> poses,
   const auto h0 = Clock::now();
   const double jacobi_ms = jacobi_.tally().host_ms;
   std::vector<HybridResult> hybrid = run_hybrid_batch(hybrid_, inputs, kdsm_.tets.tets, kdsm_.tets.vertices,
-                                                      rest_cloth_, triangles_, jacobi_, &laplacian_);
+                                                      rest_cloth_, triangles_, jacobi_, &laplacian_, host_threads_);
   std::vector<GuardInput> guarded;
   for (size_t k = 0; k < b; ++k) guarded.push_back({&hybrid[k], order[k]->m.method2.um, order[k]->deformed, gts[k]});
   const double guard_ms = kernel_.tally().host_ms;
