@@ -10,8 +10,9 @@
 // before the first sweep (once into each). The other entries are never read. After the
 // last sweep a gather pass (pass = 2: x_new[i] = x_old[free_list[i]] for i < vertex_count,
 // into the iterate no longer needed) packs the free vertices' values for the read-back:
-// the host holds the fixed ones already. The division is the one operation Vulkan lets round loosely (2.5 ulp): lavapipe rounds it
-// correctly and the backends agree bit for bit; a GPU may differ in the last bits.
+// the host holds the fixed ones already. The division is the one operation Vulkan lets
+// round loosely (2.5 ulp): lavapipe rounds it correctly and the backends agree bit for
+// bit; a GPU may differ in the last bits.
 // Mirrors kdsm::kernels::PoissonJacobiSweepParams.
 //
 // On a check sweep (check ≠ 0) the sweep's largest |x_new − x_old| over free vertices and

@@ -4,8 +4,9 @@
 //
 // Where each step runs, and why:
 //   refit   device, one dispatch per level in the one command buffer;
-//   count   device, keeping each point's first few candidates for fill; the prefix sum of the counts on the device too (three dispatches), so
-//           the host need not read the counts back between count and fill;
+//   count   device, keeping each point's first kNear candidates for fill; the prefix sum
+//           of the counts on the device too (three dispatches), so the host need not read
+//           the counts back between count and fill;
 //   fill    device, each point inserting its hits in tet order (the CPU sorts them after):
 //           a point of at most kNear copies what count kept, a longer one traverses again;
 //   prune   device, one invocation per point (lists are a handful of tets);

@@ -331,7 +331,8 @@ class VkPoissonJacobiKernel final : public PoissonJacobiKernel {
     stream_.barrier();
     for (size_t b = 0; b < count; ++b) {
       Field& f = *fields_[b];
-      if (!f.list.empty()) stream_.download(f.iterate[1 - reports[b].sweeps % 2], 0, packed[b].data(), packed[b].size() * 4);
+      if (f.list.empty()) continue;
+      stream_.download(f.iterate[1 - reports[b].sweeps % 2], 0, packed[b].data(), packed[b].size() * 4);
     }
     submit();
     for (size_t b = 0; b < count; ++b) scatter(fields_[b]->list, packed[b], xs[b]);

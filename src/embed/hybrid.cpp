@@ -64,8 +64,8 @@ HybridResult run_hybrid(const HybridConfig& config, const kernels::TetCandidates
 std::vector<HybridResult> run_hybrid_batch(const HybridConfig& config, std::span<const HybridInputs> poses,
                                            std::span<const uint32_t> tets, std::span<const float> rest_vertices,
                                            std::span<const float> rest_cloth, std::span<const uint32_t> triangles,
-                                           kernels::PoissonJacobiKernel& jacobi, const kernels::PoissonJacobiSystem* laplacian,
-                                           int threads) {
+                                           kernels::PoissonJacobiKernel& jacobi,
+                                           const kernels::PoissonJacobiSystem* laplacian, int threads) {
   threads = std::max(threads, 1);
   const size_t np = rest_cloth.size() / 3;
   kernels::PoissonJacobiSystem system = laplacian ? *laplacian : morph_laplacian(config, rest_cloth, triangles);
