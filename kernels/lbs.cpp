@@ -99,8 +99,7 @@ void LbsKernel::set_rig(const LbsRig& rig) {
   do_set_rig(checked);
 }
 
-void LbsKernel::run(std::span<const float> transforms, std::span<const uint32_t> indices,
-                    std::span<float> out) {
+size_t LbsKernel::check_transforms(std::span<const float> transforms) const {
   if (num_vertices_ == 0) bad("run() before set_rig()");
   const size_t per_pose = size_t(num_joints_) * 12;
   if (transforms.empty() || transforms.size() % per_pose != 0) {
@@ -115,6 +114,12 @@ void LbsKernel::run(std::span<const float> transforms, std::span<const uint32_t>
   }
   const size_t b_count = transforms.size() / per_pose;
   if (b_count > UINT32_MAX) bad("too many poses in one batch");
+  return b_count;
+}
+
+void LbsKernel::run(std::span<const float> transforms, std::span<const uint32_t> indices,
+                    std::span<float> out) {
+  const size_t b_count = check_transforms(transforms);
   for (size_t i = 0; i < indices.size(); ++i) {
     if (indices[i] >= num_vertices_) {
       bad("index " + std::to_string(i) + " names vertex " + std::to_string(indices[i]) +
@@ -127,9 +132,48 @@ void LbsKernel::run(std::span<const float> transforms, std::span<const uint32_t>
         std::to_string(b_count) + "×" + std::to_string(i_count) + "×3");
   }
   const auto start = std::chrono::steady_clock::now();
+  last_rows_ = 0;
   do_run(transforms, indices, uint32_t(b_count), out);
+  last_rows_ = b_count * i_count;
   tally_.add_run(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count(),
                  last_device_ms_);
+}
+
+void LbsKernel::run_kept(std::span<const float> transforms) {
+  const size_t b_count = check_transforms(transforms);
+  if (!keeps(b_count)) {
+    throw Error("lbs", ErrorKind::kInternal,
+                "run_kept(): the " + std::string(backend_name()) + " backend cannot keep " +
+                    std::to_string(b_count) + " poses on the device");
+  }
+  const auto start = std::chrono::steady_clock::now();
+  last_rows_ = 0;
+  do_run(transforms, {}, uint32_t(b_count), {});
+  last_rows_ = b_count * num_vertices_;
+  tally_.add_run(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count(),
+                 last_device_ms_);
+}
+
+void LbsKernel::read_rows(std::span<const uint32_t> rows, std::span<float> out) {
+  if (out.size() != 3 * rows.size()) {
+    bad("read_rows: " + std::to_string(out.size()) + " output floats for " + std::to_string(rows.size()) + " rows");
+  }
+  for (size_t k = 0; k < rows.size(); ++k) {
+    if (rows[k] >= last_rows_) {
+      bad("read_rows: row " + std::to_string(rows[k]) + " of a last run of " + std::to_string(last_rows_) + " rows");
+    }
+  }
+  if (rows.empty()) return;
+  const auto start = std::chrono::steady_clock::now();
+  last_device_ms_ = 0.0;
+  do_read_rows(rows, out);
+  tally_.add_run(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count(),
+                 last_device_ms_);
+}
+
+void LbsKernel::do_read_rows(std::span<const uint32_t>, std::span<float>) {
+  throw Error("lbs", ErrorKind::kInternal, "read_rows(): the " + std::string(backend_name()) +
+                                               " backend keeps no output");
 }
 
 }  // namespace kdsm::kernels

@@ -76,6 +76,16 @@ class LbsKernel {
   void run(std::span<const float> transforms, std::span<const uint32_t> indices,
            std::span<float> out);
 
+  // Skins a batch of all #V vertices as run() does but reads nothing back: the output stays
+  // on the device (device_output()) for another kernel, and read_rows() fetches the rows the
+  // host needs. Only where keeps(B) (a Vulkan backend whose one binding holds the B×V×3
+  // output; never the CPU, whose run() writes the host array directly).
+  void run_kept(std::span<const float> transforms);
+  virtual bool keeps(size_t num_poses) const { return false; }
+  // Rows of the last run's output to the host: out[3k .. 3k + 3) = output vertex rows[k],
+  // row b·I + i for vertex i of pose b. One tally run (its bytes: rows up, out down).
+  void read_rows(std::span<const uint32_t> rows, std::span<float> out);
+
   virtual std::string_view backend_name() const = 0;
   // Time the device spent on the last run() in milliseconds: timestamp queries on
   // Vulkan, the compute loop's wall time on the CPU.
@@ -93,8 +103,10 @@ class LbsKernel {
 
  protected:
   virtual void do_set_rig(const LbsRig& rig) = 0;
+  // out empty: run_kept (only where keeps(num_poses)).
   virtual void do_run(std::span<const float> transforms, std::span<const uint32_t> indices,
                       uint32_t num_poses, std::span<float> out) = 0;
+  virtual void do_read_rows(std::span<const uint32_t> rows, std::span<float> out);
   double last_device_ms_ = 0.0;
   KernelTally tally_;
 
@@ -102,6 +114,8 @@ class LbsKernel {
   uint32_t num_vertices_ = 0;
   uint32_t num_joints_ = 0;
   uint32_t influences_ = 0;
+  uint64_t last_rows_ = 0;  // B×I of the last run
+  size_t check_transforms(std::span<const float> transforms) const;  // B
 };
 
 }  // namespace kdsm::kernels

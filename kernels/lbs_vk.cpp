@@ -18,6 +18,7 @@
 #include "kernels/vk/command_stream.h"
 #include "kernels/vk/context.h"
 #include "kernels/vk/pipeline.h"
+#include "lbs_gather_spv.h"
 #include "lbs_spv.h"
 
 namespace kdsm::kernels {
@@ -44,7 +45,9 @@ class VkLbsKernel final : public LbsKernel {
         weights_(context),
         indices_(context),
         transforms_(context),
-        out_(context) {
+        out_(context),
+        rows_(context),
+        gathered_(context) {
     const vk::DeviceProperties& props = context.properties();
     alignment_ = std::max<uint64_t>(props.min_storage_buffer_offset_alignment, 4);
     const uint64_t device_range = props.max_storage_buffer_range;
@@ -65,6 +68,11 @@ class VkLbsKernel final : public LbsKernel {
   std::string_view backend_name() const override { return "vulkan"; }
   LbsVkStats stats() const { return stats_; }
   const DeviceArray* device_output() const override { return output_.bytes() ? &output_ : nullptr; }
+  // The batch's output in one slab, and in one binding for the gather.
+  bool keeps(size_t num_poses) const override {
+    const uint64_t bytes = uint64_t(num_poses) * num_vertices() * 12;
+    return bytes > 0 && bytes <= max_slab_ && bytes <= max_binding_;
+  }
 
  protected:
   void do_set_rig(const LbsRig& rig) override {
@@ -146,7 +154,7 @@ class VkLbsKernel final : public LbsKernel {
           record_chunk(c0 - s0, c1 - c0, v0, v1 - v0, i_count, !indices.empty());
         }
       }
-      stream_.download(out_, 0, out.data() + s0 * i_count * 3, (s1 - s0) * pose_out_bytes);
+      if (!out.empty()) stream_.download(out_, 0, out.data() + s0 * i_count * 3, (s1 - s0) * pose_out_bytes);
       const double gpu_ms = stream_.submit_and_wait();
       last_device_ms_ += std::max(gpu_ms, 0.0);
       stats_.dispatches += stream_.dispatches();
@@ -154,6 +162,33 @@ class VkLbsKernel final : public LbsKernel {
     }
     // One slab holds the whole batch: it stays on the device for the next kernel.
     if (slab_poses >= num_poses) output_ = vk::DeviceRange(context_, out_.handle(), 0, num_poses * pose_out_bytes);
+  }
+
+  void do_read_rows(std::span<const uint32_t> rows, std::span<float> out) override {
+    if (!output_.bytes()) {
+      throw Error("lbs", ErrorKind::kInternal, "read_rows(): the last run's output is not on the device");
+    }
+    const vk::StreamTally tallied(stream_, tally_);
+    if (!gather_) {
+      gather_ = std::make_unique<Gather>(context_, workgroup_size_);
+    }
+    rows_.reserve(rows.size_bytes());
+    gathered_.reserve(out.size_bytes());
+    stream_.begin();
+    gather_->sets.reset();
+    stream_.upload(rows_, 0, rows.data(), rows.size_bytes());
+    const std::array<vk::BufferRange, 3> bindings = {vk::BufferRange{out_.handle(), 0, output_.bytes()},
+                                                     vk::BufferRange{rows_.handle(), 0, rows.size_bytes()},
+                                                     vk::BufferRange{gathered_.handle(), 0, out.size_bytes()}};
+    const VkDescriptorSet set = gather_->sets.allocate(bindings);
+    const uint64_t per_dispatch = uint64_t(context_.properties().max_workgroup_count_x) * workgroup_size_;
+    for (uint64_t b = 0; b < rows.size(); b += per_dispatch) {
+      const uint32_t params[2] = {uint32_t(b), uint32_t(std::min<uint64_t>(per_dispatch, rows.size() - b))};
+      stream_.dispatch(gather_->pipeline, set, params, uint32_t(div_up(params[1], workgroup_size_)));
+    }
+    stream_.download(gathered_, 0, out.data(), out.size_bytes());
+    last_device_ms_ = std::max(stream_.submit_and_wait(), 0.0);
+    ++stats_.submits;
   }
 
  private:
@@ -215,12 +250,22 @@ class VkLbsKernel final : public LbsKernel {
     vk::DescriptorSets sets;
   };
 
+  // compute_shaders/lbs_gather.comp, made on the first read_rows().
+  struct Gather {
+    Gather(vk::Context& context, uint32_t workgroup_size)
+        : pipeline(context, vk::PipelineSpec{"lbs_gather", kLbsGatherSpv, 3, 0, 8, workgroup_size, {}}),
+          sets(context, pipeline) {}
+    vk::ComputePipeline pipeline;
+    vk::DescriptorSets sets;
+  };
+
   vk::Context& context_;
   uint32_t workgroup_size_;
+  std::unique_ptr<Gather> gather_;
   std::array<std::unique_ptr<Variant>, kLbsMaxInfluences> variants_;
   Variant* current_ = nullptr;
   vk::CommandStream stream_;
-  vk::StorageArray rest_, joints_, weights_, indices_, transforms_, out_;
+  vk::StorageArray rest_, joints_, weights_, indices_, transforms_, out_, rows_, gathered_;
   uint64_t rest_bytes_ = 0;
   uint64_t influence_bytes_ = 0;
   uint64_t alignment_ = 4;

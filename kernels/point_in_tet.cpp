@@ -216,6 +216,7 @@ void PointInTetKernel::set_mesh(std::span<const uint32_t> tets, uint32_t num_ver
   }
   num_vertices_ = num_vertices;
   num_tets_ = uint32_t(tets.size() / 4);
+  mesh_tets_.assign(tets.begin(), tets.end());
   do_set_mesh(tets, bvh);
 }
 
@@ -261,12 +262,12 @@ void PointInTetKernel::run_batch(const BatchVertices& vertices, std::span<const 
                 "point-in-tet batch: " + std::to_string(results.size()) + " results for " + std::to_string(b) +
                     " poses");
   }
-  if (vertices.host.size() != pose_floats && vertices.host.size() != b * pose_floats) {
+  if (vertices.floats() != pose_floats && vertices.floats() != b * pose_floats) {
     throw Error("embed", ErrorKind::kInput,
-                "point-in-tet batch: " + std::to_string(vertices.host.size()) + " vertex floats for " +
+                "point-in-tet batch: " + std::to_string(vertices.floats()) + " vertex floats for " +
                     std::to_string(b) + " poses of " + std::to_string(num_vertices_) + " vertices");
   }
-  if (vertices.device && vertices.device->bytes() != vertices.host.size_bytes()) {
+  if (vertices.device && !vertices.host.empty() && vertices.device->bytes() != vertices.host.size_bytes()) {
     throw Error("embed", ErrorKind::kInput,
                 "point-in-tet batch: the device's vertices (" + std::to_string(vertices.device->bytes()) +
                     " bytes) are not the host's (" + std::to_string(vertices.host.size_bytes()) + ")");
@@ -292,12 +293,17 @@ void PointInTetKernel::do_run_batch(const BatchVertices& vertices, std::span<con
                                     const PointInTetParams& params, const PointInTetWant& want,
                                     std::span<PointInTetResult> results) {
   const size_t pose_floats = size_t(num_vertices_) * 3;
+  if (vertices.host.empty()) {
+    throw Error("embed", ErrorKind::kInternal,
+                "point-in-tet batch: the " + std::string(backend_name()) + " backend needs the vertices on the host");
+  }
   const bool shared = vertices.host.size() == pose_floats;
   double device_ms = 0.0;
   for (size_t p = 0; p < points.size(); ++p) {
     PointInTetResult& r = results[p];
-    do_run(vertices.host.subspan(shared ? 0 : p * pose_floats, pose_floats), points[p], params, &r.candidates,
-           want.parents ? &r.parents : nullptr);
+    const std::span<const float> v = vertices.host.subspan(shared ? 0 : p * pose_floats, pose_floats);
+    do_run(v, points[p], params, &r.candidates, want.parents ? &r.parents : nullptr);
+    r.inverted_tets = want.inverted_tets ? count_inverted_tets(mesh_tets_, v) : 0;
     if (!want.candidate_lists) {
       r.candidates.tets.clear();
       r.candidates.bary.clear();

@@ -101,15 +101,19 @@ void prune_candidates(std::span<const uint32_t> tets, const TetCandidates& in, s
 struct PointInTetResult {
   TetCandidates candidates;  // offsets always (the counts); tets and bary when asked
   TetCandidates parents;     // when asked
+  size_t inverted_tets = 0;  // the pose's tets of signed volume ≤ 0 (count_inverted_tets), when asked
 };
 
 // The vertices of a batch of B poses: `host` holds B×V×3 floats (pose-major), or V×3 that
 // every pose shares (a rest KDSM: uploaded once for the batch). `device`, when set, is the
 // same B×V×3 floats already in this backend's device memory (LbsKernel::device_output());
-// a Vulkan kernel copies them there on the device instead of uploading `host`.
+// a Vulkan kernel copies them there on the device instead of uploading `host`. `host` may
+// be empty when `device` is set (LbsKernel::run_kept: the host never had them); the CPU
+// backend then has nothing to read and throws.
 struct BatchVertices {
   std::span<const float> host;
   const DeviceArray* device = nullptr;
+  size_t floats() const { return host.empty() && device ? device->bytes() / 4 : host.size(); }
 };
 
 // What run_batch returns per pose.
@@ -119,6 +123,9 @@ struct PointInTetWant {
   // The parents' barycentrics; false: parents.bary is empty (Method 1 recomputes the chosen
   // parent's in double, and a device does not read them back).
   bool parent_barycentrics = true;
+  // Each pose's inverted tets (PointInTetResult::inverted_tets): on a device where the
+  // vertices are, so the host needs none of them for the count.
+  bool inverted_tets = false;
 };
 
 class PointInTetKernel {
@@ -159,6 +166,7 @@ class PointInTetKernel {
   double last_device_ms_ = 0.0;
   KernelTally tally_;
   uint32_t num_vertices_ = 0, num_tets_ = 0;
+  std::vector<uint32_t> mesh_tets_;  // the mesh's, for the default run_batch's inverted-tet count
 };
 
 std::unique_ptr<PointInTetKernel> make_point_in_tet_cpu();
@@ -167,7 +175,8 @@ std::unique_ptr<PointInTetKernel> make_point_in_tet_cpu();
 // included): det[b − a, c − a, d − a] ≤ 0, the differences and the determinant in double,
 // one order of operations for every tet (four at a time in SIMD lanes, the rest alone;
 // compiled without contraction), so the count does not depend on how they are grouped.
-// Both backends count on the host with it.
+// The CPU backend's run_batch counts with it; the Vulkan backend's by the same operations in
+// compute_shaders/tet_inverted.comp (doubles in the shader, where the device has them).
 size_t count_inverted_tets(std::span<const uint32_t> tets, std::span<const float> vertices);
 
 // Per-node boxes of the BVH over the deformed tets, #N×6 (min xyz, max xyz), for the CPU

@@ -10,6 +10,8 @@
 //   fill    device, each point inserting its hits in tet order (the CPU sorts them after):
 //           a point of at most kNear copies what count kept, a longer one traverses again;
 //   prune   device, one invocation per point (lists are a handful of tets);
+//   count of inverted tets (when asked)  device, one invocation per tet in double, where the
+//           device has doubles; else on the host from the host's vertices;
 //   host    sizes the candidate arrays before the total is known (grown and filled again
 //           in a second submit when a run does not fit), compacts the pruned ranges.
 // Arrays are bound whole: sizes past maxStorageBufferRange (or max_binding_bytes) throw
@@ -31,6 +33,7 @@
 #include "point_in_tet_query_spv.h"
 #include "point_in_tet_refit_spv.h"
 #include "point_in_tet_scan_spv.h"
+#include "tet_inverted_spv.h"
 
 namespace kdsm::kernels {
 namespace {
@@ -106,7 +109,8 @@ class VkPointInTetKernel final : public PointInTetKernel {
         tets_(context),
         leaf_tets_(context),
         nodes_(context),
-        kept_vertices_(context) {
+        kept_vertices_(context),
+        inverted_counts_(context) {
     const uint64_t device_range = context.properties().max_storage_buffer_range;
     max_binding_ = options.max_binding_bytes ? std::min(options.max_binding_bytes, device_range)
                                              : device_range;
@@ -192,14 +196,32 @@ class VkPointInTetKernel final : public PointInTetKernel {
     stats_ = {};
     last_device_ms_ = 0.0;
     const uint64_t pose_bytes = uint64_t(num_vertices_) * 12;
-    const bool shared = vertices.host.size_bytes() == pose_bytes;
+    const bool shared = vertices.floats() * 4 == pose_bytes;
     const vk::DeviceRange* resident = on_this_device(vertices.device);
+    if (!resident && vertices.host.empty()) {
+      throw Error("embed", ErrorKind::kInternal, "point-in-tet batch: vertices on another device and none on the host");
+    }
+    // The inverted-tet count in the shader needs doubles; without them, the host's vertices.
+    const bool count_here = want.inverted_tets && num_tets_ > 0 && context_.properties().shader_float64;
+    if (want.inverted_tets && !count_here && num_tets_ > 0 && vertices.host.empty()) {
+      throw Error("embed", ErrorKind::kUnsupported,
+                  "point-in-tet: the device has no doubles in shaders for the inverted-tet count, and the host no "
+                  "vertices");
+    }
+    auto host_count = [&](size_t b) {
+      if (!want.inverted_tets || num_tets_ == 0) return size_t(0);
+      if (vertices.host.empty()) {
+        throw Error("embed", ErrorKind::kInternal, "point-in-tet batch: an inverted-tet count for a pose of no points");
+      }
+      return count_inverted_tets(mesh_tets_, vertices.host.subspan(shared ? 0 : b * pose_bytes / 4, pose_bytes / 4));
+    };
     std::vector<size_t> active;  // the slots with points to find
     for (size_t b = 0; b < points.size(); ++b) {
       const uint64_t np = points[b].size() / 3;
       if (np == 0 || num_tets_ == 0) {  // nothing to find: every list empty
         results[b] = PointInTetResult{TetCandidates{std::vector<uint32_t>(np + 1, 0), {}, {}}, {}};
         if (want.parents) results[b].parents = results[b].candidates;
+        results[b].inverted_tets = host_count(b);
         continue;
       }
       Slot& s = slot(b);
@@ -272,6 +294,8 @@ class VkPointInTetKernel final : public PointInTetKernel {
       stream_.upload(s.points, 0, points[b].data(), points[b].size_bytes());
     }
     record_refit(refits, params.margin);
+    std::vector<uint32_t> inverted(active.size(), 0);
+    if (count_here) record_inverted(active, inverted);
     record_query(count_, active, -params.epsilon);
     stream_.barrier();
     record_scan(active);
@@ -304,7 +328,34 @@ class VkPointInTetKernel final : public PointInTetKernel {
       record_fill_prune(overflowed, -params.epsilon, want);
       submit();
     }
-    for (const size_t b : active) collect(slot(b), want, results[b]);
+    for (size_t k = 0; k < active.size(); ++k) {
+      const size_t b = active[k];
+      collect(slot(b), want, results[b]);
+      results[b].inverted_tets = count_here ? inverted[k] : host_count(b);
+    }
+  }
+
+  // Each slot's inverted tets over the vertices its refit read, one counter a slot, into
+  // `counts` after the wait.
+  void record_inverted(std::span<const size_t> slots, std::vector<uint32_t>& counts) {
+    if (!inverted_) {
+      inverted_ = std::make_unique<Stage>(context_, "tet_inverted", kTetInvertedSpv, 3, sizeof(TetInvertedParams),
+                                          workgroup_size_, std::vector<uint32_t>{});
+    }
+    inverted_->sets.reset();
+    inverted_counts_.reserve(counts.size() * 4);
+    stream_.upload(inverted_counts_, 0, counts.data(), counts.size() * 4);  // zeros
+    for (size_t k = 0; k < slots.size(); ++k) {
+      const std::array<vk::BufferRange, 3> bindings = {whole(tets_, tets_bytes_), slot(slots[k]).vertex_range,
+                                                       whole(inverted_counts_, counts.size() * 4)};
+      const VkDescriptorSet set = inverted_->sets.allocate(bindings);
+      const TetInvertedParams params{0, 0, uint32_t(k), 0};
+      dispatch_range(*inverted_, set, params, 0, num_tets_, [](TetInvertedParams& p, uint32_t b, uint32_t n) {
+        p.tet_begin = b;
+        p.tet_count = n;
+      });
+    }
+    stream_.download(inverted_counts_, 0, counts.data(), counts.size() * 4);
   }
 
   // The slot's downloads as the run's answer: compacted parents, the candidates.
@@ -545,6 +596,7 @@ class VkPointInTetKernel final : public PointInTetKernel {
   uint32_t workgroup_size_;
   uint32_t initial_capacity_;
   Stage refit_, count_, fill_, scan_, prune_;
+  std::unique_ptr<Stage> inverted_;  // tet_inverted.comp, made on the first count
   vk::CommandStream stream_;
   // Mesh: set once.
   vk::StorageArray tets_, leaf_tets_, nodes_;
@@ -556,7 +608,7 @@ class VkPointInTetKernel final : public PointInTetKernel {
     vk::StorageArray boxes;
   };
   static constexpr size_t kMaxKeptMargins = 8;
-  vk::StorageArray kept_vertices_;
+  vk::StorageArray kept_vertices_, inverted_counts_;
   std::vector<float> kept_host_;
   std::vector<KeptBoxes> kept_boxes_;
   std::vector<uint32_t> level_start_;

@@ -52,6 +52,14 @@ struct PointInTetPruneParams {  // point_in_tet_prune.comp
 };
 static_assert(sizeof(PointInTetPruneParams) == 16, "must match point_in_tet_prune.comp");
 
+struct TetInvertedParams {  // tet_inverted.comp: the inverted-tet count of one pose
+  uint32_t tet_begin;
+  uint32_t tet_count;
+  uint32_t slot;
+  uint32_t pad;
+};
+static_assert(sizeof(TetInvertedParams) == 16, "must match tet_inverted.comp");
+
 struct PointInTetVkOptions {
   uint32_t workgroup_size = 0;  // 0: vk::default_workgroup_size
   // Candidate entries a run makes room for and reads back (a run that finds more grows them

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <limits>
+#include <random>
 
 #include "base/error.h"
 #include "kernels/kernels.h"
@@ -362,6 +363,54 @@ TEST_F(LbsChunking, TallyCountsRunsAndTheBytesTheyMove) {
   cpu_kernel->run(t, {}, out);
   EXPECT_EQ(cpu_kernel->tally().runs, 1u);
   EXPECT_EQ(cpu_kernel->tally().bytes_up + cpu_kernel->tally().bytes_down + cpu_kernel->tally().submits, 0u);
+}
+
+// run_kept leaves the batch on the device and read_rows fetches rows of it: the CPU oracle's
+// bits at random rows of random poses (the output poisoned), only those rows' bytes moved,
+// and the rows of the last run, not an earlier one's.
+TEST_F(LbsChunking, KeptOutputReadsBackTheRowsAskedForAndNothingElse) {
+  const uint32_t nv = 6000, nj = 12, poses = 5;
+  const test::RandomRig r = test::random_rig(nv, 4, nj, base_seed() + 50);
+  auto vk_kernel = kernels::make_lbs_vk();
+  vk_kernel->set_rig(r.rig());
+  EXPECT_TRUE(vk_kernel->keeps(poses));
+  EXPECT_FALSE(vk_kernel->keeps(0));
+  std::mt19937 rng{uint32_t(base_seed() + 51)};
+  for (int round = 0; round < 2; ++round) {
+    const std::vector<float> t = test::random_transforms(poses, nj, base_seed() + 52 + uint64_t(round));
+    const std::vector<float> cpu = run_cpu(r.rig(), t);
+    const kernels::KernelTally before = vk_kernel->tally();
+    vk_kernel->run_kept(t);
+    ASSERT_NE(vk_kernel->device_output(), nullptr);
+    EXPECT_EQ(vk_kernel->tally().bytes_down, before.bytes_down) << "run_kept read something back";
+    std::vector<uint32_t> rows(997);
+    for (uint32_t& row : rows) row = uint32_t(rng() % (poses * nv));
+    std::vector<float> got(3 * rows.size(), kNaN);
+    vk_kernel->read_rows(rows, got);
+    for (size_t k = 0; k < rows.size(); ++k) {
+      for (size_t a = 0; a < 3; ++a) {
+        ASSERT_EQ(std::bit_cast<uint32_t>(got[3 * k + a]), std::bit_cast<uint32_t>(cpu[3 * size_t(rows[k]) + a]))
+            << "round " << round << ", row " << rows[k];
+      }
+    }
+    const kernels::KernelTally moved = vk_kernel->tally() - before;
+    EXPECT_EQ(moved.runs, 2u);
+    EXPECT_EQ(moved.bytes_up, t.size() * 4 + rows.size() * 4);
+    EXPECT_EQ(moved.bytes_down, got.size() * 4);
+  }
+  const std::vector<uint32_t> past = {poses * nv};
+  std::vector<float> one(3);
+  EXPECT_THROW(vk_kernel->read_rows(past, one), Error);
+  auto cpu_kernel = kernels::make_lbs_cpu();
+  cpu_kernel->set_rig(r.rig());
+  EXPECT_FALSE(cpu_kernel->keeps(poses));
+  EXPECT_THROW(cpu_kernel->run_kept(test::random_transforms(poses, nj, base_seed() + 60)), Error);
+  // A batch too large for one binding is not kept (the caller reads it back whole).
+  kernels::LbsVkOptions small;
+  small.max_binding_bytes = 65536;
+  auto limited = kernels::make_lbs_vk(small);
+  limited->set_rig(r.rig());
+  EXPECT_FALSE(limited->keeps(poses));
 }
 
 // ---- Backend choice ----------------------------------------------------------------

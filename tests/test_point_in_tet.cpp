@@ -923,6 +923,22 @@ TEST_F(PointInTetConformance, TheLbsOutputIsReadOnTheDevice) {
   for (const auto& r : got) found += r.parents.tets.size();
   EXPECT_GT(found, size_t(poses) * 300);  // most points are inside the skinned grid
 
+  // The LBS output kept on the device (run_kept), no host copy at all: the same answers,
+  // and the inverted tets counted there.
+  lbs->run_kept(transforms);
+  kernels::PointInTetWant counted{true, true};
+  counted.inverted_tets = true;
+  std::vector<kernels::PointInTetResult> kept = poisoned_results(poses);
+  gpu->run_batch({{}, lbs->device_output()}, spans_of(points), {}, counted, kept);
+  expect_batch_matches(*cpu, deformed, pose_floats, points, kept, {}, "kept LBS output");
+  for (uint32_t b = 0; b < poses; ++b) {
+    EXPECT_EQ(kept[b].inverted_tets,
+              kernels::count_inverted_tets(c.mesh.tets, std::span(deformed).subspan(b * pose_floats, pose_floats)))
+        << "pose " << b;
+  }
+  // The CPU backend has nothing to read there.
+  EXPECT_THROW(cpu->run_batch({{}, lbs->device_output()}, spans_of(points), {}, counted, kept), Error);
+
   // A device array of the wrong size is refused, naming both sizes.
   const std::vector<float> one_pose(deformed.begin(), deformed.begin() + std::ptrdiff_t(pose_floats));
   try {
@@ -932,6 +948,43 @@ TEST_F(PointInTetConformance, TheLbsOutputIsReadOnTheDevice) {
     EXPECT_EQ(e.kind(), ErrorKind::kInput);
     EXPECT_NE(e.message().find("device"), std::string::npos) << e.message();
   }
+}
+
+// The inverted-tet count on the device (tet_inverted.comp) is the CPU's count_inverted_tets:
+// random tets over integer corners (many exactly flat, det = 0), the same with NaN corners,
+// and corners a few float ulps off the integers, whose determinants round near zero in
+// double, so a different order of operations or a fused multiply-add would count others.
+TEST_F(PointInTetConformance, InvertedTetsCountedOnTheDeviceAreTheCpuCount) {
+  std::mt19937 rng(91);
+  std::uniform_int_distribution<int> coordinate(-3, 3);
+  std::uniform_int_distribution<uint32_t> vertex(0, 199);
+  std::uniform_real_distribution<float> ulps(-4e-7f, 4e-7f);
+  std::vector<uint32_t> tets(4 * 3001);
+  for (uint32_t& v : tets) v = vertex(rng);
+  std::vector<float> integer(600);
+  for (float& x : integer) x = float(coordinate(rng));
+  std::vector<float> with_nan = integer, near = integer;
+  with_nan[3 * 7 + 1] = with_nan[3 * 199] = std::numeric_limits<float>::quiet_NaN();
+  for (float& x : near) x += ulps(rng) * (1.0f + std::abs(x));
+  std::vector<float> vertices;
+  for (const auto* v : {&integer, &with_nan, &near}) vertices.insert(vertices.end(), v->begin(), v->end());
+  const kernels::TetBvh bvh = kernels::build_tet_bvh(near, tets);
+  auto gpu = kernels::make_point_in_tet_vk();
+  gpu->set_mesh(tets, 200, bvh);
+  const std::vector<std::vector<float>> points = {{0.1f, 0.2f, 0.3f}, {0.5f, -0.5f, 1.5f}, {2, 2, 2, -1, 0, 1}};
+  std::vector<kernels::PointInTetResult> got = poisoned_results(3);
+  for (auto& r : got) r.inverted_tets = 123456;
+  kernels::PointInTetWant want;
+  want.inverted_tets = true;
+  gpu->run_batch({vertices}, spans_of(points), {}, want, got);
+  for (size_t b = 0; b < 3; ++b) {
+    const size_t cpu = kernels::count_inverted_tets(tets, std::span(vertices).subspan(600 * b, 600));
+    EXPECT_EQ(got[b].inverted_tets, cpu) << "pose " << b;
+    EXPECT_GT(cpu, 1000u) << "pose " << b;  // flat and inverted both common
+  }
+  // Not asked: not counted.
+  gpu->run_batch({vertices}, spans_of(points), {}, {}, got);
+  for (const auto& r : got) EXPECT_EQ(r.inverted_tets, 0u);
 }
 
 TEST_F(PointInTetConformance, ArraysPastTheBindingLimitAreRefused) {
@@ -1104,15 +1157,31 @@ TEST_F(PointInTetConformance, ASampleChunkPreparedOnTheDeviceGivesTheSameMethods
     if (st.stage == "Hybrid guard embedding (point-in-tet)") guard = st.tally;
   }
   EXPECT_LE(guard.runs, 7u);  // for the whole chunk: the first pass and at most six margins
-  EXPECT_EQ(lbs.runs, 1u);
-  EXPECT_EQ(lbs.submits, 1u);
+  // One skinning of the batch, kept on the device; then one read of the parents' corners and
+  // one of the guard's, each for the whole batch: a fraction of the skinned KDSM comes back.
+  EXPECT_GE(lbs.runs, 2u);
+  EXPECT_LE(lbs.runs, 3u);
+  EXPECT_EQ(lbs.submits, lbs.runs);
+  const uint64_t skinned_bytes = poses.size() * k.tets.vertices.size() * 4;
+  EXPECT_GT(lbs.bytes_down, 0u);
+  EXPECT_LT(lbs.bytes_down, skinned_bytes / 4);
+  std::printf("skinned KDSM down: %llu of %llu bytes\n", (unsigned long long)lbs.bytes_down,
+              (unsigned long long)skinned_bytes);
   EXPECT_EQ(query.runs, 1u);
   EXPECT_LE(query.submits, 2u);
   EXPECT_GT(query.bytes_up, 0u);
-  // The skinned KDSM did not go back up: only the ground truth's points did.
-  EXPECT_EQ(query.bytes_up, poses.size() * shirt.vertices.size() * 4);
+  // The skinned KDSM did not go back up: only the ground truth's points did (and a zeroed
+  // inverted-tet counter a pose).
+  EXPECT_EQ(query.bytes_up, poses.size() * (shirt.vertices.size() * 4 + 4));
   for (size_t i = 0; i < poses.size(); ++i) {
     const bool errors = i < 2;
+    if (i == 1) {
+      // A pose run() skins itself takes the LBS from the kept batch: the prepared poses
+      // after it that still read corners (Table 1's) are skinned again, whole.
+      const embed::PoseMethods x = a.run(poses[4], gt[4], 999, true);
+      const embed::PoseMethods y = b.run(poses[4], gt[4], 999, true);
+      EXPECT_EQ(x.table.serialize(), y.table.serialize());
+    }
     const embed::PoseMethods x = a.run(poses[i], gt[i], 100 + i, errors);
     const embed::PoseMethods y = b.run(poses[i], gt[i], 100 + i, errors);
     const std::string what = "pose " + std::to_string(i);
@@ -1132,14 +1201,17 @@ TEST_F(PointInTetConformance, ASampleChunkPreparedOnTheDeviceGivesTheSameMethods
     EXPECT_TRUE(same_bits(x.hybrid.d.data(), y.hybrid.d.data(), y.hybrid.d.size())) << what;
     EXPECT_EQ(x.table.serialize(), y.table.serialize()) << what;
   }
-  EXPECT_EQ(batched.lbs->tally().runs, 1u);  // run() took the prepared skinnings
+  // run() took the prepared skinnings: beyond the batch's, pose 999's own skinning, pose 1's
+  // again, and at most pose 0's read of Table 1's corners.
+  EXPECT_LE(batched.lbs->tally().runs, lbs.runs + 3);
+  EXPECT_LT(batched.lbs->tally().bytes_down, skinned_bytes / 2);
   for (const kernels::StageTally& row : a.stages()) {
-    if (row.stage == "body skinning (LBS)") {
-      EXPECT_EQ(row.tally.runs, 1u);
-      EXPECT_EQ(row.tally.submits, 1u);
+    if (row.stage == "body skinning (LBS)") {  // the batch's, and pose 999's
+      EXPECT_EQ(row.tally.runs, 2u);
+      EXPECT_EQ(row.tally.submits, 2u);
     }
   }
-  EXPECT_EQ(single.lbs->tally().runs, poses.size());
+  EXPECT_EQ(single.lbs->tally().runs, poses.size() + 1);
   EXPECT_EQ(a.table().serialize(), b.table().serialize());
   // Table 1's rest embeddings: three point sets per evaluated pose in one batch per pass.
   EXPECT_LT(batched.point_in_tet->tally().submits, single.point_in_tet->tally().submits);

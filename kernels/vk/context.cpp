@@ -281,6 +281,9 @@ DeviceProperties query_properties(VkPhysicalDevice physical) {
   out.max_workgroup_count_y = p.limits.maxComputeWorkGroupCount[1];
   out.max_push_constants_size = p.limits.maxPushConstantsSize;
   out.timestamp_period_ns = p.limits.timestampPeriod;
+  VkPhysicalDeviceFeatures features{};
+  vkGetPhysicalDeviceFeatures(physical, &features);
+  out.shader_float64 = features.shaderFloat64 == VK_TRUE;
 
   VkPhysicalDeviceMaintenance3Properties m3{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_MAINTENANCE_3_PROPERTIES};
   VkPhysicalDeviceProperties2 props_m3{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2};
@@ -389,6 +392,9 @@ Context::Context(Instance& instance) : instance_(instance) {
   VkDeviceCreateInfo device_info{VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO};
   device_info.queueCreateInfoCount = 1;
   device_info.pQueueCreateInfos = &queue_info;
+  VkPhysicalDeviceFeatures enabled{};
+  enabled.shaderFloat64 = properties_.shader_float64 ? VK_TRUE : VK_FALSE;  // tet_inverted.comp
+  device_info.pEnabledFeatures = &enabled;
   check(vkCreateDevice(physical_, &device_info, nullptr, &device_), "vkCreateDevice");
   vkGetDeviceQueue(device_, queue_family_, 0, &queue_);
 

@@ -75,6 +75,7 @@ struct DeviceProperties {
   uint32_t max_workgroup_count_y = 0;
   uint32_t max_push_constants_size = 0;
   double timestamp_period_ns = 0.0;
+  bool shader_float64 = false;  // doubles in shaders (enabled on the device when there)
 };
 
 DeviceProperties query_properties(VkPhysicalDevice physical);

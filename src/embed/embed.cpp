@@ -39,10 +39,6 @@ void barycentric_double(const uint32_t* c, std::span<const float> v, const float
 }
 
 
-size_t count_inverted(std::span<const uint32_t> tets, std::span<const float> v) {
-  return kernels::count_inverted_tets(tets, v);
-}
-
 std::vector<Embedding> embed_points_batch(kernels::PointInTetKernel& kernel, std::span<const uint32_t> tets,
                                           std::span<const float> vertices,
                                           std::span<const std::span<const float>> point_sets,
@@ -163,7 +159,7 @@ Method1Result run_method1(kernels::PointInTetKernel& kernel, std::span<const uin
                           const kernels::PointInTetParams& params) {
   const std::span<const float> points[1] = {gt};
   kernels::PointInTetResult found[1];
-  kernel.run_batch({deformed_vertices}, points, params, kernels::PointInTetWant{false, true, false}, found);
+  kernel.run_batch({deformed_vertices}, points, params, kernels::PointInTetWant{false, true, false, true}, found);
   return method1_from(std::move(found[0]), tets, rest_vertices, deformed_vertices, gt, rest_cloth, seed, pose);
 }
 
@@ -179,7 +175,7 @@ Method1Result method1_from(kernels::PointInTetResult&& found, std::span<const ui
   r.d.assign(3 * np, NAN);
   r.parent.assign(np, std::numeric_limits<uint32_t>::max());
   r.parent_bary.assign(4 * np, NAN);
-  r.stats.inverted_tets = count_inverted(tets, deformed_vertices);
+  r.stats.inverted_tets = found.inverted_tets;
   for (size_t p = 0; p < np; ++p) {
     const size_t nc = cand.count(p), npar = r.parents.count(p);
     ++r.stats.candidates[std::min<size_t>(nc, 2)];

@@ -72,8 +72,10 @@ Method1Result run_method1(kernels::PointInTetKernel& kernel, std::span<const uin
                           const kernels::PointInTetParams& params = {});
 
 // The same from the pose's point-in-tet answer already found (`found`: the candidates'
-// counts and the pruned parents of gt in the deformed KDSM, e.g. one pose of a run_batch);
-// moves its parents into the result.
+// counts, the pruned parents of gt in the deformed KDSM and its inverted-tet count, e.g. one
+// pose of a run_batch that asked for them); moves its parents into the result.
+// deformed_vertices is read at the parents' corners only: a host copy that holds just those
+// (methods.h, where the skinned KDSM stays on the device) gives the same result.
 Method1Result method1_from(kernels::PointInTetResult&& found, std::span<const uint32_t> tets,
                            std::span<const float> rest_vertices, std::span<const float> deformed_vertices,
                            std::span<const float> gt, std::span<const float> rest_cloth, uint64_t seed,
@@ -84,8 +86,5 @@ Method1Result method1_from(kernels::PointInTetResult&& found, std::span<const ui
 void barycentric_double(const uint32_t* tet, std::span<const float> vertices, const float* p,
                         double* l);
 
-// The signed volume ≤ 0 count of tets over `vertices` (kernels::count_inverted_tets: the
-// same double formula for every tet, NaN counted), on the host for either backend.
-size_t count_inverted(std::span<const uint32_t> tets, std::span<const float> vertices);
 
 }  // namespace kdsm::embed

@@ -118,12 +118,20 @@ void MethodsRunner::guard(std::span<const GuardInput> poses) {
   }
   if (sets.empty()) return;
   const std::vector<Embedding> e = embed_points_batch(kernel_, kdsm_.tets.tets, kdsm_.tets.vertices, sets);
+  std::vector<std::pair<Skinned*, std::span<const uint32_t>>> asks;
+  for (size_t k = 0, at = 0; k < poses.size(); ++k) {
+    if (ids[k].empty()) continue;
+    asks.emplace_back(poses[k].skinned, e[at].tet);
+    asks.emplace_back(poses[k].skinned, e[at + 1].tet);
+    at += 2;
+  }
+  fetch(asks);
   size_t at = 0;
   for (size_t k = 0; k < poses.size(); ++k) {
     if (ids[k].empty()) continue;
     HybridResult& h = *poses[k].hybrid;
-    const std::vector<float> morph = apply_embedding(e[at], kdsm_.tets.tets, poses[k].deformed);
-    const std::vector<float> method2 = apply_embedding(e[at + 1], kdsm_.tets.tets, poses[k].deformed);
+    const std::vector<float> morph = apply_embedding(e[at], kdsm_.tets.tets, poses[k].skinned->vertices);
+    const std::vector<float> method2 = apply_embedding(e[at + 1], kdsm_.tets.tets, poses[k].skinned->vertices);
     at += 2;
     for (size_t i = 0; i < ids[k].size(); ++i) {
       const size_t p = ids[k][i];
@@ -141,6 +149,44 @@ void MethodsRunner::guard(std::span<const GuardInput> poses) {
     }
   }
   hybrid_guard_ += kernel_.tally() - query0;
+}
+
+void MethodsRunner::fetch(std::span<const std::pair<Skinned*, std::span<const uint32_t>>> asks) {
+  const size_t nv = kdsm_.tets.num_vertices();
+  const std::span<const uint32_t> tets = kdsm_.tets.tets;
+  // A batch the LBS no longer holds (run() skinned a pose of its own since): every pose of
+  // it is skinned again, whole, on its own.
+  const bool gone = std::any_of(asks.begin(), asks.end(), [&](const auto& a) {
+    return a.first->batch != 0 && a.first->batch != kept_batch_;
+  });
+  if (gone) {
+    for (const auto& [s, unused] : asks) {
+      if (s->batch == 0) continue;
+      lbs_.run(s->transforms, {}, s->vertices);
+      s->batch = 0;
+    }
+    kept_batch_ = 0;
+    return;
+  }
+  std::vector<uint32_t> rows;
+  std::vector<float*> to;
+  for (const auto& [s, ask] : asks) {
+    if (s->batch == 0) continue;
+    for (const uint32_t t : ask) {
+      for (size_t c = 0; c < 4; ++c) {
+        const uint32_t v = tets[4 * size_t(t) + c];
+        float* x = &s->vertices[3 * size_t(v)];
+        if (!std::isnan(*x)) continue;  // fetched, or asked for already in this call
+        *x = 0.0f;
+        rows.push_back(uint32_t(s->slot * nv + v));
+        to.push_back(x);
+      }
+    }
+  }
+  if (rows.empty()) return;
+  std::vector<float> got(3 * rows.size());
+  lbs_.read_rows(rows, got);
+  for (size_t i = 0; i < rows.size(); ++i) std::copy_n(&got[3 * i], 3, to[i]);
 }
 
 uint64_t MethodsRunner::device_bytes_per_pose() const {
@@ -183,20 +229,25 @@ void MethodsRunner::prepare_batch(std::span<const body::Pose* const> poses,
   std::vector<float> transforms;
   for (const body::Pose* pose : poses) body::append_skinning_transforms(kdsm_.body.skeleton, *pose, transforms);
   const size_t pose_floats = kdsm_.tets.vertices.size();
-  std::vector<float> deformed(b * pose_floats);
-  lbs_.run(transforms, {}, deformed);
+  // On a device that holds the batch's skinned KDSM, it stays there: the query reads it
+  // there and counts the inverted tets there, and the host fetches only the corners its
+  // stages read (Skinned).
+  const bool kept = lbs_.keeps(b);
+  std::vector<float> deformed;
+  if (kept) {
+    lbs_.run_kept(transforms);
+    kept_batch_ = ++batches_kept_;
+  } else {
+    deformed.resize(b * pose_floats);
+    lbs_.run(transforms, {}, deformed);
+    kept_batch_ = 0;
+  }
   std::vector<kernels::PointInTetResult> found(b);
   const kernels::KernelTally query0 = kernel_.tally();
   // Method 1 recomputes its chosen parent's barycentrics in double: the parents' tets suffice.
-  kernel_.run_batch({deformed, lbs_.device_output()}, gts, {}, kernels::PointInTetWant{false, true, false}, found);
+  kernel_.run_batch({deformed, lbs_.device_output()}, gts, {}, kernels::PointInTetWant{false, true, false, true},
+                    found);
   method1_query_ += kernel_.tally() - query0;
-  const auto t1 = Clock::now();
-  const double skin_host = ms(t0, t1) - (lbs_.tally().host_ms + kernel_.tally().host_ms - kernel_ms0);
-  std::vector<std::vector<float>> bodies = body_.batch(poses);  // Method 2's frames' body, one run
-  const auto t2 = Clock::now();
-  // Per pose: Method 1's choice and Method 2's frames on the host, the poses in parallel on
-  // host_threads_ threads (the device has nothing to do meanwhile). Each pose's results
-  // depend on its inputs alone, so not on the thread count.
   std::vector<Prepared*> order;
   for (size_t k = 0; k < b; ++k) {
     Prepared& p = prepared_[pose_indices[k]];
@@ -204,6 +255,27 @@ void MethodsRunner::prepare_batch(std::span<const body::Pose* const> poses,
     p.gt = gts[k].data();
     p.gt_size = gts[k].size();
   }
+  if (kept) {  // the corners of every parent, which Method 1 and the hybrid read
+    const size_t pose_transforms = transforms.size() / b;
+    std::vector<std::pair<Skinned*, std::span<const uint32_t>>> asks;
+    for (size_t k = 0; k < b; ++k) {
+      Skinned& s = order[k]->skinned;
+      s.vertices.assign(pose_floats, NAN);
+      s.batch = kept_batch_;
+      s.slot = k;
+      s.transforms.assign(transforms.begin() + std::ptrdiff_t(k * pose_transforms),
+                          transforms.begin() + std::ptrdiff_t((k + 1) * pose_transforms));
+      asks.emplace_back(&s, found[k].parents.tets);
+    }
+    fetch(asks);
+  }
+  const auto t1 = Clock::now();
+  const double skin_host = ms(t0, t1) - (lbs_.tally().host_ms + kernel_.tally().host_ms - kernel_ms0);
+  std::vector<std::vector<float>> bodies = body_.batch(poses);  // Method 2's frames' body, one run
+  const auto t2 = Clock::now();
+  // Per pose: Method 1's choice and Method 2's frames on the host, the poses in parallel on
+  // host_threads_ threads (the device has nothing to do meanwhile). Each pose's results
+  // depend on its inputs alone, so not on the thread count.
   std::vector<double> choice_ms(b), frames_ms(b);
   std::exception_ptr failure;
 #pragma omp parallel for schedule(dynamic, 1) num_threads(host_threads_)
@@ -211,11 +283,14 @@ void MethodsRunner::prepare_batch(std::span<const body::Pose* const> poses,
     const size_t k = size_t(kk);
     Prepared& p = *order[k];
     try {
-      p.deformed.assign(deformed.begin() + std::ptrdiff_t(k * pose_floats),
-                        deformed.begin() + std::ptrdiff_t((k + 1) * pose_floats));
+      if (!kept) {
+        p.skinned = Skinned{};
+        p.skinned.vertices.assign(deformed.begin() + std::ptrdiff_t(k * pose_floats),
+                                  deformed.begin() + std::ptrdiff_t((k + 1) * pose_floats));
+      }
       const auto c0 = Clock::now();
-      p.m.method1 = method1_from(std::move(found[k]), kdsm_.tets.tets, kdsm_.tets.vertices, p.deformed, gts[k],
-                                 rest_cloth_, seed_, pose_indices[k]);
+      p.m.method1 = method1_from(std::move(found[k]), kdsm_.tets.tets, kdsm_.tets.vertices, p.skinned.vertices,
+                                 gts[k], rest_cloth_, seed_, pose_indices[k]);
       const auto c1 = Clock::now();
       p.m.method2 = run_method2(region_.mesh, bodies[k], region_.anchors, gts[k], rest_cloth_, &rest_frames_);
       choice_ms[k] = ms(c0, c1);
@@ -237,14 +312,14 @@ void MethodsRunner::prepare_batch(std::span<const body::Pose* const> poses,
   std::vector<HybridInputs> inputs;
   for (size_t k = 0; k < b; ++k) {
     const Prepared& p = *order[k];
-    inputs.push_back({&p.m.method1.parents, p.deformed, gts[k], p.m.method2.um});
+    inputs.push_back({&p.m.method1.parents, p.skinned.vertices, gts[k], p.m.method2.um});
   }
   const auto h0 = Clock::now();
   const double jacobi_ms = jacobi_.tally().host_ms;
   std::vector<HybridResult> hybrid = run_hybrid_batch(hybrid_, inputs, kdsm_.tets.tets, kdsm_.tets.vertices,
                                                       rest_cloth_, triangles_, jacobi_, &laplacian_, host_threads_);
   std::vector<GuardInput> guarded;
-  for (size_t k = 0; k < b; ++k) guarded.push_back({&hybrid[k], order[k]->m.method2.um, order[k]->deformed, gts[k]});
+  for (size_t k = 0; k < b; ++k) guarded.push_back({&hybrid[k], order[k]->m.method2.um, &order[k]->skinned, gts[k]});
   const double guard_ms = kernel_.tally().host_ms;
   guard(guarded);
   const double hybrid_wall = ms(h0, Clock::now());
@@ -267,14 +342,16 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
   auto host = [&](kernels::KernelTally& stage, Clock::time_point a, Clock::time_point b, double kernel_ms) {
     stage.add_run(ms(a, b) - kernel_ms, 0.0);
   };
-  std::vector<float> deformed;
+  Skinned skinned;
+  std::vector<float>& deformed = skinned.vertices;
   PoseMethods m;
   const auto ready = prepared_.find(pose_index);
   if (ready != prepared_.end() && ready->second.gt == gt.data() && ready->second.gt_size == gt.size()) {
     m = std::move(ready->second.m);  // prepare() ran the three methods
-    deformed = std::move(ready->second.deformed);
+    skinned = std::move(ready->second.skinned);
     prepared_.erase(ready);
   } else {
+    kept_batch_ = 0;  // lbs_ skins this pose over the batch prepare() left on the device
     const auto t0 = Clock::now();
     const double lbs_ms = lbs_.tally().host_ms;
     const kernels::KernelTally query0 = kernel_.tally();
@@ -295,7 +372,7 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
     const double jacobi_ms = jacobi_.tally().host_ms, guard_ms = kernel_.tally().host_ms;
     m.hybrid = run_hybrid(hybrid_, m.method1.parents, kdsm_.tets.tets, kdsm_.tets.vertices, deformed, gt,
                           m.method2.um, rest_cloth_, triangles_, jacobi_, &laplacian_);
-    const GuardInput one[1] = {{&m.hybrid, m.method2.um, deformed, gt}};
+    const GuardInput one[1] = {{&m.hybrid, m.method2.um, &skinned, gt}};
     guard(one);
     const auto t3 = Clock::now();
     host(hybrid_validation_, t2, t3, jacobi_.tally().host_ms - jacobi_ms + kernel_.tally().host_ms - guard_ms);
@@ -318,6 +395,9 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
     if (!rest_embedding_) sets.push_back(rest_cloth_);  // the trivial row's, once
     rest = embed_points_batch(kernel_, kdsm_.tets.tets, kdsm_.tets.vertices, sets);
     if (!rest_embedding_) rest_embedding_ = std::move(rest[3]);
+    const std::pair<Skinned*, std::span<const uint32_t>> asks[4] = {
+        {&skinned, rest[0].tet}, {&skinned, rest[1].tet}, {&skinned, rest[2].tet}, {&skinned, rest_embedding_->tet}};
+    fetch(asks);
   }
   accumulate(m.method1.um, m.method1.d, deformed, gt, errors ? &rest[0] : nullptr, pose_index, t.method1);
   accumulate(m.method2.um, m.method2.d, deformed, gt, errors ? &rest[1] : nullptr, pose_index, t.method2);

@@ -158,18 +158,33 @@ class MethodsRunner {
  private:
   MethodsRunner(const build::Kdsm& kdsm, std::span<const float> rest_cloth, std::span<const uint32_t> triangles,
                 kernels::Kernels& kernels, uint64_t seed, const HybridConfig& hybrid, const RunnerSetup& setup);
+  // A pose's skinned KDSM on the host. Every vertex on the CPU and from run()'s own
+  // skinning; where prepare()'s batch stays on the device (LbsKernel::run_kept), only the
+  // vertices fetched so far, NaN elsewhere: the host stages read the corners of a few tets
+  // (the parents, the guard's and Table 1's embeddings), fetched before they read them.
+  struct Skinned {
+    std::vector<float> vertices;
+    uint64_t batch = 0;  // the kept batch whose row it is (0: whole on the host)
+    size_t slot = 0;     // its pose in that batch
+    std::vector<float> transforms;  // its skinning transforms, to skin it again when the batch is gone
+  };
+  // Fetches, for each (pose, tets), the corners of the tets not yet on the host: one
+  // read_rows for all of them. A pose whose batch the LBS no longer holds is skinned again.
+  void fetch(std::span<const std::pair<Skinned*, std::span<const uint32_t>>> asks);
   // One prepared pose: its ground truth's address, the skinned KDSM and its three methods.
   struct Prepared {
     const float* gt = nullptr;
     size_t gt_size = 0;
-    std::vector<float> deformed;
+    Skinned skinned;
     PoseMethods m;  // method1, method2, hybrid and their milliseconds
   };
   // HybridConfig::guard for a batch of poses: one batched rest embedding of every pose's
   // morphed vertices, at their morphed u^m and at Method 2's.
   struct GuardInput {
     HybridResult* hybrid;
-    std::span<const float> um2, deformed, gt;
+    std::span<const float> um2;
+    Skinned* skinned;
+    std::span<const float> gt;
   };
   void guard(std::span<const GuardInput> poses);
   void prepare_batch(std::span<const body::Pose* const> poses, std::span<const std::span<const float>> gts,
@@ -200,6 +215,8 @@ class MethodsRunner {
   std::vector<float> cloth_weights_;
   std::unique_ptr<kernels::LbsKernel> cloth_lbs_;
   std::map<uint64_t, Prepared> prepared_;  // by pose index
+  uint64_t kept_batch_ = 0;   // the batch lbs_ holds on the device (0: none)
+  uint64_t batches_kept_ = 0;  // batches so far, to name them
   size_t bvh_nodes_ = 0;
   int host_threads_ = 1;  // prepare()'s
   std::string backend_;  // "vulkan" or "cpu": the kernels'
