@@ -13,6 +13,13 @@
 // binding 3  vertices   float[#V·3]    deformed positions, metres
 // binding 4  boxes      float[#N·6]    min xyz, max xyz per node (written here)
 //
+// Compiled again with KDSM_COUNT_INVERTED (point_in_tet_refit_count, for devices with
+// doubles in shaders): a leaf also counts its inverted tets (kernels::count_inverted_tets:
+// det[b − a, c − a, d − a] not positive, NaN included, the differences and the determinant
+// in double by the CPU's order of operations, each `precise` so nothing is fused; the CPU is
+// compiled without contraction) from the corners it reads for its box, and adds them to
+// binding 5  counts     uint [slots]   one counter per pose; this refit's is counts[slot]
+//
 // Dispatch: x covers node_count nodes from node_begin, one per invocation.
 
 layout(local_size_x_id = 0) in;
@@ -23,12 +30,15 @@ layout(std430, binding = 1) readonly buffer LeafTets { uint leaf_tets[]; };
 layout(std430, binding = 2) readonly buffer Nodes { uvec2 nodes[]; };
 layout(std430, binding = 3) readonly buffer Vertices { float vertices[]; };
 layout(std430, binding = 4) buffer Boxes { float boxes[]; };
+#ifdef KDSM_COUNT_INVERTED
+layout(std430, binding = 5) buffer Counts { uint counts[]; };
+#endif
 
 layout(push_constant) uniform PointInTetRefitParams {
   uint node_begin;
   uint node_count;
   float margin;
-  uint pad;
+  uint slot;  // the counter of KDSM_COUNT_INVERTED
 } p;
 
 float min_as_cpu(float a, float b) { return b < a ? b : a; }
@@ -41,16 +51,35 @@ void main() {
   vec3 lo = vec3(uintBitsToFloat(0x7f800000u));  // +inf
   vec3 hi = vec3(uintBitsToFloat(0xff800000u));  // -inf
   if (node.y > 0) {
+#ifdef KDSM_COUNT_INVERTED
+    uint inverted = 0;
+#endif
     for (uint i = node.x; i < node.x + node.y; ++i) {
       const uvec4 c = tets[leaf_tets[i]];
+      float x[4][3];
       for (int k = 0; k < 4; ++k) {
         const uint v = 3 * c[k];
         for (int a = 0; a < 3; ++a) {
-          lo[a] = min_as_cpu(lo[a], vertices[v + a]);
-          hi[a] = max_as_cpu(hi[a], vertices[v + a]);
+          x[k][a] = vertices[v + a];
+          lo[a] = min_as_cpu(lo[a], x[k][a]);
+          hi[a] = max_as_cpu(hi[a], x[k][a]);
         }
       }
+#ifdef KDSM_COUNT_INVERTED
+      precise double e[3][3];
+      for (int k = 0; k < 3; ++k) {
+        for (int a = 0; a < 3; ++a) e[k][a] = double(x[k + 1][a]) - double(x[0][a]);
+      }
+      precise double m0 = e[1][1] * e[2][2] - e[1][2] * e[2][1];
+      precise double m1 = e[1][0] * e[2][2] - e[1][2] * e[2][0];
+      precise double m2 = e[1][0] * e[2][1] - e[1][1] * e[2][0];
+      precise double det = e[0][0] * m0 - e[0][1] * m1 + e[0][2] * m2;
+      inverted += det > 0.0lf ? 0u : 1u;
+#endif
     }
+#ifdef KDSM_COUNT_INVERTED
+    if (inverted > 0) atomicAdd(counts[p.slot], inverted);
+#endif
     precise vec3 lo_m = lo - vec3(p.margin);
     precise vec3 hi_m = hi + vec3(p.margin);
     lo = lo_m;

@@ -42,8 +42,8 @@ if(KDSM_VULKAN)
   kdsm_embed_shaders(TARGET kdsm_kernels_vk SHADERS
     ${PROJECT_SOURCE_DIR}/compute_shaders/lbs.comp
     ${PROJECT_SOURCE_DIR}/compute_shaders/lbs_gather.comp
-    ${PROJECT_SOURCE_DIR}/compute_shaders/tet_inverted.comp
     ${PROJECT_SOURCE_DIR}/compute_shaders/point_in_tet_refit.comp
+    ${PROJECT_SOURCE_DIR}/compute_shaders/point_in_tet_refit.comp@point_in_tet_refit_count@KDSM_COUNT_INVERTED
     ${PROJECT_SOURCE_DIR}/compute_shaders/point_in_tet_query.comp
     ${PROJECT_SOURCE_DIR}/compute_shaders/point_in_tet_scan.comp
     ${PROJECT_SOURCE_DIR}/compute_shaders/point_in_tet_prune.comp

@@ -10,8 +10,9 @@
 //   fill    device, each point inserting its hits in tet order (the CPU sorts them after):
 //           a point of at most kNear copies what count kept, a longer one traverses again;
 //   prune   device, one invocation per point (lists are a handful of tets);
-//   count of inverted tets (when asked)  device, one invocation per tet in double, where the
-//           device has doubles; else on the host from the host's vertices;
+//   inverted tets (when asked)  device, in the refit's leaves from the corners they read
+//           (point_in_tet_refit_count: doubles, where the device has them); else on the host
+//           from the host's vertices;
 //   host    sizes the candidate arrays before the total is known (grown and filled again
 //           in a second submit when a run does not fit), compacts the pruned ranges.
 // Arrays are bound whole: sizes past maxStorageBufferRange (or max_binding_bytes) throw
@@ -31,9 +32,9 @@
 #include "kernels/vk/pipeline.h"
 #include "point_in_tet_prune_spv.h"
 #include "point_in_tet_query_spv.h"
+#include "point_in_tet_refit_count_spv.h"
 #include "point_in_tet_refit_spv.h"
 #include "point_in_tet_scan_spv.h"
-#include "tet_inverted_spv.h"
 
 namespace kdsm::kernels {
 namespace {
@@ -47,9 +48,11 @@ constexpr uint64_t kEntryBytes = 16;   // the widest per-entry array: 4 barycent
 // at most this many is traversed once. The sample's points have ~1.06 a pose.
 constexpr uint32_t kNear = 8;
 
-// A refit: the vertices it reads, the boxes it writes.
+// A refit: the vertices it reads, the boxes it writes, and the inverted-tet counter it adds
+// to (-1: none).
 struct RefitJob {
   vk::BufferRange vertices, boxes;
+  int32_t count_slot = -1;
 };
 
 // One pipeline and the descriptor sets of its runs.
@@ -247,6 +250,7 @@ class VkPointInTetKernel final : public PointInTetKernel {
     // Submit 1: everything; normally the only one.
     stream_.begin();
     for (Stage* st : {&refit_, &count_, &fill_, &scan_, &prune_}) st->sets.reset();
+    if (refit_count_) refit_count_->sets.reset();
     // The boxes: one refit per distinct vertex array. Poses that share host vertices (the
     // rest KDSM of the hybrid's guard and of Table 1) use the kept vertices, uploaded again
     // only when they differ from the last such run's, and the kept boxes of the margin
@@ -293,9 +297,24 @@ class VkPointInTetKernel final : public PointInTetKernel {
       }
       stream_.upload(s.points, 0, points[b].data(), points[b].size_bytes());
     }
-    record_refit(refits, params.margin);
     std::vector<uint32_t> inverted(active.size(), 0);
-    if (count_here) record_inverted(active, inverted);
+    if (count_here) {  // counted in each pose's refit: every pose has its own
+      inverted_counts_.reserve(inverted.size() * 4);
+      stream_.upload(inverted_counts_, 0, inverted.data(), inverted.size() * 4);  // zeros
+      for (size_t k = 0; k < active.size(); ++k) {
+        const vk::BufferRange v = slot(active[k]).vertex_range;
+        auto job = std::find_if(refits.begin(), refits.end(), [&](const RefitJob& j) {
+          return j.vertices.buffer == v.buffer && j.vertices.offset == v.offset && j.count_slot < 0;
+        });
+        if (job == refits.end()) {  // a pose on shared vertices: a refit of its own to count
+          refits.push_back({v, whole(slot(active[k]).boxes, num_nodes_ * 24), int32_t(k)});
+        } else {
+          job->count_slot = int32_t(k);
+        }
+      }
+    }
+    record_refit(refits, params.margin);
+    if (count_here) stream_.download(inverted_counts_, 0, inverted.data(), inverted.size() * 4);
     record_query(count_, active, -params.epsilon);
     stream_.barrier();
     record_scan(active);
@@ -335,28 +354,6 @@ class VkPointInTetKernel final : public PointInTetKernel {
     }
   }
 
-  // Each slot's inverted tets over the vertices its refit read, one counter a slot, into
-  // `counts` after the wait.
-  void record_inverted(std::span<const size_t> slots, std::vector<uint32_t>& counts) {
-    if (!inverted_) {
-      inverted_ = std::make_unique<Stage>(context_, "tet_inverted", kTetInvertedSpv, 3, sizeof(TetInvertedParams),
-                                          workgroup_size_, std::vector<uint32_t>{});
-    }
-    inverted_->sets.reset();
-    inverted_counts_.reserve(counts.size() * 4);
-    stream_.upload(inverted_counts_, 0, counts.data(), counts.size() * 4);  // zeros
-    for (size_t k = 0; k < slots.size(); ++k) {
-      const std::array<vk::BufferRange, 3> bindings = {whole(tets_, tets_bytes_), slot(slots[k]).vertex_range,
-                                                       whole(inverted_counts_, counts.size() * 4)};
-      const VkDescriptorSet set = inverted_->sets.allocate(bindings);
-      const TetInvertedParams params{0, 0, uint32_t(k), 0};
-      dispatch_range(*inverted_, set, params, 0, num_tets_, [](TetInvertedParams& p, uint32_t b, uint32_t n) {
-        p.tet_begin = b;
-        p.tet_count = n;
-      });
-    }
-    stream_.download(inverted_counts_, 0, counts.data(), counts.size() * 4);
-  }
 
   // The slot's downloads as the run's answer: compacted parents, the candidates.
   static void collect(Slot& s, const PointInTetWant& want, PointInTetResult& r) {
@@ -489,14 +486,28 @@ class VkPointInTetKernel final : public PointInTetKernel {
     if (jobs.empty()) return;
     std::vector<VkDescriptorSet> sets;
     for (const RefitJob& job : jobs) {
-      const std::array<vk::BufferRange, 5> bindings = {whole(tets_, tets_bytes_), whole(leaf_tets_, leaf_bytes_),
-                                                       whole(nodes_, nodes_bytes_), job.vertices, job.boxes};
-      sets.push_back(refit_.sets.allocate(bindings));
+      if (job.count_slot < 0) {
+        const std::array<vk::BufferRange, 5> bindings = {whole(tets_, tets_bytes_), whole(leaf_tets_, leaf_bytes_),
+                                                         whole(nodes_, nodes_bytes_), job.vertices, job.boxes};
+        sets.push_back(refit_.sets.allocate(bindings));
+        continue;
+      }
+      if (!refit_count_) {
+        refit_count_ = std::make_unique<Stage>(context_, "point_in_tet_refit (count)", kPointInTetRefitCountSpv, 6,
+                                               sizeof(PointInTetRefitParams), workgroup_size_, std::vector<uint32_t>{});
+        refit_count_->sets.reset();
+      }
+      const std::array<vk::BufferRange, 6> bindings = {whole(tets_, tets_bytes_), whole(leaf_tets_, leaf_bytes_),
+                                                       whole(nodes_, nodes_bytes_), job.vertices, job.boxes,
+                                                       whole(inverted_counts_, inverted_counts_.capacity())};
+      sets.push_back(refit_count_->sets.allocate(bindings));
     }
     for (size_t d = level_start_.size() - 1; d-- > 0;) {
-      for (const VkDescriptorSet set : sets) {
-        PointInTetRefitParams params{0, 0, margin, 0};
-        dispatch_range(refit_, set, params, level_start_[d], level_start_[d + 1] - level_start_[d],
+      for (size_t k = 0; k < jobs.size(); ++k) {
+        const VkDescriptorSet set = sets[k];
+        Stage& stage = jobs[k].count_slot < 0 ? refit_ : *refit_count_;
+        PointInTetRefitParams params{0, 0, margin, uint32_t(std::max(jobs[k].count_slot, 0))};
+        dispatch_range(stage, set, params, level_start_[d], level_start_[d + 1] - level_start_[d],
                        [](PointInTetRefitParams& p, uint32_t b, uint32_t n) {
                          p.node_begin = b;
                          p.node_count = n;
@@ -596,7 +607,7 @@ class VkPointInTetKernel final : public PointInTetKernel {
   uint32_t workgroup_size_;
   uint32_t initial_capacity_;
   Stage refit_, count_, fill_, scan_, prune_;
-  std::unique_ptr<Stage> inverted_;  // tet_inverted.comp, made on the first count
+  std::unique_ptr<Stage> refit_count_;  // the refit that counts inverted tets, made on the first count
   vk::CommandStream stream_;
   // Mesh: set once.
   vk::StorageArray tets_, leaf_tets_, nodes_;

@@ -24,7 +24,7 @@ struct PointInTetRefitParams {  // point_in_tet_refit.comp: nodes of one level
   uint32_t node_begin;
   uint32_t node_count;
   float margin;  // metres
-  uint32_t pad;
+  uint32_t slot;  // the inverted-tet counter (point_in_tet_refit_count)
 };
 static_assert(sizeof(PointInTetRefitParams) == 16, "must match point_in_tet_refit.comp");
 
@@ -51,14 +51,6 @@ struct PointInTetPruneParams {  // point_in_tet_prune.comp
   uint32_t pad;
 };
 static_assert(sizeof(PointInTetPruneParams) == 16, "must match point_in_tet_prune.comp");
-
-struct TetInvertedParams {  // tet_inverted.comp: the inverted-tet count of one pose
-  uint32_t tet_begin;
-  uint32_t tet_count;
-  uint32_t slot;
-  uint32_t pad;
-};
-static_assert(sizeof(TetInvertedParams) == 16, "must match tet_inverted.comp");
 
 struct PointInTetVkOptions {
   uint32_t workgroup_size = 0;  // 0: vk::default_workgroup_size
