@@ -347,6 +347,13 @@ class VkPointInTetKernel final : public PointInTetKernel {
       record_fill_prune(overflowed, -params.epsilon, want);
       submit();
     }
+    // The lists' entries, now that their number is known (the arrays have room for more):
+    // one more submit, of copies alone.
+    if (want.candidate_lists || want.parents) {
+      stream_.begin();
+      for (const size_t b : active) record_list_downloads(slot(b), want);
+      submit();
+    }
     for (size_t k = 0; k < active.size(); ++k) {
       const size_t b = active[k];
       collect(slot(b), want, results[b]);
@@ -555,18 +562,28 @@ class VkPointInTetKernel final : public PointInTetKernel {
     }
   }
 
-  // Fill (and prune) after the offsets are on the device, with the downloads they feed.
+  // The downloads of a slot's lists: as many entries as its offsets say it found (the prune
+  // leaves each point's parents at the start of its candidates' range).
+  void record_list_downloads(Slot& s, const PointInTetWant& want) {
+    const uint64_t total = s.host_offsets[s.np];
+    auto download = [&](vk::StorageArray& from, auto& to, uint64_t count) {
+      to.resize(count);
+      if (count) stream_.download(from, 0, to.data(), count * 4);
+    };
+    if (want.candidate_lists) {
+      download(s.cand_tets, s.host_cand_tets, total);
+      download(s.cand_bary, s.host_cand_bary, 4 * total);
+    }
+    if (want.parents) {
+      download(s.parent_counts, s.host_parent_counts, s.np);
+      download(s.parent_tets, s.host_parent_tets, total);
+      if (want.parent_barycentrics) download(s.parent_bary, s.host_parent_bary, 4 * total);
+    }
+  }
+
+  // Fill (and prune) after the offsets are on the device.
   void record_fill_prune(std::span<const size_t> slots, float lowest, const PointInTetWant& want) {
     record_query(fill_, slots, lowest);
-    if (want.candidate_lists) {
-      for (const size_t b : slots) {
-        Slot& s = slot(b);
-        s.host_cand_tets.resize(s.capacity);
-        s.host_cand_bary.resize(4 * s.capacity);
-        stream_.download(s.cand_tets, 0, s.host_cand_tets.data(), s.capacity * 4);
-        stream_.download(s.cand_bary, 0, s.host_cand_bary.data(), s.capacity * 16);
-      }
-    }
     if (!want.parents) return;
     stream_.barrier();
     for (const size_t b : slots) {
@@ -582,17 +599,6 @@ class VkPointInTetKernel final : public PointInTetKernel {
         p.point_begin = b;
         p.point_count = n;
       });
-    }
-    for (const size_t b : slots) {
-      Slot& s = slot(b);
-      s.host_parent_counts.resize(s.np);
-      s.host_parent_tets.resize(s.capacity);
-      stream_.download(s.parent_counts, 0, s.host_parent_counts.data(), s.np * 4);
-      stream_.download(s.parent_tets, 0, s.host_parent_tets.data(), s.capacity * 4);
-      if (want.parent_barycentrics) {
-        s.host_parent_bary.resize(4 * s.capacity);
-        stream_.download(s.parent_bary, 0, s.host_parent_bary.data(), s.capacity * 16);
-      }
     }
   }
 

@@ -605,7 +605,7 @@ TEST_F(PointInTetConformance, CandidatesThatDoNotFitGrowInASecondSubmit) {
   const Result want = run_kernel(*cpu, c.mesh.vertices, c.points, params);
   for (int run = 0; run < 2; ++run) {  // each run makes room for 1 entry again: each overflows
     const Result got = run_kernel(*gpu, c.mesh.vertices, c.points, params);
-    EXPECT_EQ(kernels::point_in_tet_vk_stats(*gpu).submits, 2u);
+    EXPECT_EQ(kernels::point_in_tet_vk_stats(*gpu).submits, 3u);  // the lists' read-back is the third
     expect_agreement(compare_backends(want, got, params.epsilon), "grown");
     EXPECT_EQ(got.candidates.offsets, want.candidates.offsets);
   }
@@ -694,7 +694,8 @@ TEST_F(PointInTetConformance, ABatchOfPosesIsOneSubmitAndMatchesTheCpuOracle) {
                nullptr);
       most = std::max(most, cand.tets.size() > 4 * cand.num_points() ? size_t(2) : size_t(1));
     }
-    EXPECT_EQ(kernels::point_in_tet_vk_stats(*gpu).submits, initial == 1 ? 2u : uint32_t(most));
+    // The lists are read back in a submit of their own, once their lengths are known.
+    EXPECT_EQ(kernels::point_in_tet_vk_stats(*gpu).submits, (initial == 1 ? 2u : uint32_t(most)) + 1);
     EXPECT_EQ(run.runs, 1u);
     EXPECT_EQ(run.submits, kernels::point_in_tet_vk_stats(*gpu).submits);
     expect_batch_matches(*cpu, vertices, pose_floats, points, got, params,
@@ -863,7 +864,16 @@ TEST_F(PointInTetConformance, ParentsWithoutTheirBarycentricsReadBackLess) {
     EXPECT_EQ(gpu_full[b].parents.tets, cpu_full[b].parents.tets) << "set " << b;
     EXPECT_EQ(gpu_full[b].parents.bary.size(), cpu_full[b].parents.bary.size()) << "set " << b;
   }
-  EXPECT_EQ((t1 - t0).bytes_down - (t2 - t1).bytes_down, 16u * 4u * (400u + 250u));
+  // What comes back is what was found, not the room made for it: the offsets, the parents'
+  // counts and one tet a candidate entry (the prune leaves a point's parents at the start of
+  // its candidates' range), and its barycentrics when asked.
+  uint64_t entries = 0, offsets = 0;
+  for (const auto& r : gpu_full) {
+    entries += r.candidates.offsets.back();
+    offsets += r.candidates.offsets.size();
+  }
+  EXPECT_EQ((t2 - t1).bytes_down, 4 * offsets + 4 * (400u + 250u) + 4 * entries);
+  EXPECT_EQ((t1 - t0).bytes_down - (t2 - t1).bytes_down, 16 * entries);
 }
 
 // The LBS kernel's output read where it lies on the device: the query's answers are those
