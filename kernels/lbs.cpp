@@ -167,7 +167,7 @@ void LbsKernel::read_rows(std::span<const uint32_t> rows, std::span<float> out) 
   const auto start = std::chrono::steady_clock::now();
   last_device_ms_ = 0.0;
   do_read_rows(rows, out);
-  tally_.add_run(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count(),
+  read_tally_.add_run(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count(),
                  last_device_ms_);
 }
 

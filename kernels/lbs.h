@@ -83,8 +83,10 @@ class LbsKernel {
   void run_kept(std::span<const float> transforms);
   virtual bool keeps(size_t num_poses) const { return false; }
   // Rows of the last run's output to the host: out[3k .. 3k + 3) = output vertex rows[k],
-  // row b·I + i for vertex i of pose b. One tally run (its bytes: rows up, out down).
+  // row b·I + i for vertex i of pose b. Tallied apart from the runs (read_tally(): one run
+  // a call, its bytes the rows up and out down), so a stage table can show both.
   void read_rows(std::span<const uint32_t> rows, std::span<float> out);
+  const KernelTally& read_tally() const { return read_tally_; }
 
   virtual std::string_view backend_name() const = 0;
   // Time the device spent on the last run() in milliseconds: timestamp queries on
@@ -109,6 +111,7 @@ class LbsKernel {
   virtual void do_read_rows(std::span<const uint32_t> rows, std::span<float> out);
   double last_device_ms_ = 0.0;
   KernelTally tally_;
+  KernelTally read_tally_;  // do_read_rows's stream adds to it
 
  private:
   uint32_t num_vertices_ = 0;

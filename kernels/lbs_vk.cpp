@@ -168,7 +168,7 @@ class VkLbsKernel final : public LbsKernel {
     if (!output_.bytes()) {
       throw Error("lbs", ErrorKind::kInternal, "read_rows(): the last run's output is not on the device");
     }
-    const vk::StreamTally tallied(stream_, tally_);
+    const vk::StreamTally tallied(stream_, read_tally_);
     if (!gather_) {
       gather_ = std::make_unique<Gather>(context_, workgroup_size_);
     }

@@ -189,18 +189,28 @@ card = ("KDSM skinning (LBS)", "body skinning (LBS)", "Method 1 point-in-tet (re
 for s in card:
     r = vk[s]
     assert r["backend"] == "vulkan" and r["submits"] > 0 and r["device_ms"] > 0, r
-    assert r["bytes_up_per_pose"] > 0 and r["bytes_down_per_pose"] > 0, r
+    assert r["bytes_up_per_pose"] > 0, r
+    # The skinned KDSM stays on the device: nothing of its run comes back.
+    assert (r["bytes_down_per_pose"] == 0) == (s == "KDSM skinning (LBS)"), r
     assert cpu[s]["backend"] == "cpu" and cpu[s]["submits"] == 0 and cpu[s]["bytes_up_per_pose"] == 0, cpu[s]
 for s in ("KDSM skinning (LBS)", "body skinning (LBS)", "Method 1 point-in-tet (refit, query, pruning)"):
     assert cpu[s]["runs"] == n, (s, cpu[s]["runs"])
 # On the device a chunk (--batch 16) skins the KDSM and the body in one LBS run and one
-# submit each, and queries its poses in one point-in-tet batch (a second submit only when
-# arrays grow) that reads the skinned KDSM on the device: only the ground truth goes up.
+# submit each, and queries its poses in one point-in-tet batch (a submit, one more to copy
+# the lists back, another only when arrays grow) that reads the skinned KDSM on the device:
+# only the ground truth goes up.
 chunks = n // 16
 m1, kdsm_lbs = vk["Method 1 point-in-tet (refit, query, pruning)"], vk["KDSM skinning (LBS)"]
 assert kdsm_lbs["runs"] == chunks and kdsm_lbs["submits_per_chunk"] == 1, kdsm_lbs
-assert m1["runs"] == chunks and m1["submits_per_chunk"] <= 2, m1
-assert m1["bytes_up_per_pose"] < kdsm_lbs["bytes_down_per_pose"] / 10, (m1, kdsm_lbs)
+assert m1["runs"] == chunks and m1["submits_per_chunk"] <= 3, m1  # and one to copy the lists back
+# Only the corners the host stages read come back (one read for the parents, one for the
+# guard, one per evaluated pose for Table 1): on the sample less than the ground truth
+# that went up, where the whole skinned KDSM is 11 times it.
+corners = vk["KDSM corners read for the host stages (LBS gather)"]
+assert corners["backend"] == "vulkan" and corners["runs"] >= chunks, corners
+assert 0 < corners["bytes_down_per_pose"] < m1["bytes_up_per_pose"], (corners, m1)
+assert corners["submits_per_chunk"] <= 2 + 16 / 8, corners  # --table-poses 8: two a chunk
+assert cpu["KDSM corners read for the host stages (LBS gather)"]["runs"] == 0
 body = vk["body skinning (LBS)"]  # the body for the Method 2 frames: one run a chunk too
 assert body["runs"] == chunks and body["submits_per_chunk"] == 1, body
 # The morph: on the CPU one Jacobi run a pose and round; on the device one a device batch

@@ -379,7 +379,7 @@ TEST_F(LbsChunking, KeptOutputReadsBackTheRowsAskedForAndNothingElse) {
   for (int round = 0; round < 2; ++round) {
     const std::vector<float> t = test::random_transforms(poses, nj, base_seed() + 52 + uint64_t(round));
     const std::vector<float> cpu = run_cpu(r.rig(), t);
-    const kernels::KernelTally before = vk_kernel->tally();
+    const kernels::KernelTally before = vk_kernel->tally(), read_before = vk_kernel->read_tally();
     vk_kernel->run_kept(t);
     ASSERT_NE(vk_kernel->device_output(), nullptr);
     EXPECT_EQ(vk_kernel->tally().bytes_down, before.bytes_down) << "run_kept read something back";
@@ -393,10 +393,14 @@ TEST_F(LbsChunking, KeptOutputReadsBackTheRowsAskedForAndNothingElse) {
             << "round " << round << ", row " << rows[k];
       }
     }
-    const kernels::KernelTally moved = vk_kernel->tally() - before;
-    EXPECT_EQ(moved.runs, 2u);
-    EXPECT_EQ(moved.bytes_up, t.size() * 4 + rows.size() * 4);
-    EXPECT_EQ(moved.bytes_down, got.size() * 4);
+    const kernels::KernelTally moved = vk_kernel->tally() - before, read = vk_kernel->read_tally() - read_before;
+    EXPECT_EQ(moved.runs, 1u);
+    EXPECT_EQ(moved.bytes_up, t.size() * 4);
+    EXPECT_EQ(moved.bytes_down, 0u);
+    EXPECT_EQ(read.runs, 1u);
+    EXPECT_EQ(read.submits, 1u);
+    EXPECT_EQ(read.bytes_up, rows.size() * 4);
+    EXPECT_EQ(read.bytes_down, got.size() * 4);
   }
   const std::vector<uint32_t> past = {poses * nv};
   std::vector<float> one(3);

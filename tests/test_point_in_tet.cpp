@@ -1167,15 +1167,20 @@ TEST_F(PointInTetConformance, ASampleChunkPreparedOnTheDeviceGivesTheSameMethods
     if (st.stage == "Hybrid guard embedding (point-in-tet)") guard = st.tally;
   }
   EXPECT_LE(guard.runs, 7u);  // for the whole chunk: the first pass and at most six margins
-  // One skinning of the batch, kept on the device; then one read of the parents' corners and
-  // one of the guard's, each for the whole batch: a fraction of the skinned KDSM comes back.
-  EXPECT_GE(lbs.runs, 2u);
-  EXPECT_LE(lbs.runs, 3u);
-  EXPECT_EQ(lbs.submits, lbs.runs);
+  // One skinning of the batch, kept on the device (nothing of it down); then one read of the
+  // parents' corners and one of the guard's, each for the whole batch: a fraction of the
+  // skinned KDSM comes back.
+  const kernels::KernelTally reads = batched.lbs->read_tally();
+  EXPECT_EQ(lbs.runs, 1u);
+  EXPECT_EQ(lbs.submits, 1u);
+  EXPECT_EQ(lbs.bytes_down, 0u);
+  EXPECT_GE(reads.runs, 1u);
+  EXPECT_LE(reads.runs, 2u);
+  EXPECT_EQ(reads.submits, reads.runs);
   const uint64_t skinned_bytes = poses.size() * k.tets.vertices.size() * 4;
-  EXPECT_GT(lbs.bytes_down, 0u);
-  EXPECT_LT(lbs.bytes_down, skinned_bytes / 4);
-  std::printf("skinned KDSM down: %llu of %llu bytes\n", (unsigned long long)lbs.bytes_down,
+  EXPECT_GT(reads.bytes_down, 0u);
+  EXPECT_LT(reads.bytes_down, skinned_bytes / 4);
+  std::printf("skinned KDSM down: %llu of %llu bytes\n", (unsigned long long)reads.bytes_down,
               (unsigned long long)skinned_bytes);
   EXPECT_EQ(query.runs, 1u);
   EXPECT_LE(query.submits, 2u);
@@ -1211,10 +1216,11 @@ TEST_F(PointInTetConformance, ASampleChunkPreparedOnTheDeviceGivesTheSameMethods
     EXPECT_TRUE(same_bits(x.hybrid.d.data(), y.hybrid.d.data(), y.hybrid.d.size())) << what;
     EXPECT_EQ(x.table.serialize(), y.table.serialize()) << what;
   }
-  // run() took the prepared skinnings: beyond the batch's, pose 999's own skinning, pose 1's
-  // again, and at most pose 0's read of Table 1's corners.
-  EXPECT_LE(batched.lbs->tally().runs, lbs.runs + 3);
-  EXPECT_LT(batched.lbs->tally().bytes_down, skinned_bytes / 2);
+  // run() took the prepared skinnings: beyond the batch's, pose 999's own skinning and pose
+  // 1's again (whole), and at most pose 0's read of Table 1's corners.
+  EXPECT_EQ(batched.lbs->tally().runs, lbs.runs + 2);
+  EXPECT_LE(batched.lbs->read_tally().runs, reads.runs + 1);
+  EXPECT_LT(batched.lbs->tally().bytes_down + batched.lbs->read_tally().bytes_down, skinned_bytes / 2);
   for (const kernels::StageTally& row : a.stages()) {
     if (row.stage == "body skinning (LBS)") {  // the batch's, and pose 999's
       EXPECT_EQ(row.tally.runs, 2u);

@@ -225,7 +225,9 @@ void MethodsRunner::prepare_batch(std::span<const body::Pose* const> poses,
   if (b == 0) return;
   // The skinnings and Method 1's queries, one run each for the batch.
   const auto t0 = Clock::now();
-  const double kernel_ms0 = lbs_.tally().host_ms + kernel_.tally().host_ms;
+  // The kernels' own time (the skinning, the query, the corners' reads), left out of the host stages'.
+  auto kernel_ms = [&] { return lbs_.tally().host_ms + lbs_.read_tally().host_ms + kernel_.tally().host_ms; };
+  const double kernel_ms0 = kernel_ms();
   std::vector<float> transforms;
   for (const body::Pose* pose : poses) body::append_skinning_transforms(kdsm_.body.skeleton, *pose, transforms);
   const size_t pose_floats = kdsm_.tets.vertices.size();
@@ -270,7 +272,7 @@ void MethodsRunner::prepare_batch(std::span<const body::Pose* const> poses,
     fetch(asks);
   }
   const auto t1 = Clock::now();
-  const double skin_host = ms(t0, t1) - (lbs_.tally().host_ms + kernel_.tally().host_ms - kernel_ms0);
+  const double skin_host = ms(t0, t1) - (kernel_ms() - kernel_ms0);
   std::vector<std::vector<float>> bodies = body_.batch(poses);  // Method 2's frames' body, one run
   const auto t2 = Clock::now();
   // Per pose: Method 1's choice and Method 2's frames on the host, the poses in parallel on
@@ -320,11 +322,11 @@ void MethodsRunner::prepare_batch(std::span<const body::Pose* const> poses,
                                                       rest_cloth_, triangles_, jacobi_, &laplacian_, host_threads_);
   std::vector<GuardInput> guarded;
   for (size_t k = 0; k < b; ++k) guarded.push_back({&hybrid[k], order[k]->m.method2.um, &order[k]->skinned, gts[k]});
-  const double guard_ms = kernel_.tally().host_ms;
+  const double guard_ms = kernel_.tally().host_ms + lbs_.read_tally().host_ms;
   guard(guarded);
   const double hybrid_wall = ms(h0, Clock::now());
   const double validation =
-      hybrid_wall - (jacobi_.tally().host_ms - jacobi_ms) - (kernel_.tally().host_ms - guard_ms);
+      hybrid_wall - (jacobi_.tally().host_ms - jacobi_ms) - (kernel_.tally().host_ms + lbs_.read_tally().host_ms - guard_ms);
   for (size_t k = 0; k < b; ++k) {
     order[k]->m.hybrid = std::move(hybrid[k]);
     order[k]->m.ms_hybrid = hybrid_wall / double(b);
@@ -399,30 +401,43 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
         {&skinned, rest[0].tet}, {&skinned, rest[1].tet}, {&skinned, rest[2].tet}, {&skinned, rest_embedding_->tet}};
     fetch(asks);
   }
-  accumulate(m.method1.um, m.method1.d, deformed, gt, errors ? &rest[0] : nullptr, pose_index, t.method1);
-  accumulate(m.method2.um, m.method2.d, deformed, gt, errors ? &rest[1] : nullptr, pose_index, t.method2);
-  accumulate(m.hybrid.um, m.hybrid.d, deformed, gt, errors ? &rest[2] : nullptr, pose_index, t.hybrid);
-  const double cloth_lbs_ms = cloth_lbs_->tally().host_ms;
+  const double cloth_lbs_ms = cloth_lbs_->tally().host_ms + lbs_.read_tally().host_ms;
+  std::vector<float> corners;  // the body-weights row's: the rest cloth skinned as the body
   if (errors) {
-    // The trivial rows: d = 0 through the KDSM, and the body's own weights.
-    accumulate(rest_cloth_, zero_d_, deformed, gt, &*rest_embedding_, pose_index, t.rest_cloth);
-    std::vector<float> transforms, corners(cloth_rest_.size());
+    std::vector<float> transforms;
     body::append_skinning_transforms(kdsm_.body.skeleton, pose, transforms);
+    corners.resize(cloth_rest_.size());
     cloth_lbs_->run(transforms, {}, corners);
-    MethodStats& s = t.body_weights;
-    for (size_t p = 0; p < rest_cloth_.size() / 3; ++p) {
-      double x[3] = {0, 0, 0};
-      for (size_t c = 0; c < 3; ++c) {
-        const double b = region_.anchors.bary[3 * p + c];
-        for (size_t a = 0; a < 3; ++a) x[a] += b * double(corners[3 * (3 * p + c) + a]);
-      }
-      s.add_error(std::hypot(x[0] - gt[3 * p], x[1] - gt[3 * p + 1], x[2] - gt[3 * p + 2]), pose_index, uint32_t(p));
+  }
+  // The rows' terms, each into its own MethodStats in its own order: on the host threads,
+  // the same figures for any count of them.
+  const int rows = errors ? 5 : 3;
+#pragma omp parallel for schedule(dynamic, 1) num_threads(std::min(host_threads_, rows))
+  for (int row = 0; row < rows; ++row) {
+    switch (row) {
+      case 0: accumulate(m.method1.um, m.method1.d, deformed, gt, errors ? &rest[0] : nullptr, pose_index, t.method1); break;
+      case 1: accumulate(m.method2.um, m.method2.d, deformed, gt, errors ? &rest[1] : nullptr, pose_index, t.method2); break;
+      case 2: accumulate(m.hybrid.um, m.hybrid.d, deformed, gt, errors ? &rest[2] : nullptr, pose_index, t.hybrid); break;
+      case 3:  // the trivial rows: d = 0 through the KDSM, and the body's own weights
+        accumulate(rest_cloth_, zero_d_, deformed, gt, &*rest_embedding_, pose_index, t.rest_cloth);
+        break;
+      default:
+        for (size_t p = 0; p < rest_cloth_.size() / 3; ++p) {
+          double x[3] = {0, 0, 0};
+          for (size_t c = 0; c < 3; ++c) {
+            const double b = region_.anchors.bary[3 * p + c];
+            for (size_t a = 0; a < 3; ++a) x[a] += b * double(corners[3 * (3 * p + c) + a]);
+          }
+          t.body_weights.add_error(std::hypot(x[0] - gt[3 * p], x[1] - gt[3 * p + 1], x[2] - gt[3 * p + 2]),
+                                   pose_index, uint32_t(p));
+        }
     }
   }
   for (MethodStats* s : {&t.method1, &t.method2, &t.hybrid, &t.rest_cloth, &t.body_weights}) s->close_pose();
   const kernels::KernelTally embedding = kernel_.tally() - embed0;
   table_embedding_ += embedding;
-  host(table_errors_, t3, Clock::now(), embedding.host_ms + cloth_lbs_->tally().host_ms - cloth_lbs_ms);
+  host(table_errors_, t3, Clock::now(),
+       embedding.host_ms + cloth_lbs_->tally().host_ms + lbs_.read_tally().host_ms - cloth_lbs_ms);
   if (t.hybrid.edges > 0) {
     t.worst_state_a = m.hybrid.state[t.hybrid.worst_a];
   }
@@ -449,6 +464,7 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
 
 std::vector<kernels::StageTally> MethodsRunner::stages() const {
   return {{"KDSM skinning (LBS)", backend_, lbs_.tally()},
+          {"KDSM corners read for the host stages (LBS gather)", backend_, lbs_.read_tally()},
           {"Method 1 point-in-tet (refit, query, pruning)", backend_, method1_query_},
           {"Method 1 choice", "cpu", method1_choice_},
           {"body skinning (LBS)", backend_, body_.kernel().tally()},
