@@ -692,6 +692,43 @@ size_t count_inverted_tets(std::span<const uint32_t> tets, std::span<const float
     return !(det > 0);
   };
   size_t n = 0, t = 0;
+#if defined(__AVX512F__)
+  // Eight tets a time where the build has AVX-512: each corner's eight 16-byte loads paired
+  // into 256-bit rows (tets k and k + 4), transposed within halves into x, y and z of the
+  // eight lanes, then the same double operations as below, eight lanes wide.
+  for (; t + 8 <= nt; t += 8) {
+    const uint32_t* q = &tets[4 * t];
+    const __m512i ids = _mm512_max_epu32(_mm512_loadu_si512(q), _mm512_loadu_si512(q + 16));
+    if (size_t(_mm512_reduce_max_epu32(ids)) + 1 >= nv) {
+      for (size_t i = t; i < t + 8; ++i) n += inverted(i);
+      continue;
+    }
+    __m512d c[4][3];  // [corner][axis], lane i: tet t + i
+    for (int corner = 0; corner < 4; ++corner) {
+      __m128 row[8];
+      for (int lane = 0; lane < 8; ++lane) row[lane] = _mm_loadu_ps(&v[3 * size_t(q[4 * lane + corner])]);
+      const __m256 r0 = _mm256_set_m128(row[4], row[0]), r1 = _mm256_set_m128(row[5], row[1]);
+      const __m256 r2 = _mm256_set_m128(row[6], row[2]), r3 = _mm256_set_m128(row[7], row[3]);
+      const __m256 t0 = _mm256_unpacklo_ps(r0, r1), t1 = _mm256_unpackhi_ps(r0, r1);
+      const __m256 t2 = _mm256_unpacklo_ps(r2, r3), t3 = _mm256_unpackhi_ps(r2, r3);
+      c[corner][0] = _mm512_cvtps_pd(_mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(1, 0, 1, 0)));
+      c[corner][1] = _mm512_cvtps_pd(_mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(3, 2, 3, 2)));
+      c[corner][2] = _mm512_cvtps_pd(_mm256_shuffle_ps(t1, t3, _MM_SHUFFLE(1, 0, 1, 0)));
+    }
+    __m512d e[3][3];
+    for (int k = 0; k < 3; ++k) {
+      for (int a = 0; a < 3; ++a) e[k][a] = _mm512_sub_pd(c[k + 1][a], c[0][a]);
+    }
+    auto minor = [&](int r0, int c0, int r1, int c1) {
+      return _mm512_sub_pd(_mm512_mul_pd(e[r0][c0], e[r1][c1]), _mm512_mul_pd(e[r0][c1], e[r1][c0]));
+    };
+    const __m512d det = _mm512_add_pd(_mm512_sub_pd(_mm512_mul_pd(e[0][0], minor(1, 1, 2, 2)),
+                                                    _mm512_mul_pd(e[0][1], minor(1, 0, 2, 2))),
+                                      _mm512_mul_pd(e[0][2], minor(1, 0, 2, 1)));
+    const __mmask8 positive = _mm512_cmp_pd_mask(det, _mm512_setzero_pd(), _CMP_GT_OQ);
+    n += 8 - size_t(__builtin_popcount(unsigned(positive)));
+  }
+#endif
 #if defined(__AVX__)
   // Four tets a time: each corner one 16-byte load (x, y, z and the next vertex's x, so a
   // group using the last vertex goes alone), a transpose per corner, then the lanes in

@@ -361,7 +361,6 @@ class VkPointInTetKernel final : public PointInTetKernel {
     }
   }
 
-
   // The slot's downloads as the run's answer: compacted parents, the candidates.
   static void collect(Slot& s, const PointInTetWant& want, PointInTetResult& r) {
     const uint64_t np = s.np, total = s.host_offsets[np];

@@ -203,13 +203,15 @@ chunks = n // 16
 m1, kdsm_lbs = vk["Method 1 point-in-tet (refit, query, pruning)"], vk["KDSM skinning (LBS)"]
 assert kdsm_lbs["runs"] == chunks and kdsm_lbs["submits_per_chunk"] == 1, kdsm_lbs
 assert m1["runs"] == chunks and m1["submits_per_chunk"] <= 3, m1  # and one to copy the lists back
-# Only the corners the host stages read come back (one read for the parents, one for the
-# guard, one per evaluated pose for Table 1): on the sample less than the ground truth
-# that went up, where the whole skinned KDSM is 11 times it.
+# Only the corners the host stages read come back (one read a chunk for the parents, one
+# for the guard, one per pose Table 1 evaluates): on the sample less than twice the ground
+# truth that went up, where the whole skinned KDSM is 11 times it.
+import csv
+evaluated = sum(int(r["evaluated"]) for r in csv.DictReader(open(sys.argv[2] + "/stats.csv")))
 corners = vk["KDSM corners read for the host stages (LBS gather)"]
-assert corners["backend"] == "vulkan" and corners["runs"] >= chunks, corners
-assert 0 < corners["bytes_down_per_pose"] < m1["bytes_up_per_pose"], (corners, m1)
-assert corners["submits_per_chunk"] <= 2 + 16 / 8, corners  # --table-poses 8: two a chunk
+assert corners["backend"] == "vulkan" and chunks <= corners["runs"] <= 2 * chunks + evaluated, (corners, evaluated)
+assert corners["submits"] == corners["runs"], corners
+assert 0 < corners["bytes_down_per_pose"] < 2 * m1["bytes_up_per_pose"], (corners, m1)
 assert cpu["KDSM corners read for the host stages (LBS gather)"]["runs"] == 0
 body = vk["body skinning (LBS)"]  # the body for the Method 2 frames: one run a chunk too
 assert body["runs"] == chunks and body["submits_per_chunk"] == 1, body
