@@ -15,7 +15,8 @@ add_library(kdsm_kernels_cpu STATIC
   poisson_direct.cpp
   pd_chebyshev_cpu.cpp
   conv_transpose.cpp
-  conv_transpose_cpu.cpp)
+  conv_transpose_cpu.cpp
+  uvn.cpp)
 # The barycentric formula, the Jacobi sweep and the skinning round every operation as the
 # shaders' `precise` expressions do.
 set_source_files_properties(point_in_tet.cpp point_in_tet_cpu.cpp poisson_jacobi_cpu.cpp lbs_cpu.cpp
@@ -35,7 +36,8 @@ if(KDSM_VULKAN)
     lbs_vk.cpp
     point_in_tet_vk.cpp
     poisson_jacobi_vk.cpp
-    conv_transpose_vk.cpp)
+    conv_transpose_vk.cpp
+    uvn_vk.cpp)
   target_link_libraries(kdsm_kernels_vk PUBLIC kdsm_kernels_cpu Vulkan::Vulkan)
   # Vulkan structs are written `VkX info{VK_STRUCTURE_TYPE_X};`, the rest zeroed.
   target_compile_options(kdsm_kernels_vk PRIVATE -Wno-missing-field-initializers)
@@ -49,7 +51,8 @@ if(KDSM_VULKAN)
     ${PROJECT_SOURCE_DIR}/compute_shaders/point_in_tet_prune.comp
     ${PROJECT_SOURCE_DIR}/compute_shaders/poisson_jacobi.comp
     ${PROJECT_SOURCE_DIR}/compute_shaders/poisson_jacobi_decide.comp
-    ${PROJECT_SOURCE_DIR}/compute_shaders/conv_transpose.comp)
+    ${PROJECT_SOURCE_DIR}/compute_shaders/conv_transpose.comp
+    ${PROJECT_SOURCE_DIR}/compute_shaders/uvn_frames.comp)
   target_link_libraries(kdsm_kernels PUBLIC kdsm_kernels_vk)
   target_compile_definitions(kdsm_kernels PRIVATE KDSM_HAVE_VULKAN)
 endif()

@@ -12,6 +12,7 @@
 #include "kernels/poisson_jacobi_vk.h"
 #include "kernels/vk/context.h"
 #endif
+#include "kernels/uvn.h"
 
 namespace kdsm::kernels {
 
@@ -80,6 +81,7 @@ Kernels vulkan_kernels(vk::Context& context, const KernelOptions& options) {
   ConvTransposeVkOptions conv;
   conv.workgroup_size = options.workgroup_size;
   k.conv = make_conv_transpose_vk(conv);
+  if (context.properties().shader_float64) k.make_uvn = [] { return make_uvn_vk(); };
   return k;
 }
 

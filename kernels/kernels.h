@@ -10,6 +10,7 @@
 #include "kernels/lbs.h"
 #include "kernels/point_in_tet.h"
 #include "kernels/poisson_jacobi.h"
+#include "kernels/uvn.h"
 
 namespace kdsm::kernels {
 
@@ -40,6 +41,9 @@ struct Kernels {
   std::unique_ptr<PointInTetKernel> point_in_tet;
   std::unique_ptr<PoissonJacobiKernel> jacobi;
   std::unique_ptr<ConvTransposeKernel> conv;
+  // Method 2's frames on the device (uvn.h), where the backend has them: empty on the CPU
+  // (Method 2 is the host stage itself) and on a device without doubles in shaders.
+  std::function<std::unique_ptr<UvnKernel>()> make_uvn;
 };
 
 // kVulkan: the Vulkan device or a kdsm::Error (kDevice). kAuto: Vulkan on a GPU; the CPU

@@ -90,6 +90,8 @@ target_compile_definitions(kdsm_core PRIVATE KDSM_VERSION="${PROJECT_VERSION}")
 # comparison on every access, and in the test builds (assertions on) that made the
 # decimation of the collision body ~4× slower. The files have no asserts of their own.
 set_source_files_properties(sim/collision_body.cpp mesh/topology.cpp PROPERTIES COMPILE_DEFINITIONS NDEBUG)
+# Method 2's frames round every operation as compute_shaders/uvn_frames.comp does (kernels/uvn.h).
+set_source_files_properties(embed/method2.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 
 add_executable(kdsm
   cli/main.cpp

@@ -210,7 +210,13 @@ set_tests_properties(staging.point_in_tet_conformance PROPERTIES
 kdsm_test(test_embed)
 kdsm_gtests(test_embed PROPERTIES ${uses_sample_kdsm} LABELS unit DISCOVERY_TIMEOUT 60)
 kdsm_test(test_method2)
-kdsm_gtests(test_method2 PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+kdsm_gtests(test_method2 GROUP unit TEST_FILTER "Method2.*" PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+kdsm_gtests(test_method2 GROUP conformance TEST_FILTER "Method2Conformance.*"
+  PROPERTIES LABELS conformance DISCOVERY_TIMEOUT 60)
+# Method 2's device frames through staging buffers (the discrete-GPU memory path).
+add_test(NAME staging.method2_conformance COMMAND test_method2 --gtest_filter=Method2Conformance.*)
+set_tests_properties(staging.method2_conformance PROPERTIES
+  ENVIRONMENT "KDSM_VK_FORCE_STAGING=1" LABELS conformance SKIP_RETURN_CODE 77)
 kdsm_test(test_poisson_jacobi)
 kdsm_gtests(test_poisson_jacobi GROUP unit TEST_FILTER "PoissonJacobi.*"
   PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)

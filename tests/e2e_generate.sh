@@ -158,7 +158,7 @@ check one-thread 0 "kdsm generate: $n poses" -- "$kdsm" generate --out "$work/ag
 same_arrays threads-byte-identical "$work/full" "$work/again" $arrays
 
 # CPU against Vulkan (lavapipe here): the kernels round alike (the KDSM's and the body's
-# skinning, the point-in-tet query, the morph's sweeps), so every array is byte-identical,
+# skinning, the point-in-tet query, Method 2's frames, the morph's sweeps), so every array is byte-identical,
 # and so is every pose's count of tets, candidates, parents and hybrid states.
 check vulkan 0 "kdsm generate: $n poses" -- "$kdsm" generate --out "$work/vk" $data \
   --methods hybrid,method1 --table-poses 8 --batch 16 --backend vulkan --quiet
@@ -184,14 +184,18 @@ n = int(sys.argv[3])
 def stages(d):
     return {r["stage"]: r for r in json.load(open(d + "/manifest.json"))["stages"]}
 cpu, vk = stages(sys.argv[1]), stages(sys.argv[2])
+frames = "Method 2 frames on the device (offsets, u^m)"
 card = ("KDSM skinning (LBS)", "body skinning (LBS)", "Method 1 point-in-tet (refit, query, pruning)",
-        "Hybrid morph (Jacobi)", "Table 1 embedding (point-in-tet)")
+        frames, "Hybrid morph (Jacobi)", "Table 1 embedding (point-in-tet)")
 for s in card:
     r = vk[s]
     assert r["backend"] == "vulkan" and r["submits"] > 0 and r["device_ms"] > 0, r
     assert r["bytes_up_per_pose"] > 0, r
-    # The skinned KDSM stays on the device: nothing of its run comes back.
-    assert (r["bytes_down_per_pose"] == 0) == (s == "KDSM skinning (LBS)"), r
+    # The skinned KDSM and body stay on the device: nothing of their runs comes back.
+    assert (r["bytes_down_per_pose"] == 0) == (s in ("KDSM skinning (LBS)", "body skinning (LBS)")), r
+for s in card:
+    if s == frames:
+        continue
     assert cpu[s]["backend"] == "cpu" and cpu[s]["submits"] == 0 and cpu[s]["bytes_up_per_pose"] == 0, cpu[s]
 for s in ("KDSM skinning (LBS)", "body skinning (LBS)", "Method 1 point-in-tet (refit, query, pruning)"):
     assert cpu[s]["runs"] == n, (s, cpu[s]["runs"])
@@ -215,13 +219,19 @@ assert 0 < corners["bytes_down_per_pose"] < 2 * m1["bytes_up_per_pose"], (corner
 assert cpu["KDSM corners read for the host stages (LBS gather)"]["runs"] == 0
 body = vk["body skinning (LBS)"]  # the body for the Method 2 frames: one run a chunk too
 assert body["runs"] == chunks and body["submits_per_chunk"] == 1, body
+# Method 2 frames on the device from the body where its LBS left it, one run and submit a
+# chunk: the ground truth up, u^m down (these runs write no offsets); on the CPU, none.
+m2 = vk[frames]
+assert m2["runs"] == chunks and m2["submits_per_chunk"] == 1, m2
+assert m2["bytes_down_per_pose"] == m2["bytes_up_per_pose"] <= m1["bytes_up_per_pose"] < m2["bytes_up_per_pose"] + 64, (m2, m1)
+assert vk["Method 2 frames"]["runs"] == 0 and cpu[frames]["runs"] == 0 and cpu["Method 2 frames"]["runs"] == n
 # The morph: on the CPU one Jacobi run a pose and round; on the device one a device batch
 # and round, every pose still going in it: fewer runs, and fewer submits a chunk than the
 # per-pose solves would take on the device (at least two each: the sweeps, the read-back).
 jv, jc = vk["Hybrid morph (Jacobi)"], cpu["Hybrid morph (Jacobi)"]
 assert jv["runs"] < jc["runs"], (jv, jc)
 assert jv["submits_per_chunk"] < 2 * jc["runs"] / chunks, (jv, jc)
-for s in ("Method 1 choice", "Method 2 frames", "Hybrid validation", "pixel images (rasteriser)"):
+for s in ("Method 1 choice", "Hybrid validation", "pixel images (rasteriser)"):
     assert vk[s]["backend"] == "cpu" and vk[s]["runs"] == n, vk[s]
 print("; ".join("%s %.1f submits/chunk %.0f B up/pose" % (s, vk[s]["submits_per_chunk"], vk[s]["bytes_up_per_pose"]) for s in card))
 ' "$work/again" "$work/vk" $n

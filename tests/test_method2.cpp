@@ -7,15 +7,25 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
 #include <map>
+#include <random>
 
 #include "dataset/pose_sampler.h"
 #include "embed/method2.h"
 #include "sample/mannequin.h"
 #include "sample/tshirt.h"
+#include "tests/vk_test_env.h"
 
 namespace kdsm {
 namespace {
+
+// Base seed of the random cases; KDSM_TEST_SEED draws other inputs for a rerun.
+uint64_t base_seed() {
+  const char* s = std::getenv("KDSM_TEST_SEED");
+  return s ? std::strtoull(s, nullptr, 10) : 20261225;
+}
 
 const kernels::Kernels& cpu() {
   static const kernels::Kernels k = kernels::make_kernels({kernels::Backend::kCpu});
@@ -297,6 +307,103 @@ TEST(Method2, TheBaselinesFramesTurnSmoothlyBetweenNeighbouringTriangles) {
   EXPECT_LT(q(smooth, 0.5), 2.0);    // measured 0.10°
   EXPECT_LT(q(smooth, 0.99), 10.0);  // measured 5.6° (19.6° before the legs were turned up)
   EXPECT_GT(q(edges, 0.5), 30.0);  // the fallback the field replaces
+}
+
+// Method 2's frames on the Vulkan device (kernels/uvn.h) against the CPU's (run_method2), bit
+// for bit: each of the three ways U is made (the first edge, texture coordinates, the tangent
+// field), random poses and ground truth, the posed body from the host and where the body's
+// LBS left it on the device, outputs poisoned first.
+class Method2Conformance : public ::testing::Test {
+ protected:
+  void SetUp() override { KDSM_REQUIRE_VULKAN(); }
+  void TearDown() override { test::expect_no_validation_messages(); }
+};
+
+TEST_F(Method2Conformance, DeviceFramesAreTheCpusBits) {
+  const World& w = world();
+  const kernels::Kernels device = kernels::make_kernels({kernels::Backend::kVulkan});
+  ASSERT_TRUE(device.make_uvn) << "lavapipe has doubles in shaders";
+  body::Body textured = w.body;
+  std::mt19937 rng(base_seed() + 71);
+  std::uniform_real_distribution<float> unit(0.0f, 1.0f);
+  for (size_t b = 0; b < textured.mesh.num_vertices(); ++b) {
+    const float* x = &textured.mesh.vertices[3 * b];
+    textured.mesh.texcoords.push_back(x[0] - 0.4f * x[1] + 0.01f * unit(rng));
+    textured.mesh.texcoords.push_back(x[2] + 0.1f * x[0]);
+  }
+  body::Body framed = w.body;
+  framed.mesh = embed::framed_body_mesh(w.body);
+  dataset::PoseSampler sampler(w.body.skeleton, base_seed() + 72);
+  const size_t nb = 5, np = w.shirt.vertices.size() / 3;
+  std::vector<body::Pose> poses;
+  for (size_t b = 0; b < nb; ++b) poses.push_back(b == 0 ? body::Pose::rest(w.body.skeleton) : sampler.next().pose);
+  std::vector<float> transforms;
+  for (const body::Pose& pose : poses) body::append_skinning_transforms(w.body.skeleton, pose, transforms);
+  std::normal_distribution<float> noise(0.0f, 0.02f);
+  std::vector<std::vector<float>> gts(nb, w.shirt.vertices);
+  for (std::vector<float>& g : gts) {
+    for (float& x : g) x += noise(rng);
+  }
+  const std::vector<std::span<const float>> points(gts.begin(), gts.end());
+  int rules_seen[3] = {0, 0, 0};  // first edge, texture coordinates, tangent field
+  for (const body::Body* body : {&w.body, static_cast<const body::Body*>(&textured), static_cast<const body::Body*>(&framed)}) {
+    const embed::AnchorRegion region = embed::anchor_region(body->mesh, embed::make_anchors(body->mesh, w.shirt.vertices));
+    const std::vector<embed::AnchorFrame> rest = embed::anchor_frames(region.mesh, region.mesh.vertices, region.anchors);
+    for (uint32_t t : region.anchors.triangle) {
+      const std::array<double, 3> r = embed::tangent_rule(region.mesh, t);
+      ++rules_seen[r[2] == 0 ? 0 : body->mesh.tangents.empty() ? 1 : 2];
+    }
+    // The region's own rig, skinned on the device and kept there.
+    std::vector<uint32_t> joints;
+    std::vector<float> weights;
+    for (uint32_t v : region.vertices) {
+      for (uint32_t k = 0; k < body::kBodyInfluences; ++k) {
+        joints.push_back(body->mesh.joints[body::kBodyInfluences * v + k]);
+        weights.push_back(body->mesh.weights[body::kBodyInfluences * v + k]);
+      }
+    }
+    std::unique_ptr<kernels::LbsKernel> lbs = device.make_lbs();
+    lbs->set_rig({region.mesh.vertices, joints, weights, body::kBodyInfluences, uint32_t(w.body.skeleton.size())});
+    const size_t nv = region.vertices.size();
+    std::vector<float> posed(nb * 3 * nv);
+    lbs->run(transforms, {}, posed);
+    std::unique_ptr<kernels::UvnKernel> uvn = device.make_uvn();
+    embed::set_uvn_rig(*uvn, region.mesh, region.anchors, rest);
+    for (bool resident : {false, true}) {
+      std::vector<float> offsets(nb * 3 * np, NAN), um(nb * 3 * np, NAN);
+      if (resident) {
+        ASSERT_TRUE(lbs->keeps(nb));
+        lbs->run_kept(transforms);
+        uvn->run({{}, lbs->device_output()}, points, offsets, um);
+      } else {
+        uvn->run({posed, nullptr}, points, offsets, um);
+      }
+      for (size_t b = 0; b < nb; ++b) {
+        const std::span<const float> body_b(posed.data() + b * 3 * nv, 3 * nv);
+        const embed::Method2Result cpu_b = embed::run_method2(region.mesh, body_b, region.anchors, gts[b], w.shirt.vertices, &rest);
+        for (size_t i = 0; i < 3 * np; ++i) {
+          ASSERT_EQ(std::bit_cast<uint32_t>(offsets[b * 3 * np + i]), std::bit_cast<uint32_t>(cpu_b.offsets[i]))
+              << "offset " << i << " of pose " << b << (resident ? ", body on the device" : "");
+          ASSERT_EQ(std::bit_cast<uint32_t>(um[b * 3 * np + i]), std::bit_cast<uint32_t>(cpu_b.um[i]))
+              << "u^m " << i << " of pose " << b << (resident ? ", body on the device" : "");
+        }
+      }
+    }
+    // Without offsets: only u^m comes back, the same bits.
+    std::vector<float> um(nb * 3 * np, NAN), um_with(nb * 3 * np, NAN), offsets(nb * 3 * np, NAN);
+    const kernels::KernelTally before = uvn->tally();
+    uvn->run({posed, nullptr}, points, {}, um);
+    const kernels::KernelTally alone = uvn->tally() - before;
+    uvn->run({posed, nullptr}, points, offsets, um_with);
+    const kernels::KernelTally both = uvn->tally() - before - alone;
+    EXPECT_EQ(0, std::memcmp(um.data(), um_with.data(), um.size() * 4));
+    EXPECT_EQ(alone.bytes_down, nb * 12 * np);
+    EXPECT_EQ(both.bytes_down, 2 * nb * 12 * np);
+    EXPECT_EQ(alone.submits, 1u);
+  }
+  EXPECT_GT(rules_seen[0], 100);
+  EXPECT_GT(rules_seen[1], 100);
+  EXPECT_GT(rules_seen[2], 100);
 }
 
 }  // namespace

@@ -335,6 +335,8 @@ class PoseWorkers {
     }
     if (failure) std::rethrow_exception(failure);
     if (on_device_) workers_[0].runner->set_host_threads(host_threads_);
+    const bool offsets = std::find(settings_.methods.begin(), settings_.methods.end(), GenMethod::kUvn) != settings_.methods.end();
+    for (Worker& w : workers_) w.runner->set_method2_offsets(offsets);  // the baseline's target, only where written
   }
 
   void fall_back_to_cpu() {

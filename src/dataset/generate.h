@@ -114,7 +114,7 @@ struct GenerateReport {
   // MethodsRunner::prepare); 0 on the CPU.
   size_t device_batch = 0;
   // Threads: on the CPU, the workers (a pose each); on Vulkan, those of a batch's host
-  // stages (Method 1's choice, Method 2's frames, the images) beside the one device worker.
+  // stages (Method 1's choice, the hybrid's validation, the images) beside the one device worker.
   int threads = 0;
 };
 

@@ -2,6 +2,8 @@
 #include "embed/method2.h"
 
 #include <Eigen/Geometry>
+#include <algorithm>
+#include <array>
 #include <cmath>
 
 #include "body/closest_point.h"
@@ -14,22 +16,62 @@ using Vec3 = Eigen::Vector3d;
 
 Vec3 at(std::span<const float> a, size_t i) { return Vec3(a[3 * i], a[3 * i + 1], a[3 * i + 2]); }
 
-// Area-weighted vertex normals of the mesh posed as v (#B×3), not normalised.
-std::vector<Vec3> vertex_normals(const body::BodyMesh& mesh, std::span<const float> v) {
-  std::vector<Vec3> n(v.size() / 3, Vec3::Zero());
+// The frames' arithmetic, each operation spelled out in the order
+// compute_shaders/uvn_frames.comp does it (kernels/uvn.h; this file is compiled with
+// -ffp-contract=off): no Eigen expression whose evaluation order or fused multiply-adds
+// could differ from the device's.
+using D3 = std::array<double, 3>;
+
+D3 at3(std::span<const float> a, size_t i) { return {double(a[3 * i]), double(a[3 * i + 1]), double(a[3 * i + 2])}; }
+D3 sub(const D3& a, const D3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
+D3 cross(const D3& a, const D3& b) {
+  return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
+}
+double dot(const D3& a, const D3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+D3 normalized(D3 a) {
+  const double z = dot(a, a);
+  if (z > 0) {
+    const double s = std::sqrt(z);
+    for (double& c : a) c /= s;
+  }
+  return a;
+}
+// b0 x + b1 y + b2 z.
+D3 blend(const float* b, const D3& x, const D3& y, const D3& z) {
+  D3 r;
+  for (int c = 0; c < 3; ++c) r[c] = double(b[0]) * x[c] + double(b[1]) * y[c] + double(b[2]) * z[c];
+  return r;
+}
+// A unit vector orthogonal to n (Eigen's unitOrthogonal, written out).
+D3 unit_orthogonal(const D3& n) {
+  const double precision = 1e-12;
+  if (!(std::abs(n[0]) <= std::abs(n[2]) * precision) || !(std::abs(n[1]) <= std::abs(n[2]) * precision)) {
+    const double inv = 1.0 / std::sqrt(n[0] * n[0] + n[1] * n[1]);
+    return {-n[1] * inv, n[0] * inv, 0.0};
+  }
+  const double inv = 1.0 / std::sqrt(n[1] * n[1] + n[2] * n[2]);
+  return {0.0, -n[2] * inv, n[1] * inv};
+}
+
+// Area-weighted vertex normals of the mesh posed as v (#B×3), not normalised: each vertex
+// sums its triangles' edge cross products in the triangles' order.
+std::vector<D3> vertex_normals(const body::BodyMesh& mesh, std::span<const float> v) {
+  std::vector<D3> n(v.size() / 3, D3{0.0, 0.0, 0.0});
   for (size_t f = 0; f < mesh.num_triangles(); ++f) {
     const uint32_t* t = &mesh.triangles[3 * f];
-    const Vec3 c = (at(v, t[1]) - at(v, t[0])).cross(at(v, t[2]) - at(v, t[0]));
-    for (int k = 0; k < 3; ++k) n[t[k]] += c;
+    const D3 x0 = at3(v, t[0]);
+    const D3 c = cross(sub(at3(v, t[1]), x0), sub(at3(v, t[2]), x0));
+    for (int k = 0; k < 3; ++k) {
+      for (int a = 0; a < 3; ++a) n[t[k]][size_t(a)] += c[size_t(a)];
+    }
   }
   return n;
 }
 
-// The frame's U direction on triangle t of the mesh posed as v, before it is made
-// orthogonal to N: ∂x/∂u, the direction of increasing texture coordinate u, where the body
-// has texture coordinates and they span the triangle; else the triangle's first edge.
-Vec3 tangent_u(const body::BodyMesh& mesh, std::span<const float> v, const uint32_t* t) {
-  const Vec3 e1 = at(v, t[1]) - at(v, t[0]), e2 = at(v, t[2]) - at(v, t[0]);
+}  // namespace
+
+std::array<double, 3> tangent_rule(const body::BodyMesh& mesh, uint32_t triangle) {
+  const uint32_t* t = &mesh.triangles[3 * size_t(triangle)];
   if (mesh.texcoords.size() == 2 * mesh.num_vertices()) {
     const float* uv0 = &mesh.texcoords[2 * size_t(t[0])];
     const float* uv1 = &mesh.texcoords[2 * size_t(t[1])];
@@ -38,7 +80,8 @@ Vec3 tangent_u(const body::BodyMesh& mesh, std::span<const float> v, const uint3
     const double du2 = double(uv2[0]) - uv0[0], dv2 = double(uv2[1]) - uv0[1];
     const double det = du1 * dv2 - du2 * dv1;
     const double scale = std::abs(du1) + std::abs(dv1) + std::abs(du2) + std::abs(dv2);
-    if (std::abs(det) > 1e-12 * scale * scale) return (dv2 * e1 - dv1 * e2) / det;
+    // ∂x/∂u = (dv2 e1 − dv1 e2) / det
+    if (std::abs(det) > 1e-12 * scale * scale) return {dv2, -dv1, det};
   }
   if (mesh.tangents.size() == 3 * mesh.num_vertices()) {
     // α r1 + β r2 nearest the corners' mean rest tangent τ in the rest triangle (r1, r2 its
@@ -49,30 +92,41 @@ Vec3 tangent_u(const body::BodyMesh& mesh, std::span<const float> v, const uint3
     const Vec3 tau = at(tan, t[0]) + at(tan, t[1]) + at(tan, t[2]);
     const double a11 = r1.dot(r1), a12 = r1.dot(r2), a22 = r2.dot(r2), b1 = r1.dot(tau), b2 = r2.dot(tau);
     const double det = a11 * a22 - a12 * a12;
-    if (det > 1e-12 * a11 * a22 && tau.squaredNorm() > 1e-12) {
-      return ((a22 * b1 - a12 * b2) * e1 + (a11 * b2 - a12 * b1) * e2) / det;
-    }
+    if (det > 1e-12 * a11 * a22 && tau.squaredNorm() > 1e-12) return {a22 * b1 - a12 * b2, a11 * b2 - a12 * b1, det};
   }
-  return e1;
+  return {1, 0, 0};
 }
 
+namespace {
+
 // Anchor point and frame (columns U, V, N) of anchor p on the mesh posed as v.
-void frame(const body::BodyMesh& mesh, std::span<const float> v, const std::vector<Vec3>& normals,
+void frame(const body::BodyMesh& mesh, std::span<const float> v, const std::vector<D3>& normals,
            const SurfaceAnchors& a, size_t p, Vec3* point, Eigen::Matrix3d* uvn) {
-  const uint32_t* t = &mesh.triangles[3 * size_t(a.triangle[p])];
+  const uint32_t f = a.triangle[p];
+  const uint32_t* t = &mesh.triangles[3 * size_t(f)];
   const float* b = &a.bary[3 * p];
-  *point = b[0] * at(v, t[0]) + b[1] * at(v, t[1]) + b[2] * at(v, t[2]);
-  Vec3 n = b[0] * normals[t[0]].normalized() + b[1] * normals[t[1]].normalized() +
-           b[2] * normals[t[2]].normalized();
-  if (!(n.squaredNorm() > 1e-24)) n = (at(v, t[1]) - at(v, t[0])).cross(at(v, t[2]) - at(v, t[0]));
-  n.normalize();
-  Vec3 u = tangent_u(mesh, v, t);
-  u -= u.dot(n) * n;
-  if (!(u.squaredNorm() > 1e-24)) u = n.unitOrthogonal();
-  u.normalize();
-  uvn->col(0) = u;
-  uvn->col(1) = n.cross(u);
-  uvn->col(2) = n;
+  const D3 x0 = at3(v, t[0]), x1 = at3(v, t[1]), x2 = at3(v, t[2]);
+  const D3 at_anchor = blend(b, x0, x1, x2);
+  D3 n = blend(b, normalized(normals[t[0]]), normalized(normals[t[1]]), normalized(normals[t[2]]));
+  const D3 e1 = sub(x1, x0), e2 = sub(x2, x0);
+  if (!(dot(n, n) > 1e-24)) n = cross(e1, e2);
+  n = normalized(n);
+  const std::array<double, 3> r = tangent_rule(mesh, f);
+  D3 u = e1;
+  if (r[2] != 0) {
+    for (int c = 0; c < 3; ++c) u[size_t(c)] = (r[0] * e1[size_t(c)] + r[1] * e2[size_t(c)]) / r[2];
+  }
+  const double along = dot(u, n);
+  for (int c = 0; c < 3; ++c) u[size_t(c)] = u[size_t(c)] - along * n[size_t(c)];
+  if (!(dot(u, u) > 1e-24)) u = unit_orthogonal(n);
+  u = normalized(u);
+  const D3 w = cross(n, u);
+  for (int c = 0; c < 3; ++c) {
+    (*point)[c] = at_anchor[size_t(c)];
+    (*uvn)(c, 0) = u[size_t(c)];
+    (*uvn)(c, 1) = w[size_t(c)];
+    (*uvn)(c, 2) = n[size_t(c)];
+  }
 }
 
 }  // namespace
@@ -113,7 +167,8 @@ std::vector<float> body_tangent_field(const body::Body& body, int smoothing) {
     if (dir[j].y() < -0.5) dir[j] = -dir[j];
   }
   // The blend, tangent to the normals.
-  const std::vector<Vec3> area_normals = vertex_normals(mesh, mesh.vertices);
+  std::vector<Vec3> area_normals;
+  for (const D3& a : vertex_normals(mesh, mesh.vertices)) area_normals.emplace_back(a[0], a[1], a[2]);
   std::vector<Vec3> n(nv), t(nv, Vec3::Zero());
   const size_t k = mesh.weights.size() / std::max<size_t>(nv, 1);
   for (size_t v = 0; v < nv; ++v) {
@@ -245,19 +300,31 @@ std::vector<float> per_anchor(const std::vector<AnchorFrame>& frames, F f) {
   return out;
 }
 
+// o = [U V N]ᵀ (x − a), each component a dot product in order.
 std::vector<float> offsets_in(const std::vector<AnchorFrame>& frames, std::span<const float> x) {
-  return per_anchor(frames, [&](size_t p, const AnchorFrame& f) { return Vec3(f.uvn.transpose() * (at(x, p) - f.point)); });
+  return per_anchor(frames, [&](size_t p, const AnchorFrame& f) {
+    const D3 y = sub(at3(x, p), D3{f.point[0], f.point[1], f.point[2]});
+    Vec3 o;
+    for (int c = 0; c < 3; ++c) o[c] = f.uvn(0, c) * y[0] + f.uvn(1, c) * y[1] + f.uvn(2, c) * y[2];
+    return o;
+  });
 }
 
+// a + U o₀ + V o₁ + N o₂.
 std::vector<float> applied_in(const std::vector<AnchorFrame>& frames, std::span<const float> offsets) {
-  return per_anchor(frames, [&](size_t p, const AnchorFrame& f) { return Vec3(f.point + f.uvn * at(offsets, p)); });
+  return per_anchor(frames, [&](size_t p, const AnchorFrame& f) {
+    const D3 o = at3(offsets, p);
+    Vec3 y;
+    for (int c = 0; c < 3; ++c) y[c] = f.point[c] + (f.uvn(c, 0) * o[0] + f.uvn(c, 1) * o[1] + f.uvn(c, 2) * o[2]);
+    return y;
+  });
 }
 
 }  // namespace
 
 std::vector<AnchorFrame> anchor_frames(const body::BodyMesh& mesh, std::span<const float> body_vertices,
                                        const SurfaceAnchors& anchors) {
-  const std::vector<Vec3> normals = vertex_normals(mesh, body_vertices);
+  const std::vector<D3> normals = vertex_normals(mesh, body_vertices);
   std::vector<AnchorFrame> out(anchors.triangle.size());
   for (size_t p = 0; p < out.size(); ++p) frame(mesh, body_vertices, normals, anchors, p, &out[p].point, &out[p].uvn);
   return out;
@@ -271,6 +338,21 @@ std::vector<float> uvn_offsets(const body::BodyMesh& mesh, std::span<const float
 std::vector<float> apply_uvn(const body::BodyMesh& mesh, std::span<const float> body_vertices,
                              const SurfaceAnchors& anchors, std::span<const float> offsets) {
   return applied_in(anchor_frames(mesh, body_vertices, anchors), offsets);
+}
+
+void set_uvn_rig(kernels::UvnKernel& kernel, const body::BodyMesh& mesh, const SurfaceAnchors& anchors,
+                 const std::vector<AnchorFrame>& rest) {
+  const size_t np = anchors.triangle.size();
+  std::vector<double> rules(3 * np), frames(12 * np);
+  for (size_t p = 0; p < np; ++p) {
+    const std::array<double, 3> r = tangent_rule(mesh, anchors.triangle[p]);
+    std::copy(r.begin(), r.end(), rules.begin() + std::ptrdiff_t(3 * p));
+    for (int c = 0; c < 3; ++c) {
+      frames[12 * p + size_t(c)] = rest[p].point[c];
+      for (int k = 0; k < 3; ++k) frames[12 * p + 3 * size_t(k + 1) + size_t(c)] = rest[p].uvn(c, k);
+    }
+  }
+  kernel.set_rig({mesh.triangles, uint32_t(mesh.num_vertices()), anchors.triangle, anchors.bary, rules, frames});
 }
 
 Method2Result run_method2(const body::BodyMesh& mesh, std::span<const float> posed_body,

@@ -20,6 +20,7 @@
 // Self-test (tests/test_method2.cpp): a GT made by applying each vertex's rest offset in the
 // skinned frame gives back d = 0 to round-off.
 #include <Eigen/Core>
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <span>
@@ -83,6 +84,13 @@ class BodyPoser {
   std::vector<uint32_t> only_;
 };
 
+// How U is made on a triangle of the mesh posed as v, before it is made orthogonal to N:
+// (α e1 + β e2) / det over the posed edges e1 = v1 − v0, e2 = v2 − v0, {α, β, det} (the
+// texture-coordinate rule: α = dv2, β = −dv1; the tangent field's: the combination of the
+// rest edges nearest the corners' mean rest tangent); det = 0: e1 itself. Constant per
+// triangle, so a device computes frames from it (kernels/uvn.h).
+std::array<double, 3> tangent_rule(const body::BodyMesh& mesh, uint32_t triangle);
+
 // An anchor's point and frame (columns U, V, N) on the body in one pose.
 struct AnchorFrame {
   Eigen::Vector3d point;
@@ -101,6 +109,12 @@ std::vector<float> uvn_offsets(const body::BodyMesh& mesh, std::span<const float
 // The points (#P×3) at offsets (#P×3) from their anchors on the body posed as body_vertices.
 std::vector<float> apply_uvn(const body::BodyMesh& mesh, std::span<const float> body_vertices,
                              const SurfaceAnchors& anchors, std::span<const float> offsets);
+
+// Sets the device kernel's rig (kernels/uvn.h) for anchors on mesh, posed later as the
+// mesh's vertices are: its triangles, each anchor's tangent_rule and its rest frame (rest:
+// anchor_frames(mesh, mesh.vertices, anchors)).
+void set_uvn_rig(kernels::UvnKernel& kernel, const body::BodyMesh& mesh, const SurfaceAnchors& anchors,
+                 const std::vector<AnchorFrame>& rest);
 
 struct Method2Result {
   std::vector<float> offsets;  // #P×3 o(θ): what the body-surface baseline network learns

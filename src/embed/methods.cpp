@@ -33,6 +33,20 @@ MethodsRunner::MethodsRunner(const build::Kdsm& kdsm, std::span<const float> res
       hybrid_(hybrid), backend_(kernels.backend == kernels::Backend::kVulkan ? "vulkan" : "cpu") {
   lbs_.set_rig({kdsm.tets.vertices, kdsm.joints, kdsm.weights, kdsm.influences,
                 uint32_t(kdsm.body.skeleton.size())});
+  if (kernels.make_uvn) {  // Method 2's frames on the device, from the region skinned there
+    uvn_ = kernels.make_uvn();
+    set_uvn_rig(*uvn_, region_.mesh, region_.anchors, rest_frames_);
+    const body::BodyMesh& bm = kdsm.body.mesh;
+    for (uint32_t v : region_.vertices) {
+      for (uint32_t k = 0; k < body::kBodyInfluences; ++k) {
+        region_joints_.push_back(bm.joints[body::kBodyInfluences * size_t(v) + k]);
+        region_weights_.push_back(bm.weights[body::kBodyInfluences * size_t(v) + k]);
+      }
+    }
+    region_lbs_ = kernels.make_lbs();
+    region_lbs_->set_rig({region_.mesh.vertices, region_joints_, region_weights_, body::kBodyInfluences,
+                          uint32_t(kdsm.body.skeleton.size())});
+  }
   bvh_nodes_ = setup.bvh.num_nodes();
   kernel_.set_mesh(kdsm.tets.tets, uint32_t(kdsm.tets.num_vertices()), setup.bvh);
   laplacian_ = morph_laplacian(hybrid, rest_cloth, triangles);
@@ -191,7 +205,7 @@ void MethodsRunner::fetch(std::span<const std::pair<Skinned*, std::span<const ui
 
 uint64_t MethodsRunner::device_bytes_per_pose() const {
   const uint64_t v = kdsm_.tets.num_vertices(), b = region_.vertices.size(), p = rest_cloth_.size() / 3;
-  const uint64_t skinned = 12 * v + 12 * b;
+  const uint64_t skinned = 12 * v + 12 * b + (uvn_ ? 12 * b + 3 * 12 * p : 0);  // + the frames' body, points, o, u^m
   // The query's arrays (point_in_tet_vk.cpp): room for 4 candidates a point in the
   // candidate and parent arrays, and 8 kept by the count pass.
   const uint64_t query = 12 * v + 24 * uint64_t(bvh_nodes_) + 12 * p + 3 * 4 * (p + 1) + 4 * p * (4 + 16 + 4 + 16) +
@@ -273,7 +287,20 @@ void MethodsRunner::prepare_batch(std::span<const body::Pose* const> poses,
   }
   const auto t1 = Clock::now();
   const double skin_host = ms(t0, t1) - (kernel_ms() - kernel_ms0);
-  std::vector<std::vector<float>> bodies = body_.batch(poses);  // Method 2's frames' body, one run
+  // Method 2's body, skinned in one run: kept on the device where its frames run there
+  // (one more run, u^m and o back), else read back for the host's frames.
+  const size_t np = rest_cloth_.size() / 3;
+  const bool frames_here = uvn_ && region_lbs_->keeps(b);
+  std::vector<std::vector<float>> bodies;
+  std::vector<float> um2, offsets2;
+  if (frames_here) {
+    region_lbs_->run_kept(transforms);
+    um2.resize(b * 3 * np);
+    if (uvn_offsets_) offsets2.resize(b * 3 * np);
+    uvn_->run({{}, region_lbs_->device_output()}, gts, offsets2, um2);
+  } else {
+    bodies = body_.batch(poses);
+  }
   const auto t2 = Clock::now();
   // Per pose: Method 1's choice and Method 2's frames on the host, the poses in parallel on
   // host_threads_ threads (the device has nothing to do meanwhile). Each pose's results
@@ -294,7 +321,17 @@ void MethodsRunner::prepare_batch(std::span<const body::Pose* const> poses,
       p.m.method1 = method1_from(std::move(found[k]), kdsm_.tets.tets, kdsm_.tets.vertices, p.skinned.vertices,
                                  gts[k], rest_cloth_, seed_, pose_indices[k]);
       const auto c1 = Clock::now();
-      p.m.method2 = run_method2(region_.mesh, bodies[k], region_.anchors, gts[k], rest_cloth_, &rest_frames_);
+      if (frames_here) {
+        Method2Result& r = p.m.method2;
+        r.um.assign(um2.begin() + std::ptrdiff_t(3 * np * k), um2.begin() + std::ptrdiff_t(3 * np * (k + 1)));
+        if (uvn_offsets_) {
+          r.offsets.assign(offsets2.begin() + std::ptrdiff_t(3 * np * k), offsets2.begin() + std::ptrdiff_t(3 * np * (k + 1)));
+        }
+        r.d.resize(r.um.size());
+        for (size_t i = 0; i < r.um.size(); ++i) r.d[i] = r.um[i] - rest_cloth_[i];
+      } else {
+        p.m.method2 = run_method2(region_.mesh, bodies[k], region_.anchors, gts[k], rest_cloth_, &rest_frames_);
+      }
       choice_ms[k] = ms(c0, c1);
       frames_ms[k] = ms(c1, Clock::now());
     } catch (...) {
@@ -306,7 +343,7 @@ void MethodsRunner::prepare_batch(std::span<const body::Pose* const> poses,
   for (size_t k = 0; k < b; ++k) {
     Prepared& p = *order[k];
     method1_choice_.add_run(choice_ms[k] + skin_host / double(b), 0.0);
-    method2_frames_.add_run(frames_ms[k], 0.0);
+    if (!frames_here) method2_frames_.add_run(frames_ms[k], 0.0);
     p.m.ms_method1 = choice_ms[k] + ms(t0, t1) / double(b);
     p.m.ms_method2 = frames_ms[k] + ms(t1, t2) / double(b);
   }
@@ -463,12 +500,15 @@ PoseMethods MethodsRunner::run(const body::Pose& pose, std::span<const float> gt
 }
 
 std::vector<kernels::StageTally> MethodsRunner::stages() const {
+  kernels::KernelTally body_tally = body_.kernel().tally();
+  if (region_lbs_) body_tally += region_lbs_->tally();
   return {{"KDSM skinning (LBS)", backend_, lbs_.tally()},
           {"KDSM corners read for the host stages (LBS gather)", backend_, lbs_.read_tally()},
           {"Method 1 point-in-tet (refit, query, pruning)", backend_, method1_query_},
           {"Method 1 choice", "cpu", method1_choice_},
-          {"body skinning (LBS)", backend_, body_.kernel().tally()},
+          {"body skinning (LBS)", backend_, body_tally},
           {"Method 2 frames", "cpu", method2_frames_},
+          {"Method 2 frames on the device (offsets, u^m)", backend_, uvn_ ? uvn_->tally() : kernels::KernelTally{}},
           {"Hybrid morph (Jacobi)", backend_, jacobi_.tally()},
           {"Hybrid validation", "cpu", hybrid_validation_},
           {"Hybrid guard embedding (point-in-tet)", backend_, hybrid_guard_},

@@ -140,6 +140,10 @@ class MethodsRunner {
   // parallel. A failure leaves no pose prepared.
   void prepare(std::span<const body::Pose* const> poses, std::span<const std::span<const float>> gts,
                std::span<const uint64_t> pose_indices);
+  // Whether prepare() gives Method 2's offsets o (PoseMethods::method2.offsets, the
+  // baseline's target) as well as u^m and d; default true. On a device that makes the frames
+  // (Kernels::make_uvn), false leaves them empty and saves their read-back.
+  void set_method2_offsets(bool wanted) { uvn_offsets_ = wanted; }
   // The threads prepare()'s host stages use (default 1; at least 1).
   void set_host_threads(int threads) { host_threads_ = std::max(1, threads); }
   // The device memory one pose of a prepare() batch takes (bytes, an upper estimate): the
@@ -150,7 +154,8 @@ class MethodsRunner {
   // Where each stage of run() ran and what it cost, over the runs so far (kernel_tally.h):
   // the KDSM's and the body's skinning (LBS), Method 1's point-in-tet query (refit, query,
   // pruning: one kernel run) and the Hybrid's morph (Jacobi) on the kernels' backend; Method
-  // 1's choice, Method 2's frames and the Hybrid's validation on the CPU (no Vulkan twin);
+  // 2's frames on the device where the backend makes them (Kernels::make_uvn), else on the
+  // CPU; Method 1's choice and the Hybrid's validation on the CPU (no Vulkan twin);
   // Table 1's rest embeddings (point-in-tet), the rest cloth's skinning with the body's
   // weights (LBS) and its errors. A host stage's time leaves out the kernel runs inside it.
   std::vector<kernels::StageTally> stages() const;
@@ -201,6 +206,13 @@ class MethodsRunner {
   AnchorRegion region_;  // Method 2's anchors and the part of the body their frames read
   std::vector<AnchorFrame> rest_frames_;
   BodyPoser body_;       // skins region_'s vertices
+  // Method 2's frames on the device (Kernels::make_uvn; else null): the region's own LBS rig,
+  // its batch kept on the device for them.
+  std::unique_ptr<kernels::UvnKernel> uvn_;
+  std::unique_ptr<kernels::LbsKernel> region_lbs_;
+  std::vector<uint32_t> region_joints_;
+  std::vector<float> region_weights_;
+  bool uvn_offsets_ = true;
   uint64_t seed_;
   HybridConfig hybrid_;
   kernels::PoissonJacobiSystem laplacian_;  // the morph's, built once
