@@ -149,6 +149,11 @@ class PointInTetKernel {
                  const PointInTetParams& params, const PointInTetWant& want,
                  std::span<PointInTetResult> results);
 
+  // Pose b's points of the last run or run_batch where they lie on this backend's device,
+  // for another kernel to copy there instead of taking them from the host again (Method
+  // 2's frames read the ground truth the query sent up); valid until the next run. Null on
+  // the CPU, and for a pose with no points.
+  virtual const DeviceArray* device_points(size_t b) const { return nullptr; }
   virtual std::string_view backend_name() const = 0;
   double last_device_ms() const { return last_device_ms_; }
   const KernelTally& tally() const { return tally_; }  // kernel_tally.h: its runs so far

@@ -189,6 +189,10 @@ class VkPointInTetKernel final : public PointInTetKernel {
     run_slots(vertices, points, params, want, results);
   }
 
+  const DeviceArray* device_points(size_t b) const override {
+    return b < points_on_device_.size() && points_on_device_[b].bytes() ? &points_on_device_[b] : nullptr;
+  }
+
  private:
   // Every pose of the batch in slot b, all recorded in one command buffer phase by phase
   // (each phase's dispatches for every slot, then one barrier), one submit; a second for
@@ -198,6 +202,7 @@ class VkPointInTetKernel final : public PointInTetKernel {
     const vk::StreamTally tallied(stream_, tally_);
     stats_ = {};
     last_device_ms_ = 0.0;
+    points_on_device_.assign(points.size(), vk::DeviceRange{});
     const uint64_t pose_bytes = uint64_t(num_vertices_) * 12;
     const bool shared = vertices.floats() * 4 == pose_bytes;
     const vk::DeviceRange* resident = on_this_device(vertices.device);
@@ -296,6 +301,7 @@ class VkPointInTetKernel final : public PointInTetKernel {
         refits.push_back({s.vertex_range, s.box_range});
       }
       stream_.upload(s.points, 0, points[b].data(), points[b].size_bytes());
+      points_on_device_[b] = vk::DeviceRange(context_, s.points.handle(), 0, points[b].size_bytes());
     }
     std::vector<uint32_t> inverted(active.size(), 0);
     if (count_here) {  // counted in each pose's refit: every pose has its own
@@ -617,6 +623,7 @@ class VkPointInTetKernel final : public PointInTetKernel {
   // Mesh: set once.
   vk::StorageArray tets_, leaf_tets_, nodes_;
   std::vector<std::unique_ptr<Slot>> slots_;  // per pose of the largest batch so far
+  std::vector<vk::DeviceRange> points_on_device_;  // the last run's points, per pose (empty: none)
   // The last shared host vertices, their device copy and their boxes by margin (run_slots).
   struct KeptBoxes {
     float margin;

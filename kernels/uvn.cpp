@@ -33,16 +33,20 @@ void UvnKernel::set_rig(const UvnRig& rig) {
 }
 
 void UvnKernel::run(const BatchVertices& body, std::span<const std::span<const float>> points,
-                    std::span<float> offsets, std::span<float> um) {
+                    std::span<float> offsets, std::span<float> um, std::span<const DeviceArray* const> device_points) {
   const size_t b = points.size(), np = num_anchors_;
   if (body.floats() != b * size_t(num_vertices_) * 3) bad("the posed body is not B×V×3");
   for (const std::span<const float>& p : points) {
     if (p.size() != 3 * np) bad("a pose's points are not #P×3");
   }
   if (um.size() != 3 * np * b || (!offsets.empty() && offsets.size() != um.size())) bad("the outputs are not B×P×3");
+  if (!device_points.empty() && device_points.size() != b) bad("the points on the device are not one per pose");
+  for (const DeviceArray* d : device_points) {
+    if (d && d->bytes() != 12 * np) bad("a pose's points on the device are not #P×3");
+  }
   const auto start = std::chrono::steady_clock::now();
   last_device_ms_ = 0;
-  if (b > 0 && np > 0) do_run(body, points, offsets, um);
+  if (b > 0 && np > 0) do_run(body, points, offsets, um, device_points);
   tally_.add_run(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count(),
                  last_device_ms_);
 }

@@ -40,10 +40,12 @@ class UvnKernel {
   // Checks shapes and indices (kdsm::Error, stage "embed", kInput) and keeps the rig.
   void set_rig(const UvnRig& rig);
   // body: the B poses' posed vertices (B×V×3), on this kernel's device (an LbsKernel's
-  // run_kept output) or on the host; points: each pose's #P×3 ground truth; offsets: B×P×3
-  // or empty (not read back); um: B×P×3.
+  // run_kept output) or on the host; points: each pose's #P×3 ground truth, and
+  // device_points (empty, or one per pose, null where none): the same points where another
+  // kernel left them on the device (PointInTetKernel::device_points), copied there rather
+  // than sent up again; offsets: B×P×3 or empty (not read back); um: B×P×3.
   void run(const BatchVertices& body, std::span<const std::span<const float>> points, std::span<float> offsets,
-           std::span<float> um);
+           std::span<float> um, std::span<const DeviceArray* const> device_points = {});
   virtual std::string_view backend_name() const = 0;
   const KernelTally& tally() const { return tally_; }
   uint32_t num_anchors() const { return num_anchors_; }
@@ -52,7 +54,7 @@ class UvnKernel {
  protected:
   virtual void do_set_rig(const UvnRig& rig) = 0;
   virtual void do_run(const BatchVertices& body, std::span<const std::span<const float>> points,
-                      std::span<float> offsets, std::span<float> um) = 0;
+                      std::span<float> offsets, std::span<float> um, std::span<const DeviceArray* const> device_points) = 0;
   KernelTally tally_;
   double last_device_ms_ = 0;
 

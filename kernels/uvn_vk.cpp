@@ -67,7 +67,7 @@ class VkUvnKernel final : public UvnKernel {
   }
 
   void do_run(const BatchVertices& body, std::span<const std::span<const float>> points, std::span<float> offsets,
-              std::span<float> um) override {
+              std::span<float> um, std::span<const DeviceArray* const> device_points) override {
     const vk::StreamTally tallied(stream_, tally_);
     const uint64_t b = points.size(), pose_points = uint64_t(num_anchors_) * 12;
     const uint64_t body_bytes = b * num_vertices_ * 12, out_bytes = b * pose_points;
@@ -76,8 +76,7 @@ class VkUvnKernel final : public UvnKernel {
       throw Error("embed", ErrorKind::kUnsupported,
                   "Method 2's frames: a batch of " + std::to_string(b) + " poses exceeds the device's storage binding limit");
     }
-    const auto* resident = dynamic_cast<const vk::DeviceRange*>(body.device);
-    if (resident && resident->context() != &context_) resident = nullptr;
+    const vk::DeviceRange* resident = on_this_device(body.device);
     if (!resident && body.host.empty()) {
       throw Error("embed", ErrorKind::kInternal, "Method 2's frames: the posed body is on another device and not on the host");
     }
@@ -94,7 +93,14 @@ class VkUvnKernel final : public UvnKernel {
       stream_.upload(body_, 0, body.host.data(), body_bytes);
       body_range.buffer = body_.handle();
     }
-    for (uint64_t k = 0; k < b; ++k) stream_.upload(points_, k * pose_points, points[k].data(), pose_points);
+    for (uint64_t k = 0; k < b; ++k) {
+      const vk::DeviceRange* there = device_points.empty() ? nullptr : on_this_device(device_points[k]);
+      if (there) {
+        stream_.copy(*there, 0, points_, k * pose_points, pose_points);
+      } else {
+        stream_.upload(points_, k * pose_points, points[k].data(), pose_points);
+      }
+    }
     const std::array<vk::BufferRange, 11> bindings = {
         body_range,
         vk::BufferRange{triangles_.handle(), 0, std::max<uint64_t>(4, bytes_[0])},
@@ -118,6 +124,11 @@ class VkUvnKernel final : public UvnKernel {
   }
 
  private:
+  // `device` as this kernel's kind of device array on its device, else null.
+  const vk::DeviceRange* on_this_device(const DeviceArray* device) const {
+    const auto* range = dynamic_cast<const vk::DeviceRange*>(device);
+    return range && range->context() == &context_ ? range : nullptr;
+  }
   vk::Context& context_;
   uint32_t workgroup_size_;
   vk::ComputePipeline pipeline_;

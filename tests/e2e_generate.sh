@@ -190,7 +190,7 @@ card = ("KDSM skinning (LBS)", "body skinning (LBS)", "Method 1 point-in-tet (re
 for s in card:
     r = vk[s]
     assert r["backend"] == "vulkan" and r["submits"] > 0 and r["device_ms"] > 0, r
-    assert r["bytes_up_per_pose"] > 0, r
+    assert (r["bytes_up_per_pose"] > 0) == (s != frames), r
     # The skinned KDSM and body stay on the device: nothing of their runs comes back.
     assert (r["bytes_down_per_pose"] == 0) == (s in ("KDSM skinning (LBS)", "body skinning (LBS)")), r
 for s in card:
@@ -219,11 +219,12 @@ assert 0 < corners["bytes_down_per_pose"] < 2 * m1["bytes_up_per_pose"], (corner
 assert cpu["KDSM corners read for the host stages (LBS gather)"]["runs"] == 0
 body = vk["body skinning (LBS)"]  # the body for the Method 2 frames: one run a chunk too
 assert body["runs"] == chunks and body["submits_per_chunk"] == 1, body
-# Method 2 frames on the device from the body where its LBS left it, one run and submit a
-# chunk: the ground truth up, u^m down (these runs write no offsets); on the CPU, none.
+# Method 2 frames on the device from the body where its LBS left it and the ground truth
+# where the query sent it, one run and submit a chunk: nothing up, u^m down (these runs
+# write no offsets: the size of the ground truth); on the CPU, none.
 m2 = vk[frames]
 assert m2["runs"] == chunks and m2["submits_per_chunk"] == 1, m2
-assert m2["bytes_down_per_pose"] == m2["bytes_up_per_pose"] <= m1["bytes_up_per_pose"] < m2["bytes_up_per_pose"] + 64, (m2, m1)
+assert m2["bytes_up_per_pose"] == 0 and 0 < m2["bytes_down_per_pose"] <= m1["bytes_up_per_pose"] < m2["bytes_down_per_pose"] + 64, (m2, m1)
 assert vk["Method 2 frames"]["runs"] == 0 and cpu[frames]["runs"] == 0 and cpu["Method 2 frames"]["runs"] == n
 # The morph: on the CPU one Jacobi run a pose and round; on the device one a device batch
 # and round, every pose still going in it: fewer runs, and fewer submits a chunk than the

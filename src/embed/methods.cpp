@@ -297,7 +297,9 @@ void MethodsRunner::prepare_batch(std::span<const body::Pose* const> poses,
     region_lbs_->run_kept(transforms);
     um2.resize(b * 3 * np);
     if (uvn_offsets_) offsets2.resize(b * 3 * np);
-    uvn_->run({{}, region_lbs_->device_output()}, gts, offsets2, um2);
+    std::vector<const kernels::DeviceArray*> sent;  // the ground truth the query sent up
+    for (size_t k = 0; k < b; ++k) sent.push_back(kernel_.device_points(k));
+    uvn_->run({{}, region_lbs_->device_output()}, gts, offsets2, um2, sent);
   } else {
     bodies = body_.batch(poses);
   }

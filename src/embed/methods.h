@@ -131,7 +131,9 @@ class MethodsRunner {
   // gts[b]): the KDSM's skinning of every pose in one LBS run, Method 1's point-in-tet query
   // of every pose's ground truth in one batched run that reads the skinned KDSM where the
   // LBS left it on the device (kernels/device_array.h), the body's skinning of every pose in
-  // one more LBS run, Method 1's choice and Method 2 per pose, and the hybrid of every pose
+  // one more LBS run, Method 2's frames of every pose in one run on a device that makes them
+  // (Kernels::make_uvn: the body and the ground truth read where the LBS and the query left
+  // them), Method 1's choice (and Method 2 elsewhere) per pose, and the hybrid of every pose
   // with each round's morphs in one batched Jacobi solve (run_hybrid_batch). A later run()
   // of the same pose index and gt takes its three methods from here and adds Table 1's
   // terms. Drops what an earlier prepare()
