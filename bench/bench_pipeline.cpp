@@ -171,13 +171,14 @@ void bm_method1_step(benchmark::State& state, const std::string& which) {
   omp_set_num_threads(1);  // per thread, as the peer runs
   std::vector<double> seconds;
   size_t defined = 0;
+  // The pose's buffers are made once, as a pipeline's worker keeps them from pose to pose.
+  std::vector<float> transforms, deformed(k.tets.vertices.size());
   for (auto _ : state) {
     for (int repeat = 0; repeat < 3; ++repeat) {
       for (size_t i = 0; i < c.poses.size(); ++i) {
         const auto t0 = std::chrono::steady_clock::now();
-        std::vector<float> transforms;
+        transforms.clear();
         body::append_skinning_transforms(k.body.skeleton, c.poses[i], transforms);
-        std::vector<float> deformed(k.tets.vertices.size());
         cpu.lbs->run(transforms, {}, deformed);
         const embed::Method1Result r = embed::run_method1(*cpu.point_in_tet, k.tets.tets, k.tets.vertices, deformed,
                                                           c.points[i], w.shirt.vertices, 1, i);

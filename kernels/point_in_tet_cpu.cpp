@@ -224,9 +224,13 @@ struct Tets16 {
 };
 
 F16 broadcast16(float v) {
+#if defined(__AVX512F__)
+  return reinterpret_cast<F16>(_mm512_set1_ps(v));  // GCC makes the loop 16 masked broadcasts
+#else
   F16 r;
   for (int i = 0; i < 16; ++i) r[i] = v;
   return r;
+#endif
 }
 
 uint32_t bary16(const float* q, const Tets16& t, F16 lowest, float* bary) {
@@ -338,6 +342,8 @@ TetCandidates sweep_candidates(const TetBvh& bvh, const std::vector<uint32_t>& l
   {
     std::vector<Hit>& out = found[size_t(omp_get_thread_num())];
     std::vector<std::pair<uint32_t, uint32_t>> spans;
+    std::vector<uint32_t> inside;  // a leaf's points, by their place in the grid
+    inside.reserve(g.binned.size() + 4);
     std::vector<float> local(3 * blocks.most_vertices + 4);
     const F16 lowest16 = broadcast16(-params.epsilon);
     // Near-cloth blocks are runs in leaf order: dynamic chunks share them out.
@@ -357,7 +363,13 @@ TetCandidates sweep_candidates(const TetBvh& bvh, const std::vector<uint32_t>& l
         // next vertex's x; padded by one float), the box its lane-wise min and max, and a 4×4
         // transpose per corner turns four lanes' corners into x, y and z vectors. _mm_min_ps(v,
         // lo) is v < lo ? v : lo, std::min(lo, v), so the box has the refit's bits.
-        __m128 lo = _mm_set1_ps(INFINITY), hi = _mm_set1_ps(-INFINITY);
+        // A running min and max per corner: four chains of 16 loads, not one of 64. Min and
+        // max are exact, so the order changes at most the sign of a zero.
+        __m128 lo4[4], hi4[4];
+        for (int corner = 0; corner < 4; ++corner) {
+          lo4[corner] = _mm_set1_ps(INFINITY);
+          hi4[corner] = _mm_set1_ps(-INFINITY);
+        }
         __m128 lanes4[kSweepMaxLeaf / 4][4][4];  // [group of 4][corner][lane]
         for (uint32_t k = 0; k < kSweepMaxLeaf / 4; ++k) {
           for (uint32_t lane = 0; lane < 4; ++lane) {
@@ -365,12 +377,14 @@ TetCandidates sweep_candidates(const TetBvh& bvh, const std::vector<uint32_t>& l
             const uint16_t* t = &blocks.corners[4 * size_t(first + std::min(4 * k + lane, count - 1))];
             for (int corner = 0; corner < 4; ++corner) {
               const __m128 v = _mm_loadu_ps(&local[3 * size_t(t[corner])]);
-              lo = _mm_min_ps(v, lo);
-              hi = _mm_max_ps(v, hi);
+              lo4[corner] = _mm_min_ps(v, lo4[corner]);
+              hi4[corner] = _mm_max_ps(v, hi4[corner]);
               lanes4[k][corner][lane] = v;
             }
           }
         }
+        const __m128 lo = _mm_min_ps(_mm_min_ps(lo4[0], lo4[1]), _mm_min_ps(lo4[2], lo4[3]));
+        const __m128 hi = _mm_max_ps(_mm_max_ps(hi4[0], hi4[1]), _mm_max_ps(hi4[2], hi4[3]));
         alignas(16) float b[8];
         _mm_store_ps(b, lo);
         _mm_store_ps(b + 4, hi);
@@ -397,8 +411,11 @@ TetCandidates sweep_candidates(const TetBvh& bvh, const std::vector<uint32_t>& l
         const uint32_t lanes = (1u << count) - 1;
         const __m128 x0 = _mm_set1_ps(b[0]), y0 = _mm_set1_ps(b[1]), z0 = _mm_set1_ps(b[2]);
         const __m128 x1 = _mm_set1_ps(b[3]), y1 = _mm_set1_ps(b[4]), z1 = _mm_set1_ps(b[5]);
+        // The points in the leaf's box, four at a time and without a branch a point, then
+        // their barycentric tests back to back: most find nothing, and a branch a point
+        // between the tests would keep them from overlapping.
+        inside.clear();
         for (const auto& [k0, k1] : spans) {
-          // Four points at a time against the leaf's box.
           for (uint32_t k4 = k0; k4 < k1; k4 += 4) {
             const __m128 px = _mm_loadu_ps(&g.x[k4]), py = _mm_loadu_ps(&g.y[k4]),
                          pz = _mm_loadu_ps(&g.z[k4]);
@@ -406,19 +423,26 @@ TetCandidates sweep_candidates(const TetBvh& bvh, const std::vector<uint32_t>& l
             in = _mm_and_ps(in, _mm_and_ps(_mm_cmpge_ps(py, y0), _mm_cmple_ps(py, y1)));
             in = _mm_and_ps(in, _mm_and_ps(_mm_cmpge_ps(pz, z0), _mm_cmple_ps(pz, z1)));
             const uint32_t live = k1 - k4 >= 4 ? 0xfu : (1u << (k1 - k4)) - 1;
-            for (uint32_t pm = uint32_t(_mm_movemask_ps(in)) & live; pm != 0; pm &= pm - 1) {
-              const uint32_t k = k4 + uint32_t(__builtin_ctz(pm));
-              const float q[3] = {g.x[k], g.y[k], g.z[k]};
-              alignas(64) float l[64];
-              for (uint32_t m = bary16(q, group, lowest16, l) & lanes; m != 0; m &= m - 1) {
-                const uint32_t lane = uint32_t(__builtin_ctz(m));
-                Hit hit;
-                hit.point = g.binned[k];
-                hit.tet = bvh.leaf_tets[first + lane];
-                for (int c = 0; c < 4; ++c) hit.bary[c] = l[16 * c + int(lane)];
-                out.push_back(hit);
-              }
+            const uint32_t pm = uint32_t(_mm_movemask_ps(in)) & live;
+            size_t at = inside.size();
+            inside.resize(at + 4);
+            for (uint32_t i = 0; i < 4; ++i) {
+              inside[at] = k4 + i;
+              at += (pm >> i) & 1u;
             }
+            inside.resize(at);
+          }
+        }
+        for (const uint32_t k : inside) {
+          const float q[3] = {g.x[k], g.y[k], g.z[k]};
+          alignas(64) float l[64];
+          for (uint32_t m = bary16(q, group, lowest16, l) & lanes; m != 0; m &= m - 1) {
+            const uint32_t lane = uint32_t(__builtin_ctz(m));
+            Hit hit;
+            hit.point = g.binned[k];
+            hit.tet = bvh.leaf_tets[first + lane];
+            for (int c = 0; c < 4; ++c) hit.bary[c] = l[16 * c + int(lane)];
+            out.push_back(hit);
           }
         }
       }

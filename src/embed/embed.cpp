@@ -176,6 +176,10 @@ Method1Result method1_from(kernels::PointInTetResult&& found, std::span<const ui
   r.parent.assign(np, std::numeric_limits<uint32_t>::max());
   r.parent_bary.assign(4 * np, NAN);
   r.stats.inverted_tets = found.inverted_tets;
+  // First the counts and each point's chosen parent, in point order (the lists are read
+  // in order); then the arithmetic, whose tets and corners lie anywhere in the mesh: each
+  // point prefetches the tet of a point kAhead later and the corners of one kAhead / 2
+  // later, whose tet it prefetched before. The same operations in the same order.
   for (size_t p = 0; p < np; ++p) {
     const size_t nc = cand.count(p), npar = r.parents.count(p);
     ++r.stats.candidates[std::min<size_t>(nc, 2)];
@@ -183,9 +187,23 @@ Method1Result method1_from(kernels::PointInTetResult&& found, std::span<const ui
     r.stats.largest_list = std::max(r.stats.largest_list, nc);
     if (npar == 0) continue;
     const uint64_t pick = mix(mix(mix(seed) ^ pose) ^ p) % npar;
-    const uint32_t e = r.parents.offsets[p] + uint32_t(pick);
-    const uint32_t t = r.parents.tets[e];
-    r.parent[p] = t;
+    r.parent[p] = r.parents.tets[r.parents.offsets[p] + uint32_t(pick)];
+  }
+  constexpr size_t kAhead = 16;
+  const uint32_t none = std::numeric_limits<uint32_t>::max();
+  for (size_t p = 0; p < np; ++p) {
+    if (p + kAhead < np && r.parent[p + kAhead] != none) {
+      __builtin_prefetch(&tets[4 * size_t(r.parent[p + kAhead])]);
+    }
+    if (p + kAhead / 2 < np && r.parent[p + kAhead / 2] != none) {
+      const uint32_t* c = &tets[4 * size_t(r.parent[p + kAhead / 2])];
+      for (int k = 0; k < 4; ++k) {
+        __builtin_prefetch(&deformed_vertices[3 * size_t(c[k])]);
+        __builtin_prefetch(&rest_vertices[3 * size_t(c[k])]);
+      }
+    }
+    const uint32_t t = r.parent[p];
+    if (t == none) continue;
     // The chosen parent's barycentrics again in double (the query's float ones found it):
     // u^m is then exact to float rounding, as the paper's round trip asks.
     double l[4];
