@@ -205,7 +205,7 @@ class VkPointInTetKernel final : public PointInTetKernel {
     points_on_device_.assign(points.size(), vk::DeviceRange{});
     const uint64_t pose_bytes = uint64_t(num_vertices_) * 12;
     const bool shared = vertices.floats() * 4 == pose_bytes;
-    const vk::DeviceRange* resident = on_this_device(vertices.device);
+    const vk::DeviceRange* resident = vk::on_device(vertices.device, context_);
     if (!resident && vertices.host.empty()) {
       throw Error("embed", ErrorKind::kInternal, "point-in-tet batch: vertices on another device and none on the host");
     }
@@ -424,11 +424,6 @@ class VkPointInTetKernel final : public PointInTetKernel {
     }
   }
 
-  // `device` as this kernel's kind of device array on its device, else null (uploaded).
-  const vk::DeviceRange* on_this_device(const DeviceArray* device) const {
-    const auto* range = dynamic_cast<const vk::DeviceRange*>(device);
-    return range && range->context() == &context_ ? range : nullptr;
-  }
 
   Slot& slot(size_t b) {
     while (slots_.size() <= b) slots_.push_back(std::make_unique<Slot>(context_));

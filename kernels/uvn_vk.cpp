@@ -76,7 +76,7 @@ class VkUvnKernel final : public UvnKernel {
       throw Error("embed", ErrorKind::kUnsupported,
                   "Method 2's frames: a batch of " + std::to_string(b) + " poses exceeds the device's storage binding limit");
     }
-    const vk::DeviceRange* resident = on_this_device(body.device);
+    const vk::DeviceRange* resident = vk::on_device(body.device, context_);
     if (!resident && body.host.empty()) {
       throw Error("embed", ErrorKind::kInternal, "Method 2's frames: the posed body is on another device and not on the host");
     }
@@ -94,7 +94,7 @@ class VkUvnKernel final : public UvnKernel {
       body_range.buffer = body_.handle();
     }
     for (uint64_t k = 0; k < b; ++k) {
-      const vk::DeviceRange* there = device_points.empty() ? nullptr : on_this_device(device_points[k]);
+      const vk::DeviceRange* there = device_points.empty() ? nullptr : vk::on_device(device_points[k], context_);
       if (there) {
         stream_.copy(*there, 0, points_, k * pose_points, pose_points);
       } else {
@@ -124,11 +124,6 @@ class VkUvnKernel final : public UvnKernel {
   }
 
  private:
-  // `device` as this kernel's kind of device array on its device, else null.
-  const vk::DeviceRange* on_this_device(const DeviceArray* device) const {
-    const auto* range = dynamic_cast<const vk::DeviceRange*>(device);
-    return range && range->context() == &context_ ? range : nullptr;
-  }
   vk::Context& context_;
   uint32_t workgroup_size_;
   vk::ComputePipeline pipeline_;

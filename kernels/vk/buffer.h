@@ -79,4 +79,10 @@ class DeviceRange final : public kernels::DeviceArray {
   VkDeviceSize offset_ = 0, size_ = 0;
 };
 
+// `device` as a range on `context`'s device, else null: a kernel then uploads the host copy.
+inline const DeviceRange* on_device(const kernels::DeviceArray* device, const Context& context) {
+  const auto* range = dynamic_cast<const DeviceRange*>(device);
+  return range && range->context() == &context ? range : nullptr;
+}
+
 }  // namespace kdsm::vk
