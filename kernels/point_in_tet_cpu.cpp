@@ -722,12 +722,16 @@ size_t count_inverted_tets(std::span<const uint32_t> tets, std::span<const float
   // eight lanes, then the same double operations as below, eight lanes wide.
   for (; t + 8 <= nt; t += 8) {
     const uint32_t* q = &tets[4 * t];
-    const __m512i ids = _mm512_max_epu32(_mm512_loadu_si512(q), _mm512_loadu_si512(q + 16));
-    if (size_t(_mm512_reduce_max_epu32(ids)) + 1 >= nv) {
+    // A group that uses the last vertex goes one tet at a time. (Compares, not
+    // _mm512_max_epu32 and its reduction, whose GCC 12 headers warn of an undefined input.)
+    const __m512i last = _mm512_set1_epi32(int(uint32_t(nv - 1)));
+    const __mmask16 high = _mm512_cmpge_epu32_mask(_mm512_loadu_si512(q), last) |
+                           _mm512_cmpge_epu32_mask(_mm512_loadu_si512(q + 16), last);
+    if (nv == 0 || high != 0) {
       for (size_t i = t; i < t + 8; ++i) n += inverted(i);
       continue;
     }
-    __m512d c[4][3];  // [corner][axis], lane i: tet t + i
+    __m512d c[4][3];  // [corner][axis], lane i: tet t + i (maskz: the plain forms' GCC 12 headers warn too)
     for (int corner = 0; corner < 4; ++corner) {
       __m128 row[8];
       for (int lane = 0; lane < 8; ++lane) row[lane] = _mm_loadu_ps(&v[3 * size_t(q[4 * lane + corner])]);
@@ -735,9 +739,9 @@ size_t count_inverted_tets(std::span<const uint32_t> tets, std::span<const float
       const __m256 r2 = _mm256_set_m128(row[6], row[2]), r3 = _mm256_set_m128(row[7], row[3]);
       const __m256 t0 = _mm256_unpacklo_ps(r0, r1), t1 = _mm256_unpackhi_ps(r0, r1);
       const __m256 t2 = _mm256_unpacklo_ps(r2, r3), t3 = _mm256_unpackhi_ps(r2, r3);
-      c[corner][0] = _mm512_cvtps_pd(_mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(1, 0, 1, 0)));
-      c[corner][1] = _mm512_cvtps_pd(_mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(3, 2, 3, 2)));
-      c[corner][2] = _mm512_cvtps_pd(_mm256_shuffle_ps(t1, t3, _MM_SHUFFLE(1, 0, 1, 0)));
+      c[corner][0] = _mm512_maskz_cvtps_pd(0xff, _mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(1, 0, 1, 0)));
+      c[corner][1] = _mm512_maskz_cvtps_pd(0xff, _mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(3, 2, 3, 2)));
+      c[corner][2] = _mm512_maskz_cvtps_pd(0xff, _mm256_shuffle_ps(t1, t3, _MM_SHUFFLE(1, 0, 1, 0)));
     }
     __m512d e[3][3];
     for (int k = 0; k < 3; ++k) {
