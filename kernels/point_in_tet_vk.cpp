@@ -424,7 +424,6 @@ class VkPointInTetKernel final : public PointInTetKernel {
     }
   }
 
-
   Slot& slot(size_t b) {
     while (slots_.size() <= b) slots_.push_back(std::make_unique<Slot>(context_));
     return *slots_[b];
